@@ -1,0 +1,125 @@
+"""Pinhole camera intrinsics: pixels <-> normalised image coordinates.
+
+Frames: the camera frame C has X right, Y down, Z forward (optical axis), as in
+OpenCV and Drake's render cameras.  Normalised coordinates are x = X/Z, y = Y/Z;
+pixels are u = fx*x + cx, v = fy*y + cy.
+
+Pixel convention (decided once, here): **OpenCV's**, the centre of the top-left
+pixel is (0, 0), so a W-pixel-wide image spans u in [-0.5, W - 0.5].  This is
+the convention of ``cv2.aruco`` corner detections and ``cv2.solvePnP``.
+Drake's ``CameraInfo`` measures from the top-left *corner* of the image, so its
+principal point is 0.5 px larger in both axes (see
+``../shared/reference/drake-notes.md``: a square centred on ``CameraInfo``'s
+(cx, cy) renders 0.5 px up-left).  :meth:`CameraIntrinsics.from_camera_info` and
+:meth:`CameraIntrinsics.to_camera_info` apply that half-pixel shift.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+#: Offset added to an OpenCV-convention principal point to get Drake's.
+DRAKE_HALF_PIXEL = 0.5
+
+
+@dataclasses.dataclass(frozen=True)
+class CameraIntrinsics:
+    """Image size (px) and pinhole intrinsics (px), OpenCV pixel convention."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    def __post_init__(self):
+        if int(self.width) != self.width or int(self.height) != self.height:
+            raise ValueError("camera width and height must be whole numbers of pixels")
+        if self.width <= 0 or self.height <= 0:
+            raise ValueError(
+                f"camera width and height must be positive, got {self.width}x{self.height}")
+        if not (self.fx > 0 and self.fy > 0):
+            raise ValueError(f"camera focal lengths must be positive, got fx={self.fx}, fy={self.fy}")
+        if not (math.isfinite(self.cx) and math.isfinite(self.cy)):
+            raise ValueError("camera principal point must be finite")
+
+    # --- construction -----------------------------------------------------
+    @staticmethod
+    def from_fov(width: int, height: int, fov_y: float) -> "CameraIntrinsics":
+        """Square pixels, vertical field of view ``fov_y`` (rad), centred principal point."""
+        f = height / 2.0 / math.tan(fov_y / 2.0)
+        return CameraIntrinsics(width, height, f, f, width / 2.0 - 0.5, height / 2.0 - 0.5)
+
+    @staticmethod
+    def from_camera_info(info) -> "CameraIntrinsics":
+        """From a ``pydrake.systems.sensors.CameraInfo`` (half-pixel shift applied)."""
+        return CameraIntrinsics(
+            info.width(), info.height(), info.focal_x(), info.focal_y(),
+            info.center_x() - DRAKE_HALF_PIXEL, info.center_y() - DRAKE_HALF_PIXEL)
+
+    def to_camera_info(self):
+        """To a ``pydrake.systems.sensors.CameraInfo`` (half-pixel shift applied)."""
+        from pydrake.systems.sensors import CameraInfo
+        return CameraInfo(self.width, self.height, self.fx, self.fy,
+                          self.cx + DRAKE_HALF_PIXEL, self.cy + DRAKE_HALF_PIXEL)
+
+    @property
+    def K(self) -> np.ndarray:
+        """3x3 camera matrix (OpenCV convention)."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    # --- conversions ------------------------------------------------------
+    def normalize(self, uv) -> np.ndarray:
+        """Pixels (..., 2) -> normalised coordinates (..., 2)."""
+        uv = np.asarray(uv, dtype=float)
+        return np.stack([(uv[..., 0] - self.cx) / self.fx, (uv[..., 1] - self.cy) / self.fy], axis=-1)
+
+    def unnormalize(self, xy) -> np.ndarray:
+        """Normalised coordinates (..., 2) -> pixels (..., 2)."""
+        xy = np.asarray(xy, dtype=float)
+        return np.stack([self.fx * xy[..., 0] + self.cx, self.fy * xy[..., 1] + self.cy], axis=-1)
+
+    def in_image(self, uv, margin: float = 0.0) -> np.ndarray:
+        """True where pixel (..., 2) lies inside the image, at least ``margin`` px from its border."""
+        uv = np.asarray(uv, dtype=float)
+        lo = -0.5 + margin
+        return ((uv[..., 0] >= lo) & (uv[..., 0] <= self.width - 0.5 - margin)
+                & (uv[..., 1] >= lo) & (uv[..., 1] <= self.height - 0.5 - margin))
+
+    def border_distance(self, uv) -> np.ndarray:
+        """Signed distance (px) of pixel (..., 2) to the nearest image border; negative outside."""
+        uv = np.asarray(uv, dtype=float)
+        return np.minimum.reduce([uv[..., 0] + 0.5, self.width - 0.5 - uv[..., 0],
+                                  uv[..., 1] + 0.5, self.height - 0.5 - uv[..., 1]])
+
+
+@dataclasses.dataclass(frozen=True)
+class Projection:
+    """Points seen by a camera: normalised coordinates, pixels, depth, visibility.
+
+    ``in_front`` is False for a point with Z <= ``min_depth``; its ``xy``/``uv`` are
+    then NaN (never silently projected).  ``visible`` = in front and inside the image.
+    """
+
+    xy: np.ndarray        # (n, 2) normalised coordinates
+    uv: np.ndarray        # (n, 2) pixels
+    depth: np.ndarray     # (n,) Z in the camera frame, m
+    in_front: np.ndarray  # (n,) bool
+    visible: np.ndarray   # (n,) bool
+
+
+def project_points(camera: CameraIntrinsics, p_C, min_depth: float = 1e-6) -> Projection:
+    """Project points ``p_C`` (n, 3), expressed in the camera frame C (m)."""
+    p_C = np.atleast_2d(np.asarray(p_C, dtype=float))
+    if p_C.shape[-1] != 3:
+        raise ValueError(f"points must have shape (n, 3), got {p_C.shape}")
+    Z = p_C[:, 2].copy()
+    in_front = Z > min_depth
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xy = np.where(in_front[:, None], p_C[:, :2] / Z[:, None], np.nan)
+    uv = camera.unnormalize(xy)
+    visible = in_front & camera.in_image(uv)
+    return Projection(xy=xy, uv=uv, depth=Z, in_front=in_front, visible=visible)

@@ -1,0 +1,72 @@
+"""Inverses of an interaction matrix: truncated SVD pseudo-inverse and damped least squares.
+
+Both come from one SVD (OpenCV's ``cv2.SVDecomp``, a few microseconds for an 8x6
+matrix), which also gives the condition number reported every servo step.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import cv2
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class PseudoInverse:
+    """L+ by SVD; singular values below ``rcond * sigma_max`` are treated as zero."""
+
+    rcond: float = 1e-6
+
+    def __post_init__(self):
+        if not (0.0 <= self.rcond < 1.0):
+            raise ValueError(f"rcond must be in [0, 1), got {self.rcond}")
+
+
+@dataclasses.dataclass(frozen=True)
+class DampedLeastSquares:
+    """(L^T L + mu^2 I)^-1 L^T, i.e. sum sigma_i / (sigma_i^2 + mu^2) v_i u_i^T."""
+
+    damping: float = 0.01
+
+    def __post_init__(self):
+        if not self.damping >= 0.0:
+            raise ValueError(f"damping must be >= 0, got {self.damping}")
+
+
+Inverse = PseudoInverse | DampedLeastSquares
+
+
+def svd(L: np.ndarray):
+    """Thin SVD L = U diag(S) Vt, S descending: returns (U, S, Vt)."""
+    S, U, Vt = cv2.SVDecomp(np.ascontiguousarray(L, dtype=float))
+    return U, S.ravel(), Vt
+
+
+def inverse_factors(S: np.ndarray, inverse: Inverse) -> np.ndarray:
+    """The diagonal that replaces 1/S in L+ = V diag(.) U^T for the chosen inverse."""
+    if type(inverse) is DampedLeastSquares:
+        return S / (S * S + inverse.damping * inverse.damping + 1e-300)
+    Sl = S.tolist()
+    threshold = inverse.rcond * Sl[0]
+    return np.array([1.0 / s if s > threshold else 0.0 for s in Sl])
+
+
+def condition_number(S: np.ndarray, ncols: int) -> float:
+    """sigma_max / sigma_min of a matrix with ``ncols`` columns (inf if rank-deficient)."""
+    if S.size < ncols or S[-1] <= 0.0:
+        return float("inf")
+    return float(S[0] / S[-1])
+
+
+def solve(L: np.ndarray, e: np.ndarray, inverse: Inverse):
+    """Return (L^+ e, L^+, condition number of L) for the chosen inverse."""
+    U, S, Vt = svd(L)
+    f = inverse_factors(S, inverse)
+    Linv = (Vt.T * f) @ U.T
+    return Linv @ e, Linv, condition_number(S, L.shape[1])
+
+
+def pseudo_inverse(L: np.ndarray, inverse: Inverse = PseudoInverse()) -> np.ndarray:
+    """The (truncated or damped) pseudo-inverse matrix of L."""
+    U, S, Vt = svd(L)
+    return (Vt.T * inverse_factors(S, inverse)) @ U.T

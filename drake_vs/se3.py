@@ -1,0 +1,108 @@
+"""Rigid-body helpers on top of Drake's ``RigidTransform`` / ``RotationMatrix``.
+
+Notation (used across the package):
+
+* ``X_AB`` (Drake) = ``aMb`` (ViSP): pose of frame B in frame A, p_A = X_AB * p_B.
+  ``cMo`` = ``X_CO`` (object in camera), ``wMc`` = ``X_WC`` (camera in world).
+* A *camera twist* is the 6-vector (vx, vy, vz, wx, wy, wz) -- linear first, in m/s
+  and rad/s, expressed in the moving frame (a body twist).  Drake's
+  ``SpatialVelocity`` orders (w, v); :func:`twist_to_spatial_velocity` converts.
+* ``theta_u`` is the angle-axis vector theta * u of a rotation, theta in [0, pi].
+* A *pose vector* is the 7-vector (qw, qx, qy, qz, x, y, z), Drake's ordering for a
+  floating body's positions.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis, Quaternion
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.math import SpatialVelocity
+
+_SMALL_ANGLE = 1e-6
+
+
+def rotation_from_theta_u(theta_u) -> RotationMatrix:
+    """Rotation matrix of the angle-axis vector ``theta_u`` (rad)."""
+    w = np.asarray(theta_u, dtype=float).reshape(3)
+    angle = float(np.linalg.norm(w))
+    if angle == 0.0:
+        return RotationMatrix()
+    return RotationMatrix(AngleAxis(angle, w / angle))
+
+
+def theta_u(R) -> np.ndarray:
+    """Angle-axis vector theta*u (rad) of a ``RotationMatrix`` or 3x3 array."""
+    if not isinstance(R, RotationMatrix):
+        R = RotationMatrix(np.asarray(R, dtype=float))
+    aa = R.ToAngleAxis()
+    return aa.angle() * np.asarray(aa.axis())
+
+
+def pose(translation, theta_u_vec=(0.0, 0.0, 0.0)) -> RigidTransform:
+    """``RigidTransform`` from a translation (m) and an angle-axis vector (rad)."""
+    return RigidTransform(rotation_from_theta_u(theta_u_vec), np.asarray(translation, dtype=float))
+
+
+def pose_to_vector(X: RigidTransform) -> np.ndarray:
+    """``RigidTransform`` -> pose vector (qw, qx, qy, qz, x, y, z)."""
+    q = X.rotation().ToQuaternion()
+    return np.concatenate([q.wxyz(), X.translation()])
+
+
+def pose_from_vector(x) -> RigidTransform:
+    """Pose vector (qw, qx, qy, qz, x, y, z) -> ``RigidTransform`` (quaternion renormalised)."""
+    x = np.asarray(x, dtype=float)
+    q = x[:4] / np.linalg.norm(x[:4])
+    return RigidTransform(Quaternion(q), x[4:7])
+
+
+def twist_to_spatial_velocity(twist) -> SpatialVelocity:
+    """Camera twist (v, w) -> Drake ``SpatialVelocity`` (w, v)."""
+    twist = np.asarray(twist, dtype=float)
+    return SpatialVelocity(w=twist[3:6], v=twist[0:3])
+
+
+def se3_exp(twist, dt: float = 1.0) -> RigidTransform:
+    """Exact SE(3) exponential of a body twist held constant for ``dt`` seconds.
+
+    Returns X_AB such that a frame moving with constant body twist ``twist``
+    = (v, w) (expressed in the moving frame) goes from A to B in ``dt``:
+    X_WC(t + dt) = X_WC(t) * se3_exp(V_C, dt).
+
+    Built geometrically from Drake transforms (Chasles): the motion is a
+    rotation by |w| dt about the screw axis through q = (w x v)/|w|^2, composed
+    with a slide of (u.v) u dt along it.  Below 1e-6 rad the screw axis is
+    ill-defined and the translation uses its Taylor expansion to third order
+    (error below 1e-18 relative).
+    """
+    twist = np.asarray(twist, dtype=float).reshape(6)
+    v = twist[:3] * dt
+    w = twist[3:] * dt
+    angle = float(np.linalg.norm(w))
+    if angle < _SMALL_ANGLE:
+        wxv = np.cross(w, v)
+        p = v + 0.5 * wxv + np.cross(w, wxv) / 6.0
+        R = RotationMatrix(AngleAxis(angle, w / angle)) if angle > 0 else RotationMatrix()
+        return RigidTransform(R, p)
+    u = w / angle
+    R = RotationMatrix(AngleAxis(angle, u))
+    q = np.cross(w, v) / (angle * angle)           # a point on the screw axis
+    X_rot = RigidTransform(q) @ RigidTransform(R) @ RigidTransform(-q)
+    return X_rot @ RigidTransform(np.dot(u, v) * u)
+
+
+def skew(w) -> np.ndarray:
+    """[w]x, the 3x3 cross-product matrix of w."""
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def pose_error(X_a: RigidTransform, X_b: RigidTransform) -> tuple[float, float]:
+    """(translation distance in m, rotation angle in rad) between two poses."""
+    dX = X_a.inverse() @ X_b
+    return float(np.linalg.norm(dX.translation())), float(dX.rotation().ToAngleAxis().angle())
+
+
+__all__ = ["rotation_from_theta_u", "theta_u", "pose", "pose_to_vector", "pose_from_vector",
+           "twist_to_spatial_velocity", "se3_exp", "skew", "pose_error"]

@@ -1,0 +1,120 @@
+"""From a :class:`~drake_vs.scenario.Scenario` to the objects the math layer and diagram use."""
+from __future__ import annotations
+
+
+import numpy as np
+from pydrake.math import RigidTransform
+
+from drake_vs import se3
+from drake_vs.camera import CameraIntrinsics, project_points
+from drake_vs.depth import DepthPolicy
+from drake_vs.gain import AdaptiveGain, ConstantGain
+from drake_vs.ibvs import PointIbvs
+from drake_vs.linalg import DampedLeastSquares, PseudoInverse
+from drake_vs.scenario import Pose, Scenario, ScenarioError
+from drake_vs.task import Saturation, ServoLaw
+
+
+def make_pose(p: Pose) -> RigidTransform:
+    return se3.pose(p.translation, np.radians(p.theta_u_deg))
+
+
+def make_camera(sc: Scenario) -> CameraIntrinsics:
+    c = sc.camera
+    return CameraIntrinsics(c.width, c.height, c.fx, c.fy, c.cx, c.cy)
+
+
+def target_points_O(sc: Scenario) -> np.ndarray:
+    return np.asarray(sc.target.points, dtype=float).reshape(-1, 3)
+
+
+def target_points_W(sc: Scenario) -> np.ndarray:
+    X_WO = make_pose(sc.target.X_WO)
+    return target_points_O(sc) @ X_WO.rotation().matrix().T + X_WO.translation()
+
+
+def initial_X_WC(sc: Scenario) -> RigidTransform:
+    if sc.initial.X_WC is not None:
+        return make_pose(sc.initial.X_WC)
+    return make_pose(sc.target.X_WO) @ make_pose(sc.initial.cMo).inverse()
+
+
+def desired_X_WC(sc: Scenario) -> RigidTransform | None:
+    """The goal camera pose in the world, when the goal is a pose (else None)."""
+    if sc.goal.cdMo is None:
+        return None
+    return make_pose(sc.target.X_WO) @ make_pose(sc.goal.cdMo).inverse()
+
+
+def project_from(sc: Scenario, X_WC: RigidTransform):
+    X_CW = X_WC.inverse()
+    p_C = target_points_W(sc) @ X_CW.rotation().matrix().T + X_CW.translation()
+    return project_points(make_camera(sc), p_C)
+
+
+def desired_features(sc: Scenario) -> tuple[np.ndarray, np.ndarray | None]:
+    """(xy* (n, 2) normalised, Z* (n,) or None)."""
+    if sc.goal.cdMo is not None:
+        proj = project_from(sc, desired_X_WC(sc))
+        return proj.xy, proj.depth
+    xy = make_camera(sc).normalize(np.asarray(sc.goal.pixels, dtype=float))
+    Z = None if sc.goal.depth is None else np.full(len(xy), float(sc.goal.depth))
+    return xy, Z
+
+
+def make_law(sc: Scenario) -> ServoLaw:
+    s = sc.servo
+    g = s.gain
+    gain = (AdaptiveGain(g.gain_at_zero, g.gain_at_infinity, g.slope_at_zero)
+            if g.gain_at_zero is not None else ConstantGain(g.value))
+    inverse = (DampedLeastSquares(s.inverse.damping) if s.inverse.method == "dls"
+               else PseudoInverse(s.inverse.rcond))
+    sat = (Saturation(s.saturation.max_linear, s.saturation.max_angular)
+           if s.saturation is not None else None)
+    return ServoLaw(interaction=s.interaction, inverse=inverse, gain=gain,
+                    continuity_mu=s.continuity_mu, saturation=sat)
+
+
+def make_task(sc: Scenario) -> PointIbvs:
+    xy_star, Z_star = desired_features(sc)
+    d = sc.servo.depth
+    depth = DepthPolicy(mode=d.mode, value=d.value, window=d.window, initial=d.initial)
+    return PointIbvs(camera=make_camera(sc), desired_xy=xy_star, desired_depth=Z_star,
+                     law=make_law(sc), depth=depth, units=sc.servo.units)
+
+
+def check_geometry(sc: Scenario) -> None:
+    """Reject a target behind or outside the camera at the start, or at a pose goal."""
+    try:
+        make_camera(sc)
+    except ValueError as ex:
+        raise ScenarioError(f"camera: {ex}") from None
+    where = "initial.X_WC" if sc.initial.X_WC is not None else "initial.cMo"
+    start = project_from(sc, initial_X_WC(sc))
+    behind = np.flatnonzero(~start.in_front)
+    if behind.size:
+        raise ScenarioError(f"{where}: target points {behind.tolist()} are behind the camera "
+                            f"at the start (depths {np.round(start.depth[behind], 3).tolist()} m)")
+    outside = np.flatnonzero(~start.visible)
+    if outside.size:
+        raise ScenarioError(f"{where}: target points {outside.tolist()} are outside the image at "
+                            f"the start (pixels {np.round(start.uv[outside], 1).tolist()})")
+    if sc.goal.cdMo is not None:
+        goal = project_from(sc, desired_X_WC(sc))
+        if not np.all(goal.in_front):
+            raise ScenarioError("goal.cdMo: target points are behind the camera at the goal")
+        if not np.all(goal.visible):
+            raise ScenarioError("goal.cdMo: target points are outside the image at the goal")
+    else:
+        inside = make_camera(sc).in_image(np.asarray(sc.goal.pixels, dtype=float))
+        if not np.all(inside):
+            raise ScenarioError(f"goal.pixels: points {np.flatnonzero(~inside).tolist()} are "
+                                "outside the image")
+    try:
+        make_task(sc)
+    except ValueError as ex:
+        raise ScenarioError(f"servo: {ex}") from None
+
+
+__all__ = ["make_pose", "make_camera", "target_points_O", "target_points_W", "initial_X_WC",
+           "desired_X_WC", "desired_features", "make_law", "make_task", "check_geometry"]

@@ -1,0 +1,79 @@
+"""When a servo run has converged, diverged or ended: evaluated once per servo step."""
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+
+
+class Status(str, enum.Enum):
+    RUNNING = "running"
+    CONVERGED = "converged"
+    NOT_CONVERGED = "not_converged"            # run length reached without convergence
+    FEATURE_LEFT_IMAGE = "feature_left_image"
+    BEHIND_CAMERA = "behind_camera"
+    ERROR_DIVERGED = "error_diverged"
+
+    @property
+    def failed(self) -> bool:
+        return self not in (Status.RUNNING, Status.CONVERGED)
+
+    @property
+    def diverged(self) -> bool:
+        return self in (Status.FEATURE_LEFT_IMAGE, Status.BEHIND_CAMERA, Status.ERROR_DIVERGED)
+
+
+@dataclasses.dataclass
+class StopRule:
+    """See :class:`drake_vs.scenario.Stop` for the meaning of each setting."""
+
+    max_steps: int
+    error_threshold: float | None = None
+    pixel_error_threshold: float | None = None
+    stop_at_threshold: bool = True
+    divergence_factor: float = 10.0
+
+    # progress, updated by :meth:`step`
+    steps: int = 0
+    initial_error: float = math.nan
+    steps_to_threshold: int | None = None
+    status: Status = Status.RUNNING
+    message: str = ""
+
+    def reached_threshold(self, error_norm: float, pixel_error_norm: float) -> bool:
+        return ((self.error_threshold is not None and error_norm <= self.error_threshold)
+                or (self.pixel_error_threshold is not None
+                    and pixel_error_norm <= self.pixel_error_threshold))
+
+    def step(self, *, error_norm: float, pixel_error_norm: float, all_visible: bool,
+             all_in_front: bool) -> Status:
+        """Account for one servo step (row k = self.steps); return the status after it."""
+        k = self.steps
+        self.steps += 1
+        if k == 0:
+            self.initial_error = error_norm
+        if not all_in_front:
+            return self._end(Status.BEHIND_CAMERA, f"a target point went behind the camera at step {k}")
+        if not all_visible:
+            return self._end(Status.FEATURE_LEFT_IMAGE, f"a feature left the image at step {k}")
+        if not math.isfinite(error_norm) or error_norm > self.divergence_factor * self.initial_error:
+            return self._end(Status.ERROR_DIVERGED,
+                             f"the error norm grew to {error_norm:.3g}, over "
+                             f"{self.divergence_factor:g}x its initial {self.initial_error:.3g}, at step {k}")
+        at_threshold = self.reached_threshold(error_norm, pixel_error_norm)
+        if at_threshold and self.steps_to_threshold is None:
+            self.steps_to_threshold = k
+        if at_threshold and self.stop_at_threshold:
+            return self._end(Status.CONVERGED, f"converged at step {k}")
+        if self.steps >= self.max_steps:
+            if at_threshold:
+                return self._end(Status.CONVERGED, f"converged; ran all {self.max_steps} steps")
+            return self._end(Status.NOT_CONVERGED,
+                             f"not converged after {self.max_steps} steps "
+                             f"(error norm {error_norm:.3g}, pixel error {pixel_error_norm:.3g} px)")
+        return Status.RUNNING
+
+    def _end(self, status: Status, message: str) -> Status:
+        self.status = status
+        self.message = message
+        return status

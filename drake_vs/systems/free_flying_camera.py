@@ -1,0 +1,55 @@
+"""A camera flying freely in the world, driven by a commanded camera twist."""
+from __future__ import annotations
+
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import LeafSystem
+
+from drake_vs.se3 import pose_from_vector, pose_to_vector, se3_exp
+
+
+class FreeFlyingCamera(LeafSystem):
+    """Discrete state: the camera pose X_WC as (qw, qx, qy, qz, x, y, z).
+
+    Every ``period`` seconds (offset 0) X_WC <- X_WC * exp(V_C * period), V_C the
+    ``twist`` input (vx, vy, vz, wx, wy, wz) in the camera frame (m/s, rad/s),
+    held constant over the period: the exact SE(3) exponential, see
+    :func:`drake_vs.se3.se3_exp`.
+
+    Ports: input ``twist`` (6); outputs ``X_WC`` (RigidTransform) and ``pose`` (7).
+    """
+
+    def __init__(self, period: float, X_WC_initial: RigidTransform = RigidTransform()):
+        super().__init__()
+        if not period > 0:
+            raise ValueError(f"period must be positive, got {period}")
+        self._period = float(period)
+        self._state = self.DeclareDiscreteState(pose_to_vector(X_WC_initial))
+        self._twist = self.DeclareVectorInputPort("twist", 6)
+        self.DeclareAbstractOutputPort(
+            "X_WC", lambda: AbstractValue.Make(RigidTransform()), self._CalcX_WC,
+            prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareStateOutputPort("pose", self._state)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._Integrate)
+
+    @property
+    def period(self) -> float:
+        return self._period
+
+    def set_pose(self, context, X_WC: RigidTransform) -> None:
+        """Set the camera pose in this system's ``context``."""
+        context.SetDiscreteState(self._state, pose_to_vector(X_WC))
+
+    def get_pose(self, context) -> RigidTransform:
+        return pose_from_vector(context.get_discrete_state(self._state).value())
+
+    def _CalcX_WC(self, context, output):
+        output.set_value(self.get_pose(context))
+
+    def _Integrate(self, context, discrete_state):
+        twist = self._twist.Eval(context)
+        X_WC = self.get_pose(context) @ se3_exp(twist, self._period)
+        discrete_state.set_value(self._state, pose_to_vector(X_WC))
+
+
+__all__ = ["FreeFlyingCamera"]

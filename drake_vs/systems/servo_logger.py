@@ -1,0 +1,51 @@
+"""Records named vector signals once per servo step."""
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+
+class ServoLogger(LeafSystem):
+    """Periodic sink: at every t_k = k * period (k = 0, 1, ...) it records each input.
+
+    Drake publishes at t_k before the discrete updates at t_k, so a row holds the
+    state a servo step saw and the command it issued; the first row (t = 0) is
+    the initial state.  ``inputs`` maps port names to sizes.  Records are kept per
+    context (as Drake's ``VectorLogSink`` does); read them with :meth:`records`.
+    """
+
+    def __init__(self, period: float, inputs: dict[str, int]):
+        super().__init__()
+        if not period > 0:
+            raise ValueError(f"period must be positive, got {period}")
+        self._ports = {name: self.DeclareVectorInputPort(name, size) for name, size in inputs.items()}
+        self._log = self.DeclareAbstractState(_new_log())
+        self.DeclarePeriodicPublishEvent(period, 0.0, self._Record)
+
+    def _Record(self, context):
+        log = context.get_abstract_state(int(self._log)).get_value()
+        log["t"].append(context.get_time())
+        for name, port in self._ports.items():
+            log[name].append(port.Eval(context).copy())
+
+    def records(self, context) -> dict[str, np.ndarray]:
+        """{"t": (N,), name: (N, size), ...} from this system's ``context``."""
+        log = context.get_abstract_state(int(self._log)).get_value()
+        out = {"t": np.asarray(log["t"])}
+        for name, port in self._ports.items():
+            rows = log[name]
+            out[name] = np.asarray(rows) if rows else np.zeros((0, port.size()))
+        return out
+
+    def latest(self, context, name: str) -> np.ndarray | None:
+        log = context.get_abstract_state(int(self._log)).get_value()
+        return log[name][-1] if log[name] else None
+
+    def num_records(self, context) -> int:
+        return len(context.get_abstract_state(int(self._log)).get_value()["t"])
+
+
+def _new_log():
+    from collections import defaultdict
+    from pydrake.common.value import AbstractValue
+    return AbstractValue.Make(defaultdict(list))
