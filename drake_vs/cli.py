@@ -1,0 +1,49 @@
+"""Command line: ``drake-vs run SCENARIO --out DIR``."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from drake_vs.scenario import ScenarioError
+
+
+def _cmd_run(args) -> int:
+    from drake_vs import runner
+    try:
+        result = runner.run(scenario=args.scenario, out_dir=args.out, make_plots=not args.no_plots)
+    except ScenarioError as ex:
+        print(f"drake-vs: bad scenario: {ex}", file=sys.stderr)
+        return runner.EXIT_BAD_SCENARIO
+    s = result.summary
+    fmt = lambda v, spec: "n/a" if v is None else format(v, spec)  # noqa: E731
+    print(f"scenario       {args.scenario}")
+    print(f"status         {s['status']}: {s['message']}")
+    print(f"steps          {s['steps']} (period {s['period']:g} s)")
+    print(f"final error    {fmt(s['final_error_norm'], '.3g')} (task units), "
+          f"{fmt(s['final_pixel_error_norm'], '.3g')} px")
+    print(f"to threshold   {s['steps_to_threshold'] if s['steps_to_threshold'] is not None else 'never'}")
+    print(f"max cond(L)    {fmt(s['max_condition_number'], '.3g')}")
+    print(f"depth range    {fmt(s['min_depth'], '.3f')} .. {fmt(s['max_depth'], '.3f')} m")
+    print(f"camera path    {fmt(s['camera_path_length'], '.3f')} m")
+    if "final_position_error" in s:
+        print(f"pose error     {s['final_position_error'] * 1000:.3f} mm, "
+              f"{s['final_rotation_error_deg']:.3f} deg")
+    if args.out:
+        print(f"results in     {args.out}/ ({', '.join(f.rsplit('/', 1)[-1] for f in result.files)})")
+    return result.exit_code
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="drake-vs", description="Visual servoing as Drake diagrams.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("run", help="simulate a scenario and write log.csv, summary.json and plots")
+    p.add_argument("scenario", help="scenario YAML file (see diagrams/)")
+    p.add_argument("--out", help="output folder (created if missing)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.set_defaults(func=_cmd_run)
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
