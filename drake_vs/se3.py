@@ -20,7 +20,7 @@ from pydrake.common.eigen_geometry import AngleAxis, Quaternion
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialVelocity
 
-_SMALL_ANGLE = 1e-6
+_SMALL_ANGLE = 1e-2   # below: Taylor series of the translation (see se3_exp)
 
 
 def rotation_from_theta_u(theta_u) -> RotationMatrix:
@@ -73,17 +73,20 @@ def se3_exp(twist, dt: float = 1.0) -> RigidTransform:
 
     Built geometrically from Drake transforms (Chasles): the motion is a
     rotation by |w| dt about the screw axis through q = (w x v)/|w|^2, composed
-    with a slide of (u.v) u dt along it.  Below 1e-6 rad the screw axis is
-    ill-defined and the translation uses its Taylor expansion to third order
-    (error below 1e-18 relative).
+    with a slide of (u.v) u dt along it.  Below 1e-2 rad the axis point is far
+    away and (I - R) q loses digits, so the translation uses its Taylor series
+    p = sum_k [w]x^k v / (k+1)!, k <= 6 (truncation below 1e-17 relative).
     """
     twist = np.asarray(twist, dtype=float).reshape(6)
     v = twist[:3] * dt
     w = twist[3:] * dt
     angle = float(np.linalg.norm(w))
     if angle < _SMALL_ANGLE:
-        wxv = np.cross(w, v)
-        p = v + 0.5 * wxv + np.cross(w, wxv) / 6.0
+        p = v.copy()
+        term = v
+        for k in range(1, 7):
+            term = np.cross(w, term) / (k + 1)
+            p += term
         R = RotationMatrix(AngleAxis(angle, w / angle)) if angle > 0 else RotationMatrix()
         return RigidTransform(R, p)
     u = w / angle

@@ -65,7 +65,8 @@ class ServoOutput:
 
 @dataclasses.dataclass(frozen=True)
 class ServoLaw:
-    """Stateless control law; the caller keeps e1(t0) when continuity is on."""
+    """Stateless control law; the caller keeps t0 and e1(t0) when continuity is on
+    (``e1_initial=None`` marks the first step)."""
 
     interaction: InteractionChoice = InteractionChoice.CURRENT
     inverse: Inverse = PseudoInverse()
@@ -96,7 +97,9 @@ class ServoLaw:
         e1 = Vt.T @ (f * (U.T @ e))
         lam = self.gain(float(abs(e1).max()))
         v = -lam * e1
-        if self.continuity_mu is not None and e1_initial is not None:
+        if self.continuity_mu is not None:
+            if e1_initial is None:          # the first step: it defines t0 and e1(t0)
+                e1_initial, t0 = e1, t
             v += lam * math.exp(-self.continuity_mu * (t - t0)) * e1_initial
         if de_dt is not None:
             v -= Vt.T @ (f * (U.T @ de_dt))
