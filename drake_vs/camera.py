@@ -74,13 +74,11 @@ class CameraIntrinsics:
     # --- conversions ------------------------------------------------------
     def normalize(self, uv) -> np.ndarray:
         """Pixels (..., 2) -> normalised coordinates (..., 2)."""
-        uv = np.asarray(uv, dtype=float)
-        return np.stack([(uv[..., 0] - self.cx) / self.fx, (uv[..., 1] - self.cy) / self.fy], axis=-1)
+        return (np.asarray(uv, dtype=float) - (self.cx, self.cy)) / (self.fx, self.fy)
 
     def unnormalize(self, xy) -> np.ndarray:
         """Normalised coordinates (..., 2) -> pixels (..., 2)."""
-        xy = np.asarray(xy, dtype=float)
-        return np.stack([self.fx * xy[..., 0] + self.cx, self.fy * xy[..., 1] + self.cy], axis=-1)
+        return np.asarray(xy, dtype=float) * (self.fx, self.fy) + (self.cx, self.cy)
 
     def in_image(self, uv, margin: float = 0.0) -> np.ndarray:
         """True where pixel (..., 2) lies inside the image, at least ``margin`` px from its border."""

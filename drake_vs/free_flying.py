@@ -87,6 +87,8 @@ def simulate(system: FreeFlyingDiagram, stop: StopRule) -> Simulation:
     context = simulator.get_mutable_context()
     logger_context = system.logger.GetMyContextFromRoot(context)
     camera = system.task.camera
+    pixel_scale = np.array([camera.fx, camera.fy])
+    xy_star = system.task.desired_xy
 
     def monitor(root_context):
         if system.logger.num_records(logger_context) <= stop.steps:
@@ -95,9 +97,9 @@ def simulate(system: FreeFlyingDiagram, stop: StopRule) -> Simulation:
         depths = system.logger.latest(logger_context, "depths")
         visible = system.logger.latest(logger_context, "visible")
         features = system.logger.latest(logger_context, "features").reshape(-1, 2)
-        e_px = (camera.unnormalize(features) - camera.unnormalize(system.task.desired_xy)).reshape(-1)
-        status = stop.step(error_norm=float(diag[0]), pixel_error_norm=float(np.linalg.norm(e_px)),
-                           all_visible=bool(np.all(visible > 0.5)), all_in_front=bool(np.all(depths > 0)))
+        e_px = ((features - xy_star) * pixel_scale).ravel()
+        status = stop.step(error_norm=float(diag[0]), pixel_error_norm=float(np.sqrt(e_px @ e_px)),
+                           all_visible=bool(visible.min() > 0.5), all_in_front=bool(depths.min() > 0))
         if status is Status.RUNNING:
             return EventStatus.Succeeded()
         return EventStatus.ReachedTermination(system.diagram, stop.message)

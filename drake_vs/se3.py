@@ -74,24 +74,27 @@ def se3_exp(twist, dt: float = 1.0) -> RigidTransform:
     Built geometrically from Drake transforms (Chasles): the motion is a
     rotation by |w| dt about the screw axis through q = (w x v)/|w|^2, composed
     with a slide of (u.v) u dt along it.  Below 1e-2 rad the axis point is far
-    away and (I - R) q loses digits, so the translation uses its Taylor series
-    p = sum_k [w]x^k v / (k+1)!, k <= 6 (truncation below 1e-17 relative).
+    away and (I - R) q loses digits, so the translation uses the series of
+    p = sum_k [w]x^k v / (k+1)!, summed in closed form to (I + c1 [w]x + c2 [w]x^2) v
+    with c1, c2 to theta^6 (truncation below 1e-20 relative).
     """
     twist = np.asarray(twist, dtype=float).reshape(6)
     v = twist[:3] * dt
     w = twist[3:] * dt
     angle = float(np.linalg.norm(w))
     if angle < _SMALL_ANGLE:
-        p = v.copy()
-        term = v
-        for k in range(1, 7):
-            term = np.cross(w, term) / (k + 1)
-            p += term
+        # p = (I + c1 W + c2 W^2) v, c1 = (1 - cos t)/t^2, c2 = (t - sin t)/t^3 as series
+        t2 = angle * angle
+        c1 = 0.5 - t2 / 24.0 + t2 * t2 / 720.0 - t2 * t2 * t2 / 40320.0
+        c2 = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0 - t2 * t2 * t2 / 362880.0
+        W = skew(w)
+        Wv = W @ v
+        p = v + c1 * Wv + c2 * (W @ Wv)
         R = RotationMatrix(AngleAxis(angle, w / angle)) if angle > 0 else RotationMatrix()
         return RigidTransform(R, p)
     u = w / angle
     R = RotationMatrix(AngleAxis(angle, u))
-    q = np.cross(w, v) / (angle * angle)           # a point on the screw axis
+    q = skew(w) @ v / (angle * angle)              # a point on the screw axis: w x v / |w|^2
     X_rot = RigidTransform(q) @ RigidTransform(R) @ RigidTransform(-q)
     return X_rot @ RigidTransform(np.dot(u, v) * u)
 

@@ -95,8 +95,8 @@ class IbvsController(LeafSystem):
         measured = self._depths.Eval(context)
         visible = self._visible.Eval(context)
         Z = task.select_depth(measured, self._depth_estimate(context, xy))
-        valid = bool(np.all(visible > 0.5) and np.all(np.isfinite(xy))
-                     and np.all(np.isfinite(Z)) and np.all(Z > 0))
+        valid = bool(visible.min() > 0.5 and np.isfinite(xy).all() and Z.min() > 0
+                     and np.isfinite(Z).all())
         start = context.get_discrete_state(self._start).value()
         e1_initial = start[2:8] if start[0] > 0.5 else None
         de_dt = self._error_rate.Eval(context) if self._error_rate.HasValue(context) else None
