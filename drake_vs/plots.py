@@ -14,6 +14,27 @@ from drake_vs.camera import CameraIntrinsics  # noqa: E402
 PLOT_FILES = ("image_trajectories.png", "error.png", "twist.png", "camera_trajectory.png")
 
 
+def _save(fig, path: str) -> None:
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _pair_of_axes(log: dict, key_groups, titles, ylabels, path: str, legend_kw=None) -> None:
+    """Two stacked panels over t, one line per key."""
+    t = log["t"]
+    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for ax, keys, title, ylabel in zip(axes, key_groups, titles, ylabels):
+        for k in keys:
+            ax.plot(t, log[k], lw=1, label=k)
+        ax.set_title(title)
+        ax.set_ylabel(ylabel)
+        ax.legend(**(legend_kw or {}))
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("t (s)")
+    _save(fig, path)
+
+
 def _point_count(log: dict) -> int:
     return sum(1 for k in log if k.startswith("u") and k[1:].isdigit())
 
@@ -37,19 +58,18 @@ def plot_image_trajectories(log: dict, camera: CameraIntrinsics, goal_uv: np.nda
     ax.set_title("Feature trajectories in the image")
     ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def plot_error(log: dict, path: str) -> None:
+    """Error norm (log scale) on top, error components below."""
     t = log["t"]
+    m = sum(1 for k in log if k.startswith("e") and k[1:].isdigit())
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     a1.semilogy(t, np.maximum(log["error_norm"], 1e-16))
     a1.set_ylabel("||e|| (task units)")
     a1.set_title("Error norm")
     a1.grid(alpha=0.3, which="both")
-    m = sum(1 for k in log if k.startswith("e") and k[1:].isdigit())
     for i in range(m):
         a2.plot(t, log[f"e{i}"], lw=1, label=f"e{i}")
     a2.set_xlabel("t (s)")
@@ -57,29 +77,13 @@ def plot_error(log: dict, path: str) -> None:
     a2.set_title("Error components")
     a2.legend(ncol=4, fontsize=7)
     a2.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def plot_twist(log: dict, path: str) -> None:
-    t = log["t"]
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    for c in ("vx", "vy", "vz"):
-        a1.plot(t, log[c], label=c)
-    a1.set_ylabel("m/s")
-    a1.set_title("Commanded camera twist (camera frame)")
-    a1.legend()
-    a1.grid(alpha=0.3)
-    for c in ("wx", "wy", "wz"):
-        a2.plot(t, log[c], label=c)
-    a2.set_ylabel("rad/s")
-    a2.set_xlabel("t (s)")
-    a2.legend()
-    a2.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    """Commanded translational (top) and rotational (bottom) camera velocity."""
+    _pair_of_axes(log, [("vx", "vy", "vz"), ("wx", "wy", "wz")],
+                  ["Commanded camera twist (camera frame)", ""], ["m/s", "rad/s"], path)
 
 
 def plot_camera_trajectory(log: dict, target_W: np.ndarray, path: str, goal_position=None) -> None:
@@ -105,9 +109,7 @@ def plot_camera_trajectory(log: dict, target_W: np.ndarray, path: str, goal_posi
     ax.set_zlabel("z (m)")
     ax.set_title("Camera trajectory (world frame)")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def write_plots(out_dir: str, log: dict, camera: CameraIntrinsics, goal_uv: np.ndarray,
