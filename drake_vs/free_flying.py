@@ -37,7 +37,12 @@ class FreeFlyingDiagram:
 
 def MakeFreeFlyingDiagram(scenario: Scenario, *, controller: IbvsController | None = None
                           ) -> FreeFlyingDiagram:
-    """Build the diagram of ``scenario``; pass ``controller`` to swap the servo law."""
+    """Build the diagram of ``scenario``; pass ``controller`` to swap the servo law.
+
+    A replacement controller has the input ports ``features``, ``depths``,
+    ``visible`` and the output ports ``twist`` and ``diagnostics`` of
+    :class:`IbvsController`, with the same ``diagnostic_names()``.
+    """
     T = scenario.period
     task = setup.make_task(scenario)
     n = task.num_points
@@ -48,7 +53,7 @@ def MakeFreeFlyingDiagram(scenario: Scenario, *, controller: IbvsController | No
     controller = builder.AddNamedSystem("servo", controller or IbvsController(task, T))
     logger = builder.AddNamedSystem("logger", ServoLogger(T, {
         "pose": 7, "twist": 6, "features": 2 * n, "depths": n, "visible": n,
-        "diagnostics": controller.get_output_port(1).size()}))
+        "diagnostics": controller.GetOutputPort("diagnostics").size()}))
     builder.Connect(camera.GetOutputPort("X_WC"), projector.GetInputPort("X_WC"))
     for name in ("features", "depths", "visible"):
         builder.Connect(projector.GetOutputPort(name), controller.GetInputPort(name))
