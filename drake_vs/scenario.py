@@ -37,17 +37,31 @@ class Camera:
 
 
 @dataclasses.dataclass
+class Tag:
+    """An AprilTag (tag36h11): its ID and the side of its black square (m)."""
+    id: int = 0
+    size: float = 0.1
+
+
+@dataclasses.dataclass
 class Target:
-    """Points of the target in its object frame O (m), and the pose X_WO of O in the world."""
+    """The target in its object frame O and the pose X_WO of O in the world.
+
+    Either ``points`` (m, free-flying camera) or ``tag`` (its 4 corners are the
+    points; rendered and detected in the robot diagram).
+    """
     points: list[list[float]] = dataclasses.field(default_factory=list)
+    tag: typing.Optional[Tag] = None
     X_WO: Pose = dataclasses.field(default_factory=Pose)
 
 
 @dataclasses.dataclass
 class Initial:
-    """Initial camera pose: exactly one of cMo (object in camera) or X_WC (camera in world)."""
+    """Initial state: exactly one of cMo (object in camera), X_WC (camera in world)
+    or, with a robot, q (joint positions, rad)."""
     cMo: typing.Optional[Pose] = None
     X_WC: typing.Optional[Pose] = None
+    q: typing.Optional[list[float]] = None
 
 
 @dataclasses.dataclass
@@ -126,6 +140,46 @@ class Stop:
 
 
 @dataclasses.dataclass
+class Sensor:
+    """The RGB-D camera of the robot diagram (Drake's RgbdSensorAsync).
+
+    A frame is captured at capture_offset + k / fps and appears output_delay
+    later; the servo law uses it processing_delay after that.  Noise: Gaussian,
+    on the colour image (std in grey levels) and on depth (std in m).
+    """
+    fps: float = 30.0
+    capture_offset: float = 0.0
+    output_delay: float = 0.01
+    processing_delay: float = 0.005
+    image_noise: float = 0.0
+    depth_noise: float = 0.0
+
+
+@dataclasses.dataclass
+class Robot:
+    """The eye-in-hand arm (models/): joint control at 1 kHz.
+
+    ``controller``: inverse_dynamics (Drake's InverseDynamicsController, gains
+    kp, kd, ki per joint) or pd (the discrete plant's built-in PD with gravity
+    feed-forward).  ``resolution``: dls (damped least squares, ``damping``) or
+    diffik (Drake's differential IK with joint limits).  ``hand_eye_error``: the
+    estimated X_EC used by the hand-eye transform is the true mount times this.
+    ``command_timeout``: without a fresh detection the command decays to zero
+    within this time (s).
+    """
+    plant_period: float = 0.001
+    controller: str = "inverse_dynamics"
+    kp: float = 400.0
+    kd: float = 40.0
+    ki: float = 0.0
+    resolution: str = "dls"
+    damping: float = 0.01
+    acceleration_limit: typing.Optional[float] = None
+    hand_eye_error: Pose = dataclasses.field(default_factory=Pose)
+    command_timeout: float = 0.2
+
+
+@dataclasses.dataclass
 class Scenario:
     name: str = ""
     description: str = ""
@@ -134,8 +188,21 @@ class Scenario:
     initial: Initial = dataclasses.field(default_factory=Initial)
     goal: Goal = dataclasses.field(default_factory=Goal)
     servo: Servo = dataclasses.field(default_factory=Servo)
-    period: float = 0.04
+    period: typing.Optional[float] = None           # servo period (s); with a robot: 1 / sensor.fps
     stop: Stop = dataclasses.field(default_factory=Stop)
+    robot: typing.Optional[Robot] = None            # set: the eye-in-hand robot diagram
+    sensor: typing.Optional[Sensor] = None          # the robot's camera (default Sensor())
+    meshcat: bool = True                            # robot diagram: record meshcat.html
+
+    @property
+    def is_robot(self) -> bool:
+        return self.robot is not None
+
+    @property
+    def servo_period(self) -> float:
+        if self.is_robot:
+            return 1.0 / (self.sensor or Sensor()).fps
+        return self.period
 
 
 # --- loading --------------------------------------------------------------------------------
@@ -254,7 +321,13 @@ def validate(sc: Scenario) -> None:
         for part in key.split("."):
             obj = getattr(obj, part)
         _require(obj in choices, f"{key}: '{obj}' is not one of {', '.join(choices)}")
-    _require(math.isfinite(sc.period) and sc.period > 0, f"period: must be a positive number of seconds, got {sc.period}")
+    if sc.is_robot:
+        _validate_robot(sc)
+    else:
+        _require(sc.period is not None, "period: the servo period (s) is required")
+        _require(math.isfinite(sc.period) and sc.period > 0,
+                 f"period: must be a positive number of seconds, got {sc.period}")
+        _require(sc.sensor is None, "sensor: only used with a robot (give robot: {...})")
     _require(sc.stop.max_steps >= 1, f"stop.max_steps: must be at least 1, got {sc.stop.max_steps}")
     _require(sc.stop.divergence_factor > 1, f"stop.divergence_factor: must exceed 1, got {sc.stop.divergence_factor}")
     for key in ("error_threshold", "pixel_error_threshold"):
@@ -265,21 +338,31 @@ def validate(sc: Scenario) -> None:
     c = sc.camera
     _require(c.width > 0 and c.height > 0, f"camera: width and height must be positive, got {c.width}x{c.height}")
     _require(c.fx > 0 and c.fy > 0, f"camera: fx and fy must be positive, got {c.fx}, {c.fy}")
-    pts = sc.target.points
-    _require(len(pts) >= 3, f"target.points: IBVS on points needs at least 3 points, got {len(pts)}")
-    for i, p in enumerate(pts):
-        _require(len(p) == 3, f"target.points[{i}]: expected (x, y, z) in m, got {p}")
+    if sc.target.tag is not None:
+        _require(not sc.target.points, "target: give points or tag, not both")
+        _require(sc.target.tag.size > 0, f"target.tag.size: must be positive, got {sc.target.tag.size}")
+        _require(sc.target.tag.id >= 0, f"target.tag.id: must be >= 0, got {sc.target.tag.id}")
+        n_points = 4
+    else:
+        pts = sc.target.points
+        _require(len(pts) >= 3, f"target.points: IBVS on points needs at least 3 points, got {len(pts)}")
+        for i, p in enumerate(pts):
+            _require(len(p) == 3, f"target.points[{i}]: expected (x, y, z) in m, got {p}")
+        n_points = len(pts)
     _check_pose(sc.target.X_WO, "target.X_WO")
-    _require((sc.initial.cMo is None) != (sc.initial.X_WC is None), "initial: give exactly one of cMo or X_WC")
-    _check_pose(sc.initial.cMo or sc.initial.X_WC, "initial.cMo" if sc.initial.cMo else "initial.X_WC")
+    if not sc.is_robot:
+        _require(sc.initial.q is None, "initial.q: joint positions need a robot")
+        _require((sc.initial.cMo is None) != (sc.initial.X_WC is None),
+                 "initial: give exactly one of cMo or X_WC")
+        _check_pose(sc.initial.cMo or sc.initial.X_WC, "initial.cMo" if sc.initial.cMo else "initial.X_WC")
     g = sc.goal
     _require((g.cdMo is None) != (g.pixels is None), "goal: give exactly one of cdMo or pixels")
     if g.cdMo is not None:
         _check_pose(g.cdMo, "goal.cdMo")
         _require(g.depth is None, "goal.depth: only used with goal.pixels (cdMo gives the depths)")
     else:
-        _require(len(g.pixels) == len(pts),
-                 f"goal.pixels: {len(g.pixels)} pixels for {len(pts)} target points")
+        _require(len(g.pixels) == n_points,
+                 f"goal.pixels: {len(g.pixels)} pixels for {n_points} target points")
         for i, uv in enumerate(g.pixels):
             _require(len(uv) == 2, f"goal.pixels[{i}]: expected (u, v), got {uv}")
         _require(g.depth is None or g.depth > 0, f"goal.depth: must be positive, got {g.depth}")
@@ -299,6 +382,41 @@ def validate(sc: Scenario) -> None:
     if sc.servo.saturation is not None:
         _require(sc.servo.saturation.max_linear > 0 and sc.servo.saturation.max_angular > 0,
                  "servo.saturation: limits must be positive")
-    # geometry: the target must be seen at the start (and at the goal, for a pose goal)
+    # geometry: the target must be seen at the start (and at the goal, for a pose goal);
+    # with a robot the start is checked by running (an unseen tag is a run outcome)
     from drake_vs import setup  # local import: setup depends on this module
     setup.check_geometry(sc)
+
+
+_ROBOT_CHOICES = {"robot.controller": ("inverse_dynamics", "pd"), "robot.resolution": ("dls", "diffik")}
+
+
+def _validate_robot(sc: Scenario) -> None:
+    r = sc.robot
+    for key, choices in _ROBOT_CHOICES.items():
+        value = getattr(r, key.split(".")[1])
+        _require(value in choices, f"{key}: '{value}' is not one of {', '.join(choices)}")
+    _require(r.plant_period > 0, f"robot.plant_period: must be positive, got {r.plant_period}")
+    for key in ("kp", "kd", "ki", "damping"):
+        _require(getattr(r, key) >= 0, f"robot.{key}: must be >= 0, got {getattr(r, key)}")
+    _require(r.command_timeout > 0, f"robot.command_timeout: must be positive, got {r.command_timeout}")
+    _require(r.acceleration_limit is None or r.acceleration_limit > 0,
+             f"robot.acceleration_limit: must be positive, got {r.acceleration_limit}")
+    _check_pose(r.hand_eye_error, "robot.hand_eye_error")
+    s = sc.sensor or Sensor()
+    _require(math.isfinite(s.fps) and s.fps > 0, f"sensor.fps: must be positive, got {s.fps}")
+    _require(0 <= s.capture_offset < 1.0 / s.fps,
+             f"sensor.capture_offset: must be in [0, 1/fps) = [0, {1.0 / s.fps:.4g}) s, got {s.capture_offset}")
+    _require(s.output_delay >= 0, f"sensor.output_delay: must be >= 0, got {s.output_delay}")
+    _require(s.processing_delay >= r.plant_period,
+             f"sensor.processing_delay: must be at least one plant period ({r.plant_period} s), "
+             f"got {s.processing_delay}")
+    _require(s.image_noise >= 0 and s.depth_noise >= 0, "sensor: noise levels must be >= 0")
+    _require(r.command_timeout > 1.5 / s.fps,
+             f"robot.command_timeout: must exceed 1.5 frame periods ({1.5 / s.fps:.3g} s)")
+    _require(sc.period is None or abs(sc.period - 1.0 / s.fps) < 1e-12,
+             f"period: with a robot the servo runs at the camera rate; omit period or set 1/fps")
+    _require(sc.target.tag is not None, "target.tag: the robot diagram detects an AprilTag; give target.tag")
+    _require(sc.initial.q is not None and sc.initial.cMo is None and sc.initial.X_WC is None,
+             "initial: with a robot give initial.q (joint positions, rad) only")
+    _require(len(sc.initial.q) == 6, f"initial.q: expected 6 joint positions, got {len(sc.initial.q)}")

@@ -27,14 +27,16 @@ class IbvsController(LeafSystem):
     wanted, is a separate system in the diagram).  When a feature is invisible or
     its depth is unusable the twist is zero and ``valid`` is 0.
 
-    State, updated at every sample: the first sample time and L^+e there (for the
-    continuity term), and the depth estimator's history.
+    State, updated at every sample t_k = offset + k * period: the first sample time
+    and L^+e there (for the continuity term), and the depth estimator's history.
     """
 
-    def __init__(self, task: PointIbvs, period: float):
+    def __init__(self, task: PointIbvs, period: float, offset: float = 0.0):
         super().__init__()
         if not period > 0:
             raise ValueError(f"period must be positive, got {period}")
+        if not offset >= 0:
+            raise ValueError(f"offset must be >= 0, got {offset}")
         self._task = task
         self._period = float(period)
         n = task.num_points
@@ -58,7 +60,7 @@ class IbvsController(LeafSystem):
         self.DeclareVectorOutputPort("twist", 6, self._CalcTwist, ticket)
         self.DeclareVectorOutputPort("diagnostics", len(DIAGNOSTIC_NAMES) + 3 * n,
                                      self._CalcDiagnostics, ticket)
-        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._Update)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, offset, self._Update)
 
     @property
     def task(self) -> PointIbvs:

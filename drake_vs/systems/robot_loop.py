@@ -1,0 +1,191 @@
+"""The 1 kHz side of the eye-in-hand loop: command safety, hand-eye transform,
+joint-velocity resolution through the robot Jacobian, and the joint-velocity
+integrator that feeds the joint controller."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.inverse_kinematics import (DifferentialInverseKinematicsParameters,
+                                                  DifferentialInverseKinematicsStatus,
+                                                  DoDifferentialInverseKinematics)
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.systems.framework import LeafSystem
+
+from drake_vs.hand_eye import camera_to_flange_twist
+
+
+class CommandTimeout(LeafSystem):
+    """Safety layer on the camera twist.
+
+    Inputs ``twist`` (6), ``valid`` (1: the servo had every feature) and
+    ``capture_time`` (1: capture time of the image the command came from, s).
+    A command is *fresh* when it is valid and comes from an image newer than the
+    last fresh one.  Each ``period`` the layer keeps the newest fresh command;
+    its output ``twist`` is that command, held for ``hold`` seconds after it
+    arrived, then ramped linearly to zero at ``timeout`` seconds; zero before any
+    fresh command.  Output ``age`` (1): seconds since the last fresh command
+    (inf before the first).
+    """
+
+    def __init__(self, *, timeout: float, hold: float, period: float = 0.001):
+        super().__init__()
+        if not (timeout > 0 and 0 <= hold < timeout):
+            raise ValueError(f"need 0 <= hold < timeout, got hold={hold}, timeout={timeout}")
+        if not period > 0:
+            raise ValueError(f"period must be positive, got {period}")
+        self._timeout, self._hold = float(timeout), float(hold)
+        self._twist = self.DeclareVectorInputPort("twist", 6)
+        self._valid = self.DeclareVectorInputPort("valid", 1)
+        self._capture = self.DeclareVectorInputPort("capture_time", 1)
+        # [twist (6), arrival time, capture time]
+        self._state = self.DeclareDiscreteState(np.concatenate([np.zeros(6), [-math.inf, -math.inf]]))
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._Update)
+        self.DeclareVectorOutputPort("twist", 6, self._CalcTwist,
+                                     {self.time_ticket(), self.xd_ticket()})
+        self.DeclareVectorOutputPort("age", 1, self._CalcAge, {self.time_ticket(), self.xd_ticket()})
+
+    def scale(self, age: float) -> float:
+        if age <= self._hold:
+            return 1.0
+        return max(0.0, 1.0 - (age - self._hold) / (self._timeout - self._hold))
+
+    def _Update(self, context, discrete_state):
+        x = context.get_discrete_state(self._state).value()
+        capture = float(self._capture.Eval(context)[0])
+        if self._valid.Eval(context)[0] > 0.5 and math.isfinite(capture) and capture > x[7]:
+            discrete_state.set_value(self._state, np.concatenate(
+                [self._twist.Eval(context), [context.get_time(), capture]]))
+
+    def _CalcTwist(self, context, output):
+        x = context.get_discrete_state(self._state).value()
+        output.SetFromVector(x[:6] * self.scale(context.get_time() - x[6]))
+
+    def _CalcAge(self, context, output):
+        x = context.get_discrete_state(self._state).value()
+        output.SetFromVector([context.get_time() - x[6]])
+
+
+class HandEyeTransform(LeafSystem):
+    """Camera twist (6, camera frame C) -> flange twist (6, flange frame E) through the
+    *estimated* hand-eye pose X_EC (which may differ from the true mount)."""
+
+    def __init__(self, X_EC_estimated: RigidTransform):
+        super().__init__()
+        self._X_EC = RigidTransform(X_EC_estimated)
+        self._in = self.DeclareVectorInputPort("camera_twist", 6)
+        self.DeclareVectorOutputPort("flange_twist", 6, self._Calc)
+
+    def _Calc(self, context, output):
+        output.SetFromVector(camera_to_flange_twist(self._X_EC, self._in.Eval(context)))
+
+
+class JointVelocityResolver(LeafSystem):
+    """Flange twist -> joint velocities through the robot Jacobian.
+
+    Inputs ``flange_twist`` (6: (v, w) of the flange frame E, expressed in E) and
+    ``state`` (q, v of the arm).  Output ``qdot`` (nq, rad/s).
+
+    ``method="dls"``: qdot = J^T (J J^T + mu^2 I)^-1 V_WE with J = Drake's
+    ``CalcJacobianSpatialVelocity`` of E in the world (rows (w, v)).
+    ``method="diffik"``: Drake's ``DoDifferentialInverseKinematics`` with joint
+    position, velocity and acceleration limits over ``time_step``.
+    """
+
+    def __init__(self, plant: MultibodyPlant, frame_E_name: str, *, method: str = "dls",
+                 damping: float = 0.01, time_step: float = 0.001,
+                 acceleration_limit: float | None = None):
+        super().__init__()
+        if method not in ("dls", "diffik"):
+            raise ValueError(f"joint resolution method must be 'dls' or 'diffik', got '{method}'")
+        if not damping >= 0:
+            raise ValueError(f"damping must be >= 0, got {damping}")
+        self._plant = plant
+        self._plant_context = plant.CreateDefaultContext()
+        self._E = plant.GetFrameByName(frame_E_name)
+        self._method = method
+        self._mu2 = damping * damping
+        n = plant.num_positions()
+        self._n = n
+        self._twist = self.DeclareVectorInputPort("flange_twist", 6)
+        self._state = self.DeclareVectorInputPort("state", plant.num_positions() + plant.num_velocities())
+        self.DeclareVectorOutputPort("qdot", n, self._Calc)
+        if method == "diffik":
+            p = DifferentialInverseKinematicsParameters(n, plant.num_velocities())
+            p.set_time_step(time_step)
+            p.set_joint_position_limits((plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()))
+            p.set_joint_velocity_limits((plant.GetVelocityLowerLimits(), plant.GetVelocityUpperLimits()))
+            if acceleration_limit is not None:
+                a = np.full(n, float(acceleration_limit))
+                p.set_joint_acceleration_limits((-a, a))
+            self._params = p
+
+    def jacobian(self, q) -> np.ndarray:
+        """6 x nv Jacobian of E in the world, rows (w, v)."""
+        self._plant.SetPositions(self._plant_context, q)
+        return self._plant.CalcJacobianSpatialVelocity(
+            self._plant_context, JacobianWrtVariable.kV, self._E, np.zeros(3),
+            self._plant.world_frame(), self._plant.world_frame())
+
+    def _Calc(self, context, output):
+        x = self._state.Eval(context)
+        twist_E = self._twist.Eval(context)
+        q, v = x[:self._n], x[self._n:]
+        self._plant.SetPositionsAndVelocities(self._plant_context, np.concatenate([q, v]))
+        R_WE = self._E.CalcPoseInWorld(self._plant_context).rotation().matrix()
+        V_WE = np.concatenate([R_WE @ twist_E[3:], R_WE @ twist_E[:3]])     # (w, v) in W
+        if not np.any(twist_E):
+            output.SetFromVector(np.zeros(self._n))
+            return
+        if self._method == "dls":
+            J = self.jacobian(q)
+            qdot = J.T @ np.linalg.solve(J @ J.T + self._mu2 * np.eye(6), V_WE)
+        else:
+            from pydrake.multibody.math import SpatialVelocity
+            res = DoDifferentialInverseKinematics(
+                self._plant, self._plant_context, SpatialVelocity(V_WE), self._E, self._params)
+            ok = res.status == DifferentialInverseKinematicsStatus.kSolutionFound
+            qdot = np.asarray(res.joint_velocities).reshape(-1) if ok else np.zeros(self._n)
+        output.SetFromVector(qdot)
+
+
+class JointVelocityIntegrator(LeafSystem):
+    """Integrates a joint-velocity command into the desired state of the joint controller.
+
+    Input ``qdot`` (n).  Each ``period`` (1 ms): qdot is clipped to the velocity
+    limits, zeroed where it would push a joint past its position limits
+    (shrunk by ``margin`` rad), and q_d += qdot * period.  Output
+    ``desired_state`` = (q_d, qdot) from the state, so the joint controller
+    tracks a trajectory that never leaves the limits.
+    """
+
+    def __init__(self, q0, lower, upper, velocity_limit, *, period: float = 0.001, margin: float = 1e-3):
+        super().__init__()
+        q0 = np.asarray(q0, dtype=float)
+        n = q0.size
+        self._lo = np.asarray(lower, dtype=float) + margin
+        self._hi = np.asarray(upper, dtype=float) - margin
+        if np.any(q0 < self._lo) or np.any(q0 > self._hi):
+            raise ValueError("initial joint configuration is outside the joint limits")
+        self._vmax = np.broadcast_to(np.asarray(velocity_limit, dtype=float), (n,)).copy()
+        self._T = float(period)
+        self._n = n
+        self._qdot = self.DeclareVectorInputPort("qdot", n)
+        self._state = self.DeclareDiscreteState(np.concatenate([q0, np.zeros(n)]))
+        self.DeclareStateOutputPort("desired_state", self._state)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._T, 0.0, self._Update)
+
+    def set_initial(self, context, q0) -> None:
+        context.SetDiscreteState(self._state, np.concatenate([q0, np.zeros(self._n)]))
+
+    def _Update(self, context, discrete_state):
+        x = context.get_discrete_state(self._state).value()
+        q = x[:self._n]
+        qdot = np.clip(self._qdot.Eval(context), -self._vmax, self._vmax)
+        q_next = q + qdot * self._T
+        over = (q_next > self._hi) | (q_next < self._lo)
+        q_next = np.clip(q_next, self._lo, self._hi)
+        qdot = np.where(over, (q_next - q) / self._T, qdot)
+        discrete_state.set_value(self._state, np.concatenate([q_next, qdot]))
