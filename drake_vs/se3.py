@@ -20,7 +20,7 @@ from pydrake.common.eigen_geometry import AngleAxis, Quaternion
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialVelocity
 
-_SMALL_ANGLE = 1e-2   # below: Taylor series of the translation (see se3_exp)
+_SMALL_ANGLE = 1e-2   # below: series for the translation coefficients (see se3_exp)
 
 
 def rotation_from_theta_u(theta_u) -> RotationMatrix:
@@ -71,32 +71,28 @@ def se3_exp(twist, dt: float = 1.0) -> RigidTransform:
     = (v, w) (expressed in the moving frame) goes from A to B in ``dt``:
     X_WC(t + dt) = X_WC(t) * se3_exp(V_C, dt).
 
-    Built geometrically from Drake transforms (Chasles): the motion is a
-    rotation by |w| dt about the screw axis through q = (w x v)/|w|^2, composed
-    with a slide of (u.v) u dt along it.  Below 1e-2 rad the axis point is far
-    away and (I - R) q loses digits, so the translation uses the series of
-    p = sum_k [w]x^k v / (k+1)!, summed in closed form to (I + c1 [w]x + c2 [w]x^2) v
-    with c1, c2 to theta^6 (truncation below 1e-20 relative).
+    The rotation is Drake's ``RotationMatrix(AngleAxis(|w| dt, w/|w|))``; the
+    translation is the closed form p = (I + c1 [w dt]x + c2 [w dt]x^2) v dt with
+    c1 = (1 - cos t)/t^2, c2 = (t - sin t)/t^3 (t = |w| dt), the SO(3) left
+    Jacobian, with their series below 1e-2 rad (truncation below 1e-20).
+    Checked against Drake's integration of the same motion in tests/test_se3.py.
     """
     twist = np.asarray(twist, dtype=float).reshape(6)
     v = twist[:3] * dt
     w = twist[3:] * dt
-    angle = float(np.linalg.norm(w))
+    t2 = float(w @ w)
+    angle = math.sqrt(t2)
     if angle < _SMALL_ANGLE:
-        # p = (I + c1 W + c2 W^2) v, c1 = (1 - cos t)/t^2, c2 = (t - sin t)/t^3 as series
-        t2 = angle * angle
         c1 = 0.5 - t2 / 24.0 + t2 * t2 / 720.0 - t2 * t2 * t2 / 40320.0
         c2 = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0 - t2 * t2 * t2 / 362880.0
-        W = skew(w)
-        Wv = W @ v
-        p = v + c1 * Wv + c2 * (W @ Wv)
-        R = RotationMatrix(AngleAxis(angle, w / angle)) if angle > 0 else RotationMatrix()
-        return RigidTransform(R, p)
-    u = w / angle
-    R = RotationMatrix(AngleAxis(angle, u))
-    q = skew(w) @ v / (angle * angle)              # a point on the screw axis: w x v / |w|^2
-    X_rot = RigidTransform(q) @ RigidTransform(R) @ RigidTransform(-q)
-    return X_rot @ RigidTransform(np.dot(u, v) * u)
+    else:
+        c1 = (1.0 - math.cos(angle)) / t2
+        c2 = (angle - math.sin(angle)) / (t2 * angle)
+    W = skew(w)
+    Wv = W @ v
+    p = v + c1 * Wv + c2 * (W @ Wv)
+    R = RotationMatrix(AngleAxis(angle, w / angle)) if angle > 0 else RotationMatrix()
+    return RigidTransform(R, p)
 
 
 def skew(w) -> np.ndarray:
