@@ -13,14 +13,11 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
-from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
+from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from drake_vs import setup
 from drake_vs.ibvs import PointIbvs
 from drake_vs.scenario import Scenario
-from drake_vs.stop_rule import Status, StopRule
 from drake_vs.systems import FreeFlyingCamera, IbvsController, PointFeatureProjector, ServoLogger
 
 
@@ -67,49 +64,5 @@ def MakeFreeFlyingDiagram(scenario: Scenario, *, controller: IbvsController | No
     return FreeFlyingDiagram(diagram, camera, projector, controller, logger, task, T)
 
 
-def make_stop_rule(scenario: Scenario) -> StopRule:
-    s = scenario.stop
-    return StopRule(max_steps=s.max_steps, error_threshold=s.error_threshold,
-                    pixel_error_threshold=s.pixel_error_threshold,
-                    stop_at_threshold=s.stop_at_threshold, divergence_factor=s.divergence_factor)
-
-
-@dataclasses.dataclass
-class Simulation:
-    """What :func:`simulate` returns: the log records and the stop rule's verdict."""
-    records: dict[str, np.ndarray]
-    stop: StopRule
-    system: FreeFlyingDiagram
-
-    @property
-    def status(self) -> Status:
-        return self.stop.status
-
-
-def simulate(system: FreeFlyingDiagram, stop: StopRule) -> Simulation:
-    """Run until the stop rule ends it (convergence, divergence or run length)."""
-    simulator = Simulator(system.diagram)
-    context = simulator.get_mutable_context()
-    logger_context = system.logger.GetMyContextFromRoot(context)
-    camera = system.task.camera
-    pixel_scale = np.array([camera.fx, camera.fy])
-    xy_star = system.task.desired_xy
-
-    def monitor(root_context):
-        if system.logger.num_records(logger_context) <= stop.steps:
-            return EventStatus.Succeeded()
-        diag = system.logger.latest(logger_context, "diagnostics")
-        depths = system.logger.latest(logger_context, "depths")
-        visible = system.logger.latest(logger_context, "visible")
-        features = system.logger.latest(logger_context, "features").reshape(-1, 2)
-        e_px = ((features - xy_star) * pixel_scale).ravel()
-        status = stop.step(error_norm=float(diag[0]), pixel_error_norm=float(np.sqrt(e_px @ e_px)),
-                           all_visible=bool(visible.min() > 0.5), all_in_front=bool(depths.min() > 0))
-        if status is Status.RUNNING:
-            return EventStatus.Succeeded()
-        return EventStatus.ReachedTermination(system.diagram, stop.message)
-
-    simulator.set_monitor(monitor)
-    simulator.Initialize()
-    simulator.AdvanceTo((stop.max_steps + 1) * system.period)
-    return Simulation(system.logger.records(logger_context), stop, system)
+# kept here for the free-flying API; shared with the robot diagram
+from drake_vs.simulation import Simulation, make_stop_rule, simulate  # noqa: E402,F401

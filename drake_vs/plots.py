@@ -112,6 +112,15 @@ def plot_camera_trajectory(log: dict, target_W: np.ndarray, path: str, goal_posi
     _save(fig, path)
 
 
+def plot_joints(log: dict, path: str) -> str:
+    """Joint positions (top) and velocities (bottom) over time."""
+    nq = sum(1 for k in log if k.startswith("q") and k[1:].isdigit())
+    _pair_of_axes(log, [[f"q{i}" for i in range(nq)], [f"qdot{i}" for i in range(nq)]],
+                  ["Joint positions", "Joint velocities"], ["rad", "rad/s"], path,
+                  legend_kw=dict(ncol=3, fontsize=7))
+    return path
+
+
 def write_plots(out_dir: str, log: dict, camera: CameraIntrinsics, goal_uv: np.ndarray,
                 target_W: np.ndarray, goal_position=None) -> list[str]:
     paths = [os.path.join(out_dir, f) for f in PLOT_FILES]

@@ -40,10 +40,27 @@ def log_table(records: dict[str, np.ndarray], camera: CameraIntrinsics, desired_
     for i in range(n):
         cols[f"u{i}"] = uv[:, 2 * i]
         cols[f"v{i}"] = uv[:, 2 * i + 1]
+    true_depths = records.get("true_depths", records["depths"])
     for i in range(n):
-        cols[f"depth{i}"] = records["depths"][:, i]
+        cols[f"depth{i}"] = true_depths[:, i]
+    if "true_depths" in records:                       # robot: the depth image's reading
+        for i in range(n):
+            cols[f"depth_measured{i}"] = records["depths"][:, i]
     for i in range(n):
         cols[f"depth_used{i}"] = diag[:, names.index(f"depth_used{i}")]
+    if "true_features" in records:                     # robot: analytic projection (ground truth)
+        uv_true = camera.unnormalize(records["true_features"].reshape(N, n, 2)).reshape(N, 2 * n)
+        for i in range(n):
+            cols[f"u_true{i}"] = uv_true[:, 2 * i]
+            cols[f"v_true{i}"] = uv_true[:, 2 * i + 1]
+    if "capture_time" in records:
+        cols["capture_time"] = records["capture_time"][:, 0]
+    if "q" in records:
+        nq = records["q"].shape[1] // 2
+        for i in range(nq):
+            cols[f"q{i}"] = records["q"][:, i]
+        for i in range(nq):
+            cols[f"qdot{i}"] = records["q"][:, nq + i]
     for i in range(n):
         cols[f"visible{i}"] = records["visible"][:, i]
     for c in ("condition_number", "gain", "saturation_scale", "valid"):
@@ -79,6 +96,15 @@ def summarize(header: list[str], rows: np.ndarray, *, status: str, message: str,
               steps_to_threshold: int | None, period: float, extra: dict | None = None) -> dict:
     col = {h: rows[:, i] for i, h in enumerate(header)}
     n = sum(1 for h in header if h.startswith("depth") and h[5:].isdigit())
+    if "u_true0" in col and len(rows):
+        det = np.column_stack([col[f"{a}{i}"] for i in range(n) for a in ("u", "v")]).reshape(-1, n, 2)
+        tru = np.column_stack([col[f"{a}_true{i}"] for i in range(n) for a in ("u", "v")]).reshape(-1, n, 2)
+        err = np.linalg.norm(det - tru, axis=2)
+        ok = np.isfinite(err)
+        extra = dict(extra or {})
+        extra["detection_error_mean_px"] = _num(err[ok].mean()) if ok.any() else None
+        extra["detection_error_max_px"] = _num(err[ok].max()) if ok.any() else None
+        extra["detected_steps"] = int(np.all(ok, axis=1).sum())
     depth = np.column_stack([col[f"depth{i}"] for i in range(n)]) if len(rows) else np.zeros((0, n))
     position = np.column_stack([col["X_WC_x"], col["X_WC_y"], col["X_WC_z"]])
     cond = col["condition_number"]

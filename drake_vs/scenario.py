@@ -66,7 +66,8 @@ class Initial:
 
 @dataclasses.dataclass
 class Goal:
-    """Goal: exactly one of cdMo (desired pose of the object in the camera) or pixels.
+    """Goal: exactly one of cdMo (desired pose of the object in the camera), pixels,
+    or (robot) q, the joint positions whose camera view of the target is the goal.
 
     ``pixels`` lists the desired (u, v) of each target point, in order.  With
     pixels, ``depth`` (m) gives Z* where the servo settings need it (desired or
@@ -75,6 +76,7 @@ class Goal:
     cdMo: typing.Optional[Pose] = None
     pixels: typing.Optional[list[list[float]]] = None
     depth: typing.Optional[float] = None
+    q: typing.Optional[list[float]] = None     # robot: the goal view is taught at these joints
 
 
 @dataclasses.dataclass
@@ -130,13 +132,16 @@ class Stop:
     the pixel error norm ||s - s*|| in px is at most ``pixel_error_threshold``;
     with ``stop_at_threshold`` the run ends there.  It has diverged when a
     feature leaves the image or goes behind the camera, or the error norm
-    exceeds ``divergence_factor`` times its initial value.
+    exceeds ``divergence_factor`` times its initial value.  With a robot a lost
+    tag is tolerated for ``lost_timeout`` seconds (default 1 s): never seen by
+    then is ``target_not_detected``, lost for longer mid-run is ``target_lost``.
     """
     max_steps: int = 300
     error_threshold: typing.Optional[float] = None
     pixel_error_threshold: typing.Optional[float] = None
     stop_at_threshold: bool = True
     divergence_factor: float = 10.0
+    lost_timeout: typing.Optional[float] = None    # robot: s without detection before the run ends (default 1)
 
 
 @dataclasses.dataclass
@@ -356,8 +361,14 @@ def validate(sc: Scenario) -> None:
                  "initial: give exactly one of cMo or X_WC")
         _check_pose(sc.initial.cMo or sc.initial.X_WC, "initial.cMo" if sc.initial.cMo else "initial.X_WC")
     g = sc.goal
-    _require((g.cdMo is None) != (g.pixels is None), "goal: give exactly one of cdMo or pixels")
-    if g.cdMo is not None:
+    _require(g.q is None or sc.is_robot, "goal.q: joint positions need a robot")
+    _require(sum(x is not None for x in (g.cdMo, g.pixels, g.q)) == 1,
+             "goal: give exactly one of cdMo, pixels" + (" or q" if sc.is_robot else ""))
+    if g.q is not None:
+        _require(len(g.q) == 6, f"goal.q: expected 6 joint positions, got {len(g.q)}")
+    if g.q is not None:
+        _require(g.depth is None, "goal.depth: only used with goal.pixels")
+    elif g.cdMo is not None:
         _check_pose(g.cdMo, "goal.cdMo")
         _require(g.depth is None, "goal.depth: only used with goal.pixels (cdMo gives the depths)")
     else:

@@ -25,6 +25,10 @@ def make_camera(sc: Scenario) -> CameraIntrinsics:
 
 
 def target_points_O(sc: Scenario) -> np.ndarray:
+    """Target points (n, 3) in the object frame O, m: the scenario's points or the tag's corners."""
+    if sc.target.tag is not None:
+        from drake_vs.tag import tag_corners_O
+        return tag_corners_O(sc.target.tag.size)
     return np.asarray(sc.target.points, dtype=float).reshape(-1, 3)
 
 
@@ -34,16 +38,31 @@ def target_points_W(sc: Scenario) -> np.ndarray:
 
 
 def initial_X_WC(sc: Scenario) -> RigidTransform:
+    """Initial camera pose of a free-flying scenario (a robot's comes from its joints)."""
+    if sc.is_robot:
+        raise ValueError("a robot scenario's initial camera pose follows from initial.q")
     if sc.initial.X_WC is not None:
         return make_pose(sc.initial.X_WC)
     return make_pose(sc.target.X_WO) @ make_pose(sc.initial.cMo).inverse()
 
 
 def desired_X_WC(sc: Scenario) -> RigidTransform | None:
-    """The goal camera pose in the world, when the goal is a pose (else None)."""
+    """The goal camera pose in the world, when the goal is a pose or joints (else None)."""
+    if sc.goal.q is not None:
+        return camera_pose_at(sc.goal.q)
     if sc.goal.cdMo is None:
         return None
     return make_pose(sc.target.X_WO) @ make_pose(sc.goal.cdMo).inverse()
+
+
+def camera_pose_at(q) -> RigidTransform:
+    """True X_WC of the robot's camera at joint positions ``q`` (forward kinematics)."""
+    from drake_vs import robot_model
+    from drake_vs.eye_in_hand import MakeControlPlant
+    plant = MakeControlPlant()
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, np.asarray(q, dtype=float))
+    return plant.GetFrameByName(robot_model.CAMERA_FRAME).CalcPoseInWorld(ctx)
 
 
 def project_from(sc: Scenario, X_WC: RigidTransform):
@@ -54,7 +73,7 @@ def project_from(sc: Scenario, X_WC: RigidTransform):
 
 def desired_features(sc: Scenario) -> tuple[np.ndarray, np.ndarray | None]:
     """(xy* (n, 2) normalised, Z* (n,) or None)."""
-    if sc.goal.cdMo is not None:
+    if sc.goal.cdMo is not None or sc.goal.q is not None:
         proj = project_from(sc, desired_X_WC(sc))
         return proj.xy, proj.depth
     xy = make_camera(sc).normalize(np.asarray(sc.goal.pixels, dtype=float))
@@ -89,22 +108,24 @@ def check_geometry(sc: Scenario) -> None:
         make_camera(sc)
     except ValueError as ex:
         raise ScenarioError(f"camera: {ex}") from None
-    where = "initial.X_WC" if sc.initial.X_WC is not None else "initial.cMo"
-    start = project_from(sc, initial_X_WC(sc))
-    behind = np.flatnonzero(~start.in_front)
-    if behind.size:
-        raise ScenarioError(f"{where}: target points {behind.tolist()} are behind the camera "
-                            f"at the start (depths {np.round(start.depth[behind], 3).tolist()} m)")
-    outside = np.flatnonzero(~start.visible)
-    if outside.size:
-        raise ScenarioError(f"{where}: target points {outside.tolist()} are outside the image at "
-                            f"the start (pixels {np.round(start.uv[outside], 1).tolist()})")
-    if sc.goal.cdMo is not None:
+    if not sc.is_robot:      # with a robot an unseen start is a run outcome, not a bad file
+        where = "initial.X_WC" if sc.initial.X_WC is not None else "initial.cMo"
+        start = project_from(sc, initial_X_WC(sc))
+        behind = np.flatnonzero(~start.in_front)
+        if behind.size:
+            raise ScenarioError(f"{where}: target points {behind.tolist()} are behind the camera "
+                                f"at the start (depths {np.round(start.depth[behind], 3).tolist()} m)")
+        outside = np.flatnonzero(~start.visible)
+        if outside.size:
+            raise ScenarioError(f"{where}: target points {outside.tolist()} are outside the image at "
+                                f"the start (pixels {np.round(start.uv[outside], 1).tolist()})")
+    if sc.goal.cdMo is not None or sc.goal.q is not None:
+        key = "goal.cdMo" if sc.goal.cdMo is not None else "goal.q"
         goal = project_from(sc, desired_X_WC(sc))
         if not np.all(goal.in_front):
-            raise ScenarioError("goal.cdMo: target points are behind the camera at the goal")
+            raise ScenarioError(f"{key}: target points are behind the camera at the goal")
         if not np.all(goal.visible):
-            raise ScenarioError("goal.cdMo: target points are outside the image at the goal")
+            raise ScenarioError(f"{key}: target points are outside the image at the goal")
     else:
         inside = make_camera(sc).in_image(np.asarray(sc.goal.pixels, dtype=float))
         if not np.all(inside):

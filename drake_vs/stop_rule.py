@@ -13,6 +13,8 @@ class Status(str, enum.Enum):
     FEATURE_LEFT_IMAGE = "feature_left_image"
     BEHIND_CAMERA = "behind_camera"
     ERROR_DIVERGED = "error_diverged"
+    TARGET_NOT_DETECTED = "target_not_detected"   # robot: never detected within lost_timeout
+    TARGET_LOST = "target_lost"                   # robot: lost for longer than lost_timeout
 
     @property
     def failed(self) -> bool:
@@ -20,7 +22,8 @@ class Status(str, enum.Enum):
 
     @property
     def diverged(self) -> bool:
-        return self in (Status.FEATURE_LEFT_IMAGE, Status.BEHIND_CAMERA, Status.ERROR_DIVERGED)
+        return self in (Status.FEATURE_LEFT_IMAGE, Status.BEHIND_CAMERA, Status.ERROR_DIVERGED,
+                        Status.TARGET_LOST)
 
 
 @dataclasses.dataclass
@@ -32,6 +35,10 @@ class StopRule:
     pixel_error_threshold: float | None = None
     stop_at_threshold: bool = True
     divergence_factor: float = 10.0
+    #: None: a lost feature ends the run.  Else (robot): losing the features is
+    #: tolerated for this long (s), counted in servo steps of ``period`` s.
+    lost_timeout: float | None = None
+    period: float = 1.0
 
     # progress, updated by :meth:`step`
     steps: int = 0
@@ -39,6 +46,8 @@ class StopRule:
     steps_to_threshold: int | None = None
     status: Status = Status.RUNNING
     message: str = ""
+    lost_steps: int = 0           # consecutive steps without the features
+    seen: bool = False
 
     def reached_threshold(self, error_norm: float, pixel_error_norm: float) -> bool:
         return ((self.error_threshold is not None and error_norm <= self.error_threshold)
@@ -50,7 +59,22 @@ class StopRule:
         """Account for one servo step (row k = self.steps); return the status after it."""
         k = self.steps
         self.steps += 1
-        if k == 0:
+        if self.lost_timeout is not None:
+            if not all_visible:
+                self.lost_steps += 1
+                lost_for = self.lost_steps * self.period
+                if lost_for > self.lost_timeout + 1e-9:
+                    if not self.seen:
+                        return self._end(Status.TARGET_NOT_DETECTED,
+                                         f"target not detected in the first {lost_for:.3g} s")
+                    return self._end(Status.TARGET_LOST,
+                                     f"target lost for {lost_for:.3g} s at step {k}")
+                return self._end_of_run(k, False) if self.steps >= self.max_steps else Status.RUNNING
+            self.lost_steps = 0
+            if not self.seen:
+                self.seen = True
+                self.initial_error = error_norm
+        elif k == 0:
             self.initial_error = error_norm
         if not all_in_front:
             return self._end(Status.BEHIND_CAMERA, f"a target point went behind the camera at step {k}")
@@ -66,12 +90,18 @@ class StopRule:
         if at_threshold and self.stop_at_threshold:
             return self._end(Status.CONVERGED, f"converged at step {k}")
         if self.steps >= self.max_steps:
-            if at_threshold:
-                return self._end(Status.CONVERGED, f"converged; ran all {self.max_steps} steps")
-            return self._end(Status.NOT_CONVERGED,
-                             f"not converged after {self.max_steps} steps "
-                             f"(error norm {error_norm:.3g}, pixel error {pixel_error_norm:.3g} px)")
+            return self._end_of_run(k, at_threshold, error_norm, pixel_error_norm)
         return Status.RUNNING
+
+    def _end_of_run(self, k: int, at_threshold: bool, error_norm: float = math.nan,
+                    pixel_error_norm: float = math.nan) -> Status:
+        if at_threshold:
+            return self._end(Status.CONVERGED, f"converged; ran all {self.max_steps} steps")
+        if not self.seen and self.lost_timeout is not None:
+            return self._end(Status.TARGET_NOT_DETECTED, "target never detected")
+        return self._end(Status.NOT_CONVERGED,
+                         f"not converged after {self.max_steps} steps "
+                         f"(error norm {error_norm:.3g}, pixel error {pixel_error_norm:.3g} px)")
 
     def _end(self, status: Status, message: str) -> Status:
         self.status = status

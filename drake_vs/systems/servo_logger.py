@@ -6,7 +6,7 @@ from pydrake.systems.framework import LeafSystem
 
 
 class ServoLogger(LeafSystem):
-    """Periodic sink: at every t_k = k * period (k = 0, 1, ...) it records each input.
+    """Periodic sink: at every t_k = offset + k * period (k = 0, 1, ...) it records each input.
 
     Drake publishes at t_k before the discrete updates at t_k, so a row holds the
     state a servo step saw and the command it issued; the first row (t = 0) is
@@ -14,13 +14,13 @@ class ServoLogger(LeafSystem):
     context (as Drake's ``VectorLogSink`` does); read them with :meth:`records`.
     """
 
-    def __init__(self, period: float, inputs: dict[str, int]):
+    def __init__(self, period: float, inputs: dict[str, int], offset: float = 0.0):
         super().__init__()
         if not period > 0:
             raise ValueError(f"period must be positive, got {period}")
         self._ports = {name: self.DeclareVectorInputPort(name, size) for name, size in inputs.items()}
         self._log = self.DeclareAbstractState(_new_log())
-        self.DeclarePeriodicPublishEvent(period, 0.0, self._Record)
+        self.DeclarePeriodicPublishEvent(period, offset, self._Record)
 
     def _Record(self, context):
         log = context.get_abstract_state(int(self._log)).get_value()

@@ -1,0 +1,184 @@
+"""AprilTag corner detector as a Drake system (camera images in, corner pixels and depths out)."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
+
+from drake_vs.detection import Detection, detect_tag_corners, sample_depth
+
+
+@dataclasses.dataclass(frozen=True)
+class _Stamped:
+    """A cached result and the ``image_time`` of the frame it was computed from."""
+
+    stamp: float | None
+    value: object
+
+
+class TagDetector(LeafSystem):
+    """Detects one tag36h11 marker in a camera image and reports its four corners.
+
+    Inputs:
+
+    * ``color_image`` (abstract ``ImageRgba8U``, ``width`` x ``height``): e.g. an
+      RgbdSensor / RgbdSensorAsync ``color_image`` port.
+    * ``depth_image`` (abstract ``ImageDepth32F``, metres, Z along the optical axis):
+      optional -- unconnected means ``corner_depths`` is NaN.
+    * ``image_time`` (vector, 1): capture time (s) of the images, e.g.
+      RgbdSensorAsync's ``image_time``; NaN before the first frame, which the
+      detector then treats as "no image".  Optional: unconnected (a synchronous
+      RgbdSensor renders at the context time) means the capture time is the
+      context time.
+
+    Outputs (pixel coordinates in OpenCV's convention, the centre of the top-left
+    pixel at (0, 0), as :class:`drake_vs.camera.CameraIntrinsics`; corner order
+    that of ``cv2.aruco`` and :func:`drake_vs.tag.tag_corners_O`: top-left,
+    top-right, bottom-right, bottom-left of the upright marker, whose frame O has
+    x right, y up, z out of the face):
+
+    * ``corners`` (8): (u0, v0, ..., u3, v3) px; all NaN when not detected.
+    * ``corner_valid`` (4): 1.0 for a detected corner at least 2 px inside the
+      image, else 0.0.
+    * ``corner_depths`` (4): depth Z (m) of each corner in the camera frame, from
+      :func:`drake_vs.detection.sample_depth`; NaN when not detected, no depth
+      image, or no depth return near the corner.
+    * ``capture_time`` (1): capture time (s) of the image these outputs describe;
+      NaN only before the first image.  It stays the image's time when the tag is
+      not found, so a consumer can tell "looked, not seen" from "no image yet".
+    * ``detected`` (1): 1.0 when tag ``tag_id`` was decoded in this image, else 0.0.
+
+    There is no memory: a frame without the tag gives ``detected = 0`` and NaN
+    corners, never the previous frame's corners.  Detection runs once per new
+    image: it is a cache entry depending only on ``color_image`` and
+    ``image_time`` (depths additionally on ``depth_image``), so evaluating the
+    outputs repeatedly, or at times between frames, does not re-detect.  When
+    ``image_time`` is connected it also identifies the frame: RgbdSensorAsync's
+    state changes at capture times too (which invalidates the cache although the
+    output image is unchanged), and a recomputation with an unchanged, finite
+    ``image_time`` reuses the stored result.  Consequently a new image must come
+    with a new ``image_time`` (as it does from RgbdSensorAsync).
+    Corner refinement: :func:`drake_vs.detection.detect_tag_corners` (``refine``).
+    """
+
+    def __init__(self, tag_id: int, width: int, height: int, refine: bool = True):
+        super().__init__()
+        if int(width) != width or int(height) != height or width <= 0 or height <= 0:
+            raise ValueError(f"image size must be positive whole pixels, got {width}x{height}")
+        self._tag_id = int(tag_id)
+        self._width, self._height = int(width), int(height)
+        self._refine = refine
+        self._color = self.DeclareAbstractInputPort(
+            "color_image", AbstractValue.Make(ImageRgba8U(self._width, self._height)))
+        self._depth = self.DeclareAbstractInputPort(
+            "depth_image", AbstractValue.Make(ImageDepth32F(self._width, self._height)))
+        self._time = self.DeclareVectorInputPort("image_time", 1)
+
+        def ticket(port):
+            return self.input_port_ticket(port.get_index())
+
+        new_object = AbstractValue.Make(object()).Clone
+        self._detection = self.DeclareCacheEntry(
+            "detection", ValueProducer(allocate=new_object, calc=self._CalcDetection),
+            {ticket(self._color), ticket(self._time)})
+        self._depths = self.DeclareCacheEntry(
+            "corner_depths", ValueProducer(allocate=new_object, calc=self._CalcDepthsCache),
+            {self._detection.ticket(), ticket(self._depth)})
+        det = {self._detection.ticket()}
+        self.DeclareVectorOutputPort("corners", 8, self._CalcCorners, det)
+        self.DeclareVectorOutputPort("corner_valid", 4, self._CalcValid, det)
+        self.DeclareVectorOutputPort("corner_depths", 4, self._CalcDepths, {self._depths.ticket()})
+        self.DeclareVectorOutputPort("capture_time", 1, self._CalcCaptureTime,
+                                     {ticket(self._time), self.time_ticket()})
+        self.DeclareVectorOutputPort("detected", 1, self._CalcDetected, det)
+        #: How many times detection actually ran, over all contexts (diagnostics, tests).
+        self.num_detections_run = 0
+
+    # --- accessors ----------------------------------------------------------
+    @property
+    def tag_id(self) -> int:
+        return self._tag_id
+
+    def get_color_image_input_port(self):
+        return self._color
+
+    def get_depth_image_input_port(self):
+        return self._depth
+
+    def get_image_time_input_port(self):
+        return self._time
+
+    def detection(self, context) -> Detection:
+        """The (cached) :class:`drake_vs.detection.Detection` for this context's image."""
+        return self._detection.Eval(context).value
+
+    # --- calculations -------------------------------------------------------
+    def _image_time(self, context) -> float:
+        if not self._time.HasValue(context):
+            return float(context.get_time())
+        return float(self._time.Eval(context)[0])
+
+    def _frame_stamp(self, context):
+        """``image_time`` when connected and finite (identifies the frame), else None."""
+        if not self._time.HasValue(context):
+            return None
+        t = float(self._time.Eval(context)[0])
+        return None if math.isnan(t) else t
+
+    @staticmethod
+    def _reuse(value, stamp) -> bool:
+        prev = value.get_value()
+        return stamp is not None and isinstance(prev, _Stamped) and prev.stamp == stamp
+
+    def _CalcDetection(self, context, value):
+        stamp = self._frame_stamp(context)
+        if self._reuse(value, stamp):
+            return                        # same frame: keep the stored detection
+        det = Detection.not_found(self._tag_id)
+        if self._time.HasValue(context) and stamp is None:
+            value.set_value(_Stamped(None, det))   # no frame captured yet
+            return
+        image = self._color.Eval(context)
+        if image.width() == 0 or image.height() == 0:
+            value.set_value(_Stamped(stamp, det))
+            return
+        if (image.width(), image.height()) != (self._width, self._height):
+            raise ValueError(f"TagDetector expects {self._width}x{self._height} images, got "
+                             f"{image.width()}x{image.height()}")
+        self.num_detections_run += 1
+        value.set_value(_Stamped(stamp, detect_tag_corners(image.data, self._tag_id,
+                                                           refine=self._refine)))
+
+    def _CalcDepthsCache(self, context, value):
+        det_stamped = self._detection.Eval(context)
+        if self._reuse(value, det_stamped.stamp):
+            return
+        det = det_stamped.value
+        depths = np.full(4, np.nan)
+        if det.found and self._depth.HasValue(context):
+            image = self._depth.Eval(context)
+            if image.width() > 0 and image.height() > 0:
+                depths = sample_depth(image.data, det.corners)
+        value.set_value(_Stamped(det_stamped.stamp, depths))
+
+    def _CalcCorners(self, context, output: BasicVector):
+        output.SetFromVector(self.detection(context).corners.reshape(-1))
+
+    def _CalcValid(self, context, output: BasicVector):
+        output.SetFromVector(self.detection(context).valid.astype(float))
+
+    def _CalcDepths(self, context, output: BasicVector):
+        output.SetFromVector(self._depths.Eval(context).value)
+
+    def _CalcCaptureTime(self, context, output: BasicVector):
+        output.SetFromVector([self._image_time(context)])
+
+    def _CalcDetected(self, context, output: BasicVector):
+        output.SetFromVector([1.0 if self.detection(context).found else 0.0])
+
+
+__all__ = ["TagDetector"]
