@@ -99,25 +99,25 @@ class Detection:
 def to_gray(image) -> np.ndarray:
     """uint8 grey image from grey (H, W) / (H, W, 1), RGB (H, W, 3) or RGBA (H, W, 4) input.
 
-    Colour input is read as RGB(A) (Drake's order, not OpenCV's BGR).
+    Colour input is read as RGB(A) (Drake's order, not OpenCV's BGR).  Float input
+    is taken as [0, 1] if its maximum is <= 1, else as [0, 255].
     """
     img = np.asarray(image)
     if img.ndim == 3 and img.shape[2] == 1:
         img = img[:, :, 0]
-    if img.ndim == 3:
-        if img.shape[2] == 4:
-            img = cv2.cvtColor(np.ascontiguousarray(img), cv2.COLOR_RGBA2GRAY)
-        elif img.shape[2] == 3:
-            img = cv2.cvtColor(np.ascontiguousarray(img), cv2.COLOR_RGB2GRAY)
-        else:
-            raise ValueError(f"image must have 1, 3 or 4 channels, got shape {img.shape}")
-    elif img.ndim != 2:
-        raise ValueError(f"image must be (H, W) or (H, W, C), got shape {img.shape}")
+    if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] not in (3, 4)):
+        raise ValueError(f"image must be (H, W), (H, W, 1), (H, W, 3) or (H, W, 4); got {img.shape}")
     if img.dtype != np.uint8:
         if np.issubdtype(img.dtype, np.floating):
-            img = np.clip(np.nan_to_num(img) * (255.0 if img.max(initial=0) <= 1.0 else 1.0), 0, 255)
-        img = img.astype(np.uint8)
-    return np.ascontiguousarray(img)
+            img = np.nan_to_num(img.astype(float))
+            img = img * (255.0 if img.size and img.max() <= 1.0 else 1.0)
+        img = np.clip(img, 0, 255).astype(np.uint8)
+    img = np.ascontiguousarray(img)
+    if img.ndim == 3 and img.size == 0:
+        return np.zeros(img.shape[:2], np.uint8)
+    if img.ndim == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_RGBA2GRAY if img.shape[2] == 4 else cv2.COLOR_RGB2GRAY)
+    return img
 
 
 _DETECTORS: dict = {}

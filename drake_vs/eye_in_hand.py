@@ -1,7 +1,7 @@
 """The eye-in-hand robot diagram: a 1 kHz arm, a 30 Hz RGB-D camera on its flange,
 AprilTag detection, IBVS at the camera rate, and the 1 kHz joint loop.
 
-    RgbdSensorAsync ─color, depth, image_time─> TagDetector ─corners─> PixelsToFeatures
+    RgbdSensor ─> FrameCapture ─color, depth, image_time─> TagDetector ─corners─> PixelsToFeatures
         (30 Hz: capture at offset + k/fps,                                 │ features, depths, visible
          output output_delay later)                                        v
                                                           IbvsController (sampled at the camera
@@ -29,7 +29,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer, Multiplexer, ZeroOrderHold
-from pydrake.systems.sensors import RgbdSensorAsync
+from pydrake.systems.sensors import RgbdSensor
 
 from drake_vs import robot_model, setup
 from drake_vs.camera import CameraIntrinsics
@@ -37,6 +37,7 @@ from drake_vs.ibvs import PointIbvs
 from drake_vs.scenario import Scenario, Sensor
 from drake_vs.systems import IbvsController, PointFeatureProjector, ServoLogger
 from drake_vs.systems.feature_adapter import PixelsToFeatures
+from drake_vs.systems.frame_capture import FrameCapture
 from drake_vs.systems.robot_loop import (CommandTimeout, HandEyeTransform, JointVelocityIntegrator,
                                          JointVelocityResolver)
 from drake_vs.systems.robot_state import FramePose, GravityCompensation
@@ -52,7 +53,7 @@ class EyeInHandDiagram:
     plant: MultibodyPlant
     control_plant: MultibodyPlant     # the arm alone: Jacobians, kinematics, gravity
     arm: object                       # ModelInstanceIndex
-    sensor: RgbdSensorAsync
+    sensor: FrameCapture
     detector: TagDetector
     controller: IbvsController
     safety: CommandTimeout
@@ -83,17 +84,20 @@ def MakeControlPlant() -> MultibodyPlant:
 
 
 def _add_camera(builder, scene_graph, plant, arm, camera: CameraIntrinsics, sensor: Sensor):
+    """RgbdSensor on the camera frame (renders on demand) + FrameCapture (30 Hz, delays)."""
     scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
-    body = plant.GetFrameByName(robot_model.CAMERA_FRAME, arm).body()
-    X_BC = plant.GetFrameByName(robot_model.CAMERA_FRAME, arm).GetFixedPoseInBodyFrame()
+    frame = plant.GetFrameByName(robot_model.CAMERA_FRAME, arm)
     core = RenderCameraCore(RENDERER, camera.to_camera_info(), ClippingRange(0.01, 10.0), RigidTransform())
-    rgbd = RgbdSensorAsync(scene_graph, plant.GetBodyFrameIdOrThrow(body.index()), X_BC,
-                           sensor.fps, sensor.capture_offset, sensor.output_delay,
-                           ColorRenderCamera(core, False), DepthRenderCamera(core, DepthRange(0.01, 10.0)),
-                           False)
-    rgbd = builder.AddNamedSystem("rgbd_sensor", rgbd)
-    builder.Connect(scene_graph.get_query_output_port(), rgbd.get_input_port())
-    return rgbd
+    rgbd = builder.AddNamedSystem("rgbd_sensor", RgbdSensor(
+        plant.GetBodyFrameIdOrThrow(frame.body().index()), frame.GetFixedPoseInBodyFrame(),
+        ColorRenderCamera(core, False), DepthRenderCamera(core, DepthRange(0.01, 10.0))))
+    builder.Connect(scene_graph.get_query_output_port(), rgbd.query_object_input_port())
+    capture = builder.AddNamedSystem("frame_capture", FrameCapture(
+        width=camera.width, height=camera.height, fps=sensor.fps,
+        capture_offset=sensor.capture_offset, output_delay=sensor.output_delay))
+    builder.Connect(rgbd.color_image_output_port(), capture.GetInputPort("color_image"))
+    builder.Connect(rgbd.depth_image_32F_output_port(), capture.GetInputPort("depth_image"))
+    return capture
 
 
 def _add_joint_controller(builder, sc: Scenario, plant, control_plant, arm):
@@ -142,9 +146,8 @@ def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsControll
 
     rgbd = _add_camera(builder, scene_graph, plant, arm, camera, sensor)
     detector = builder.AddNamedSystem("tag_detector", TagDetector(sc.target.tag.id, camera.width, camera.height))
-    builder.Connect(rgbd.color_image_output_port(), detector.GetInputPort("color_image"))
-    builder.Connect(rgbd.depth_image_32F_output_port(), detector.GetInputPort("depth_image"))
-    builder.Connect(rgbd.image_time_output_port(), detector.GetInputPort("image_time"))
+    for name in ("color_image", "depth_image", "image_time"):
+        builder.Connect(rgbd.GetOutputPort(name), detector.GetInputPort(name))
     adapter = builder.AddNamedSystem("pixels_to_features", PixelsToFeatures(camera, n))
     for name in ("corners", "corner_valid", "corner_depths"):
         builder.Connect(detector.GetOutputPort(name), adapter.GetInputPort(name))

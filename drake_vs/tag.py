@@ -32,7 +32,9 @@ minified (mipmapped) to a sharp ramp and aliases: with 32 px per cell the mean
 corner error of fronto-parallel tags went from 0.02 to 0.12 px.
 
 The model is a single textured quad (OBJ + MTL with ``map_Kd``) lying in the
-plane z = 0 of O; an SDFormat wrapper makes it loadable with ``Parser``.  Files
+plane z = 0 of O; an SDFormat wrapper makes it loadable with ``Parser``.  It has
+no thickness and RenderEngineVtk does not cull back faces: seen from behind
+(from z < 0) it shows the texture mirrored, which does not decode as the tag.  Files
 are generated deterministically (same arguments -> same bytes) and written
 atomically, so concurrent processes may share one cache folder.
 """

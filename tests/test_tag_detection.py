@@ -240,11 +240,16 @@ def test_detector_system_fixed_inputs(renders):
     np.testing.assert_allclose(out["corners"].reshape(4, 2), uv, atol=0.2)
     np.testing.assert_array_equal(out["corner_valid"], np.ones(4))
     np.testing.assert_allclose(out["corner_depths"], z, atol=1e-3)
-    # Detection is cached: more evaluations (and later times) do not re-detect.
+    # Detection is cached: more evaluations (and later times) do not re-detect ...
     _outputs(sys_, ctx)
     ctx.SetTime(1.0)
     _outputs(sys_, ctx)
     assert sys_.num_detections_run == 1
+    # ... nor does an identical image with a new capture time (whose time is reported).
+    sys_.get_image_time_input_port().FixValue(ctx, [0.3])
+    out = _outputs(sys_, ctx)
+    assert sys_.num_detections_run == 1 and out["capture_time"][0] == 0.3
+    assert out["detected"][0] == 1.0
 
     # A new frame without the tag: explicit "not detected", never the old corners.
     blank = np.full((H, W, 4), 200, np.uint8)
@@ -273,13 +278,16 @@ def test_detector_system_fixed_inputs(renders):
 
 
 def test_detector_system_with_async_sensor(tmp_path):
-    """Anchored tag (plant route) seen by RgbdSensorAsync at 10 fps, 50 ms output delay."""
-    X = X_CO(*POSES[4])
-    uv, z = truth(X)
+    """A floating tag falling slowly (g = 0.5 m/s^2, toward the camera) seen by RgbdSensorAsync
+    at 10 fps with a 50 ms output delay: one detection per frame, and the outputs describe
+    the tag at the frame's capture time."""
+    g = 0.5
+    X0 = X_CO(*POSES[4])
     builder = DiagramBuilder()
     plant, sg = AddMultibodyPlantSceneGraph(builder, 0.001)
+    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -g])
     sg.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams()))
-    add_tag(plant, None, X, SIZE, TAG_ID, "tag", cache_dir=str(tmp_path))
+    add_tag(plant, None, X0, SIZE, TAG_ID, "tag", floating=True, cache_dir=str(tmp_path))
     plant.Finalize()
     color, depth = _cameras()
     sensor = builder.AddSystem(RgbdSensorAsync(sg, sg.world_frame_id(), RigidTransform(), 10.0,
@@ -290,7 +298,7 @@ def test_detector_system_with_async_sensor(tmp_path):
     builder.Connect(sensor.GetOutputPort("depth_image_32f"), det.get_depth_image_input_port())
     builder.Connect(sensor.GetOutputPort("image_time"), det.get_image_time_input_port())
     logs = {}
-    for name, n in [("corners", 8), ("detected", 1), ("capture_time", 1), ("corner_depths", 4)]:
+    for name, n in [("detected", 1), ("capture_time", 1)]:
         logs[name] = builder.AddSystem(VectorLogSink(n, 0.02))
         builder.Connect(det.GetOutputPort(name), logs[name].get_input_port())
     diagram = builder.Build()
@@ -304,9 +312,14 @@ def test_detector_system_with_async_sensor(tmp_path):
     sim.AdvanceTo(0.26)
     # Frames captured at 0.0, 0.1, 0.2 are out at 0.05, 0.15, 0.25: one detection each.
     assert det.num_detections_run == 3
-    assert det.GetOutputPort("capture_time").Eval(det_ctx)[0] == pytest.approx(0.2)
+    t_c = det.GetOutputPort("capture_time").Eval(det_ctx)[0]
+    assert t_c == pytest.approx(0.2)
+    X_c = RigidTransform(X0.rotation(), X0.translation() - [0.0, 0.0, 0.5 * g * t_c ** 2])
+    uv, z = truth(X_c)
     corners = det.GetOutputPort("corners").Eval(det_ctx).reshape(4, 2)
-    np.testing.assert_allclose(corners, uv, atol=0.2)
+    np.testing.assert_allclose(corners, uv, atol=0.2)          # the tag as captured at 0.2 s
+    assert np.abs(corners - truth(RigidTransform(
+        X0.rotation(), X0.translation() - [0.0, 0.0, 0.5 * g * 0.26 ** 2]))[0]).max() > 0.5
     np.testing.assert_allclose(det.GetOutputPort("corner_depths").Eval(det_ctx), z, atol=1e-3)
     t = logs["detected"].FindLog(ctx).sample_times()
     detected = logs["detected"].FindLog(ctx).data()[0]

@@ -75,11 +75,13 @@ class HandEyeTransform(LeafSystem):
     def __init__(self, X_EC_estimated: RigidTransform):
         super().__init__()
         self._X_EC = RigidTransform(X_EC_estimated)
+        # the map is linear: its 6x6 matrix (the adjoint of X_EC), column by column
+        self._Ad = np.column_stack([camera_to_flange_twist(self._X_EC, e) for e in np.eye(6)])
         self._in = self.DeclareVectorInputPort("camera_twist", 6)
         self.DeclareVectorOutputPort("flange_twist", 6, self._Calc)
 
     def _Calc(self, context, output):
-        output.SetFromVector(camera_to_flange_twist(self._X_EC, self._in.Eval(context)))
+        output.SetFromVector(self._Ad @ self._in.Eval(context))
 
 
 class JointVelocityResolver(LeafSystem):
@@ -106,9 +108,11 @@ class JointVelocityResolver(LeafSystem):
         self._plant_context = plant.CreateDefaultContext()
         self._E = plant.GetFrameByName(frame_E_name)
         self._method = method
-        self._mu2 = damping * damping
+        self._damping_I = damping * damping * np.eye(6)
         n = plant.num_positions()
         self._n = n
+        self._zero3 = np.zeros(3)
+        self._zero_n = np.zeros(n)
         self._twist = self.DeclareVectorInputPort("flange_twist", 6)
         self._state = self.DeclareVectorInputPort("state", plant.num_positions() + plant.num_velocities())
         self.DeclareVectorOutputPort("qdot", n, self._Calc)
@@ -122,27 +126,29 @@ class JointVelocityResolver(LeafSystem):
                 p.set_joint_acceleration_limits((-a, a))
             self._params = p
 
-    def jacobian(self, q) -> np.ndarray:
-        """6 x nv Jacobian of E in the world, rows (w, v)."""
+    def jacobian(self, q, expressed_in=None) -> np.ndarray:
+        """6 x nv Jacobian of E's spatial velocity in the world, rows (w, v), expressed in
+        the world (default) or in ``expressed_in``."""
         self._plant.SetPositions(self._plant_context, q)
         return self._plant.CalcJacobianSpatialVelocity(
-            self._plant_context, JacobianWrtVariable.kV, self._E, np.zeros(3),
-            self._plant.world_frame(), self._plant.world_frame())
+            self._plant_context, JacobianWrtVariable.kV, self._E, self._zero3,
+            self._plant.world_frame(), expressed_in or self._plant.world_frame())
 
     def _Calc(self, context, output):
-        x = self._state.Eval(context)
         twist_E = self._twist.Eval(context)
-        q, v = x[:self._n], x[self._n:]
-        self._plant.SetPositionsAndVelocities(self._plant_context, np.concatenate([q, v]))
-        R_WE = self._E.CalcPoseInWorld(self._plant_context).rotation().matrix()
-        V_WE = np.concatenate([R_WE @ twist_E[3:], R_WE @ twist_E[:3]])     # (w, v) in W
-        if not np.any(twist_E):
-            output.SetFromVector(np.zeros(self._n))
+        if not twist_E.any():
+            output.SetFromVector(self._zero_n)
             return
+        x = self._state.Eval(context)
+        q = x[:self._n]
+        V_E = np.concatenate([twist_E[3:], twist_E[:3]])     # (w, v), expressed in E
         if self._method == "dls":
-            J = self.jacobian(q)
-            qdot = J.T @ np.linalg.solve(J @ J.T + self._mu2 * np.eye(6), V_WE)
+            J = self.jacobian(q, self._E)                     # expressed in E as well
+            qdot = J.T @ np.linalg.solve(J @ J.T + self._damping_I, V_E)
         else:
+            self._plant.SetPositionsAndVelocities(self._plant_context, x)
+            R_WE = self._E.CalcPoseInWorld(self._plant_context).rotation().matrix()
+            V_WE = np.concatenate([R_WE @ V_E[:3], R_WE @ V_E[3:]])
             from pydrake.multibody.math import SpatialVelocity
             res = DoDifferentialInverseKinematics(
                 self._plant, self._plant_context, SpatialVelocity(V_WE), self._E, self._params)

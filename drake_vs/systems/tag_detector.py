@@ -13,11 +13,11 @@ from drake_vs.detection import Detection, detect_tag_corners, sample_depth
 
 
 @dataclasses.dataclass(frozen=True)
-class _Stamped:
-    """A cached result and the ``image_time`` of the frame it was computed from."""
+class _Frame:
+    """A cached detection and (a copy of) the colour image it was computed from."""
 
-    stamp: float | None
-    value: object
+    image: np.ndarray | None
+    detection: Detection
 
 
 class TagDetector(LeafSystem):
@@ -56,12 +56,11 @@ class TagDetector(LeafSystem):
     corners, never the previous frame's corners.  Detection runs once per new
     image: it is a cache entry depending only on ``color_image`` and
     ``image_time`` (depths additionally on ``depth_image``), so evaluating the
-    outputs repeatedly, or at times between frames, does not re-detect.  When
-    ``image_time`` is connected it also identifies the frame: RgbdSensorAsync's
-    state changes at capture times too (which invalidates the cache although the
-    output image is unchanged), and a recomputation with an unchanged, finite
-    ``image_time`` reuses the stored result.  Consequently a new image must come
-    with a new ``image_time`` (as it does from RgbdSensorAsync).
+    outputs repeatedly, or at times between frames, does not re-detect.  Drake
+    also invalidates that entry when RgbdSensorAsync's state changes at a capture
+    time although its output image is unchanged; the entry therefore keeps a copy
+    of the image it was computed from and, when the image is identical, keeps its
+    result (a 640x480 comparison costs ~0.1 ms; detection ~3 ms).
     Corner refinement: :func:`drake_vs.detection.detect_tag_corners` (``refine``).
     """
 
@@ -114,7 +113,7 @@ class TagDetector(LeafSystem):
 
     def detection(self, context) -> Detection:
         """The (cached) :class:`drake_vs.detection.Detection` for this context's image."""
-        return self._detection.Eval(context).value
+        return self._detection.Eval(context).detection
 
     # --- calculations -------------------------------------------------------
     def _image_time(self, context) -> float:
@@ -122,48 +121,34 @@ class TagDetector(LeafSystem):
             return float(context.get_time())
         return float(self._time.Eval(context)[0])
 
-    def _frame_stamp(self, context):
-        """``image_time`` when connected and finite (identifies the frame), else None."""
-        if not self._time.HasValue(context):
-            return None
-        t = float(self._time.Eval(context)[0])
-        return None if math.isnan(t) else t
-
-    @staticmethod
-    def _reuse(value, stamp) -> bool:
-        prev = value.get_value()
-        return stamp is not None and isinstance(prev, _Stamped) and prev.stamp == stamp
-
     def _CalcDetection(self, context, value):
-        stamp = self._frame_stamp(context)
-        if self._reuse(value, stamp):
-            return                        # same frame: keep the stored detection
-        det = Detection.not_found(self._tag_id)
-        if self._time.HasValue(context) and stamp is None:
-            value.set_value(_Stamped(None, det))   # no frame captured yet
+        none = Detection.not_found(self._tag_id)
+        if self._time.HasValue(context) and math.isnan(self._time.Eval(context)[0]):
+            value.set_value(_Frame(None, none))     # no frame captured yet
             return
         image = self._color.Eval(context)
         if image.width() == 0 or image.height() == 0:
-            value.set_value(_Stamped(stamp, det))
+            value.set_value(_Frame(None, none))
             return
         if (image.width(), image.height()) != (self._width, self._height):
             raise ValueError(f"TagDetector expects {self._width}x{self._height} images, got "
                              f"{image.width()}x{image.height()}")
+        data = image.data
+        prev = value.get_value()
+        if isinstance(prev, _Frame) and prev.image is not None and np.array_equal(prev.image, data):
+            return                                  # same frame: keep the stored detection
         self.num_detections_run += 1
-        value.set_value(_Stamped(stamp, detect_tag_corners(image.data, self._tag_id,
-                                                           refine=self._refine)))
+        value.set_value(_Frame(data.copy(), detect_tag_corners(data, self._tag_id,
+                                                               refine=self._refine)))
 
     def _CalcDepthsCache(self, context, value):
-        det_stamped = self._detection.Eval(context)
-        if self._reuse(value, det_stamped.stamp):
-            return
-        det = det_stamped.value
+        det = self.detection(context)
         depths = np.full(4, np.nan)
         if det.found and self._depth.HasValue(context):
             image = self._depth.Eval(context)
             if image.width() > 0 and image.height() > 0:
                 depths = sample_depth(image.data, det.corners)
-        value.set_value(_Stamped(det_stamped.stamp, depths))
+        value.set_value(depths)
 
     def _CalcCorners(self, context, output: BasicVector):
         output.SetFromVector(self.detection(context).corners.reshape(-1))
@@ -172,7 +157,7 @@ class TagDetector(LeafSystem):
         output.SetFromVector(self.detection(context).valid.astype(float))
 
     def _CalcDepths(self, context, output: BasicVector):
-        output.SetFromVector(self._depths.Eval(context).value)
+        output.SetFromVector(self._depths.Eval(context))
 
     def _CalcCaptureTime(self, context, output: BasicVector):
         output.SetFromVector([self._image_time(context)])
