@@ -6,13 +6,11 @@ AprilTag detection, IBVS at the camera rate, and the 1 kHz joint loop.
          output output_delay later)                                        v
                                                           IbvsController (sampled at the camera
                                                           rate, processing_delay after each frame)
-                                                                           │ twist, diagnostics
-                                                    Multiplexer ─> ZeroOrderHold ─> Demultiplexer
                                                                            │ twist, valid, capture time
     MultibodyPlant (1 ms) <─ joint controller <─ JointVelocityIntegrator <─ JointVelocityResolver
         (arm, camera mount,     (inverse dynamics   (q_d within limits)      (Jacobian DLS or DiffIK)
          table, tag)             or PD + gravity)                                  ^ flange twist
-                                                     CommandTimeout ─> HandEyeTransform (estimated X_EC)
+                   CommandTimeout (samples the servo, holds, times out) ─> HandEyeTransform (estimated X_EC)
 
 Build with :func:`MakeEyeInHandDiagram`; ``drake_vs.runner.run`` simulates and writes
 the results.  Every piece is a named subsystem: swap one by passing it in.
@@ -28,7 +26,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Demultiplexer, Multiplexer, ZeroOrderHold
+from pydrake.systems.primitives import Demultiplexer
 from pydrake.systems.sensors import RgbdSensor
 
 from drake_vs import robot_model, setup
@@ -94,7 +92,9 @@ def _add_camera(builder, scene_graph, plant, arm, camera: CameraIntrinsics, sens
     builder.Connect(scene_graph.get_query_output_port(), rgbd.query_object_input_port())
     capture = builder.AddNamedSystem("frame_capture", FrameCapture(
         width=camera.width, height=camera.height, fps=sensor.fps,
-        capture_offset=sensor.capture_offset, output_delay=sensor.output_delay))
+        capture_offset=sensor.capture_offset, output_delay=sensor.output_delay,
+        image_noise=sensor.image_noise, depth_noise=sensor.depth_noise, seed=sensor.noise_seed,
+        dropouts=sensor.dropouts))
     builder.Connect(rgbd.color_image_output_port(), capture.GetInputPort("color_image"))
     builder.Connect(rgbd.depth_image_32F_output_port(), capture.GetInputPort("depth_image"))
     return capture
@@ -155,23 +155,17 @@ def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsControll
     for name in ("features", "depths", "visible"):
         builder.Connect(adapter.GetOutputPort(name), servo.GetInputPort(name))
 
-    # sample-and-hold of the servo output at the camera rate, processing_delay after each frame
+    # the command is sampled at the servo times (processing_delay after each frame)
+    # by the safety layer, which holds it and lets it decay without fresh detections
     k = servo.GetOutputPort("diagnostics").size()
-    mux = builder.AddNamedSystem("servo_mux", Multiplexer([6, k, 1]))
-    builder.Connect(servo.GetOutputPort("twist"), mux.get_input_port(0))
-    builder.Connect(servo.GetOutputPort("diagnostics"), mux.get_input_port(1))
-    builder.Connect(detector.GetOutputPort("capture_time"), mux.get_input_port(2))
-    hold = builder.AddNamedSystem("servo_hold", ZeroOrderHold(T, 6 + k + 1, offset))
-    builder.Connect(mux.get_output_port(), hold.get_input_port())
     valid_index = servo.diagnostic_names().index("valid")
-    demux = builder.AddNamedSystem("servo_demux", Demultiplexer([6, valid_index, 1, k - valid_index - 1, 1]))
-    builder.Connect(hold.get_output_port(), demux.get_input_port())
-
+    demux = builder.AddNamedSystem("diagnostics_demux", Demultiplexer([valid_index, 1, k - valid_index - 1]))
+    builder.Connect(servo.GetOutputPort("diagnostics"), demux.get_input_port())
     safety = builder.AddNamedSystem("command_timeout", CommandTimeout(
-        timeout=r.command_timeout, hold=1.5 * T, period=r.plant_period))
-    builder.Connect(demux.get_output_port(0), safety.GetInputPort("twist"))
-    builder.Connect(demux.get_output_port(2), safety.GetInputPort("valid"))
-    builder.Connect(demux.get_output_port(4), safety.GetInputPort("capture_time"))
+        timeout=r.command_timeout, hold=1.5 * T, period=T, offset=offset))
+    builder.Connect(servo.GetOutputPort("twist"), safety.GetInputPort("twist"))
+    builder.Connect(demux.get_output_port(1), safety.GetInputPort("valid"))
+    builder.Connect(detector.GetOutputPort("capture_time"), safety.GetInputPort("capture_time"))
     X_EC_est = robot_model.X_FLANGE_CAMERA @ setup.make_pose(r.hand_eye_error)
     hand_eye = builder.AddNamedSystem("hand_eye", HandEyeTransform(X_EC_est))
     builder.Connect(safety.GetOutputPort("twist"), hand_eye.get_input_port())
@@ -196,7 +190,9 @@ def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsControll
     nq = control_plant.num_positions()
     logger = builder.AddNamedSystem("logger", ServoLogger(T, {
         "pose": 7, "twist": 6, "features": 2 * n, "depths": n, "visible": n, "diagnostics": k,
-        "true_features": 2 * n, "true_depths": n, "q": 2 * nq, "capture_time": 1}, offset=offset))
+        "true_features": 2 * n, "true_depths": n, "q": 2 * nq, "capture_time": 1, "command": 6},
+        offset=offset))
+    builder.Connect(safety.GetOutputPort("twist"), logger.GetInputPort("command"))
     builder.Connect(camera_pose.GetOutputPort("pose"), logger.GetInputPort("pose"))
     builder.Connect(servo.GetOutputPort("twist"), logger.GetInputPort("twist"))
     builder.Connect(servo.GetOutputPort("diagnostics"), logger.GetInputPort("diagnostics"))

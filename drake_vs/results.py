@@ -55,6 +55,9 @@ def log_table(records: dict[str, np.ndarray], camera: CameraIntrinsics, desired_
             cols[f"v_true{i}"] = uv_true[:, 2 * i + 1]
     if "capture_time" in records:
         cols["capture_time"] = records["capture_time"][:, 0]
+    if "command" in records:                           # robot: the twist the safety layer passes on
+        for i, c in enumerate(("vx", "vy", "vz", "wx", "wy", "wz")):
+            cols[f"cmd_{c}"] = records["command"][:, i]
     if "q" in records:
         nq = records["q"].shape[1] // 2
         for i in range(nq):

@@ -150,7 +150,9 @@ class Sensor:
 
     A frame is captured at capture_offset + k / fps and appears output_delay
     later; the servo law uses it processing_delay after that.  Noise: Gaussian,
-    on the colour image (std in grey levels) and on depth (std in m).
+    on the colour image (std in grey levels) and on depth (std in m), seeded by
+    ``noise_seed``.  ``dropouts``: capture-time windows [start, end] (s) in which
+    the camera sees nothing (an occlusion: the tag is not detected).
     """
     fps: float = 30.0
     capture_offset: float = 0.0
@@ -158,6 +160,8 @@ class Sensor:
     processing_delay: float = 0.005
     image_noise: float = 0.0
     depth_noise: float = 0.0
+    noise_seed: int = 0
+    dropouts: list[list[float]] = dataclasses.field(default_factory=list)   # [[start, end], ...] s
 
 
 @dataclasses.dataclass
@@ -423,6 +427,9 @@ def _validate_robot(sc: Scenario) -> None:
              f"sensor.processing_delay: must be at least one plant period ({r.plant_period} s), "
              f"got {s.processing_delay}")
     _require(s.image_noise >= 0 and s.depth_noise >= 0, "sensor: noise levels must be >= 0")
+    for i, w in enumerate(s.dropouts):
+        _require(len(w) == 2 and w[1] > w[0] >= 0,
+                 f"sensor.dropouts[{i}]: expected [start, end] with 0 <= start < end, got {w}")
     _require(r.command_timeout > 1.5 / s.fps,
              f"robot.command_timeout: must exceed 1.5 frame periods ({1.5 / s.fps:.3g} s)")
     _require(sc.period is None or abs(sc.period - 1.0 / s.fps) < 1e-12,

@@ -42,7 +42,7 @@ def _timeout_run(valid_until: float, t_end: float, timeout=0.2, hold=0.05, captu
     b = DiagramBuilder()
     src = b.AddSystem(Source())
     twist = b.AddSystem(ConstantVectorSource(np.ones(6)))
-    safety = b.AddSystem(CommandTimeout(timeout=timeout, hold=hold))
+    safety = b.AddSystem(CommandTimeout(timeout=timeout, hold=hold, period=0.001))
     b.Connect(twist.get_output_port(), safety.GetInputPort("twist"))
     b.Connect(src.GetOutputPort("valid"), safety.GetInputPort("valid"))
     b.Connect(src.GetOutputPort("capture_time"), safety.GetInputPort("capture_time"))
@@ -73,7 +73,7 @@ def test_stale_capture_time_is_not_fresh():
     assert np.all(v[(t > 0.01) & (t < 0.3)] == 1.0)
     assert np.all(v[t > 0.3 + 0.2 + 0.002] == 0.0)
     with pytest.raises(ValueError):
-        CommandTimeout(timeout=0.1, hold=0.2)
+        CommandTimeout(timeout=0.1, hold=0.2, period=0.001)
 
 
 def test_joint_integrator_respects_limits():

@@ -9,10 +9,18 @@ the simulation thread, once per frame.
 Outputs: ``color_image`` (ImageRgba8U), ``depth_image`` (ImageDepth32F) and
 ``image_time`` (1: the capture time of the frame on the outputs, s; NaN before
 the first frame arrives).
+
+Options: Gaussian ``image_noise`` (std, grey levels, on R, G, B) and
+``depth_noise`` (std, m), drawn from a generator seeded by ``seed`` and the frame
+index, so a run is repeatable; ``dropouts``, a list of [start, end] capture-time
+windows (s) in which the camera sees nothing of the scene (a blank grey image and
+no depth return) -- an occlusion, to test what the loop does without detections.
 """
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
@@ -35,8 +43,16 @@ class _Frame:
 
 class FrameCapture(LeafSystem):
     def __init__(self, *, width: int, height: int, fps: float, capture_offset: float = 0.0,
-                 output_delay: float = 0.0):
+                 output_delay: float = 0.0, image_noise: float = 0.0, depth_noise: float = 0.0,
+                 dropouts: list | None = None, seed: int = 0):
         super().__init__()
+        if image_noise < 0 or depth_noise < 0:
+            raise ValueError("noise levels must be >= 0")
+        self._image_noise, self._depth_noise, self._seed = float(image_noise), float(depth_noise), int(seed)
+        self._dropouts = [(float(a), float(b)) for a, b in (dropouts or [])]
+        for a, b in self._dropouts:
+            if not b > a:
+                raise ValueError(f"a dropout window needs end > start, got [{a}, {b}]")
         if not fps > 0:
             raise ValueError(f"fps must be positive, got {fps}")
         if not 0 <= capture_offset < 1.0 / fps:
@@ -83,6 +99,24 @@ class FrameCapture(LeafSystem):
         frame = self._delivered(context)
         output.get_mutable_value().mutable_data[:] = float("inf") if frame is None else frame.depth
 
+    def _capture(self, t: float, context) -> _Frame:
+        if any(a <= t < b for a, b in self._dropouts):
+            color = np.full((self._h, self._w, 4), 128, dtype=np.uint8)
+            color[..., 3] = 255
+            return _Frame(t, color, np.full((self._h, self._w, 1), np.inf, dtype=np.float32))
+        color = self._color_in.Eval(context).data.copy()
+        depth = self._depth_in.Eval(context).data.copy()
+        if self._image_noise > 0 or self._depth_noise > 0:
+            k = int(round((t - self._offset) * self._fps))
+            rng = np.random.default_rng([self._seed, k])
+            if self._image_noise > 0:
+                noisy = color[..., :3] + rng.normal(0.0, self._image_noise, color[..., :3].shape)
+                color[..., :3] = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
+            if self._depth_noise > 0:
+                finite = np.isfinite(depth)
+                depth[finite] += rng.normal(0.0, self._depth_noise, int(finite.sum())).astype(np.float32)
+        return _Frame(t, color, depth)
+
     def _is_capture_time(self, t: float) -> bool:
         k = (t - self._offset) * self._fps
         return k > -1e-9 and abs(k - round(k)) < 1e-6
@@ -91,8 +125,7 @@ class FrameCapture(LeafSystem):
         t = context.get_time()
         pending = list(context.get_abstract_state(self._pending).get_value())
         if self._is_capture_time(t):
-            pending.append(_Frame(t, self._color_in.Eval(context).data.copy(),
-                                  self._depth_in.Eval(context).data.copy()))
+            pending.append(self._capture(t, context))
         due = [f for f in pending if f.time + self._delay <= t + 1e-9]
         if due:
             state.get_mutable_abstract_state(self._out).set_value(due[-1])

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.inverse_kinematics import (DifferentialInverseKinematicsParameters,
@@ -18,31 +19,32 @@ from drake_vs.hand_eye import camera_to_flange_twist
 
 
 class CommandTimeout(LeafSystem):
-    """Safety layer on the camera twist.
+    """Sample-and-hold of the servo command, with a safety timeout.
 
     Inputs ``twist`` (6), ``valid`` (1: the servo had every feature) and
     ``capture_time`` (1: capture time of the image the command came from, s).
-    A command is *fresh* when it is valid and comes from an image newer than the
-    last fresh one.  Each ``period`` the layer keeps the newest fresh command;
-    its output ``twist`` is that command, held for ``hold`` seconds after it
-    arrived, then ramped linearly to zero at ``timeout`` seconds; zero before any
-    fresh command.  Output ``age`` (1): seconds since the last fresh command
-    (inf before the first).
+    Sampled every ``period`` from ``offset`` on (the servo's sample times: the
+    servo law's output is taken ``processing_delay`` after each frame).  A sample
+    is *fresh* when it is valid and comes from an image newer than the last fresh
+    one; the layer keeps the newest fresh command.  Output ``twist``: that
+    command, held for ``hold`` seconds after it arrived, then ramped linearly to
+    zero at ``timeout`` seconds; zero before any fresh command.  Output ``age``
+    (1): seconds since the last fresh command (inf before the first).
     """
 
-    def __init__(self, *, timeout: float, hold: float, period: float = 0.001):
+    def __init__(self, *, timeout: float, hold: float, period: float, offset: float = 0.0):
         super().__init__()
         if not (timeout > 0 and 0 <= hold < timeout):
             raise ValueError(f"need 0 <= hold < timeout, got hold={hold}, timeout={timeout}")
-        if not period > 0:
-            raise ValueError(f"period must be positive, got {period}")
+        if not (period > 0 and offset >= 0):
+            raise ValueError(f"need period > 0 and offset >= 0, got {period}, {offset}")
         self._timeout, self._hold = float(timeout), float(hold)
         self._twist = self.DeclareVectorInputPort("twist", 6)
         self._valid = self.DeclareVectorInputPort("valid", 1)
         self._capture = self.DeclareVectorInputPort("capture_time", 1)
         # [twist (6), arrival time, capture time]
         self._state = self.DeclareDiscreteState(np.concatenate([np.zeros(6), [-math.inf, -math.inf]]))
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._Update)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._Update)
         self.DeclareVectorOutputPort("twist", 6, self._CalcTwist,
                                      {self.time_ticket(), self.xd_ticket()})
         self.DeclareVectorOutputPort("age", 1, self._CalcAge, {self.time_ticket(), self.xd_ticket()})
@@ -144,14 +146,14 @@ class JointVelocityResolver(LeafSystem):
         V_E = np.concatenate([twist_E[3:], twist_E[:3]])     # (w, v), expressed in E
         if self._method == "dls":
             J = self.jacobian(q, self._E)                     # expressed in E as well
-            qdot = J.T @ np.linalg.solve(J @ J.T + self._damping_I, V_E)
+            _, y = cv2.solve(J @ J.T + self._damping_I, V_E.reshape(6, 1), flags=cv2.DECOMP_CHOLESKY)
+            qdot = J.T @ y.ravel()
         else:
             self._plant.SetPositionsAndVelocities(self._plant_context, x)
             R_WE = self._E.CalcPoseInWorld(self._plant_context).rotation().matrix()
             V_WE = np.concatenate([R_WE @ V_E[:3], R_WE @ V_E[3:]])
-            from pydrake.multibody.math import SpatialVelocity
             res = DoDifferentialInverseKinematics(
-                self._plant, self._plant_context, SpatialVelocity(V_WE), self._E, self._params)
+                self._plant, self._plant_context, V_WE, self._E, self._params)   # V_WE = (w, v)
             ok = res.status == DifferentialInverseKinematicsStatus.kSolutionFound
             qdot = np.asarray(res.joint_velocities).reshape(-1) if ok else np.zeros(self._n)
         output.SetFromVector(qdot)
@@ -189,9 +191,7 @@ class JointVelocityIntegrator(LeafSystem):
     def _Update(self, context, discrete_state):
         x = context.get_discrete_state(self._state).value()
         q = x[:self._n]
-        qdot = np.clip(self._qdot.Eval(context), -self._vmax, self._vmax)
-        q_next = q + qdot * self._T
-        over = (q_next > self._hi) | (q_next < self._lo)
-        q_next = np.clip(q_next, self._lo, self._hi)
-        qdot = np.where(over, (q_next - q) / self._T, qdot)
+        qdot = np.minimum(np.maximum(self._qdot.Eval(context), -self._vmax), self._vmax)
+        q_next = np.minimum(np.maximum(q + qdot * self._T, self._lo), self._hi)
+        qdot = (q_next - q) / self._T                  # zero past a limit
         discrete_state.set_value(self._state, np.concatenate([q_next, qdot]))
