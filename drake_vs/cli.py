@@ -1,4 +1,8 @@
-"""Command line: ``drake-vs run SCENARIO --out DIR``."""
+"""Command line: ``drake-vs run SCENARIO --out DIR [--meshcat]``.
+
+Exit codes: 0 converged, 1 not converged, 2 bad scenario, 3 diverged / target lost,
+4 target not detected.
+"""
 from __future__ import annotations
 
 import argparse
@@ -9,11 +13,22 @@ from drake_vs.scenario import ScenarioError
 
 def _cmd_run(args) -> int:
     from drake_vs import runner
+    from drake_vs.scenario import load_scenario
     try:
-        result = runner.run(scenario=args.scenario, out_dir=args.out, make_plots=not args.no_plots)
+        scenario = load_scenario(args.scenario)
     except ScenarioError as ex:
         print(f"drake-vs: bad scenario: {ex}", file=sys.stderr)
         return runner.EXIT_BAD_SCENARIO
+    meshcat = None
+    if args.meshcat:
+        if not scenario.is_robot:
+            print("drake-vs: --meshcat needs a robot scenario", file=sys.stderr)
+            return runner.EXIT_BAD_SCENARIO
+        from pydrake.geometry import Meshcat, MeshcatParams
+        meshcat = Meshcat(MeshcatParams(host="localhost"))
+        print(f"meshcat        {meshcat.web_url()} (live, in real time)")
+    result = runner.run(scenario=scenario, out_dir=args.out, make_plots=not args.no_plots,
+                        meshcat=meshcat, realtime_rate=1.0 if args.meshcat else 0.0)
     s = result.summary
     fmt = lambda v, spec: "n/a" if v is None else format(v, spec)  # noqa: E731
     print(f"scenario       {args.scenario}")
@@ -25,6 +40,8 @@ def _cmd_run(args) -> int:
     print(f"max cond(L)    {fmt(s['max_condition_number'], '.3g')}")
     print(f"depth range    {fmt(s['min_depth'], '.3f')} .. {fmt(s['max_depth'], '.3f')} m")
     print(f"camera path    {fmt(s['camera_path_length'], '.3f')} m")
+    if s.get("detection_error_mean_px") is not None:
+        print(f"detection      {s['detection_error_mean_px']:.3f} px mean error vs. the true corners")
     if "final_position_error" in s:
         print(f"pose error     {s['final_position_error'] * 1000:.3f} mm, "
               f"{s['final_rotation_error_deg']:.3f} deg")
@@ -40,6 +57,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("scenario", help="scenario YAML file (see diagrams/)")
     p.add_argument("--out", help="output folder (created if missing)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--meshcat", action="store_true",
+                   help="robot scenarios: show the run live in Meshcat (localhost), in real time")
     p.set_defaults(func=_cmd_run)
     args = parser.parse_args(argv)
     return args.func(args)
