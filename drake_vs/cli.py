@@ -15,7 +15,7 @@ def _cmd_run(args) -> int:
     from drake_vs import runner
     from drake_vs.scenario import load_scenario
     try:
-        scenario = load_scenario(args.scenario)
+        scenario = load_scenario(args.scenario, overrides=args.set)
     except ScenarioError as ex:
         print(f"drake-vs: bad scenario: {ex}", file=sys.stderr)
         return runner.EXIT_BAD_SCENARIO
@@ -50,6 +50,22 @@ def _cmd_run(args) -> int:
     return result.exit_code
 
 
+def _cmd_compare(args) -> int:
+    from drake_vs import compare, runner
+    from drake_vs.scenario import load_scenario
+    try:
+        scenario = load_scenario(args.scenario, overrides=args.set)
+        rows = compare.compare(scenario, [s.strip() for s in args.schemes.split(",") if s.strip()],
+                               args.out)
+    except ScenarioError as ex:
+        print(f"drake-vs: bad scenario: {ex}", file=sys.stderr)
+        return runner.EXIT_BAD_SCENARIO
+    print(compare.format_table(rows))
+    if args.out:
+        print(f"results in {args.out}/ (comparison.md, comparison.csv, compare_*.png, one folder per scheme)")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="drake-vs", description="Visual servoing as Drake diagrams.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -59,7 +75,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--meshcat", action="store_true",
                    help="robot scenarios: show the run live in Meshcat (localhost), in real time")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key, e.g. --set initial.cMo.theta_u_deg=[0,0,170] "
+                        "(VALUE is YAML); repeatable")
     p.set_defaults(func=_cmd_run)
+    c = sub.add_parser("compare", help="run one scenario under several schemes and compare them")
+    c.add_argument("scenario", help="scenario YAML file")
+    c.add_argument("--schemes", default="ibvs,pbvs,hybrid25d,partitioned",
+                   help="comma-separated schemes (ibvs, pbvs, hybrid25d, partitioned, switching)")
+    c.add_argument("--out", help="output folder")
+    c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for run")
+    c.set_defaults(func=_cmd_compare)
     args = parser.parse_args(argv)
     return args.func(args)
 

@@ -19,6 +19,7 @@ from drake_vs import setup
 from drake_vs.ibvs import PointIbvs
 from drake_vs.scenario import Scenario
 from drake_vs.systems import FreeFlyingCamera, IbvsController, PointFeatureProjector, ServoLogger
+from drake_vs.systems.pose_estimator import PnpPoseEstimator, TruePose
 
 
 @dataclasses.dataclass
@@ -26,7 +27,7 @@ class FreeFlyingDiagram:
     diagram: Diagram
     camera: FreeFlyingCamera
     projector: PointFeatureProjector
-    controller: IbvsController
+    controller: IbvsController       # or a SchemeController
     logger: ServoLogger
     task: PointIbvs
     period: float
@@ -47,7 +48,18 @@ def MakeFreeFlyingDiagram(scenario: Scenario, *, controller: IbvsController | No
     camera = builder.AddNamedSystem("camera", FreeFlyingCamera(T, setup.initial_X_WC(scenario)))
     projector = builder.AddNamedSystem(
         "projector", PointFeatureProjector(task.camera, setup.target_points_W(scenario)))
-    controller = builder.AddNamedSystem("servo", controller or IbvsController(task, T))
+    controller = builder.AddNamedSystem("servo", controller or setup.make_controller(scenario, T))
+    if getattr(controller, "needs_pose", lambda: False)():
+        if scenario.servo.pbvs.pose == "truth":
+            pose = builder.AddNamedSystem("true_pose", TruePose(setup.make_pose(scenario.target.X_WO)))
+            builder.Connect(camera.GetOutputPort("X_WC"), pose.GetInputPort("X_WC"))
+        else:
+            pose = builder.AddNamedSystem("pose_estimator", PnpPoseEstimator(
+                task.camera, setup.target_points_O(scenario)))
+            builder.Connect(projector.GetOutputPort("features"), pose.GetInputPort("features"))
+            builder.Connect(projector.GetOutputPort("visible"), pose.GetInputPort("visible"))
+        builder.Connect(pose.GetOutputPort("X_CO"), controller.GetInputPort("X_CO"))
+        builder.Connect(pose.GetOutputPort("valid"), controller.GetInputPort("pose_valid"))
     logger = builder.AddNamedSystem("logger", ServoLogger(T, {
         "pose": 7, "twist": 6, "features": 2 * n, "depths": n, "visible": n,
         "diagnostics": controller.GetOutputPort("diagnostics").size()}))

@@ -129,3 +129,48 @@ def write_plots(out_dir: str, log: dict, camera: CameraIntrinsics, goal_uv: np.n
     plot_twist(log, paths[2])
     plot_camera_trajectory(log, target_W, paths[3], goal_position)
     return paths
+
+
+def plot_comparison(out_dir: str, runs, camera: CameraIntrinsics, target_W: np.ndarray,
+                    goal_uv: np.ndarray) -> list[str]:
+    """Overlaid plots of several runs: image paths side by side, 3D camera paths, error norms."""
+    paths = []
+    k = len(runs)
+    fig, axes = plt.subplots(1, k, figsize=(4.2 * k, 3.6), squeeze=False)
+    for ax, (name, r) in zip(axes[0], runs):
+        log = r.log
+        for i in range(_point_count(log)):
+            ax.plot(log[f"u{i}"], log[f"v{i}"], lw=1)
+            ax.plot(goal_uv[i, 0], goal_uv[i, 1], "kx")
+        ax.set_xlim(-0.5, camera.width - 0.5)
+        ax.set_ylim(camera.height - 0.5, -0.5)
+        ax.set_aspect("equal")
+        ax.set_title(f"{name} ({r.summary['status']})", fontsize=9)
+    paths.append(os.path.join(out_dir, "compare_image.png"))
+    _save(fig, paths[-1])
+
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    for name, r in runs:
+        ax.plot(r.log["X_WC_x"], r.log["X_WC_y"], r.log["X_WC_z"], label=name)
+    closed = np.vstack([target_W, target_W[:1]])
+    ax.plot(closed[:, 0], closed[:, 1], closed[:, 2], "k-")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.legend(fontsize=8)
+    ax.set_title("Camera paths")
+    paths.append(os.path.join(out_dir, "compare_camera.png"))
+    _save(fig, paths[-1])
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for name, r in runs:
+        ax.semilogy(r.log["t"], np.maximum(r.log["pixel_error_norm"], 1e-9), label=name)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("||uv - uv*|| (px)")
+    ax.set_title("Pixel error norm")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    paths.append(os.path.join(out_dir, "compare_error.png"))
+    _save(fig, paths[-1])
+    return paths

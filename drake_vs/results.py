@@ -35,8 +35,9 @@ def log_table(records: dict[str, np.ndarray], camera: CameraIntrinsics, desired_
         cols[f"X_WC_{c}"] = position[:, i]
     for i, c in enumerate("xyz"):
         cols[f"X_WC_r{c}"] = rotvec[:, i]
-    for i in range(2 * n):
-        cols[f"e{i}"] = diag[:, names.index(f"e{i}")]
+    for name in names:
+        if name.startswith("e") and name[1:].isdigit():
+            cols[name] = diag[:, names.index(name)]
     for i in range(n):
         cols[f"u{i}"] = uv[:, 2 * i]
         cols[f"v{i}"] = uv[:, 2 * i + 1]
@@ -66,8 +67,9 @@ def log_table(records: dict[str, np.ndarray], camera: CameraIntrinsics, desired_
             cols[f"qdot{i}"] = records["q"][:, nq + i]
     for i in range(n):
         cols[f"visible{i}"] = records["visible"][:, i]
-    for c in ("condition_number", "gain", "saturation_scale", "valid"):
-        cols[c] = diag[:, names.index(c)]
+    for c in ("condition_number", "gain", "saturation_scale", "valid", "scheme"):
+        if c in names:
+            cols[c] = diag[:, names.index(c)]
     header = list(cols)
     return header, np.column_stack([cols[h] for h in header]) if N else np.zeros((0, len(header)))
 

@@ -113,7 +113,55 @@ class Depth:
 
 
 @dataclasses.dataclass
+class PbvsSettings:
+    """PBVS: ``form`` cdtc (s = (cd t c, theta u), straight camera path) or cto
+    (s = (c t o, theta u), the target origin straight in the image); ``pose``: the
+    pose estimate from ``pnp`` (cv2.solvePnP on the image points) or ``truth``
+    (free-flying camera only)."""
+    form: str = "cdtc"
+    pose: str = "pnp"
+
+
+@dataclasses.dataclass
+class Hybrid25dSettings:
+    """2.5D: rotation and Z/Z* from the ``homography`` between current and desired
+    points, or from the estimated ``pose``; ``zstar``: the depth estimate of the
+    reference point (m; null: the true Z*) or ``zstar_factor`` times the true Z*;
+    ``reference``: index of the reference point."""
+    source: str = "homography"
+    zstar: typing.Optional[float] = None
+    zstar_factor: float = 1.0
+    reference: int = 0
+
+
+@dataclasses.dataclass
+class PartitionedSettings:
+    """Partitioned IBVS (Corke & Hutchinson 2001): gains of vz (from sqrt(area)) and
+    wz (from a segment angle), null: the servo gain; ``segment``: two point indices
+    (null: the longest segment of the desired view)."""
+    gain_z: typing.Optional[float] = None
+    gain_wz: typing.Optional[float] = None
+    segment: typing.Optional[list[int]] = None
+
+
+@dataclasses.dataclass
+class SwitchingSettings:
+    """Switching: ``far`` scheme (pbvs or hybrid25d) until the IBVS error norm
+    ||s - s*|| (normalised) falls below ``switch_below``, then ``near`` (ibvs); back
+    to far above ``switch_above`` (hysteresis)."""
+    far: str = "pbvs"
+    near: str = "ibvs"
+    switch_below: float = 0.05
+    switch_above: float = 0.1
+
+
+@dataclasses.dataclass
 class Servo:
+    scheme: str = "ibvs"                  # ibvs | pbvs | hybrid25d | partitioned | switching
+    pbvs: PbvsSettings = dataclasses.field(default_factory=PbvsSettings)
+    hybrid25d: Hybrid25dSettings = dataclasses.field(default_factory=Hybrid25dSettings)
+    partitioned: PartitionedSettings = dataclasses.field(default_factory=PartitionedSettings)
+    switching: SwitchingSettings = dataclasses.field(default_factory=SwitchingSettings)
     interaction: str = "current"          # current | desired | mean
     units: str = "normalized"             # normalized | pixels
     gain: Gain = dataclasses.field(default_factory=Gain)
@@ -132,7 +180,9 @@ class Stop:
     the pixel error norm ||s - s*|| in px is at most ``pixel_error_threshold``;
     with ``stop_at_threshold`` the run ends there.  It has diverged when a
     feature leaves the image or goes behind the camera, or the error norm
-    exceeds ``divergence_factor`` times its initial value.  With a robot a lost
+    exceeds ``divergence_factor`` times its initial value, or the camera runs away:
+    a point's depth exceeds ``depth_limit_factor`` times the larger of its initial
+    and desired depths (null: no limit).  With a robot a lost
     tag is tolerated for ``lost_timeout`` seconds (default 1 s): never seen by
     then is ``target_not_detected``, lost for longer mid-run is ``target_lost``.
     """
@@ -142,6 +192,7 @@ class Stop:
     stop_at_threshold: bool = True
     divergence_factor: float = 10.0
     lost_timeout: typing.Optional[float] = None    # robot: s without detection before the run ends (default 1)
+    depth_limit_factor: typing.Optional[float] = 10.0   # diverged when the target gets this much deeper
 
 
 @dataclasses.dataclass
@@ -216,14 +267,41 @@ class Scenario:
 
 # --- loading --------------------------------------------------------------------------------
 
-def load_scenario(path: str) -> Scenario:
-    """Load and validate a scenario file; raises :class:`ScenarioError`."""
+def load_scenario(path: str, overrides: list[str] | None = None) -> Scenario:
+    """Load and validate a scenario file; raises :class:`ScenarioError`.
+
+    ``overrides``: "dotted.key=YAML value" strings applied before validation, e.g.
+    ``initial.cMo.theta_u_deg=[0, 0, 170]``.
+    """
     try:
         with open(path, encoding="utf-8") as f:
             text = f.read()
     except OSError as ex:
         raise ScenarioError(f"cannot read scenario '{path}': {ex.strerror}") from None
+    if overrides:
+        text = apply_overrides(text, overrides, source=path)
     return parse_scenario(text, source=path)
+
+
+def apply_overrides(text: str, overrides: list[str], source: str = "<string>") -> str:
+    """The scenario YAML ``text`` with "dotted.key=value" overrides applied."""
+    import yaml
+    data = yaml.safe_load(text) or {}
+    for item in overrides:
+        if "=" not in item:
+            raise ScenarioError(f"--set {item}: expected KEY=VALUE")
+        key, value = item.split("=", 1)
+        parts = key.strip().split(".")
+        node = data
+        for part in parts[:-1]:
+            if not isinstance(node.get(part, {}), dict):
+                raise ScenarioError(f"--set {key}: '{part}' is not a mapping")
+            node = node.setdefault(part, {})
+        try:
+            node[parts[-1]] = yaml.safe_load(value)
+        except yaml.YAMLError as ex:
+            raise ScenarioError(f"--set {key}: value is not valid YAML: {ex}") from None
+    return yaml.safe_dump(data, sort_keys=False)
 
 
 def parse_scenario(text: str, source: str = "<string>") -> Scenario:
@@ -304,7 +382,15 @@ def _check_types(value, schema, path: str) -> None:
         return
 
 
+SCHEMES = ("ibvs", "pbvs", "hybrid25d", "partitioned", "switching")
+
 _CHOICES = {
+    "servo.scheme": SCHEMES,
+    "servo.pbvs.form": ("cdtc", "cto"),
+    "servo.pbvs.pose": ("pnp", "truth"),
+    "servo.hybrid25d.source": ("homography", "pose"),
+    "servo.switching.far": ("pbvs", "hybrid25d"),
+    "servo.switching.near": ("ibvs",),
     "servo.interaction": ("current", "desired", "mean"),
     "servo.units": ("normalized", "pixels"),
     "servo.inverse.method": ("pinv", "dls"),
@@ -339,6 +425,8 @@ def validate(sc: Scenario) -> None:
         _require(sc.sensor is None, "sensor: only used with a robot (give robot: {...})")
     _require(sc.stop.max_steps >= 1, f"stop.max_steps: must be at least 1, got {sc.stop.max_steps}")
     _require(sc.stop.divergence_factor > 1, f"stop.divergence_factor: must exceed 1, got {sc.stop.divergence_factor}")
+    _require(sc.stop.depth_limit_factor is None or sc.stop.depth_limit_factor > 1,
+             f"stop.depth_limit_factor: must exceed 1, got {sc.stop.depth_limit_factor}")
     for key in ("error_threshold", "pixel_error_threshold"):
         v = getattr(sc.stop, key)
         _require(v is None or v > 0, f"stop.{key}: must be positive, got {v}")
@@ -392,6 +480,7 @@ def validate(sc: Scenario) -> None:
     for key in ("value", "initial"):
         v = getattr(sc.servo.depth, key)
         _require(v is None or v > 0, f"servo.depth.{key}: must be positive, got {v}")
+    _validate_scheme(sc, n_points)
     _require(sc.servo.continuity_mu is None or sc.servo.continuity_mu > 0,
              f"servo.continuity_mu: must be positive, got {sc.servo.continuity_mu}")
     if sc.servo.saturation is not None:
@@ -401,6 +490,41 @@ def validate(sc: Scenario) -> None:
     # with a robot the start is checked by running (an unseen tag is a run outcome)
     from drake_vs import setup  # local import: setup depends on this module
     setup.check_geometry(sc)
+
+
+def _validate_scheme(sc: Scenario, n_points: int) -> None:
+    sv = sc.servo
+    used = {sv.scheme} if sv.scheme != "switching" else {sv.switching.far, sv.switching.near}
+    if "pbvs" in used or ("hybrid25d" in used and sv.hybrid25d.source == "pose"):
+        _require(not (sv.pbvs.pose == "truth" and sc.is_robot),
+                 "servo.pbvs.pose: 'truth' is for the free-flying camera; a robot estimates it by PnP")
+    needs_model = "pbvs" in used or "hybrid25d" in used
+    _require(not needs_model or sc.goal.pixels is None,
+             f"servo.scheme: {sv.scheme} needs the desired pose (goal.cdMo or goal.q), "
+             "not only desired pixels")
+    if "hybrid25d" in used:
+        _require(n_points >= 4, f"servo.scheme: hybrid25d needs at least 4 points, got {n_points}")
+        _require(sv.hybrid25d.zstar is None or sv.hybrid25d.zstar > 0, "servo.hybrid25d.zstar: must be positive")
+        _require(sv.hybrid25d.zstar_factor > 0, "servo.hybrid25d.zstar_factor: must be positive")
+        _require(0 <= sv.hybrid25d.reference < n_points,
+                 f"servo.hybrid25d.reference: a point index in [0, {n_points})")
+    if "pbvs" in used and sv.pbvs.pose == "pnp":
+        _require(n_points >= 4, f"servo.pbvs.pose: PnP needs at least 4 points, got {n_points}")
+    if sv.scheme == "partitioned":
+        p = sv.partitioned
+        for key in ("gain_z", "gain_wz"):
+            v = getattr(p, key)
+            _require(v is None or v > 0, f"servo.partitioned.{key}: must be positive")
+        _require(p.segment is None or (len(p.segment) == 2 and p.segment[0] != p.segment[1]
+                                       and all(0 <= i < n_points for i in p.segment)),
+                 f"servo.partitioned.segment: two different point indices in [0, {n_points})")
+    if sv.scheme == "switching":
+        w = sv.switching
+        _require(0 < w.switch_below < w.switch_above,
+                 "servo.switching: need 0 < switch_below < switch_above (hysteresis)")
+    if sv.scheme != "ibvs":
+        _require(sv.depth.mode != "estimated", f"servo.depth: 'estimated' is for the ibvs scheme only")
+        _require(sv.continuity_mu is None, "servo.continuity_mu: for the ibvs scheme only")
 
 
 _ROBOT_CHOICES = {"robot.controller": ("inverse_dynamics", "pd"), "robot.resolution": ("dls", "diffik")}

@@ -167,11 +167,30 @@ def pose_from_points(camera: CameraIntrinsics, image_points_px, object_points,
                          "(s/2, -s/2, 0), (-s/2, -s/2, 0) in this order")
     K = camera.K
     dist = np.zeros(5) if dist_coeffs is None else np.asarray(dist_coeffs, dtype=np.float64)
-    ok, rvec, tvec = cv2.solvePnP(P, uv, K, dist, flags=_PNP_FLAGS[method])
-    if not ok:
-        raise RuntimeError(f"cv2.solvePnP ({method}) found no pose")
-    if refine and method in ("epnp", "sqpnp"):
-        rvec, tvec = cv2.solvePnPRefineLM(P, uv, K, dist, rvec, tvec)
+    # OpenCV's IPPE returns NaN on some exact fronto-parallel views (seen with 4 coplanar
+    # points rotated 80 deg about the optical axis): fall back to SQPnP, then ITERATIVE,
+    # and keep the first finite pose that reprojects within 1e-3 px RMS of the best.
+    best = None
+    for m in dict.fromkeys([method, "sqpnp", "iterative"]):
+        if m == "ippe_square" and not is_tag_square(P):
+            continue
+        try:
+            ok, rvec, tvec = cv2.solvePnP(P, uv, K, dist, flags=_PNP_FLAGS[m])
+        except cv2.error:
+            continue
+        if not ok or not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))):
+            continue
+        if refine and m in ("epnp", "sqpnp"):
+            rvec, tvec = cv2.solvePnPRefineLM(P, uv, K, dist, rvec, tvec)
+        proj, _ = cv2.projectPoints(P, rvec, tvec, K, dist)
+        rms = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - uv) ** 2, axis=1))))
+        if best is None or rms < best[0]:
+            best = (rms, rvec, tvec)
+        if m == method:
+            break                     # the chosen method succeeded: use it
+    if best is None:
+        raise RuntimeError(f"cv2.solvePnP ({method}, then sqpnp, iterative) found no pose")
+    _, rvec, tvec = best
     R, _ = cv2.Rodrigues(rvec)
     return RigidTransform(RotationMatrix(R), np.asarray(tvec, dtype=float).reshape(3))
 

@@ -139,3 +139,74 @@ def check_geometry(sc: Scenario) -> None:
 
 __all__ = ["make_pose", "make_camera", "target_points_O", "target_points_W", "initial_X_WC",
            "desired_X_WC", "desired_features", "make_law", "make_task", "check_geometry"]
+
+
+# --- schemes ----------------------------------------------------------------------------------
+
+def desired_X_CO(sc: Scenario) -> RigidTransform | None:
+    """cdMo: the target's pose in the goal camera frame (None for a pixel goal)."""
+    X_WC = desired_X_WC(sc)
+    return None if X_WC is None else X_WC.inverse() @ make_pose(sc.target.X_WO)
+
+
+def make_scheme(sc: Scenario, name: str):
+    """The scheme object ``name`` (see :mod:`drake_vs.schemes`) for scenario ``sc``."""
+    from drake_vs import schemes
+    from drake_vs.systems.scheme_controller import PointIbvsScheme
+    law = make_law(sc)
+    s = sc.servo
+    if name == "ibvs":
+        return PointIbvsScheme(make_task(sc))
+    if name == "pbvs":
+        return schemes.Pbvs(desired_pose=desired_X_CO(sc), form=s.pbvs.form, gain=law.gain,
+                            saturation=law.saturation)
+    if name == "hybrid25d":
+        h = s.hybrid25d
+        X_CdO = desired_X_CO(sc)
+        P = target_points_O(sc)
+        Zstar = h.zstar
+        if Zstar is None:
+            Zstar = float((X_CdO @ P[h.reference])[2]) * h.zstar_factor
+        return schemes.Hybrid25D(gain=law.gain, depth_ratio_source=h.source, Zstar_estimate=Zstar,
+                                 desired_pose=X_CdO, object_points=P, reference=h.reference,
+                                 saturation=law.saturation)
+    if name == "partitioned":
+        p = s.partitioned
+        xy_star, _ = desired_features(sc)
+        g = law.gain(0.0)
+        return schemes.PartitionedIbvs(desired_xy=xy_star, gain_xy=g, gain_z=p.gain_z or g,
+                                       gain_wz=p.gain_wz or g,
+                                       segment=None if p.segment is None else tuple(p.segment),
+                                       inverse=law.inverse, saturation=law.saturation)
+    raise ScenarioError(f"servo.scheme: unknown scheme '{name}'")
+
+
+def make_controller(sc: Scenario, period: float, offset: float = 0.0):
+    """The servo-law system of the scenario: IbvsController, or SchemeController."""
+    from drake_vs.systems import IbvsController
+    from drake_vs.systems.scheme_controller import SchemeController
+    s = sc.servo
+    if s.scheme == "ibvs":
+        return IbvsController(make_task(sc), period, offset)
+    xy_star, Z_star = desired_features(sc)
+    if s.scheme == "switching":
+        far, near = make_scheme(sc, s.switching.far), make_scheme(sc, s.switching.near)
+        size = max(_error_size(sc, far), _error_size(sc, near))
+        return SchemeController(far, period, num_points=len(xy_star), error_size=size,
+                                desired_xy=xy_star, near=near, switch_below=s.switching.switch_below,
+                                switch_above=s.switching.switch_above, offset=offset)
+    scheme = make_scheme(sc, s.scheme)
+    return SchemeController(scheme, period, num_points=len(xy_star), error_size=_error_size(sc, scheme),
+                            desired_xy=xy_star, offset=offset)
+
+
+def _error_size(sc: Scenario, scheme) -> int:
+    """Length of the scheme's error vector, from one evaluation near the goal."""
+    xy_star, Z_star = desired_features(sc)
+    X_CdO = desired_X_CO(sc)
+    try:
+        out = scheme.compute(xy=xy_star + 1e-3, Z=Z_star if Z_star is not None else np.ones(len(xy_star)),
+                             X_CO=X_CdO)
+        return int(np.asarray(out.error).size)
+    except ValueError:
+        return 6

@@ -13,11 +13,15 @@ from drake_vs.stop_rule import Status, StopRule
 
 def make_stop_rule(scenario: Scenario) -> StopRule:
     s = scenario.stop
+    from drake_vs import setup
     lost = s.lost_timeout if s.lost_timeout is not None else (1.0 if scenario.is_robot else None)
+    _, Z_star = setup.desired_features(scenario)
     return StopRule(max_steps=s.max_steps, error_threshold=s.error_threshold,
                     pixel_error_threshold=s.pixel_error_threshold,
                     stop_at_threshold=s.stop_at_threshold, divergence_factor=s.divergence_factor,
-                    lost_timeout=lost, period=scenario.servo_period)
+                    lost_timeout=lost, period=scenario.servo_period,
+                    depth_limit_factor=s.depth_limit_factor,
+                    depth_reference=float(np.max(Z_star)) if Z_star is not None else float("nan"))
 
 
 @dataclasses.dataclass
@@ -44,18 +48,21 @@ def simulate(system, stop: StopRule, *, realtime_rate: float = 0.0) -> Simulatio
     camera = system.task.camera
     pixel_scale = np.array([camera.fx, camera.fy])
     xy_star = system.task.desired_xy
+    records_keys = set(logger.records(logger_context))
 
     def monitor(root_context):
         if logger.num_records(logger_context) <= stop.steps:
             return EventStatus.Succeeded()
         diag = logger.latest(logger_context, "diagnostics")
         depths = logger.latest(logger_context, "depths")
+        true_depths = logger.latest(logger_context, "true_depths") if "true_depths" in records_keys else depths
         visible = logger.latest(logger_context, "visible")
         features = logger.latest(logger_context, "features").reshape(-1, 2)
         e_px = ((features - xy_star) * pixel_scale).ravel()
         in_front = bool(np.all(~(depths <= 0)))       # NaN (unmeasured) depth is not "behind"
         status = stop.step(error_norm=float(diag[0]), pixel_error_norm=float(np.sqrt(e_px @ e_px)),
-                           all_visible=bool(visible.min() > 0.5), all_in_front=in_front)
+                           all_visible=bool(visible.min() > 0.5), all_in_front=in_front,
+                           max_depth=float(np.max(true_depths)))
         if status is Status.RUNNING:
             return EventStatus.Succeeded()
         return EventStatus.ReachedTermination(system.diagram, stop.message)

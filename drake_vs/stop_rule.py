@@ -15,6 +15,7 @@ class Status(str, enum.Enum):
     ERROR_DIVERGED = "error_diverged"
     TARGET_NOT_DETECTED = "target_not_detected"   # robot: never detected within lost_timeout
     TARGET_LOST = "target_lost"                   # robot: lost for longer than lost_timeout
+    CAMERA_RAN_AWAY = "camera_ran_away"           # the target's depth grew past depth_limit_factor
 
     @property
     def failed(self) -> bool:
@@ -23,7 +24,7 @@ class Status(str, enum.Enum):
     @property
     def diverged(self) -> bool:
         return self in (Status.FEATURE_LEFT_IMAGE, Status.BEHIND_CAMERA, Status.ERROR_DIVERGED,
-                        Status.TARGET_LOST)
+                        Status.TARGET_LOST, Status.CAMERA_RAN_AWAY)
 
 
 @dataclasses.dataclass
@@ -39,6 +40,10 @@ class StopRule:
     #: tolerated for this long (s), counted in servo steps of ``period`` s.
     lost_timeout: float | None = None
     period: float = 1.0
+    #: the run has diverged when the largest point depth exceeds this factor times
+    #: the larger of its initial and desired values (None: no limit)
+    depth_limit_factor: float | None = None
+    depth_reference: float = math.nan
 
     # progress, updated by :meth:`step`
     steps: int = 0
@@ -55,7 +60,7 @@ class StopRule:
                     and pixel_error_norm <= self.pixel_error_threshold))
 
     def step(self, *, error_norm: float, pixel_error_norm: float, all_visible: bool,
-             all_in_front: bool) -> Status:
+             all_in_front: bool, max_depth: float = math.nan) -> Status:
         """Account for one servo step (row k = self.steps); return the status after it."""
         k = self.steps
         self.steps += 1
@@ -78,6 +83,14 @@ class StopRule:
             self.initial_error = error_norm
         if not all_in_front:
             return self._end(Status.BEHIND_CAMERA, f"a target point went behind the camera at step {k}")
+        if self.depth_limit_factor is not None and math.isfinite(max_depth):
+            if k == 0:
+                self.depth_reference = max(self.depth_reference, max_depth) \
+                    if math.isfinite(self.depth_reference) else max_depth
+            if max_depth > self.depth_limit_factor * self.depth_reference:
+                return self._end(Status.CAMERA_RAN_AWAY,
+                                 f"the camera ran away: the target is {max_depth:.3g} m deep at step {k}, "
+                                 f"over {self.depth_limit_factor:g}x {self.depth_reference:.3g} m")
         if not all_visible:
             return self._end(Status.FEATURE_LEFT_IMAGE, f"a feature left the image at step {k}")
         if not math.isfinite(error_norm) or error_norm > self.divergence_factor * self.initial_error:
