@@ -36,6 +36,7 @@ from drake_vs.scenario import Scenario, Sensor
 from drake_vs.systems import IbvsController, PointFeatureProjector, ServoLogger
 from drake_vs.systems.feature_adapter import PixelsToFeatures
 from drake_vs.systems.frame_capture import FrameCapture
+from drake_vs.systems.pose_estimator import PnpPoseEstimator
 from drake_vs.systems.robot_loop import (CommandTimeout, HandEyeTransform, JointVelocityIntegrator,
                                          JointVelocityResolver)
 from drake_vs.systems.robot_state import FramePose, GravityCompensation
@@ -53,7 +54,7 @@ class EyeInHandDiagram:
     arm: object                       # ModelInstanceIndex
     sensor: FrameCapture
     detector: TagDetector
-    controller: IbvsController
+    controller: IbvsController        # or a SchemeController
     safety: CommandTimeout
     integrator: JointVelocityIntegrator
     camera_pose: FramePose            # ground truth X_WC from the arm state
@@ -151,9 +152,15 @@ def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsControll
     adapter = builder.AddNamedSystem("pixels_to_features", PixelsToFeatures(camera, n))
     for name in ("corners", "corner_valid", "corner_depths"):
         builder.Connect(detector.GetOutputPort(name), adapter.GetInputPort(name))
-    servo = builder.AddNamedSystem("servo", controller or IbvsController(task, T, offset))
+    servo = builder.AddNamedSystem("servo", controller or setup.make_controller(sc, T, offset))
     for name in ("features", "depths", "visible"):
         builder.Connect(adapter.GetOutputPort(name), servo.GetInputPort(name))
+    if getattr(servo, "needs_pose", lambda: False)():
+        pose = builder.AddNamedSystem("pose_estimator", PnpPoseEstimator(camera, setup.target_points_O(sc)))
+        builder.Connect(adapter.GetOutputPort("features"), pose.GetInputPort("features"))
+        builder.Connect(adapter.GetOutputPort("visible"), pose.GetInputPort("visible"))
+        builder.Connect(pose.GetOutputPort("X_CO"), servo.GetInputPort("X_CO"))
+        builder.Connect(pose.GetOutputPort("valid"), servo.GetInputPort("pose_valid"))
 
     # the command is sampled at the servo times (processing_delay after each frame)
     # by the safety layer, which holds it and lets it decay without fresh detections

@@ -127,21 +127,26 @@ class Hybrid25dSettings:
     """2.5D: rotation and Z/Z* from the ``homography`` between current and desired
     points, or from the estimated ``pose``; ``zstar``: the depth estimate of the
     reference point (m; null: the true Z*) or ``zstar_factor`` times the true Z*;
-    ``reference``: index of the reference point."""
+    ``reference``: index of the reference point (null: the point of the target
+    plane seen at the centroid of the desired image points)."""
     source: str = "homography"
     zstar: typing.Optional[float] = None
     zstar_factor: float = 1.0
-    reference: int = 0
+    reference: typing.Optional[int] = None
 
 
 @dataclasses.dataclass
 class PartitionedSettings:
     """Partitioned IBVS (Corke & Hutchinson 2001): gains of vz (from sqrt(area)) and
     wz (from a segment angle), null: the servo gain; ``segment``: two point indices
-    (null: the longest segment of the desired view)."""
+    (null: the longest segment of the desired view); ``interaction``: the L_xy
+    inverted, current (the paper's) or desired.  With current, a pure rotation of
+    150-180 deg about the optical axis is an unstable path (round-off grows into an
+    excursion of the camera: 9 % retreat at 170 deg here); desired keeps it pure."""
     gain_z: typing.Optional[float] = None
     gain_wz: typing.Optional[float] = None
     segment: typing.Optional[list[int]] = None
+    interaction: str = "current"
 
 
 @dataclasses.dataclass
@@ -389,6 +394,7 @@ _CHOICES = {
     "servo.pbvs.form": ("cdtc", "cto"),
     "servo.pbvs.pose": ("pnp", "truth"),
     "servo.hybrid25d.source": ("homography", "pose"),
+    "servo.partitioned.interaction": ("current", "desired"),
     "servo.switching.far": ("pbvs", "hybrid25d"),
     "servo.switching.near": ("ibvs",),
     "servo.interaction": ("current", "desired", "mean"),
@@ -506,8 +512,8 @@ def _validate_scheme(sc: Scenario, n_points: int) -> None:
         _require(n_points >= 4, f"servo.scheme: hybrid25d needs at least 4 points, got {n_points}")
         _require(sv.hybrid25d.zstar is None or sv.hybrid25d.zstar > 0, "servo.hybrid25d.zstar: must be positive")
         _require(sv.hybrid25d.zstar_factor > 0, "servo.hybrid25d.zstar_factor: must be positive")
-        _require(0 <= sv.hybrid25d.reference < n_points,
-                 f"servo.hybrid25d.reference: a point index in [0, {n_points})")
+        _require(sv.hybrid25d.reference is None or 0 <= sv.hybrid25d.reference < n_points,
+                 f"servo.hybrid25d.reference: a point index in [0, {n_points}), or null (centroid)")
     if "pbvs" in used and sv.pbvs.pose == "pnp":
         _require(n_points >= 4, f"servo.pbvs.pose: PnP needs at least 4 points, got {n_points}")
     if sv.scheme == "partitioned":

@@ -164,20 +164,22 @@ def make_scheme(sc: Scenario, name: str):
         h = s.hybrid25d
         X_CdO = desired_X_CO(sc)
         P = target_points_O(sc)
+        reference = "centroid" if h.reference is None else h.reference
+        args = dict(gain=law.gain, depth_ratio_source=h.source, desired_pose=X_CdO, object_points=P,
+                    reference=reference, saturation=law.saturation)
         Zstar = h.zstar
-        if Zstar is None:
-            Zstar = float((X_CdO @ P[h.reference])[2]) * h.zstar_factor
-        return schemes.Hybrid25D(gain=law.gain, depth_ratio_source=h.source, Zstar_estimate=Zstar,
-                                 desired_pose=X_CdO, object_points=P, reference=h.reference,
-                                 saturation=law.saturation)
+        if Zstar is None:      # the true Z* of the reference point, times the factor
+            Zstar = schemes.Hybrid25D(**args).Zstar_used * h.zstar_factor
+        return schemes.Hybrid25D(Zstar_estimate=Zstar, **args)
     if name == "partitioned":
         p = s.partitioned
-        xy_star, _ = desired_features(sc)
+        xy_star, Z_star = desired_features(sc)
         g = law.gain(0.0)
         return schemes.PartitionedIbvs(desired_xy=xy_star, gain_xy=g, gain_z=p.gain_z or g,
                                        gain_wz=p.gain_wz or g,
                                        segment=None if p.segment is None else tuple(p.segment),
-                                       inverse=law.inverse, saturation=law.saturation)
+                                       inverse=law.inverse, saturation=law.saturation,
+                                       interaction=p.interaction, desired_depth=Z_star)
     raise ScenarioError(f"servo.scheme: unknown scheme '{name}'")
 
 

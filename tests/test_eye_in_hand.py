@@ -128,3 +128,29 @@ def test_python_api_swap_the_servo_law(robot):
     e_slow = slow_run.records["diagnostics"][-1, 0]
     assert e_slow > 1.5 * e_fast         # the swapped law (lambda 0.2 instead of 1.0) is slower
     assert math.isfinite(e_slow)
+
+
+def test_pnp_on_rendered_tag_recovers_the_pose(robot):
+    """Pose from the detected corners of the rendered tag (robot diagram) at about 0.5 m."""
+    from drake_vs import schemes
+    robot.stop.max_steps = 3
+    r = runner.run(scenario=robot)
+    X_WO = setup.make_pose(robot.target.X_WO)
+    P = setup.target_points_O(robot)
+    for k in range(3):
+        uv = np.array([[r.log[f"u{i}"][k], r.log[f"v{i}"][k]] for i in range(4)])
+        X_WC = se3.pose([r.log[f"X_WC_{a}"][k] for a in "xyz"], [r.log[f"X_WC_r{a}"][k] for a in "xyz"])
+        X_CO_true = X_WC.inverse() @ X_WO
+        assert 0.45 < X_CO_true.translation()[2] < 0.55
+        X_CO = schemes.pose_from_points(setup.make_camera(robot), uv, P)
+        dp, dr = se3.pose_error(X_CO, X_CO_true)
+        assert dp < 0.002 and math.degrees(dr) < 0.5, (dp, math.degrees(dr))
+
+
+@pytest.mark.parametrize("scheme", ["pbvs", "hybrid25d"])
+def test_schemes_run_in_the_robot_diagram(robot, scheme):
+    robot.servo.scheme = scheme
+    robot.stop.stop_at_threshold = True
+    r = runner.run(scenario=robot)
+    assert r.summary["converged"], r.summary["message"]
+    assert r.summary["final_position_error"] < 0.005
