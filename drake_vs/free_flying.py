@@ -5,7 +5,9 @@
      └──────────────────── FreeFlyingCamera <────────────────────────┘
 
 All three run at the servo period T; the command computed at t_k from the view
-at t_k is applied over [t_k, t_k+1) (no delay).  A ``ServoLogger`` records one
+at t_k is applied over [t_k, t_k+1) (no delay), or, with ``servo.delay_steps`` = d,
+over [t_k+d, t_k+d+1) through a Drake ``ZeroOrderHold`` (d = 1) or
+``DiscreteTimeDelay`` (d - 1 steps: sampled at the camera's instants it adds one).  A ``ServoLogger`` records one
 row per servo step.  Build with :func:`MakeFreeFlyingDiagram`, simulate with
 :func:`simulate`, or do both and write the results with :func:`drake_vs.runner.run`.
 """
@@ -14,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 
 from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import DiscreteTimeDelay, ZeroOrderHold
 
 from drake_vs import setup
 from drake_vs.ibvs import PointIbvs
@@ -67,7 +70,17 @@ def MakeFreeFlyingDiagram(scenario: Scenario, *, controller: IbvsController | No
     for name in ("features", "depths", "visible"):
         builder.Connect(projector.GetOutputPort(name), controller.GetInputPort(name))
         builder.Connect(projector.GetOutputPort(name), logger.GetInputPort(name))
-    builder.Connect(controller.GetOutputPort("twist"), camera.GetInputPort("twist"))
+    d = scenario.servo.delay_steps
+    if d > 0:
+        # The camera updates at the same instants as the delay's own state, and reads
+        # its output before that update: a ZeroOrderHold delays by one sample, and
+        # DiscreteTimeDelay(T, m) by m + 1 (measured: tests/test_latency.py).
+        delay = builder.AddNamedSystem("command_delay", ZeroOrderHold(T, 6) if d == 1
+                                       else DiscreteTimeDelay(T, d - 1, 6))
+        builder.Connect(controller.GetOutputPort("twist"), delay.get_input_port())
+        builder.Connect(delay.get_output_port(), camera.GetInputPort("twist"))
+    else:
+        builder.Connect(controller.GetOutputPort("twist"), camera.GetInputPort("twist"))
     builder.Connect(controller.GetOutputPort("twist"), logger.GetInputPort("twist"))
     builder.Connect(controller.GetOutputPort("diagnostics"), logger.GetInputPort("diagnostics"))
     builder.Connect(camera.GetOutputPort("pose"), logger.GetInputPort("pose"))

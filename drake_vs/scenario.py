@@ -174,6 +174,7 @@ class Servo:
     depth: Depth = dataclasses.field(default_factory=Depth)
     continuity_mu: typing.Optional[float] = None     # 1/s; null: off
     saturation: typing.Optional[Saturation] = None
+    delay_steps: int = 0                  # free-flying: the command acts this many periods late
 
 
 @dataclasses.dataclass
@@ -487,6 +488,10 @@ def validate(sc: Scenario) -> None:
         v = getattr(sc.servo.depth, key)
         _require(v is None or v > 0, f"servo.depth.{key}: must be positive, got {v}")
     _validate_scheme(sc, n_points)
+    _require(sc.servo.delay_steps >= 0, f"servo.delay_steps: must be >= 0, got {sc.servo.delay_steps}")
+    _require(sc.servo.delay_steps == 0 or not sc.is_robot,
+             "servo.delay_steps: for the free-flying camera; a robot's delays are sensor.output_delay "
+             "and sensor.processing_delay")
     _require(sc.servo.continuity_mu is None or sc.servo.continuity_mu > 0,
              f"servo.continuity_mu: must be positive, got {sc.servo.continuity_mu}")
     if sc.servo.saturation is not None:
