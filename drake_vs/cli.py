@@ -66,6 +66,46 @@ def _cmd_compare(args) -> int:
     return 0
 
 
+def _cmd_analyze(args) -> int:
+    import json
+    import os
+    from drake_vs import latency, runner, stability
+    from drake_vs.scenario import load_scenario
+    try:
+        scenario = load_scenario(args.scenario, overrides=args.set)
+        result = latency.analyze(scenario, sweep=args.sweep_gain)
+    except ScenarioError as ex:
+        print(f"drake-vs: bad scenario: {ex}", file=sys.stderr)
+        return runner.EXIT_BAD_SCENARIO
+    except ValueError as ex:
+        print(f"drake-vs: {ex}", file=sys.stderr)
+        return runner.EXIT_BAD_SCENARIO
+    report = result.pop("_report")
+    print(latency.budget(scenario).table())
+    print()
+    for mode in result["stability"]["modes"]:
+        mu = mode.get("mu")
+        print(f"mode mu={mu}: lambda_max {mode['lambda_max']:.4g} 1/s (lambda T {mode['g_max']:.4g}), "
+              f"fastest lambda {mode['lambda_fastest']:.4g} 1/s, gain margin {mode['gain_margin']:.3g}, "
+              f"settling {mode['settling_time']:.3g} s, spectral radius {mode['radius']:.4f}"
+              + ("" if mode["stable"] else "  UNSTABLE"))
+    if "max_relative_eigenvalue_error" in result:
+        print(f"sampled-loop eigenvalues (finite differences through the Simulator) vs analytic poles: "
+              f"max relative error {result['max_relative_eigenvalue_error']:.2e}")
+    if "sweep" in result:
+        sw = result["sweep"]
+        print(f"gain sweep: simulated loop stops converging at lambda = {sw['simulated_lambda_limit']:.4g} 1/s; "
+              f"predicted {sw['predicted_lambda_max']:.4g} 1/s (ratio {sw['ratio']:.3f})")
+    if args.out:
+        os.makedirs(args.out, exist_ok=True)
+        with open(os.path.join(args.out, "latency.json"), "w", encoding="utf-8") as f:
+            json.dump(result, f, indent=2, default=str)
+            f.write("\n")
+        stability.plot_stability(report, os.path.join(args.out, "stability.png"))
+        print(f"results in {args.out}/ (latency.json, stability.png)")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="drake-vs", description="Visual servoing as Drake diagrams.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -86,6 +126,13 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--out", help="output folder")
     c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for run")
     c.set_defaults(func=_cmd_compare)
+    a = sub.add_parser("analyze", help="latency budget and stability margins of a scenario's loop")
+    a.add_argument("scenario", help="scenario YAML file")
+    a.add_argument("--out", help="output folder (latency.json, stability.png)")
+    a.add_argument("--sweep-gain", action="store_true",
+                   help="free-flying: simulate over a gain range and report where it stops converging")
+    a.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for run")
+    a.set_defaults(func=_cmd_analyze)
     args = parser.parse_args(argv)
     return args.func(args)
 

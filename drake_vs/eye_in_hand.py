@@ -36,6 +36,7 @@ from drake_vs.scenario import Scenario, Sensor
 from drake_vs.systems import IbvsController, PointFeatureProjector, ServoLogger
 from drake_vs.systems.feature_adapter import PixelsToFeatures
 from drake_vs.systems.frame_capture import FrameCapture
+from drake_vs.systems.latency_probe import LatencyProbe
 from drake_vs.systems.pose_estimator import PnpPoseEstimator
 from drake_vs.systems.robot_loop import (CommandTimeout, HandEyeTransform, JointVelocityIntegrator,
                                          JointVelocityResolver)
@@ -67,6 +68,7 @@ class EyeInHandDiagram:
     X_WO: RigidTransform
     meshcat: object = None
     visualizer: object = None
+    probe: object = None              # LatencyProbe: measured capture -> arm latency
 
 
 def servo_offset(sensor: Sensor) -> float:
@@ -210,6 +212,10 @@ def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsControll
     builder.Connect(plant.get_state_output_port(arm), logger.GetInputPort("q"))
     builder.Connect(detector.GetOutputPort("capture_time"), logger.GetInputPort("capture_time"))
 
+    probe = builder.AddNamedSystem("latency_probe", LatencyProbe(nq, r.plant_period))
+    builder.Connect(safety.GetOutputPort("command_capture_time"), probe.GetInputPort("capture_time"))
+    builder.Connect(integrator.GetOutputPort("desired_state"), probe.GetInputPort("desired_state"))
+
     visualizer = None
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
@@ -223,7 +229,7 @@ def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsControll
                             sensor=rgbd, detector=detector, controller=servo, safety=safety,
                             integrator=integrator, camera_pose=camera_pose, logger=logger, task=task,
                             camera=camera, period=T, servo_offset=offset, q0=q0, X_WO=X_WO,
-                            meshcat=meshcat, visualizer=visualizer)
+                            meshcat=meshcat, visualizer=visualizer, probe=probe)
 
 
 def _set_pd_gains(plant, arm, kp: float, kd: float) -> None:

@@ -143,3 +143,113 @@ def sweep_gain(sc: Scenario, lo: float, hi: float, rel_tol: float = 0.005, steps
         else:
             hi = mid
     return 0.5 * (lo + hi)
+
+
+# --- empirical linearisation ----------------------------------------------------------------
+
+class SampledLoopMap:
+    """The free-flying loop as a map from one servo sample to the next, through the Simulator.
+
+    State x = (delta, u): delta (6) the camera pose relative to the goal, X_WC =
+    X_goal * X(delta) with delta = (translation, theta u) of X_goal^-1 X_WC (a local
+    chart, enough for eigenvalues at the fixed point), and u the commands held in
+    the delay system (6 per delayed sample).  ``step(x)`` simulates one period T.
+    """
+
+    def __init__(self, sc: Scenario):
+        from pydrake.systems.analysis import Simulator
+        from drake_vs import setup
+        from drake_vs.free_flying import MakeFreeFlyingDiagram
+        if sc.is_robot:
+            raise ValueError("the sampled-map linearisation is built for the free-flying camera")
+        self.scenario = sc
+        self.system = MakeFreeFlyingDiagram(sc)
+        self.X_goal = setup.desired_X_WC(sc)
+        if self.X_goal is None:
+            raise ValueError("linearisation needs a goal pose (goal.cdMo)")
+        self._delay = (self.system.diagram.GetSubsystemByName("command_delay")
+                       if sc.servo.delay_steps > 0 else None)
+        self.simulator = Simulator(self.system.diagram)
+        self.context = self.simulator.get_mutable_context()
+        self._delay_size = 0
+        if self._delay is not None:
+            self._delay_size = self._delay.GetMyContextFromRoot(self.context).get_discrete_state_vector().size()
+        self.size = 6 + self._delay_size
+
+    def _pose(self, delta):
+        from drake_vs import se3
+        return self.X_goal @ se3.pose(delta[:3], delta[3:])
+
+    def _delta(self, X):
+        from drake_vs import se3
+        dX = self.X_goal.inverse() @ X
+        return np.concatenate([dX.translation(), se3.theta_u(dX.rotation())])
+
+    def step(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        ctx = self.context
+        ctx.SetTime(0.0)
+        cam_ctx = self.system.camera.GetMyMutableContextFromRoot(ctx)
+        self.system.camera.set_pose(cam_ctx, self._pose(x[:6]))
+        if self._delay is not None:
+            dctx = self._delay.GetMyMutableContextFromRoot(ctx)
+            dctx.get_mutable_discrete_state_vector().SetFromVector(x[6:])
+        self.simulator.Initialize()
+        self.simulator.AdvanceTo(self.system.period * 0.5)      # the events at t = 0 have run
+        out = [self._delta(self.system.camera.get_pose(cam_ctx))]
+        if self._delay is not None:
+            out.append(self._delay.GetMyContextFromRoot(ctx).get_discrete_state_vector().CopyToVector())
+        return np.concatenate(out)
+
+
+def modal_eigenvalues(sc: Scenario) -> np.ndarray:
+    """Eigenvalues mu of L_hat^+ L at the goal, for the IBVS scheme (1 for the others).
+
+    L is the true interaction matrix at the goal (s*, Z*), L_hat the one the law
+    inverts there (its interaction choice and depth policy)."""
+    from drake_vs import setup
+    if sc.servo.scheme != "ibvs":
+        return np.ones(1)
+    task = setup.make_task(sc)
+    if task.desired_depth is None:
+        return np.ones(1)
+    xy, Z = task.desired_xy, task.desired_depth
+    L = task.interaction_matrix(xy, Z)
+    Z_hat = task.select_depth(Z, Z)
+    L_cur = task.interaction_matrix(xy, Z_hat)
+    L_hat = task.law.interaction_matrix(L_cur, task.L_star)
+    mu = np.linalg.eigvals(np.linalg.pinv(L_hat) @ L)
+    return np.sort_complex(mu)
+
+
+def analyze(sc: Scenario, *, sweep: bool = False, linearize: bool = True) -> dict:
+    """Budget, analytic stability and (free-flying) the empirical checks, as a dict."""
+    from drake_vs import stability
+    b = budget(sc)
+    lam = sc.servo.gain.value if sc.servo.gain.gain_at_zero is None else sc.servo.gain.gain_at_zero
+    mu = modal_eigenvalues(sc)
+    unique = []
+    for m in mu:
+        if not any(abs(m - u) < 1e-6 for u in unique):
+            unique.append(complex(m) if abs(complex(m).imag) > 1e-12 else float(np.real(m)))
+    report = stability.analyze(lam, b.period, b.d, mu_values=unique, tau=b.tau)
+    out = {"scenario": sc.name, "latency": b.to_dict(), "stability": report.to_dict(),
+           "modal_eigenvalues": [[float(np.real(m)), float(np.imag(m))] for m in mu]}
+    if not sc.is_robot and linearize:
+        m = SampledLoopMap(sc)
+        eigs, _ = stability.eigenvalues_of_sampled_map(m.step, np.zeros(m.size))
+        g = lam * b.period
+        analytic = np.concatenate([stability.closed_loop_poles(g, b.d, u, b.tau / b.period) for u in unique])
+        out["empirical_eigenvalues"] = [[float(z.real), float(z.imag)] for z in eigs]
+        out["analytic_poles"] = [[float(z.real), float(z.imag)] for z in analytic]
+        out["max_relative_eigenvalue_error"] = float(max(
+            min(abs(z - a) for a in analytic) / max(abs(z), 1e-12) for z in eigs))
+    if sweep:
+        if sc.is_robot:
+            raise ValueError("--sweep-gain simulates the free-flying loop; robot runs take minutes per gain")
+        lam_max = report.modes[0].lambda_max
+        measured = sweep_gain(sc, 0.3 * lam_max, 1.5 * lam_max)
+        out["sweep"] = {"predicted_lambda_max": lam_max, "simulated_lambda_limit": measured,
+                        "ratio": measured / lam_max}
+    out["_report"] = report
+    return out

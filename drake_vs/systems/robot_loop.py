@@ -29,7 +29,9 @@ class CommandTimeout(LeafSystem):
     one; the layer keeps the newest fresh command.  Output ``twist``: that
     command, held for ``hold`` seconds after it arrived, then ramped linearly to
     zero at ``timeout`` seconds; zero before any fresh command.  Output ``age``
-    (1): seconds since the last fresh command (inf before the first).
+    (1): seconds since the last fresh command (inf before the first);
+    ``command_capture_time`` (1): capture time of the image that command came from
+    (-inf before the first), the time stamp carried down the loop.
     """
 
     def __init__(self, *, timeout: float, hold: float, period: float, offset: float = 0.0):
@@ -48,6 +50,10 @@ class CommandTimeout(LeafSystem):
         self.DeclareVectorOutputPort("twist", 6, self._CalcTwist,
                                      {self.time_ticket(), self.xd_ticket()})
         self.DeclareVectorOutputPort("age", 1, self._CalcAge, {self.time_ticket(), self.xd_ticket()})
+        self.DeclareVectorOutputPort("command_capture_time", 1, self._CalcCapture, {self.xd_ticket()})
+
+    def _CalcCapture(self, context, output):
+        output.SetFromVector([context.get_discrete_state(self._state).value()[7]])
 
     def scale(self, age: float) -> float:
         if age <= self._hold:

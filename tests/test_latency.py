@@ -1,0 +1,94 @@
+"""Latency budget, measured latency, the gain limit and the sampled-loop eigenvalues."""
+import copy
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+from drake_vs import cli, latency, stability
+from drake_vs.eye_in_hand import MakeEyeInHandDiagram
+from drake_vs.scenario import ScenarioError, load_scenario
+from drake_vs.simulation import make_stop_rule, simulate
+
+from conftest import scenario_path
+
+
+@pytest.fixture
+def loop():
+    return load_scenario(scenario_path("latency_free_flying.yaml"))
+
+
+def test_free_flying_budget(loop):
+    loop.servo.delay_steps = 2
+    b = latency.budget(loop)
+    assert (b.d, b.tau) == (2, 0.0)
+    assert (b.min_latency, b.mean_latency, b.max_latency) == pytest.approx((0.08, 0.10, 0.12))
+
+
+@pytest.mark.parametrize("d", [0, 1, 2, 3])
+def test_simulated_gain_limit_matches_the_analytic_bound(loop, d):
+    """lambda T < 2 sin(pi / (2 (2d + 1))): the simulated loop stops converging within 5 %."""
+    loop.servo.delay_steps = d
+    bound = stability.max_stable_gain_closed_form(d) / loop.period
+    measured = latency.sweep_gain(loop, 0.5 * bound, 1.5 * bound)
+    assert measured == pytest.approx(bound, rel=0.05)
+
+
+@pytest.mark.parametrize("d", [0, 1, 2])
+def test_sampled_loop_eigenvalues_match_the_model(loop, d):
+    loop.servo.delay_steps = d
+    m = latency.SampledLoopMap(loop)
+    eigs, _ = stability.eigenvalues_of_sampled_map(m.step, np.zeros(m.size))
+    g = loop.servo.gain.value * loop.period
+    poles = stability.closed_loop_poles(g, d)
+    assert len(eigs) == 6 * (d + 1)
+    for z in eigs:                                     # each pole, once per decoupled mode
+        assert min(abs(z - p) for p in poles) < 0.05 * abs(z)
+    for p in poles:
+        assert sum(abs(z - p) < 1e-4 for z in eigs) == 6
+
+
+def test_wrong_constant_depth_shows_in_the_modal_eigenvalues(loop):
+    loop.servo.depth.mode = "constant"
+    loop.servo.depth.value = 1.5                       # twice Z*
+    mu = latency.modal_eigenvalues(loop)
+    assert np.max(np.abs(mu)) > 1.2 and np.min(np.abs(mu)) < 1.0 + 1e-9
+
+
+def test_robot_latency_predicted_and_measured_within_one_tick():
+    sc = load_scenario(scenario_path("eye_in_hand_ibvs.yaml"))
+    sc.meshcat = False
+    sc.stop.max_steps = 15
+    predicted = latency.budget(sc)
+    system = MakeEyeInHandDiagram(sc)
+    sim = simulate(system, make_stop_rule(sc))
+    measured = system.probe.latencies(system.probe.GetMyContextFromRoot(sim.simulator.get_context()))
+    assert len(measured) >= 10
+    tick = sc.robot.plant_period
+    assert np.all(np.abs(measured[:, 1] - predicted.min_latency) <= tick + 1e-9)
+    np.testing.assert_allclose(np.diff(measured[:, 0]), 1 / 30, rtol=1e-9)
+
+
+def test_analyze_cli_writes_the_budget_and_plot(tmp_path, capsys):
+    out = str(tmp_path / "an")
+    assert cli.main(["analyze", scenario_path("latency_free_flying.yaml"), "--out", out]) == 0
+    data = json.load(open(os.path.join(out, "latency.json")))
+    assert data["latency"]["d"] == 1
+    assert data["max_relative_eigenvalue_error"] < 0.05
+    assert os.path.getsize(os.path.join(out, "stability.png")) > 0
+    assert "lambda_max 25" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("key, value, word", [
+    ("servo.delay_steps", "-1", "servo.delay_steps"),
+    ("sensor.output_delay", "-0.01", "sensor.output_delay"),
+    ("sensor.fps", "0", "sensor.fps"),
+    ("sensor.capture_offset", "0.05", "sensor.capture_offset"),
+    ("robot.plant_period", "0", "robot.plant_period"),
+])
+def test_bad_timing_is_rejected(key, value, word):
+    path = scenario_path("latency_free_flying.yaml" if key.startswith("servo") else "eye_in_hand_ibvs.yaml")
+    with pytest.raises(ScenarioError, match=word.replace(".", r"\.")):
+        load_scenario(path, overrides=[f"{key}={value}"])
