@@ -16,12 +16,14 @@ from __future__ import annotations
 import dataclasses
 
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import DiscreteTimeDelay, ZeroOrderHold
+import numpy as np
+from pydrake.systems.primitives import DiscreteTimeDelay, Gain, ZeroOrderHold
 
 from drake_vs import setup
 from drake_vs.ibvs import PointIbvs
 from drake_vs.scenario import Scenario
 from drake_vs.systems import FreeFlyingCamera, IbvsController, PointFeatureProjector, ServoLogger
+from drake_vs.systems.compensation import SmithPredictor, TargetMotionEstimator
 from drake_vs.systems.pose_estimator import PnpPoseEstimator, TruePose
 
 
@@ -50,7 +52,8 @@ def MakeFreeFlyingDiagram(scenario: Scenario, *, controller: IbvsController | No
     builder = DiagramBuilder()
     camera = builder.AddNamedSystem("camera", FreeFlyingCamera(T, setup.initial_X_WC(scenario)))
     projector = builder.AddNamedSystem(
-        "projector", PointFeatureProjector(task.camera, setup.target_points_W(scenario)))
+        "projector", PointFeatureProjector(task.camera, setup.target_points_W(scenario),
+                                           scenario.target.motion))
     controller = builder.AddNamedSystem("servo", controller or setup.make_controller(scenario, T))
     if getattr(controller, "needs_pose", lambda: False)():
         if scenario.servo.pbvs.pose == "truth":
@@ -67,10 +70,19 @@ def MakeFreeFlyingDiagram(scenario: Scenario, *, controller: IbvsController | No
         "pose": 7, "twist": 6, "features": 2 * n, "depths": n, "visible": n,
         "diagnostics": controller.GetOutputPort("diagnostics").size()}))
     builder.Connect(camera.GetOutputPort("X_WC"), projector.GetInputPort("X_WC"))
+    sv = scenario.servo
     for name in ("features", "depths", "visible"):
-        builder.Connect(projector.GetOutputPort(name), controller.GetInputPort(name))
+        if not (name == "features" and sv.predictor):
+            builder.Connect(projector.GetOutputPort(name), controller.GetInputPort(name))
         builder.Connect(projector.GetOutputPort(name), logger.GetInputPort(name))
+    if sv.predictor:
+        predictor = builder.AddNamedSystem("predictor", SmithPredictor(n, T, max(1, sv.delay_steps)))
+        builder.Connect(projector.GetOutputPort("features"), predictor.GetInputPort("features"))
+        builder.Connect(projector.GetOutputPort("depths"), predictor.GetInputPort("depths"))
+        builder.Connect(controller.GetOutputPort("twist"), predictor.GetInputPort("twist"))
+        builder.Connect(predictor.GetOutputPort("features"), controller.GetInputPort("features"))
     d = scenario.servo.delay_steps
+    applied = controller.GetOutputPort("twist")
     if d > 0:
         # The camera updates at the same instants as the delay's own state, and reads
         # its output before that update: a ZeroOrderHold delays by one sample, and
@@ -79,9 +91,24 @@ def MakeFreeFlyingDiagram(scenario: Scenario, *, controller: IbvsController | No
                                        else DiscreteTimeDelay(T, d - 1, 6))
         builder.Connect(controller.GetOutputPort("twist"), delay.get_input_port())
         builder.Connect(delay.get_output_port(), camera.GetInputPort("twist"))
+        applied = delay.get_output_port()
     else:
         builder.Connect(controller.GetOutputPort("twist"), camera.GetInputPort("twist"))
     builder.Connect(controller.GetOutputPort("twist"), logger.GetInputPort("twist"))
+    if sv.feedforward != "none":
+        scale = (np.tile([task.camera.fx, task.camera.fy], n) if task.units.value == "pixels"
+                 else np.ones(2 * n))
+        gain = builder.AddNamedSystem("feedforward_units", Gain(scale))
+        if sv.feedforward == "true":
+            builder.Connect(projector.GetOutputPort("target_rate"), gain.get_input_port())
+        else:
+            estimator = builder.AddNamedSystem("target_motion_estimator", TargetMotionEstimator(
+                n, T, sv.feedforward_filter))
+            builder.Connect(projector.GetOutputPort("features"), estimator.GetInputPort("features"))
+            builder.Connect(projector.GetOutputPort("depths"), estimator.GetInputPort("depths"))
+            builder.Connect(applied, estimator.GetInputPort("applied_twist"))
+            builder.Connect(estimator.get_output_port(), gain.get_input_port())
+        builder.Connect(gain.get_output_port(), controller.GetInputPort("error_rate"))
     builder.Connect(controller.GetOutputPort("diagnostics"), logger.GetInputPort("diagnostics"))
     builder.Connect(camera.GetOutputPort("pose"), logger.GetInputPort("pose"))
     diagram = builder.Build()

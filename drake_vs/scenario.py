@@ -44,6 +44,14 @@ class Tag:
 
 
 @dataclasses.dataclass
+class Motion:
+    """Target motion (free-flying camera): p_WO(t) = p_WO(0) + velocity t + amplitude sin(2 pi f t)."""
+    velocity: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    amplitude: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    frequency_hz: float = 0.0
+
+
+@dataclasses.dataclass
 class Target:
     """The target in its object frame O and the pose X_WO of O in the world.
 
@@ -53,6 +61,7 @@ class Target:
     points: list[list[float]] = dataclasses.field(default_factory=list)
     tag: typing.Optional[Tag] = None
     X_WO: Pose = dataclasses.field(default_factory=Pose)
+    motion: typing.Optional[Motion] = None
 
 
 @dataclasses.dataclass
@@ -175,6 +184,9 @@ class Servo:
     continuity_mu: typing.Optional[float] = None     # 1/s; null: off
     saturation: typing.Optional[Saturation] = None
     delay_steps: int = 0                  # free-flying: the command acts this many periods late
+    feedforward: str = "none"             # none | true (given target motion) | estimated (from the image)
+    feedforward_filter: float = 0.3       # estimated: weight of the newest sample (0..1]
+    predictor: bool = False               # Smith-style: predict the features at the time the command acts
 
 
 @dataclasses.dataclass
@@ -399,6 +411,7 @@ _CHOICES = {
     "servo.switching.far": ("pbvs", "hybrid25d"),
     "servo.switching.near": ("ibvs",),
     "servo.interaction": ("current", "desired", "mean"),
+    "servo.feedforward": ("none", "true", "estimated"),
     "servo.units": ("normalized", "pixels"),
     "servo.inverse.method": ("pinv", "dls"),
     "servo.depth.mode": ("true", "constant", "estimated"),
@@ -489,6 +502,17 @@ def validate(sc: Scenario) -> None:
         _require(v is None or v > 0, f"servo.depth.{key}: must be positive, got {v}")
     _validate_scheme(sc, n_points)
     _require(sc.servo.delay_steps >= 0, f"servo.delay_steps: must be >= 0, got {sc.servo.delay_steps}")
+    if sc.target.motion is not None:
+        m = sc.target.motion
+        _require(not sc.is_robot, "target.motion: a moving target is for the free-flying camera (for now)")
+        _require(len(m.velocity) == 3 and len(m.amplitude) == 3, "target.motion: velocity and amplitude are 3-vectors")
+        _require(m.frequency_hz >= 0, "target.motion.frequency_hz: must be >= 0")
+    ff = sc.servo.feedforward
+    _require(ff == "none" or (sc.servo.scheme == "ibvs" and not sc.is_robot),
+             "servo.feedforward: for the ibvs scheme on the free-flying camera")
+    _require(0 < sc.servo.feedforward_filter <= 1, "servo.feedforward_filter: must be in (0, 1]")
+    _require(not sc.servo.predictor or (sc.servo.scheme == "ibvs" and not sc.is_robot),
+             "servo.predictor: for the ibvs scheme on the free-flying camera")
     _require(sc.servo.delay_steps == 0 or not sc.is_robot,
              "servo.delay_steps: for the free-flying camera; a robot's delays are sensor.output_delay "
              "and sensor.processing_delay")

@@ -222,7 +222,7 @@ def max_stable_gain(d: int, mu: Number = 1.0, tau_fraction: float = 0.0, *, rtol
         return 0.0
     first_bad = int(np.argmin(stable))  # stable[-1] is False by construction of G
     lo, hi = float(grid[first_bad - 1]), float(grid[first_bad])
-    while hi - lo > 1e-3 * hi:
+    while hi - lo > rtol * hi:
         mid = 0.5 * (lo + hi)
         if spectral_radius(mid, d, m, f) < 1.0:
             lo = mid
@@ -359,26 +359,19 @@ def modal_residues(g: float, d: int, mu: Number = 1.0, tau_fraction: float = 0.0
     return z, r
 
 
-def _dominant_response(z: np.ndarray, k: np.ndarray, near: float = 0.1, band: float = 0.1) -> np.ndarray:
+def _dominant_response(z: np.ndarray, k: np.ndarray, band: float = 0.1) -> np.ndarray:
     """|Contribution to e[k] (e0 = 1, zero history) of the dominant poles|, for an array of k.
 
-    The group S holds every pole of modulus ≥ (1 − band)·ρ (a complex μ splits a conjugate
-    pair into two poles of slightly different moduli, both of which matter) and every pole
-    within near·ρ of one of those (their residues cancel: a near-double root).  By partial fractions of E(z) = z^n / P(z),
+    The group S holds every pole of modulus ≥ (1 − band)·ρ: a complex μ splits a conjugate
+    pair into two poles of slightly different moduli, both of which matter, and a pole
+    nearly coinciding with a dominant one (a near-double root, whose residues cancel) is
+    within band·ρ of it, hence in S too.  By partial fractions of E(z) = z^n / P(z),
     the contribution of S is the divided difference over S of φ(w) = w^(k+n−1) / ∏_{j∉S}(w − z_j),
     which stays finite as poles of S merge (the derivative φ' is used when two coincide).
     """
     n = len(z)
     rho = float(np.max(np.abs(z)))
-    S = set(np.nonzero(np.abs(z) >= (1.0 - band) * rho)[0].tolist())
-    grew = True
-    while grew:
-        grew = False
-        for j in range(n):
-            if j not in S and any(abs(z[j] - z[i]) < near * rho for i in S):
-                S.add(j)
-                grew = True
-    S = sorted(S)
+    S = np.nonzero(np.abs(z) >= (1.0 - band) * rho)[0].tolist()
     others = np.array([z[j] for j in range(n) if j not in S], dtype=complex)
     m = (k + n - 1).astype(float)
 
@@ -404,8 +397,8 @@ def settling_steps(g: float, d: int, mu: Number = 1.0, tau_fraction: float = 0.0
     dominant pole alone (ignores its residue, which for d ≥ 1 is > 1 and makes the true
     response up to a few samples slower).
     ``method="dominant"`` (default): the exact contribution of the dominant poles (modulus
-    ≥ 0.9ρ, plus any pole nearly coincident with one of them) to the response, from the partial fractions
-    of E(z) = z^n/P(z) (no time stepping of the difference equation), and n = 1 + the last
+    ≥ 0.9ρ, which includes any pole nearly coincident with the dominant one) to the
+    response, from the partial fractions of E(z) = z^n/P(z) (no time stepping of the difference equation), and n = 1 + the last
     sample where it exceeds tol.  It differs from the simulated response only by the faster
     sub-dominant terms: within ±1 sample of :func:`simulated_settling_steps` in the tests, for
     overdamped, critically damped (:func:`fastest_gain`) and oscillatory gains.
@@ -523,6 +516,7 @@ def _c(z: Number):
 
 
 def _f(x: float):
+    """JSON-friendly float: inf / nan (unstable, or no stable gain) become None."""
     return None if not math.isfinite(x) else float(x)
 
 
@@ -546,8 +540,8 @@ class ModeStability:
     def to_dict(self) -> dict:
         return {
             "mu": _c(self.mu), "g_max": self.g_max, "lambda_max": self.lambda_max,
-            "g_fastest": self.g_fastest, "lambda_fastest": self.lambda_fastest,
-            "radius_fastest": self.radius_fastest, "radius": self.radius, "stable": bool(self.stable),
+            "g_fastest": _f(self.g_fastest), "lambda_fastest": _f(self.lambda_fastest),
+            "radius_fastest": _f(self.radius_fastest), "radius": self.radius, "stable": bool(self.stable),
             "gain_margin": self.gain_margin, "settling_steps": _f(self.settling_steps),
             "settling_time": _f(self.settling_time),
             "poles": [[float(z.real), float(z.imag)] for z in self.poles],

@@ -229,7 +229,9 @@ def test_fastest_gain_fractional_and_complex_is_a_minimum():
 
 
 CASES = [(d, f, mu) for d in DS for f in (0.0, 0.4) for mu in (1.0,)] + \
-        [(1, 0.0, 0.9 * np.exp(0.4j)), (3, 0.3, 1.2 * np.exp(-0.7j)), (2, 0.0, 0.6)]
+        [(1, 0.0, 0.9 * np.exp(0.4j)), (3, 0.3, 1.2 * np.exp(-0.7j)), (2, 0.0, 0.6),
+         # a small phase splits the conjugate pair into two poles of nearly equal modulus
+         (1, 0.0, 0.9575 + 0.0548j), (4, 0.0, 1.231 - 0.0893j), (3, 0.18, 0.8066 - 0.0386j)]
 
 
 @pytest.mark.parametrize("d,f,mu", CASES)
@@ -252,6 +254,9 @@ def test_settling_steps_radius_rule_and_edge_cases():
         assert st.settling_steps(g, 0, method="radius") == math.ceil(math.log(0.02) / math.log(abs(1 - g)))
         assert st.settling_steps(g, 0) == st.settling_steps(g, 0, method="radius")
     assert st.settling_steps(1.0, 0) == 1  # deadbeat
+    # exactly repeated poles (z = 1/2 twice, e[k] = (1 + k) 2^-k): the confluent limit
+    assert np.array_equal(st.closed_loop_poles(0.25, 1), [0.5, 0.5])
+    assert st.settling_steps(0.25, 1) == st.simulated_settling_steps(0.25, 1) == 9
     assert st.settling_steps(1.2, 1) == math.inf
     assert st.simulated_settling_steps(1.2, 1, max_steps=2000) == math.inf
     # for d >= 1 the residue of the dominant pole is > 1: the radius rule is optimistic
@@ -300,6 +305,9 @@ def test_analyze_report(tmp_path):
     assert not rep2.stable and rep2.gain_margin < 1
     d2 = json.loads(json.dumps(rep2.to_dict(), allow_nan=False))
     assert d2["settling_time"] is None and d2["modes"][0]["settling_steps"] is None
+    rep3 = st.analyze(5.0, 0.04, 1, mu_values=(1.0, 1j))  # Re μ = 0: no stable gain at all
+    d3 = json.loads(json.dumps(rep3.to_dict(), allow_nan=False))
+    assert d3["modes"][1]["g_max"] == 0.0 and d3["modes"][1]["g_fastest"] is None and not rep3.stable
 
     path = str(tmp_path / "stability.png")
     assert st.plot_stability(rep, path, d_max=5) == path

@@ -19,16 +19,24 @@ class PointFeatureProjector(LeafSystem):
       point at or behind the camera plane (never silently projected);
     * ``depths`` (n): Z of each point in the camera frame (m), negative behind;
     * ``visible`` (n): 1.0 if the point is in front of the camera and inside the
-      image, else 0.0.
+      image, else 0.0;
+    * ``target_rate`` (2n): the image motion the target's own motion causes
+      (normalised coordinates per second), the true feed-forward term.
+
+    ``motion`` (a :class:`drake_vs.scenario.Motion`): the points move as
+    p(t) = p(0) + velocity t + amplitude sin(2 pi f t).
     """
 
-    def __init__(self, camera: CameraIntrinsics, p_WP):
+    def __init__(self, camera: CameraIntrinsics, p_WP, motion=None):
         super().__init__()
         self._camera = camera
         self._p_WP = np.asarray(p_WP, dtype=float).reshape(-1, 3)
         n = self._p_WP.shape[0]
+        self._motion = motion
         self._X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
         ticket = {self.input_port_ticket(self._X_WC.get_index())}
+        if motion is not None:
+            ticket.add(self.time_ticket())
         self._projection = self.DeclareCacheEntry(
             "projection", ValueProducer(allocate=AbstractValue.Make(object()).Clone,
                                         calc=self._CalcProjection), ticket)
@@ -36,6 +44,7 @@ class PointFeatureProjector(LeafSystem):
         self.DeclareVectorOutputPort("features", 2 * n, self._CalcFeatures, cache_ticket)
         self.DeclareVectorOutputPort("depths", n, self._CalcDepths, cache_ticket)
         self.DeclareVectorOutputPort("visible", n, self._CalcVisible, cache_ticket)
+        self.DeclareVectorOutputPort("target_rate", 2 * n, self._CalcTargetRate, cache_ticket)
 
     @property
     def num_points(self) -> int:
@@ -43,12 +52,32 @@ class PointFeatureProjector(LeafSystem):
 
     def project(self, context):
         """The :class:`drake_vs.camera.Projection` of the points at this context's X_WC."""
-        return self._projection.Eval(context)
+        return self._projection.Eval(context)[0]
+
+    def points_W(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Target points (n, 3) and their velocities (n, 3) in the world at time t."""
+        if self._motion is None:
+            return self._p_WP, np.zeros_like(self._p_WP)
+        m = self._motion
+        w = 2 * np.pi * m.frequency_hz
+        v, a = np.asarray(m.velocity, dtype=float), np.asarray(m.amplitude, dtype=float)
+        return self._p_WP + v * t + a * np.sin(w * t), np.broadcast_to(v + a * w * np.cos(w * t),
+                                                                         self._p_WP.shape)
 
     def _CalcProjection(self, context, value):
         X_CW = self._X_WC.Eval(context).inverse()
-        p_C = self._p_WP @ X_CW.rotation().matrix().T + X_CW.translation()
-        value.set_value(project_points(self._camera, p_C))
+        p_W, pdot_W = self.points_W(context.get_time())
+        R = X_CW.rotation().matrix()
+        p_C = p_W @ R.T + X_CW.translation()
+        proj = project_points(self._camera, p_C)
+        # image motion caused by the target alone (camera still): d(X/Z)/dt, d(Y/Z)/dt
+        pdot_C = pdot_W @ R.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rate = (pdot_C[:, :2] - proj.xy * pdot_C[:, 2:3]) / p_C[:, 2:3]
+        value.set_value((proj, rate))
+
+    def _CalcTargetRate(self, context, output):
+        output.SetFromVector(self._projection.Eval(context)[1].reshape(-1))
 
     def _CalcFeatures(self, context, output):
         output.SetFromVector(self.project(context).xy.reshape(-1))
