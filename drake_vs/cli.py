@@ -83,12 +83,13 @@ def _cmd_analyze(args) -> int:
     report = result.pop("_report")
     print(latency.budget(scenario).table())
     print()
+    def g(v, spec=".4g"):
+        return "n/a" if v is None else format(v, spec)
     for mode in result["stability"]["modes"]:
-        mu = mode.get("mu")
-        print(f"mode mu={mu}: lambda_max {mode['lambda_max']:.4g} 1/s (lambda T {mode['g_max']:.4g}), "
-              f"fastest lambda {mode['lambda_fastest']:.4g} 1/s, gain margin {mode['gain_margin']:.3g}, "
-              f"settling {mode['settling_time']:.3g} s, spectral radius {mode['radius']:.4f}"
-              + ("" if mode["stable"] else "  UNSTABLE"))
+        print(f"mode mu={mode.get('mu')}: lambda_max {g(mode['lambda_max'])} 1/s "
+              f"(lambda T {g(mode['g_max'])}), fastest lambda {g(mode['lambda_fastest'])} 1/s, "
+              f"gain margin {g(mode['gain_margin'], '.3g')}, settling {g(mode['settling_time'], '.3g')} s, "
+              f"spectral radius {g(mode['radius'])}" + ("" if mode["stable"] else "  UNSTABLE"))
     if "max_relative_eigenvalue_error" in result:
         print(f"sampled-loop eigenvalues (finite differences through the Simulator) vs analytic poles: "
               f"max relative error {result['max_relative_eigenvalue_error']:.2e}")

@@ -398,8 +398,8 @@ def settling_steps(g: float, d: int, mu: Number = 1.0, tau_fraction: float = 0.0
     response up to a few samples slower).
     ``method="dominant"`` (default): the exact contribution of the dominant poles (modulus
     ≥ 0.9ρ, which includes any pole nearly coincident with the dominant one) to the
-    response, from the partial fractions of E(z) = z^n/P(z) (no time stepping of the difference equation), and n = 1 + the last
-    sample where it exceeds tol.  It differs from the simulated response only by the faster
+    response, from the partial fractions of E(z) = z^n/P(z) (no time stepping of the
+    difference equation), and n = 1 + the last sample where it exceeds tol.  It differs from the simulated response only by the faster
     sub-dominant terms: within ±1 sample of :func:`simulated_settling_steps` in the tests, for
     overdamped, critically damped (:func:`fastest_gain`) and oscillatory gains.
     Returns 1 for deadbeat (ρ = 0), ``math.inf`` if ρ ≥ 1 (unstable or marginal).
