@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import cProfile
 import importlib.metadata
+
 import io
 import pstats
 import shlex
@@ -31,6 +32,8 @@ import timeit
 from pathlib import Path
 
 import numpy as np
+
+import _report  # benchmarks/_report.py, next to this script
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "diagrams" / "ibvs_four_points.yaml"
@@ -166,26 +169,16 @@ def print_profiles():
 
 # --- report -------------------------------------------------------------------------------
 
-def _sh(cmd: list[str]) -> str:
-    try:
-        return subprocess.run(cmd, capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "?"
-
-
 def machine_info() -> dict:
-    model = "?"
-    for line in _sh(["lscpu"]).splitlines():
-        if line.startswith("Model name:"):
-            model = line.split(":", 1)[1].strip()
+    model = _report.cpu_model()
     versions = {}
     for dist in ("numpy", "drake"):
         try:
             versions[dist] = importlib.metadata.version(dist)
         except importlib.metadata.PackageNotFoundError:
             versions[dist] = "?"
-    return {"cpu": model, "nproc": _sh(["nproc"]), "python": sys.version.split()[0],
-            "numpy": versions["numpy"], "drake": versions["drake"], "date": _sh(["date", "-u"])}
+    return {"cpu": model, "nproc": _report.sh(["nproc"]), "python": sys.version.split()[0],
+            "numpy": versions["numpy"], "drake": versions["drake"], "date": _report.sh(["date", "-u"])}
 
 
 def verdict(name: str, value: float) -> str:
@@ -234,14 +227,7 @@ def _range(r, digits: int) -> str:
 
 
 def write_section(text: str, path: Path = RESULTS) -> None:
-    old = path.read_text(encoding="utf-8") if path.exists() else "# Benchmark results\n\n"
-    if BEGIN in old and END in old:
-        head, rest = old.split(BEGIN, 1)
-        tail = rest.split(END, 1)[1].lstrip("\n")
-        new = head + text + ("\n" + tail if tail else "")
-    else:
-        new = old.rstrip("\n") + "\n\n" + text
-    path.write_text(new, encoding="utf-8")
+    _report.write_section(text, BEGIN, END, path)
 
 
 def main(argv=None) -> int:

@@ -48,21 +48,19 @@ def simulate(system, stop: StopRule, *, realtime_rate: float = 0.0) -> Simulatio
     camera = system.task.camera
     pixel_scale = np.array([camera.fx, camera.fy])
     xy_star = system.task.desired_xy
-    records_keys = set(logger.records(logger_context))
 
     def monitor(root_context):
         if logger.num_records(logger_context) <= stop.steps:
             return EventStatus.Succeeded()
-        diag = logger.latest(logger_context, "diagnostics")
-        depths = logger.latest(logger_context, "depths")
-        true_depths = logger.latest(logger_context, "true_depths") if "true_depths" in records_keys else depths
-        visible = logger.latest(logger_context, "visible")
-        features = logger.latest(logger_context, "features").reshape(-1, 2)
+        row = logger.last_row(logger_context)
+        diag, depths, visible = row["diagnostics"], row["depths"], row["visible"]
+        true_depths = row.get("true_depths", depths)
+        features = row["features"].reshape(-1, 2)
         e_px = ((features - xy_star) * pixel_scale).ravel()
         in_front = bool(np.all(~(depths <= 0)))       # NaN (unmeasured) depth is not "behind"
         status = stop.step(error_norm=float(diag[0]), pixel_error_norm=float(np.sqrt(e_px @ e_px)),
                            all_visible=bool(visible.min() > 0.5), all_in_front=in_front,
-                           max_depth=float(np.max(true_depths)))
+                           max_depth=float(true_depths.max()))
         if status is Status.RUNNING:
             return EventStatus.Succeeded()
         return EventStatus.ReachedTermination(system.diagram, stop.message)

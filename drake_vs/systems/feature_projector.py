@@ -33,6 +33,7 @@ class PointFeatureProjector(LeafSystem):
         self._p_WP = np.asarray(p_WP, dtype=float).reshape(-1, 3)
         n = self._p_WP.shape[0]
         self._motion = motion
+        self._zero_rate = np.zeros((n, 2))
         self._X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
         ticket = {self.input_port_ticket(self._X_WC.get_index())}
         if motion is not None:
@@ -66,8 +67,12 @@ class PointFeatureProjector(LeafSystem):
 
     def _CalcProjection(self, context, value):
         X_CW = self._X_WC.Eval(context).inverse()
-        p_W, pdot_W = self.points_W(context.get_time())
         R = X_CW.rotation().matrix()
+        if self._motion is None:
+            p_C = self._p_WP @ R.T + X_CW.translation()
+            value.set_value((project_points(self._camera, p_C), self._zero_rate))
+            return
+        p_W, pdot_W = self.points_W(context.get_time())
         p_C = p_W @ R.T + X_CW.translation()
         proj = project_points(self._camera, p_C)
         # image motion caused by the target alone (camera still): d(X/Z)/dt, d(Y/Z)/dt

@@ -41,6 +41,13 @@ class ServoLogger(LeafSystem):
         log = context.get_abstract_state(int(self._log)).get_value()
         return log[name][-1] if log[name] else None
 
+    def last_row(self, context) -> dict | None:
+        """The newest record of every input, or None before the first."""
+        log = context.get_abstract_state(int(self._log)).get_value()
+        if not log["t"]:
+            return None
+        return {name: rows[-1] for name, rows in log.items()}
+
     def num_records(self, context) -> int:
         return len(context.get_abstract_state(int(self._log)).get_value()["t"])
 
