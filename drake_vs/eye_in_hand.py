@@ -119,12 +119,13 @@ def _add_joint_controller(builder, sc: Scenario, plant, control_plant, arm):
     return plant.get_desired_state_input_port(arm)
 
 
-def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsController | None = None
-                         ) -> EyeInHandDiagram:
+def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsController | None = None,
+                         latency_probe: bool = False) -> EyeInHandDiagram:
     """Build the eye-in-hand diagram of scenario ``sc`` (``sc.robot`` set).
 
     ``meshcat``: a ``pydrake.geometry.Meshcat`` to visualise in (and record), or None.
     ``controller``: a replacement servo law with :class:`IbvsController`'s ports.
+    ``latency_probe``: add a :class:`LatencyProbe` (1 kHz) measuring capture-to-arm latency.
     """
     r = sc.robot
     sensor = sc.sensor or Sensor()
@@ -212,9 +213,11 @@ def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsControll
     builder.Connect(plant.get_state_output_port(arm), logger.GetInputPort("q"))
     builder.Connect(detector.GetOutputPort("capture_time"), logger.GetInputPort("capture_time"))
 
-    probe = builder.AddNamedSystem("latency_probe", LatencyProbe(nq, r.plant_period))
-    builder.Connect(safety.GetOutputPort("command_capture_time"), probe.GetInputPort("capture_time"))
-    builder.Connect(integrator.GetOutputPort("desired_state"), probe.GetInputPort("desired_state"))
+    probe = None
+    if latency_probe:
+        probe = builder.AddNamedSystem("latency_probe", LatencyProbe(nq, r.plant_period))
+        builder.Connect(safety.GetOutputPort("command_capture_time"), probe.GetInputPort("capture_time"))
+        builder.Connect(integrator.GetOutputPort("desired_state"), probe.GetInputPort("desired_state"))
 
     visualizer = None
     if meshcat is not None:

@@ -62,7 +62,7 @@ def test_robot_latency_predicted_and_measured_within_one_tick():
     sc.meshcat = False
     sc.stop.max_steps = 15
     predicted = latency.budget(sc)
-    system = MakeEyeInHandDiagram(sc)
+    system = MakeEyeInHandDiagram(sc, latency_probe=True)
     sim = simulate(system, make_stop_rule(sc))
     measured = system.probe.latencies(system.probe.GetMyContextFromRoot(sim.simulator.get_context()))
     assert len(measured) >= 10
