@@ -130,6 +130,20 @@ def converges(sc: Scenario, gain: float, steps: int = 600) -> bool:
     return bool(np.max(e[-20:]) < 0.5 * np.max(e[:20]))
 
 
+def near_goal(sc: Scenario, offset: float = 0.002) -> Scenario:
+    """A robot scenario started ``offset`` rad from ``goal.q`` on the base and wrist-2
+    joints: close enough to the goal for the loop to be in its linear regime."""
+    if sc.goal.q is None:
+        raise ValueError("the robot gain sweep starts near goal.q: give the goal as joint positions")
+    out = copy.deepcopy(sc)
+    q = np.array(sc.goal.q, dtype=float)
+    q[0] += offset
+    q[4] += offset
+    out.initial.q = q.tolist()
+    out.meshcat = False
+    return out
+
+
 def sweep_gain(sc: Scenario, lo: float, hi: float, rel_tol: float = 0.005, steps: int = 600) -> float:
     """The gain (1/s) at which the simulated loop stops converging, by bisection in [lo, hi]."""
     if not converges(sc, lo, steps):
@@ -245,10 +259,11 @@ def analyze(sc: Scenario, *, sweep: bool = False, linearize: bool = True) -> dic
         out["max_relative_eigenvalue_error"] = float(max(
             min(abs(z - a) for a in analytic) / max(abs(z), 1e-12) for z in eigs))
     if sweep:
-        if sc.is_robot:
-            raise ValueError("--sweep-gain simulates the free-flying loop; robot runs take minutes per gain")
         lam_max = report.modes[0].lambda_max
-        measured = sweep_gain(sc, 0.3 * lam_max, 1.5 * lam_max)
+        if sc.is_robot:
+            measured = sweep_gain(near_goal(sc), 0.5 * lam_max, 1.2 * lam_max, rel_tol=0.02, steps=120)
+        else:
+            measured = sweep_gain(sc, 0.3 * lam_max, 1.5 * lam_max)
         out["sweep"] = {"predicted_lambda_max": lam_max, "simulated_lambda_limit": measured,
                         "ratio": measured / lam_max}
     out["_report"] = report
