@@ -24,8 +24,12 @@ sensor:
 robot:
   plant_period: 0.001
   controller: inverse_dynamics
-  kp: 400.0
-  kd: 40.0
+  # inverse-dynamics gains are accelerations: wn = sqrt(kp) = 316 rad/s, zeta = 1.  A
+  # joint loop this much faster than the camera's Nyquist rate keeps the latency
+  # model of drake-vs analyze exact (tests/test_latency.py); with kp = 400, kd = 40
+  # the joint dynamics, which the model leaves out, cap the stable gain below 30 1/s.
+  kp: 100000.0
+  kd: 632.0
   resolution: dls
   damping: 0.01
   hand_eye_error: {translation: [0.0, 0.0, 0.0], theta_u_deg: [0.0, 0.0, 0.0]}

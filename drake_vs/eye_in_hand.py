@@ -108,8 +108,10 @@ def _add_joint_controller(builder, sc: Scenario, plant, control_plant, arm):
     n = control_plant.num_positions()
     state = plant.get_state_output_port(arm)
     if r.controller == "inverse_dynamics":
+        kp = 1e5 if r.kp is None else r.kp
+        kd = 632.0 if r.kd is None else r.kd
         ctrl = builder.AddNamedSystem("joint_controller", InverseDynamicsController(
-            control_plant, np.full(n, r.kp), np.full(n, r.ki), np.full(n, r.kd), False))
+            control_plant, np.full(n, kp), np.full(n, r.ki), np.full(n, kd), False))
         builder.Connect(state, ctrl.get_input_port_estimated_state())
         builder.Connect(ctrl.get_output_port_control(), plant.get_actuation_input_port(arm))
         return ctrl.get_input_port_desired_state()
@@ -143,7 +145,7 @@ def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsControll
     add_tag(plant, None, X_WO, sc.target.tag.size, sc.target.tag.id, name="tag")
     plant.Finalize()
     if r.controller == "pd":
-        _set_pd_gains(plant, arm, r.kp, r.kd)
+        _set_pd_gains(plant, arm, r.kp, r.kd)     # None: the URDF's per-joint gains
     control_plant = MakeControlPlant()
     q0 = np.asarray(sc.initial.q, dtype=float)
     plant.SetDefaultPositions(arm, q0)
@@ -235,7 +237,9 @@ def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsControll
                             meshcat=meshcat, visualizer=visualizer, probe=probe)
 
 
-def _set_pd_gains(plant, arm, kp: float, kd: float) -> None:
+def _set_pd_gains(plant, arm, kp: float | None, kd: float | None) -> None:
     from pydrake.multibody.tree import PdControllerGains
-    for index in plant.GetJointActuatorIndices(arm):
-        plant.get_joint_actuator(index).set_controller_gains(PdControllerGains(p=kp, d=kd))
+    for i, index in enumerate(plant.GetJointActuatorIndices(arm)):
+        p = robot_model.ARM_PD_KP[i] if kp is None else kp
+        d = robot_model.ARM_PD_KD[i] if kd is None else kd
+        plant.get_joint_actuator(index).set_controller_gains(PdControllerGains(p=p, d=d))

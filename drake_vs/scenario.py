@@ -247,8 +247,10 @@ class Robot:
     """
     plant_period: float = 0.001
     controller: str = "inverse_dynamics"
-    kp: float = 400.0
-    kd: float = 40.0
+    # null: inverse_dynamics 1e5 1/s^2 and 632 1/s (316 rad/s, critically damped);
+    # pd: the URDF's per-joint gains (N m/rad, N m s/rad)
+    kp: typing.Optional[float] = None
+    kd: typing.Optional[float] = None
     ki: float = 0.0
     resolution: str = "dls"
     damping: float = 0.01
@@ -572,7 +574,8 @@ def _validate_robot(sc: Scenario) -> None:
         _require(value in choices, f"{key}: '{value}' is not one of {', '.join(choices)}")
     _require(r.plant_period > 0, f"robot.plant_period: must be positive, got {r.plant_period}")
     for key in ("kp", "kd", "ki", "damping"):
-        _require(getattr(r, key) >= 0, f"robot.{key}: must be >= 0, got {getattr(r, key)}")
+        v = getattr(r, key)
+        _require(v is None or v >= 0, f"robot.{key}: must be >= 0, got {v}")
     _require(r.command_timeout > 0, f"robot.command_timeout: must be positive, got {r.command_timeout}")
     _require(r.acceleration_limit is None or r.acceleration_limit > 0,
              f"robot.acceleration_limit: must be positive, got {r.acceleration_limit}")

@@ -94,14 +94,14 @@ def test_bad_timing_is_rejected(key, value, word):
         load_scenario(path, overrides=[f"{key}={value}"])
 
 
-def test_robot_gain_limit_matches_the_prediction_with_a_stiff_joint_loop():
-    """The budget's model assumes the arm follows its joint command: with a joint loop
-    much faster than the camera's Nyquist rate (kp = 1e5, kd = 632: 316 rad/s) the
-    simulated robot loop stops converging within 10 % of the predicted gain.  (With the
-    shipped kp = 400, kd = 40, the joint dynamics, absent from the budget, bring the
-    limit below 30 1/s: see the closing note of the latency issue.)"""
+def test_robot_gain_limit_matches_the_prediction():
+    """The budget's model assumes the arm follows its joint command: with the shipped
+    joint loop (kp = 1e5, kd = 632: 316 rad/s, much faster than the camera's Nyquist
+    rate) the simulated robot loop stops converging within 10 % of the predicted gain.
+    (With kp = 400, kd = 40 the joint dynamics, absent from the budget, bring the limit
+    below 30 1/s against 58.8 predicted.)"""
     sc = load_scenario(scenario_path("eye_in_hand_ibvs.yaml"))
-    sc.robot.kp, sc.robot.kd = 1e5, 632.0
+    assert sc.robot.kp == 1e5 and sc.robot.kd == 632.0
     b = latency.budget(sc)
     predicted = stability.max_stable_gain(b.d, 1.0, b.tau / b.period) / b.period
     measured = latency.sweep_gain(latency.near_goal(sc), 0.5 * predicted, 1.2 * predicted,
