@@ -1,7 +1,7 @@
 """The eye-in-hand robot diagram: a 1 kHz arm, a 30 Hz RGB-D camera on its flange,
 AprilTag detection, IBVS at the camera rate, and the 1 kHz joint loop.
 
-    RgbdSensor ─> FrameCapture ─color, depth, image_time─> TagDetector ─corners─> PixelsToFeatures
+    FrameCapture (renders through SceneGraph) ─color, depth, image_time─> TagDetector ─corners─> PixelsToFeatures
         (30 Hz: capture at offset + k/fps,                                 │ features, depths, visible
          output output_delay later)                                        v
                                                           IbvsController (sampled at the camera
@@ -20,14 +20,12 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera,
-                              MakeRenderEngineVtk, RenderCameraCore, RenderEngineVtkParams)
+from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer
-from pydrake.systems.sensors import RgbdSensor
 
 from drake_vs import robot_model, setup
 from drake_vs.camera import CameraIntrinsics
@@ -35,7 +33,7 @@ from drake_vs.ibvs import PointIbvs
 from drake_vs.scenario import Scenario, Sensor
 from drake_vs.systems import IbvsController, PointFeatureProjector, ServoLogger
 from drake_vs.systems.feature_adapter import PixelsToFeatures
-from drake_vs.systems.frame_capture import FrameCapture
+from drake_vs.systems.frame_capture import FrameCapture, RoiRenderer
 from drake_vs.systems.latency_probe import LatencyProbe
 from drake_vs.systems.pose_estimator import PnpPoseEstimator
 from drake_vs.systems.robot_loop import (CommandTimeout, HandEyeTransform, JointVelocityIntegrator,
@@ -85,21 +83,17 @@ def MakeControlPlant() -> MultibodyPlant:
 
 
 def _add_camera(builder, scene_graph, plant, arm, camera: CameraIntrinsics, sensor: Sensor):
-    """RgbdSensor on the camera frame (renders on demand) + FrameCapture (30 Hz, delays)."""
+    """FrameCapture rendering through SceneGraph at 30 Hz (with its region of interest)."""
     scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
     frame = plant.GetFrameByName(robot_model.CAMERA_FRAME, arm)
-    core = RenderCameraCore(RENDERER, camera.to_camera_info(), ClippingRange(0.01, 10.0), RigidTransform())
-    rgbd = builder.AddNamedSystem("rgbd_sensor", RgbdSensor(
-        plant.GetBodyFrameIdOrThrow(frame.body().index()), frame.GetFixedPoseInBodyFrame(),
-        ColorRenderCamera(core, False), DepthRenderCamera(core, DepthRange(0.01, 10.0))))
-    builder.Connect(scene_graph.get_query_output_port(), rgbd.query_object_input_port())
+    renderer = RoiRenderer(camera, plant.GetBodyFrameIdOrThrow(frame.body().index()),
+                           frame.GetFixedPoseInBodyFrame(), RENDERER, sensor.roi_margin)
     capture = builder.AddNamedSystem("frame_capture", FrameCapture(
         width=camera.width, height=camera.height, fps=sensor.fps,
         capture_offset=sensor.capture_offset, output_delay=sensor.output_delay,
         image_noise=sensor.image_noise, depth_noise=sensor.depth_noise, seed=sensor.noise_seed,
-        dropouts=sensor.dropouts))
-    builder.Connect(rgbd.color_image_output_port(), capture.GetInputPort("color_image"))
-    builder.Connect(rgbd.depth_image_32F_output_port(), capture.GetInputPort("depth_image"))
+        dropouts=sensor.dropouts, renderer=renderer))
+    builder.Connect(scene_graph.get_query_output_port(), capture.GetInputPort("query"))
     return capture
 
 
@@ -154,6 +148,8 @@ def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsControll
     detector = builder.AddNamedSystem("tag_detector", TagDetector(sc.target.tag.id, camera.width, camera.height))
     for name in ("color_image", "depth_image", "image_time"):
         builder.Connect(rgbd.GetOutputPort(name), detector.GetInputPort(name))
+    if rgbd.HasInputPort("roi_hint"):
+        builder.Connect(detector.GetOutputPort("corners"), rgbd.GetInputPort("roi_hint"))
     adapter = builder.AddNamedSystem("pixels_to_features", PixelsToFeatures(camera, n))
     for name in ("corners", "corner_valid", "corner_depths"):
         builder.Connect(detector.GetOutputPort(name), adapter.GetInputPort(name))

@@ -10,7 +10,6 @@ import dataclasses
 import math
 import typing
 
-import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 
 
@@ -222,6 +221,9 @@ class Sensor:
     on the colour image (std in grey levels) and on depth (std in m), seeded by
     ``noise_seed``.  ``dropouts``: capture-time windows [start, end] (s) in which
     the camera sees nothing (an occlusion: the tag is not detected).
+    ``roi_margin``: render only a window around the newest detection, grown by this
+    many pixels (a camera's region-of-interest readout; the rest of the frame is
+    blank); the full frame while the tag is not detected.  null: full frames.
     """
     fps: float = 30.0
     capture_offset: float = 0.0
@@ -231,6 +233,7 @@ class Sensor:
     depth_noise: float = 0.0
     noise_seed: int = 0
     dropouts: list[list[float]] = dataclasses.field(default_factory=list)   # [[start, end], ...] s
+    roi_margin: typing.Optional[float] = 60.0   # px around the last detection; null: full frames
 
 
 @dataclasses.dataclass
@@ -560,7 +563,7 @@ def _validate_scheme(sc: Scenario, n_points: int) -> None:
         _require(0 < w.switch_below < w.switch_above,
                  "servo.switching: need 0 < switch_below < switch_above (hysteresis)")
     if sv.scheme != "ibvs":
-        _require(sv.depth.mode != "estimated", f"servo.depth: 'estimated' is for the ibvs scheme only")
+        _require(sv.depth.mode != "estimated", "servo.depth: 'estimated' is for the ibvs scheme only")
         _require(sv.continuity_mu is None, "servo.continuity_mu: for the ibvs scheme only")
 
 
@@ -589,13 +592,14 @@ def _validate_robot(sc: Scenario) -> None:
              f"sensor.processing_delay: must be at least one plant period ({r.plant_period} s), "
              f"got {s.processing_delay}")
     _require(s.image_noise >= 0 and s.depth_noise >= 0, "sensor: noise levels must be >= 0")
+    _require(s.roi_margin is None or s.roi_margin >= 0, f"sensor.roi_margin: must be >= 0, got {s.roi_margin}")
     for i, w in enumerate(s.dropouts):
         _require(len(w) == 2 and w[1] > w[0] >= 0,
                  f"sensor.dropouts[{i}]: expected [start, end] with 0 <= start < end, got {w}")
     _require(r.command_timeout > 1.5 / s.fps,
              f"robot.command_timeout: must exceed 1.5 frame periods ({1.5 / s.fps:.3g} s)")
     _require(sc.period is None or abs(sc.period - 1.0 / s.fps) < 1e-12,
-             f"period: with a robot the servo runs at the camera rate; omit period or set 1/fps")
+             "period: with a robot the servo runs at the camera rate; omit period or set 1/fps")
     _require(sc.target.tag is not None, "target.tag: the robot diagram detects an AprilTag; give target.tag")
     _require(sc.initial.q is not None and sc.initial.cMo is None and sc.initial.X_WC is None,
              "initial: with a robot give initial.q (joint positions, rad) only")

@@ -10,6 +10,11 @@ Outputs: ``color_image`` (ImageRgba8U), ``depth_image`` (ImageDepth32F) and
 ``image_time`` (1: the capture time of the frame on the outputs, s; NaN before
 the first frame arrives).
 
+With a :class:`RoiRenderer` (``renderer``) it renders the images itself from the
+``query`` input (SceneGraph's QueryObject) instead of reading ``color_image`` /
+``depth_image`` inputs, optionally a region of interest around the ``roi_hint``
+input (the newest detected corners, px; read only at capture times).
+
 Options: Gaussian ``image_noise`` (std, grey levels, on R, G, B) and
 ``depth_noise`` (std, m), drawn from a generator seeded by ``seed`` and the frame
 index, so a run is repeatable; ``dropouts``, a list of [start, end] capture-time
@@ -41,11 +46,77 @@ class _Frame:
         return self
 
 
+class RoiRenderer:
+    """Renders the camera's images itself, through SceneGraph's ``QueryObject``, and
+    optionally only a region of interest (a camera's window readout).
+
+    ``camera``: the full image's intrinsics (OpenCV convention); ``parent_id``: the
+    FrameId the camera is fixed to, at ``X_PC``.  With ``roi_margin`` (px) set, a
+    capture renders only the bounding box of the hint corners (the newest detection)
+    grown by ``max(roi_margin, half its size)``, extended to contain the principal
+    point (Drake's CameraInfo requires it inside the image), and leaves the rest of
+    the frame blank (grey, no depth return); without a hint it renders the full frame.
+    A crop renders the same pixels as the full image (checked in tests/test_frame_capture.py)
+    at a cost that scales with its area.
+    """
+
+    def __init__(self, camera, parent_id, X_PC, renderer: str = "vtk", roi_margin: float | None = 60.0,
+                 clipping=(0.01, 10.0)):
+        self.camera, self.parent_id, self.X_PC = camera, parent_id, X_PC
+        self.renderer, self.roi_margin, self.clipping = renderer, roi_margin, clipping
+
+    def roi(self, hint) -> tuple[int, int, int, int]:
+        """(x0, y0, w, h) in pixels: the window to render for corner hint (n, 2) or None."""
+        cam = self.camera
+        full = (0, 0, cam.width, cam.height)
+        if self.roi_margin is None or hint is None:
+            return full
+        uv = np.asarray(hint, dtype=float).reshape(-1, 2)
+        if uv.size == 0 or not np.isfinite(uv).all():
+            return full
+        size = float(np.max(np.ptp(uv, axis=0)))
+        m = max(self.roi_margin, 0.5 * size)
+        lo = np.minimum(uv.min(axis=0) - m, [cam.cx - 1.0, cam.cy - 1.0])
+        hi = np.maximum(uv.max(axis=0) + m, [cam.cx + 1.0, cam.cy + 1.0])
+        x0, y0 = int(max(0, np.floor(lo[0]))), int(max(0, np.floor(lo[1])))
+        x1, y1 = int(min(cam.width, np.ceil(hi[0]) + 1)), int(min(cam.height, np.ceil(hi[1]) + 1))
+        return x0, y0, x1 - x0, y1 - y0
+
+    def _cameras(self, x0: int, y0: int, w: int, h: int):
+        from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera,
+                                      RenderCameraCore)
+        from pydrake.math import RigidTransform
+        from pydrake.systems.sensors import CameraInfo
+        c = self.camera
+        info = CameraInfo(w, h, c.fx, c.fy, c.cx + 0.5 - x0, c.cy + 0.5 - y0)   # Drake's half pixel
+        core = RenderCameraCore(self.renderer, info, ClippingRange(*self.clipping), RigidTransform())
+        return ColorRenderCamera(core, False), DepthRenderCamera(core, DepthRange(*self.clipping))
+
+    def render(self, query, hint=None):
+        """(color (H, W, 4) uint8, depth (H, W, 1) float32) of the full frame."""
+        x0, y0, w, h = self.roi(hint)
+        X_WC = query.GetPoseInWorld(self.parent_id) @ self.X_PC
+        color_cam, depth_cam = self._cameras(x0, y0, w, h)
+        world = query.inspector().world_frame_id()
+        color_crop = query.RenderColorImage(color_cam, world, X_WC).data
+        depth_crop = query.RenderDepthImage(depth_cam, world, X_WC).data
+        if (w, h) == (self.camera.width, self.camera.height):
+            return color_crop.copy(), depth_crop.copy()
+        color = np.full((self.camera.height, self.camera.width, 4), 128, dtype=np.uint8)
+        color[..., 3] = 255
+        depth = np.full((self.camera.height, self.camera.width, 1), np.inf, dtype=np.float32)
+        color[y0:y0 + h, x0:x0 + w] = color_crop
+        depth[y0:y0 + h, x0:x0 + w] = depth_crop
+        return color, depth
+
+
 class FrameCapture(LeafSystem):
     def __init__(self, *, width: int, height: int, fps: float, capture_offset: float = 0.0,
                  output_delay: float = 0.0, image_noise: float = 0.0, depth_noise: float = 0.0,
-                 dropouts: list | None = None, seed: int = 0):
+                 dropouts: list | None = None, seed: int = 0, renderer: RoiRenderer | None = None,
+                 num_hint_points: int = 4):
         super().__init__()
+        self._renderer = renderer
         if image_noise < 0 or depth_noise < 0:
             raise ValueError("noise levels must be >= 0")
         self._image_noise, self._depth_noise, self._seed = float(image_noise), float(depth_noise), int(seed)
@@ -60,8 +131,13 @@ class FrameCapture(LeafSystem):
         if not output_delay >= 0:
             raise ValueError(f"output_delay must be >= 0, got {output_delay}")
         self._fps, self._offset, self._delay = float(fps), float(capture_offset), float(output_delay)
-        self._color_in = self.DeclareAbstractInputPort("color_image", AbstractValue.Make(ImageRgba8U(width, height)))
-        self._depth_in = self.DeclareAbstractInputPort("depth_image", AbstractValue.Make(ImageDepth32F(width, height)))
+        if renderer is None:
+            self._color_in = self.DeclareAbstractInputPort("color_image", AbstractValue.Make(ImageRgba8U(width, height)))
+            self._depth_in = self.DeclareAbstractInputPort("depth_image", AbstractValue.Make(ImageDepth32F(width, height)))
+        else:
+            from pydrake.geometry import QueryObject
+            self._query = self.DeclareAbstractInputPort("query", AbstractValue.Make(QueryObject()))
+            self._hint = self.DeclareVectorInputPort("roi_hint", 2 * num_hint_points)
         # pending frames [_Frame, ...] and the delivered one (None before the first);
         # numpy arrays, as Drake images cannot be deep-copied as Python state values
         self._w, self._h = int(width), int(height)
@@ -104,8 +180,12 @@ class FrameCapture(LeafSystem):
             color = np.full((self._h, self._w, 4), 128, dtype=np.uint8)
             color[..., 3] = 255
             return _Frame(t, color, np.full((self._h, self._w, 1), np.inf, dtype=np.float32))
-        color = self._color_in.Eval(context).data.copy()
-        depth = self._depth_in.Eval(context).data.copy()
+        if self._renderer is None:
+            color = self._color_in.Eval(context).data.copy()
+            depth = self._depth_in.Eval(context).data.copy()
+        else:
+            hint = self._hint.Eval(context) if self._hint.HasValue(context) else None
+            color, depth = self._renderer.render(self._query.Eval(context), hint)
         if self._image_noise > 0 or self._depth_noise > 0:
             k = int(round((t - self._offset) * self._fps))
             rng = np.random.default_rng([self._seed, k])
