@@ -189,12 +189,46 @@ def bench_runs(sc, repeat: int) -> dict:
 
 # --- (3) components -----------------------------------------------------------------------
 
+class _FullFrameRenders:
+    """The full 640x480 colour / depth renders of the diagram's camera, with an
+    RgbdSensor-like port interface (``...output_port().Eval(ctx)``): the frame capture
+    renders through SceneGraph's QueryObject, so these time what one full frame costs."""
+
+    class _Port:
+        def __init__(self, owner, kind):
+            self._owner, self._kind = owner, kind
+
+        def Eval(self, _ctx):
+            return self._owner.render(self._kind)
+
+    def __init__(self, system, context):
+        from drake_vs.systems.frame_capture import RoiRenderer
+        self._sg = system.diagram.GetSubsystemByName("scene_graph")
+        self._context = context
+        r = system.diagram.GetSubsystemByName("frame_capture")._renderer
+        self._r = RoiRenderer(r.camera, r.parent_id, r.X_PC, r.renderer, roi_margin=None)
+        self._cams = self._r._cameras(0, 0, r.camera.width, r.camera.height)
+
+    def render(self, kind):
+        query = self._sg.get_query_output_port().Eval(self._sg.GetMyContextFromRoot(self._context))
+        X_WC = query.GetPoseInWorld(self._r.parent_id) @ self._r.X_PC
+        world = query.inspector().world_frame_id()
+        if kind == "color":
+            return query.RenderColorImage(self._cams[0], world, X_WC)
+        return query.RenderDepthImage(self._cams[1], world, X_WC)
+
+    def color_image_output_port(self):
+        return self._Port(self, "color")
+
+    def depth_image_32F_output_port(self):
+        return self._Port(self, "depth")
+
+
 def _render_context(sc):
     from drake_vs.eye_in_hand import MakeEyeInHandDiagram
     system = MakeEyeInHandDiagram(sc)
     context = system.diagram.CreateDefaultContext()
-    rgbd = system.diagram.GetSubsystemByName("rgbd_sensor")
-    return system, context, rgbd, rgbd.GetMyContextFromRoot(context)
+    return system, context, _FullFrameRenders(system, context), None
 
 
 def bench_cold_render(sc) -> dict:
