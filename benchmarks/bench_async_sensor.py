@@ -1,4 +1,5 @@
-"""Drake's RgbdSensorAsync versus our FrameCapture + RgbdSensor in the eye-in-hand diagram.
+"""Drake's RgbdSensorAsync (full frames) versus our FrameCapture (region of interest) in
+the eye-in-hand diagram.
 
 Simulates 2 s of diagrams/eye_in_hand_ibvs.yaml with each camera arrangement and prints
 the wall time per simulated second.  Run: .venv/bin/python benchmarks/bench_async_sensor.py
@@ -33,6 +34,9 @@ def _add_async_camera(builder, scene_graph, plant, arm, camera, sensor):
     class Ports:      # the port names MakeEyeInHandDiagram connects
         def GetOutputPort(self, name):
             return rgbd.GetOutputPort({"depth_image": "depth_image_32f"}.get(name, name))
+
+        def HasInputPort(self, name):
+            return False      # no region-of-interest hint: full frames
     return Ports()
 
 
@@ -55,7 +59,7 @@ def main():
         drake_async = _wall_per_sim_second(copy.deepcopy(sc))
     finally:
         eye_in_hand._add_camera = original
-    print(f"FrameCapture + RgbdSensor: {ours:.3f} s wall per simulated s")
+    print(f"FrameCapture (ROI):        {ours:.3f} s wall per simulated s")
     print(f"RgbdSensorAsync:           {drake_async:.3f} s wall per simulated s")
 
 
