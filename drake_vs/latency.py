@@ -87,7 +87,7 @@ def _robot_budget(sc: Scenario) -> LatencyBudget:
     tick = r.plant_period
     servo_time = s.capture_offset + s.output_delay + s.processing_delay
     stages = [
-        Stage("capture (RgbdSensor + FrameCapture)", s.fps, s.capture_offset, 0.0, "frame k at offset + k/fps"),
+        Stage("capture (FrameCapture)", s.fps, s.capture_offset, 0.0, "frame k at offset + k/fps"),
         Stage("sensor output delay", s.fps, s.capture_offset + s.output_delay, s.output_delay,
               "frame delivered output_delay after capture"),
         Stage("tag detection + features", None, s.capture_offset + s.output_delay, 0.0,

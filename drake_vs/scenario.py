@@ -214,7 +214,7 @@ class Stop:
 
 @dataclasses.dataclass
 class Sensor:
-    """The RGB-D camera of the robot diagram (Drake's RgbdSensorAsync).
+    """The RGB-D camera of the robot diagram (FrameCapture, rendering through SceneGraph).
 
     A frame is captured at capture_offset + k / fps and appears output_delay
     later; the servo law uses it processing_delay after that.  Noise: Gaussian,
