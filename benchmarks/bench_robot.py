@@ -17,7 +17,7 @@ AprilTag detection, IBVS, 1 kHz arm and joint loop; meshcat off):
        (frames x steady-state colour + depth render cost + the extra cost of the
        first render of a new diagram), all measured in this process;
 (3) the cost of each component, measured directly (median over many calls):
-    colour and depth render (RgbdSensor output ports of a built diagram, the arm
+    colour and depth render (full frames through the QueryObject of a built diagram, the arm
     positions nudged before each call so the cache is invalid); tag detection
     (``detect_tag_corners`` on a render) and ``sample_depth``; the servo law
     (``PointIbvs.compute`` of ``system.task``); the 1 kHz Python chain
@@ -589,9 +589,9 @@ def section(res: dict, info: dict, command: str) -> str:
         return f"{s['med'] * 1e-3:.4f} ({s['p10'] * 1e-3:.4f}-{s['p90'] * 1e-3:.4f})"
 
     lines += [
-        row(f"render, colour {cam.width}x{cam.height} (RgbdSensor `color_image`), back to back",
+        row(f"render, colour {cam.width}x{cam.height} (full frame, `QueryObject.RenderColorImage`), back to back",
             _ms(rd["color"]), "render, colour"),
-        row("render, depth (RgbdSensor `depth_image_32f`), back to back", _ms(rd["depth"]), "render, depth"),
+        row("render, depth (full frame, `QueryObject.RenderDepthImage`), back to back", _ms(rd["depth"]), "render, depth"),
         f"| render after {GAP_MS:g} ms of other CPU work (as in a run): colour / depth | "
         f"{_ms(rd['color_gap'])} / {_ms(rd['depth_gap'])} | | |",
         f"| first render of a new diagram (once per run): colour / depth | {rd['first_color_ms']:.0f} / "
