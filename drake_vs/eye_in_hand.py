@@ -35,6 +35,7 @@ from drake_vs.systems import IbvsController, PointFeatureProjector, ServoLogger
 from drake_vs.systems.feature_adapter import PixelsToFeatures
 from drake_vs.systems.frame_capture import FrameCapture, RoiRenderer
 from drake_vs.systems.latency_probe import LatencyProbe
+from drake_vs.systems.target_motion import add_moving_tag
 from drake_vs.systems.pose_estimator import PnpPoseEstimator
 from drake_vs.systems.robot_loop import (CommandTimeout, HandEyeTransform, JointVelocityIntegrator,
                                          JointVelocityResolver)
@@ -136,7 +137,11 @@ def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsControll
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=r.plant_period)
     arm = robot_model.add_arm(plant)
     robot_model.add_floor_table(plant)
-    add_tag(plant, None, X_WO, sc.target.tag.size, sc.target.tag.id, name="tag")
+    if sc.target.motion is None:
+        add_tag(plant, None, X_WO, sc.target.tag.size, sc.target.tag.id, name="tag")
+    else:                                   # the tag moves on its own SceneGraph frame
+        add_moving_tag(builder, scene_graph, X_WO, sc.target.tag.size, sc.target.tag.id,
+                       sc.target.motion)
     plant.Finalize()
     if r.controller == "pd":
         _set_pd_gains(plant, arm, r.kp, r.kd)     # None: the URDF's per-joint gains
@@ -193,8 +198,10 @@ def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsControll
     camera_pose = builder.AddNamedSystem("camera_pose", FramePose(control_plant, robot_model.CAMERA_FRAME))
     builder.Connect(plant.get_state_output_port(arm), camera_pose.get_input_port())
     p_WP = tag_corners_O(sc.target.tag.size) @ X_WO.rotation().matrix().T + X_WO.translation()
-    truth = builder.AddNamedSystem("true_features", PointFeatureProjector(camera, p_WP))
+    truth = builder.AddNamedSystem("true_features", PointFeatureProjector(camera, p_WP, sc.target.motion))
     builder.Connect(camera_pose.GetOutputPort("X_WF"), truth.GetInputPort("X_WC"))
+    if sc.servo.feedforward == "true":      # the target's own image motion, given (ground truth)
+        builder.Connect(truth.GetOutputPort("target_rate"), servo.GetInputPort("error_rate"))
     nq = control_plant.num_positions()
     logger = builder.AddNamedSystem("logger", ServoLogger(T, {
         "pose": 7, "twist": 6, "features": 2 * n, "depths": n, "visible": n, "diagnostics": k,

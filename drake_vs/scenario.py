@@ -44,7 +44,8 @@ class Tag:
 
 @dataclasses.dataclass
 class Motion:
-    """Target motion (free-flying camera): p_WO(t) = p_WO(0) + velocity t + amplitude sin(2 pi f t)."""
+    """Target motion: p_WO(t) = p_WO(0) + velocity t + amplitude sin(2 pi f t) (m, m/s, Hz).
+    With a robot the tag moves on its own SceneGraph frame (it is rendered where it is)."""
     velocity: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     amplitude: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     frequency_hz: float = 0.0
@@ -509,12 +510,14 @@ def validate(sc: Scenario) -> None:
     _require(sc.servo.delay_steps >= 0, f"servo.delay_steps: must be >= 0, got {sc.servo.delay_steps}")
     if sc.target.motion is not None:
         m = sc.target.motion
-        _require(not sc.is_robot, "target.motion: a moving target is for the free-flying camera (for now)")
         _require(len(m.velocity) == 3 and len(m.amplitude) == 3, "target.motion: velocity and amplitude are 3-vectors")
         _require(m.frequency_hz >= 0, "target.motion.frequency_hz: must be >= 0")
     ff = sc.servo.feedforward
-    _require(ff == "none" or (sc.servo.scheme == "ibvs" and not sc.is_robot),
-             "servo.feedforward: for the ibvs scheme on the free-flying camera")
+    _require(ff == "none" or sc.servo.scheme == "ibvs", "servo.feedforward: for the ibvs scheme")
+    _require(ff != "estimated" or not sc.is_robot,
+             "servo.feedforward: 'estimated' is for the free-flying camera; a robot can use 'true'")
+    _require(ff == "none" or sc.servo.units == "normalized" or not sc.is_robot,
+             "servo.feedforward: with a robot, use normalized feature units")
     _require(0 < sc.servo.feedforward_filter <= 1, "servo.feedforward_filter: must be in (0, 1]")
     _require(not sc.servo.predictor or (sc.servo.scheme == "ibvs" and not sc.is_robot),
              "servo.predictor: for the ibvs scheme on the free-flying camera")

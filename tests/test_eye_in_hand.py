@@ -154,3 +154,17 @@ def test_schemes_run_in_the_robot_diagram(robot, scheme):
     r = runner.run(scenario=robot)
     assert r.summary["converged"], r.summary["message"]
     assert r.summary["final_position_error"] < 0.005
+
+
+def test_moving_tag_feedforward_cuts_the_tracking_error():
+    """The tag slides over the table; feed-forward of its image motion removes IBVS's lag."""
+    sc = load_scenario(scenario_path("moving_tag.yaml"))
+    plain = runner.run(scenario=sc)
+    lag = np.nanmean(plain.log["pixel_error_norm"][-60:])
+    assert lag > 10.0
+    sc.servo.feedforward = "true"
+    ff = runner.run(scenario=sc)
+    assert ff.summary["converged"]
+    assert np.nanmean(ff.log["pixel_error_norm"][-60:]) * 10 < lag
+    # the detector saw the moving tag where the ground truth says it is
+    assert ff.summary["detection_error_mean_px"] < 0.5

@@ -1,0 +1,46 @@
+"""A target that moves on its own: the pose of its SceneGraph frame as a function of time."""
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import FramePoseVector, GeometryFrame
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import LeafSystem
+
+
+class TargetMotion(LeafSystem):
+    """Output ``geometry_pose`` (FramePoseVector): X_WO(t) of one SceneGraph frame,
+    X_WO(0) translated by velocity t + amplitude sin(2 pi f t) (a
+    :class:`drake_vs.scenario.Motion`).  Connect it to the frame's source pose port."""
+
+    def __init__(self, frame_id, X_WO0: RigidTransform, motion):
+        super().__init__()
+        self._frame_id = frame_id
+        self._X0 = RigidTransform(X_WO0)
+        self._v = np.asarray(motion.velocity, dtype=float)
+        self._a = np.asarray(motion.amplitude, dtype=float)
+        self._w = 2 * np.pi * float(motion.frequency_hz)
+        self.DeclareAbstractOutputPort("geometry_pose", lambda: AbstractValue.Make(FramePoseVector()),
+                                       self._Calc, {self.time_ticket()})
+
+    def pose(self, t: float) -> RigidTransform:
+        offset = self._v * t + self._a * np.sin(self._w * t)
+        return RigidTransform(self._X0.rotation(), self._X0.translation() + offset)
+
+    def _Calc(self, context, output):
+        poses = output.get_mutable_value()
+        poses.clear()
+        poses.set_value(self._frame_id, self.pose(context.get_time()))
+
+
+def add_moving_tag(builder, scene_graph, X_WO0: RigidTransform, size: float, tag_id: int, motion,
+                   name: str = "moving_tag"):
+    """Register a tag on its own SceneGraph frame, driven by a :class:`TargetMotion`."""
+    from drake_vs.tag import tag_geometry_instance, write_tag_model
+    files = write_tag_model(tag_id, size)
+    source_id = scene_graph.RegisterSource(name)
+    frame_id = scene_graph.RegisterFrame(source_id, GeometryFrame(name))
+    scene_graph.RegisterGeometry(source_id, frame_id, tag_geometry_instance(files, RigidTransform(), name))
+    mover = builder.AddNamedSystem(f"{name}_motion", TargetMotion(frame_id, X_WO0, motion))
+    builder.Connect(mover.get_output_port(), scene_graph.get_source_pose_port(source_id))
+    return mover
