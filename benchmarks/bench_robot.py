@@ -55,7 +55,6 @@ import os
 import pstats
 import shlex
 import statistics
-import subprocess
 import sys
 import time
 import timeit

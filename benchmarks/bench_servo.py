@@ -25,7 +25,6 @@ import io
 import pstats
 import shlex
 import statistics
-import subprocess
 import sys
 import time
 import timeit

@@ -118,3 +118,5 @@ def MakeFreeFlyingDiagram(scenario: Scenario, *, controller: IbvsController | No
 
 # kept here for the free-flying API; shared with the robot diagram
 from drake_vs.simulation import Simulation, make_stop_rule, simulate  # noqa: E402,F401
+
+__all__ = ["FreeFlyingDiagram", "MakeFreeFlyingDiagram", "Simulation", "make_stop_rule", "simulate"]

@@ -1,5 +1,4 @@
 """Moving targets and latency compensation: feed-forward and the Smith-style predictor."""
-import copy
 
 import numpy as np
 import pytest

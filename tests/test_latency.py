@@ -1,7 +1,5 @@
 """Latency budget, measured latency, the gain limit and the sampled-loop eigenvalues."""
-import copy
 import json
-import math
 import os
 
 import numpy as np

@@ -10,7 +10,6 @@ predicted through CameraInfo's own principal point (0.5 px away) must not.
 import math
 
 import numpy as np
-import pytest
 from pydrake.geometry import (Box, ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera,
                               GeometryInstance, MakeRenderEngineVtk, PerceptionProperties,
                               RenderCameraCore, RenderEngineVtkParams, RenderLabel, Rgba, SceneGraph)

@@ -9,7 +9,7 @@ import pytest
 
 from drake_vs import cli, runner
 from drake_vs.results import read_log_csv
-from drake_vs.scenario import ScenarioError, load_scenario, parse_scenario
+from drake_vs.scenario import ScenarioError, parse_scenario
 
 from conftest import scenario_path
 

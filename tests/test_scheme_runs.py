@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from drake_vs import cli, compare, runner, schemes, se3, setup
+from drake_vs import cli, compare, runner
 from drake_vs.scenario import ScenarioError, load_scenario, parse_scenario
 
 from conftest import scenario_path

@@ -4,7 +4,7 @@ import pytest
 from pydrake.math import CalculateQuaternionDtFromAngularVelocityExpressedInB
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import LeafSystem
 
 from drake_vs import se3
 
