@@ -90,6 +90,9 @@ def _cmd_analyze(args) -> int:
               f"(lambda T {g(mode['g_max'])}), fastest lambda {g(mode['lambda_fastest'])} 1/s, "
               f"gain margin {g(mode['gain_margin'], '.3g')}, settling {g(mode['settling_time'], '.3g')} s, "
               f"spectral radius {g(mode['radius'])}" + ("" if mode["stable"] else "  UNSTABLE"))
+    if "joint_loop" in result:
+        j = result["joint_loop"]
+        print(f"with the joint loop (kp {j['kp']:g}, kd {j['kd']:g}): lambda_max {j['lambda_max']:.4g} 1/s")
     if "max_relative_eigenvalue_error" in result:
         print(f"sampled-loop eigenvalues (finite differences through the Simulator) vs analytic poles: "
               f"max relative error {result['max_relative_eigenvalue_error']:.2e}")

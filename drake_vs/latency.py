@@ -216,6 +216,11 @@ class SampledLoopMap:
         return np.concatenate(out)
 
 
+def joint_gains(sc: Scenario) -> tuple[float, float]:
+    """(kp, kd) of the robot's inverse-dynamics joint controller (scenario or defaults)."""
+    return (1e5 if sc.robot.kp is None else sc.robot.kp, 632.0 if sc.robot.kd is None else sc.robot.kd)
+
+
 def modal_eigenvalues(sc: Scenario) -> np.ndarray:
     """Eigenvalues mu of L_hat^+ L at the goal, for the IBVS scheme (1 for the others).
 
@@ -249,6 +254,12 @@ def analyze(sc: Scenario, *, sweep: bool = False, linearize: bool = True) -> dic
     report = stability.analyze(lam, b.period, b.d, mu_values=unique, tau=b.tau)
     out = {"scenario": sc.name, "latency": b.to_dict(), "stability": report.to_dict(),
            "modal_eigenvalues": [[float(np.real(m)), float(np.imag(m))] for m in mu]}
+    if sc.is_robot and sc.robot.controller == "inverse_dynamics":
+        kp, kd = joint_gains(sc)
+        g = stability.max_stable_gain_joint_loop(b.period, b.d, b.tau / b.period, kp, kd)
+        out["joint_loop"] = {"kp": kp, "kd": kd, "lambda_max": g / b.period,
+                             "note": "the sampled loop with the joint controller's dynamics "
+                                     "H(s) = (kd s + kp)/(s^2 + kd s + kp), mu = 1"}
     if not sc.is_robot and linearize:
         m = SampledLoopMap(sc)
         eigs, _ = stability.eigenvalues_of_sampled_map(m.step, np.zeros(m.size))
@@ -259,7 +270,7 @@ def analyze(sc: Scenario, *, sweep: bool = False, linearize: bool = True) -> dic
         out["max_relative_eigenvalue_error"] = float(max(
             min(abs(z - a) for a in analytic) / max(abs(z), 1e-12) for z in eigs))
     if sweep:
-        lam_max = report.modes[0].lambda_max
+        lam_max = out.get("joint_loop", {}).get("lambda_max", report.modes[0].lambda_max)
         if sc.is_robot:
             measured = sweep_gain(near_goal(sc), 0.5 * lam_max, 1.2 * lam_max, rel_tol=0.02, steps=120)
         else:

@@ -674,3 +674,83 @@ def plot_stability(report: StabilityReport, path: str, d_max: int = 6) -> str:
 
 def _fmt(z: complex) -> str:
     return f"{z.real:.3g}" if z.imag == 0 else f"{z.real:.3g}{z.imag:+.3g}i"
+
+
+# =============================================================================
+# The loop with the joint controller's dynamics
+# =============================================================================
+def _expm(M: np.ndarray) -> np.ndarray:
+    """Matrix exponential by scaling and squaring with a Taylor series (small matrices)."""
+    norm = float(np.abs(M).sum(axis=1).max())
+    s = max(0, int(np.ceil(np.log2(max(norm, 1e-300)))) + 2)
+    B = M / 2.0 ** s
+    E = np.eye(M.shape[0])
+    term = np.eye(M.shape[0])
+    for k in range(1, 25):
+        term = term @ B / k
+        E = E + term
+    for _ in range(s):
+        E = E @ E
+    return E
+
+
+def _discrete(A: np.ndarray, B: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Phi, Gamma) of x' = A x + B u over t with u held: the augmented exponential."""
+    n = A.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n] = A
+    M[:n, n] = B
+    E = _expm(M * t)
+    return E[:n, :n], E[:n, n]
+
+
+def joint_loop_matrix(g: float, T: float, d: int, tau_fraction: float, kp: float, kd: float,
+                      mu: float = 1.0) -> np.ndarray:
+    """Closed-loop matrix of one mode when the arm follows its command through a joint
+    loop H(s) = (kd s + kp) / (s^2 + kd s + kp) (inverse dynamics, PD on position with
+    velocity feed-forward: each joint, hence the camera twist of a mode, follows its
+    command through H).  The command of sample k, c_k = -(g / T) e_k, acts from
+    kT + dT + tau on; the error integrates mu times the actual velocity.
+
+    State: (x1, x2, e) of H and the error, then the commands c_{k-1} .. c_{k-d-1}."""
+    lam = g / T
+    A = np.array([[0.0, 1.0, 0.0], [-kp, -kd, 0.0], [mu * kp, mu * kd, 0.0]])
+    B = np.array([0.0, 1.0, 0.0])
+    tau = tau_fraction * T
+    Phi_a, Gam_a = _discrete(A, B, tau)              # [0, tau): the older command
+    Phi_b, Gam_b = _discrete(A, B, T - tau)          # [tau, T): the newer command
+    Phi = Phi_b @ Phi_a
+    G_old = Phi_b @ Gam_a                            # c_{k-d-1}
+    G_new = Gam_b                                    # c_{k-d}
+    m = d + 1                                        # stored commands c_{k-1} .. c_{k-d-1}
+    n = 3 + m
+    M = np.zeros((n, n))
+    c_now = np.zeros(n)
+    c_now[2] = -lam                                  # c_k = -lambda e_k
+    # new plant state: uses c_{k-d} (= c_now if d == 0) and c_{k-d-1}
+    M[:3, :3] = Phi
+    cmd_new = c_now if d == 0 else np.eye(n)[3 + d - 1]
+    cmd_old = np.eye(n)[3 + d]
+    M[:3] += np.outer(G_new, cmd_new) + np.outer(G_old, cmd_old)
+    # shift the command history: c_{k} becomes the newest stored one
+    M[3] = c_now
+    for j in range(1, m):
+        M[3 + j, 3 + j - 1] = 1.0
+    return M
+
+
+def max_stable_gain_joint_loop(T: float, d: int, tau_fraction: float, kp: float, kd: float,
+                               mu: float = 1.0, g_hi: float = 4.0) -> float:
+    """Largest lambda T with the loop of :func:`joint_loop_matrix` stable (bisection)."""
+    def stable(g):
+        return float(np.max(np.abs(np.linalg.eigvals(joint_loop_matrix(g, T, d, tau_fraction, kp, kd,
+                                                                           mu))))) < 1.0
+    lo, hi = 1e-6, g_hi
+    if not stable(lo):
+        return 0.0
+    while stable(hi):
+        hi *= 2.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+    return lo

@@ -105,3 +105,17 @@ def test_robot_gain_limit_matches_the_prediction():
     measured = latency.sweep_gain(latency.near_goal(sc), 0.5 * predicted, 1.2 * predicted,
                                   rel_tol=0.02, steps=120)
     assert measured == pytest.approx(predicted, rel=0.10)
+
+
+def test_robot_gain_limit_with_a_softer_joint_loop_matches_the_joint_loop_model():
+    """kp = 1e4, kd = 200 (100 rad/s): the pure-delay model says 58.8 1/s, the model with
+    the joint controller's dynamics says 44.3; the simulated robot loop agrees with the
+    latter within 10 %."""
+    sc = load_scenario(scenario_path("eye_in_hand_ibvs.yaml"))
+    sc.robot.kp, sc.robot.kd = 1e4, 200.0
+    b = latency.budget(sc)
+    predicted = stability.max_stable_gain_joint_loop(b.period, b.d, b.tau / b.period, 1e4, 200.0) / b.period
+    assert predicted < 0.85 * stability.max_stable_gain(b.d, 1.0, b.tau / b.period) / b.period
+    measured = latency.sweep_gain(latency.near_goal(sc), 0.5 * predicted, 1.3 * predicted,
+                                  rel_tol=0.02, steps=120)
+    assert measured == pytest.approx(predicted, rel=0.10)

@@ -353,3 +353,13 @@ def test_eigenvalues_of_delayed_modal_map_are_analytic_poles(d, f):
     eigs, _ = st.eigenvalues_of_sampled_map(step, x0)
     assert _match(eigs, st.closed_loop_poles(g, d, tau_fraction=f)) < 1e-7
     assert np.max(np.abs(eigs)) == pytest.approx(st.spectral_radius(g, d, tau_fraction=f), abs=1e-7)
+
+
+
+def test_joint_loop_model_reduces_to_the_delay_model_when_stiff():
+    from drake_vs import stability as st
+    for d, f in ((0, 0.0), (1, 0.0), (0, 0.5), (2, 0.3)):
+        stiff = st.max_stable_gain_joint_loop(0.04, d, f, 1e10, 2e5)
+        assert stiff == pytest.approx(st.max_stable_gain(d, 1.0, f), rel=1e-4)
+    soft = st.max_stable_gain_joint_loop(1 / 30, 0, 0.51, 400.0, 40.0)
+    assert soft < 0.5 * st.max_stable_gain(0, 1.0, 0.51)
