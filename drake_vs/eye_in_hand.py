@@ -90,10 +90,10 @@ def _add_camera(builder, scene_graph, plant, arm, camera: CameraIntrinsics, sens
     renderer = RoiRenderer(camera, plant.GetBodyFrameIdOrThrow(frame.body().index()),
                            frame.GetFixedPoseInBodyFrame(), RENDERER, sensor.roi_margin)
     capture = builder.AddNamedSystem("frame_capture", FrameCapture(
-        width=camera.width, height=camera.height, fps=sensor.fps,
+        renderer=renderer, fps=sensor.fps,
         capture_offset=sensor.capture_offset, output_delay=sensor.output_delay,
         image_noise=sensor.image_noise, depth_noise=sensor.depth_noise, seed=sensor.noise_seed,
-        dropouts=sensor.dropouts, renderer=renderer))
+        dropouts=sensor.dropouts))
     builder.Connect(scene_graph.get_query_output_port(), capture.GetInputPort("query"))
     return capture
 
@@ -153,7 +153,7 @@ def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsControll
     detector = builder.AddNamedSystem("tag_detector", TagDetector(sc.target.tag.id, camera.width, camera.height))
     for name in ("color_image", "depth_image", "image_time"):
         builder.Connect(rgbd.GetOutputPort(name), detector.GetInputPort(name))
-    if rgbd.HasInputPort("roi_hint"):
+    if rgbd.HasInputPort("roi_hint"):      # (a replacement camera may have no window)
         builder.Connect(detector.GetOutputPort("corners"), rgbd.GetInputPort("roi_hint"))
     adapter = builder.AddNamedSystem("pixels_to_features", PixelsToFeatures(camera, n))
     for name in ("corners", "corner_valid", "corner_depths"):

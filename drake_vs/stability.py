@@ -679,7 +679,7 @@ def _fmt(z: complex) -> str:
 # =============================================================================
 # The loop with the joint controller's dynamics
 # =============================================================================
-def _expm(M: np.ndarray) -> np.ndarray:
+def expm(M: np.ndarray) -> np.ndarray:
     """Matrix exponential by scaling and squaring with a Taylor series (small matrices)."""
     norm = float(np.abs(M).sum(axis=1).max())
     s = max(0, int(np.ceil(np.log2(max(norm, 1e-300)))) + 2)
@@ -700,7 +700,7 @@ def _discrete(A: np.ndarray, B: np.ndarray, t: float) -> tuple[np.ndarray, np.nd
     M = np.zeros((n + 1, n + 1))
     M[:n, :n] = A
     M[:n, n] = B
-    E = _expm(M * t)
+    E = expm(M * t)
     return E[:n, :n], E[:n, n]
 
 

@@ -7,20 +7,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import LeafSystem
 
 from drake_vs import se3
-
-
-def _expm(A: np.ndarray) -> np.ndarray:
-    """Matrix exponential by scaling and squaring with a long Taylor series (independent truth)."""
-    s = max(0, int(np.ceil(np.log2(max(np.abs(A).max(), 1e-16)))) + 4)
-    B = A / 2 ** s
-    E = np.eye(4)
-    term = np.eye(4)
-    for k in range(1, 30):
-        term = term @ B / k
-        E = E + term
-    for _ in range(s):
-        E = E @ E
-    return E
+from drake_vs.stability import expm   # independent of se3: a truncated series
 
 
 def _hat(twist):
@@ -72,7 +59,7 @@ def test_se3_exp_matches_matrix_exponential(scale):
     rng = np.random.default_rng(1)
     for _ in range(10):
         twist = np.concatenate([rng.normal(size=3), rng.normal(size=3) * scale])
-        np.testing.assert_allclose(se3.se3_exp(twist, 1.0).GetAsMatrix4(), _expm(_hat(twist)),
+        np.testing.assert_allclose(se3.se3_exp(twist, 1.0).GetAsMatrix4(), expm(_hat(twist)),
                                    atol=1e-12, rtol=0)
 
 

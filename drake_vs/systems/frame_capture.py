@@ -1,19 +1,16 @@
 """A camera that captures at a fixed rate and delivers each frame a fixed delay later.
 
-The discrete equivalent of Drake's ``RgbdSensorAsync``: a Drake ``RgbdSensor``
-renders on demand, and this system samples its images at the capture times
-t_k = capture_offset + k / fps and presents frame k on its outputs from
-t_k + output_delay on (until frame k+1 replaces it).  Rendering runs inline in
-the simulation thread, once per frame.
+The discrete equivalent of Drake's ``RgbdSensorAsync``: at the capture times
+t_k = capture_offset + k / fps a :class:`RoiRenderer` renders colour and depth from
+the ``query`` input (SceneGraph's QueryObject), optionally only a region of interest
+around the ``roi_hint`` input (the newest detected corners, px; read only at capture
+times), and frame k is presented on the outputs from t_k + output_delay on (until
+frame k+1 replaces it).  Rendering runs inline in the simulation thread, once per
+frame.
 
 Outputs: ``color_image`` (ImageRgba8U), ``depth_image`` (ImageDepth32F) and
 ``image_time`` (1: the capture time of the frame on the outputs, s; NaN before
 the first frame arrives).
-
-With a :class:`RoiRenderer` (``renderer``) it renders the images itself from the
-``query`` input (SceneGraph's QueryObject) instead of reading ``color_image`` /
-``depth_image`` inputs, optionally a region of interest around the ``roi_hint``
-input (the newest detected corners, px; read only at capture times).
 
 Options: Gaussian ``image_noise`` (std, grey levels, on R, G, B) and
 ``depth_noise`` (std, m), drawn from a generator seeded by ``seed`` and the frame
@@ -28,8 +25,16 @@ import math
 import numpy as np
 
 from pydrake.common.value import AbstractValue
+from pydrake.geometry import QueryObject
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
+
+
+def _blank(width: int, height: int):
+    """A frame that saw nothing: grey colour, no depth return."""
+    color = np.full((height, width, 4), 128, dtype=np.uint8)
+    color[..., 3] = 255
+    return color, np.full((height, width, 1), np.inf, dtype=np.float32)
 
 
 class _Frame:
@@ -102,19 +107,16 @@ class RoiRenderer:
         depth_crop = query.RenderDepthImage(depth_cam, world, X_WC).data
         if (w, h) == (self.camera.width, self.camera.height):
             return color_crop.copy(), depth_crop.copy()
-        color = np.full((self.camera.height, self.camera.width, 4), 128, dtype=np.uint8)
-        color[..., 3] = 255
-        depth = np.full((self.camera.height, self.camera.width, 1), np.inf, dtype=np.float32)
+        color, depth = _blank(self.camera.width, self.camera.height)
         color[y0:y0 + h, x0:x0 + w] = color_crop
         depth[y0:y0 + h, x0:x0 + w] = depth_crop
         return color, depth
 
 
 class FrameCapture(LeafSystem):
-    def __init__(self, *, width: int, height: int, fps: float, capture_offset: float = 0.0,
+    def __init__(self, *, renderer: RoiRenderer, fps: float, capture_offset: float = 0.0,
                  output_delay: float = 0.0, image_noise: float = 0.0, depth_noise: float = 0.0,
-                 dropouts: list | None = None, seed: int = 0, renderer: RoiRenderer | None = None,
-                 num_hint_points: int = 4):
+                 dropouts: list | None = None, seed: int = 0, num_hint_points: int = 4):
         super().__init__()
         self._renderer = renderer
         if image_noise < 0 or depth_noise < 0:
@@ -131,15 +133,11 @@ class FrameCapture(LeafSystem):
         if not output_delay >= 0:
             raise ValueError(f"output_delay must be >= 0, got {output_delay}")
         self._fps, self._offset, self._delay = float(fps), float(capture_offset), float(output_delay)
-        if renderer is None:
-            self._color_in = self.DeclareAbstractInputPort("color_image", AbstractValue.Make(ImageRgba8U(width, height)))
-            self._depth_in = self.DeclareAbstractInputPort("depth_image", AbstractValue.Make(ImageDepth32F(width, height)))
-        else:
-            from pydrake.geometry import QueryObject
-            self._query = self.DeclareAbstractInputPort("query", AbstractValue.Make(QueryObject()))
-            self._hint = self.DeclareVectorInputPort("roi_hint", 2 * num_hint_points)
+        self._query = self.DeclareAbstractInputPort("query", AbstractValue.Make(QueryObject()))
+        self._hint = self.DeclareVectorInputPort("roi_hint", 2 * num_hint_points)
         # pending frames [_Frame, ...] and the delivered one (None before the first);
         # numpy arrays, as Drake images cannot be deep-copied as Python state values
+        width, height = renderer.camera.width, renderer.camera.height
         self._w, self._h = int(width), int(height)
         self._pending = self.DeclareAbstractState(AbstractValue.Make([]))
         self._out = self.DeclareAbstractState(AbstractValue.Make(None))
@@ -177,15 +175,9 @@ class FrameCapture(LeafSystem):
 
     def _capture(self, t: float, context) -> _Frame:
         if any(a <= t < b for a, b in self._dropouts):
-            color = np.full((self._h, self._w, 4), 128, dtype=np.uint8)
-            color[..., 3] = 255
-            return _Frame(t, color, np.full((self._h, self._w, 1), np.inf, dtype=np.float32))
-        if self._renderer is None:
-            color = self._color_in.Eval(context).data.copy()
-            depth = self._depth_in.Eval(context).data.copy()
-        else:
-            hint = self._hint.Eval(context) if self._hint.HasValue(context) else None
-            color, depth = self._renderer.render(self._query.Eval(context), hint)
+            return _Frame(t, *_blank(self._w, self._h))
+        hint = self._hint.Eval(context) if self._hint.HasValue(context) else None
+        color, depth = self._renderer.render(self._query.Eval(context), hint)
         if self._image_noise > 0 or self._depth_noise > 0:
             k = int(round((t - self._offset) * self._fps))
             rng = np.random.default_rng([self._seed, k])

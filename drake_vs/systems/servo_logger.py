@@ -37,10 +37,6 @@ class ServoLogger(LeafSystem):
             out[name] = np.asarray(rows) if rows else np.zeros((0, port.size()))
         return out
 
-    def latest(self, context, name: str) -> np.ndarray | None:
-        log = context.get_abstract_state(int(self._log)).get_value()
-        return log[name][-1] if log[name] else None
-
     def last_row(self, context) -> dict | None:
         """The newest record of every input, or None before the first."""
         log = context.get_abstract_state(int(self._log)).get_value()
