@@ -13,9 +13,9 @@ from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.sensors import RgbdSensorAsync
 
-import drake_vs.eye_in_hand as eye_in_hand
-from drake_vs import robot_model
-from drake_vs.scenario import load_scenario
+import drake_vs.diagrams.eye_in_hand as eye_in_hand
+from drake_vs.diagrams import robot_model
+from drake_vs.app.scenario import load_scenario
 
 
 

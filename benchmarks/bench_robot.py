@@ -80,7 +80,7 @@ GAP_MS = 20.0
 # --- helpers ------------------------------------------------------------------------------
 
 def load():
-    from drake_vs.scenario import Sensor, load_scenario
+    from drake_vs.app.scenario import Sensor, load_scenario
     sc = load_scenario(str(SCENARIO))
     sc.meshcat = False
     sc.sensor = sc.sensor or Sensor()
@@ -151,8 +151,8 @@ def _nudged(q, i: int) -> np.ndarray:
 # --- (1), (2A): whole-diagram runs --------------------------------------------------------
 
 def run_once(sc) -> dict:
-    from drake_vs.eye_in_hand import MakeEyeInHandDiagram
-    from drake_vs.simulation import make_stop_rule, simulate
+    from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
+    from drake_vs.diagrams.simulation import make_stop_rule, simulate
     t0 = time.perf_counter()
     system = MakeEyeInHandDiagram(sc)
     t1 = time.perf_counter()
@@ -224,7 +224,7 @@ class _FullFrameRenders:
 
 
 def _render_context(sc):
-    from drake_vs.eye_in_hand import MakeEyeInHandDiagram
+    from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
     system = MakeEyeInHandDiagram(sc)
     context = system.diagram.CreateDefaultContext()
     return system, context, _FullFrameRenders(system, context), None
@@ -283,7 +283,7 @@ def per_call_ms(fn, number: int, repeat: int = 7) -> dict:
 
 
 def bench_detection(render: dict, tag_id: int, n_gap: int = 25) -> dict:
-    from drake_vs.detection import detect_tag_corners, sample_depth
+    from drake_vs.perception.detection import detect_tag_corners, sample_depth
     image, depth = render["image"], render["depth_image"]
     det = detect_tag_corners(image, tag_id)
     if not det.found or not det.valid.all():
@@ -380,9 +380,10 @@ def build_plant_only(sc, renderer: bool = False):
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
-    from drake_vs import robot_model, setup
-    from drake_vs.eye_in_hand import MakeControlPlant
-    from drake_vs.tag import add_tag
+    from drake_vs.diagrams import robot_model
+    from drake_vs.app import builders as setup
+    from drake_vs.diagrams.eye_in_hand import MakeControlPlant
+    from drake_vs.perception.tag import add_tag
     r = sc.robot
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=r.plant_period)
@@ -393,7 +394,7 @@ def build_plant_only(sc, renderer: bool = False):
     if renderer:
         from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams
 
-        from drake_vs.eye_in_hand import RENDERER
+        from drake_vs.diagrams.eye_in_hand import RENDERER
         scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
     q0 = np.asarray(sc.initial.q, dtype=float)
     plant.SetDefaultPositions(arm, q0)

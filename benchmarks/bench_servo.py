@@ -58,14 +58,14 @@ def _us(t, scale=1e6):
 
 
 def load():
-    from drake_vs.scenario import load_scenario
+    from drake_vs.app.scenario import load_scenario
     return load_scenario(str(SCENARIO))
 
 
 # --- (a) ----------------------------------------------------------------------------------
 
 def control_law_case():
-    from drake_vs import setup
+    from drake_vs.app import builders as setup
     sc = load()
     task = setup.make_task(sc)
     view = setup.project_from(sc, setup.initial_X_WC(sc))
@@ -85,8 +85,8 @@ def bench_control_law() -> dict:
 
 def make_batch(R: int, seed: int = 0):
     """R distinct runs: the scenario's start pose, moved by up to ~2 cm and ~3 deg."""
-    from drake_vs import setup
-    from drake_vs.batch import BatchFreeFlyingIbvs, batch_se3_exp
+    from drake_vs.app import builders as setup
+    from drake_vs.core.batch import BatchFreeFlyingIbvs, batch_se3_exp
     sc = load()
     rng = np.random.default_rng(seed)
     X0 = setup.initial_X_WC(sc).GetAsMatrix4()
@@ -98,7 +98,7 @@ def make_batch(R: int, seed: int = 0):
 
 
 def bench_batch(R: int) -> dict:
-    from drake_vs.batch import batch_servo_step
+    from drake_vs.core.batch import batch_servo_step
     batch, xy_star = make_batch(R)
     xy, Z = batch.project()
     for _ in range(3):
@@ -115,7 +115,7 @@ def bench_batch(R: int) -> dict:
 # --- (c) ----------------------------------------------------------------------------------
 
 def run_diagram(sc):
-    from drake_vs.free_flying import MakeFreeFlyingDiagram, make_stop_rule, simulate
+    from drake_vs.diagrams.free_flying import MakeFreeFlyingDiagram, make_stop_rule, simulate
     t0 = time.perf_counter()
     system = MakeFreeFlyingDiagram(sc)
     t1 = time.perf_counter()

@@ -14,8 +14,9 @@ from pydrake.solvers import Solve
 
 from pydrake.math import RotationMatrix
 
-from drake_vs import robot_model, se3
-from drake_vs.eye_in_hand import MakeControlPlant
+from drake_vs.diagrams import robot_model
+from drake_vs.core import se3
+from drake_vs.diagrams.eye_in_hand import MakeControlPlant
 
 TAG_X_WO = se3.pose([0.55, 0.0, 0.2005], np.radians([0.0, 0.0, -90.0]))
 DELTA = se3.pose([0.03, 0.02, -0.09], np.radians([6.0, -6.0, 24.0]))   # in the goal camera frame
@@ -44,8 +45,8 @@ def main():
     print("initial.q:", np.round(q0, 6).tolist())
     print("goal.q:   ", np.round(q_goal, 9).tolist())
     print(f"start offset from the goal: {dp * 100:.1f} cm, {math.degrees(dr):.1f} deg")
-    from drake_vs.camera import CameraIntrinsics, project_points
-    from drake_vs.tag import tag_corners_O
+    from drake_vs.core.camera import CameraIntrinsics, project_points
+    from drake_vs.perception.tag import tag_corners_O
     cam = CameraIntrinsics(640, 480, 600.0, 600.0, 319.5, 239.5)
     for label, X in (("start", C.CalcPoseInWorld(ctx)), ("goal", X_goal)):
         p_W = tag_corners_O(0.1) @ TAG_X_WO.rotation().matrix().T + TAG_X_WO.translation()

@@ -1,15 +1,9 @@
 import copy
-import os
-
 import pytest
 
-from drake_vs.scenario import load_scenario
+from drake_vs.app.scenario import load_scenario
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
-def scenario_path(name: str) -> str:
-    return os.path.join(ROOT, "diagrams", name)
+from support import scenario_path
 
 
 @pytest.fixture(scope="session")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from drake_vs.features.point import point_interaction_matrix
+from drake_vs.core.features.point import point_interaction_matrix
 
 
 class TargetMotionEstimator(LeafSystem):

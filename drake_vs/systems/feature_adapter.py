@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from drake_vs.camera import CameraIntrinsics
+from drake_vs.core.camera import CameraIntrinsics
 
 
 class PixelsToFeatures(LeafSystem):

@@ -6,7 +6,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from drake_vs.camera import CameraIntrinsics, project_points
+from drake_vs.core.camera import CameraIntrinsics, project_points
 
 
 class PointFeatureProjector(LeafSystem):
@@ -23,7 +23,7 @@ class PointFeatureProjector(LeafSystem):
     * ``target_rate`` (2n): the image motion the target's own motion causes
       (normalised coordinates per second), the true feed-forward term.
 
-    ``motion`` (a :class:`drake_vs.scenario.Motion`): the points move as
+    ``motion`` (a :class:`drake_vs.app.scenario.Motion`): the points move as
     p(t) = p(0) + velocity t + amplitude sin(2 pi f t).
     """
 
@@ -52,7 +52,7 @@ class PointFeatureProjector(LeafSystem):
         return self._p_WP.shape[0]
 
     def project(self, context):
-        """The :class:`drake_vs.camera.Projection` of the points at this context's X_WC."""
+        """The :class:`drake_vs.core.camera.Projection` of the points at this context's X_WC."""
         return self._projection.Eval(context)[0]
 
     def points_W(self, t: float) -> tuple[np.ndarray, np.ndarray]:

@@ -5,7 +5,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
-from drake_vs.se3 import pose_from_vector, pose_to_vector, se3_exp
+from drake_vs.core.se3 import pose_from_vector, pose_to_vector, se3_exp
 
 
 class FreeFlyingCamera(LeafSystem):
@@ -14,7 +14,7 @@ class FreeFlyingCamera(LeafSystem):
     Every ``period`` seconds (offset 0) X_WC <- X_WC * exp(V_C * period), V_C the
     ``twist`` input (vx, vy, vz, wx, wy, wz) in the camera frame (m/s, rad/s),
     held constant over the period: the exact SE(3) exponential, see
-    :func:`drake_vs.se3.se3_exp`.
+    :func:`drake_vs.core.se3.se3_exp`.
 
     Ports: input ``twist`` (6); outputs ``X_WC`` (RigidTransform) and ``pose`` (7).
     """

@@ -5,16 +5,16 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from drake_vs.depth import DepthMode, estimate_depth
-from drake_vs.ibvs import PointIbvs
-from drake_vs.task import ServoOutput
+from drake_vs.core.depth import DepthMode, estimate_depth
+from drake_vs.core.ibvs import PointIbvs
+from drake_vs.core.task import ServoOutput
 
 #: Leading entries of the ``diagnostics`` output, then depth_used (n), then error (2n).
 DIAGNOSTIC_NAMES = ("error_norm", "condition_number", "gain", "saturation_scale", "valid")
 
 
 class IbvsController(LeafSystem):
-    """Wraps :class:`drake_vs.ibvs.PointIbvs` as a periodic Drake system.
+    """Wraps :class:`drake_vs.core.ibvs.PointIbvs` as a periodic Drake system.
 
     Inputs: ``features`` (2n normalised coordinates), ``depths`` (n, m: the
     measured depth, used by the ``true`` depth policy), ``visible`` (n, 1.0/0.0),

@@ -6,12 +6,12 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from drake_vs.camera import CameraIntrinsics
-from drake_vs.schemes import pose_from_points
+from drake_vs.core.camera import CameraIntrinsics
+from drake_vs.core.schemes import pose_from_points
 
 
 class PnpPoseEstimator(LeafSystem):
-    """``cv2.solvePnP`` on the image points (see :func:`drake_vs.schemes.pose_from_points`).
+    """``cv2.solvePnP`` on the image points (see :func:`drake_vs.core.schemes.pose_from_points`).
 
     Inputs ``features`` (2n normalised coordinates) and ``visible`` (n).  Outputs
     ``X_CO`` (RigidTransform; identity when not valid) and ``valid`` (1).

@@ -15,7 +15,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import LeafSystem
 
-from drake_vs.hand_eye import camera_to_flange_twist
+from drake_vs.core.hand_eye import camera_to_flange_twist
 
 
 class CommandTimeout(LeafSystem):

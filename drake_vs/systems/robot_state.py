@@ -7,7 +7,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import LeafSystem
 
-from drake_vs.se3 import pose_to_vector
+from drake_vs.core.se3 import pose_to_vector
 
 
 class FramePose(LeafSystem):

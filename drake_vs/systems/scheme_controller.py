@@ -4,7 +4,7 @@
 ``depths``, ``visible``; outputs ``twist`` and ``diagnostics``) plus an optional
 abstract input ``X_CO`` (the pose estimate cMo, a RigidTransform) and
 ``pose_valid`` (1), used by the schemes that need a pose.  It holds one or two
-schemes (objects of :mod:`drake_vs.schemes`, or :class:`PointIbvsScheme`).  With
+schemes (objects of :mod:`drake_vs.core.schemes`, or :class:`PointIbvsScheme`).  With
 two, it switches from ``far`` to ``near`` when the IBVS error norm ||s - s*||
 (normalised coordinates) falls below ``switch_below`` and back when it rises
 above ``switch_above`` (hysteresis); the state is updated at every sample and
@@ -17,8 +17,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from drake_vs.ibvs import PointIbvs
-from drake_vs.task import ServoOutput
+from drake_vs.core.ibvs import PointIbvs
+from drake_vs.core.task import ServoOutput
 
 #: Leading entries of the ``diagnostics`` output, then depth_used (n), then the error (m).
 SCHEME_DIAGNOSTIC_NAMES = ("error_norm", "condition_number", "gain", "saturation_scale", "valid",

@@ -9,7 +9,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
-from drake_vs.detection import Detection, detect_tag_corners, sample_depth
+from drake_vs.perception.detection import Detection, detect_tag_corners, sample_depth
 
 
 @dataclasses.dataclass(frozen=True)
@@ -36,8 +36,8 @@ class TagDetector(LeafSystem):
       context time.
 
     Outputs (pixel coordinates in OpenCV's convention, the centre of the top-left
-    pixel at (0, 0), as :class:`drake_vs.camera.CameraIntrinsics`; corner order
-    that of ``cv2.aruco`` and :func:`drake_vs.tag.tag_corners_O`: top-left,
+    pixel at (0, 0), as :class:`drake_vs.core.camera.CameraIntrinsics`; corner order
+    that of ``cv2.aruco`` and :func:`drake_vs.perception.tag.tag_corners_O`: top-left,
     top-right, bottom-right, bottom-left of the upright marker, whose frame O has
     x right, y up, z out of the face):
 
@@ -45,7 +45,7 @@ class TagDetector(LeafSystem):
     * ``corner_valid`` (4): 1.0 for a detected corner at least 2 px inside the
       image, else 0.0.
     * ``corner_depths`` (4): depth Z (m) of each corner in the camera frame, from
-      :func:`drake_vs.detection.sample_depth`; NaN when not detected, no depth
+      :func:`drake_vs.perception.detection.sample_depth`; NaN when not detected, no depth
       image, or no depth return near the corner.
     * ``capture_time`` (1): capture time (s) of the image these outputs describe;
       NaN only before the first image.  It stays the image's time when the tag is
@@ -61,7 +61,7 @@ class TagDetector(LeafSystem):
     time although its output image is unchanged; the entry therefore keeps a copy
     of the image it was computed from and, when the image is identical, keeps its
     result (a 640x480 comparison costs ~0.1 ms; detection ~3 ms).
-    Corner refinement: :func:`drake_vs.detection.detect_tag_corners` (``refine``).
+    Corner refinement: :func:`drake_vs.perception.detection.detect_tag_corners` (``refine``).
     """
 
     def __init__(self, tag_id: int, width: int, height: int, refine: bool = True):
@@ -112,7 +112,7 @@ class TagDetector(LeafSystem):
         return self._time
 
     def detection(self, context) -> Detection:
-        """The (cached) :class:`drake_vs.detection.Detection` for this context's image."""
+        """The (cached) :class:`drake_vs.perception.detection.Detection` for this context's image."""
         return self._detection.Eval(context).detection
 
     # --- calculations -------------------------------------------------------

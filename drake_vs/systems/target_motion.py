@@ -11,7 +11,7 @@ from pydrake.systems.framework import LeafSystem
 class TargetMotion(LeafSystem):
     """Output ``geometry_pose`` (FramePoseVector): X_WO(t) of one SceneGraph frame,
     X_WO(0) translated by velocity t + amplitude sin(2 pi f t) (a
-    :class:`drake_vs.scenario.Motion`).  Connect it to the frame's source pose port."""
+    :class:`drake_vs.app.scenario.Motion`).  Connect it to the frame's source pose port."""
 
     def __init__(self, frame_id, X_WO0: RigidTransform, motion):
         super().__init__()
@@ -36,7 +36,7 @@ class TargetMotion(LeafSystem):
 def add_moving_tag(builder, scene_graph, X_WO0: RigidTransform, size: float, tag_id: int, motion,
                    name: str = "moving_tag"):
     """Register a tag on its own SceneGraph frame, driven by a :class:`TargetMotion`."""
-    from drake_vs.tag import tag_geometry_instance, write_tag_model
+    from drake_vs.perception.tag import tag_geometry_instance, write_tag_model
     files = write_tag_model(tag_id, size)
     source_id = scene_graph.RegisterSource(name)
     frame_id = scene_graph.RegisterFrame(source_id, GeometryFrame(name))

@@ -1,0 +1,214 @@
+"""From a :class:`~drake_vs.app.scenario.Scenario` to the objects the math layer and diagram use."""
+from __future__ import annotations
+
+
+import numpy as np
+from pydrake.math import RigidTransform
+
+from drake_vs.core import se3
+from drake_vs.core.camera import CameraIntrinsics, project_points
+from drake_vs.core.depth import DepthPolicy
+from drake_vs.core.gain import AdaptiveGain, ConstantGain
+from drake_vs.core.ibvs import PointIbvs
+from drake_vs.core.linalg import DampedLeastSquares, PseudoInverse
+from drake_vs.app.scenario import Pose, Scenario, ScenarioError
+from drake_vs.core.task import Saturation, ServoLaw
+
+
+def make_pose(p: Pose) -> RigidTransform:
+    return se3.pose(p.translation, np.radians(p.theta_u_deg))
+
+
+def make_camera(sc: Scenario) -> CameraIntrinsics:
+    c = sc.camera
+    return CameraIntrinsics(c.width, c.height, c.fx, c.fy, c.cx, c.cy)
+
+
+def target_points_O(sc: Scenario) -> np.ndarray:
+    """Target points (n, 3) in the object frame O, m: the scenario's points or the tag's corners."""
+    if sc.target.tag is not None:
+        from drake_vs.perception.tag import tag_corners_O
+        return tag_corners_O(sc.target.tag.size)
+    return np.asarray(sc.target.points, dtype=float).reshape(-1, 3)
+
+
+def target_points_W(sc: Scenario) -> np.ndarray:
+    X_WO = make_pose(sc.target.X_WO)
+    return target_points_O(sc) @ X_WO.rotation().matrix().T + X_WO.translation()
+
+
+def initial_X_WC(sc: Scenario) -> RigidTransform:
+    """Initial camera pose of a free-flying scenario (a robot's comes from its joints)."""
+    if sc.is_robot:
+        raise ValueError("a robot scenario's initial camera pose follows from initial.q")
+    if sc.initial.X_WC is not None:
+        return make_pose(sc.initial.X_WC)
+    return make_pose(sc.target.X_WO) @ make_pose(sc.initial.cMo).inverse()
+
+
+def desired_X_WC(sc: Scenario) -> RigidTransform | None:
+    """The goal camera pose in the world, when the goal is a pose or joints (else None)."""
+    if sc.goal.q is not None:
+        return camera_pose_at(sc.goal.q)
+    if sc.goal.cdMo is None:
+        return None
+    return make_pose(sc.target.X_WO) @ make_pose(sc.goal.cdMo).inverse()
+
+
+def camera_pose_at(q) -> RigidTransform:
+    """True X_WC of the robot's camera at joint positions ``q`` (forward kinematics)."""
+    from drake_vs.diagrams import robot_model
+    from drake_vs.diagrams.eye_in_hand import MakeControlPlant
+    plant = MakeControlPlant()
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, np.asarray(q, dtype=float))
+    return plant.GetFrameByName(robot_model.CAMERA_FRAME).CalcPoseInWorld(ctx)
+
+
+def project_from(sc: Scenario, X_WC: RigidTransform):
+    X_CW = X_WC.inverse()
+    p_C = target_points_W(sc) @ X_CW.rotation().matrix().T + X_CW.translation()
+    return project_points(make_camera(sc), p_C)
+
+
+def desired_features(sc: Scenario) -> tuple[np.ndarray, np.ndarray | None]:
+    """(xy* (n, 2) normalised, Z* (n,) or None)."""
+    if sc.goal.cdMo is not None or sc.goal.q is not None:
+        proj = project_from(sc, desired_X_WC(sc))
+        return proj.xy, proj.depth
+    xy = make_camera(sc).normalize(np.asarray(sc.goal.pixels, dtype=float))
+    Z = None if sc.goal.depth is None else np.full(len(xy), float(sc.goal.depth))
+    return xy, Z
+
+
+def make_law(sc: Scenario) -> ServoLaw:
+    s = sc.servo
+    g = s.gain
+    gain = (AdaptiveGain(g.gain_at_zero, g.gain_at_infinity, g.slope_at_zero)
+            if g.gain_at_zero is not None else ConstantGain(g.value))
+    inverse = (DampedLeastSquares(s.inverse.damping) if s.inverse.method == "dls"
+               else PseudoInverse(s.inverse.rcond))
+    sat = (Saturation(s.saturation.max_linear, s.saturation.max_angular)
+           if s.saturation is not None else None)
+    return ServoLaw(interaction=s.interaction, inverse=inverse, gain=gain,
+                    continuity_mu=s.continuity_mu, saturation=sat)
+
+
+def make_task(sc: Scenario) -> PointIbvs:
+    xy_star, Z_star = desired_features(sc)
+    d = sc.servo.depth
+    depth = DepthPolicy(mode=d.mode, value=d.value, window=d.window, initial=d.initial)
+    return PointIbvs(camera=make_camera(sc), desired_xy=xy_star, desired_depth=Z_star,
+                     law=make_law(sc), depth=depth, units=sc.servo.units)
+
+
+def check_geometry(sc: Scenario) -> None:
+    """Reject a target behind or outside the camera at the start, or at a pose goal."""
+    try:
+        make_camera(sc)
+    except ValueError as ex:
+        raise ScenarioError(f"camera: {ex}") from None
+    if not sc.is_robot:      # with a robot an unseen start is a run outcome, not a bad file
+        where = "initial.X_WC" if sc.initial.X_WC is not None else "initial.cMo"
+        start = project_from(sc, initial_X_WC(sc))
+        behind = np.flatnonzero(~start.in_front)
+        if behind.size:
+            raise ScenarioError(f"{where}: target points {behind.tolist()} are behind the camera "
+                                f"at the start (depths {np.round(start.depth[behind], 3).tolist()} m)")
+        outside = np.flatnonzero(~start.visible)
+        if outside.size:
+            raise ScenarioError(f"{where}: target points {outside.tolist()} are outside the image at "
+                                f"the start (pixels {np.round(start.uv[outside], 1).tolist()})")
+    if sc.goal.cdMo is not None or sc.goal.q is not None:
+        key = "goal.cdMo" if sc.goal.cdMo is not None else "goal.q"
+        goal = project_from(sc, desired_X_WC(sc))
+        if not np.all(goal.in_front):
+            raise ScenarioError(f"{key}: target points are behind the camera at the goal")
+        if not np.all(goal.visible):
+            raise ScenarioError(f"{key}: target points are outside the image at the goal")
+    else:
+        inside = make_camera(sc).in_image(np.asarray(sc.goal.pixels, dtype=float))
+        if not np.all(inside):
+            raise ScenarioError(f"goal.pixels: points {np.flatnonzero(~inside).tolist()} are "
+                                "outside the image")
+    try:
+        make_task(sc)
+    except ValueError as ex:
+        raise ScenarioError(f"servo: {ex}") from None
+
+
+__all__ = ["make_pose", "make_camera", "target_points_O", "target_points_W", "initial_X_WC",
+           "desired_X_WC", "desired_features", "make_law", "make_task", "check_geometry"]
+
+
+# --- schemes ----------------------------------------------------------------------------------
+
+def desired_X_CO(sc: Scenario) -> RigidTransform | None:
+    """cdMo: the target's pose in the goal camera frame (None for a pixel goal)."""
+    X_WC = desired_X_WC(sc)
+    return None if X_WC is None else X_WC.inverse() @ make_pose(sc.target.X_WO)
+
+
+def make_scheme(sc: Scenario, name: str):
+    """The scheme object ``name`` (see :mod:`drake_vs.core.schemes`) for scenario ``sc``."""
+    from drake_vs.core import schemes
+    from drake_vs.systems.scheme_controller import PointIbvsScheme
+    law = make_law(sc)
+    s = sc.servo
+    if name == "ibvs":
+        return PointIbvsScheme(make_task(sc))
+    if name == "pbvs":
+        return schemes.Pbvs(desired_pose=desired_X_CO(sc), form=s.pbvs.form, gain=law.gain,
+                            saturation=law.saturation)
+    if name == "hybrid25d":
+        h = s.hybrid25d
+        X_CdO = desired_X_CO(sc)
+        P = target_points_O(sc)
+        reference = "centroid" if h.reference is None else h.reference
+        args = dict(gain=law.gain, depth_ratio_source=h.source, desired_pose=X_CdO, object_points=P,
+                    reference=reference, saturation=law.saturation)
+        Zstar = h.zstar
+        if Zstar is None:      # the true Z* of the reference point, times the factor
+            Zstar = schemes.Hybrid25D(**args).Zstar_used * h.zstar_factor
+        return schemes.Hybrid25D(Zstar_estimate=Zstar, **args)
+    if name == "partitioned":
+        p = s.partitioned
+        xy_star, Z_star = desired_features(sc)
+        g = law.gain(0.0)
+        return schemes.PartitionedIbvs(desired_xy=xy_star, gain_xy=g, gain_z=p.gain_z or g,
+                                       gain_wz=p.gain_wz or g,
+                                       segment=None if p.segment is None else tuple(p.segment),
+                                       inverse=law.inverse, saturation=law.saturation,
+                                       interaction=p.interaction, desired_depth=Z_star)
+    raise ScenarioError(f"servo.scheme: unknown scheme '{name}'")
+
+
+def make_controller(sc: Scenario, period: float, offset: float = 0.0):
+    """The servo-law system of the scenario: IbvsController, or SchemeController."""
+    from drake_vs.systems import IbvsController
+    from drake_vs.systems.scheme_controller import SchemeController
+    s = sc.servo
+    if s.scheme == "ibvs":
+        return IbvsController(make_task(sc), period, offset)
+    xy_star, Z_star = desired_features(sc)
+    if s.scheme == "switching":
+        far, near = make_scheme(sc, s.switching.far), make_scheme(sc, s.switching.near)
+        size = max(_error_size(sc, far), _error_size(sc, near))
+        return SchemeController(far, period, num_points=len(xy_star), error_size=size,
+                                desired_xy=xy_star, near=near, switch_below=s.switching.switch_below,
+                                switch_above=s.switching.switch_above, offset=offset)
+    scheme = make_scheme(sc, s.scheme)
+    return SchemeController(scheme, period, num_points=len(xy_star), error_size=_error_size(sc, scheme),
+                            desired_xy=xy_star, offset=offset)
+
+
+def _error_size(sc: Scenario, scheme) -> int:
+    """Length of the scheme's error vector, from one evaluation near the goal."""
+    xy_star, Z_star = desired_features(sc)
+    X_CdO = desired_X_CO(sc)
+    try:
+        out = scheme.compute(xy=xy_star + 1e-3, Z=Z_star if Z_star is not None else np.ones(len(xy_star)),
+                             X_CO=X_CdO)
+        return int(np.asarray(out.error).size)
+    except ValueError:
+        return 6

@@ -1,0 +1,147 @@
+"""Command line: ``drake-vs run SCENARIO --out DIR [--meshcat]``.
+
+Exit codes: 0 converged, 1 not converged, 2 bad scenario, 3 diverged / target lost,
+4 target not detected.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from drake_vs.app.scenario import ScenarioError
+
+
+def _cmd_run(args) -> int:
+    from drake_vs.app import runner
+    from drake_vs.app.scenario import load_scenario
+    try:
+        scenario = load_scenario(args.scenario, overrides=args.set)
+    except ScenarioError as ex:
+        print(f"drake-vs: bad scenario: {ex}", file=sys.stderr)
+        return runner.EXIT_BAD_SCENARIO
+    meshcat = None
+    if args.meshcat:
+        if not scenario.is_robot:
+            print("drake-vs: --meshcat needs a robot scenario", file=sys.stderr)
+            return runner.EXIT_BAD_SCENARIO
+        from pydrake.geometry import Meshcat, MeshcatParams
+        meshcat = Meshcat(MeshcatParams(host="localhost"))
+        print(f"meshcat        {meshcat.web_url()} (live, in real time)")
+    result = runner.run(scenario=scenario, out_dir=args.out, make_plots=not args.no_plots,
+                        meshcat=meshcat, realtime_rate=1.0 if args.meshcat else 0.0)
+    s = result.summary
+    fmt = lambda v, spec: "n/a" if v is None else format(v, spec)  # noqa: E731
+    print(f"scenario       {args.scenario}")
+    print(f"status         {s['status']}: {s['message']}")
+    print(f"steps          {s['steps']} (period {s['period']:g} s)")
+    print(f"final error    {fmt(s['final_error_norm'], '.3g')} (task units), "
+          f"{fmt(s['final_pixel_error_norm'], '.3g')} px")
+    print(f"to threshold   {s['steps_to_threshold'] if s['steps_to_threshold'] is not None else 'never'}")
+    print(f"max cond(L)    {fmt(s['max_condition_number'], '.3g')}")
+    print(f"depth range    {fmt(s['min_depth'], '.3f')} .. {fmt(s['max_depth'], '.3f')} m")
+    print(f"camera path    {fmt(s['camera_path_length'], '.3f')} m")
+    if s.get("detection_error_mean_px") is not None:
+        print(f"detection      {s['detection_error_mean_px']:.3f} px mean error vs. the true corners")
+    if "final_position_error" in s:
+        print(f"pose error     {s['final_position_error'] * 1000:.3f} mm, "
+              f"{s['final_rotation_error_deg']:.3f} deg")
+    if args.out:
+        print(f"results in     {args.out}/ ({', '.join(f.rsplit('/', 1)[-1] for f in result.files)})")
+    return result.exit_code
+
+
+def _cmd_compare(args) -> int:
+    from drake_vs.app import compare, runner
+    from drake_vs.app.scenario import load_scenario
+    try:
+        scenario = load_scenario(args.scenario, overrides=args.set)
+        rows = compare.compare(scenario, [s.strip() for s in args.schemes.split(",") if s.strip()],
+                               args.out)
+    except ScenarioError as ex:
+        print(f"drake-vs: bad scenario: {ex}", file=sys.stderr)
+        return runner.EXIT_BAD_SCENARIO
+    print(compare.format_table(rows))
+    if args.out:
+        print(f"results in {args.out}/ (comparison.md, comparison.csv, compare_*.png, one folder per scheme)")
+    return 0
+
+
+def _cmd_analyze(args) -> int:
+    import json
+    import os
+    from drake_vs.diagrams import latency
+    from drake_vs.app import runner
+    from drake_vs.core import stability
+    from drake_vs.app.scenario import load_scenario
+    try:
+        scenario = load_scenario(args.scenario, overrides=args.set)
+        result = latency.analyze(scenario, sweep=args.sweep_gain)
+    except ScenarioError as ex:
+        print(f"drake-vs: bad scenario: {ex}", file=sys.stderr)
+        return runner.EXIT_BAD_SCENARIO
+    except ValueError as ex:
+        print(f"drake-vs: {ex}", file=sys.stderr)
+        return runner.EXIT_BAD_SCENARIO
+    report = result.pop("_report")
+    print(latency.budget(scenario).table())
+    print()
+    def g(v, spec=".4g"):
+        return "n/a" if v is None else format(v, spec)
+    for mode in result["stability"]["modes"]:
+        print(f"mode mu={mode.get('mu')}: lambda_max {g(mode['lambda_max'])} 1/s "
+              f"(lambda T {g(mode['g_max'])}), fastest lambda {g(mode['lambda_fastest'])} 1/s, "
+              f"gain margin {g(mode['gain_margin'], '.3g')}, settling {g(mode['settling_time'], '.3g')} s, "
+              f"spectral radius {g(mode['radius'])}" + ("" if mode["stable"] else "  UNSTABLE"))
+    if "joint_loop" in result:
+        j = result["joint_loop"]
+        print(f"with the joint loop (kp {j['kp']:g}, kd {j['kd']:g}): lambda_max {j['lambda_max']:.4g} 1/s")
+    if "max_relative_eigenvalue_error" in result:
+        print(f"sampled-loop eigenvalues (finite differences through the Simulator) vs analytic poles: "
+              f"max relative error {result['max_relative_eigenvalue_error']:.2e}")
+    if "sweep" in result:
+        sw = result["sweep"]
+        print(f"gain sweep: simulated loop stops converging at lambda = {sw['simulated_lambda_limit']:.4g} 1/s; "
+              f"predicted {sw['predicted_lambda_max']:.4g} 1/s (ratio {sw['ratio']:.3f})")
+    if args.out:
+        os.makedirs(args.out, exist_ok=True)
+        with open(os.path.join(args.out, "latency.json"), "w", encoding="utf-8") as f:
+            json.dump(result, f, indent=2, default=str)
+            f.write("\n")
+        stability.plot_stability(report, os.path.join(args.out, "stability.png"))
+        print(f"results in {args.out}/ (latency.json, stability.png)")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="drake-vs", description="Visual servoing as Drake diagrams.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("run", help="simulate a scenario and write log.csv, summary.json and plots")
+    p.add_argument("scenario", help="scenario YAML file (see diagrams/)")
+    p.add_argument("--out", help="output folder (created if missing)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--meshcat", action="store_true",
+                   help="robot scenarios: show the run live in Meshcat (localhost), in real time")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key, e.g. --set initial.cMo.theta_u_deg=[0,0,170] "
+                        "(VALUE is YAML); repeatable")
+    p.set_defaults(func=_cmd_run)
+    c = sub.add_parser("compare", help="run one scenario under several schemes and compare them")
+    c.add_argument("scenario", help="scenario YAML file")
+    c.add_argument("--schemes", default="ibvs,pbvs,hybrid25d,partitioned",
+                   help="comma-separated schemes (ibvs, pbvs, hybrid25d, partitioned, switching)")
+    c.add_argument("--out", help="output folder")
+    c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for run")
+    c.set_defaults(func=_cmd_compare)
+    a = sub.add_parser("analyze", help="latency budget and stability margins of a scenario's loop")
+    a.add_argument("scenario", help="scenario YAML file")
+    a.add_argument("--out", help="output folder (latency.json, stability.png)")
+    a.add_argument("--sweep-gain", action="store_true",
+                   help="free-flying: simulate over a gain range and report where it stops converging")
+    a.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for run")
+    a.set_defaults(func=_cmd_analyze)
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,151 @@
+"""Turning a simulation into ``log.csv`` and ``summary.json`` (columns documented in the README)."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+
+import numpy as np
+
+from drake_vs.core import se3
+from drake_vs.core.camera import CameraIntrinsics
+
+
+def log_table(records: dict[str, np.ndarray], camera: CameraIntrinsics, desired_xy: np.ndarray,
+              diagnostic_names: list[str]) -> tuple[list[str], np.ndarray]:
+    """(column names, rows) of ``log.csv``: one row per servo step."""
+    t = records["t"]
+    N = len(t)
+    n = records["depths"].shape[1]
+    pose = records["pose"]
+    X = [se3.pose_from_vector(p) for p in pose]
+    position = np.array([x.translation() for x in X]).reshape(N, 3)
+    rotvec = np.array([se3.theta_u(x.rotation()) for x in X]).reshape(N, 3)
+    diag = records["diagnostics"]
+    names = diagnostic_names
+    uv = camera.unnormalize(records["features"].reshape(N, n, 2)).reshape(N, 2 * n)
+    uv_star = camera.unnormalize(desired_xy).reshape(-1)
+    pixel_error = np.linalg.norm(uv - uv_star, axis=1)
+    cols = {"t": t, "step": np.arange(N), "error_norm": diag[:, names.index("error_norm")],
+            "pixel_error_norm": pixel_error}
+    for i, c in enumerate(("vx", "vy", "vz", "wx", "wy", "wz")):
+        cols[c] = records["twist"][:, i]
+    for i, c in enumerate("xyz"):
+        cols[f"X_WC_{c}"] = position[:, i]
+    for i, c in enumerate("xyz"):
+        cols[f"X_WC_r{c}"] = rotvec[:, i]
+    for name in names:
+        if name.startswith("e") and name[1:].isdigit():
+            cols[name] = diag[:, names.index(name)]
+    for i in range(n):
+        cols[f"u{i}"] = uv[:, 2 * i]
+        cols[f"v{i}"] = uv[:, 2 * i + 1]
+    true_depths = records.get("true_depths", records["depths"])
+    for i in range(n):
+        cols[f"depth{i}"] = true_depths[:, i]
+    if "true_depths" in records:                       # robot: the depth image's reading
+        for i in range(n):
+            cols[f"depth_measured{i}"] = records["depths"][:, i]
+    for i in range(n):
+        cols[f"depth_used{i}"] = diag[:, names.index(f"depth_used{i}")]
+    if "true_features" in records:                     # robot: analytic projection (ground truth)
+        uv_true = camera.unnormalize(records["true_features"].reshape(N, n, 2)).reshape(N, 2 * n)
+        for i in range(n):
+            cols[f"u_true{i}"] = uv_true[:, 2 * i]
+            cols[f"v_true{i}"] = uv_true[:, 2 * i + 1]
+    if "capture_time" in records:
+        cols["capture_time"] = records["capture_time"][:, 0]
+    if "command" in records:                           # robot: the twist the safety layer passes on
+        for i, c in enumerate(("vx", "vy", "vz", "wx", "wy", "wz")):
+            cols[f"cmd_{c}"] = records["command"][:, i]
+    if "q" in records:
+        nq = records["q"].shape[1] // 2
+        for i in range(nq):
+            cols[f"q{i}"] = records["q"][:, i]
+        for i in range(nq):
+            cols[f"qdot{i}"] = records["q"][:, nq + i]
+    for i in range(n):
+        cols[f"visible{i}"] = records["visible"][:, i]
+    for c in ("condition_number", "gain", "saturation_scale", "valid", "scheme"):
+        if c in names:
+            cols[c] = diag[:, names.index(c)]
+    header = list(cols)
+    return header, np.column_stack([cols[h] for h in header]) if N else np.zeros((0, len(header)))
+
+
+def write_log_csv(path: str, header: list[str], rows: np.ndarray) -> None:
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        for r in rows:
+            w.writerow([_fmt(v) for v in r])
+
+
+def _fmt(v: float) -> str:
+    if isinstance(v, (int, np.integer)):
+        return str(v)
+    return repr(float(v)) if math.isfinite(v) else ("nan" if math.isnan(v) else ("inf" if v > 0 else "-inf"))
+
+
+def read_log_csv(path: str) -> dict[str, np.ndarray]:
+    """Columns of a ``log.csv`` as float arrays."""
+    with open(path, newline="", encoding="utf-8") as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        data = np.array([[float(x) for x in row] for row in reader]).reshape(-1, len(header))
+    return {h: data[:, i] for i, h in enumerate(header)}
+
+
+def summarize(header: list[str], rows: np.ndarray, *, status: str, message: str,
+              steps_to_threshold: int | None, period: float, extra: dict | None = None) -> dict:
+    col = {h: rows[:, i] for i, h in enumerate(header)}
+    n = sum(1 for h in header if h.startswith("depth") and h[5:].isdigit())
+    if "u_true0" in col and len(rows):
+        det = np.column_stack([col[f"{a}{i}"] for i in range(n) for a in ("u", "v")]).reshape(-1, n, 2)
+        tru = np.column_stack([col[f"{a}_true{i}"] for i in range(n) for a in ("u", "v")]).reshape(-1, n, 2)
+        err = np.linalg.norm(det - tru, axis=2)
+        ok = np.isfinite(err)
+        extra = dict(extra or {})
+        extra["detection_error_mean_px"] = _num(err[ok].mean()) if ok.any() else None
+        extra["detection_error_max_px"] = _num(err[ok].max()) if ok.any() else None
+        extra["detected_steps"] = int(np.all(ok, axis=1).sum())
+    depth = np.column_stack([col[f"depth{i}"] for i in range(n)]) if len(rows) else np.zeros((0, n))
+    position = np.column_stack([col["X_WC_x"], col["X_WC_y"], col["X_WC_z"]])
+    cond = col["condition_number"]
+    cond = cond[np.isfinite(cond)]
+    summary = {
+        "status": status,
+        "converged": status == "converged",
+        "message": message,
+        "steps": int(len(rows)),
+        "period": period,
+        "final_error_norm": _num(col["error_norm"][-1]) if len(rows) else None,
+        "final_pixel_error_norm": _num(col["pixel_error_norm"][-1]) if len(rows) else None,
+        "final_pixel_error_rms": _num(col["pixel_error_norm"][-1] / math.sqrt(n)) if len(rows) else None,
+        "initial_error_norm": _num(col["error_norm"][0]) if len(rows) else None,
+        "steps_to_threshold": steps_to_threshold,
+        "time_to_threshold": None if steps_to_threshold is None else steps_to_threshold * period,
+        "max_condition_number": _num(cond.max()) if cond.size else None,
+        "min_depth": _num(depth.min()) if depth.size else None,
+        "max_depth": _num(depth.max()) if depth.size else None,
+        "camera_path_length": _num(np.sum(np.linalg.norm(np.diff(position, axis=0), axis=1))),
+    }
+    summary.update(extra or {})
+    return summary
+
+
+def _num(v) -> float | None:
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def write_summary(path: str, summary: dict) -> None:
+    with open(path, "w", encoding="utf-8") as f:
+        json.dump(summary, f, indent=2)
+        f.write("\n")
+
+
+def ensure_dir(path: str) -> str:
+    os.makedirs(path, exist_ok=True)
+    return path

@@ -1,0 +1,133 @@
+"""``run()``: build a scenario's diagram, simulate it and write the results to disk."""
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import shutil
+import subprocess
+
+import numpy as np
+
+from drake_vs.app import plots, results, builders as setup
+from drake_vs.core import se3
+from drake_vs.app.scenario import Scenario, load_scenario
+from drake_vs.diagrams.simulation import make_stop_rule, simulate
+from drake_vs.diagrams.stop_rule import Status
+
+#: Process exit codes of ``drake-vs run``.
+EXIT_CONVERGED = 0
+EXIT_NOT_CONVERGED = 1
+EXIT_BAD_SCENARIO = 2
+EXIT_DIVERGED = 3
+EXIT_NOT_DETECTED = 4
+
+
+@dataclasses.dataclass
+class RunResult:
+    summary: dict
+    log: dict[str, np.ndarray]
+    files: list[str]
+
+    @property
+    def status(self) -> Status:
+        return Status(self.summary["status"])
+
+    @property
+    def exit_code(self) -> int:
+        if self.status is Status.CONVERGED:
+            return EXIT_CONVERGED
+        if self.status is Status.TARGET_NOT_DETECTED:
+            return EXIT_NOT_DETECTED
+        return EXIT_DIVERGED if self.status.diverged else EXIT_NOT_CONVERGED
+
+
+def build(scenario: Scenario, *, meshcat=None):
+    """The diagram wrapper of ``scenario``: free-flying camera, or eye-in-hand robot."""
+    if scenario.is_robot:
+        from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
+        return MakeEyeInHandDiagram(scenario, meshcat=meshcat)
+    from drake_vs.diagrams.free_flying import MakeFreeFlyingDiagram
+    return MakeFreeFlyingDiagram(scenario)
+
+
+def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: bool = True,
+        meshcat=None, record_meshcat: bool | None = None, realtime_rate: float = 0.0) -> RunResult:
+    """Simulate ``scenario`` (a :class:`Scenario` or a path); write files into ``out_dir`` if given.
+
+    Robot scenarios: ``meshcat`` is a live ``Meshcat`` to show the run in; when
+    ``record_meshcat`` (default: the scenario's ``meshcat`` key, if ``out_dir`` is
+    given) the run is recorded and saved as ``meshcat.html``.
+    """
+    if isinstance(scenario, str):
+        scenario = load_scenario(scenario)
+    if record_meshcat is None:
+        record_meshcat = scenario.meshcat and out_dir is not None
+    if scenario.is_robot and record_meshcat and meshcat is None:
+        from pydrake.geometry import Meshcat, MeshcatParams
+        meshcat = Meshcat(MeshcatParams(host="localhost"))
+    system = build(scenario, meshcat=meshcat if scenario.is_robot else None)
+    if getattr(system, "visualizer", None) is not None and record_meshcat:
+        system.visualizer.StartRecording(False)
+    sim = simulate(system, make_stop_rule(scenario), realtime_rate=realtime_rate)
+    task = system.task
+    header, rows = results.log_table(sim.records, task.camera, task.desired_xy,
+                                     system.controller.diagnostic_names())
+    log = {h: rows[:, i] for i, h in enumerate(header)}
+    extra = {"scenario": scenario.name}
+    X_goal = setup.desired_X_WC(scenario)
+    if X_goal is not None and len(rows):
+        X_end = se3.pose_from_vector(sim.records["pose"][-1])
+        dp, dr = se3.pose_error(X_end, X_goal)
+        extra.update(final_position_error=dp, final_rotation_error_deg=math.degrees(dr))
+    if scenario.is_robot:
+        extra["simulated_time"] = sim.simulator.get_context().get_time()
+    summary = results.summarize(header, rows, status=sim.status.value, message=sim.stop.message,
+                                steps_to_threshold=sim.stop.steps_to_threshold,
+                                period=scenario.servo_period, extra=extra)
+    files: list[str] = []
+    if out_dir is not None:
+        results.ensure_dir(out_dir)
+        log_path = os.path.join(out_dir, "log.csv")
+        results.write_log_csv(log_path, header, rows)
+        summary_path = os.path.join(out_dir, "summary.json")
+        results.write_summary(summary_path, summary)
+        files += [log_path, summary_path]
+        if make_plots and len(rows):
+            goal_uv = task.camera.unnormalize(task.desired_xy)
+            files += plots.write_plots(out_dir, log, task.camera, goal_uv,
+                                       setup.target_points_W(scenario),
+                                       None if X_goal is None else X_goal.translation())
+            if "q0" in log:
+                files.append(plots.plot_joints(log, os.path.join(out_dir, "joints.png")))
+        if scenario.is_robot:
+            if record_meshcat and system.visualizer is not None:
+                files.append(_write_meshcat(system, log, out_dir))
+            files += _write_diagram_picture(system.diagram, out_dir)
+    return RunResult(summary=summary, log=log, files=files)
+
+
+def _write_meshcat(system, log, out_dir: str) -> str:
+    from drake_vs.app import meshcat_drawing
+    system.visualizer.StopRecording()
+    meshcat_drawing.draw_camera_path(system.meshcat, log, system.camera)
+    system.visualizer.PublishRecording()
+    path = os.path.join(out_dir, "meshcat.html")
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(system.meshcat.StaticHtml())
+    return path
+
+
+def _write_diagram_picture(diagram, out_dir: str) -> list[str]:
+    """diagram.dot always; diagram.svg when Graphviz's ``dot`` is installed."""
+    dot_path = os.path.join(out_dir, "diagram.dot")
+    with open(dot_path, "w", encoding="utf-8") as f:
+        f.write(diagram.GetGraphvizString(max_depth=1))
+    out = [dot_path]
+    dot = shutil.which("dot")
+    if dot:
+        svg = os.path.join(out_dir, "diagram.svg")
+        subprocess.run([dot, "-Tsvg", dot_path, "-o", svg], check=False, capture_output=True, timeout=60)
+        if os.path.exists(svg):
+            out.append(svg)
+    return out

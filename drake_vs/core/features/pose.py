@@ -1,0 +1,200 @@
+"""3D (pose) features and the 2.5D feature set, with their interaction matrices.
+
+Convention (as everywhere in drake_vs): ds/dt = L v with v = (vx, vy, vz, wx, wy, wz)
+the camera twist expressed in the *current* camera frame C; the target is fixed.
+Frames: C current camera, Cd desired camera, O object.  ``R_CdC`` = cdRc,
+``p_CdC`` = cd t c (origin of C in Cd), ``p_CCd`` = c t cd, ``p_CO`` = c t o.
+
+Rotation feature theta*u (the sign trap)
+----------------------------------------
+With the body angular velocity w of C, d(cdRc)/dt = cdRc [w]x, and
+d(theta u)/dt = Lw w with the inverse *right* Jacobian of SO(3):
+
+* s = theta u of cdRc:   Lw = I + (theta/2) [u]x + a [u]x^2
+* s = theta u of cRcd:   Lw = -( I - (theta/2) [u]x + a [u]x^2 )   (u here the axis of cRcd)
+
+with a = 1 - sinc(theta) / sinc^2(theta/2) = 1 - (theta/2) cot(theta/2)
+(-> theta^2/12 as theta -> 0, 1 at theta = pi).  Both are written in terms of the
+vector theta*u (``(theta/2)[u]x = [theta u]x / 2``, ``a [u]x^2 = (a/theta^2) [theta u]x^2``)
+so theta -> 0 is smooth: a/theta^2 = 1/12 + theta^2/720 + theta^4/30240 + theta^6/1209600 + ... is
+used below ``_SMALL_ANGLE``.  Since [u]x u = 0, Lw (theta u) = theta u, hence
+w = -lambda theta u (cdRc) or w = +lambda theta u (cRcd) gives d(theta u)/dt = -lambda theta u.
+The form "I - (theta/2)[u]x + a[u]x^2" quoted for cdRc in some texts (e.g. the
+2006 tutorial) is the inverse *left* Jacobian: it is right for cdRc only with the
+angular velocity expressed in Cd, since J_l^-1(theta u) cdRc = J_r^-1(theta u)
+(checked in tests/test_pose_features.py); with w in C it is wrong.
+
+theta near pi: theta u is defined with theta in [0, pi]; at theta = pi exactly, u and
+-u describe the same rotation and Drake's ``ToAngleAxis`` returns one of them, so
+theta u (not the rotation) jumps across theta = pi: finite differences are only
+valid at theta < pi - |step|.  Lw stays invertible there (det Lw = 1/sinc^2(theta/2)
+= pi^2/4 at pi; it is singular only at theta = 2 pi), and either axis sign
+decreases theta under w = -lambda theta u, so servoing from theta = pi works.
+
+Translation features
+--------------------
+* s = cd t c (``p_CdC``):  d/dt = cdRc v                 ->  L = [cdRc, 0]
+* s = c t cd (``p_CCd``):  a fixed point seen from C      ->  L = [-I, [c t cd]x]
+* s = c t o  (``p_CO``):   the same, for the object origin ->  L = [-I, [c t o]x]
+
+2.5D (Malis, Chaumette, Boudet 1999, "2 1/2 D visual servoing", IEEE TRA 15(2))
+-------------------------------------------------------------------------------
+s = (x, y, log(Z/Z*), theta u of cdRc) of one reference point P (normalised
+coordinates x, y, depth Z in C, Z* its depth in Cd), L = [[Lv, Lvw], [0, Lw]] with
+
+    Lv  = (1/Z) [[-1, 0, x], [0, -1, y], [0, 0, -1]]
+    Lvw = [[x y, -(1 + x^2), y], [1 + y^2, -x y, -x], [-y, x, 0]]
+
+and the control law w = -lambda theta u, v = -Lv^-1 (lambda e_v + Lvw w), which is
+exactly v = -lambda L^-1 e (L is block upper-triangular), so e_v and theta u both
+decay as exp(-lambda t).  In practice Z = rho Z^* with rho = Z/Z* measured (from a
+homography or a pose) and Z^* an estimate; a wrong Z^* only scales the
+translational gain by Z^*/Z* (see :mod:`drake_vs.core.schemes`).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from drake_vs.core.se3 import skew, theta_u
+
+#: Below this angle (rad) a/theta^2 uses its series: the closed form cancels (relative
+#: error ~1e-16/a, 5e-13 here) and the series' first omitted term is ~1e-17 relative.
+_SMALL_ANGLE = 5e-2
+
+THETA_U_CONVENTIONS = ("cdRc", "cRcd")
+
+
+def _a_over_theta2(theta: float) -> float:
+    """a / theta^2 with a = 1 - sinc(theta)/sinc^2(theta/2) = 1 - (theta/2) cot(theta/2)."""
+    if theta < _SMALL_ANGLE:
+        t2 = theta * theta
+        return 1.0 / 12.0 + t2 * (1.0 / 720.0 + t2 * (1.0 / 30240.0 + t2 / 1209600.0))
+    half = 0.5 * theta
+    return (1.0 - half * math.cos(half) / math.sin(half)) / (theta * theta)
+
+
+def sinc_ratio_a(theta: float) -> float:
+    """a(theta) = 1 - sinc(theta) / sinc^2(theta/2) (unnormalised sinc), smooth at 0."""
+    return _a_over_theta2(float(theta)) * float(theta) ** 2
+
+
+def theta_u_jacobian(theta_u_vec, convention: str = "cdRc") -> np.ndarray:
+    """Lw (3x3): d(theta u)/dt = Lw w for the rotation named by ``convention``.
+
+    ``theta_u_vec`` is the theta u of that very rotation (cdRc or cRcd).
+    """
+    w = np.asarray(theta_u_vec, dtype=float).reshape(3)
+    if convention not in THETA_U_CONVENTIONS:
+        raise ValueError(f"theta-u convention must be one of {THETA_U_CONVENTIONS}, got {convention!r}")
+    theta = float(np.linalg.norm(w))
+    if theta > math.pi + 1e-9:
+        raise ValueError(f"theta u must have theta in [0, pi], got theta = {theta}")
+    W = skew(w)
+    c = _a_over_theta2(theta)
+    if convention == "cdRc":
+        return np.eye(3) + 0.5 * W + c * (W @ W)
+    return -(np.eye(3) - 0.5 * W + c * (W @ W))
+
+
+def theta_u_interaction_matrix(theta_u_vec, convention: str = "cdRc") -> np.ndarray:
+    """L (3x6) = [0, Lw] of the theta u feature of cdRc or cRcd."""
+    L = np.zeros((3, 6))
+    L[:, 3:] = theta_u_jacobian(theta_u_vec, convention)
+    return L
+
+
+def theta_u_feature(R_CdC, convention: str = "cdRc") -> np.ndarray:
+    """theta u (3,) of cdRc (``convention="cdRc"``) or of cRcd = cdRc^T, given cdRc."""
+    if convention not in THETA_U_CONVENTIONS:
+        raise ValueError(f"theta-u convention must be one of {THETA_U_CONVENTIONS}, got {convention!r}")
+    tu = theta_u(R_CdC)
+    return tu if convention == "cdRc" else -tu
+
+
+def cd_t_c_interaction_matrix(R_CdC) -> np.ndarray:
+    """L (3x6) = [cdRc, 0] of s = cd t c (the current camera origin in the desired frame)."""
+    R = R_CdC.matrix() if hasattr(R_CdC, "matrix") else np.asarray(R_CdC, dtype=float)
+    L = np.zeros((3, 6))
+    L[:, :3] = R
+    return L
+
+
+def point_3d_interaction_matrix(p_C) -> np.ndarray:
+    """L (3x6) = [-I, [p]x] of the coordinates p (in C) of a point fixed in the world."""
+    p = np.asarray(p_C, dtype=float).reshape(3)
+    L = np.empty((3, 6))
+    L[:, :3] = -np.eye(3)
+    L[:, 3:] = skew(p)
+    return L
+
+
+def c_t_cd_interaction_matrix(p_CCd) -> np.ndarray:
+    """L (3x6) = [-I, [c t cd]x] of s = c t cd (the desired camera origin seen from C)."""
+    return point_3d_interaction_matrix(p_CCd)
+
+
+def c_t_o_interaction_matrix(p_CO) -> np.ndarray:
+    """L (3x6) = [-I, [c t o]x] of s = c t o (the object origin seen from C)."""
+    return point_3d_interaction_matrix(p_CO)
+
+
+# --- 2.5D ------------------------------------------------------------------
+def hybrid25d_translation_blocks(x: float, y: float, Z: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Lv, Lvw), the two 3x3 blocks of the (x, y, log Z) rows of the 2.5D matrix."""
+    if not Z > 0:
+        raise ValueError(f"2.5D needs a positive depth of the reference point, got Z = {Z}")
+    iz = 1.0 / Z
+    Lv = np.array([[-iz, 0.0, x * iz], [0.0, -iz, y * iz], [0.0, 0.0, -iz]])
+    Lvw = np.array([[x * y, -(1.0 + x * x), y], [1.0 + y * y, -x * y, -x], [-y, x, 0.0]])
+    return Lv, Lvw
+
+
+def hybrid25d_features(x: float, y: float, rho: float, theta_u_vec) -> np.ndarray:
+    """s (6,) = (x, y, log rho, theta u), rho = Z/Z* of the reference point, theta u of cdRc."""
+    if not rho > 0:
+        raise ValueError(f"depth ratio Z/Z* must be positive, got {rho}")
+    return np.concatenate([[x, y, math.log(rho)], np.asarray(theta_u_vec, dtype=float).reshape(3)])
+
+
+def hybrid25d_interaction_matrix(x: float, y: float, Z: float, theta_u_vec) -> np.ndarray:
+    """L (6x6) = [[Lv, Lvw], [0, Lw]] of s = (x, y, log(Z/Z*), theta u of cdRc)."""
+    Lv, Lvw = hybrid25d_translation_blocks(x, y, Z)
+    L = np.zeros((6, 6))
+    L[:3, :3] = Lv
+    L[:3, 3:] = Lvw
+    L[3:, 3:] = theta_u_jacobian(theta_u_vec, "cdRc")
+    return L
+
+
+def hybrid25d_inverse_translation_block(x: float, y: float, Z: float) -> np.ndarray:
+    """Lv^-1 = Z [[-1, 0, -x], [0, -1, -y], [0, 0, -1]] (closed form)."""
+    return Z * np.array([[-1.0, 0.0, -x], [0.0, -1.0, -y], [0.0, 0.0, -1.0]])
+
+
+def hybrid25d_e1(e, x: float, y: float, Z: float) -> np.ndarray:
+    """L^-1 e (6,) for the 2.5D matrix: (Lv^-1 (e_v - Lvw theta u), theta u).
+
+    The law v = -lambda L^-1 e is w = -lambda theta u, v = -Lv^-1 (lambda e_v + Lvw w).
+    """
+    e = np.asarray(e, dtype=float).reshape(6)
+    _, Lvw = hybrid25d_translation_blocks(x, y, Z)
+    tu = e[3:]
+    return np.concatenate([hybrid25d_inverse_translation_block(x, y, Z) @ (e[:3] - Lvw @ tu), tu])
+
+
+def hybrid25d_control(e, x: float, y: float, Z: float, gain: float) -> np.ndarray:
+    """Camera twist (6,) of the 2.5D law: w = -lambda theta u, v = -Lv^-1 (lambda e_v + Lvw w)."""
+    e = np.asarray(e, dtype=float).reshape(6)
+    w = -gain * e[3:]
+    _, Lvw = hybrid25d_translation_blocks(x, y, Z)
+    v = -hybrid25d_inverse_translation_block(x, y, Z) @ (gain * e[:3] + Lvw @ w)
+    return np.concatenate([v, w])
+
+
+__all__ = ["THETA_U_CONVENTIONS", "sinc_ratio_a", "theta_u_jacobian", "theta_u_interaction_matrix",
+           "theta_u_feature", "cd_t_c_interaction_matrix", "point_3d_interaction_matrix",
+           "c_t_cd_interaction_matrix", "c_t_o_interaction_matrix",
+           "hybrid25d_translation_blocks", "hybrid25d_features", "hybrid25d_interaction_matrix",
+           "hybrid25d_inverse_translation_block", "hybrid25d_e1", "hybrid25d_control"]

@@ -1,0 +1,756 @@
+r"""Analytic stability model of a sampled visual-servo loop with delay (numpy + matplotlib only).
+
+Model
+-----
+Near convergence the servo law v = -λ L̂⁺ e, applied through a zero-order hold of period T
+(s) to ė = L v, decouples along the eigenvectors of L L̂⁺ (whose non-zero eigenvalues are those
+of L̂⁺L).  Each mode, with eigenvalue μ (μ = 1 for the exact interaction matrix, possibly
+complex for an approximated one), obeys the scalar difference equation
+
+    e[k+1] = e[k] − g μ e[k−d],              g = λ T  (dimensionless),
+
+d being the whole number of samples between taking the measurement and applying the command
+it produces.  Its characteristic polynomial is z^(d+1) − z^d + gμ.
+
+Fractional delay
+----------------
+On top of the d whole samples the command may act a fraction of a period later: the command
+v_k computed from the measurement e[k] taken at t = kT is held from t = kT + dT + τ to
+t = (k+1)T + dT + τ, with 0 ≤ τ < T.  Look at one sampling period [kT, (k+1)T):
+
+* command v_j is active on [jT + dT + τ, (j+1)T + dT + τ); at t = kT this is j = k−d−1 (since
+  (k−d−1)T + dT + τ = kT − (T − τ) ≤ kT), and it stays active until kT + τ;
+* from kT + τ to (k+1)T the command v_{k−d} is active.
+
+The plant is an integrator whose input is piecewise constant, so integrating over the period
+is exact (no intersample approximation):
+
+    e[k+1] = e[k] + L ∫ v dt = e[k] − λ L L̂⁺ ( (T − τ) e[k−d] + τ e[k−d−1] ),
+
+i.e. per mode, with f = τ / T ∈ [0, 1) (``tau_fraction``):
+
+    e[k+1] = e[k] − gμ ( (1 − f) e[k−d] + f e[k−d−1] ),
+
+with characteristic polynomial z^(d+2) − z^(d+1) + gμ(1 − f) z + gμ f.  Checks:
+
+* f = 0: z · (z^(d+1) − z^d + gμ) — the integer case plus one pole at z = 0 (which changes
+  neither the response nor the spectral radius; :func:`characteristic_polynomial` then returns
+  the degree-(d+1) integer polynomial itself);
+* f → 1: z^(d+2) − z^(d+1) + gμ — exactly the integer case with d + 1 samples of delay
+  (the coefficients are continuous in f, so the poles and the bounds are too).
+
+Note that the fractional delay is *not* simply a "worse" delay: the applied command over a
+period is a blend of two consecutive commands, which low-passes the Nyquist-frequency
+oscillation.  For d = 0 the Jury test gives the exact bound g_max = min(1/f, 2/(1 − 2f))
+(2 at f = 0, rising to 4 at f = 1/4, back to 2 at f = 1/2 and to 1 as f → 1), so the bound is
+not monotone in τ for d = 0; for d ≥ 1 it decreases monotonically from the d bound to the
+d + 1 bound (checked numerically in the tests).
+
+Complex μ
+---------
+For μ = |μ| e^{iφ} the mode is treated as a complex scalar (complex-coefficient polynomial);
+μ and its conjugate give conjugate poles, hence the same spectral radius and bounds.  Since g
+and μ only appear as the product gμ, every gain bound scales as 1/|μ|.  The stability boundary
+follows from the boundary locus: a pole is on the unit circle z = e^{iω} iff
+gμ = z^d (1 − z) = 2 sin(ω/2) e^{i((d+½)ω − π/2)}, i.e. g = 2|sin(ω/2)|/|μ| with
+(d+½)|ω| = π/2 ∓ φ.  The smallest such gain is the first crossing, so for |φ| < π/2
+
+    g_max = (2/|μ|) sin( (π/2 − |φ|) / (2d + 1) ),
+
+which reduces to 2 sin(π/(2(2d+1))) for μ = 1 (:func:`max_stable_gain_closed_form`).  For
+Re μ ≤ 0 no positive gain is stable (the pole leaving z = 1 moves as 1 − gμ) and the bound is 0.
+The numerical bound (:func:`max_stable_gain`) does not use this formula.
+
+Units: T and τ in seconds, λ in 1/s, g = λT and f = τ/T dimensionless, settling "steps" in
+samples, settling time in seconds.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Callable, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+Number = complex | float
+
+__all__ = [
+    "characteristic_polynomial",
+    "closed_loop_poles",
+    "spectral_radius",
+    "max_stable_gain",
+    "max_stable_gain_closed_form",
+    "crossing_gains",
+    "fastest_gain",
+    "fastest_gain_closed_form",
+    "settling_steps",
+    "modal_residues",
+    "simulated_settling_steps",
+    "gain_margin",
+    "simulate_modal",
+    "companion_matrix",
+    "modal_step",
+    "ModeStability",
+    "StabilityReport",
+    "analyze",
+    "plot_stability",
+    "eigenvalues_of_sampled_map",
+]
+
+
+# --------------------------------------------------------------------------------------------
+# Validation helpers
+# --------------------------------------------------------------------------------------------
+
+def _check_d(d: int) -> int:
+    if isinstance(d, bool) or int(d) != d or d < 0:
+        raise ValueError(f"delay d must be a non-negative whole number of samples, got {d!r}")
+    return int(d)
+
+
+def _check_f(tau_fraction: float) -> float:
+    f = float(tau_fraction)
+    if not (0.0 <= f <= 1.0) or not math.isfinite(f):
+        raise ValueError(f"tau_fraction = τ/T must lie in [0, 1] (1 = one more whole sample), got {tau_fraction!r}")
+    return f
+
+
+def _mu(mu: Number) -> complex | float:
+    m = complex(mu)
+    if not (math.isfinite(m.real) and math.isfinite(m.imag)):
+        raise ValueError(f"mu must be finite, got {mu!r}")
+    if m == 0:
+        raise ValueError("mu must be non-zero (a zero eigenvalue is an uncontrolled mode)")
+    return m.real if m.imag == 0 else m
+
+
+# --------------------------------------------------------------------------------------------
+# Polynomial, poles, spectral radius
+# --------------------------------------------------------------------------------------------
+
+def characteristic_polynomial(g: float, d: int, mu: Number = 1.0, tau_fraction: float = 0.0) -> np.ndarray:
+    """Characteristic polynomial of one delayed mode, coefficients highest power first.
+
+    g = λT (dimensionless), d whole samples of delay, mu eigenvalue of L̂⁺L, tau_fraction
+    f = τ/T ∈ [0, 1).  Returns z^(d+1) − z^d + gμ (length d + 2) when f = 0, otherwise
+    z^(d+2) − z^(d+1) + gμ(1−f) z + gμ f (length d + 3).  Complex dtype iff mu is complex.
+    """
+    d, f, m = _check_d(d), _check_f(tau_fraction), _mu(mu)
+    gm = float(g) * m
+    if f == 0.0:
+        c = np.zeros(d + 2, dtype=complex if isinstance(gm, complex) else float)
+        c[0], c[1] = 1.0, -1.0
+        c[-1] += gm
+        return c
+    c = np.zeros(d + 3, dtype=complex if isinstance(gm, complex) else float)
+    c[0], c[1] = 1.0, -1.0
+    c[-2] += gm * (1.0 - f)
+    c[-1] += gm * f
+    return c
+
+
+def closed_loop_poles(g: float, d: int, mu: Number = 1.0, tau_fraction: float = 0.0) -> np.ndarray:
+    """Closed-loop poles (roots of :func:`characteristic_polynomial`), sorted by decreasing modulus."""
+    r = np.roots(characteristic_polynomial(g, d, mu, tau_fraction)).astype(complex)
+    return r[np.argsort(-np.abs(r), kind="stable")]
+
+
+def spectral_radius(g: float, d: int, mu: Number = 1.0, tau_fraction: float = 0.0) -> float:
+    """Largest pole modulus: the mode decays as radius^k per sample (stable iff < 1)."""
+    return float(np.max(np.abs(closed_loop_poles(g, d, mu, tau_fraction))))
+
+
+# --------------------------------------------------------------------------------------------
+# Gain bounds
+# --------------------------------------------------------------------------------------------
+
+def max_stable_gain_closed_form(d: int, mu: Number = 1.0) -> float:
+    """Closed-form bound on g = λT for τ = 0: 2 sin(π / (2(2d+1))) for μ = 1.
+
+    For μ = |μ|e^{iφ}: (2/|μ|) sin((π/2 − |φ|)/(2d+1)) (boundary locus, see module docstring),
+    and 0 when Re μ ≤ 0.
+    """
+    d, m = _check_d(d), complex(_mu(mu))
+    if m.real <= 0:
+        return 0.0
+    phi = abs(math.atan2(m.imag, m.real))
+    return 2.0 * math.sin((math.pi / 2 - phi) / (2 * d + 1)) / abs(m)
+
+
+def _spectral_radii(gains: np.ndarray, d: int, mu: Number, f: float) -> np.ndarray:
+    """Spectral radius for many gains at once (batched companion-matrix eigenvalues)."""
+    gains = np.asarray(gains, dtype=float)
+    A0 = companion_matrix(1.0, d, mu, f)
+    base = companion_matrix(0.0, d, mu, f)
+    A = base[None, :, :] + gains[:, None, None] * (A0 - base)[None, :, :]
+    return np.max(np.abs(np.linalg.eigvals(A)), axis=1)
+
+
+def _upper_gain(d: int, mu: Number, f: float) -> float:
+    """A gain at which the mode is surely unstable (doubling from the τ=0 magnitude bound 2/|μ|)."""
+    g = 2.0 / abs(complex(mu))
+    for _ in range(200):
+        if spectral_radius(g, d, mu, f) > 1.0:
+            return g
+        g *= 2.0
+    raise RuntimeError("no unstable gain found (this cannot happen for μ ≠ 0)")
+
+
+def max_stable_gain(d: int, mu: Number = 1.0, tau_fraction: float = 0.0, *, rtol: float = 1e-13) -> float:
+    """Largest g = λT such that all poles are strictly inside the unit circle for every gain in (0, g).
+
+    Computed numerically from the spectral radius only (no closed form): an unstable gain G is
+    found by doubling, the interval (0, G] is scanned on a union of a log-spaced grid
+    (1000 points down to 1e-9 G, so narrow stable intervals are caught) and a linear grid
+    (2000 points), evaluated with batched companion-matrix eigenvalues, and the first
+    stable→unstable transition is refined by bisection on radius(g) − 1 to relative
+    tolerance ``rtol``.  Returns 0.0 if no positive gain is stable (Re μ ≤ 0).
+    This is the supremum of the stable interval that starts at g = 0⁺ (the practical bound
+    when raising the gain from zero).
+    """
+    d, f, m = _check_d(d), _check_f(tau_fraction), _mu(mu)
+    G = _upper_gain(d, m, f)
+    grid = np.unique(np.concatenate([np.geomspace(1e-9 * G, G, 1000), np.linspace(G / 2000, G, 2000)]))
+    stable = _spectral_radii(grid, d, m, f) < 1.0
+    if stable[-1]:  # guard against an eigen-solver / root-finder disagreement at G
+        stable[-1] = False
+    if not stable[0]:
+        return 0.0
+    first_bad = int(np.argmin(stable))  # stable[-1] is False by construction of G
+    lo, hi = float(grid[first_bad - 1]), float(grid[first_bad])
+    while hi - lo > rtol * hi:
+        mid = 0.5 * (lo + hi)
+        if spectral_radius(mid, d, m, f) < 1.0:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def crossing_gains(d: int, mu: Number = 1.0, tau_fraction: float = 0.0, n: int = 20000) -> np.ndarray:
+    """All positive gains at which a pole lies on the unit circle (boundary locus), ascending.
+
+    Independent of :func:`max_stable_gain`: z = e^{iω} is a root iff
+    gμ = z^(d+1)(1 − z) / ((1−f) z + f); the ω where the right-hand side divided by μ is real
+    and positive are located by sign changes of its imaginary part on a grid of n points in
+    (0, 2π) and refined by bisection.  The smallest entry is g_max when Re μ > 0.
+    """
+    d, f, m = _check_d(d), _check_f(tau_fraction), complex(_mu(mu))
+
+    def B(w):
+        z = np.exp(1j * w)
+        return z ** (d + 1) * (1 - z) / (m * ((1 - f) * z + f))
+
+    w = np.linspace(0.0, 2 * np.pi, n + 1)[1:-1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        b = B(w)
+    out = []
+    im = b.imag
+    for i in np.nonzero(np.sign(im[:-1]) * np.sign(im[1:]) <= 0)[0]:
+        lo, hi = w[i], w[i + 1]
+        s_lo = np.sign(B(lo).imag)
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            if np.sign(B(mid).imag) == s_lo:
+                lo = mid
+            else:
+                hi = mid
+        val = B(0.5 * (lo + hi))
+        if np.isfinite(val) and val.real > 0 and abs(val.imag) < 1e-8 * max(1.0, abs(val)):
+            out.append(val.real)
+    return np.array(sorted(out))
+
+
+def fastest_gain_closed_form(d: int) -> tuple[float, float]:
+    """For μ = 1, τ = 0: the radius-minimising gain and radius, (d^d/(d+1)^(d+1), d/(d+1)).
+
+    At that gain z = d/(d+1) is a double root (the real dominant pole meets the next one);
+    d = 0 gives the deadbeat gain 1 with radius 0.
+    """
+    d = _check_d(d)
+    r = d / (d + 1)
+    return r**d / (d + 1), r
+
+
+def fastest_gain(d: int, mu: Number = 1.0, tau_fraction: float = 0.0) -> tuple[float, float]:
+    """The gain g = λT minimising the spectral radius (fastest asymptotic convergence).
+
+    Returns (g, radius).  Dense scan of (0, g_max) followed by golden-section refinement on the
+    bracket around the best grid point (the radius is continuous but has kinks where poles
+    meet, so no derivatives are used).  Raises ValueError if no gain is stable.
+    """
+    d, f, m = _check_d(d), _check_f(tau_fraction), _mu(mu)
+    gmax = max_stable_gain(d, m, f)
+    if gmax <= 0:
+        raise ValueError(f"no stable gain for d={d}, mu={mu}, tau_fraction={f}")
+    grid = np.linspace(0.0, gmax, 2002)[1:-1]
+    rho = _spectral_radii(grid, d, m, f)
+    i = int(np.argmin(rho))
+    a = float(grid[i - 1]) if i > 0 else 0.0
+    b = float(grid[i + 1]) if i + 1 < len(grid) else gmax
+    phi = (math.sqrt(5) - 1) / 2
+    x1, x2 = b - phi * (b - a), a + phi * (b - a)
+    f1, f2 = spectral_radius(x1, d, m, f), spectral_radius(x2, d, m, f)
+    for _ in range(200):
+        if b - a < 1e-15 * max(1.0, b):
+            break
+        if f1 <= f2:
+            b, x2, f2 = x2, x1, f1
+            x1 = b - phi * (b - a)
+            f1 = spectral_radius(x1, d, m, f)
+        else:
+            a, x1, f1 = x1, x2, f2
+            x2 = a + phi * (b - a)
+            f2 = spectral_radius(x2, d, m, f)
+    g = 0.5 * (a + b)
+    cand = [(spectral_radius(g, d, m, f), g), (float(rho[i]), float(grid[i]))]
+    r, g = min(cand)
+    return float(g), float(r)
+
+
+def gain_margin(g: float, d: int, mu: Number = 1.0, tau_fraction: float = 0.0) -> float:
+    """Gain margin max_stable_gain / g (dimensionless; > 1 means stable with that much headroom)."""
+    if not g > 0:
+        raise ValueError(f"gain must be positive, got {g}")
+    return max_stable_gain(d, mu, tau_fraction) / float(g)
+
+
+# --------------------------------------------------------------------------------------------
+# Time response
+# --------------------------------------------------------------------------------------------
+
+def simulate_modal(g: float, d: int, steps: int, mu: Number = 1.0, tau_fraction: float = 0.0,
+                   e0: Number = 1.0) -> np.ndarray:
+    """Iterate e[k+1] = e[k] − gμ((1−f) e[k−d] + f e[k−d−1]) from e[0] = e0 and zero history.
+
+    Returns e[0..steps] (length steps + 1); complex iff mu or e0 is complex.  This is the
+    difference equation itself, independent of the polynomial machinery.
+    """
+    d, f, m = _check_d(d), _check_f(tau_fraction), _mu(mu)
+    if steps < 0:
+        raise ValueError("steps must be >= 0")
+    cplx = isinstance(m, complex) or isinstance(e0, complex)
+    dt = complex if cplx else float
+    h = d + 2  # history offset: e[k] is stored at index k + h
+    e = np.zeros(steps + 1 + h, dtype=dt)
+    e[h] = e0
+    gm = float(g) * m
+    a, b = gm * (1.0 - f), gm * f
+    for k in range(steps):
+        i = k + h
+        e[i + 1] = e[i] - a * e[i - d] - b * e[i - d - 1]
+    return e[h:]
+
+
+def modal_residues(g: float, d: int, mu: Number = 1.0, tau_fraction: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Poles z_i and residues r_i with e[k] = Σ r_i z_i^k (k ≥ 0) for e0 = 1 and zero history.
+
+    The z-transform of that response is E(z) = z^n / P(z), n = deg P (:func:`characteristic_polynomial`),
+    so r_i = z_i^(n−1) / P'(z_i).  Sorted by decreasing |z_i|.  Ill-conditioned (huge,
+    cancelling residues) near repeated poles; :func:`settling_steps` avoids that.
+    """
+    z = closed_loop_poles(g, d, mu, tau_fraction)
+    n = len(z)
+    r = np.array([z[i] ** (n - 1) / np.prod(z[i] - np.delete(z, i)) for i in range(n)], dtype=complex)
+    return z, r
+
+
+def _dominant_response(z: np.ndarray, k: np.ndarray, band: float = 0.1) -> np.ndarray:
+    """|Contribution to e[k] (e0 = 1, zero history) of the dominant poles|, for an array of k.
+
+    The group S holds every pole of modulus ≥ (1 − band)·ρ: a complex μ splits a conjugate
+    pair into two poles of slightly different moduli, both of which matter, and a pole
+    nearly coinciding with a dominant one (a near-double root, whose residues cancel) is
+    within band·ρ of it, hence in S too.  By partial fractions of E(z) = z^n / P(z),
+    the contribution of S is the divided difference over S of φ(w) = w^(k+n−1) / ∏_{j∉S}(w − z_j),
+    which stays finite as poles of S merge (the derivative φ' is used when two coincide).
+    """
+    n = len(z)
+    rho = float(np.max(np.abs(z)))
+    S = np.nonzero(np.abs(z) >= (1.0 - band) * rho)[0].tolist()
+    others = np.array([z[j] for j in range(n) if j not in S], dtype=complex)
+    m = (k + n - 1).astype(float)
+
+    def phi(w):
+        return np.power(w, m) / np.prod(w - others) if len(others) else np.power(w, m)
+
+    if len(S) == 2 and abs(z[S[0]] - z[S[1]]) < 1e-7 * rho:
+        w = 0.5 * (z[S[0]] + z[S[1]])
+        c = phi(w) * (m / w - np.sum(1.0 / (w - others)))
+    else:
+        c = np.zeros(len(k), dtype=complex)
+        for i in S:
+            rest = np.array([z[j] for j in S if j != i], dtype=complex)
+            c = c + phi(z[i]) / np.prod(z[i] - rest)
+    return np.abs(c)
+
+
+def settling_steps(g: float, d: int, mu: Number = 1.0, tau_fraction: float = 0.0, tol: float = 0.02,
+                   method: str = "dominant") -> int | float:
+    """Samples n after which the mode stays within ``tol`` of its initial error (e0 = 1, zero history).
+
+    ``method="radius"``: the rule of thumb n = ceil(ln tol / ln ρ), the envelope ρ^k of the
+    dominant pole alone (ignores its residue, which for d ≥ 1 is > 1 and makes the true
+    response up to a few samples slower).
+    ``method="dominant"`` (default): the exact contribution of the dominant poles (modulus
+    ≥ 0.9ρ, which includes any pole nearly coincident with the dominant one) to the
+    response, from the partial fractions of E(z) = z^n/P(z) (no time stepping of the
+    difference equation), and n = 1 + the last sample where it exceeds tol.  It differs from the simulated response only by the faster
+    sub-dominant terms: within ±1 sample of :func:`simulated_settling_steps` in the tests, for
+    overdamped, critically damped (:func:`fastest_gain`) and oscillatory gains.
+    Returns 1 for deadbeat (ρ = 0), ``math.inf`` if ρ ≥ 1 (unstable or marginal).
+    """
+    if not 0 < tol < 1:
+        raise ValueError("tol must lie in (0, 1)")
+    if method not in ("dominant", "radius"):
+        raise ValueError(f"method must be 'dominant' or 'radius', got {method!r}")
+    z = closed_loop_poles(g, d, mu, tau_fraction)
+    rho = float(np.max(np.abs(z)))
+    if rho >= 1.0:
+        return math.inf
+    if rho <= 1e-12:
+        return 1
+    n_radius = max(1, math.ceil(math.log(tol) / math.log(rho) - 1e-9))
+    if method == "radius":
+        return n_radius
+    K = int(min(2_000_000, 10 * n_radius + 200 + 20 * len(z) / -math.log(rho)))
+    k = np.arange(K + 1)
+    above = np.nonzero(_dominant_response(z, k) > tol)[0]
+    return 1 if len(above) == 0 else max(1, int(above[-1]) + 1)
+
+
+def simulated_settling_steps(g: float, d: int, mu: Number = 1.0, tau_fraction: float = 0.0,
+                             tol: float = 0.02, max_steps: int = 100000) -> int | float:
+    """First k after which |e| stays ≤ tol·|e0| in :func:`simulate_modal` (unit e0, zero history).
+
+    Simulates 10x the radius-based estimate plus a margin, at most ``max_steps`` samples, returns
+    ``math.inf`` if the response has not settled by then.
+    """
+    pred = settling_steps(g, d, mu, tau_fraction, tol, method="radius")
+    n = max_steps if not math.isfinite(pred) else int(min(max_steps, 10 * pred + 200 + 20 * (d + 2)))
+    e = np.abs(simulate_modal(g, d, n, mu, tau_fraction, 1.0))
+    bad = np.nonzero(e > tol)[0]
+    if len(bad) == 0:
+        return 0
+    last = int(bad[-1])
+    return math.inf if last >= n - (d + 2) else last + 1
+
+
+# --------------------------------------------------------------------------------------------
+# Companion form (state-space of the modal equation)
+# --------------------------------------------------------------------------------------------
+
+def companion_matrix(g: float, d: int, mu: Number = 1.0, tau_fraction: float = 0.0) -> np.ndarray:
+    """State matrix A for x[k] = (e[k], e[k−1], …, e[k−n+1]), x[k+1] = A x[k].
+
+    n = d + 1 when f = 0, otherwise d + 2; its eigenvalues are the closed-loop poles.
+    """
+    d, f, m = _check_d(d), _check_f(tau_fraction), _mu(mu)
+    n = d + 1 if f == 0 else d + 2
+    A = np.zeros((n, n), dtype=complex if isinstance(m, complex) else float)
+    A[0, 0] = 1.0
+    A[0, d] -= g * m * (1.0 - f)
+    if f:
+        A[0, d + 1] -= g * m * f
+    A[1:, :-1] += np.eye(n - 1)
+    return A
+
+
+def modal_step(g: float, d: int, mu: Number = 1.0, tau_fraction: float = 0.0) -> Callable[[np.ndarray], np.ndarray]:
+    """Black-box one-sample map of the delayed modal equation (no matrix), for the Jacobian tool."""
+    d, f, m = _check_d(d), _check_f(tau_fraction), _mu(mu)
+    a, b = g * m * (1.0 - f), g * m * f
+
+    def step(x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x)
+        new = x[0] - a * x[d] - (b * x[d + 1] if f else 0.0)
+        return np.concatenate([[new], x[:-1]])
+
+    return step
+
+
+def eigenvalues_of_sampled_map(step: Callable[[np.ndarray], np.ndarray], x0: np.ndarray,
+                               eps: float | np.ndarray = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """Linearise a black-box map x_{k+1} = step(x_k) at x0 by central differences.
+
+    J[:, j] = (step(x0 + h_j e_j) − step(x0 − h_j e_j)) / (2 h_j), with h_j = eps · max(1, |x0_j|)
+    (eps may be a vector to give each coordinate its own scale).  Returns (eigenvalues of J
+    sorted by decreasing modulus, J).  Error per entry ≈ h²·|step'''|/6 (truncation; zero for
+    an affine map) + ε_mach·|step(x0)|/h (rounding), minimised near h ≈ (3 ε_mach)^{1/3} ≈ 1e-5
+    for unit-scale states; the default 1e-6 favours accuracy on nearly linear maps (≈1e-10
+    rounding error).  If the map is noisy with amplitude δ (e.g. a variable-step integrator
+    in a Drake Simulator), the error is ≈ δ/h: use a fixed-step or tightly-toleranced
+    integrator and an eps well above δ.  States whose components differ in scale should be
+    normalised or given a vector eps.  Uses 2n evaluations of ``step``.
+    """
+    x0 = np.asarray(x0, dtype=float).ravel()
+    n = x0.size
+    h = np.broadcast_to(np.asarray(eps, dtype=float), (n,)) * np.maximum(1.0, np.abs(x0))
+    if np.any(h <= 0):
+        raise ValueError("eps must be positive")
+    cols = []
+    for j in range(n):
+        dx = np.zeros(n)
+        dx[j] = h[j]
+        fp = np.asarray(step(x0 + dx)).ravel()
+        fm = np.asarray(step(x0 - dx)).ravel()
+        if fp.shape != (n,) or fm.shape != (n,):
+            raise ValueError(f"step must map R^{n} to R^{n}, got shape {fp.shape}")
+        cols.append((fp - fm) / (2.0 * h[j]))
+    J = np.stack(cols, axis=1)
+    w = np.linalg.eigvals(J)
+    return w[np.argsort(-np.abs(w), kind="stable")], J
+
+
+# --------------------------------------------------------------------------------------------
+# Report
+# --------------------------------------------------------------------------------------------
+
+def _c(z: Number):
+    z = complex(z)
+    return float(z.real) if z.imag == 0 else [float(z.real), float(z.imag)]
+
+
+def _f(x: float):
+    """JSON-friendly float: inf / nan (unstable, or no stable gain) become None."""
+    return None if not math.isfinite(x) else float(x)
+
+
+@dataclasses.dataclass
+class ModeStability:
+    """Stability of one mode μ at the configured gain (g = λT)."""
+
+    mu: complex
+    g_max: float              # largest stable λT (dimensionless)
+    lambda_max: float         # largest stable λ (1/s)
+    g_fastest: float          # radius-minimising λT
+    lambda_fastest: float     # radius-minimising λ (1/s)
+    radius_fastest: float     # spectral radius at g_fastest (per sample)
+    radius: float             # spectral radius at the configured gain (per sample)
+    stable: bool
+    gain_margin: float        # g_max / g
+    settling_steps: float     # predicted samples to 2 % (inf if unstable)
+    settling_time: float      # settling_steps · T (s)
+    poles: np.ndarray         # closed-loop poles at the configured gain
+
+    def to_dict(self) -> dict:
+        return {
+            "mu": _c(self.mu), "g_max": self.g_max, "lambda_max": self.lambda_max,
+            "g_fastest": _f(self.g_fastest), "lambda_fastest": _f(self.lambda_fastest),
+            "radius_fastest": _f(self.radius_fastest), "radius": self.radius, "stable": bool(self.stable),
+            "gain_margin": self.gain_margin, "settling_steps": _f(self.settling_steps),
+            "settling_time": _f(self.settling_time),
+            "poles": [[float(z.real), float(z.imag)] for z in self.poles],
+        }
+
+
+@dataclasses.dataclass
+class StabilityReport:
+    """Stability of the sampled loop (gain lambda_ in 1/s, period T in s, delay d samples + tau s)."""
+
+    lambda_: float
+    T: float
+    d: int
+    tau: float
+    tau_fraction: float
+    tol: float
+    modes: list[ModeStability]
+
+    @property
+    def g(self) -> float:
+        """Configured λT."""
+        return self.lambda_ * self.T
+
+    @property
+    def stable(self) -> bool:
+        return all(m.stable for m in self.modes)
+
+    @property
+    def lambda_max(self) -> float:
+        """Worst case over the modes (1/s)."""
+        return min(m.lambda_max for m in self.modes)
+
+    @property
+    def g_max(self) -> float:
+        return min(m.g_max for m in self.modes)
+
+    @property
+    def gain_margin(self) -> float:
+        return min(m.gain_margin for m in self.modes)
+
+    @property
+    def settling_time(self) -> float:
+        """Slowest mode (s)."""
+        return max(m.settling_time for m in self.modes)
+
+    def to_dict(self) -> dict:
+        return {
+            "lambda": self.lambda_, "T": self.T, "d": self.d, "tau": self.tau,
+            "tau_fraction": self.tau_fraction, "g": self.g, "tol": self.tol, "stable": self.stable,
+            "lambda_max": self.lambda_max, "g_max": self.g_max, "gain_margin": self.gain_margin,
+            "settling_time": _f(self.settling_time), "modes": [m.to_dict() for m in self.modes],
+        }
+
+
+def analyze(lambda_: float, T: float, d: int, mu_values: Sequence[Number] = (1.0,), tau: float = 0.0,
+            tol: float = 0.02) -> StabilityReport:
+    """Stability report for gain lambda_ (1/s), period T (s), d whole samples + tau (s) of delay.
+
+    tau ≥ T is folded into d (d += floor(tau/T), tau -= floor(tau/T)·T), which is exact.
+    For each μ: g_max and λ_max = g_max/T, the fastest gain, the spectral radius, predicted
+    settling steps and time (to ``tol`` of the initial error), gain margin and poles at λT.
+    """
+    if not (lambda_ > 0 and T > 0 and tau >= 0):
+        raise ValueError("need lambda_ > 0, T > 0, tau >= 0")
+    d = _check_d(d)
+    extra = int(math.floor(tau / T))
+    d, tau = d + extra, tau - extra * T
+    f = tau / T
+    g = lambda_ * T
+    modes = []
+    for mu in mu_values:
+        m = _mu(mu)
+        gmax = max_stable_gain(d, m, f)
+        try:
+            gf, rf = fastest_gain(d, m, f)
+        except ValueError:
+            gf, rf = math.nan, math.nan
+        rho = spectral_radius(g, d, m, f)
+        n = settling_steps(g, d, m, f, tol)
+        modes.append(ModeStability(
+            mu=complex(m), g_max=gmax, lambda_max=gmax / T, g_fastest=gf, lambda_fastest=gf / T,
+            radius_fastest=rf, radius=rho, stable=rho < 1.0, gain_margin=gmax / g,
+            settling_steps=float(n), settling_time=float(n) * T,
+            poles=closed_loop_poles(g, d, m, f)))
+    return StabilityReport(lambda_=float(lambda_), T=float(T), d=d, tau=float(tau), tau_fraction=f,
+                           tol=tol, modes=modes)
+
+
+def plot_stability(report: StabilityReport, path: str, d_max: int = 6) -> str:
+    """Two panels saved as PNG: λT_max versus delay, and the closed-loop poles at the configured gain."""
+    from drake_vs.app.plots import _save
+
+    d_max = max(int(d_max), report.d)
+    ds = np.arange(d_max + 1)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.8))
+    a1.plot(ds, [max_stable_gain_closed_form(int(k)) for k in ds], "-", color="0.3",
+            label="2 sin(π/(2(2d+1))), μ=1, τ=0")
+    for j, m in enumerate(report.modes):
+        mu = m.mu.real if m.mu.imag == 0 else m.mu
+        a1.plot(ds, [max_stable_gain(int(k), mu, report.tau_fraction) for k in ds], "o", mfc="none",
+                color=f"C{j}", label=f"numeric, μ={_fmt(m.mu)}, τ/T={report.tau_fraction:.2f}")
+    a1.plot([report.d + report.tau_fraction], [report.g], "*", ms=14, color="red",
+            label=f"configured λT={report.g:.3g} at d={report.d}+{report.tau_fraction:.2f}")
+    a1.set_xlabel("delay d (samples)")
+    a1.set_ylabel("λT_max")
+    a1.set_title("Stability bound on λT versus delay")
+    a1.set_yscale("log")
+    a1.grid(alpha=0.3, which="both")
+    a1.legend(fontsize=7)
+
+    w = np.linspace(0, 2 * np.pi, 400)
+    a2.plot(np.cos(w), np.sin(w), "k-", lw=1, label="unit circle")
+    for j, m in enumerate(report.modes):
+        a2.plot(m.poles.real, m.poles.imag, "x", ms=9, mew=2, color=f"C{j}",
+                label=f"μ={_fmt(m.mu)}: ρ={m.radius:.3f}")
+    a2.axhline(0, color="0.7", lw=0.5)
+    a2.axvline(0, color="0.7", lw=0.5)
+    a2.set_aspect("equal")
+    lim = max(1.15, 1.1 * max(float(np.max(np.abs(m.poles))) for m in report.modes))
+    a2.set_xlim(-lim, lim)
+    a2.set_ylim(-lim, lim)
+    a2.set_xlabel("Re z")
+    a2.set_ylabel("Im z")
+    a2.set_title(f"Closed-loop poles, λT={report.g:.3g}, d={report.d}, τ/T={report.tau_fraction:.2f}")
+    a2.grid(alpha=0.3)
+    a2.legend(fontsize=7, loc="upper left")
+    _save(fig, path)
+    return path
+
+
+def _fmt(z: complex) -> str:
+    return f"{z.real:.3g}" if z.imag == 0 else f"{z.real:.3g}{z.imag:+.3g}i"
+
+
+# =============================================================================
+# The loop with the joint controller's dynamics
+# =============================================================================
+def expm(M: np.ndarray) -> np.ndarray:
+    """Matrix exponential by scaling and squaring with a Taylor series (small matrices)."""
+    norm = float(np.abs(M).sum(axis=1).max())
+    s = max(0, int(np.ceil(np.log2(max(norm, 1e-300)))) + 2)
+    B = M / 2.0 ** s
+    E = np.eye(M.shape[0])
+    term = np.eye(M.shape[0])
+    for k in range(1, 25):
+        term = term @ B / k
+        E = E + term
+    for _ in range(s):
+        E = E @ E
+    return E
+
+
+def _discrete(A: np.ndarray, B: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Phi, Gamma) of x' = A x + B u over t with u held: the augmented exponential."""
+    n = A.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n] = A
+    M[:n, n] = B
+    E = expm(M * t)
+    return E[:n, :n], E[:n, n]
+
+
+def joint_loop_matrix(g: float, T: float, d: int, tau_fraction: float, kp: float, kd: float,
+                      mu: float = 1.0) -> np.ndarray:
+    """Closed-loop matrix of one mode when the arm follows its command through a joint
+    loop H(s) = (kd s + kp) / (s^2 + kd s + kp) (inverse dynamics, PD on position with
+    velocity feed-forward: each joint, hence the camera twist of a mode, follows its
+    command through H).  The command of sample k, c_k = -(g / T) e_k, acts from
+    kT + dT + tau on; the error integrates mu times the actual velocity.
+
+    State: (x1, x2, e) of H and the error, then the commands c_{k-1} .. c_{k-d-1}."""
+    lam = g / T
+    A = np.array([[0.0, 1.0, 0.0], [-kp, -kd, 0.0], [mu * kp, mu * kd, 0.0]])
+    B = np.array([0.0, 1.0, 0.0])
+    tau = tau_fraction * T
+    Phi_a, Gam_a = _discrete(A, B, tau)              # [0, tau): the older command
+    Phi_b, Gam_b = _discrete(A, B, T - tau)          # [tau, T): the newer command
+    Phi = Phi_b @ Phi_a
+    G_old = Phi_b @ Gam_a                            # c_{k-d-1}
+    G_new = Gam_b                                    # c_{k-d}
+    m = d + 1                                        # stored commands c_{k-1} .. c_{k-d-1}
+    n = 3 + m
+    M = np.zeros((n, n))
+    c_now = np.zeros(n)
+    c_now[2] = -lam                                  # c_k = -lambda e_k
+    # new plant state: uses c_{k-d} (= c_now if d == 0) and c_{k-d-1}
+    M[:3, :3] = Phi
+    cmd_new = c_now if d == 0 else np.eye(n)[3 + d - 1]
+    cmd_old = np.eye(n)[3 + d]
+    M[:3] += np.outer(G_new, cmd_new) + np.outer(G_old, cmd_old)
+    # shift the command history: c_{k} becomes the newest stored one
+    M[3] = c_now
+    for j in range(1, m):
+        M[3 + j, 3 + j - 1] = 1.0
+    return M
+
+
+def max_stable_gain_joint_loop(T: float, d: int, tau_fraction: float, kp: float, kd: float,
+                               mu: float = 1.0, g_hi: float = 4.0) -> float:
+    """Largest lambda T with the loop of :func:`joint_loop_matrix` stable (bisection)."""
+    def stable(g):
+        return float(np.max(np.abs(np.linalg.eigvals(joint_loop_matrix(g, T, d, tau_fraction, kp, kd,
+                                                                           mu))))) < 1.0
+    lo, hi = 1e-6, g_hi
+    if not stable(lo):
+        return 0.0
+    while stable(hi):
+        hi *= 2.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+    return lo

@@ -1,0 +1,281 @@
+"""The latency budget of a servo diagram, read from its scenario, and the gain sweep.
+
+Photon -> features -> servo -> joint command -> motion: every stage with its rate,
+phase and fixed delay.  A change in the world waits for the next sample (0 .. one
+period), then goes through the fixed delays; the end-to-end latency is listed as
+minimum / mean / maximum over one camera period and as a number of vision samples:
+d whole periods plus a fraction tau of one (see :mod:`drake_vs.core.stability`).
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+
+import numpy as np
+
+from drake_vs.app.scenario import Scenario, Sensor
+
+
+@dataclasses.dataclass
+class Stage:
+    name: str
+    rate_hz: float | None        # None: evaluated on demand (direct feedthrough)
+    phase_s: float               # time of the first sample, s
+    delay_s: float               # fixed delay the stage adds, s
+    note: str = ""
+
+
+@dataclasses.dataclass
+class LatencyBudget:
+    stages: list[Stage]
+    period: float                # servo (camera) period T, s
+    fixed_delay: float           # sum of the fixed delays, s
+    min_latency: float           # s, a change just before a sample
+    mean_latency: float          # s, a change uniformly within a period
+    max_latency: float           # s, a change just after a sample
+    d: int                       # whole vision samples of delay of the command
+    tau: float                   # the remaining fraction of a period, s
+
+    @property
+    def samples(self) -> float:
+        return self.d + self.tau / self.period
+
+    def to_dict(self) -> dict:
+        out = dataclasses.asdict(self)
+        out["samples"] = self.samples
+        return out
+
+    def table(self) -> str:
+        lines = [f"{'stage':28s} {'rate':>9s} {'phase':>9s} {'delay':>9s}  note",
+                 "-" * 78]
+        for s in self.stages:
+            rate = "on demand" if s.rate_hz is None else f"{s.rate_hz:g} Hz"
+            lines.append(f"{s.name:28s} {rate:>9s} {1e3 * s.phase_s:7.2f}ms {1e3 * s.delay_s:7.2f}ms  {s.note}")
+        lines += ["-" * 78,
+                  f"fixed delay {1e3 * self.fixed_delay:.2f} ms; end-to-end latency min / mean / max "
+                  f"{1e3 * self.min_latency:.2f} / {1e3 * self.mean_latency:.2f} / "
+                  f"{1e3 * self.max_latency:.2f} ms",
+                  f"= {self.samples:.3f} vision samples of T = {1e3 * self.period:.2f} ms "
+                  f"(d = {self.d} whole, tau = {1e3 * self.tau:.2f} ms)"]
+        return "\n".join(lines)
+
+
+def budget(sc: Scenario) -> LatencyBudget:
+    """The latency budget of the diagram ``sc`` builds (free-flying or robot)."""
+    if sc.is_robot:
+        return _robot_budget(sc)
+    T = sc.period
+    d = sc.servo.delay_steps
+    stages = [
+        Stage("feature projection", None, 0.0, 0.0, "ideal point features of the current pose"),
+        Stage("servo law", 1 / T, 0.0, 0.0, "IbvsController / SchemeController at t_k"),
+    ]
+    if d:
+        stages.append(Stage("command delay", 1 / T, 0.0, d * T,
+                            "ZeroOrderHold" if d == 1 else f"DiscreteTimeDelay({d - 1}) + its sampling"))
+    stages.append(Stage("free-flying camera", 1 / T, 0.0, 0.0,
+                        "X_WC <- X_WC exp(V T): the command acts over the next period"))
+    fixed = d * T
+    return LatencyBudget(stages, T, fixed, fixed, fixed + T / 2, fixed + T, d, 0.0)
+
+
+def _robot_budget(sc: Scenario) -> LatencyBudget:
+    s = sc.sensor or Sensor()
+    r = sc.robot
+    T = 1.0 / s.fps
+    tick = r.plant_period
+    servo_time = s.capture_offset + s.output_delay + s.processing_delay
+    stages = [
+        Stage("capture (FrameCapture)", s.fps, s.capture_offset, 0.0, "frame k at offset + k/fps"),
+        Stage("sensor output delay", s.fps, s.capture_offset + s.output_delay, s.output_delay,
+              "frame delivered output_delay after capture"),
+        Stage("tag detection + features", None, s.capture_offset + s.output_delay, 0.0,
+              "TagDetector, PixelsToFeatures on the delivered frame"),
+        Stage("servo law (processing)", s.fps, servo_time, s.processing_delay,
+              "command sampled processing_delay after delivery (CommandTimeout)"),
+        Stage("hand-eye + Jacobian resolution", None, servo_time, 0.0, "evaluated by the joint loop"),
+        Stage("joint-velocity integrator", 1 / tick, 0.0, tick,
+              "reads the new command at its next tick"),
+        Stage("joint controller + plant", 1 / tick, 0.0, tick, "desired state -> torque -> motion, next tick"),
+    ]
+    fixed = s.output_delay + s.processing_delay + 2 * tick
+    # the command is applied from capture + fixed; as a delay of the sampled loop
+    d = int(math.floor(fixed / T + 1e-9))
+    tau = fixed - d * T
+    return LatencyBudget(stages, T, fixed, fixed, fixed + T / 2, fixed + T, d, tau)
+
+
+# --- gain sweep ---------------------------------------------------------------------------
+
+def converges(sc: Scenario, gain: float, steps: int = 600) -> bool:
+    """Does the free-flying loop of ``sc`` with gain ``gain`` (1/s) converge?
+
+    Run ``steps`` servo steps (no stopping at the threshold) and compare the error
+    envelope of the last 20 steps with that of the first 20: converging means it
+    fell below half (a spectral radius below 0.5^(1/steps))."""
+    from drake_vs.app import runner
+    variant = copy.deepcopy(sc)
+    variant.servo.gain.value = float(gain)
+    variant.servo.gain.gain_at_zero = variant.servo.gain.gain_at_infinity = None
+    variant.servo.gain.slope_at_zero = None
+    variant.stop.max_steps = steps
+    variant.stop.stop_at_threshold = False
+    variant.stop.divergence_factor = 1e6
+    variant.stop.depth_limit_factor = None
+    r = runner.run(scenario=variant)
+    e = r.log["error_norm"]
+    if r.status.diverged or len(e) < steps or not np.all(np.isfinite(e)):
+        return False
+    return bool(np.max(e[-20:]) < 0.5 * np.max(e[:20]))
+
+
+def near_goal(sc: Scenario, offset: float = 0.002) -> Scenario:
+    """A robot scenario started ``offset`` rad from ``goal.q`` on the base and wrist-2
+    joints: close enough to the goal for the loop to be in its linear regime."""
+    if sc.goal.q is None:
+        raise ValueError("the robot gain sweep starts near goal.q: give the goal as joint positions")
+    out = copy.deepcopy(sc)
+    q = np.array(sc.goal.q, dtype=float)
+    q[0] += offset
+    q[4] += offset
+    out.initial.q = q.tolist()
+    out.meshcat = False
+    return out
+
+
+def sweep_gain(sc: Scenario, lo: float, hi: float, rel_tol: float = 0.005, steps: int = 600) -> float:
+    """The gain (1/s) at which the simulated loop stops converging, by bisection in [lo, hi]."""
+    if not converges(sc, lo, steps):
+        raise ValueError(f"the loop does not converge even at the lowest gain {lo}")
+    if converges(sc, hi, steps):
+        raise ValueError(f"the loop still converges at the highest gain {hi}")
+    while hi - lo > rel_tol * lo:
+        mid = 0.5 * (lo + hi)
+        if converges(sc, mid, steps):
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+# --- empirical linearisation ----------------------------------------------------------------
+
+class SampledLoopMap:
+    """The free-flying loop as a map from one servo sample to the next, through the Simulator.
+
+    State x = (delta, u): delta (6) the camera pose relative to the goal, X_WC =
+    X_goal * X(delta) with delta = (translation, theta u) of X_goal^-1 X_WC (a local
+    chart, enough for eigenvalues at the fixed point), and u the commands held in
+    the delay system (6 per delayed sample).  ``step(x)`` simulates one period T.
+    """
+
+    def __init__(self, sc: Scenario):
+        from pydrake.systems.analysis import Simulator
+        from drake_vs.app import builders as setup
+        from drake_vs.diagrams.free_flying import MakeFreeFlyingDiagram
+        if sc.is_robot:
+            raise ValueError("the sampled-map linearisation is built for the free-flying camera")
+        self.scenario = sc
+        self.system = MakeFreeFlyingDiagram(sc)
+        self.X_goal = setup.desired_X_WC(sc)
+        if self.X_goal is None:
+            raise ValueError("linearisation needs a goal pose (goal.cdMo)")
+        self._delay = (self.system.diagram.GetSubsystemByName("command_delay")
+                       if sc.servo.delay_steps > 0 else None)
+        self.simulator = Simulator(self.system.diagram)
+        self.context = self.simulator.get_mutable_context()
+        self._delay_size = 0
+        if self._delay is not None:
+            self._delay_size = self._delay.GetMyContextFromRoot(self.context).get_discrete_state_vector().size()
+        self.size = 6 + self._delay_size
+
+    def _pose(self, delta):
+        from drake_vs.core import se3
+        return self.X_goal @ se3.pose(delta[:3], delta[3:])
+
+    def _delta(self, X):
+        from drake_vs.core import se3
+        dX = self.X_goal.inverse() @ X
+        return np.concatenate([dX.translation(), se3.theta_u(dX.rotation())])
+
+    def step(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        ctx = self.context
+        ctx.SetTime(0.0)
+        cam_ctx = self.system.camera.GetMyMutableContextFromRoot(ctx)
+        self.system.camera.set_pose(cam_ctx, self._pose(x[:6]))
+        if self._delay is not None:
+            dctx = self._delay.GetMyMutableContextFromRoot(ctx)
+            dctx.get_mutable_discrete_state_vector().SetFromVector(x[6:])
+        self.simulator.Initialize()
+        self.simulator.AdvanceTo(self.system.period * 0.5)      # the events at t = 0 have run
+        out = [self._delta(self.system.camera.get_pose(cam_ctx))]
+        if self._delay is not None:
+            out.append(self._delay.GetMyContextFromRoot(ctx).get_discrete_state_vector().CopyToVector())
+        return np.concatenate(out)
+
+
+def joint_gains(sc: Scenario) -> tuple[float, float]:
+    """(kp, kd) of the robot's inverse-dynamics joint controller (scenario or defaults)."""
+    return (1e5 if sc.robot.kp is None else sc.robot.kp, 632.0 if sc.robot.kd is None else sc.robot.kd)
+
+
+def modal_eigenvalues(sc: Scenario) -> np.ndarray:
+    """Eigenvalues mu of L_hat^+ L at the goal, for the IBVS scheme (1 for the others).
+
+    L is the true interaction matrix at the goal (s*, Z*), L_hat the one the law
+    inverts there (its interaction choice and depth policy)."""
+    from drake_vs.app import builders as setup
+    if sc.servo.scheme != "ibvs":
+        return np.ones(1)
+    task = setup.make_task(sc)
+    if task.desired_depth is None:
+        return np.ones(1)
+    xy, Z = task.desired_xy, task.desired_depth
+    L = task.interaction_matrix(xy, Z)
+    Z_hat = task.select_depth(Z, Z)
+    L_cur = task.interaction_matrix(xy, Z_hat)
+    L_hat = task.law.interaction_matrix(L_cur, task.L_star)
+    mu = np.linalg.eigvals(np.linalg.pinv(L_hat) @ L)
+    return np.sort_complex(mu)
+
+
+def analyze(sc: Scenario, *, sweep: bool = False, linearize: bool = True) -> dict:
+    """Budget, analytic stability and (free-flying) the empirical checks, as a dict."""
+    from drake_vs.core import stability
+    b = budget(sc)
+    lam = sc.servo.gain.value if sc.servo.gain.gain_at_zero is None else sc.servo.gain.gain_at_zero
+    mu = modal_eigenvalues(sc)
+    unique = []
+    for m in mu:
+        if not any(abs(m - u) < 1e-6 for u in unique):
+            unique.append(complex(m) if abs(complex(m).imag) > 1e-12 else float(np.real(m)))
+    report = stability.analyze(lam, b.period, b.d, mu_values=unique, tau=b.tau)
+    out = {"scenario": sc.name, "latency": b.to_dict(), "stability": report.to_dict(),
+           "modal_eigenvalues": [[float(np.real(m)), float(np.imag(m))] for m in mu]}
+    if sc.is_robot and sc.robot.controller == "inverse_dynamics":
+        kp, kd = joint_gains(sc)
+        g = stability.max_stable_gain_joint_loop(b.period, b.d, b.tau / b.period, kp, kd)
+        out["joint_loop"] = {"kp": kp, "kd": kd, "lambda_max": g / b.period,
+                             "note": "the sampled loop with the joint controller's dynamics "
+                                     "H(s) = (kd s + kp)/(s^2 + kd s + kp), mu = 1"}
+    if not sc.is_robot and linearize:
+        m = SampledLoopMap(sc)
+        eigs, _ = stability.eigenvalues_of_sampled_map(m.step, np.zeros(m.size))
+        g = lam * b.period
+        analytic = np.concatenate([stability.closed_loop_poles(g, b.d, u, b.tau / b.period) for u in unique])
+        out["empirical_eigenvalues"] = [[float(z.real), float(z.imag)] for z in eigs]
+        out["analytic_poles"] = [[float(z.real), float(z.imag)] for z in analytic]
+        out["max_relative_eigenvalue_error"] = float(max(
+            min(abs(z - a) for a in analytic) / max(abs(z), 1e-12) for z in eigs))
+    if sweep:
+        lam_max = out.get("joint_loop", {}).get("lambda_max", report.modes[0].lambda_max)
+        if sc.is_robot:
+            measured = sweep_gain(near_goal(sc), 0.5 * lam_max, 1.2 * lam_max, rel_tol=0.02, steps=120)
+        else:
+            measured = sweep_gain(sc, 0.3 * lam_max, 1.5 * lam_max)
+        out["sweep"] = {"predicted_lambda_max": lam_max, "simulated_lambda_limit": measured,
+                        "ratio": measured / lam_max}
+    out["_report"] = report
+    return out

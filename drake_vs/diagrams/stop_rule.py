@@ -1,0 +1,122 @@
+"""When a servo run has converged, diverged or ended: evaluated once per servo step."""
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+
+
+class Status(str, enum.Enum):
+    RUNNING = "running"
+    CONVERGED = "converged"
+    NOT_CONVERGED = "not_converged"            # run length reached without convergence
+    FEATURE_LEFT_IMAGE = "feature_left_image"
+    BEHIND_CAMERA = "behind_camera"
+    ERROR_DIVERGED = "error_diverged"
+    TARGET_NOT_DETECTED = "target_not_detected"   # robot: never detected within lost_timeout
+    TARGET_LOST = "target_lost"                   # robot: lost for longer than lost_timeout
+    CAMERA_RAN_AWAY = "camera_ran_away"           # the target's depth grew past depth_limit_factor
+
+    @property
+    def failed(self) -> bool:
+        return self not in (Status.RUNNING, Status.CONVERGED)
+
+    @property
+    def diverged(self) -> bool:
+        return self in (Status.FEATURE_LEFT_IMAGE, Status.BEHIND_CAMERA, Status.ERROR_DIVERGED,
+                        Status.TARGET_LOST, Status.CAMERA_RAN_AWAY)
+
+
+@dataclasses.dataclass
+class StopRule:
+    """See :class:`drake_vs.app.scenario.Stop` for the meaning of each setting."""
+
+    max_steps: int
+    error_threshold: float | None = None
+    pixel_error_threshold: float | None = None
+    stop_at_threshold: bool = True
+    divergence_factor: float = 10.0
+    #: None: a lost feature ends the run.  Else (robot): losing the features is
+    #: tolerated for this long (s), counted in servo steps of ``period`` s.
+    lost_timeout: float | None = None
+    period: float = 1.0
+    #: the run has diverged when the largest point depth exceeds this factor times
+    #: the larger of its initial and desired values (None: no limit)
+    depth_limit_factor: float | None = None
+    depth_reference: float = math.nan
+
+    # progress, updated by :meth:`step`
+    steps: int = 0
+    initial_error: float = math.nan
+    steps_to_threshold: int | None = None
+    status: Status = Status.RUNNING
+    message: str = ""
+    lost_steps: int = 0           # consecutive steps without the features
+    seen: bool = False
+
+    def reached_threshold(self, error_norm: float, pixel_error_norm: float) -> bool:
+        return ((self.error_threshold is not None and error_norm <= self.error_threshold)
+                or (self.pixel_error_threshold is not None
+                    and pixel_error_norm <= self.pixel_error_threshold))
+
+    def step(self, *, error_norm: float, pixel_error_norm: float, all_visible: bool,
+             all_in_front: bool, max_depth: float = math.nan) -> Status:
+        """Account for one servo step (row k = self.steps); return the status after it."""
+        k = self.steps
+        self.steps += 1
+        if self.lost_timeout is not None:
+            if not all_visible:
+                self.lost_steps += 1
+                lost_for = self.lost_steps * self.period
+                if lost_for > self.lost_timeout + 1e-9:
+                    if not self.seen:
+                        return self._end(Status.TARGET_NOT_DETECTED,
+                                         f"target not detected in the first {lost_for:.3g} s")
+                    return self._end(Status.TARGET_LOST,
+                                     f"target lost for {lost_for:.3g} s at step {k}")
+                return self._end_of_run(k, False) if self.steps >= self.max_steps else Status.RUNNING
+            self.lost_steps = 0
+            if not self.seen:
+                self.seen = True
+                self.initial_error = error_norm
+        elif k == 0:
+            self.initial_error = error_norm
+        if not all_in_front:
+            return self._end(Status.BEHIND_CAMERA, f"a target point went behind the camera at step {k}")
+        if self.depth_limit_factor is not None and math.isfinite(max_depth):
+            if k == 0:
+                self.depth_reference = max(self.depth_reference, max_depth) \
+                    if math.isfinite(self.depth_reference) else max_depth
+            if max_depth > self.depth_limit_factor * self.depth_reference:
+                return self._end(Status.CAMERA_RAN_AWAY,
+                                 f"the camera ran away: the target is {max_depth:.3g} m deep at step {k}, "
+                                 f"over {self.depth_limit_factor:g}x {self.depth_reference:.3g} m")
+        if not all_visible:
+            return self._end(Status.FEATURE_LEFT_IMAGE, f"a feature left the image at step {k}")
+        if not math.isfinite(error_norm) or error_norm > self.divergence_factor * self.initial_error:
+            return self._end(Status.ERROR_DIVERGED,
+                             f"the error norm grew to {error_norm:.3g}, over "
+                             f"{self.divergence_factor:g}x its initial {self.initial_error:.3g}, at step {k}")
+        at_threshold = self.reached_threshold(error_norm, pixel_error_norm)
+        if at_threshold and self.steps_to_threshold is None:
+            self.steps_to_threshold = k
+        if at_threshold and self.stop_at_threshold:
+            return self._end(Status.CONVERGED, f"converged at step {k}")
+        if self.steps >= self.max_steps:
+            return self._end_of_run(k, at_threshold, error_norm, pixel_error_norm)
+        return Status.RUNNING
+
+    def _end_of_run(self, k: int, at_threshold: bool, error_norm: float = math.nan,
+                    pixel_error_norm: float = math.nan) -> Status:
+        if at_threshold:
+            return self._end(Status.CONVERGED, f"converged; ran all {self.max_steps} steps")
+        if not self.seen and self.lost_timeout is not None:
+            return self._end(Status.TARGET_NOT_DETECTED, "target never detected")
+        return self._end(Status.NOT_CONVERGED,
+                         f"not converged after {self.max_steps} steps "
+                         f"(error norm {error_norm:.3g}, pixel error {pixel_error_norm:.3g} px)")
+
+    def _end(self, status: Status, message: str) -> Status:
+        self.status = status
+        self.message = message
+        return status

@@ -1,0 +1,171 @@
+"""The eye-in-hand robot diagram: convergence, calibration error, lost tag, rates, API."""
+import copy
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+from drake_vs.app import cli, runner, builders as setup
+from drake_vs.core import se3
+from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
+from drake_vs.app.results import read_log_csv
+from drake_vs.app.scenario import Pose, load_scenario
+from drake_vs.diagrams.simulation import make_stop_rule, simulate
+from drake_vs.systems import IbvsController
+
+from support import scenario_path
+
+
+@pytest.fixture(scope="module")
+def _robot():
+    return load_scenario(scenario_path("eye_in_hand_ibvs.yaml"))
+
+
+@pytest.fixture
+def robot(_robot):
+    sc = copy.deepcopy(_robot)
+    sc.meshcat = False
+    return sc
+
+
+def test_shipped_scenario_converges_and_writes_everything(tmp_path):
+    out = str(tmp_path / "robot")
+    code = cli.main(["run", scenario_path("eye_in_hand_ibvs.yaml"), "--out", out])
+    summary = json.load(open(os.path.join(out, "summary.json")))
+    assert code == 0, summary["message"]
+    # under 1 px RMS corner error within 10 s of simulated time
+    assert summary["converged"] and summary["time_to_threshold"] is not None
+    assert summary["final_pixel_error_rms"] < 1.0
+    assert summary["steps"] == 300 and summary["simulated_time"] <= 10.0 + 1e-9
+    # final camera pose within 2 mm and 0.5 deg of the goal pose (plant ground truth)
+    assert summary["final_position_error"] < 0.002
+    assert summary["final_rotation_error_deg"] < 0.5
+    for f in ("log.csv", "summary.json", "image_trajectories.png", "error.png", "twist.png",
+              "camera_trajectory.png", "joints.png", "meshcat.html", "diagram.dot"):
+        assert os.path.getsize(os.path.join(out, f)) > 0, f
+    html = open(os.path.join(out, "meshcat.html"), encoding="utf-8").read()
+    assert "<html" in html.lower() and len(html) > 100_000
+    log = read_log_csv(os.path.join(out, "log.csv"))
+    for c in ["q0", "q5", "qdot0", "capture_time", "u_true0", "depth_measured0", "cmd_vx"]:
+        assert c in log, c
+    # detections agree with the analytic projection of the tag corners
+    assert summary["detection_error_mean_px"] < 0.5
+
+
+def test_rates_and_image_age(robot):
+    robot.stop.max_steps = 45
+    system = MakeEyeInHandDiagram(robot)
+    assert system.plant.time_step() == pytest.approx(0.001)
+    assert system.integrator.GetUniquePeriodicDiscreteUpdateAttribute().period_sec() == pytest.approx(0.001)
+    attr = system.safety.GetUniquePeriodicDiscreteUpdateAttribute()
+    assert attr.period_sec() == pytest.approx(1 / 30) and attr.offset_sec() == pytest.approx(0.015)
+    sim = simulate(system, make_stop_rule(robot))
+    t = sim.records["t"]
+    capture = sim.records["capture_time"][:, 0]
+    np.testing.assert_allclose(np.diff(t), 1 / 30, rtol=1e-9)           # servo at the camera rate
+    np.testing.assert_allclose(np.diff(capture), 1 / 30, rtol=1e-9)     # one new frame per step
+    age = t - capture
+    assert np.all(age >= robot.sensor.output_delay - 1e-9)              # at least the output delay
+    np.testing.assert_allclose(age, robot.sensor.output_delay + robot.sensor.processing_delay, atol=1e-9)
+
+
+def test_wrong_hand_eye_estimate_still_converges_in_the_image(robot):
+    robot.robot.hand_eye_error = Pose(translation=[0.01, 0.0, 0.0], theta_u_deg=[0.0, 5.0, 0.0])
+    robot.stop.stop_at_threshold = True
+    r = runner.run(scenario=robot)
+    assert r.summary["converged"], r.summary["message"]
+    assert r.summary["final_pixel_error_rms"] < 1.0
+
+
+def test_tag_out_of_view_from_the_start(robot, tmp_path):
+    q0 = np.array(robot.initial.q)
+    q0[0] += 1.2                                   # swing the base: the camera looks away
+    robot.initial.q = q0.tolist()
+    r = runner.run(scenario=robot)
+    assert r.status.value == "target_not_detected"
+    assert r.exit_code == runner.EXIT_NOT_DETECTED != 0
+    q = np.column_stack([r.log[f"q{i}"] for i in range(6)])
+    np.testing.assert_allclose(q, np.tile(q0, (len(q), 1)), atol=1e-4)   # the robot did not move
+    assert "not detected" in r.summary["message"]
+
+
+def test_tag_lost_mid_run_command_decays_and_servoing_resumes(robot):
+    robot.sensor.dropouts = [[1.0, 1.6]]
+    robot.stop.max_steps = 180
+    r = runner.run(scenario=robot)
+    t = r.log["t"]
+    cmd = np.linalg.norm(np.column_stack([r.log[f"cmd_{c}"] for c in ("vx", "vy", "vz", "wx", "wy", "wz")]),
+                         axis=1)
+    lost = r.log["valid"] < 0.5
+    assert lost[(t > 1.05) & (t < 1.6)].all() and not lost[(t > 1.7)].any()
+    timeout = robot.robot.command_timeout
+    last_fresh = t[~lost & (t < 1.05)][-1]
+    assert np.all(cmd[(t > last_fresh + timeout + 0.002) & (t < 1.6)] == 0.0)  # zero within the timeout
+    assert cmd[(t > 1.0) & (t < last_fresh + timeout)].max() > 0               # decaying, not cut
+    assert cmd[(t > 1.7) & (t < 2.0)].max() > 0                                 # resumes
+    assert r.summary["converged"] or r.summary["final_pixel_error_rms"] < 2.0
+
+
+def test_differential_ik_resolution_converges(robot):
+    robot.robot.resolution = "diffik"
+    robot.stop.stop_at_threshold = True
+    r = runner.run(scenario=robot)
+    assert r.summary["converged"], r.summary["message"]
+
+
+def test_python_api_swap_the_servo_law(robot):
+    """Build the diagram in a few lines with a replacement servo law and simulate it."""
+    robot.stop.max_steps = 30
+    task = setup.make_task(robot)
+    slow = IbvsController(task.__class__(camera=task.camera, desired_xy=task.desired_xy,
+                                         desired_depth=task.desired_depth,
+                                         law=task.law.__class__(gain=task.law.gain.__class__(0.2))),
+                          1 / 30, 0.015)
+    fast_run = simulate(MakeEyeInHandDiagram(robot), make_stop_rule(robot))
+    slow_run = simulate(MakeEyeInHandDiagram(robot, controller=slow), make_stop_rule(robot))
+    e_fast = fast_run.records["diagnostics"][-1, 0]
+    e_slow = slow_run.records["diagnostics"][-1, 0]
+    assert e_slow > 1.5 * e_fast         # the swapped law (lambda 0.2 instead of 1.0) is slower
+    assert math.isfinite(e_slow)
+
+
+def test_pnp_on_rendered_tag_recovers_the_pose(robot):
+    """Pose from the detected corners of the rendered tag (robot diagram) at about 0.5 m."""
+    from drake_vs.core import schemes
+    robot.stop.max_steps = 3
+    r = runner.run(scenario=robot)
+    X_WO = setup.make_pose(robot.target.X_WO)
+    P = setup.target_points_O(robot)
+    for k in range(3):
+        uv = np.array([[r.log[f"u{i}"][k], r.log[f"v{i}"][k]] for i in range(4)])
+        X_WC = se3.pose([r.log[f"X_WC_{a}"][k] for a in "xyz"], [r.log[f"X_WC_r{a}"][k] for a in "xyz"])
+        X_CO_true = X_WC.inverse() @ X_WO
+        assert 0.45 < X_CO_true.translation()[2] < 0.55
+        X_CO = schemes.pose_from_points(setup.make_camera(robot), uv, P)
+        dp, dr = se3.pose_error(X_CO, X_CO_true)
+        assert dp < 0.002 and math.degrees(dr) < 0.5, (dp, math.degrees(dr))
+
+
+@pytest.mark.parametrize("scheme", ["pbvs", "hybrid25d"])
+def test_schemes_run_in_the_robot_diagram(robot, scheme):
+    robot.servo.scheme = scheme
+    robot.stop.stop_at_threshold = True
+    r = runner.run(scenario=robot)
+    assert r.summary["converged"], r.summary["message"]
+    assert r.summary["final_position_error"] < 0.005
+
+
+def test_moving_tag_feedforward_cuts_the_tracking_error():
+    """The tag slides over the table; feed-forward of its image motion removes IBVS's lag."""
+    sc = load_scenario(scenario_path("moving_tag.yaml"))
+    plain = runner.run(scenario=sc)
+    lag = np.nanmean(plain.log["pixel_error_norm"][-60:])
+    assert lag > 10.0
+    sc.servo.feedforward = "true"
+    ff = runner.run(scenario=sc)
+    assert ff.summary["converged"]
+    assert np.nanmean(ff.log["pixel_error_norm"][-60:]) * 10 < lag
+    # the detector saw the moving tag where the ground truth says it is
+    assert ff.summary["detection_error_mean_px"] < 0.5

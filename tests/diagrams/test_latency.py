@@ -1,0 +1,123 @@
+"""Latency budget, measured latency, the gain limit and the sampled-loop eigenvalues."""
+import json
+import os
+
+import numpy as np
+import pytest
+
+from drake_vs.app import cli
+from drake_vs.diagrams import latency
+from drake_vs.core import stability
+from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
+from drake_vs.app.scenario import ScenarioError, load_scenario
+from drake_vs.diagrams.simulation import make_stop_rule, simulate
+
+from support import scenario_path
+
+
+@pytest.fixture
+def loop():
+    return load_scenario(scenario_path("latency_free_flying.yaml"))
+
+
+def test_free_flying_budget(loop):
+    loop.servo.delay_steps = 2
+    b = latency.budget(loop)
+    assert (b.d, b.tau) == (2, 0.0)
+    assert (b.min_latency, b.mean_latency, b.max_latency) == pytest.approx((0.08, 0.10, 0.12))
+
+
+@pytest.mark.parametrize("d", [0, 1, 2, 3])
+def test_simulated_gain_limit_matches_the_analytic_bound(loop, d):
+    """lambda T < 2 sin(pi / (2 (2d + 1))): the simulated loop stops converging within 5 %."""
+    loop.servo.delay_steps = d
+    bound = stability.max_stable_gain_closed_form(d) / loop.period
+    measured = latency.sweep_gain(loop, 0.5 * bound, 1.5 * bound)
+    assert measured == pytest.approx(bound, rel=0.05)
+
+
+@pytest.mark.parametrize("d", [0, 1, 2])
+def test_sampled_loop_eigenvalues_match_the_model(loop, d):
+    loop.servo.delay_steps = d
+    m = latency.SampledLoopMap(loop)
+    eigs, _ = stability.eigenvalues_of_sampled_map(m.step, np.zeros(m.size))
+    g = loop.servo.gain.value * loop.period
+    poles = stability.closed_loop_poles(g, d)
+    assert len(eigs) == 6 * (d + 1)
+    for z in eigs:                                     # each pole, once per decoupled mode
+        assert min(abs(z - p) for p in poles) < 0.05 * abs(z)
+    for p in poles:
+        assert sum(abs(z - p) < 1e-4 for z in eigs) == 6
+
+
+def test_wrong_constant_depth_shows_in_the_modal_eigenvalues(loop):
+    loop.servo.depth.mode = "constant"
+    loop.servo.depth.value = 1.5                       # twice Z*
+    mu = latency.modal_eigenvalues(loop)
+    assert np.max(np.abs(mu)) > 1.2 and np.min(np.abs(mu)) < 1.0 + 1e-9
+
+
+def test_robot_latency_predicted_and_measured_within_one_tick():
+    sc = load_scenario(scenario_path("eye_in_hand_ibvs.yaml"))
+    sc.meshcat = False
+    sc.stop.max_steps = 15
+    predicted = latency.budget(sc)
+    system = MakeEyeInHandDiagram(sc, latency_probe=True)
+    sim = simulate(system, make_stop_rule(sc))
+    measured = system.probe.latencies(system.probe.GetMyContextFromRoot(sim.simulator.get_context()))
+    assert len(measured) >= 10
+    tick = sc.robot.plant_period
+    assert np.all(np.abs(measured[:, 1] - predicted.min_latency) <= tick + 1e-9)
+    np.testing.assert_allclose(np.diff(measured[:, 0]), 1 / 30, rtol=1e-9)
+
+
+def test_analyze_cli_writes_the_budget_and_plot(tmp_path, capsys):
+    out = str(tmp_path / "an")
+    assert cli.main(["analyze", scenario_path("latency_free_flying.yaml"), "--out", out]) == 0
+    data = json.load(open(os.path.join(out, "latency.json")))
+    assert data["latency"]["d"] == 1
+    assert data["max_relative_eigenvalue_error"] < 0.05
+    assert os.path.getsize(os.path.join(out, "stability.png")) > 0
+    assert "lambda_max 25" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("key, value, word", [
+    ("servo.delay_steps", "-1", "servo.delay_steps"),
+    ("sensor.output_delay", "-0.01", "sensor.output_delay"),
+    ("sensor.fps", "0", "sensor.fps"),
+    ("sensor.capture_offset", "0.05", "sensor.capture_offset"),
+    ("robot.plant_period", "0", "robot.plant_period"),
+])
+def test_bad_timing_is_rejected(key, value, word):
+    path = scenario_path("latency_free_flying.yaml" if key.startswith("servo") else "eye_in_hand_ibvs.yaml")
+    with pytest.raises(ScenarioError, match=word.replace(".", r"\.")):
+        load_scenario(path, overrides=[f"{key}={value}"])
+
+
+def test_robot_gain_limit_matches_the_prediction():
+    """The budget's model assumes the arm follows its joint command: with the shipped
+    joint loop (kp = 1e5, kd = 632: 316 rad/s, much faster than the camera's Nyquist
+    rate) the simulated robot loop stops converging within 10 % of the predicted gain.
+    (With kp = 400, kd = 40 the joint dynamics, absent from the budget, bring the limit
+    below 30 1/s against 58.8 predicted.)"""
+    sc = load_scenario(scenario_path("eye_in_hand_ibvs.yaml"))
+    assert sc.robot.kp == 1e5 and sc.robot.kd == 632.0
+    b = latency.budget(sc)
+    predicted = stability.max_stable_gain(b.d, 1.0, b.tau / b.period) / b.period
+    measured = latency.sweep_gain(latency.near_goal(sc), 0.5 * predicted, 1.2 * predicted,
+                                  rel_tol=0.02, steps=120)
+    assert measured == pytest.approx(predicted, rel=0.10)
+
+
+def test_robot_gain_limit_with_a_softer_joint_loop_matches_the_joint_loop_model():
+    """kp = 1e4, kd = 200 (100 rad/s): the pure-delay model says 58.8 1/s, the model with
+    the joint controller's dynamics says 44.3; the simulated robot loop agrees with the
+    latter within 10 %."""
+    sc = load_scenario(scenario_path("eye_in_hand_ibvs.yaml"))
+    sc.robot.kp, sc.robot.kd = 1e4, 200.0
+    b = latency.budget(sc)
+    predicted = stability.max_stable_gain_joint_loop(b.period, b.d, b.tau / b.period, 1e4, 200.0) / b.period
+    assert predicted < 0.85 * stability.max_stable_gain(b.d, 1.0, b.tau / b.period) / b.period
+    measured = latency.sweep_gain(latency.near_goal(sc), 0.5 * predicted, 1.3 * predicted,
+                                  rel_tol=0.02, steps=120)
+    assert measured == pytest.approx(predicted, rel=0.10)

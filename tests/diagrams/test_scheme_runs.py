@@ -1,0 +1,177 @@
+"""The schemes in the diagrams, against the behaviours the literature reports."""
+import copy
+import math
+
+import numpy as np
+import pytest
+
+from drake_vs.app import cli, compare, runner
+from drake_vs.app.scenario import ScenarioError, load_scenario, parse_scenario
+
+from support import scenario_path
+
+Z_STAR = 0.75
+
+
+@pytest.fixture(scope="module")
+def _rotation():
+    return load_scenario(scenario_path("rotation_about_optical_axis.yaml"))
+
+
+def _rot(base, angle_deg, scheme="ibvs", interaction="current", period=None, **stop):
+    sc = copy.deepcopy(base)
+    sc.initial.cMo.theta_u_deg = [0.0, 0.0, float(angle_deg)]
+    sc.servo.scheme = scheme
+    sc.servo.interaction = interaction
+    sc.servo.partitioned.interaction = "desired"
+    if period is not None:
+        sc.period = period
+    sc.stop.depth_limit_factor = 30.0
+    for k, v in stop.items():
+        setattr(sc.stop, k, v)
+    return runner.run(scenario=sc)
+
+
+@pytest.mark.parametrize("angle", [90.0, 150.0, 170.0])
+def test_ibvs_retreat_follows_closed_form(_rotation, angle):
+    """Chaumette 1998: with the current L, Z_max / Z* = 1 / cos(theta / 2).
+
+    The closed form is the continuous-time one; the sampled loop retreats further by
+    O(lambda T) (at 170 deg: 12.55 at lambda T = 0.02, 11.73 at 0.005, 11.58 at 0.002,
+    against 11.47), so this runs at lambda T = 0.005 (T = 10 ms)."""
+    r = _rot(_rotation, angle, period=0.01, max_steps=12000)
+    assert r.summary["converged"], r.summary["message"]
+    ratio = r.summary["max_depth"] / Z_STAR
+    assert ratio == pytest.approx(1 / math.cos(math.radians(angle / 2)), rel=0.03)
+
+
+def test_ibvs_at_180_degrees_fails_loudly(_rotation):
+    r = _rot(_rotation, 180.0, max_steps=3000)
+    assert not r.summary["converged"]
+    assert r.status.failed and r.exit_code != 0
+    assert r.summary["status"] in ("camera_ran_away", "not_converged")
+    assert r.summary["max_depth"] > 5 * Z_STAR          # it was running away, and said so
+
+
+def test_desired_matrix_advances_mean_matrix_rotates_in_place(_rotation):
+    des = _rot(_rotation, 150.0, interaction="desired", max_steps=3000)
+    assert des.summary["min_depth"] < 0.9 * Z_STAR and des.summary["max_depth"] <= Z_STAR * 1.001
+    mean = _rot(_rotation, 150.0, interaction="mean", max_steps=3000)
+    assert mean.summary["converged"]
+    assert mean.summary["max_depth"] < 1.01 * Z_STAR and mean.summary["min_depth"] > 0.99 * Z_STAR
+
+
+@pytest.mark.parametrize("scheme", ["partitioned", "hybrid25d"])
+@pytest.mark.parametrize("angle", [90.0, 170.0, 180.0])
+def test_partitioned_and_25d_converge_without_retreat(_rotation, scheme, angle):
+    """Partitioned with L_xy at the desired view (see the next test), 2.5D with the
+    centroid as reference point (a corner reference sweeps the other corners out of
+    the image at 170 deg)."""
+    r = _rot(_rotation, angle, scheme=scheme, max_steps=3000)
+    assert r.summary["converged"], r.summary["message"]
+    assert r.summary["max_depth"] < 1.01 * Z_STAR
+
+
+def test_partitioned_with_current_matrix_is_unstable_near_180(_rotation):
+    """With the paper's current L_xy the pure-rotation path at 170 deg is unstable:
+    round-off grows into an excursion that retreats by several % before converging."""
+    sc = copy.deepcopy(_rotation)
+    sc.initial.cMo.theta_u_deg = [0.0, 0.0, 170.0]
+    sc.servo.scheme = "partitioned"
+    sc.stop.max_steps = 3000
+    r = runner.run(scenario=sc)
+    assert r.summary["converged"]
+    assert r.summary["max_depth"] > 1.02 * Z_STAR
+
+
+def test_pbvs_moves_the_camera_on_a_straight_line(four_points):
+    four_points.servo.scheme = "pbvs"
+    four_points.servo.pbvs.pose = "truth"
+    four_points.stop.error_threshold = None
+    four_points.stop.pixel_error_threshold = 0.5
+    four_points.stop.max_steps = 600
+    r = runner.run(scenario=four_points)
+    assert r.summary["converged"]
+    p = np.column_stack([r.log["X_WC_x"], r.log["X_WC_y"], r.log["X_WC_z"]])
+    chord = p[-1] - p[0]
+    length = np.linalg.norm(chord)
+    d = chord / length
+    rel = p - p[0]
+    deviation = np.linalg.norm(rel - np.outer(rel @ d, d), axis=1).max()
+    assert deviation < 0.01 * length
+    # PnP from the (exact) projected points gives the same run
+    four_points.servo.pbvs.pose = "pnp"
+    r2 = runner.run(scenario=four_points)
+    np.testing.assert_allclose(r2.log["X_WC_x"], r.log["X_WC_x"], atol=1e-5)
+
+
+def test_pbvs_leaves_the_view_where_ibvs_does_not(tmp_path):
+    sc = load_scenario(scenario_path("pbvs_leaves_view.yaml"))
+    rows = {row["scheme"]: row for row in compare.compare(sc, ["ibvs", "pbvs"], str(tmp_path))}
+    assert rows["pbvs"]["left_image"] and rows["pbvs"]["status"] == "feature_left_image"
+    assert not rows["ibvs"]["left_image"] and rows["ibvs"]["status"] == "converged"
+    assert rows["ibvs"]["min_border_distance_px"] > 0
+    for f in ("comparison.md", "comparison.csv", "compare_image.png", "compare_camera.png",
+              "compare_error.png", "ibvs/log.csv", "pbvs/summary.json"):
+        assert (tmp_path / f).exists(), f
+
+
+def test_25d_rotation_decays_exactly_and_tolerates_wrong_depth(_rotation):
+    sc = copy.deepcopy(_rotation)
+    sc.initial.cMo.translation = [0.15, -0.1, 1.0]          # ViSP's start, as ibvs_four_points
+    sc.initial.cMo.theta_u_deg = [10.0, -10.0, 50.0]
+    sc.servo.scheme = "hybrid25d"
+    # a 60 deg vertical field of view: with Z*^ = 10 Z* the translation is 10x too fast
+    # and overshoots, which the 33 deg of the f = 800 px camera does not contain
+    sc.camera.fx = sc.camera.fy = 240 / math.tan(math.radians(30))
+    r = runner.run(scenario=sc)
+    assert r.summary["converged"]
+    theta = np.linalg.norm(np.column_stack([r.log["e3"], r.log["e4"], r.log["e5"]]), axis=1)
+    k = np.arange(100)
+    np.testing.assert_allclose(theta[:100] / theta[0], (1 - 0.5 * 0.04) ** k, rtol=1e-6)
+    for factor in (0.5, 3.0, 10.0):
+        sc.servo.hybrid25d.zstar_factor = factor
+        sc.stop.max_steps = 3000
+        rf = runner.run(scenario=sc)
+        assert rf.summary["converged"], (factor, rf.summary["message"])
+        thf = np.linalg.norm(np.column_stack([rf.log["e3"], rf.log["e4"], rf.log["e5"]]), axis=1)
+        np.testing.assert_allclose(thf[:100] / thf[0], (1 - 0.5 * 0.04) ** k, rtol=1e-6)
+
+
+def test_switching_records_the_scheme_and_switches_once(four_points):
+    four_points.servo.scheme = "switching"
+    four_points.servo.switching.switch_below = 0.1
+    four_points.servo.switching.switch_above = 0.2
+    four_points.servo.pbvs.pose = "truth"
+    r = runner.run(scenario=four_points)
+    used = r.log["scheme"]
+    assert used[0] == 0 and used[-1] == 1                   # far scheme first, IBVS at the end
+    assert np.count_nonzero(np.diff(used)) == 1             # hysteresis: no chattering
+    k = int(np.argmax(used == 1))
+    e_px = np.column_stack([r.log[f"e{i}"] for i in range(8)])   # not used: the far scheme's errors
+    del e_px
+    assert r.summary["converged"] or r.summary["final_pixel_error_norm"] < 2.0
+    assert k > 0
+
+
+def test_unknown_or_unfit_schemes_are_rejected(tmp_path, capsys):
+    text = open(scenario_path("ibvs_four_points.yaml"), encoding="utf-8").read()
+    with pytest.raises(ScenarioError, match="servo.scheme"):
+        parse_scenario(text.replace("interaction: current", "scheme: vbps\n  interaction: current"))
+    three = text.replace("    - [-0.1,  0.1, 0.0]\n", "")
+    with pytest.raises(ScenarioError, match="hybrid25d needs at least 4 points"):
+        parse_scenario(three.replace("interaction: current", "scheme: hybrid25d\n  interaction: current"))
+    pixels = open(scenario_path("ibvs_pixels.yaml"), encoding="utf-8").read()
+    with pytest.raises(ScenarioError, match="needs the desired pose"):
+        parse_scenario(pixels.replace("interaction: current", "scheme: pbvs\n  interaction: current"))
+    assert cli.main(["compare", scenario_path("ibvs_four_points.yaml"), "--schemes", "ibvs,xyz"]) == 2
+    assert "unknown scheme" in capsys.readouterr().err
+
+
+def test_cli_set_override(tmp_path):
+    code = cli.main(["run", scenario_path("rotation_about_optical_axis.yaml"), "--no-plots",
+                     "--set", "initial.cMo.theta_u_deg=[0, 0, 30]", "--set", "servo.scheme=partitioned",
+                     "--out", str(tmp_path)])
+    assert code == 0
+    with pytest.raises(ScenarioError, match="perod"):
+        load_scenario(scenario_path("ibvs_four_points.yaml"), overrides=["perod=1"])

@@ -1,0 +1,34 @@
+"""FrameCapture's region-of-interest rendering gives the full frame's pixels inside it."""
+import numpy as np
+
+from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
+from drake_vs.app.scenario import load_scenario
+from drake_vs.systems.frame_capture import RoiRenderer
+
+from support import scenario_path
+
+
+def test_roi_render_matches_the_full_frame():
+    sc = load_scenario(scenario_path("eye_in_hand_ibvs.yaml"))
+    system = MakeEyeInHandDiagram(sc)
+    ctx = system.diagram.CreateDefaultContext()
+    sg = system.diagram.GetSubsystemByName("scene_graph")
+    query = sg.get_query_output_port().Eval(sg.GetMyContextFromRoot(ctx))
+    capture = system.diagram.GetSubsystemByName("frame_capture")
+    roi = capture._renderer
+    full = RoiRenderer(roi.camera, roi.parent_id, roi.X_PC, roi.renderer, roi_margin=None)
+    color_full, depth_full = full.render(query)
+    hint = np.array([[300.0, 200.0], [360.0, 205.0], [355.0, 260.0], [298.0, 255.0]])
+    x0, y0, w, h = roi.roi(hint)
+    assert w * h < 0.25 * roi.camera.width * roi.camera.height        # a real saving
+    assert x0 <= roi.camera.cx <= x0 + w and y0 <= roi.camera.cy <= y0 + h
+    color, depth = roi.render(query, hint)
+    inside = (slice(y0, y0 + h), slice(x0, x0 + w))
+    diff = np.abs(color[inside].astype(int) - color_full[inside].astype(int))
+    assert diff.mean() < 0.05                                          # the same pixels
+    np.testing.assert_allclose(depth[inside], depth_full[inside], atol=1e-5)
+    outside = np.ones(color.shape[:2], bool)
+    outside[inside] = False
+    assert np.all(color[outside][:, :3] == 128) and np.all(np.isinf(depth[outside]))
+    assert roi.roi(None) == (0, 0, roi.camera.width, roi.camera.height)
+    assert roi.roi(np.full(8, np.nan)) == (0, 0, roi.camera.width, roi.camera.height)

@@ -1,0 +1,94 @@
+"""The 1 kHz loop pieces: hand-eye twist, command timeout, joint integrator."""
+import math
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from drake_vs.core import se3
+from drake_vs.core.hand_eye import camera_to_flange_twist
+from drake_vs.systems.robot_loop import CommandTimeout, JointVelocityIntegrator
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_hand_eye_twist_moves_the_camera_as_commanded(seed):
+    """Moving the flange by exp(V_E dt) moves the rigidly mounted camera by exp(V_C dt)."""
+    rng = np.random.default_rng(seed)
+    X_EC = se3.pose(rng.normal(size=3) * 0.1, rng.normal(size=3) * 0.5)
+    V_C = rng.normal(size=6)
+    V_E = camera_to_flange_twist(X_EC, V_C)
+    dt = 0.37
+    lhs = (se3.se3_exp(V_E, dt) @ X_EC).GetAsMatrix4()        # X_E0 E1 X_EC
+    rhs = (X_EC @ se3.se3_exp(V_C, dt)).GetAsMatrix4()        # X_E0 C0 X_C0 C1
+    np.testing.assert_allclose(lhs, rhs, atol=1e-12)
+
+
+def _timeout_run(valid_until: float, t_end: float, timeout=0.2, hold=0.05, capture_until=None):
+    """Feed a constant command, valid until ``valid_until``, whose capture time advances
+    at 30 Hz until ``capture_until`` (default: ``valid_until``)."""
+    capture_until = valid_until if capture_until is None else capture_until
+    from pydrake.systems.framework import LeafSystem
+
+    class Source(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.DeclareVectorOutputPort("valid", 1, lambda c, o: o.SetFromVector(
+                [1.0 if c.get_time() < valid_until else 0.0]))
+            self.DeclareVectorOutputPort("capture_time", 1, lambda c, o: o.SetFromVector(
+                [math.floor(min(c.get_time(), capture_until) * 30) / 30]))
+
+    b = DiagramBuilder()
+    src = b.AddSystem(Source())
+    twist = b.AddSystem(ConstantVectorSource(np.ones(6)))
+    safety = b.AddSystem(CommandTimeout(timeout=timeout, hold=hold, period=0.001))
+    b.Connect(twist.get_output_port(), safety.GetInputPort("twist"))
+    b.Connect(src.GetOutputPort("valid"), safety.GetInputPort("valid"))
+    b.Connect(src.GetOutputPort("capture_time"), safety.GetInputPort("capture_time"))
+    d = b.Build()
+    sim = Simulator(d)
+    out = []
+    ctx = safety.GetMyContextFromRoot(sim.get_mutable_context())
+    for t in np.arange(0.0005, t_end, 0.001):
+        sim.AdvanceTo(t)
+        out.append((t, safety.GetOutputPort("twist").Eval(ctx)[0]))
+    return np.array(out)
+
+
+def test_command_passes_while_fresh_and_decays_within_timeout():
+    out = _timeout_run(valid_until=0.5, t_end=1.0, timeout=0.2, hold=0.05)
+    t, v = out[:, 0], out[:, 1]
+    assert np.all(v[(t > 0.01) & (t < 0.5)] == 1.0)
+    # last fresh command arrived when the capture time last advanced (t ~ 0.467)
+    assert np.all(v[t > 0.467 + 0.2 + 0.002] == 0.0)
+    ramp = v[(t > 0.467 + 0.06) & (t < 0.467 + 0.19)]
+    assert np.all(np.diff(ramp) <= 0) and 0 < ramp.min() < ramp.max() < 1
+
+
+def test_stale_capture_time_is_not_fresh():
+    # valid throughout, but the capture time stops advancing at 0.3 s: the command decays
+    out = _timeout_run(valid_until=10.0, t_end=0.7, capture_until=0.3)
+    t, v = out[:, 0], out[:, 1]
+    assert np.all(v[(t > 0.01) & (t < 0.3)] == 1.0)
+    assert np.all(v[t > 0.3 + 0.2 + 0.002] == 0.0)
+    with pytest.raises(ValueError):
+        CommandTimeout(timeout=0.1, hold=0.2, period=0.001)
+
+
+def test_joint_integrator_respects_limits():
+    b = DiagramBuilder()
+    src = b.AddSystem(ConstantVectorSource(np.array([1.0, -2.0, 0.5])))
+    integ = b.AddSystem(JointVelocityIntegrator(np.zeros(3), [-1, -1, -1], [0.3, 1, 1], [0.8, 0.8, 0.8],
+                                                margin=0.0))
+    b.Connect(src.get_output_port(), integ.get_input_port())
+    d = b.Build()
+    sim = Simulator(d)
+    sim.AdvanceTo(2.0)
+    x = integ.GetOutputPort("desired_state").Eval(integ.GetMyContextFromRoot(sim.get_context()))
+    np.testing.assert_allclose(x[0], 0.3, atol=1e-12)          # stopped at its upper limit
+    np.testing.assert_allclose(x[1], -1.0, atol=1e-12)         # velocity-limited, then lower limit
+    np.testing.assert_allclose(x[2], 0.5 * 2.0, atol=1e-9)     # 0.5 rad/s for 2 s (first tick at t=0)
+    np.testing.assert_allclose(x[3:5], 0.0, atol=1e-12)        # no velocity past a limit
+    with pytest.raises(ValueError):
+        JointVelocityIntegrator([2.0, 0, 0], [-1] * 3, [1] * 3, 1.0)
