@@ -69,7 +69,7 @@ def _cmd_compare(args) -> int:
 def _cmd_analyze(args) -> int:
     import json
     import os
-    from drake_vs.diagrams import latency
+    from drake_vs.app import latency
     from drake_vs.app import runner
     from drake_vs.core import stability
     from drake_vs.app.scenario import load_scenario

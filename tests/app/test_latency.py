@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from drake_vs.app import cli
-from drake_vs.diagrams import latency
+from drake_vs.app import latency
 from drake_vs.core import stability
 from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
 from drake_vs.app.scenario import ScenarioError, load_scenario
