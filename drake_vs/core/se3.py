@@ -107,4 +107,32 @@ def pose_error(X_a: RigidTransform, X_b: RigidTransform) -> tuple[float, float]:
 
 
 __all__ = ["rotation_from_theta_u", "theta_u", "pose", "pose_to_vector", "pose_from_vector",
-           "twist_to_spatial_velocity", "se3_exp", "skew", "pose_error"]
+           "twist_to_spatial_velocity", "se3_exp", "skew", "pose_error", "Pose"]
+
+
+import dataclasses  # noqa: E402  (kept with the one addition below)
+
+
+@dataclasses.dataclass
+class Pose:
+    """A pose as plain data (for config files): ``translation`` (m) and the
+    angle-axis vector ``theta_u_deg`` (deg).  :meth:`transform` gives the
+    ``RigidTransform``; loadable by ``pydrake.common.yaml.yaml_load_typed``."""
+    translation: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    theta_u_deg: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+    def transform(self) -> RigidTransform:
+        return pose(self.translation, np.radians(np.asarray(self.theta_u_deg, dtype=float)))
+
+    @staticmethod
+    def from_transform(X: RigidTransform) -> "Pose":
+        """The ``Pose`` of a ``RigidTransform`` (theta_u in [0, 180] deg)."""
+        return Pose(translation=[float(x) for x in X.translation()],
+                    theta_u_deg=[float(x) for x in np.degrees(theta_u(X.rotation()))])
+
+
+# This module uses postponed annotations (strings); pydrake's yaml reads dataclass
+# field types as objects, so give Pose's fields theirs.
+for _f in dataclasses.fields(Pose):
+    _f.type = list[float]
+del _f
