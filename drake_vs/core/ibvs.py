@@ -14,7 +14,7 @@ import numpy as np
 from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.core.depth import DepthMode, DepthPolicy
 from drake_vs.core.features.point import point_interaction_matrix
-from drake_vs.core.task import InteractionChoice, ServoLaw, ServoOutput
+from drake_vs.core.task import InteractionChoice, ServoLaw, Task, TaskTerms
 
 
 class FeatureUnits(str, enum.Enum):
@@ -23,13 +23,15 @@ class FeatureUnits(str, enum.Enum):
 
 
 @dataclasses.dataclass
-class PointIbvs:
+class PointIbvs(Task):
     camera: CameraIntrinsics
     desired_xy: np.ndarray                      # (n, 2) normalised coordinates of s*
     desired_depth: np.ndarray | None = None     # (n,) Z* in m, if known
     law: ServoLaw = dataclasses.field(default_factory=ServoLaw)
     depth: DepthPolicy = dataclasses.field(default_factory=DepthPolicy)
     units: FeatureUnits = FeatureUnits.NORMALIZED
+
+    inputs = ("xy", "Z")
 
     def __post_init__(self):
         self.units = FeatureUnits(self.units)
@@ -86,11 +88,7 @@ class PointIbvs:
             return np.full(self.num_points, self.depth.initial)
         return self.desired_depth.copy()
 
-    def compute(self, xy, Z, *, t: float = 0.0, t0: float = 0.0,
-                e1_initial: np.ndarray | None = None, de_dt: np.ndarray | None = None) -> ServoOutput:
-        """Servo step from normalised coordinates ``xy`` (n, 2) and the depths ``Z`` (n,) to use."""
-        s = self.features(xy)
-        L = (self.interaction_matrix(xy, Z)
-             if self.law.interaction is not InteractionChoice.DESIRED else None)
-        return self.law.compute(s, self.s_star, L, self.L_star, t=t, t0=t0,
-                                e1_initial=e1_initial, de_dt=de_dt)
+    def terms(self, *, xy=None, Z=None, X_CO=None) -> TaskTerms:
+        """(s, s*, L, L*) from normalised coordinates ``xy`` (n, 2) and the depths ``Z`` (n,) to use."""
+        L = self.interaction_matrix(xy, Z) if self.law.needs_current else None
+        return TaskTerms(self.features(xy), self.s_star, L, self.L_star)

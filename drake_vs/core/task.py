@@ -15,12 +15,23 @@ Order of operations in :meth:`ServoLaw.compute`:
    rate not caused by the camera (target motion; for a moving goal, -ds*/dt);
 6. saturation (optional): v /= max(1, max|v_lin|/v_max, max|w|/w_max), one
    common factor, so the direction of the twist is kept.
+
+Every scheme goes through :meth:`ServoLaw.compute`: points, PBVS (theta-u and
+translation), 2.5D and partitioned IBVS supply (s, s*, L, L*) and the law does the
+rest (:mod:`drake_vs.core.schemes`).  Partitioned IBVS adds a :class:`Decoupling`:
+step 2 then sets the decoupled columns from their own features,
+e1[c] = r * e[row] (r a fixed ratio, the decoupled gain over lambda(0)), and inverts
+only the remaining rows and columns with that flow removed, using the current L
+for the flow (the flow at the points where they are):
+e1[rest] = L_hat[rows, rest]^+ (e[rows] - L[rows, c] e1[c]).  The condition number
+is then that of L_hat[rows, rest].
 """
 from __future__ import annotations
 
 import dataclasses
 import enum
 import math
+import typing
 
 import cv2
 import numpy as np
@@ -53,6 +64,26 @@ class Saturation:
                    float(np.max(np.abs(twist[3:]))) / self.max_angular)
 
 
+@dataclasses.dataclass(frozen=True)
+class Decoupling:
+    """Columns of the twist set from their own scalar features (partitioned IBVS).
+
+    ``rows``: the error entries of those features; ``columns``: the twist entries they
+    set; ``ratios``: e1[columns[i]] = ratios[i] * e[rows[i]] (signed; the decoupled
+    twist is -lambda e1 like the rest).  The other rows are inverted for the other
+    columns with the decoupled columns' flow removed.
+    """
+    rows: tuple[int, ...]
+    columns: tuple[int, ...]
+    ratios: tuple[float, ...]
+
+    def __post_init__(self):
+        if not len(self.rows) == len(self.columns) == len(self.ratios):
+            raise ValueError("decoupling: rows, columns and ratios differ in length")
+        if not all(math.isfinite(r) for r in self.ratios):
+            raise ValueError(f"decoupling ratios must be finite, got {self.ratios}")
+
+
 @dataclasses.dataclass
 class ServoOutput:
     twist: np.ndarray            # (6,) commanded camera twist
@@ -61,6 +92,7 @@ class ServoOutput:
     gain: float                  # lambda used this step
     condition_number: float      # of L_hat
     saturation_scale: float = 1.0
+    details: dict | None = None  # scheme-specific intermediate values
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,15 +118,30 @@ class ServoLaw:
             return L_star
         return 0.5 * (L + L_star)
 
+    @property
+    def needs_current(self) -> bool:
+        return self.interaction is not InteractionChoice.DESIRED
+
+    @property
+    def needs_desired(self) -> bool:
+        return self.interaction is not InteractionChoice.CURRENT
+
     def compute(self, s, s_star, L=None, L_star=None, *, t: float = 0.0, t0: float = 0.0,
-                e1_initial: np.ndarray | None = None, de_dt: np.ndarray | None = None) -> ServoOutput:
-        """One servo step.  ``L`` is needed for current/mean, ``L_star`` for desired/mean."""
+                e1_initial: np.ndarray | None = None, de_dt: np.ndarray | None = None,
+                decoupling: Decoupling | None = None) -> ServoOutput:
+        """One servo step.  ``L`` is needed for current/mean (and with a decoupling),
+        ``L_star`` for desired/mean."""
         e = s - s_star
         L_hat = self.interaction_matrix(L, L_star)
-        S, U, Vt = cv2.SVDecomp(L_hat)
-        S = S.ravel()
-        f = linalg.inverse_factors(S, self.inverse)
-        e1 = Vt.T @ (f * (U.T @ e))
+        if decoupling is None:
+            S, U, Vt = cv2.SVDecomp(L_hat)
+            S = S.ravel()
+            f = linalg.inverse_factors(S, self.inverse)
+            e1 = Vt.T @ (f * (U.T @ e))
+            cond = linalg.condition_number(S, L_hat.shape[1])
+        else:
+            e1, (S, U, Vt, f), rest = self._decoupled_e1(e, L, L_hat, decoupling)
+            cond = linalg.condition_number(S, len(rest))
         lam = self.gain(float(abs(e1).max()))
         v = -lam * e1
         if self.continuity_mu is not None:
@@ -102,11 +149,59 @@ class ServoLaw:
                 e1_initial, t0 = e1, t
             v += lam * math.exp(-self.continuity_mu * (t - t0)) * e1_initial
         if de_dt is not None:
+            if decoupling is not None:
+                raise ValueError("feed-forward with a decoupled task is not defined")
             v -= Vt.T @ (f * (U.T @ de_dt))
         scale = 1.0
         if self.saturation is not None:
             scale = self.saturation.scale(v)
             v /= scale
-        return ServoOutput(twist=v, error=e, e1=e1, gain=lam,
-                           condition_number=linalg.condition_number(S, L_hat.shape[1]),
+        return ServoOutput(twist=v, error=e, e1=e1, gain=lam, condition_number=cond,
                            saturation_scale=scale)
+
+    def _decoupled_e1(self, e, L, L_hat, d: Decoupling):
+        if L is None:
+            raise ValueError("a decoupled task needs the current L (the flow it removes)")
+        n = L_hat.shape[1]
+        cols = list(d.columns)
+        rest = [c for c in range(n) if c not in d.columns]
+        rows = [r for r in range(e.size) if r not in d.rows and r - e.size not in d.rows]
+        e1 = np.empty(n)
+        e1[cols] = np.asarray(d.ratios) * e[list(d.rows)]
+        rhs = e[rows] - L[np.ix_(rows, cols)] @ e1[cols]
+        S, U, Vt = cv2.SVDecomp(np.ascontiguousarray(L_hat[np.ix_(rows, rest)]))
+        S = S.ravel()
+        f = linalg.inverse_factors(S, self.inverse)
+        e1[rest] = Vt.T @ (f * (U.T @ rhs))
+        return e1, (S, U, Vt, f), rest
+
+
+class TaskTerms(typing.NamedTuple):
+    """One evaluation of a task's features: what every scheme hands to the law."""
+    s: np.ndarray                       # (m,) current features
+    s_star: np.ndarray                  # (m,) desired features
+    L: np.ndarray | None                # (m, 6) at the current features (None if not needed)
+    L_star: np.ndarray | None           # (m, 6) at the desired features
+    decoupling: Decoupling | None = None
+    details: dict | None = None
+
+
+class Task:
+    """A scheme's task: subclasses give :meth:`terms` and a ``law``; :meth:`compute` runs
+    the one law on them (ViSP's vpServo split: features supply (s, s*, L), the task
+    owns the law).  ``inputs`` names what :meth:`terms` needs of ``xy`` (current
+    normalised points (n, 2)), ``Z`` (their depths, m) and ``X_CO`` (the pose cMo)."""
+
+    law: ServoLaw
+    inputs: tuple[str, ...] = ()
+
+    def terms(self, *, xy=None, Z=None, X_CO=None) -> TaskTerms:
+        raise NotImplementedError
+
+    def compute(self, xy=None, Z=None, X_CO=None, *, t: float = 0.0, t0: float = 0.0,
+                e1_initial: np.ndarray | None = None, de_dt: np.ndarray | None = None) -> ServoOutput:
+        s, s_star, L, L_star, decoupling, details = self.terms(xy=xy, Z=Z, X_CO=X_CO)
+        out = self.law.compute(s, s_star, L, L_star, t=t, t0=t0, e1_initial=e1_initial,
+                               de_dt=de_dt, decoupling=decoupling)
+        out.details = details
+        return out

@@ -7,7 +7,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from drake_vs.core.camera import CameraIntrinsics
-from drake_vs.core.schemes import pose_from_points
+from drake_vs.perception.pnp import pose_from_points
 
 
 class PnpPoseEstimator(LeafSystem):

@@ -12,11 +12,19 @@ from pydrake.math import RigidTransform, RotationMatrix
 from drake_vs.core import se3
 from drake_vs.core.camera import CameraIntrinsics, project_points
 from drake_vs.core.features import moments
+from drake_vs.core.features.point import point_interaction_matrix
 from drake_vs.core.ibvs import PointIbvs
-from drake_vs.core.schemes import (Hybrid25D, PartitionedIbvs, Pbvs, SchemeOutput, decompose_homography,
-                              euclidean_homography, is_tag_square, pose_from_points)
+from drake_vs.core.schemes import Hybrid25D, PartitionedIbvs, Pbvs, SchemeOutput
+from drake_vs.core.homography import decompose_homography, euclidean_homography
+from drake_vs.perception.pnp import is_tag_square, pose_from_points
 from drake_vs.perception.tag import tag_corners_O
+from drake_vs.core.gain import ConstantGain
 from drake_vs.core.task import ServoLaw, ServoOutput
+
+
+def law(gain=0.5, **kw) -> ServoLaw:
+    """The one servo law with a constant gain (1/s)."""
+    return ServoLaw(gain=ConstantGain(gain), **kw)
 
 CAM = CameraIntrinsics.from_fov(640, 480, math.radians(60))
 #: ViSP's tutorial square (side 0.2 m) in the object frame, and its poses.
@@ -132,7 +140,7 @@ def test_pbvs_law_and_interaction_matrix(form, seed):
     rng = np.random.default_rng(10 + seed)
     X_CdO = _looking_pose(rng, 30, 0.5, 1.0)
     X_CO = _looking_pose(rng, 120, 0.3, 2.0)
-    pb = Pbvs(X_CdO, form=form, gain=0.7)
+    pb = Pbvs(X_CdO, form=form, law=law(0.7))
     out = pb.compute(X_CO=X_CO)
     assert isinstance(out, ServoOutput) and isinstance(out, SchemeOutput)
     X_CdC = X_CdO @ X_CO.inverse()
@@ -146,7 +154,7 @@ def test_pbvs_law_and_interaction_matrix(form, seed):
     # the same as the generic law -lambda L^+ e with the scheme's L
     s, s_star = pb.features(X_CO)
     L = pb.interaction_matrix(X_CO)
-    generic = ServoLaw(gain=pb.gain).compute(s, s_star, L)
+    generic = ServoLaw(gain=pb.law.gain).compute(s, s_star, L)
     np.testing.assert_allclose(out.twist, generic.twist, atol=1e-10)
     assert out.condition_number == pytest.approx(generic.condition_number, rel=1e-9)
 
@@ -210,7 +218,7 @@ def test_pbvs_cdtc_straight_line():
     """The camera centre moves on the chord to the goal: exactly in continuous time; with the
     exp integration over T, the rotation drags it sideways by O(lambda T theta) (the SE(3)
     exponential's [w]x v term), 0.13% at T = 0.04 here, halving with T."""
-    pb = Pbvs(X_CdO_VISP, "cdtc", gain=0.5)
+    pb = Pbvs(X_CdO_VISP, "cdtc", law=law(0.5))
     a = X_CO_VISP.inverse().translation()
     b = X_CdO_VISP.inverse().translation()
     centres, poses = _rk4_camera(lambda X: pb.compute(X_CO=X).twist, X_CO_VISP, 0.05, 30.0)
@@ -224,20 +232,20 @@ def test_pbvs_cdtc_straight_line():
     assert dev[0.04] < 0.01
     assert dev[0.04] / dev[0.02] == pytest.approx(2.0, rel=0.05)      # first order in T
     # the other form does not move the camera straight
-    pb_cto = Pbvs(X_CdO_VISP, "cto", gain=0.5)
+    pb_cto = Pbvs(X_CdO_VISP, "cto", law=law(0.5))
     centres, _ = _rk4_camera(lambda X: pb_cto.compute(X_CO=X).twist, X_CO_VISP, 0.05, 30.0)
     assert _chord_deviation(centres, a, b) > 0.05
 
 
 def test_pbvs_cto_object_origin_straight_in_image():
-    pb = Pbvs(X_CdO_VISP, "cto", gain=0.5)
+    pb = Pbvs(X_CdO_VISP, "cto", law=law(0.5))
     _, poses = _rk4_camera(lambda X: pb.compute(X_CO=X).twist, X_CO_VISP, 0.05, 30.0)
     img = np.array([X.translation()[:2] / X.translation()[2] for X in poses])
     a, b = img[0], np.zeros(2)                       # the goal: the origin on the optical axis
     assert np.linalg.norm(img[-1] - b) < 1e-6
     n = np.array([-(b - a)[1], (b - a)[0]]) / np.linalg.norm(b - a)
     assert np.abs((img - a) @ n).max() / np.linalg.norm(b - a) < 1e-6
-    pb_cdtc = Pbvs(X_CdO_VISP, "cdtc", gain=0.5)
+    pb_cdtc = Pbvs(X_CdO_VISP, "cdtc", law=law(0.5))
     _, poses = _rk4_camera(lambda X: pb_cdtc.compute(X_CO=X).twist, X_CO_VISP, 0.05, 30.0)
     img = np.array([X.translation()[:2] / X.translation()[2] for X in poses])
     assert np.abs((img - a) @ n).max() / np.linalg.norm(b - a) > 0.05
@@ -320,7 +328,7 @@ def test_hybrid25d_rotation_decays_geometrically(source):
     cdRc(k+1) = exp((1 - lambda T)[theta u]x) exactly.  (With OpenCV 5's float32
     findHomography alone the floor would be ~1e-7: the float64 refinement is needed.)"""
     lam, T = 0.5, 0.04
-    h = Hybrid25D(gain=lam, depth_ratio_source=source, desired_pose=X_CdO_VISP, object_points=SQUARE_O)
+    h = Hybrid25D(law=law(lam), depth_ratio_source=source, desired_pose=X_CdO_VISP, object_points=SQUARE_O)
     rec = []
     _run_25d(h, X_CO_VISP, T, 150, rec)
     theta0 = rec[0][1].details["theta"]
@@ -337,7 +345,7 @@ def test_hybrid25d_translation_error_is_geometric_only_to_first_order():
     together over T (Lv, Lvw vary within the step), 0.19% off at T = 0.04, O(T)."""
     dev = {}
     for T in (0.04, 0.01):
-        h = Hybrid25D(gain=0.5, depth_ratio_source="pose", desired_pose=X_CdO_VISP,
+        h = Hybrid25D(law=law(0.5), depth_ratio_source="pose", desired_pose=X_CdO_VISP,
                       object_points=SQUARE_O)
         rec = []
         _run_25d(h, X_CO_VISP, T, int(round(6.0 / T)), rec)
@@ -353,7 +361,7 @@ def test_hybrid25d_translation_error_is_geometric_only_to_first_order():
 def test_hybrid25d_converges_with_wrong_Zstar(source, factor):
     """ViSP's start cMo = (0.15, -0.1, 1; theta u = (10, -10, 50) deg), goal 0.75 m ahead;
     Z*^ = factor Z* only scales the translational gain: converges for 0.5x .. 10x."""
-    h = Hybrid25D(gain=0.5, depth_ratio_source=source, Zstar_estimate=factor * 0.75,
+    h = Hybrid25D(law=law(0.5), depth_ratio_source=source, Zstar_estimate=factor * 0.75,
                   desired_pose=X_CdO_VISP, object_points=SQUARE_O)
     rec = []
     X_end = _run_25d(h, X_CO_VISP, 0.04, 1000, rec)
@@ -368,9 +376,9 @@ def test_hybrid25d_converges_with_wrong_Zstar(source, factor):
 def test_hybrid25d_homography_and_pose_sources_agree():
     rng = np.random.default_rng(30)
     for ref in (0, 2, "centroid"):
-        hh = Hybrid25D(gain=0.5, depth_ratio_source="homography", desired_pose=X_CdO_VISP,
+        hh = Hybrid25D(law=law(0.5), depth_ratio_source="homography", desired_pose=X_CdO_VISP,
                        object_points=SQUARE_O, reference=ref)
-        hp = Hybrid25D(gain=0.5, depth_ratio_source="pose", desired_pose=X_CdO_VISP,
+        hp = Hybrid25D(law=law(0.5), depth_ratio_source="pose", desired_pose=X_CdO_VISP,
                        object_points=SQUARE_O, reference=ref)
         for _ in range(20):
             X_CO = _looking_pose(rng, 60, 0.4, 1.5)
@@ -384,7 +392,7 @@ def test_hybrid25d_homography_and_pose_sources_agree():
 def test_hybrid25d_reference_point_moves_straight_in_image():
     """With Z*^ = Z*, e_v = (x - x*, y - y*, log rho) decays as exp(-lambda t) in continuous
     time: the reference point's image goes straight to its goal (RK4 check)."""
-    h = Hybrid25D(gain=0.5, depth_ratio_source="pose", desired_pose=X_CdO_VISP,
+    h = Hybrid25D(law=law(0.5), depth_ratio_source="pose", desired_pose=X_CdO_VISP,
                   object_points=SQUARE_O, reference=1)
     _, poses = _rk4_camera(lambda X: h.compute(X_CO=X).twist, X_CO_VISP, 0.05, 30.0)
     img = np.array([_in_camera(X, SQUARE_O)[1, :2] / _in_camera(X, SQUARE_O)[1, 2] for X in poses])
@@ -453,7 +461,7 @@ def test_partitioned_pure_rotation_about_optical_axis(deg, depth, interaction):
     < 0.03%), which equal depths or the desired L_xy do not excite."""
     Zs = 0.75
     xd = _project(X_CdO_VISP).xy
-    part = PartitionedIbvs(xd, gain_xy=0.5, gain_z=0.5, gain_wz=0.5, interaction=interaction,
+    part = PartitionedIbvs(xd, law=law(0.5, interaction=interaction), gain_z=0.5, gain_wz=0.5,
                            desired_depth=Zs)
     assert part.segment == (0, 2)                     # the longest: a diagonal
 
@@ -482,7 +490,7 @@ def test_classical_ibvs_retreats_on_the_same_task(deg):
 
 def test_partitioned_converges_from_visp_start():
     xd = _project(X_CdO_VISP).xy
-    part = PartitionedIbvs(xd, gain_xy=0.5, gain_z=0.5, gain_wz=0.5)
+    part = PartitionedIbvs(xd, law=law(0.5), gain_z=0.5, gain_wz=0.5)
     X_end, retreat, _, visible = _run_points(lambda pr: part.compute(xy=pr.xy, Z=pr.depth).twist,
                                              X_CO_VISP, 0.04, 1500)
     dt, dr = se3.pose_error(X_end, X_CdO_VISP)
@@ -492,7 +500,7 @@ def test_partitioned_converges_from_visp_start():
 def test_partitioned_z_laws_signs():
     """Closer than desired -> vz < 0 (back off); image turned by +phi -> wz turns it back."""
     xd = _project(X_CdO_VISP).xy
-    part = PartitionedIbvs(xd, gain_xy=0.5, gain_z=0.5, gain_wz=0.5)
+    part = PartitionedIbvs(xd, law=law(0.5), gain_z=0.5, gain_wz=0.5)
     near = se3.pose([0, 0, -0.2]) @ X_CdO_VISP
     out = part.compute(xy=_project(near).xy, Z=0.55)
     assert out.twist[2] < 0 and abs(out.twist[5]) < 1e-12
@@ -519,9 +527,9 @@ def test_partitioned_validation():
     with pytest.raises(ValueError, match="area"):
         PartitionedIbvs(np.array([[0.0, 0.0], [0.1, 0.0], [0.2, 0.0]]))
     with pytest.raises(ValueError, match="desired_depth"):
-        PartitionedIbvs(xd, interaction="desired")
-    with pytest.raises(ValueError, match="interaction"):
-        PartitionedIbvs(xd, interaction="mean")
+        PartitionedIbvs(xd, law=law(interaction="desired"))
+    with pytest.raises(ValueError, match="desired_depth"):
+        PartitionedIbvs(xd, law=law(interaction="mean"))
     part = PartitionedIbvs(xd)
     assert part.inputs == ("xy", "Z")
     with pytest.raises(ValueError, match="Z"):
@@ -562,9 +570,49 @@ def test_pbvs_from_theta_pi(axis):
     """At theta = pi the axis sign of theta u is arbitrary; either one decreases theta."""
     u = np.asarray(axis) / np.linalg.norm(axis)
     X_CO = se3.pose([0.05, 0.02, 0.1], math.pi * u) @ X_CdO_VISP
-    pb = Pbvs(X_CdO_VISP, "cdtc", gain=0.5)
+    pb = Pbvs(X_CdO_VISP, "cdtc", law=law(0.5))
     assert pb.compute(X_CO=X_CO).details["theta"] == pytest.approx(math.pi, abs=1e-9)
     for _ in range(700):
         X_CO = _step(X_CO, pb.compute(X_CO=X_CO).twist, 0.04)
     dt, dr = se3.pose_error(X_CO, X_CdO_VISP)
     assert dt < 1e-5 and dr < 1e-5
+
+
+def test_partitioned_with_the_one_law_matches_the_papers_formula():
+    """The partitioned task through ServoLaw equals the paper's law computed by hand:
+    wz = gain_wz wrap(theta - theta*), vz = gain_z ln(sigma*/sigma),
+    (vx, vy, wx, wy) = -L_xy_hat^+ (lambda e + L_z (vz, wz)), for current, desired and mean L_xy."""
+    xd = _project(X_CdO_VISP).xy
+    X = se3.pose([0.03, -0.02, 0.9], np.radians([5.0, -4.0, 60.0]))
+    pr = _project(X)
+    Z, Zs = pr.depth, _project(X_CdO_VISP).depth
+    for interaction in ("current", "desired", "mean"):
+        part = PartitionedIbvs(xd, law=law(0.4, interaction=interaction), gain_z=0.7, gain_wz=0.9,
+                               desired_depth=Zs)
+        out = part.compute(xy=pr.xy, Z=Z)
+        i, j = part.segment
+        e_theta = moments.wrap_angle(moments.segment_angle(pr.xy, i, j) - moments.segment_angle(xd, i, j))
+        vz = 0.7 * math.log(moments.sqrt_area(xd) / moments.sqrt_area(pr.xy))
+        wz = 0.9 * e_theta
+        L = point_interaction_matrix(pr.xy, Z)
+        Ls = point_interaction_matrix(xd, Zs)
+        L_hat = {"current": L, "desired": Ls, "mean": 0.5 * (L + Ls)}[interaction]
+        xy_cols = [0, 1, 3, 4]
+        rhs = 0.4 * (pr.xy - xd).reshape(-1) + L[:, [2, 5]] @ [vz, wz]
+        v_xy = -np.linalg.pinv(L_hat[:, xy_cols]) @ rhs
+        np.testing.assert_allclose(out.twist[[2, 5]], [vz, wz], atol=1e-12)
+        np.testing.assert_allclose(out.twist[xy_cols], v_xy, atol=1e-10)
+        assert out.condition_number == pytest.approx(np.linalg.cond(L_hat[:, xy_cols]), rel=1e-9)
+
+
+def test_partitioned_adaptive_gain_scales_every_axis():
+    """An adaptive law gain lambda(||e1||) scales the decoupled axes too (ratios to lambda(0))."""
+    from drake_vs.core.gain import AdaptiveGain
+    xd = _project(X_CdO_VISP).xy
+    g = AdaptiveGain(gain_at_zero=2.0, gain_at_infinity=0.2, slope_at_zero=20.0)
+    part = PartitionedIbvs(xd, law=ServoLaw(gain=g))
+    near = _project(se3.pose([0.0, 0.0, 0.01]) @ X_CdO_VISP)
+    far = _project(se3.pose([0.05, 0.0, 0.3], np.radians([0, 0, 40.0])) @ X_CdO_VISP)
+    a, b = part.compute(xy=near.xy, Z=near.depth), part.compute(xy=far.xy, Z=far.depth)
+    assert a.gain > b.gain and a.gain == pytest.approx(g(float(np.abs(a.e1).max())))
+    assert b.gain == pytest.approx(g(float(np.abs(b.e1).max())))
