@@ -36,6 +36,7 @@ from pydrake.multibody.tree import ModelInstanceIndex
 
 #: File names inside :func:`models_dir`.
 ARM_URDF = "ur5e_class.urdf"
+PANDA_URDF = "panda_class.urdf"
 FLOOR_TABLE_SDF = "floor_table.sdf"
 
 #: Model instance names given by the files.
@@ -173,6 +174,67 @@ def add_arm(plant: MultibodyPlant, parser: Optional[Parser] = None,
     return arm
 
 
+def resolve_model_path(model: str) -> Path:
+    """The model file ``model`` names: an absolute path, or one relative to
+    :func:`models_dir`.  Raises ``ValueError`` if there is no such file or it is
+    neither URDF nor SDFormat."""
+    path = Path(model)
+    if not path.is_absolute():
+        path = models_dir() / path
+    if path.suffix.lower() not in (".urdf", ".sdf"):
+        raise ValueError(f"robot model '{model}': need a .urdf or .sdf file")
+    if not path.is_file():
+        raise ValueError(f"robot model '{model}': no such file ({path})")
+    return path
+
+
+_CONTROLLER_GAINS = re.compile(r"<drake:controller_gains\b[^>]*/>")
+
+
+def model_has_controller_gains(path: Path) -> bool:
+    """Whether the model file declares ``drake:controller_gains`` (built-in PD gains)."""
+    return _CONTROLLER_GAINS.search(Path(path).read_text()) is not None
+
+
+def add_model(plant: MultibodyPlant, path: Path, parser: Optional[Parser] = None,
+              X_WB: Optional[RigidTransform] = None, pd_gains: bool = False) -> ModelInstanceIndex:
+    """Add one arm model (URDF or SDFormat file ``path``) to an un-finalised ``plant``
+    and weld its root body (the one body of the model that no joint has as child) to
+    the world at ``X_WB`` (default identity).
+
+    ``pd_gains``: keep the file's ``drake:controller_gains``.  Without them (the
+    default) the gains are stripped from the text before parsing -- the Drake 1.51
+    workaround described in :func:`add_arm`; the model is then parsed from a string,
+    so it must not refer to files by relative paths (``package://`` URIs and
+    absolute paths work).  Raises ``ValueError`` if the file holds other than one
+    model, or has no single root body (e.g. it welds itself to the world: then
+    ``X_WB`` must be None).
+    """
+    path = Path(path)
+    if parser is None:
+        parser = Parser(plant)
+    text = path.read_text()
+    kind = path.suffix.lower().lstrip(".")
+    if pd_gains or not _CONTROLLER_GAINS.search(text):
+        instances = parser.AddModels(str(path))
+    else:
+        instances = parser.AddModelsFromString(_CONTROLLER_GAINS.sub("", text), kind)
+    if len(instances) != 1:
+        raise ValueError(f"robot model {path.name} should hold one model, got {len(instances)}")
+    arm = instances[0]
+    children = {plant.get_joint(j).child_body().index() for j in plant.GetJointIndices(arm)}
+    roots = [b for b in plant.GetBodyIndices(arm) if b not in children]
+    if len(roots) == 1:
+        plant.WeldFrames(plant.world_frame(), plant.get_body(roots[0]).body_frame(),
+                         X_WB if X_WB is not None else RigidTransform())
+    elif not roots and X_WB is None:
+        pass                                     # the model attaches itself to the world
+    else:
+        raise ValueError(f"robot model {path.name}: need exactly one root body to weld to the "
+                         f"world, found {[plant.get_body(b).name() for b in roots]}")
+    return arm
+
+
 def add_floor_table(plant: MultibodyPlant, parser: Optional[Parser] = None) -> ModelInstanceIndex:
     """Add the static floor (top at z = 0) and table (top at :data:`TABLE_TOP_Z`).
 
@@ -197,6 +259,48 @@ def make_arm_control_plant(time_step: float = 0.0,
     add_arm(plant, X_WB=X_WB, pd_gains=False)
     plant.Finalize()
     return plant
+
+
+#: Panda-class arm (models/panda_class.urdf): Franka Emika Panda's published modified-DH
+#: table (Craig: T_i = Rx(alpha_i) Tx(a_i) Rz(theta_i) Tz(d_i), theta_i = q_i), m / rad.
+PANDA_DH_A = (0.0, 0.0, 0.0, 0.0825, -0.0825, 0.0, 0.088)
+PANDA_DH_D = (0.333, 0.0, 0.316, 0.0, 0.384, 0.0, 0.0)
+PANDA_DH_ALPHA = (0.0, -math.pi / 2, math.pi / 2, math.pi / 2, -math.pi / 2, math.pi / 2, math.pi / 2)
+PANDA_FLANGE_D = 0.107
+PANDA_MODEL_NAME = "panda_class"
+PANDA_BASE_FRAME = "panda_link0"
+PANDA_JOINT_NAMES = tuple(f"panda_joint{i}" for i in range(1, 8))
+PANDA_POSITION_LOWER = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
+PANDA_POSITION_UPPER = np.array([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
+PANDA_VELOCITY_LIMIT = np.array([2.175] * 4 + [2.61] * 3)
+PANDA_EFFORT_LIMIT = np.array([87.0] * 4 + [12.0] * 3)
+PANDA_PD_KP = np.array([2000.0, 2000.0, 1500.0, 1500.0, 200.0, 200.0, 100.0])
+PANDA_PD_KD = np.array([100.0, 100.0, 60.0, 60.0, 5.0, 5.0, 2.0])
+for _a in (PANDA_POSITION_LOWER, PANDA_POSITION_UPPER, PANDA_VELOCITY_LIMIT, PANDA_EFFORT_LIMIT,
+           PANDA_PD_KP, PANDA_PD_KD):
+    _a.setflags(write=False)
+del _a
+
+
+def panda_dh_forward_kinematics(q: Sequence[float]) -> np.ndarray:
+    """X_{link0, flange}(q), 4x4: the product of modified-DH transforms
+    T_i = Rx(alpha_i) Tx(a_i) Rz(q_i) Tz(d_i) (:data:`PANDA_DH_A`, ...) and the
+    flange's Tz(:data:`PANDA_FLANGE_D`).  Plain numpy (the Panda URDF's test truth)."""
+    q = np.asarray(q, dtype=float).reshape(7)
+    T = np.eye(4)
+    for theta, d, a, alpha in zip(q, PANDA_DH_D, PANDA_DH_A, PANDA_DH_ALPHA):
+        ct, st = math.cos(theta), math.sin(theta)
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        A = np.array([
+            [ct, -st, 0.0, a],
+            [st * ca, ct * ca, -sa, -d * sa],
+            [st * sa, ct * sa, ca, d * ca],
+            [0.0, 0.0, 0.0, 1.0],
+        ])
+        T = T @ A
+    F = np.eye(4)
+    F[2, 3] = PANDA_FLANGE_D
+    return T @ F
 
 
 def ur5e_dh_forward_kinematics(q: Sequence[float]) -> np.ndarray:

@@ -98,20 +98,36 @@ class JointVelocityResolver(LeafSystem):
     Inputs ``flange_twist`` (6: (v, w) of the flange frame E, expressed in E) and
     ``state`` (q, v of the arm).  Output ``qdot`` (nq, rad/s).
 
-    ``method="dls"``: qdot = J^T (J J^T + mu^2 I)^-1 V_WE with J = Drake's
-    ``CalcJacobianSpatialVelocity`` of E in the world (rows (w, v)).
+    ``method="dls"``: qdot = J^+_dls V_E + N k_c (q_nominal - q), with
+    J^+_dls = J^T (J J^T + mu^2 I)^-1 (``damping`` mu) and J = Drake's
+    ``CalcJacobianSpatialVelocity`` of E (rows (w, v), expressed in E).  The second
+    term is a joint-centering task in the null space of J: N = I - J^+ J, with J^+
+    the exact pseudo-inverse, is the projector onto the joint motions that leave
+    the flange still, computed from the SVD of J as V_0 V_0^T over the right
+    singular vectors V_0 of singular values <= ``rcond`` sigma_max (and the
+    nv - 6 beyond the rows).  ``centering_gain`` k_c (1/s, default 1; 0: off)
+    pulls q towards ``nominal_q`` (default: mid-range of the plant's position
+    limits, 0 where a limit is infinite) at that rate along the null space,
+    without changing the flange twist J qdot.  For a 6-joint arm with full-rank J
+    the null space is empty and the term is exactly zero, so it is only evaluated
+    for a redundant arm (nv > 6; e.g. 7 joints, where it keeps the joints away from
+    their limits); a 6-joint arm resolves by plain DLS, as before.  With a zero
+    twist command the output is zero: no self-motion while the servo is idle.
     ``method="diffik"``: Drake's ``DoDifferentialInverseKinematics`` with joint
-    position, velocity and acceleration limits over ``time_step``.
+    position, velocity and acceleration limits over ``time_step`` (no centering).
     """
 
     def __init__(self, plant: MultibodyPlant, frame_E_name: str, *, method: str = "dls",
                  damping: float = 0.01, time_step: float = 0.001,
-                 acceleration_limit: float | None = None):
+                 acceleration_limit: float | None = None, centering_gain: float = 1.0,
+                 nominal_q=None, rcond: float = 1e-9):
         super().__init__()
         if method not in ("dls", "diffik"):
             raise ValueError(f"joint resolution method must be 'dls' or 'diffik', got '{method}'")
         if not damping >= 0:
             raise ValueError(f"damping must be >= 0, got {damping}")
+        if not centering_gain >= 0:
+            raise ValueError(f"centering_gain must be >= 0, got {centering_gain}")
         self._plant = plant
         self._plant_context = plant.CreateDefaultContext()
         self._E = plant.GetFrameByName(frame_E_name)
@@ -121,6 +137,14 @@ class JointVelocityResolver(LeafSystem):
         self._n = n
         self._zero3 = np.zeros(3)
         self._zero_n = np.zeros(n)
+        self._k_c, self._rcond = float(centering_gain), float(rcond)
+        if nominal_q is None:
+            lo, hi = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+            ok = np.isfinite(lo) & np.isfinite(hi)
+            nominal_q = np.where(ok, 0.5 * (np.where(ok, lo, 0.0) + np.where(ok, hi, 0.0)), 0.0)
+        self._q_nominal = np.asarray(nominal_q, dtype=float).reshape(n)
+        # with nv <= 6 and full-rank J the term is exactly zero: skip its SVD (12 us a step)
+        self._redundant = self._k_c > 0 and plant.num_velocities() > 6
         self._twist = self.DeclareVectorInputPort("flange_twist", 6)
         self._state = self.DeclareVectorInputPort("state", plant.num_positions() + plant.num_velocities())
         self.DeclareVectorOutputPort("qdot", n, self._Calc)
@@ -142,6 +166,18 @@ class JointVelocityResolver(LeafSystem):
             self._plant_context, JacobianWrtVariable.kV, self._E, self._zero3,
             self._plant.world_frame(), expressed_in or self._plant.world_frame())
 
+    @property
+    def nominal_q(self) -> np.ndarray:
+        return self._q_nominal.copy()
+
+    def null_space_projector(self, J) -> np.ndarray:
+        """N = I - J^+ J (nv x nv) from the SVD of J: zero for a full-rank square J."""
+        nv = J.shape[1]
+        _, sigma, Vt = np.linalg.svd(J)
+        rank = int(np.sum(sigma > self._rcond * sigma[0])) if sigma.size and sigma[0] > 0 else 0
+        V0 = Vt[rank:]
+        return V0.T @ V0 if V0.shape[0] else np.zeros((nv, nv))
+
     def _Calc(self, context, output):
         twist_E = self._twist.Eval(context)
         if not twist_E.any():
@@ -154,6 +190,8 @@ class JointVelocityResolver(LeafSystem):
             J = self.jacobian(q, self._E)                     # expressed in E as well
             _, y = cv2.solve(J @ J.T + self._damping_I, V_E.reshape(6, 1), flags=cv2.DECOMP_CHOLESKY)
             qdot = J.T @ y.ravel()
+            if self._redundant:
+                qdot = qdot + self.null_space_projector(J) @ (self._k_c * (self._q_nominal - q))
         else:
             self._plant.SetPositionsAndVelocities(self._plant_context, x)
             R_WE = self._E.CalcPoseInWorld(self._plant_context).rotation().matrix()

@@ -28,7 +28,11 @@ class FramePose(LeafSystem):
                                        {self._state.ticket()})
         self.DeclareVectorOutputPort("pose", 7, self._CalcPose, {self._state.ticket()})
 
+    def num_positions(self) -> int:
+        return self._nq
+
     def pose_at(self, q) -> RigidTransform:
+        """X_WF at joint positions ``q`` (forward kinematics of the plant)."""
         self._plant.SetPositions(self._ctx, np.asarray(q, dtype=float))
         return self._frame.CalcPoseInWorld(self._ctx)
 

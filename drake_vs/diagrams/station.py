@@ -1,0 +1,381 @@
+"""The robot station: arm, workcell, tag, joint controller and flange camera -- like
+Drake's ``MakeHardwareStation``, for any arm model file.
+
+    builder = DiagramBuilder()
+    station = MakeStation(builder, RobotConfig(), q0, camera, SensorConfig(),
+                          tag=TagConfig(id=0, size=0.1), X_WO=X_WO)
+    builder.Connect(my_joint_command, station.GetInputPort("desired_state"))
+
+:func:`MakeStation` adds its systems to the caller's ``builder`` (names as in the
+eye-in-hand diagram: ``plant``, ``scene_graph``, ``frame_capture``,
+``joint_controller`` or ``gravity_compensation``, ``camera_pose``) and returns a
+:class:`Station` whose ``ports`` name the ports to use:
+
+===================  ======  =================================================
+``arm_state``        output  the arm's (q, v) (the plant's state port of the arm)
+``desired_state``    input   (q_d, v_d) for the joint controller
+``color_image``      output  FrameCapture's ImageRgba8U
+``depth_image``      output  FrameCapture's ImageDepth32F
+``image_time``       output  capture time of the frame on the image outputs (s)
+``roi_hint``         input   corners (px) around which the next capture renders
+``X_WC``             output  true camera pose (RigidTransform) from the arm state
+``camera_pose``      output  the same as (qw, qx, qy, qz, x, y, z)
+``query``            output  SceneGraph's QueryObject
+===================  ======  =================================================
+
+Without a camera (``camera=None``) the image ports and ``roi_hint`` are absent.
+
+Config dataclasses (plain data, loadable with ``pydrake.common.yaml.yaml_load_typed``):
+:class:`RobotConfig` (model file, flange frame, camera mount, base pose, controller
+:class:`InverseDynamicsGains` or :class:`PdGains`, plant period, nominal q),
+:class:`SensorConfig`, :class:`TagConfig`.  :func:`camera_pose_at` is the one
+camera forward-kinematics function of the package.
+"""
+import dataclasses
+import typing
+from typing import Optional, Union
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.multibody.tree import FixedOffsetFrame, PdControllerGains
+from pydrake.systems.controllers import InverseDynamicsController
+
+from drake_vs.core.camera import CameraIntrinsics
+from drake_vs.core.se3 import Pose
+from drake_vs.diagrams import robot_model
+from drake_vs.systems.robot_state import FramePose, GravityCompensation
+
+#: Name of the render engine the station registers with its SceneGraph.
+RENDERER = "vtk"
+#: Name of the camera frame the station adds (a FixedOffsetFrame on the flange frame).
+CAMERA_FRAME = "camera"
+
+
+# --- config ------------------------------------------------------------------------------------
+
+@dataclasses.dataclass
+class InverseDynamicsGains:
+    """Drake's ``InverseDynamicsController`` on the control plant: gains are
+    accelerations (1/s^2, 1/s, 1/s^3), the same on every joint.  The defaults give
+    wn = sqrt(kp) = 316 rad/s, zeta = 1."""
+    kp: float = 1e5
+    kd: float = 632.0
+    ki: float = 0.0
+
+
+@dataclasses.dataclass
+class PdGains:
+    """The discrete plant's built-in PD (N m/rad, N m s/rad) plus gravity compensation
+    from the control plant.  None: the model file's per-joint ``drake:controller_gains``."""
+    kp: Optional[float] = None
+    kd: Optional[float] = None
+
+
+def _default_camera_mount() -> Pose:
+    return Pose(translation=list(robot_model.CAMERA_MOUNT_XYZ),
+                theta_u_deg=[float(np.degrees(robot_model.CAMERA_MOUNT_RPY[0])), 0.0, 0.0])
+
+
+@dataclasses.dataclass
+class RobotConfig:
+    """The arm of a station.
+
+    ``model``: URDF or SDFormat file, absolute or relative to
+    :func:`robot_model.models_dir`; its joints, position / velocity / effort limits
+    and actuators are read from it.  ``flange_frame``: the frame the camera is
+    mounted on; ``camera_mount``: X_EC, the camera optical frame C (X right, Y down,
+    Z forward) in that frame (default: the UR5e-class bracket,
+    :data:`robot_model.X_FLANGE_CAMERA`).  ``base_pose``: X_WB of the model's root
+    body.  ``controller``: the joint controller.  ``plant_period``: the discrete
+    plant's time step (s).  ``nominal_q``: the joint configuration the redundancy
+    resolution centres on (None: mid-range of the joint limits).
+    """
+    model: str = robot_model.ARM_URDF
+    flange_frame: str = robot_model.FLANGE_FRAME
+    camera_mount: Pose = dataclasses.field(default_factory=_default_camera_mount)
+    base_pose: Pose = dataclasses.field(default_factory=Pose)
+    controller: Union[InverseDynamicsGains, PdGains] = dataclasses.field(
+        default_factory=InverseDynamicsGains)
+    plant_period: float = 0.001
+    nominal_q: Optional[typing.List[float]] = None
+
+
+@dataclasses.dataclass
+class SensorConfig:
+    """The flange camera (a :class:`~drake_vs.systems.frame_capture.FrameCapture`):
+    capture at capture_offset + k / fps, frames appear output_delay later;
+    ``processing_delay`` is not used by the station (the servo's), kept so that one
+    object describes the sensor.  Noise std in grey levels / m, seeded;
+    ``dropouts``: capture-time windows [start, end] (s) that see nothing;
+    ``roi_margin``: render only a window around the last detection (px), None: full frames."""
+    fps: float = 30.0
+    capture_offset: float = 0.0
+    output_delay: float = 0.01
+    processing_delay: float = 0.005
+    image_noise: float = 0.0
+    depth_noise: float = 0.0
+    noise_seed: int = 0
+    dropouts: typing.List[typing.List[float]] = dataclasses.field(default_factory=list)
+    roi_margin: Optional[float] = 60.0
+
+
+@dataclasses.dataclass
+class TagConfig:
+    """A tag36h11 marker: id and side of the black square (m)."""
+    id: int = 0
+    size: float = 0.1
+
+
+@dataclasses.dataclass
+class JointLimits:
+    """The arm's joint limits as the model declares them (rad, rad/s, N m)."""
+    position_lower: np.ndarray
+    position_upper: np.ndarray
+    velocity_lower: np.ndarray
+    velocity_upper: np.ndarray
+    effort_upper: np.ndarray
+
+    def mid_range(self) -> np.ndarray:
+        """(lower + upper) / 2 where both are finite, else 0."""
+        lo, hi = self.position_lower, self.position_upper
+        ok = np.isfinite(lo) & np.isfinite(hi)
+        return np.where(ok, 0.5 * (np.where(ok, lo, 0) + np.where(ok, hi, 0)), 0.0)
+
+
+@dataclasses.dataclass
+class Station:
+    """What :func:`MakeStation` added to the builder (see the module docstring for ``ports``)."""
+    plant: MultibodyPlant
+    scene_graph: object
+    control_plant: MultibodyPlant     # the arm alone, continuous: Jacobians, kinematics, gravity
+    arm: object                       # ModelInstanceIndex of the arm in ``plant``
+    camera_frame: str                 # in ``plant`` (model instance ``arm``) and ``control_plant``
+    flange_frame: str
+    q0: np.ndarray
+    nominal_q: np.ndarray             # RobotConfig.nominal_q or mid-range of the limits
+    limits: JointLimits
+    capture: object                   # FrameCapture, or None without a camera
+    camera_pose: FramePose            # X_WC from the arm state
+    controller: object                # InverseDynamicsController or GravityCompensation
+    robot: RobotConfig
+    X_WO: RigidTransform
+    tag: object = None                # perception.tag.AddedTag, TargetMotion, or None
+    ports: dict = dataclasses.field(default_factory=dict)
+
+    def GetInputPort(self, name: str):
+        return self._port(name, input=True)
+
+    def GetOutputPort(self, name: str):
+        return self._port(name, input=False)
+
+    def _port(self, name, input):
+        from pydrake.systems.framework import InputPort
+        port = self.ports.get(name)
+        if port is None or isinstance(port, InputPort) != input:
+            kind = "input" if input else "output"
+            names = sorted(k for k, p in self.ports.items() if isinstance(p, InputPort) == input)
+            raise ValueError(f"station has no {kind} port '{name}'; {kind} ports: {names}")
+        return port
+
+
+# --- the arm -----------------------------------------------------------------------------------
+
+def _add_robot(plant: MultibodyPlant, robot: RobotConfig, *, visual: bool):
+    """Load the model, weld its base, add the camera frame; returns the model instance."""
+    path = robot_model.resolve_model_path(robot.model)
+    arm = robot_model.add_model(plant, path, X_WB=robot.base_pose.transform(), pd_gains=False)
+    if not plant.HasFrameNamed(robot.flange_frame, arm):
+        frames = sorted({plant.get_frame(i).name() for i in plant.GetFrameIndices(arm)})
+        raise ValueError(f"robot model {path.name}: no frame named '{robot.flange_frame}' "
+                         f"(flange_frame); its frames: {frames}")
+    if plant.HasFrameNamed(CAMERA_FRAME, arm):
+        raise ValueError(f"robot model {path.name} already has a frame named '{CAMERA_FRAME}'")
+    flange = plant.GetFrameByName(robot.flange_frame, arm)
+    X_EC = robot.camera_mount.transform()
+    plant.AddFrame(FixedOffsetFrame(CAMERA_FRAME, flange, X_EC))
+    # a small camera body behind the optical centre, unless the model brings its own camera
+    if visual and plant.geometry_source_is_registered() \
+            and not plant.HasFrameNamed(robot_model.CAMERA_FRAME, arm):
+        from pydrake.geometry import Box
+        X_FG = flange.GetFixedPoseInBodyFrame() @ X_EC @ RigidTransform([0.0, 0.0, -0.02])
+        plant.RegisterVisualGeometry(flange.body(), X_FG, Box(0.09, 0.025, 0.025), "camera_body",
+                                     np.array([0.1, 0.1, 0.12, 1.0]))
+    return arm
+
+
+def make_control_plant(robot: RobotConfig) -> MultibodyPlant:
+    """A finalised continuous plant holding only the arm of ``robot`` (base at
+    ``base_pose``, camera frame :data:`CAMERA_FRAME` added; no PD gains, no SceneGraph)."""
+    plant = MultibodyPlant(time_step=0.0)
+    _add_robot(plant, robot, visual=False)
+    plant.Finalize()
+    return plant
+
+
+_FK_CACHE: dict = {}
+
+
+def _camera_fk(robot: RobotConfig) -> FramePose:
+    key = repr(robot)
+    fk = _FK_CACHE.get(key)
+    if fk is None:
+        if len(_FK_CACHE) >= 16:
+            _FK_CACHE.clear()
+        fk = _FK_CACHE[key] = FramePose(make_control_plant(robot), CAMERA_FRAME)
+    return fk
+
+
+def camera_pose_at(robot: RobotConfig, q) -> RigidTransform:
+    """True X_WC of ``robot``'s camera at joint positions ``q`` (forward kinematics of
+    the control plant; cached per config, so repeated calls are cheap)."""
+    q = np.asarray(q, dtype=float)
+    fk = _camera_fk(robot)
+    n = fk.num_positions()
+    if q.shape != (n,):
+        raise ValueError(f"q must have {n} entries for {robot.model}, got shape {q.shape}")
+    return fk.pose_at(q)
+
+
+def joint_limits(plant: MultibodyPlant) -> JointLimits:
+    return JointLimits(plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits(),
+                       plant.GetVelocityLowerLimits(), plant.GetVelocityUpperLimits(),
+                       plant.GetEffortUpperLimits())
+
+
+def _file_pd_gains(robot: RobotConfig) -> dict:
+    """{actuator name: (p, d)} from the model file's drake:controller_gains."""
+    plant = MultibodyPlant(time_step=robot.plant_period)
+    arm = robot_model.add_model(plant, robot_model.resolve_model_path(robot.model), pd_gains=True)
+    plant.Finalize()
+    out = {}
+    for index in plant.GetJointActuatorIndices(arm):
+        actuator = plant.get_joint_actuator(index)
+        if actuator.has_controller():
+            g = actuator.get_controller_gains()
+            out[actuator.name()] = (g.p, g.d)
+    return out
+
+
+def _set_pd_gains(plant, arm, robot: RobotConfig) -> None:
+    """Built-in PD gains on every actuator of ``arm`` (after Finalize)."""
+    gains = robot.controller
+    from_file = _file_pd_gains(robot) if gains.kp is None or gains.kd is None else {}
+    for index in plant.GetJointActuatorIndices(arm):
+        actuator = plant.get_joint_actuator(index)
+        if (gains.kp is None or gains.kd is None) and actuator.name() not in from_file:
+            raise ValueError(f"robot model {robot.model}: actuator '{actuator.name()}' has no "
+                             "drake:controller_gains; give PdGains kp and kd")
+        p = gains.kp if gains.kp is not None else from_file[actuator.name()][0]
+        d = gains.kd if gains.kd is not None else from_file[actuator.name()][1]
+        actuator.set_controller_gains(PdControllerGains(p=p, d=d))
+
+
+def _add_joint_controller(builder, robot: RobotConfig, plant, control_plant, arm):
+    """The joint controller; returns (system, its desired-state input port)."""
+    c = robot.controller
+    n = control_plant.num_positions()
+    state = plant.get_state_output_port(arm)
+    if isinstance(c, InverseDynamicsGains):
+        ctrl = builder.AddNamedSystem("joint_controller", InverseDynamicsController(
+            control_plant, np.full(n, c.kp), np.full(n, c.ki), np.full(n, c.kd), False))
+        builder.Connect(state, ctrl.get_input_port_estimated_state())
+        builder.Connect(ctrl.get_output_port_control(), plant.get_actuation_input_port(arm))
+        return ctrl, ctrl.get_input_port_desired_state()
+    if isinstance(c, PdGains):
+        gravity = builder.AddNamedSystem("gravity_compensation", GravityCompensation(control_plant))
+        builder.Connect(state, gravity.get_input_port())
+        builder.Connect(gravity.get_output_port(), plant.get_actuation_input_port(arm))
+        return gravity, plant.get_desired_state_input_port(arm)
+    raise ValueError(f"robot controller must be InverseDynamicsGains or PdGains, got {c!r}")
+
+
+# --- the station -------------------------------------------------------------------------------
+
+def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsics] = None,
+                sensor=None, *, tag=None, X_WO: Optional[RigidTransform] = None,
+                target_motion=None, floor_table: bool = True) -> Station:
+    """Add the station to ``builder``: a discrete MultibodyPlant (``robot.plant_period``)
+    and SceneGraph with the arm (default positions ``q0``), floor and table, the tag;
+    the joint controller; the flange camera; the true camera pose.
+
+    ``camera``: the camera's intrinsics (None: no renderer and no camera);
+    ``sensor``: a :class:`SensorConfig` or any object with its attributes (e.g. the
+    scenario's Sensor; default ``SensorConfig()``).  ``tag``: a :class:`TagConfig` (or
+    anything with ``id`` and ``size``), or None for no tag; at ``X_WO`` (default
+    identity), anchored to the world, or moving on its own SceneGraph frame when
+    ``target_motion`` (velocity, amplitude, frequency_hz) is given.  Raises
+    ``ValueError`` for a bad model path, a missing flange frame, or q0 of the wrong
+    size.  The UR5e-class default builds the same plant, controller and camera as
+    the eye-in-hand diagram did before the station existed.
+    """
+    from drake_vs.perception.tag import add_tag
+    from drake_vs.systems.target_motion import add_moving_tag
+    sensor = sensor if sensor is not None else SensorConfig()
+    X_WO = RigidTransform() if X_WO is None else RigidTransform(X_WO)
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=robot.plant_period)
+    arm = _add_robot(plant, robot, visual=camera is not None)
+    if floor_table:
+        robot_model.add_floor_table(plant)
+    added_tag = None
+    if tag is not None:
+        if target_motion is None:
+            added_tag = add_tag(plant, None, X_WO, tag.size, tag.id, name="tag")
+        else:                               # the tag moves on its own SceneGraph frame
+            added_tag = add_moving_tag(builder, scene_graph, X_WO, tag.size, tag.id, target_motion)
+    plant.Finalize()
+    if isinstance(robot.controller, PdGains):
+        _set_pd_gains(plant, arm, robot)
+    control_plant = make_control_plant(robot)
+    n = control_plant.num_positions()
+    q0 = np.asarray(q0, dtype=float)
+    if q0.shape != (n,):
+        raise ValueError(f"q0 must have {n} entries for {robot.model}, got shape {q0.shape}")
+    plant.SetDefaultPositions(arm, q0)
+    limits = joint_limits(control_plant)
+    nominal = (limits.mid_range() if robot.nominal_q is None
+               else np.asarray(robot.nominal_q, dtype=float))
+    if nominal.shape != (n,):
+        raise ValueError(f"nominal_q must have {n} entries, got {nominal.shape}")
+
+    ports = {"arm_state": plant.get_state_output_port(arm),
+             "query": scene_graph.get_query_output_port()}
+    capture = None
+    if camera is not None:
+        capture = _add_camera(builder, scene_graph, plant, arm, camera, sensor)
+        for name in ("color_image", "depth_image", "image_time"):
+            ports[name] = capture.GetOutputPort(name)
+        ports["roi_hint"] = capture.GetInputPort("roi_hint")
+    controller, desired = _add_joint_controller(builder, robot, plant, control_plant, arm)
+    ports["desired_state"] = desired
+    camera_pose = builder.AddNamedSystem("camera_pose", FramePose(control_plant, CAMERA_FRAME))
+    builder.Connect(plant.get_state_output_port(arm), camera_pose.get_input_port())
+    ports["X_WC"] = camera_pose.GetOutputPort("X_WF")
+    ports["camera_pose"] = camera_pose.GetOutputPort("pose")
+    return Station(plant=plant, scene_graph=scene_graph, control_plant=control_plant, arm=arm,
+                   camera_frame=CAMERA_FRAME, flange_frame=robot.flange_frame, q0=q0,
+                   nominal_q=nominal, limits=limits, capture=capture, camera_pose=camera_pose,
+                   controller=controller, robot=robot, X_WO=X_WO, tag=added_tag, ports=ports)
+
+
+def _add_camera(builder, scene_graph, plant, arm, camera: CameraIntrinsics, sensor):
+    """FrameCapture rendering through SceneGraph (with its region of interest)."""
+    from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams
+
+    from drake_vs.systems.frame_capture import FrameCapture, RoiRenderer
+    scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    frame = plant.GetFrameByName(CAMERA_FRAME, arm)
+    renderer = RoiRenderer(camera, plant.GetBodyFrameIdOrThrow(frame.body().index()),
+                           frame.GetFixedPoseInBodyFrame(), RENDERER, sensor.roi_margin)
+    capture = builder.AddNamedSystem("frame_capture", FrameCapture(
+        renderer=renderer, fps=sensor.fps,
+        capture_offset=sensor.capture_offset, output_delay=sensor.output_delay,
+        image_noise=sensor.image_noise, depth_noise=sensor.depth_noise, seed=sensor.noise_seed,
+        dropouts=sensor.dropouts))
+    builder.Connect(scene_graph.get_query_output_port(), capture.GetInputPort("query"))
+    return capture
+
+
+__all__ = ["InverseDynamicsGains", "PdGains", "RobotConfig", "SensorConfig", "TagConfig",
+           "JointLimits", "Station", "MakeStation", "make_control_plant", "camera_pose_at",
+           "joint_limits", "CAMERA_FRAME", "RENDERER"]
