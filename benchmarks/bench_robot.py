@@ -372,42 +372,30 @@ def bench_chain(run: dict, n: int = 3000) -> dict:
 def build_plant_only(sc, renderer: bool = False):
     """MultibodyPlant + SceneGraph (arm, table, tag) + InverseDynamicsController -> goal.q.
 
-    ``renderer``: also register a RenderEngineVtk with the SceneGraph, as the whole
-    diagram does for its camera (nothing renders, but every pose update -- the plant's
-    contact query at each step -- then moves the render engine's geometry too)."""
-    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-    from pydrake.systems.controllers import InverseDynamicsController
+    The station of the diagram (``MakeStation``) without its camera.  ``renderer``:
+    also register a RenderEngineVtk with the SceneGraph, as the whole diagram does
+    for its camera (nothing renders, but every pose update -- the plant's contact
+    query at each step -- then moves the render engine's geometry too)."""
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
-    from drake_vs.diagrams import robot_model
     from drake_vs.app import builders as setup
-    from drake_vs.diagrams.eye_in_hand import MakeControlPlant
-    from drake_vs.perception.tag import add_tag
+    from drake_vs.diagrams.station import RENDERER, InverseDynamicsGains, MakeStation, RobotConfig
     r = sc.robot
+    gains = InverseDynamicsGains(kp=1e5 if r.kp is None else r.kp, kd=632.0 if r.kd is None else r.kd,
+                                 ki=r.ki)
     builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=r.plant_period)
-    arm = robot_model.add_arm(plant)
-    robot_model.add_floor_table(plant)
-    add_tag(plant, None, setup.make_pose(sc.target.X_WO), sc.target.tag.size, sc.target.tag.id, name="tag")
-    plant.Finalize()
+    q0 = np.asarray(sc.initial.q, dtype=float)
+    station = MakeStation(builder, RobotConfig(controller=gains, plant_period=r.plant_period), q0,
+                          camera=None, tag=sc.target.tag, X_WO=setup.make_pose(sc.target.X_WO))
     if renderer:
         from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams
-
-        from drake_vs.diagrams.eye_in_hand import RENDERER
-        scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
-    q0 = np.asarray(sc.initial.q, dtype=float)
-    plant.SetDefaultPositions(arm, q0)
-    control_plant = MakeControlPlant()
-    n = control_plant.num_positions()
-    ctrl = builder.AddSystem(InverseDynamicsController(
-        control_plant, np.full(n, r.kp), np.full(n, r.ki), np.full(n, r.kd), False))
-    builder.Connect(plant.get_state_output_port(arm), ctrl.get_input_port_estimated_state())
-    builder.Connect(ctrl.get_output_port_control(), plant.get_actuation_input_port(arm))
+        station.scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    n = station.control_plant.num_positions()
     q_d = np.asarray(sc.goal.q if sc.goal.q is not None else q0, dtype=float)
     desired = builder.AddSystem(ConstantVectorSource(np.concatenate([q_d, np.zeros(n)])))
-    builder.Connect(desired.get_output_port(), ctrl.get_input_port_desired_state())
-    return builder.Build(), plant, arm, q0
+    builder.Connect(desired.get_output_port(), station.GetInputPort("desired_state"))
+    return builder.Build(), station.plant, station.arm, q0
 
 
 def bench_plant(sc, repeat: int = 3, duration: float = 1.0, renderer: bool = False) -> dict:

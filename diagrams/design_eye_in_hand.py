@@ -16,19 +16,20 @@ from pydrake.math import RotationMatrix
 
 from drake_vs.diagrams import robot_model
 from drake_vs.core import se3
-from drake_vs.diagrams.eye_in_hand import MakeControlPlant
+from drake_vs.diagrams.station import CAMERA_FRAME, RobotConfig, camera_pose_at, make_control_plant
 
 TAG_X_WO = se3.pose([0.55, 0.0, 0.2005], np.radians([0.0, 0.0, -90.0]))
 DELTA = se3.pose([0.03, 0.02, -0.09], np.radians([6.0, -6.0, 24.0]))   # in the goal camera frame
 
 
+ROBOT = RobotConfig()      # the UR5e-class arm, default camera mount
+
+
 def main():
-    plant = MakeControlPlant()
-    ctx = plant.CreateDefaultContext()
     q_goal = np.array(robot_model.Q_OVER_TABLE)
-    plant.SetPositions(ctx, q_goal)
-    C = plant.GetFrameByName(robot_model.CAMERA_FRAME)
-    X_goal = C.CalcPoseInWorld(ctx)
+    X_goal = camera_pose_at(ROBOT, q_goal)
+    plant = make_control_plant(ROBOT)           # for the inverse kinematics
+    C = plant.GetFrameByName(CAMERA_FRAME)
     X_start = X_goal @ DELTA
     ik = InverseKinematics(plant)
     ik.AddPositionConstraint(C, np.zeros(3), plant.world_frame(), X_start.translation() - 1e-6,
@@ -40,15 +41,15 @@ def main():
     result = Solve(prog)
     assert result.is_success(), result.get_solution_result()
     q0 = result.GetSolution(ik.q())
-    plant.SetPositions(ctx, q0)
-    dp, dr = se3.pose_error(C.CalcPoseInWorld(ctx), X_goal)
+    X_start_reached = camera_pose_at(ROBOT, q0)
+    dp, dr = se3.pose_error(X_start_reached, X_goal)
     print("initial.q:", np.round(q0, 6).tolist())
     print("goal.q:   ", np.round(q_goal, 9).tolist())
     print(f"start offset from the goal: {dp * 100:.1f} cm, {math.degrees(dr):.1f} deg")
     from drake_vs.core.camera import CameraIntrinsics, project_points
     from drake_vs.perception.tag import tag_corners_O
     cam = CameraIntrinsics(640, 480, 600.0, 600.0, 319.5, 239.5)
-    for label, X in (("start", C.CalcPoseInWorld(ctx)), ("goal", X_goal)):
+    for label, X in (("start", X_start_reached), ("goal", X_goal)):
         p_W = tag_corners_O(0.1) @ TAG_X_WO.rotation().matrix().T + TAG_X_WO.translation()
         X_CW = X.inverse()
         proj = project_points(cam, p_W @ X_CW.rotation().matrix().T + X_CW.translation())
