@@ -32,7 +32,6 @@ Config dataclasses (plain data, loadable with ``pydrake.common.yaml.yaml_load_ty
 camera forward-kinematics function of the package.
 """
 import dataclasses
-import typing
 from typing import Optional, Union
 
 import numpy as np
@@ -98,7 +97,7 @@ class RobotConfig:
     controller: Union[InverseDynamicsGains, PdGains] = dataclasses.field(
         default_factory=InverseDynamicsGains)
     plant_period: float = 0.001
-    nominal_q: Optional[typing.List[float]] = None
+    nominal_q: Optional[list[float]] = None
 
 
 @dataclasses.dataclass
@@ -116,7 +115,7 @@ class SensorConfig:
     image_noise: float = 0.0
     depth_noise: float = 0.0
     noise_seed: int = 0
-    dropouts: typing.List[typing.List[float]] = dataclasses.field(default_factory=list)
+    dropouts: list[list[float]] = dataclasses.field(default_factory=list)
     roi_margin: Optional[float] = 60.0
 
 

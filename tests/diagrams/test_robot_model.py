@@ -294,3 +294,98 @@ def test_pd_gains_set_after_finalize_drive_an_arm_loaded_without_them():
     plant.SetPositions(plant_context, arm, rm.Q_OVER_TABLE + 0.05)     # 0.05 rad off
     simulator.AdvanceTo(1.0)
     assert np.abs(plant.GetPositions(plant_context, arm) - rm.Q_OVER_TABLE).max() < 1e-3
+
+
+# --- the Panda-class 7-DoF arm (models/panda_class.urdf) --------------------------------------
+
+PANDA_LINKS = tuple(f"panda_link{i}" for i in range(8))
+PANDA_MASSES = {"panda_link1": 4.97, "panda_link2": 0.646, "panda_link3": 3.23, "panda_link4": 3.59,
+                "panda_link5": 1.23, "panda_link6": 1.67, "panda_link7": 0.735}
+
+
+@pytest.fixture(scope="module")
+def panda():
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, TIME_STEP)
+    arm = rm.add_model(plant, rm.resolve_model_path(rm.PANDA_URDF), pd_gains=True)
+    rm.add_floor_table(plant)
+    plant.Finalize()
+    diagram = builder.Build()
+    return diagram, plant, scene_graph, arm, diagram.CreateDefaultContext()
+
+
+def test_panda_flange_forward_kinematics_matches_the_modified_dh_table(panda):
+    # panda_link0 is modified-DH frame 0, link i is DH frame i (joint i's axis = z), and
+    # `flange` is Tz(0.107) from frame 7; q_i = theta_i (no joint offsets).
+    _, plant, _, arm, context = panda
+    pctx = plant.GetMyMutableContextFromRoot(context)
+    base, flange = plant.GetFrameByName(rm.PANDA_BASE_FRAME, arm), plant.GetFrameByName("flange", arm)
+    rng = np.random.default_rng(7)
+    worst = 0.0
+    for _ in range(20):
+        q = rng.uniform(rm.PANDA_POSITION_LOWER, rm.PANDA_POSITION_UPPER)
+        plant.SetPositions(pctx, arm, q)
+        X = plant.CalcRelativeTransform(pctx, base, flange).GetAsMatrix4()
+        worst = max(worst, np.abs(X - rm.panda_dh_forward_kinematics(q)).max())
+    assert worst < 1e-9
+    # q = 0: the arm stands straight up, flange at (0.088, 0, 0.333 + 0.316 + 0.384 - 0.107), z down
+    T = rm.panda_dh_forward_kinematics(np.zeros(7))
+    np.testing.assert_allclose(T[:3, 3], [0.088, 0, 0.926], atol=1e-12)
+    np.testing.assert_allclose(T[:3, 2], [0, 0, -1], atol=1e-12)
+
+
+def test_panda_limits_masses_and_gains_are_the_published_ones(panda):
+    _, plant, _, arm, context = panda
+    assert plant.num_positions() == plant.num_actuators() == 7
+    assert [plant.get_joint(plant.GetJointIndices(arm)[i]).name() for i in range(7)] == list(rm.PANDA_JOINT_NAMES)
+    np.testing.assert_allclose(plant.GetPositionLowerLimits(), rm.PANDA_POSITION_LOWER)
+    np.testing.assert_allclose(plant.GetPositionUpperLimits(), rm.PANDA_POSITION_UPPER)
+    np.testing.assert_allclose(plant.GetPositionUpperLimits()[[0, 1, 3, 5]], [2.8973, 1.7628, -0.0698, 3.7525])
+    np.testing.assert_allclose(plant.GetVelocityUpperLimits(), [2.175] * 4 + [2.61] * 3)
+    np.testing.assert_allclose(plant.GetEffortUpperLimits(), [87.0] * 4 + [12.0] * 3)
+    gains = [plant.get_joint_actuator(i).get_controller_gains() for i in plant.GetJointActuatorIndices(arm)]
+    np.testing.assert_allclose([g.p for g in gains], rm.PANDA_PD_KP)
+    np.testing.assert_allclose([g.d for g in gains], rm.PANDA_PD_KD)
+    pctx = plant.GetMyContextFromRoot(context)
+    for name, mass in PANDA_MASSES.items():
+        assert plant.GetBodyByName(name, arm).default_mass() == pytest.approx(mass)
+    for name in PANDA_LINKS:
+        M = plant.GetBodyByName(name, arm).CalcSpatialInertiaInBodyFrame(pctx)
+        assert M.IsPhysicallyValid(), name
+    assert plant.GetBodyByName("flange", arm).default_mass() == 0.0
+
+
+def test_panda_inertias_are_those_of_their_collision_primitives(panda):
+    _, plant, scene_graph, arm, context = panda
+    pctx = plant.GetMyContextFromRoot(context)
+    inspector = scene_graph.model_inspector()
+    for name in PANDA_LINKS:
+        body = plant.GetBodyByName(name, arm)
+        M_sum = np.zeros((6, 6))
+        for geometry_id in plant.GetCollisionGeometriesForBody(body):
+            X_BG = inspector.GetPoseInFrame(geometry_id)
+            M_G = CalcSpatialInertia(inspector.GetShape(geometry_id), 1.0)
+            M_sum += M_G.ReExpress(X_BG.rotation()).Shift(-X_BG.translation()).CopyToFullMatrix6()
+        M_B = body.CalcSpatialInertiaInBodyFrame(pctx).CopyToFullMatrix6()
+        mass = M_B[3, 3]
+        np.testing.assert_allclose(M_sum * (mass / M_sum[3, 3]), M_B, rtol=0, atol=1e-9 * mass, err_msg=name)
+
+
+def test_panda_links_do_not_collide_with_each_other(panda):
+    # The file's collision filter group removes self-contact (the primitives overlap at the
+    # co-located joint axes); contact with the workcell remains.
+    _, plant, scene_graph, arm, context = panda
+    pctx = plant.GetMyMutableContextFromRoot(context)
+    sg_context = scene_graph.GetMyContextFromRoot(context)
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        plant.SetPositions(pctx, arm, rng.uniform(rm.PANDA_POSITION_LOWER, rm.PANDA_POSITION_UPPER))
+        query = scene_graph.get_query_output_port().Eval(sg_context)
+        inspector = query.inspector()
+        for pair in query.ComputePointPairPenetration():
+            names = {inspector.GetName(inspector.GetFrameId(pair.id_A)),
+                     inspector.GetName(inspector.GetFrameId(pair.id_B))}
+            assert not all("panda" in n or "flange" in n for n in names), names
+    # and the arm does touch the floor when pushed into it (filter is not global)
+    plant.SetPositions(pctx, arm, [0, 1.7, 0, -0.5, 0, 1.0, 0])
+    assert scene_graph.get_query_output_port().Eval(sg_context).ComputePointPairPenetration()

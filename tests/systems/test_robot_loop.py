@@ -92,3 +92,62 @@ def test_joint_integrator_respects_limits():
     np.testing.assert_allclose(x[3:5], 0.0, atol=1e-12)        # no velocity past a limit
     with pytest.raises(ValueError):
         JointVelocityIntegrator([2.0, 0, 0], [-1] * 3, [1] * 3, 1.0)
+
+
+# --- joint-velocity resolution: DLS with null-space joint centering ---------------------------
+
+def _resolver_qdot(resolver, plant, q, twist):
+    context = resolver.CreateDefaultContext()
+    resolver.GetInputPort("flange_twist").FixValue(context, twist)
+    resolver.GetInputPort("state").FixValue(context, np.concatenate([q, np.zeros(plant.num_velocities())]))
+    return resolver.get_output_port().Eval(context)
+
+
+def _plant(model):
+    from pydrake.multibody.plant import MultibodyPlant
+    from drake_vs.diagrams import robot_model as rm
+    plant = MultibodyPlant(0.0)
+    rm.add_model(plant, rm.resolve_model_path(model))
+    plant.Finalize()
+    return plant
+
+
+def test_centering_leaves_the_six_joint_arm_unchanged():
+    from drake_vs.diagrams import robot_model as rm
+    from drake_vs.systems.robot_loop import JointVelocityResolver
+    plant = _plant(rm.ARM_URDF)
+    rng = np.random.default_rng(5)
+    q = np.array(rm.Q_OVER_TABLE)
+    twist = rng.normal(size=6) * 0.1
+    with_c = JointVelocityResolver(plant, "flange", centering_gain=1.0, nominal_q=q + 0.5)
+    without = JointVelocityResolver(plant, "flange", centering_gain=0.0)
+    a, b = _resolver_qdot(with_c, plant, q, twist), _resolver_qdot(without, plant, q, twist)
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
+    # ... because the null space of a full-rank 6 x 6 Jacobian is empty
+    assert np.abs(with_c.null_space_projector(with_c.jacobian(q))).max() < 1e-12
+
+
+def test_centering_moves_the_seven_joint_arm_towards_nominal_without_moving_the_flange():
+    from drake_vs.diagrams import robot_model as rm
+    from drake_vs.systems.robot_loop import JointVelocityResolver
+    plant = _plant(rm.PANDA_URDF)
+    rng = np.random.default_rng(6)
+    lo, hi = rm.PANDA_POSITION_LOWER, rm.PANDA_POSITION_UPPER
+    mid = 0.5 * (lo + hi)
+    with_c = JointVelocityResolver(plant, "flange", centering_gain=2.0)
+    without = JointVelocityResolver(plant, "flange", centering_gain=0.0)
+    np.testing.assert_allclose(with_c.nominal_q, mid)            # default: mid-range of the limits
+    for _ in range(5):
+        q = mid + rng.uniform(-0.4, 0.4, 7) * (hi - lo) / 2
+        twist = rng.normal(size=6) * 0.1
+        a, b = _resolver_qdot(with_c, plant, q, twist), _resolver_qdot(without, plant, q, twist)
+        J = with_c.jacobian(q, plant.GetFrameByName("flange"))
+        np.testing.assert_allclose(J @ a, J @ b, rtol=0, atol=1e-9)     # same flange twist
+        d = a - b
+        assert np.linalg.norm(d) > 1e-4                                 # the term acts ...
+        assert d @ (mid - q) > 0                                        # ... towards q_nominal
+        N = with_c.null_space_projector(J)
+        np.testing.assert_allclose(d, N @ (2.0 * (mid - q)), atol=1e-12)
+        np.testing.assert_allclose(N @ N, N, atol=1e-12)
+    with pytest.raises(ValueError):
+        JointVelocityResolver(plant, "flange", centering_gain=-1.0)
