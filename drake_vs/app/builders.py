@@ -1,4 +1,8 @@
-"""From a :class:`~drake_vs.app.scenario.Scenario` to the objects the math layer and diagram use."""
+"""From a :class:`~drake_vs.app.scenario.Scenario` to the objects the math layer and diagram use.
+
+Each config block is read here, by one builder; the diagrams below never see the
+Scenario.  (This module does not import :mod:`drake_vs.app.scenario`: the scenario's
+validation calls :func:`check_geometry`, so the dependency runs one way.)"""
 from __future__ import annotations
 
 
@@ -11,7 +15,7 @@ from drake_vs.core.depth import DepthPolicy
 from drake_vs.core.gain import AdaptiveGain, ConstantGain
 from drake_vs.core.ibvs import PointIbvs
 from drake_vs.core.linalg import DampedLeastSquares, PseudoInverse
-from drake_vs.app.scenario import Pose, Scenario, ScenarioError
+from drake_vs.app.errors import ScenarioError
 from drake_vs.core.task import Saturation, ServoLaw
 
 
@@ -138,7 +142,8 @@ def check_geometry(sc: Scenario) -> None:
 
 
 __all__ = ["make_pose", "make_camera", "target_points_O", "target_points_W", "initial_X_WC",
-           "desired_X_WC", "desired_features", "make_law", "make_task", "check_geometry"]
+           "desired_X_WC", "desired_features", "make_law", "make_task", "check_geometry",
+           "make_scheme", "make_servo_spec", "make_diagram", "make_stop_rule"]
 
 
 # --- schemes ----------------------------------------------------------------------------------
@@ -150,23 +155,19 @@ def desired_X_CO(sc: Scenario) -> RigidTransform | None:
 
 
 def make_scheme(sc: Scenario, name: str):
-    """The scheme object ``name`` (see :mod:`drake_vs.core.schemes`) for scenario ``sc``."""
+    """The task of scheme ``name`` (:mod:`drake_vs.core.schemes`, or point IBVS) for ``sc``."""
     from drake_vs.core import schemes
-    from drake_vs.systems.scheme_controller import PointIbvsScheme
     law = make_law(sc)
     s = sc.servo
     if name == "ibvs":
-        return PointIbvsScheme(make_task(sc))
+        return make_task(sc)
     if name == "pbvs":
-        return schemes.Pbvs(desired_pose=desired_X_CO(sc), form=s.pbvs.form, gain=law.gain,
-                            saturation=law.saturation)
+        return schemes.Pbvs(desired_pose=desired_X_CO(sc), form=s.pbvs.form, law=law)
     if name == "hybrid25d":
         h = s.hybrid25d
-        X_CdO = desired_X_CO(sc)
-        P = target_points_O(sc)
-        reference = "centroid" if h.reference is None else h.reference
-        args = dict(gain=law.gain, depth_ratio_source=h.source, desired_pose=X_CdO, object_points=P,
-                    reference=reference, saturation=law.saturation)
+        args = dict(law=law, depth_ratio_source=h.source, desired_pose=desired_X_CO(sc),
+                    object_points=target_points_O(sc),
+                    reference="centroid" if h.reference is None else h.reference)
         Zstar = h.zstar
         if Zstar is None:      # the true Z* of the reference point, times the factor
             Zstar = schemes.Hybrid25D(**args).Zstar_used * h.zstar_factor
@@ -174,32 +175,80 @@ def make_scheme(sc: Scenario, name: str):
     if name == "partitioned":
         p = s.partitioned
         xy_star, Z_star = desired_features(sc)
-        g = law.gain(0.0)
-        return schemes.PartitionedIbvs(desired_xy=xy_star, gain_xy=g, gain_z=p.gain_z or g,
-                                       gain_wz=p.gain_wz or g,
+        return schemes.PartitionedIbvs(desired_xy=xy_star, law=law, gain_z=p.gain_z, gain_wz=p.gain_wz,
                                        segment=None if p.segment is None else tuple(p.segment),
-                                       inverse=law.inverse, saturation=law.saturation,
-                                       interaction=p.interaction, desired_depth=Z_star)
+                                       desired_depth=Z_star)
     raise ScenarioError(f"servo.scheme: unknown scheme '{name}'")
 
 
-def make_controller(sc: Scenario, period: float, offset: float = 0.0):
-    """The servo-law system of the scenario: IbvsController, or SchemeController."""
-    from drake_vs.systems import IbvsController
-    from drake_vs.systems.scheme_controller import SchemeController
+def make_servo_spec(sc: Scenario):
+    """The :class:`drake_vs.diagrams.servo.ServoSpec` of the scenario: its task(s), depth
+    source, pose source, feed-forward, predictor and delay."""
+    from drake_vs.diagrams.servo import ServoSpec
     s = sc.servo
-    if s.scheme == "ibvs":
-        return IbvsController(make_task(sc), period, offset)
     xy_star, Z_star = desired_features(sc)
-    if s.scheme == "switching":
-        far, near = make_scheme(sc, s.switching.far), make_scheme(sc, s.switching.near)
-        size = max(_error_size(sc, far), _error_size(sc, near))
-        return SchemeController(far, period, num_points=len(xy_star), error_size=size,
-                                desired_xy=xy_star, near=near, switch_below=s.switching.switch_below,
-                                switch_above=s.switching.switch_above, offset=offset)
-    scheme = make_scheme(sc, s.scheme)
-    return SchemeController(scheme, period, num_points=len(xy_star), error_size=_error_size(sc, scheme),
-                            desired_xy=xy_star, offset=offset)
+    names = [s.switching.far, s.switching.near] if s.scheme == "switching" else [s.scheme]
+    tasks = [make_scheme(sc, name) for name in names]
+    point = make_task(sc)
+    mode = point.depth.mode.value
+    depth, values = "measured", None
+    if mode == "constant":
+        depth, values = "constant", point.select_depth(np.full(point.num_points, np.nan))
+    elif mode == "estimated":
+        depth, values = "estimated", point.initial_depth_estimate()
+    pixels = s.units == "pixels"
+    return ServoSpec(
+        tasks=tasks, desired_xy=xy_star, error_size=max(_error_size(sc, t) for t in tasks),
+        switching=(s.switching.switch_below, s.switching.switch_above) if len(tasks) == 2 else None,
+        depth=depth, depth_values=values, depth_window=s.depth.window,
+        pose=s.pbvs.pose if any("X_CO" in t.inputs for t in tasks) else None,
+        feedforward={"none": "none", "true": "given", "estimated": "estimated"}[s.feedforward],
+        feedforward_filter=s.feedforward_filter,
+        feature_scale=np.tile([sc.camera.fx, sc.camera.fy], len(xy_star)) if pixels else None,
+        predictor=s.predictor, delay_steps=s.delay_steps)
+
+
+def make_free_flying_setup(sc: Scenario):
+    from drake_vs.diagrams.free_flying import FreeFlyingSetup
+    return FreeFlyingSetup(camera=make_camera(sc), X_WC0=initial_X_WC(sc), object_points=target_points_O(sc),
+                           X_WO=make_pose(sc.target.X_WO), period=sc.period, motion=sc.target.motion)
+
+
+def make_eye_in_hand_setup(sc: Scenario):
+    from drake_vs.diagrams import robot_model
+    from drake_vs.diagrams.eye_in_hand import EyeInHandSetup
+    r = sc.robot
+    return EyeInHandSetup(camera=make_camera(sc), sensor=sc.sensor_config, robot=r,
+                          q0=np.asarray(sc.initial.q, dtype=float), tag_id=sc.target.tag.id,
+                          tag_size=sc.target.tag.size, X_WO=make_pose(sc.target.X_WO),
+                          X_EC_estimate=robot_model.X_FLANGE_CAMERA @ make_pose(r.hand_eye_error),
+                          motion=sc.target.motion)
+
+
+def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: bool = False):
+    """Build the scenario's diagram: the eye-in-hand robot (``robot:`` set) or the
+    free-flying camera.  ``controller`` replaces the servo law (same ports)."""
+    if sc.is_robot:
+        from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
+        return MakeEyeInHandDiagram(make_eye_in_hand_setup(sc), make_servo_spec(sc), meshcat=meshcat,
+                                    controller=controller, latency_probe=latency_probe)
+    if meshcat is not None or latency_probe:
+        raise ValueError("meshcat and the latency probe are for the robot diagram")
+    from drake_vs.diagrams.free_flying import MakeFreeFlyingDiagram
+    return MakeFreeFlyingDiagram(make_free_flying_setup(sc), make_servo_spec(sc), controller=controller)
+
+
+def make_stop_rule(sc: Scenario):
+    from drake_vs.diagrams.stop_rule import StopRule
+    s = sc.stop
+    lost = s.lost_timeout if s.lost_timeout is not None else (1.0 if sc.is_robot else None)
+    _, Z_star = desired_features(sc)
+    return StopRule(max_steps=s.max_steps, error_threshold=s.error_threshold,
+                    pixel_error_threshold=s.pixel_error_threshold,
+                    stop_at_threshold=s.stop_at_threshold, divergence_factor=s.divergence_factor,
+                    lost_timeout=lost, period=sc.servo_period,
+                    depth_limit_factor=s.depth_limit_factor,
+                    depth_reference=float(np.max(Z_star)) if Z_star is not None else float("nan"))
 
 
 def _error_size(sc: Scenario, scheme) -> int:
@@ -207,8 +256,8 @@ def _error_size(sc: Scenario, scheme) -> int:
     xy_star, Z_star = desired_features(sc)
     X_CdO = desired_X_CO(sc)
     try:
-        out = scheme.compute(xy=xy_star + 1e-3, Z=Z_star if Z_star is not None else np.ones(len(xy_star)),
-                             X_CO=X_CdO)
-        return int(np.asarray(out.error).size)
+        s = scheme.terms(xy=xy_star + 1e-3, Z=Z_star if Z_star is not None else np.ones(len(xy_star)),
+                         X_CO=X_CdO).s
+        return int(np.asarray(s).size)
     except ValueError:
         return 6

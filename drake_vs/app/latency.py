@@ -13,6 +13,7 @@ import dataclasses
 import math
 
 import numpy as np
+import scipy.optimize
 
 from drake_vs.app.scenario import Scenario, Sensor
 
@@ -69,7 +70,7 @@ def budget(sc: Scenario) -> LatencyBudget:
     d = sc.servo.delay_steps
     stages = [
         Stage("feature projection", None, 0.0, 0.0, "ideal point features of the current pose"),
-        Stage("servo law", 1 / T, 0.0, 0.0, "IbvsController / SchemeController at t_k"),
+        Stage("servo law", 1 / T, 0.0, 0.0, "ServoController at t_k"),
     ]
     if d:
         stages.append(Stage("command delay", 1 / T, 0.0, d * T,
@@ -108,12 +109,17 @@ def _robot_budget(sc: Scenario) -> LatencyBudget:
 
 # --- gain sweep ---------------------------------------------------------------------------
 
-def converges(sc: Scenario, gain: float, steps: int = 600) -> bool:
-    """Does the free-flying loop of ``sc`` with gain ``gain`` (1/s) converge?
+def convergence_measure(sc: Scenario, gain: float, steps: int = 600) -> float:
+    """A continuous measure of the growth of the free-flying (or robot) loop of ``sc`` with gain
+    ``gain`` (1/s), negative exactly when :func:`converges` is True.
 
-    Run ``steps`` servo steps (no stopping at the threshold) and compare the error
-    envelope of the last 20 steps with that of the first 20: converging means it
-    fell below half (a spectral radius below 0.5^(1/steps))."""
+    Run ``steps`` servo steps (no stopping at the threshold); with E_first and E_last the error
+    envelopes (maxima) of the first and the last 20 steps, the measure is the growth per step
+    (log(E_last / E_first) − log 0.5) / (steps − 20): negative when the envelope fell below
+    half (a spectral radius below about 0.5^(1/(steps − 20))).  It is continuous in the gain
+    while the run is complete (the linear regime near the stability limit, where the sweep's
+    root lies); a run stopped early (diverged) or non-finite counts as not converging
+    (measure ≥ 1/steps)."""
     from drake_vs.app import runner
     variant = copy.deepcopy(sc)
     variant.servo.gain.value = float(gain)
@@ -124,10 +130,23 @@ def converges(sc: Scenario, gain: float, steps: int = 600) -> bool:
     variant.stop.divergence_factor = 1e6
     variant.stop.depth_limit_factor = None
     r = runner.run(scenario=variant)
-    e = r.log["error_norm"]
-    if r.status.diverged or len(e) < steps or not np.all(np.isfinite(e)):
-        return False
-    return bool(np.max(e[-20:]) < 0.5 * np.max(e[:20]))
+    e = np.asarray(r.log["error_norm"], dtype=float)
+    complete = not r.status.diverged and len(e) >= steps and bool(np.all(np.isfinite(e)))
+    e = e[np.isfinite(e)]
+    if len(e) == 0:
+        return 1.0
+    ratio = max(float(np.max(e[-20:])), 1e-300) / max(float(np.max(e[:20])), 1e-300)
+    measure = (math.log(ratio) - math.log(0.5)) / max(1, steps - 20)
+    return measure if complete else max(measure, 1.0 / steps)
+
+
+def converges(sc: Scenario, gain: float, steps: int = 600) -> bool:
+    """Does the free-flying loop of ``sc`` with gain ``gain`` (1/s) converge?
+
+    Run ``steps`` servo steps (no stopping at the threshold) and compare the error
+    envelope of the last 20 steps with that of the first 20: converging means it
+    fell below half (a spectral radius below 0.5^(1/steps)).  See :func:`convergence_measure`."""
+    return convergence_measure(sc, gain, steps) < 0.0
 
 
 def near_goal(sc: Scenario, offset: float = 0.002) -> Scenario:
@@ -145,18 +164,23 @@ def near_goal(sc: Scenario, offset: float = 0.002) -> Scenario:
 
 
 def sweep_gain(sc: Scenario, lo: float, hi: float, rel_tol: float = 0.005, steps: int = 600) -> float:
-    """The gain (1/s) at which the simulated loop stops converging, by bisection in [lo, hi]."""
-    if not converges(sc, lo, steps):
+    """The gain (1/s) at which the simulated loop stops converging, in [lo, hi].
+
+    :func:`scipy.optimize.brentq` on the continuous :func:`convergence_measure` (negative
+    exactly where :func:`converges`), to within rel_tol·lo of the transition: the answer a
+    bisection of :func:`converges` down to a bracket of width rel_tol·lo gives, in fewer runs."""
+    m_lo = convergence_measure(sc, lo, steps)
+    if not m_lo < 0.0:
         raise ValueError(f"the loop does not converge even at the lowest gain {lo}")
-    if converges(sc, hi, steps):
+    m_hi = convergence_measure(sc, hi, steps)
+    if m_hi < 0.0:
         raise ValueError(f"the loop still converges at the highest gain {hi}")
-    while hi - lo > rel_tol * lo:
-        mid = 0.5 * (lo + hi)
-        if converges(sc, mid, steps):
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
+    known = {float(lo): m_lo, float(hi): m_hi}
+
+    def measure(g: float) -> float:
+        return known[g] if g in known else convergence_measure(sc, g, steps)
+
+    return float(scipy.optimize.brentq(measure, lo, hi, xtol=0.5 * rel_tol * lo))
 
 
 # --- empirical linearisation ----------------------------------------------------------------
@@ -173,11 +197,10 @@ class SampledLoopMap:
     def __init__(self, sc: Scenario):
         from pydrake.systems.analysis import Simulator
         from drake_vs.app import builders as setup
-        from drake_vs.diagrams.free_flying import MakeFreeFlyingDiagram
         if sc.is_robot:
             raise ValueError("the sampled-map linearisation is built for the free-flying camera")
         self.scenario = sc
-        self.system = MakeFreeFlyingDiagram(sc)
+        self.system = setup.make_diagram(sc)
         self.X_goal = setup.desired_X_WC(sc)
         if self.X_goal is None:
             raise ValueError("linearisation needs a goal pose (goal.cdMo)")

@@ -12,7 +12,7 @@ import numpy as np
 from drake_vs.app import plots, results, builders as setup
 from drake_vs.core import se3
 from drake_vs.app.scenario import Scenario, load_scenario
-from drake_vs.diagrams.simulation import make_stop_rule, simulate
+from drake_vs.diagrams.simulation import simulate
 from drake_vs.diagrams.stop_rule import Status
 
 #: Process exit codes of ``drake-vs run``.
@@ -44,11 +44,7 @@ class RunResult:
 
 def build(scenario: Scenario, *, meshcat=None):
     """The diagram wrapper of ``scenario``: free-flying camera, or eye-in-hand robot."""
-    if scenario.is_robot:
-        from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
-        return MakeEyeInHandDiagram(scenario, meshcat=meshcat)
-    from drake_vs.diagrams.free_flying import MakeFreeFlyingDiagram
-    return MakeFreeFlyingDiagram(scenario)
+    return setup.make_diagram(scenario, meshcat=meshcat)
 
 
 def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: bool = True,
@@ -69,9 +65,9 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
     system = build(scenario, meshcat=meshcat if scenario.is_robot else None)
     if getattr(system, "visualizer", None) is not None and record_meshcat:
         system.visualizer.StartRecording(False)
-    sim = simulate(system, make_stop_rule(scenario), realtime_rate=realtime_rate)
-    task = system.task
-    header, rows = results.log_table(sim.records, task.camera, task.desired_xy,
+    sim = simulate(system, setup.make_stop_rule(scenario), realtime_rate=realtime_rate)
+    camera = system.intrinsics
+    header, rows = results.log_table(sim.records, camera, system.desired_xy,
                                      system.controller.diagnostic_names())
     log = {h: rows[:, i] for i, h in enumerate(header)}
     extra = {"scenario": scenario.name}
@@ -94,8 +90,8 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
         results.write_summary(summary_path, summary)
         files += [log_path, summary_path]
         if make_plots and len(rows):
-            goal_uv = task.camera.unnormalize(task.desired_xy)
-            files += plots.write_plots(out_dir, log, task.camera, goal_uv,
+            goal_uv = camera.unnormalize(system.desired_xy)
+            files += plots.write_plots(out_dir, log, camera, goal_uv,
                                        setup.target_points_W(scenario),
                                        None if X_goal is None else X_goal.translation())
             if "q0" in log:
@@ -110,7 +106,7 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
 def _write_meshcat(system, log, out_dir: str) -> str:
     from drake_vs.app import meshcat_drawing
     system.visualizer.StopRecording()
-    meshcat_drawing.draw_camera_path(system.meshcat, log, system.camera)
+    meshcat_drawing.draw_camera_path(system.meshcat, log, system.intrinsics)
     system.visualizer.PublishRecording()
     path = os.path.join(out_dir, "meshcat.html")
     with open(path, "w", encoding="utf-8") as f:

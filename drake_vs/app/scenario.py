@@ -13,8 +13,7 @@ import typing
 from pydrake.common.yaml import yaml_load_typed
 
 
-class ScenarioError(ValueError):
-    """A scenario that cannot be built; the message names the offending key."""
+from drake_vs.app.errors import ScenarioError  # noqa: E402  (re-exported)
 
 
 @dataclasses.dataclass
@@ -148,14 +147,13 @@ class Hybrid25dSettings:
 class PartitionedSettings:
     """Partitioned IBVS (Corke & Hutchinson 2001): gains of vz (from sqrt(area)) and
     wz (from a segment angle), null: the servo gain; ``segment``: two point indices
-    (null: the longest segment of the desired view); ``interaction``: the L_xy
-    inverted, current (the paper's) or desired.  With current, a pure rotation of
-    150-180 deg about the optical axis is an unstable path (round-off grows into an
-    excursion of the camera: 9 % retreat at 170 deg here); desired keeps it pure."""
+    (null: the longest segment of the desired view).  The L_xy inverted is
+    ``servo.interaction``'s: with current (the paper's), a pure rotation of 150-180 deg
+    about the optical axis is an unstable path (a tiny perturbation grows into an
+    excursion of the camera: several % retreat at 170 deg); desired keeps it pure."""
     gain_z: typing.Optional[float] = None
     gain_wz: typing.Optional[float] = None
     segment: typing.Optional[list[int]] = None
-    interaction: str = "current"
 
 
 @dataclasses.dataclass
@@ -281,6 +279,11 @@ class Scenario:
     @property
     def is_robot(self) -> bool:
         return self.robot is not None
+
+    @property
+    def sensor_config(self) -> Sensor:
+        """The robot's camera settings (the defaults when the file gives none)."""
+        return self.sensor or Sensor()
 
     @property
     def servo_period(self) -> float:
@@ -413,7 +416,6 @@ _CHOICES = {
     "servo.pbvs.form": ("cdtc", "cto"),
     "servo.pbvs.pose": ("pnp", "truth"),
     "servo.hybrid25d.source": ("homography", "pose"),
-    "servo.partitioned.interaction": ("current", "desired"),
     "servo.switching.far": ("pbvs", "hybrid25d"),
     "servo.switching.near": ("ibvs",),
     "servo.interaction": ("current", "desired", "mean"),
@@ -565,9 +567,22 @@ def _validate_scheme(sc: Scenario, n_points: int) -> None:
         w = sv.switching
         _require(0 < w.switch_below < w.switch_above,
                  "servo.switching: need 0 < switch_below < switch_above (hysteresis)")
+    # what each scheme can honour (the one law takes interaction, gain, inverse, continuity
+    # and saturation for all); nothing is accepted and ignored
+    if sv.scheme in ("pbvs", "hybrid25d"):
+        _require(sv.depth.mode == "true",
+                 f"servo.depth: {sv.scheme} uses no point depths"
+                 + (" (its depth is servo.hybrid25d.zstar / zstar_factor)" if sv.scheme == "hybrid25d" else "")
+                 + "; remove servo.depth")
     if sv.scheme != "ibvs":
-        _require(sv.depth.mode != "estimated", "servo.depth: 'estimated' is for the ibvs scheme only")
-        _require(sv.continuity_mu is None, "servo.continuity_mu: for the ibvs scheme only")
+        _require(sv.units == "normalized", f"servo.units: 'pixels' is for the ibvs scheme only, not {sv.scheme}")
+    if sv.scheme != "partitioned":
+        p = sv.partitioned
+        _require(p.gain_z is None and p.gain_wz is None and p.segment is None,
+                 f"servo.partitioned: settings of the partitioned scheme, not {sv.scheme}")
+    if "pbvs" not in used and not ("hybrid25d" in used and sv.hybrid25d.source == "pose"):
+        _require(sv.pbvs.form == "cdtc" and sv.pbvs.pose == "pnp" or "pbvs" in used,
+                 f"servo.pbvs: settings of the pbvs scheme, not {sv.scheme}")
 
 
 _ROBOT_CHOICES = {"robot.controller": ("inverse_dynamics", "pd"), "robot.resolution": ("dls", "diffik")}

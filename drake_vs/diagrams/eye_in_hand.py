@@ -25,19 +25,16 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Demultiplexer
 
-from drake_vs.diagrams import robot_model
-from drake_vs.app import builders as setup
 from drake_vs.core.camera import CameraIntrinsics
-from drake_vs.core.ibvs import PointIbvs
-from drake_vs.app.scenario import Scenario, Sensor
-from drake_vs.systems import IbvsController, PointFeatureProjector, ServoLogger
+from drake_vs.diagrams import robot_model
+from drake_vs.diagrams.servo import AddServo, ServoSpec
+from drake_vs.systems import PointFeatureProjector, ServoLogger
+from drake_vs.systems.servo_controller import ServoController
 from drake_vs.systems.feature_adapter import PixelsToFeatures
 from drake_vs.systems.frame_capture import FrameCapture, RoiRenderer
 from drake_vs.systems.latency_probe import LatencyProbe
 from drake_vs.systems.target_motion import add_moving_tag
-from drake_vs.systems.pose_estimator import PnpPoseEstimator
 from drake_vs.systems.robot_loop import (CommandTimeout, HandEyeTransform, JointVelocityIntegrator,
                                          JointVelocityResolver)
 from drake_vs.systems.robot_state import FramePose, GravityCompensation
@@ -48,6 +45,30 @@ RENDERER = "vtk"
 
 
 @dataclasses.dataclass
+class EyeInHandSetup:
+    """The eye-in-hand world, built from a scenario by :mod:`drake_vs.app.builders`.
+
+    ``sensor``: the camera's timing and noise (fps, capture_offset, output_delay,
+    processing_delay in s; image_noise in grey levels, depth_noise in m, noise_seed,
+    dropouts [[start, end], ...] s, roi_margin px or None).  ``robot``: plant_period (s),
+    controller (``inverse_dynamics`` with kp, kd, ki in 1/s^2, 1/s, 1/s^3, or ``pd`` with
+    kp, kd in N m/rad, N m s/rad, None: the model's), resolution (``dls`` with damping,
+    or ``diffik`` with acceleration_limit), command_timeout (s).  ``X_EC_estimate``: the
+    hand-eye transform the law uses.  The tag (``tag_id``, ``tag_size`` m) is at X_WO,
+    moving with ``motion`` (or None).
+    """
+    camera: CameraIntrinsics
+    sensor: object
+    robot: object
+    q0: np.ndarray
+    tag_id: int
+    tag_size: float
+    X_WO: RigidTransform
+    X_EC_estimate: RigidTransform
+    motion: object = None
+
+
+@dataclasses.dataclass
 class EyeInHandDiagram:
     diagram: Diagram
     plant: MultibodyPlant
@@ -55,13 +76,13 @@ class EyeInHandDiagram:
     arm: object                       # ModelInstanceIndex
     sensor: FrameCapture
     detector: TagDetector
-    controller: IbvsController        # or a SchemeController
+    controller: ServoController
     safety: CommandTimeout
     integrator: JointVelocityIntegrator
     camera_pose: FramePose            # ground truth X_WC from the arm state
     logger: ServoLogger
-    task: PointIbvs
-    camera: CameraIntrinsics
+    intrinsics: CameraIntrinsics
+    desired_xy: np.ndarray
     period: float                     # servo (camera) period, s
     servo_offset: float               # first servo sample time, s
     q0: np.ndarray
@@ -71,7 +92,7 @@ class EyeInHandDiagram:
     probe: object = None              # LatencyProbe: measured capture -> arm latency
 
 
-def servo_offset(sensor: Sensor) -> float:
+def servo_offset(sensor) -> float:
     """Time of the first servo sample: capture offset + output delay + processing delay."""
     return sensor.capture_offset + sensor.output_delay + sensor.processing_delay
 
@@ -84,7 +105,7 @@ def MakeControlPlant() -> MultibodyPlant:
     return plant
 
 
-def _add_camera(builder, scene_graph, plant, arm, camera: CameraIntrinsics, sensor: Sensor):
+def _add_camera(builder, scene_graph, plant, arm, camera: CameraIntrinsics, sensor):
     """FrameCapture rendering through SceneGraph at 30 Hz (with its region of interest)."""
     scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
     frame = plant.GetFrameByName(robot_model.CAMERA_FRAME, arm)
@@ -99,8 +120,7 @@ def _add_camera(builder, scene_graph, plant, arm, camera: CameraIntrinsics, sens
     return capture
 
 
-def _add_joint_controller(builder, sc: Scenario, plant, control_plant, arm):
-    r = sc.robot
+def _add_joint_controller(builder, r, plant, control_plant, arm):
     n = control_plant.num_positions()
     state = plant.get_state_output_port(arm)
     if r.controller == "inverse_dynamics":
@@ -117,41 +137,40 @@ def _add_joint_controller(builder, sc: Scenario, plant, control_plant, arm):
     return plant.get_desired_state_input_port(arm)
 
 
-def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsController | None = None,
+def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=None,
+                         controller: ServoController | None = None,
                          latency_probe: bool = False) -> EyeInHandDiagram:
-    """Build the eye-in-hand diagram of scenario ``sc`` (``sc.robot`` set).
+    """Build the eye-in-hand diagram of ``world`` with the servo ``servo``.
 
     ``meshcat``: a ``pydrake.geometry.Meshcat`` to visualise in (and record), or None.
-    ``controller``: a replacement servo law with :class:`IbvsController`'s ports.
+    ``controller``: a replacement servo law with :class:`ServoController`'s ports.
     ``latency_probe``: add a :class:`LatencyProbe` (1 kHz) measuring capture-to-arm latency.
     """
-    r = sc.robot
-    sensor = sc.sensor or Sensor()
+    r = world.robot
+    sensor = world.sensor
     T = 1.0 / sensor.fps
     offset = servo_offset(sensor)
-    camera = setup.make_camera(sc)
-    task = setup.make_task(sc)
-    n = task.num_points
-    X_WO = setup.make_pose(sc.target.X_WO)
+    camera = world.camera
+    n = servo.num_points
+    X_WO = world.X_WO
 
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=r.plant_period)
     arm = robot_model.add_arm(plant)
     robot_model.add_floor_table(plant)
-    if sc.target.motion is None:
-        add_tag(plant, None, X_WO, sc.target.tag.size, sc.target.tag.id, name="tag")
+    if world.motion is None:
+        add_tag(plant, None, X_WO, world.tag_size, world.tag_id, name="tag")
     else:                                   # the tag moves on its own SceneGraph frame
-        add_moving_tag(builder, scene_graph, X_WO, sc.target.tag.size, sc.target.tag.id,
-                       sc.target.motion)
+        add_moving_tag(builder, scene_graph, X_WO, world.tag_size, world.tag_id, world.motion)
     plant.Finalize()
     if r.controller == "pd":
         _set_pd_gains(plant, arm, r.kp, r.kd)     # None: the URDF's per-joint gains
     control_plant = MakeControlPlant()
-    q0 = np.asarray(sc.initial.q, dtype=float)
+    q0 = np.asarray(world.q0, dtype=float)
     plant.SetDefaultPositions(arm, q0)
 
     rgbd = _add_camera(builder, scene_graph, plant, arm, camera, sensor)
-    detector = builder.AddNamedSystem("tag_detector", TagDetector(sc.target.tag.id, camera.width, camera.height))
+    detector = builder.AddNamedSystem("tag_detector", TagDetector(world.tag_id, camera.width, camera.height))
     for name in ("color_image", "depth_image", "image_time"):
         builder.Connect(rgbd.GetOutputPort(name), detector.GetInputPort(name))
     if rgbd.HasInputPort("roi_hint"):      # (a replacement camera may have no window)
@@ -159,29 +178,27 @@ def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsControll
     adapter = builder.AddNamedSystem("pixels_to_features", PixelsToFeatures(camera, n))
     for name in ("corners", "corner_valid", "corner_depths"):
         builder.Connect(detector.GetOutputPort(name), adapter.GetInputPort(name))
-    servo = builder.AddNamedSystem("servo", controller or setup.make_controller(sc, T, offset))
-    for name in ("features", "depths", "visible"):
-        builder.Connect(adapter.GetOutputPort(name), servo.GetInputPort(name))
-    if getattr(servo, "needs_pose", lambda: False)():
-        pose = builder.AddNamedSystem("pose_estimator", PnpPoseEstimator(camera, setup.target_points_O(sc)))
-        builder.Connect(adapter.GetOutputPort("features"), pose.GetInputPort("features"))
-        builder.Connect(adapter.GetOutputPort("visible"), pose.GetInputPort("visible"))
-        builder.Connect(pose.GetOutputPort("X_CO"), servo.GetInputPort("X_CO"))
-        builder.Connect(pose.GetOutputPort("valid"), servo.GetInputPort("pose_valid"))
+    # ground truth: the camera pose from the arm state and the true image of the corners
+    camera_pose = builder.AddNamedSystem("camera_pose", FramePose(control_plant, robot_model.CAMERA_FRAME))
+    builder.Connect(plant.get_state_output_port(arm), camera_pose.get_input_port())
+    p_WP = tag_corners_O(world.tag_size) @ X_WO.rotation().matrix().T + X_WO.translation()
+    truth = builder.AddNamedSystem("true_features", PointFeatureProjector(camera, p_WP, world.motion))
+    builder.Connect(camera_pose.GetOutputPort("X_WF"), truth.GetInputPort("X_WC"))
+    parts = AddServo(builder, servo, period=T, offset=offset, camera=camera,
+                     object_points=tag_corners_O(world.tag_size), features=adapter.GetOutputPort("features"),
+                     depths=adapter.GetOutputPort("depths"), visible=adapter.GetOutputPort("visible"),
+                     target_rate=truth.GetOutputPort("target_rate"), controller=controller)
+    servo_sys = parts.controller
 
     # the command is sampled at the servo times (processing_delay after each frame)
     # by the safety layer, which holds it and lets it decay without fresh detections
-    k = servo.GetOutputPort("diagnostics").size()
-    valid_index = servo.diagnostic_names().index("valid")
-    demux = builder.AddNamedSystem("diagnostics_demux", Demultiplexer([valid_index, 1, k - valid_index - 1]))
-    builder.Connect(servo.GetOutputPort("diagnostics"), demux.get_input_port())
+    k = servo_sys.GetOutputPort("diagnostics").size()
     safety = builder.AddNamedSystem("command_timeout", CommandTimeout(
         timeout=r.command_timeout, hold=1.5 * T, period=T, offset=offset))
-    builder.Connect(servo.GetOutputPort("twist"), safety.GetInputPort("twist"))
-    builder.Connect(demux.get_output_port(1), safety.GetInputPort("valid"))
+    builder.Connect(servo_sys.GetOutputPort("twist"), safety.GetInputPort("twist"))
+    builder.Connect(servo_sys.GetOutputPort("valid"), safety.GetInputPort("valid"))
     builder.Connect(detector.GetOutputPort("capture_time"), safety.GetInputPort("capture_time"))
-    X_EC_est = robot_model.X_FLANGE_CAMERA @ setup.make_pose(r.hand_eye_error)
-    hand_eye = builder.AddNamedSystem("hand_eye", HandEyeTransform(X_EC_est))
+    hand_eye = builder.AddNamedSystem("hand_eye", HandEyeTransform(world.X_EC_estimate))
     builder.Connect(safety.GetOutputPort("twist"), hand_eye.get_input_port())
     resolver = builder.AddNamedSystem("joint_velocity_resolver", JointVelocityResolver(
         control_plant, robot_model.FLANGE_FRAME, method=r.resolution, damping=r.damping,
@@ -192,17 +209,10 @@ def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsControll
         q0, control_plant.GetPositionLowerLimits(), control_plant.GetPositionUpperLimits(),
         control_plant.GetVelocityUpperLimits(), period=r.plant_period))
     builder.Connect(resolver.get_output_port(), integrator.get_input_port())
-    desired_state = _add_joint_controller(builder, sc, plant, control_plant, arm)
+    desired_state = _add_joint_controller(builder, r, plant, control_plant, arm)
     builder.Connect(integrator.GetOutputPort("desired_state"), desired_state)
 
-    # ground truth and logging, once per servo step
-    camera_pose = builder.AddNamedSystem("camera_pose", FramePose(control_plant, robot_model.CAMERA_FRAME))
-    builder.Connect(plant.get_state_output_port(arm), camera_pose.get_input_port())
-    p_WP = tag_corners_O(sc.target.tag.size) @ X_WO.rotation().matrix().T + X_WO.translation()
-    truth = builder.AddNamedSystem("true_features", PointFeatureProjector(camera, p_WP, sc.target.motion))
-    builder.Connect(camera_pose.GetOutputPort("X_WF"), truth.GetInputPort("X_WC"))
-    if sc.servo.feedforward == "true":      # the target's own image motion, given (ground truth)
-        builder.Connect(truth.GetOutputPort("target_rate"), servo.GetInputPort("error_rate"))
+    # logging, once per servo step
     nq = control_plant.num_positions()
     logger = builder.AddNamedSystem("logger", ServoLogger(T, {
         "pose": 7, "twist": 6, "features": 2 * n, "depths": n, "visible": n, "diagnostics": k,
@@ -210,8 +220,8 @@ def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsControll
         offset=offset))
     builder.Connect(safety.GetOutputPort("twist"), logger.GetInputPort("command"))
     builder.Connect(camera_pose.GetOutputPort("pose"), logger.GetInputPort("pose"))
-    builder.Connect(servo.GetOutputPort("twist"), logger.GetInputPort("twist"))
-    builder.Connect(servo.GetOutputPort("diagnostics"), logger.GetInputPort("diagnostics"))
+    builder.Connect(servo_sys.GetOutputPort("twist"), logger.GetInputPort("twist"))
+    builder.Connect(servo_sys.GetOutputPort("diagnostics"), logger.GetInputPort("diagnostics"))
     for name in ("features", "depths", "visible"):
         builder.Connect(adapter.GetOutputPort(name), logger.GetInputPort(name))
     builder.Connect(truth.GetOutputPort("features"), logger.GetInputPort("true_features"))
@@ -235,9 +245,9 @@ def MakeEyeInHandDiagram(sc: Scenario, *, meshcat=None, controller: IbvsControll
     diagram = builder.Build()
     diagram.set_name("eye_in_hand_ibvs")
     return EyeInHandDiagram(diagram=diagram, plant=plant, control_plant=control_plant, arm=arm,
-                            sensor=rgbd, detector=detector, controller=servo, safety=safety,
-                            integrator=integrator, camera_pose=camera_pose, logger=logger, task=task,
-                            camera=camera, period=T, servo_offset=offset, q0=q0, X_WO=X_WO,
+                            sensor=rgbd, detector=detector, controller=servo_sys, safety=safety,
+                            integrator=integrator, camera_pose=camera_pose, logger=logger,
+                            intrinsics=camera, desired_xy=servo.desired_xy, period=T, servo_offset=offset, q0=q0, X_WO=X_WO,
                             meshcat=meshcat, visualizer=visualizer, probe=probe)
 
 

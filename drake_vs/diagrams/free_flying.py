@@ -15,16 +15,33 @@ from __future__ import annotations
 
 import dataclasses
 
-from pydrake.systems.framework import Diagram, DiagramBuilder
 import numpy as np
-from pydrake.systems.primitives import DiscreteTimeDelay, Gain, ZeroOrderHold
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import DiscreteTimeDelay, ZeroOrderHold
 
-from drake_vs.app import builders as setup
-from drake_vs.core.ibvs import PointIbvs
-from drake_vs.app.scenario import Scenario
-from drake_vs.systems import FreeFlyingCamera, IbvsController, PointFeatureProjector, ServoLogger
+from drake_vs.core.camera import CameraIntrinsics
+from drake_vs.diagrams.servo import AddFeedforward, AddServo, ServoSpec
+from drake_vs.systems import FreeFlyingCamera, PointFeatureProjector, ServoLogger
 from drake_vs.systems.compensation import SmithPredictor, TargetMotionEstimator
-from drake_vs.systems.pose_estimator import PnpPoseEstimator, TruePose
+from drake_vs.systems.servo_controller import ServoController
+
+
+@dataclasses.dataclass
+class FreeFlyingSetup:
+    """The free-flying camera's world: intrinsics, initial pose X_WC0, the target's points
+    in its frame O (n, 3, m), its pose X_WO and its motion (or None), the servo period T (s)."""
+    camera: CameraIntrinsics
+    X_WC0: RigidTransform
+    object_points: np.ndarray
+    X_WO: RigidTransform
+    period: float
+    motion: object = None
+
+    @property
+    def points_W(self) -> np.ndarray:
+        R, p = self.X_WO.rotation().matrix(), self.X_WO.translation()
+        return np.asarray(self.object_points, dtype=float) @ R.T + p
 
 
 @dataclasses.dataclass
@@ -32,91 +49,71 @@ class FreeFlyingDiagram:
     diagram: Diagram
     camera: FreeFlyingCamera
     projector: PointFeatureProjector
-    controller: IbvsController       # or a SchemeController
+    controller: ServoController
     logger: ServoLogger
-    task: PointIbvs
+    intrinsics: CameraIntrinsics
+    desired_xy: np.ndarray
     period: float
+    servo_offset: float = 0.0
 
 
-def MakeFreeFlyingDiagram(scenario: Scenario, *, controller: IbvsController | None = None
-                          ) -> FreeFlyingDiagram:
-    """Build the diagram of ``scenario``; pass ``controller`` to swap the servo law.
-
-    A replacement controller has the input ports ``features``, ``depths``,
-    ``visible`` and the output ports ``twist`` and ``diagnostics`` of
-    :class:`IbvsController`, with the same ``diagnostic_names()``.
-    """
-    T = scenario.period
-    task = setup.make_task(scenario)
-    n = task.num_points
+def MakeFreeFlyingDiagram(world: FreeFlyingSetup, servo: ServoSpec, *,
+                          controller: ServoController | None = None) -> FreeFlyingDiagram:
+    """Build the free-flying diagram; pass ``controller`` (a system with
+    :class:`ServoController`'s ports and ``diagnostic_names()``) to swap the servo law."""
+    T = world.period
+    n = servo.num_points
     builder = DiagramBuilder()
-    camera = builder.AddNamedSystem("camera", FreeFlyingCamera(T, setup.initial_X_WC(scenario)))
+    camera = builder.AddNamedSystem("camera", FreeFlyingCamera(T, world.X_WC0))
     projector = builder.AddNamedSystem(
-        "projector", PointFeatureProjector(task.camera, setup.target_points_W(scenario),
-                                           scenario.target.motion))
-    controller = builder.AddNamedSystem("servo", controller or setup.make_controller(scenario, T))
-    if getattr(controller, "needs_pose", lambda: False)():
-        if scenario.servo.pbvs.pose == "truth":
-            pose = builder.AddNamedSystem("true_pose", TruePose(setup.make_pose(scenario.target.X_WO)))
-            builder.Connect(camera.GetOutputPort("X_WC"), pose.GetInputPort("X_WC"))
-        else:
-            pose = builder.AddNamedSystem("pose_estimator", PnpPoseEstimator(
-                task.camera, setup.target_points_O(scenario)))
-            builder.Connect(projector.GetOutputPort("features"), pose.GetInputPort("features"))
-            builder.Connect(projector.GetOutputPort("visible"), pose.GetInputPort("visible"))
-        builder.Connect(pose.GetOutputPort("X_CO"), controller.GetInputPort("X_CO"))
-        builder.Connect(pose.GetOutputPort("valid"), controller.GetInputPort("pose_valid"))
-    logger = builder.AddNamedSystem("logger", ServoLogger(T, {
-        "pose": 7, "twist": 6, "features": 2 * n, "depths": n, "visible": n,
-        "diagnostics": controller.GetOutputPort("diagnostics").size()}))
+        "projector", PointFeatureProjector(world.camera, world.points_W, world.motion))
     builder.Connect(camera.GetOutputPort("X_WC"), projector.GetInputPort("X_WC"))
-    sv = scenario.servo
-    for name in ("features", "depths", "visible"):
-        if not (name == "features" and sv.predictor):
-            builder.Connect(projector.GetOutputPort(name), controller.GetInputPort(name))
-        builder.Connect(projector.GetOutputPort(name), logger.GetInputPort(name))
-    if sv.predictor:
-        predictor = builder.AddNamedSystem("predictor", SmithPredictor(n, T, max(1, sv.delay_steps)))
+    features = projector.GetOutputPort("features")
+    predictor = None
+    if servo.predictor:
+        predictor = builder.AddNamedSystem("predictor", SmithPredictor(n, T, max(1, servo.delay_steps)))
         builder.Connect(projector.GetOutputPort("features"), predictor.GetInputPort("features"))
         builder.Connect(projector.GetOutputPort("depths"), predictor.GetInputPort("depths"))
-        builder.Connect(controller.GetOutputPort("twist"), predictor.GetInputPort("twist"))
-        builder.Connect(predictor.GetOutputPort("features"), controller.GetInputPort("features"))
-    d = scenario.servo.delay_steps
-    applied = controller.GetOutputPort("twist")
+        features = predictor.GetOutputPort("features")
+    parts = AddServo(builder, servo, period=T, offset=0.0, camera=world.camera,
+                     object_points=world.object_points, features=features,
+                     depths=projector.GetOutputPort("depths"), visible=projector.GetOutputPort("visible"),
+                     X_WC=camera.GetOutputPort("X_WC"), X_WO=world.X_WO,
+                     target_rate=projector.GetOutputPort("target_rate"), controller=controller)
+    controller = parts.controller
+    twist = controller.GetOutputPort("twist")
+    if predictor is not None:
+        builder.Connect(twist, predictor.GetInputPort("twist"))
+    d = servo.delay_steps
+    applied = twist
     if d > 0:
         # The camera updates at the same instants as the delay's own state, and reads
         # its output before that update: a ZeroOrderHold delays by one sample, and
-        # DiscreteTimeDelay(T, m) by m + 1 (measured: tests/test_latency.py).
+        # DiscreteTimeDelay(T, m) by m + 1 (measured: tests/app/test_latency.py).
         delay = builder.AddNamedSystem("command_delay", ZeroOrderHold(T, 6) if d == 1
                                        else DiscreteTimeDelay(T, d - 1, 6))
-        builder.Connect(controller.GetOutputPort("twist"), delay.get_input_port())
-        builder.Connect(delay.get_output_port(), camera.GetInputPort("twist"))
+        builder.Connect(twist, delay.get_input_port())
         applied = delay.get_output_port()
-    else:
-        builder.Connect(controller.GetOutputPort("twist"), camera.GetInputPort("twist"))
-    builder.Connect(controller.GetOutputPort("twist"), logger.GetInputPort("twist"))
-    if sv.feedforward != "none":
-        scale = (np.tile([task.camera.fx, task.camera.fy], n) if task.units.value == "pixels"
-                 else np.ones(2 * n))
-        gain = builder.AddNamedSystem("feedforward_units", Gain(scale))
-        if sv.feedforward == "true":
-            builder.Connect(projector.GetOutputPort("target_rate"), gain.get_input_port())
-        else:
-            estimator = builder.AddNamedSystem("target_motion_estimator", TargetMotionEstimator(
-                n, T, sv.feedforward_filter))
-            builder.Connect(projector.GetOutputPort("features"), estimator.GetInputPort("features"))
-            builder.Connect(projector.GetOutputPort("depths"), estimator.GetInputPort("depths"))
-            builder.Connect(applied, estimator.GetInputPort("applied_twist"))
-            builder.Connect(estimator.get_output_port(), gain.get_input_port())
-        builder.Connect(gain.get_output_port(), controller.GetInputPort("error_rate"))
+    builder.Connect(applied, camera.GetInputPort("twist"))
+    if servo.feedforward == "estimated":
+        estimator = builder.AddNamedSystem("target_motion_estimator", TargetMotionEstimator(
+            n, T, servo.feedforward_filter))
+        builder.Connect(projector.GetOutputPort("features"), estimator.GetInputPort("features"))
+        builder.Connect(projector.GetOutputPort("depths"), estimator.GetInputPort("depths"))
+        builder.Connect(applied, estimator.GetInputPort("applied_twist"))
+        AddFeedforward(builder, servo, estimator.get_output_port(), controller)
+    logger = builder.AddNamedSystem("logger", ServoLogger(T, {
+        "pose": 7, "twist": 6, "features": 2 * n, "depths": n, "visible": n,
+        "diagnostics": controller.GetOutputPort("diagnostics").size()}))
+    for name in ("features", "depths", "visible"):
+        builder.Connect(projector.GetOutputPort(name), logger.GetInputPort(name))
+    builder.Connect(twist, logger.GetInputPort("twist"))
     builder.Connect(controller.GetOutputPort("diagnostics"), logger.GetInputPort("diagnostics"))
     builder.Connect(camera.GetOutputPort("pose"), logger.GetInputPort("pose"))
     diagram = builder.Build()
     diagram.set_name("free_flying_ibvs")
-    return FreeFlyingDiagram(diagram, camera, projector, controller, logger, task, T)
+    return FreeFlyingDiagram(diagram, camera, projector, controller, logger, world.camera,
+                             servo.desired_xy, T)
 
 
-# kept here for the free-flying API; shared with the robot diagram
-from drake_vs.diagrams.simulation import Simulation, make_stop_rule, simulate  # noqa: E402,F401
-
-__all__ = ["FreeFlyingDiagram", "MakeFreeFlyingDiagram", "Simulation", "make_stop_rule", "simulate"]
+__all__ = ["FreeFlyingSetup", "FreeFlyingDiagram", "MakeFreeFlyingDiagram"]

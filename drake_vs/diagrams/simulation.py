@@ -7,21 +7,7 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import EventStatus
 
-from drake_vs.app.scenario import Scenario
 from drake_vs.diagrams.stop_rule import Status, StopRule
-
-
-def make_stop_rule(scenario: Scenario) -> StopRule:
-    s = scenario.stop
-    from drake_vs.app import builders as setup
-    lost = s.lost_timeout if s.lost_timeout is not None else (1.0 if scenario.is_robot else None)
-    _, Z_star = setup.desired_features(scenario)
-    return StopRule(max_steps=s.max_steps, error_threshold=s.error_threshold,
-                    pixel_error_threshold=s.pixel_error_threshold,
-                    stop_at_threshold=s.stop_at_threshold, divergence_factor=s.divergence_factor,
-                    lost_timeout=lost, period=scenario.servo_period,
-                    depth_limit_factor=s.depth_limit_factor,
-                    depth_reference=float(np.max(Z_star)) if Z_star is not None else float("nan"))
 
 
 @dataclasses.dataclass
@@ -38,16 +24,16 @@ class Simulation:
 
 
 def simulate(system, stop: StopRule, *, realtime_rate: float = 0.0) -> Simulation:
-    """Run ``system`` (a diagram wrapper with ``diagram``, ``logger``, ``task``,
-    ``period`` and optionally ``servo_offset``) until ``stop`` ends it."""
+    """Run ``system`` (a diagram wrapper with ``diagram``, ``logger``, ``intrinsics``,
+    ``desired_xy``, ``period`` and ``servo_offset``) until ``stop`` ends it."""
     simulator = Simulator(system.diagram)
     simulator.set_target_realtime_rate(realtime_rate)
     context = simulator.get_mutable_context()
     logger = system.logger
     logger_context = logger.GetMyContextFromRoot(context)
-    camera = system.task.camera
+    camera = system.intrinsics
     pixel_scale = np.array([camera.fx, camera.fy])
-    xy_star = system.task.desired_xy
+    xy_star = system.desired_xy
 
     def monitor(root_context):
         if logger.num_records(logger_context) <= stop.steps:
@@ -67,6 +53,6 @@ def simulate(system, stop: StopRule, *, realtime_rate: float = 0.0) -> Simulatio
 
     simulator.set_monitor(monitor)
     simulator.Initialize()
-    offset = getattr(system, "servo_offset", 0.0)
+    offset = system.servo_offset
     simulator.AdvanceTo(offset + (stop.max_steps + 1) * system.period)
     return Simulation(logger.records(logger_context), stop, system, simulator)

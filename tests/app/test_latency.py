@@ -8,9 +8,9 @@ import pytest
 from drake_vs.app import cli
 from drake_vs.app import latency
 from drake_vs.core import stability
-from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
 from drake_vs.app.scenario import ScenarioError, load_scenario
-from drake_vs.diagrams.simulation import make_stop_rule, simulate
+from drake_vs.app.builders import make_diagram, make_stop_rule
+from drake_vs.diagrams.simulation import simulate
 
 from support import scenario_path
 
@@ -34,6 +34,15 @@ def test_simulated_gain_limit_matches_the_analytic_bound(loop, d):
     bound = stability.max_stable_gain_closed_form(d) / loop.period
     measured = latency.sweep_gain(loop, 0.5 * bound, 1.5 * bound)
     assert measured == pytest.approx(bound, rel=0.05)
+
+
+def test_sweep_gain_is_the_transition_of_converges(loop):
+    """The root of the continuous convergence measure is where the boolean converges() flips."""
+    bound = stability.max_stable_gain_closed_form(1) / loop.period
+    measured = latency.sweep_gain(loop, 0.5 * bound, 1.5 * bound, rel_tol=0.005)
+    assert latency.converges(loop, measured * (1 - 0.005))
+    assert not latency.converges(loop, measured * (1 + 0.005))
+    assert latency.convergence_measure(loop, 0.8 * bound) < 0 < latency.convergence_measure(loop, 1.2 * bound)
 
 
 @pytest.mark.parametrize("d", [0, 1, 2])
@@ -62,7 +71,7 @@ def test_robot_latency_predicted_and_measured_within_one_tick():
     sc.meshcat = False
     sc.stop.max_steps = 15
     predicted = latency.budget(sc)
-    system = MakeEyeInHandDiagram(sc, latency_probe=True)
+    system = make_diagram(sc, latency_probe=True)
     sim = simulate(system, make_stop_rule(sc))
     measured = system.probe.latencies(system.probe.GetMyContextFromRoot(sim.simulator.get_context()))
     assert len(measured) >= 10
@@ -77,8 +86,34 @@ def test_analyze_cli_writes_the_budget_and_plot(tmp_path, capsys):
     data = json.load(open(os.path.join(out, "latency.json")))
     assert data["latency"]["d"] == 1
     assert data["max_relative_eigenvalue_error"] < 0.05
-    assert os.path.getsize(os.path.join(out, "stability.png")) > 0
-    assert "lambda_max 25" in capsys.readouterr().out
+    for name in ("stability.png", "root_locus.png", "bode.png"):
+        assert os.path.getsize(os.path.join(out, name)) > 0
+    printed = capsys.readouterr().out
+    assert "lambda_max 25" in printed
+    # python-control's margins beside ours: d = 1, lambda T = 0.2, g_max = 1
+    assert "python-control: gain margin 5 (ours 5)" in printed
+    pc = data["python_control"]["modes"][0]
+    assert pc["gain_margin"] == pytest.approx(data["stability"]["modes"][0]["gain_margin"], rel=1e-6)
+    assert pc["phase_margin"] == pytest.approx(stability.phase_margin_closed_form(0.2, 1), abs=1e-6)
+
+
+def test_stability_plots(tmp_path):
+    """The stability report's plots (app layer): lambda T_max versus delay and the poles, the
+    root locus and the Bode plot of the sampled open loop."""
+    import matplotlib.image
+    from drake_vs.app import stability_plots
+    rep = stability.analyze(5.0, 0.04, 2, mu_values=(1.0, 1.1 * np.exp(0.3j)), tau=0.01)
+    path = str(tmp_path / "stability.png")
+    assert stability_plots.plot_stability(rep, path, d_max=5) == path
+    with open(path, "rb") as fh:
+        assert fh.read(8) == b"\x89PNG\r\n\x1a\n"
+    img = matplotlib.image.imread(path)
+    assert img.shape[0] > 300 and img.shape[1] > 600 and img[..., :3].std() > 0.01
+    paths = stability_plots.write_stability_plots(rep, str(tmp_path / "all"))
+    assert sorted(paths) == sorted(stability_plots.STABILITY_PLOT_FILES)
+    for p in paths.values():
+        img = matplotlib.image.imread(p)
+        assert img.shape[0] > 300 and img.shape[1] > 500 and img[..., :3].std() > 0.01
 
 
 @pytest.mark.parametrize("key, value, word", [
@@ -94,6 +129,7 @@ def test_bad_timing_is_rejected(key, value, word):
         load_scenario(path, overrides=[f"{key}={value}"])
 
 
+@pytest.mark.slow
 def test_robot_gain_limit_matches_the_prediction():
     """The budget's model assumes the arm follows its joint command: with the shipped
     joint loop (kp = 1e5, kd = 632: 316 rad/s, much faster than the camera's Nyquist
@@ -109,6 +145,7 @@ def test_robot_gain_limit_matches_the_prediction():
     assert measured == pytest.approx(predicted, rel=0.10)
 
 
+@pytest.mark.slow
 def test_robot_gain_limit_with_a_softer_joint_loop_matches_the_joint_loop_model():
     """kp = 1e4, kd = 200 (100 rad/s): the pure-delay model says 58.8 1/s, the model with
     the joint controller's dynamics says 44.3; the simulated robot loop agrees with the

@@ -116,11 +116,12 @@ def test_batch_se3_exp_matches_se3_exp():
 
 @pytest.fixture(scope="module")
 def four_points_run():
-    from drake_vs.diagrams.free_flying import MakeFreeFlyingDiagram, make_stop_rule, simulate
+    from drake_vs.app.builders import make_diagram, make_stop_rule
+    from drake_vs.diagrams.simulation import simulate
     from drake_vs.app.scenario import load_scenario
 
     sc = load_scenario(str(SCENARIO))
-    sim = simulate(MakeFreeFlyingDiagram(sc), make_stop_rule(sc))
+    sim = simulate(make_diagram(sc), make_stop_rule(sc))
     return sc, sim.records
 
 

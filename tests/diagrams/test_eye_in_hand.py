@@ -9,11 +9,11 @@ import pytest
 
 from drake_vs.app import cli, runner, builders as setup
 from drake_vs.core import se3
-from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
 from drake_vs.app.results import read_log_csv
 from drake_vs.app.scenario import Pose, load_scenario
-from drake_vs.diagrams.simulation import make_stop_rule, simulate
-from drake_vs.systems import IbvsController
+from drake_vs.app.builders import make_diagram, make_stop_rule
+from drake_vs.diagrams.simulation import simulate
+from drake_vs.systems import ServoController
 
 from support import scenario_path
 
@@ -56,7 +56,7 @@ def test_shipped_scenario_converges_and_writes_everything(tmp_path):
 
 def test_rates_and_image_age(robot):
     robot.stop.max_steps = 45
-    system = MakeEyeInHandDiagram(robot)
+    system = make_diagram(robot)
     assert system.plant.time_step() == pytest.approx(0.001)
     assert system.integrator.GetUniquePeriodicDiscreteUpdateAttribute().period_sec() == pytest.approx(0.001)
     attr = system.safety.GetUniquePeriodicDiscreteUpdateAttribute()
@@ -119,12 +119,12 @@ def test_python_api_swap_the_servo_law(robot):
     """Build the diagram in a few lines with a replacement servo law and simulate it."""
     robot.stop.max_steps = 30
     task = setup.make_task(robot)
-    slow = IbvsController(task.__class__(camera=task.camera, desired_xy=task.desired_xy,
-                                         desired_depth=task.desired_depth,
-                                         law=task.law.__class__(gain=task.law.gain.__class__(0.2))),
-                          1 / 30, 0.015)
-    fast_run = simulate(MakeEyeInHandDiagram(robot), make_stop_rule(robot))
-    slow_run = simulate(MakeEyeInHandDiagram(robot, controller=slow), make_stop_rule(robot))
+    slow = ServoController([task.__class__(camera=task.camera, desired_xy=task.desired_xy,
+                                           desired_depth=task.desired_depth,
+                                           law=task.law.__class__(gain=task.law.gain.__class__(0.2)))],
+                           1 / 30, desired_xy=task.desired_xy, error_size=8, offset=0.015)
+    fast_run = simulate(make_diagram(robot), make_stop_rule(robot))
+    slow_run = simulate(make_diagram(robot, controller=slow), make_stop_rule(robot))
     e_fast = fast_run.records["diagnostics"][-1, 0]
     e_slow = slow_run.records["diagnostics"][-1, 0]
     assert e_slow > 1.5 * e_fast         # the swapped law (lambda 0.2 instead of 1.0) is slower
@@ -133,7 +133,7 @@ def test_python_api_swap_the_servo_law(robot):
 
 def test_pnp_on_rendered_tag_recovers_the_pose(robot):
     """Pose from the detected corners of the rendered tag (robot diagram) at about 0.5 m."""
-    from drake_vs.core import schemes
+    from drake_vs.perception.pnp import pose_from_points
     robot.stop.max_steps = 3
     r = runner.run(scenario=robot)
     X_WO = setup.make_pose(robot.target.X_WO)
@@ -143,7 +143,7 @@ def test_pnp_on_rendered_tag_recovers_the_pose(robot):
         X_WC = se3.pose([r.log[f"X_WC_{a}"][k] for a in "xyz"], [r.log[f"X_WC_r{a}"][k] for a in "xyz"])
         X_CO_true = X_WC.inverse() @ X_WO
         assert 0.45 < X_CO_true.translation()[2] < 0.55
-        X_CO = schemes.pose_from_points(setup.make_camera(robot), uv, P)
+        X_CO = pose_from_points(setup.make_camera(robot), uv, P)
         dp, dr = se3.pose_error(X_CO, X_CO_true)
         assert dp < 0.002 and math.degrees(dr) < 0.5, (dp, math.degrees(dr))
 

@@ -18,12 +18,18 @@ def _rotation():
     return load_scenario(scenario_path("rotation_about_optical_axis.yaml"))
 
 
-def _rot(base, angle_deg, scheme="ibvs", interaction="current", period=None, **stop):
+#: A lateral offset of the start (m) far below any tolerance: it seeds the instability of a
+#: pure-rotation path that is unstable, instead of relying on round-off to do it.
+NUDGE = 1e-9
+
+
+def _rot(base, angle_deg, scheme="ibvs", interaction=None, period=None, **stop):
+    """Partitioned IBVS inverts L_xy at the desired view unless told (see the test below)."""
     sc = copy.deepcopy(base)
     sc.initial.cMo.theta_u_deg = [0.0, 0.0, float(angle_deg)]
+    sc.initial.cMo.translation[0] += NUDGE
     sc.servo.scheme = scheme
-    sc.servo.interaction = interaction
-    sc.servo.partitioned.interaction = "desired"
+    sc.servo.interaction = interaction or ("desired" if scheme == "partitioned" else "current")
     if period is not None:
         sc.period = period
     sc.stop.depth_limit_factor = 30.0
@@ -73,13 +79,11 @@ def test_partitioned_and_25d_converge_without_retreat(_rotation, scheme, angle):
 
 
 def test_partitioned_with_current_matrix_is_unstable_near_180(_rotation):
-    """With the paper's current L_xy the pure-rotation path at 170 deg is unstable:
-    round-off grows into an excursion that retreats by several % before converging."""
-    sc = copy.deepcopy(_rotation)
-    sc.initial.cMo.theta_u_deg = [0.0, 0.0, 170.0]
-    sc.servo.scheme = "partitioned"
-    sc.stop.max_steps = 3000
-    r = runner.run(scenario=sc)
+    """With the paper's current L_xy the pure-rotation path at 170 deg is unstable: a
+    1e-9 m offset of the start grows into an excursion that retreats by several % before
+    converging (the same offset stays invisible with the desired L_xy, the test above)."""
+    r = _rot(_rotation, 170.0, scheme="partitioned", interaction="current", max_steps=3000,
+             depth_limit_factor=10.0)
     assert r.summary["converged"]
     assert r.summary["max_depth"] > 1.02 * Z_STAR
 

@@ -1,7 +1,7 @@
 """FrameCapture's region-of-interest rendering gives the full frame's pixels inside it."""
 import numpy as np
 
-from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
+from drake_vs.app.builders import make_diagram
 from drake_vs.app.scenario import load_scenario
 from drake_vs.systems.frame_capture import RoiRenderer
 
@@ -10,7 +10,7 @@ from support import scenario_path
 
 def test_roi_render_matches_the_full_frame():
     sc = load_scenario(scenario_path("eye_in_hand_ibvs.yaml"))
-    system = MakeEyeInHandDiagram(sc)
+    system = make_diagram(sc)
     ctx = system.diagram.CreateDefaultContext()
     sg = system.diagram.GetSubsystemByName("scene_graph")
     query = sg.get_query_output_port().Eval(sg.GetMyContextFromRoot(ctx))

@@ -8,8 +8,8 @@ from drake_vs.core import se3
 from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.core.features.point import point_interaction_matrix
 from drake_vs.core.ibvs import PointIbvs
-from drake_vs.systems import FreeFlyingCamera, IbvsController, PointFeatureProjector
-from drake_vs.systems.ibvs_controller import DIAGNOSTIC_NAMES
+from drake_vs.systems import FreeFlyingCamera, PointFeatureProjector, ServoController
+from drake_vs.systems.servo_controller import DIAGNOSTIC_NAMES
 
 CAM = CameraIntrinsics(640, 480, 800.0, 800.0, 319.5, 239.5)
 XY_STAR = np.array([[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]]) / 0.75
@@ -17,7 +17,7 @@ XY_STAR = np.array([[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]]) / 0.75
 
 def _controller(**kw):
     task = PointIbvs(CAM, XY_STAR, np.full(4, 0.75), **kw)
-    return task, IbvsController(task, 0.04)
+    return task, ServoController([task], 0.04, desired_xy=XY_STAR, error_size=8)
 
 
 def test_controller_output_and_feed_forward_port():
@@ -33,7 +33,8 @@ def test_controller_output_and_feed_forward_port():
     L = point_interaction_matrix(xy, Z)
     np.testing.assert_allclose(twist, -0.5 * np.linalg.pinv(L) @ (xy - XY_STAR).reshape(-1), rtol=1e-10, atol=1e-14)
     diag = ctrl.GetOutputPort("diagnostics").Eval(ctx)
-    assert diag[DIAGNOSTIC_NAMES.index("valid")] == 1.0
+    assert diag[DIAGNOSTIC_NAMES.index("valid")] == 1.0 and ctrl.GetOutputPort("valid").Eval(ctx)[0] == 1.0
+    assert ctrl.GetOutputPort("error_norm").Eval(ctx)[0] == pytest.approx(np.linalg.norm(xy - XY_STAR))
     assert diag[DIAGNOSTIC_NAMES.index("condition_number")] == pytest.approx(np.linalg.cond(L))
     w0 = np.array([0.01, 0.0, -0.02, 0.0, 0.05, 0.0])
     ctrl.GetInputPort("error_rate").FixValue(ctx, L @ w0)
@@ -48,6 +49,7 @@ def test_controller_stops_when_a_feature_is_lost():
     ctrl.GetInputPort("visible").FixValue(ctx, np.array([1.0, 1.0, 0.0, 1.0]))
     np.testing.assert_array_equal(ctrl.GetOutputPort("twist").Eval(ctx), np.zeros(6))
     assert ctrl.GetOutputPort("diagnostics").Eval(ctx)[DIAGNOSTIC_NAMES.index("valid")] == 0.0
+    assert ctrl.GetOutputPort("valid").Eval(ctx)[0] == 0.0
 
 
 def test_projector_reports_points_behind_camera():

@@ -1,0 +1,164 @@
+"""The servo-law system: one or two tasks of the one law, sampled every ``period`` seconds."""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import LeafSystem, ValueProducer
+
+from drake_vs.core.task import ServoOutput, Task
+
+#: Leading entries of the ``diagnostics`` record, then depth_used (n), then the error (m).
+DIAGNOSTIC_NAMES = ("error_norm", "condition_number", "gain", "saturation_scale", "valid", "scheme")
+
+
+class ServoController(LeafSystem):
+    """Runs a :class:`drake_vs.core.task.Task` (point IBVS, PBVS, 2.5D, partitioned), or
+    switches between two, at t_k = offset + k * period.
+
+    .. code-block:: yaml
+
+        name: servo
+        input_ports:
+        - features      # 2n normalised image coordinates (x1, y1, ...), NaN when unseen
+        - depths        # n, m: the depths the point rows use (measured, constant or estimated)
+        - visible       # n, 1.0 / 0.0
+        - X_CO          # abstract RigidTransform, the pose estimate cMo (tasks that need it)
+        - pose_valid    # 1, 1.0 when X_CO is usable (unconnected: no pose)
+        - error_rate    # 2n, feed-forward de/dt from target motion (unconnected: zero)
+        output_ports:
+        - twist         # 6, camera twist in the camera frame, m/s and rad/s
+        - valid         # 1, 1.0 when the law had every input it needs
+        - error_norm    # 1, ||s - s*|| in the task's units (NaN when it cannot be evaluated)
+        - diagnostics   # the record of diagnostic_names()
+
+    The output at t_k is computed from that sample's inputs (no added delay).  When a
+    feature is unseen, a depth unusable, the pose missing or the task cannot be
+    evaluated, the twist is zero and ``valid`` is 0.  With two tasks (``far``, ``near``)
+    it switches to near when the point error ||xy - xy*|| (normalised) falls below
+    ``switch_below`` and back above ``switch_above`` (hysteresis); ``scheme`` in the
+    record says which ran (0 far, 1 near).
+
+    State: the first valid sample time and L^+e there (the law's continuity term), and
+    the active task.
+    """
+
+    def __init__(self, tasks: Sequence[Task], period: float, *, desired_xy, error_size: int,
+                 switch_below: float | None = None, switch_above: float | None = None,
+                 offset: float = 0.0):
+        super().__init__()
+        if not period > 0:
+            raise ValueError(f"period must be positive, got {period}")
+        if not offset >= 0:
+            raise ValueError(f"offset must be >= 0, got {offset}")
+        self._tasks = list(tasks)
+        if len(self._tasks) not in (1, 2):
+            raise ValueError(f"a servo controller runs one task or switches between two, got {len(tasks)}")
+        if len(self._tasks) == 2 and not (switch_below is not None and switch_above is not None
+                                          and 0 < switch_below < switch_above):
+            raise ValueError("switching needs 0 < switch_below < switch_above "
+                             f"(got {switch_below}, {switch_above})")
+        self._below, self._above = switch_below, switch_above
+        self._xy_star = np.asarray(desired_xy, dtype=float).reshape(-1, 2)
+        n = self._n = self._xy_star.shape[0]
+        self._m = int(error_size)
+        self._uses_pose = [("X_CO" in t.inputs) for t in self._tasks]
+        self._uses_depth = [("Z" in t.inputs) for t in self._tasks]
+        self._features = self.DeclareVectorInputPort("features", 2 * n)
+        self._depths = self.DeclareVectorInputPort("depths", n)
+        self._visible = self.DeclareVectorInputPort("visible", n)
+        self._X_CO = self.DeclareAbstractInputPort("X_CO", AbstractValue.Make(RigidTransform()))
+        self._pose_valid = self.DeclareVectorInputPort("pose_valid", 1)
+        self._error_rate = self.DeclareVectorInputPort("error_rate", 2 * n)
+        self._start = self.DeclareDiscreteState(8)               # [started, t0, e1_initial(6)]
+        self._active = self.DeclareDiscreteState(1)              # index of the task in use
+        self._servo = self.DeclareCacheEntry(
+            "servo", ValueProducer(allocate=AbstractValue.Make(object()).Clone, calc=self._CalcServo),
+            {self.all_input_ports_ticket(), self.xd_ticket()})
+        ticket = {self._servo.ticket()}
+        self.DeclareVectorOutputPort("twist", 6, self._CalcTwist, ticket)
+        self.DeclareVectorOutputPort("valid", 1, self._CalcValid, ticket)
+        self.DeclareVectorOutputPort("error_norm", 1, self._CalcErrorNorm, ticket)
+        self.DeclareVectorOutputPort("diagnostics", len(DIAGNOSTIC_NAMES) + n + self._m,
+                                     self._CalcDiagnostics, ticket)
+        self.DeclarePeriodicDiscreteUpdateEvent(float(period), float(offset), self._Update)
+
+    @property
+    def tasks(self) -> list[Task]:
+        return list(self._tasks)
+
+    def needs_pose(self) -> bool:
+        return any(self._uses_pose)
+
+    def diagnostic_names(self) -> list[str]:
+        return (list(DIAGNOSTIC_NAMES) + [f"depth_used{i}" for i in range(self._n)]
+                + [f"e{i}" for i in range(self._m)])
+
+    # --- calculations -----------------------------------------------------
+    def _choose(self, context, seen: bool, xy: np.ndarray) -> int:
+        active = int(context.get_discrete_state(self._active).get_value()[0])
+        if len(self._tasks) == 1:
+            return 0
+        error = float(np.linalg.norm(xy - self._xy_star)) if seen else np.inf
+        if active == 0 and error < self._below:
+            return 1
+        if active == 1 and error > self._above:
+            return 0
+        return active
+
+    def _CalcServo(self, context, value):
+        xy = self._features.Eval(context).reshape(-1, 2)
+        Z = self._depths.Eval(context)
+        seen = bool(self._visible.Eval(context).min() > 0.5 and np.isfinite(xy).all())
+        index = self._choose(context, seen, xy)
+        task = self._tasks[index]
+        X_CO = None
+        valid = seen
+        if self._uses_pose[index]:
+            pose_ok = self._pose_valid.HasValue(context) and self._pose_valid.Eval(context)[0] > 0.5
+            X_CO = self._X_CO.Eval(context) if pose_ok else None
+            valid = valid and X_CO is not None
+        if self._uses_depth[index]:
+            valid = valid and bool(np.isfinite(Z).all() and Z.min() > 0)
+        out = None
+        if valid:
+            start = context.get_discrete_state(self._start).get_value()
+            de_dt = self._error_rate.Eval(context) if self._error_rate.HasValue(context) else None
+            try:
+                out = task.compute(xy, Z, X_CO, t=context.get_time(), t0=start[1],
+                                   e1_initial=start[2:8] if start[0] > 0.5 else None, de_dt=de_dt)
+            except ValueError:
+                out = None          # e.g. a degenerate homography: no command this step
+        if out is None:
+            valid = False
+            error = np.full(self._m, np.nan)
+            if hasattr(task, "features") and self._uses_depth[index] and not self._uses_pose[index]:
+                error[:2 * self._n] = task.features(xy) - task.s_star[:2 * self._n]
+            out = ServoOutput(twist=np.zeros(6), error=error, e1=np.zeros(6), gain=0.0,
+                              condition_number=np.nan)
+        value.set_value((out, Z, valid, index))
+
+    def _CalcTwist(self, context, output):
+        output.SetFromVector(self._servo.Eval(context)[0].twist)
+
+    def _CalcValid(self, context, output):
+        output.SetFromVector([1.0 if self._servo.Eval(context)[2] else 0.0])
+
+    def _CalcErrorNorm(self, context, output):
+        output.SetFromVector([float(np.linalg.norm(self._servo.Eval(context)[0].error))])
+
+    def _CalcDiagnostics(self, context, output):
+        out, Z, valid, index = self._servo.Eval(context)
+        e = np.full(self._m, np.nan)
+        e[:min(self._m, out.error.size)] = out.error[:self._m]
+        head = [float(np.linalg.norm(out.error)), out.condition_number, out.gain, out.saturation_scale, 1.0 if valid else 0.0, float(index)]
+        output.SetFromVector(np.concatenate([head, Z, e]))
+
+    def _Update(self, context, discrete_state):
+        out, _, valid, index = self._servo.Eval(context)
+        start = context.get_discrete_state(self._start).get_value()
+        if start[0] < 0.5 and valid:
+            discrete_state.set_value(self._start, np.concatenate([[1.0, context.get_time()], out.e1]))
+        discrete_state.set_value(self._active, [float(index)])
