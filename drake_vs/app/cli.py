@@ -71,6 +71,7 @@ def _cmd_analyze(args) -> int:
     import os
     from drake_vs.app import latency
     from drake_vs.app import runner
+    from drake_vs.app import stability_plots
     from drake_vs.core import stability
     from drake_vs.app.scenario import load_scenario
     try:
@@ -87,14 +88,32 @@ def _cmd_analyze(args) -> int:
     print()
     def g(v, spec=".4g"):
         return "n/a" if v is None else format(v, spec)
-    for mode in result["stability"]["modes"]:
+    # the same loop as a python-control transfer function, beside our bounds (real mu only)
+    python_control = {"modes": []}
+    for mode, m in zip(result["stability"]["modes"], report.modes):
         print(f"mode mu={mode.get('mu')}: lambda_max {g(mode['lambda_max'])} 1/s "
               f"(lambda T {g(mode['g_max'])}), fastest lambda {g(mode['lambda_fastest'])} 1/s, "
               f"gain margin {g(mode['gain_margin'], '.3g')}, settling {g(mode['settling_time'], '.3g')} s, "
               f"spectral radius {g(mode['radius'])}" + ("" if mode["stable"] else "  UNSTABLE"))
+        if m.mu.imag != 0:
+            python_control["modes"].append(None)
+            print("  python-control: n/a (complex mu)")
+            continue
+        cm = stability.control_margins(stability.open_loop(report.g, report.d, m.mu.real, report.tau_fraction,
+                                                           report.T))
+        python_control["modes"].append(cm.to_dict())
+        print(f"  python-control: gain margin {cm.gain_margin:.6g} (ours {m.gain_margin:.6g}) at "
+              f"{cm.phase_crossover:.4g} rad/s{' (Nyquist)' if cm.nyquist_point else ''}, "
+              f"phase margin {cm.phase_margin:.4g} deg at {cm.gain_crossover:.4g} rad/s")
     if "joint_loop" in result:
         j = result["joint_loop"]
         print(f"with the joint loop (kp {j['kp']:g}, kd {j['kd']:g}): lambda_max {j['lambda_max']:.4g} 1/s")
+        cm = stability.control_margins(stability.joint_loop_open_loop(
+            report.g, report.T, report.d, report.tau_fraction, j["kp"], j["kd"]))
+        python_control["joint_loop"] = cm.to_dict()
+        print(f"  python-control: gain margin {cm.gain_margin:.6g} (ours {j['lambda_max'] / report.lambda_:.6g}), "
+              f"phase margin {cm.phase_margin:.4g} deg at {cm.gain_crossover:.4g} rad/s")
+    result["python_control"] = python_control
     if "max_relative_eigenvalue_error" in result:
         print(f"sampled-loop eigenvalues (finite differences through the Simulator) vs analytic poles: "
               f"max relative error {result['max_relative_eigenvalue_error']:.2e}")
@@ -107,8 +126,8 @@ def _cmd_analyze(args) -> int:
         with open(os.path.join(args.out, "latency.json"), "w", encoding="utf-8") as f:
             json.dump(result, f, indent=2, default=str)
             f.write("\n")
-        stability.plot_stability(report, os.path.join(args.out, "stability.png"))
-        print(f"results in {args.out}/ (latency.json, stability.png)")
+        stability_plots.write_stability_plots(report, args.out)
+        print(f"results in {args.out}/ (latency.json, {', '.join(stability_plots.STABILITY_PLOT_FILES)})")
     return 0
 
 

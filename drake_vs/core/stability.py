@@ -1,4 +1,4 @@
-r"""Analytic stability model of a sampled visual-servo loop with delay (numpy + matplotlib only).
+r"""Analytic stability model of a sampled visual-servo loop with delay (numpy, SciPy, python-control).
 
 Model
 -----
@@ -61,6 +61,18 @@ which reduces to 2 sin(π/(2(2d+1))) for μ = 1 (:func:`max_stable_gain_closed_f
 Re μ ≤ 0 no positive gain is stable (the pole leaving z = 1 moves as 1 − gμ) and the bound is 0.
 The numerical bound (:func:`max_stable_gain`) does not use this formula.
 
+Libraries
+---------
+The model (the difference equations, their polynomials, the closed-form bounds, the joint-loop
+model) is ours; the generic numerics are SciPy's and python-control's: root finding on
+radius(g) − 1 by :func:`scipy.optimize.brentq`, the golden-section search of the fastest gain
+by :func:`scipy.optimize.minimize_scalar`, the zero-order-hold discretisation of the joint loop
+by :func:`scipy.signal.cont2discrete`.  The same loop as a python-control transfer function
+(:func:`open_loop`, :func:`joint_loop_open_loop`) gives an independent check of the poles
+(:func:`control_closed_loop_poles`) and the gain / phase margins (:func:`control_margins`).
+python-control is imported inside those functions only (it imports matplotlib.pyplot).
+Plots live in :mod:`drake_vs.app.stability_plots`.
+
 Units: T and τ in seconds, λ in 1/s, g = λT and f = τ/T dimensionless, settling "steps" in
 samples, settling time in seconds.
 """
@@ -68,13 +80,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from typing import Callable, Sequence
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
+import scipy.optimize
+import scipy.signal
 
 Number = complex | float
 
@@ -97,8 +108,15 @@ __all__ = [
     "ModeStability",
     "StabilityReport",
     "analyze",
-    "plot_stability",
     "eigenvalues_of_sampled_map",
+    "phase_margin_closed_form",
+    "open_loop",
+    "control_closed_loop_poles",
+    "control_margins",
+    "ControlMargins",
+    "joint_loop_matrix",
+    "joint_loop_open_loop",
+    "max_stable_gain_joint_loop",
 ]
 
 
@@ -207,8 +225,9 @@ def max_stable_gain(d: int, mu: Number = 1.0, tau_fraction: float = 0.0, *, rtol
     found by doubling, the interval (0, G] is scanned on a union of a log-spaced grid
     (1000 points down to 1e-9 G, so narrow stable intervals are caught) and a linear grid
     (2000 points), evaluated with batched companion-matrix eigenvalues, and the first
-    stable→unstable transition is refined by bisection on radius(g) − 1 to relative
-    tolerance ``rtol``.  Returns 0.0 if no positive gain is stable (Re μ ≤ 0).
+    stable→unstable transition is refined by :func:`scipy.optimize.brentq` on the continuous
+    radius(g) − 1 to relative tolerance ``rtol``.  Returns 0.0 if no positive gain is stable
+    (Re μ ≤ 0).
     This is the supremum of the stable interval that starts at g = 0⁺ (the practical bound
     when raising the gain from zero).
     """
@@ -222,13 +241,24 @@ def max_stable_gain(d: int, mu: Number = 1.0, tau_fraction: float = 0.0, *, rtol
         return 0.0
     first_bad = int(np.argmin(stable))  # stable[-1] is False by construction of G
     lo, hi = float(grid[first_bad - 1]), float(grid[first_bad])
-    while hi - lo > rtol * hi:
-        mid = 0.5 * (lo + hi)
-        if spectral_radius(mid, d, m, f) < 1.0:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
+    return _unit_radius_gain(lambda g: spectral_radius(g, d, m, f), lo, hi, rtol)
+
+
+def _unit_radius_gain(radius: Callable[[float], float], lo: float, hi: float, rtol: float) -> float:
+    """The gain in [lo, hi] where the continuous ``radius(g)`` crosses 1 (radius(lo) < 1 ≤ radius(hi)).
+
+    :func:`scipy.optimize.brentq` on radius(g) − 1, to the bracket width rtol·g.  The bracket
+    comes from a scan whose radii may be computed differently (batched eigenvalues against
+    np.roots): should the two disagree at an end, that end is within rounding of the
+    crossing and is returned.
+    """
+    h_lo, h_hi = radius(lo) - 1.0, radius(hi) - 1.0
+    if h_lo >= 0.0:
+        return lo
+    if h_hi < 0.0:
+        return hi
+    rtol = max(float(rtol), 4.0 * np.finfo(float).eps)
+    return float(scipy.optimize.brentq(lambda g: radius(g) - 1.0, lo, hi, xtol=0.5 * rtol * lo, rtol=rtol))
 
 
 def crossing_gains(d: int, mu: Number = 1.0, tau_fraction: float = 0.0, n: int = 20000) -> np.ndarray:
@@ -237,7 +267,8 @@ def crossing_gains(d: int, mu: Number = 1.0, tau_fraction: float = 0.0, n: int =
     Independent of :func:`max_stable_gain`: z = e^{iω} is a root iff
     gμ = z^(d+1)(1 − z) / ((1−f) z + f); the ω where the right-hand side divided by μ is real
     and positive are located by sign changes of its imaginary part on a grid of n points in
-    (0, 2π) and refined by bisection.  The smallest entry is g_max when Re μ > 0.
+    (0, 2π) and refined by :func:`scipy.optimize.brentq` on Im B(ω).  The smallest entry is
+    g_max when Re μ > 0.
     """
     d, f, m = _check_d(d), _check_f(tau_fraction), complex(_mu(mu))
 
@@ -251,15 +282,9 @@ def crossing_gains(d: int, mu: Number = 1.0, tau_fraction: float = 0.0, n: int =
     out = []
     im = b.imag
     for i in np.nonzero(np.sign(im[:-1]) * np.sign(im[1:]) <= 0)[0]:
-        lo, hi = w[i], w[i + 1]
-        s_lo = np.sign(B(lo).imag)
-        for _ in range(80):
-            mid = 0.5 * (lo + hi)
-            if np.sign(B(mid).imag) == s_lo:
-                lo = mid
-            else:
-                hi = mid
-        val = B(0.5 * (lo + hi))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            root = scipy.optimize.brentq(lambda x: B(x).imag, w[i], w[i + 1], xtol=1e-15, rtol=1e-15)
+            val = B(root)
         if np.isfinite(val) and val.real > 0 and abs(val.imag) < 1e-8 * max(1.0, abs(val)):
             out.append(val.real)
     return np.array(sorted(out))
@@ -279,9 +304,10 @@ def fastest_gain_closed_form(d: int) -> tuple[float, float]:
 def fastest_gain(d: int, mu: Number = 1.0, tau_fraction: float = 0.0) -> tuple[float, float]:
     """The gain g = λT minimising the spectral radius (fastest asymptotic convergence).
 
-    Returns (g, radius).  Dense scan of (0, g_max) followed by golden-section refinement on the
-    bracket around the best grid point (the radius is continuous but has kinks where poles
-    meet, so no derivatives are used).  Raises ValueError if no gain is stable.
+    Returns (g, radius).  Dense scan of (0, g_max) followed by golden-section refinement
+    (:func:`scipy.optimize.minimize_scalar`, ``method="golden"``) on the bracket around the best
+    grid point (the radius is continuous but has kinks where poles meet, so no derivatives or
+    parabolic steps are used).  Raises ValueError if no gain is stable.
     """
     d, f, m = _check_d(d), _check_f(tau_fraction), _mu(mu)
     gmax = max_stable_gain(d, m, f)
@@ -292,22 +318,22 @@ def fastest_gain(d: int, mu: Number = 1.0, tau_fraction: float = 0.0) -> tuple[f
     i = int(np.argmin(rho))
     a = float(grid[i - 1]) if i > 0 else 0.0
     b = float(grid[i + 1]) if i + 1 < len(grid) else gmax
-    phi = (math.sqrt(5) - 1) / 2
-    x1, x2 = b - phi * (b - a), a + phi * (b - a)
-    f1, f2 = spectral_radius(x1, d, m, f), spectral_radius(x2, d, m, f)
-    for _ in range(200):
-        if b - a < 1e-15 * max(1.0, b):
+    cand = [(float(rho[i]), float(grid[i]))]
+
+    def radius(x):
+        return spectral_radius(x, d, m, f)
+
+    # golden section needs an interior point below both ends: the best grid point, unless a
+    # neighbour ties with it (for d = 0 the radius is symmetric about its minimum, which then
+    # falls midway between two grid points), else one of the golden points of [a, b]
+    ra, rb = radius(a), radius(b)
+    for x in (float(grid[i]), a + 0.381966 * (b - a), a + 0.618034 * (b - a)):
+        if radius(x) < min(ra, rb):
+            res = scipy.optimize.minimize_scalar(radius, bracket=(a, x, b), method="golden", tol=1e-15,
+                                                 options={"maxiter": 500})
+            if a <= res.x <= b:
+                cand.append((radius(float(res.x)), float(res.x)))
             break
-        if f1 <= f2:
-            b, x2, f2 = x2, x1, f1
-            x1 = b - phi * (b - a)
-            f1 = spectral_radius(x1, d, m, f)
-        else:
-            a, x1, f1 = x1, x2, f2
-            x2 = a + phi * (b - a)
-            f2 = spectral_radius(x2, d, m, f)
-    g = 0.5 * (a + b)
-    cand = [(spectral_radius(g, d, m, f), g), (float(rho[i]), float(grid[i]))]
     r, g = min(cand)
     return float(g), float(r)
 
@@ -630,90 +656,22 @@ def analyze(lambda_: float, T: float, d: int, mu_values: Sequence[Number] = (1.0
                            tol=tol, modes=modes)
 
 
-def plot_stability(report: StabilityReport, path: str, d_max: int = 6) -> str:
-    """Two panels saved as PNG: λT_max versus delay, and the closed-loop poles at the configured gain."""
-    from drake_vs.app.plots import _save
-
-    d_max = max(int(d_max), report.d)
-    ds = np.arange(d_max + 1)
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.8))
-    a1.plot(ds, [max_stable_gain_closed_form(int(k)) for k in ds], "-", color="0.3",
-            label="2 sin(π/(2(2d+1))), μ=1, τ=0")
-    for j, m in enumerate(report.modes):
-        mu = m.mu.real if m.mu.imag == 0 else m.mu
-        a1.plot(ds, [max_stable_gain(int(k), mu, report.tau_fraction) for k in ds], "o", mfc="none",
-                color=f"C{j}", label=f"numeric, μ={_fmt(m.mu)}, τ/T={report.tau_fraction:.2f}")
-    a1.plot([report.d + report.tau_fraction], [report.g], "*", ms=14, color="red",
-            label=f"configured λT={report.g:.3g} at d={report.d}+{report.tau_fraction:.2f}")
-    a1.set_xlabel("delay d (samples)")
-    a1.set_ylabel("λT_max")
-    a1.set_title("Stability bound on λT versus delay")
-    a1.set_yscale("log")
-    a1.grid(alpha=0.3, which="both")
-    a1.legend(fontsize=7)
-
-    w = np.linspace(0, 2 * np.pi, 400)
-    a2.plot(np.cos(w), np.sin(w), "k-", lw=1, label="unit circle")
-    for j, m in enumerate(report.modes):
-        a2.plot(m.poles.real, m.poles.imag, "x", ms=9, mew=2, color=f"C{j}",
-                label=f"μ={_fmt(m.mu)}: ρ={m.radius:.3f}")
-    a2.axhline(0, color="0.7", lw=0.5)
-    a2.axvline(0, color="0.7", lw=0.5)
-    a2.set_aspect("equal")
-    lim = max(1.15, 1.1 * max(float(np.max(np.abs(m.poles))) for m in report.modes))
-    a2.set_xlim(-lim, lim)
-    a2.set_ylim(-lim, lim)
-    a2.set_xlabel("Re z")
-    a2.set_ylabel("Im z")
-    a2.set_title(f"Closed-loop poles, λT={report.g:.3g}, d={report.d}, τ/T={report.tau_fraction:.2f}")
-    a2.grid(alpha=0.3)
-    a2.legend(fontsize=7, loc="upper left")
-    _save(fig, path)
-    return path
-
-
-def _fmt(z: complex) -> str:
-    return f"{z.real:.3g}" if z.imag == 0 else f"{z.real:.3g}{z.imag:+.3g}i"
-
-
 # =============================================================================
 # The loop with the joint controller's dynamics
 # =============================================================================
-def expm(M: np.ndarray) -> np.ndarray:
-    """Matrix exponential by scaling and squaring with a Taylor series (small matrices)."""
-    norm = float(np.abs(M).sum(axis=1).max())
-    s = max(0, int(np.ceil(np.log2(max(norm, 1e-300)))) + 2)
-    B = M / 2.0 ** s
-    E = np.eye(M.shape[0])
-    term = np.eye(M.shape[0])
-    for k in range(1, 25):
-        term = term @ B / k
-        E = E + term
-    for _ in range(s):
-        E = E @ E
-    return E
-
-
 def _discrete(A: np.ndarray, B: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-    """(Phi, Gamma) of x' = A x + B u over t with u held: the augmented exponential."""
+    """(Phi, Gamma) of x' = A x + B u over t with u held: zero-order hold by
+    :func:`scipy.signal.cont2discrete` (the augmented matrix exponential)."""
     n = A.shape[0]
-    M = np.zeros((n + 1, n + 1))
-    M[:n, :n] = A
-    M[:n, n] = B
-    E = expm(M * t)
-    return E[:n, :n], E[:n, n]
+    Phi, Gam, *_ = scipy.signal.cont2discrete((A, B.reshape(n, 1), np.zeros((1, n)), np.zeros((1, 1))),
+                                              float(t), method="zoh")
+    return Phi, Gam[:, 0]
 
 
-def joint_loop_matrix(g: float, T: float, d: int, tau_fraction: float, kp: float, kd: float,
-                      mu: float = 1.0) -> np.ndarray:
-    """Closed-loop matrix of one mode when the arm follows its command through a joint
-    loop H(s) = (kd s + kp) / (s^2 + kd s + kp) (inverse dynamics, PD on position with
-    velocity feed-forward: each joint, hence the camera twist of a mode, follows its
-    command through H).  The command of sample k, c_k = -(g / T) e_k, acts from
-    kT + dT + tau on; the error integrates mu times the actual velocity.
-
-    State: (x1, x2, e) of H and the error, then the commands c_{k-1} .. c_{k-d-1}."""
-    lam = g / T
+def _joint_loop_open(T: float, d: int, tau_fraction: float, kp: float, kd: float,
+                     mu: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of the joint-loop model with the loop open at the command: x[k+1] = A x[k] + B c_k,
+    state (x1, x2, e, c_{k-1} .. c_{k-d-1}) as in :func:`joint_loop_matrix`, output e_k = x[2]."""
     A = np.array([[0.0, 1.0, 0.0], [-kp, -kd, 0.0], [mu * kp, mu * kd, 0.0]])
     B = np.array([0.0, 1.0, 0.0])
     tau = tau_fraction * T
@@ -725,32 +683,150 @@ def joint_loop_matrix(g: float, T: float, d: int, tau_fraction: float, kp: float
     m = d + 1                                        # stored commands c_{k-1} .. c_{k-d-1}
     n = 3 + m
     M = np.zeros((n, n))
-    c_now = np.zeros(n)
-    c_now[2] = -lam                                  # c_k = -lambda e_k
-    # new plant state: uses c_{k-d} (= c_now if d == 0) and c_{k-d-1}
+    b = np.zeros(n)
     M[:3, :3] = Phi
-    cmd_new = c_now if d == 0 else np.eye(n)[3 + d - 1]
-    cmd_old = np.eye(n)[3 + d]
-    M[:3] += np.outer(G_new, cmd_new) + np.outer(G_old, cmd_old)
-    # shift the command history: c_{k} becomes the newest stored one
-    M[3] = c_now
+    # new plant state: uses c_{k-d} (= the input c_k if d == 0) and c_{k-d-1}
+    if d == 0:
+        b[:3] += G_new
+    else:
+        M[:3, 3 + d - 1] += G_new
+    M[:3, 3 + d] += G_old
+    # shift the command history: c_k becomes the newest stored one
+    b[3] = 1.0
     for j in range(1, m):
         M[3 + j, 3 + j - 1] = 1.0
-    return M
+    return M, b
+
+
+def joint_loop_matrix(g: float, T: float, d: int, tau_fraction: float, kp: float, kd: float,
+                      mu: float = 1.0) -> np.ndarray:
+    """Closed-loop matrix of one mode when the arm follows its command through a joint
+    loop H(s) = (kd s + kp) / (s^2 + kd s + kp) (inverse dynamics, PD on position with
+    velocity feed-forward: each joint, hence the camera twist of a mode, follows its
+    command through H).  The command of sample k, c_k = -(g / T) e_k, acts from
+    kT + dT + tau on; the error integrates mu times the actual velocity.
+
+    State: (x1, x2, e) of H and the error, then the commands c_{k-1} .. c_{k-d-1}."""
+    A, b = _joint_loop_open(T, d, tau_fraction, kp, kd, mu)
+    c_now = np.zeros(A.shape[0])
+    c_now[2] = -g / T                                # c_k = -lambda e_k
+    return A + np.outer(b, c_now)
 
 
 def max_stable_gain_joint_loop(T: float, d: int, tau_fraction: float, kp: float, kd: float,
-                               mu: float = 1.0, g_hi: float = 4.0) -> float:
-    """Largest lambda T with the loop of :func:`joint_loop_matrix` stable (bisection)."""
-    def stable(g):
-        return float(np.max(np.abs(np.linalg.eigvals(joint_loop_matrix(g, T, d, tau_fraction, kp, kd,
-                                                                           mu))))) < 1.0
-    lo, hi = 1e-6, g_hi
-    if not stable(lo):
+                               mu: float = 1.0, g_hi: float = 4.0, *, rtol: float = 1e-13) -> float:
+    """Largest lambda T with the loop of :func:`joint_loop_matrix` stable.
+
+    The spectral radius of the closed-loop matrix is continuous in g: an unstable gain is found
+    by doubling from ``g_hi``, then :func:`scipy.optimize.brentq` on radius(g) − 1 over
+    [1e-6, that gain] (relative tolerance ``rtol``).  0.0 if even g = 1e-6 is unstable."""
+    def radius(g):
+        return float(np.max(np.abs(np.linalg.eigvals(joint_loop_matrix(g, T, d, tau_fraction, kp, kd, mu)))))
+    lo, hi = 1e-6, float(g_hi)
+    if radius(lo) >= 1.0:
         return 0.0
-    while stable(hi):
+    while radius(hi) < 1.0:
         hi *= 2.0
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
-    return lo
+    return _unit_radius_gain(radius, lo, hi, rtol)
+
+
+def joint_loop_open_loop(g: float, T: float, d: int, tau_fraction: float, kp: float, kd: float,
+                         mu: float = 1.0):
+    """The joint-loop model's open loop L(z) = (g/T) · E(z)/C(z) as a python-control discrete
+    state space (dt = T): 1 + L = 0 has the eigenvalues of :func:`joint_loop_matrix` as roots."""
+    import control
+    A, b = _joint_loop_open(T, d, tau_fraction, kp, kd, mu)
+    C = np.zeros((1, A.shape[0]))
+    C[0, 2] = g / T
+    return control.ss(A, b.reshape(-1, 1), C, np.zeros((1, 1)), float(T))
+
+
+# =============================================================================
+# The sampled loop as a python-control transfer function
+# =============================================================================
+
+def phase_margin_closed_form(g: float, d: int, mu: float = 1.0) -> float:
+    """Phase margin (degrees) of L(z) = gμ z^(-d) / (z − 1) (τ = 0, real μ > 0, 0 < gμ < 2).
+
+    |L(e^{iω})| = gμ / (2 sin(ω/2)) = 1 at ω_c = 2 asin(gμ/2) (rad/sample), where the phase is
+    −dω_c − (π/2 + ω_c/2): PM = 90° − (d + ½) ω_c.  The gain μ only scales g.
+    """
+    d, m = _check_d(d), _mu(mu)
+    if isinstance(m, complex) or m < 0:
+        raise ValueError("the closed-form phase margin is for a real, positive mu")
+    gm = float(g) * m
+    if not 0 < gm < 2:
+        raise ValueError(f"need 0 < g mu < 2 for a gain crossover, got {gm}")
+    wc = 2.0 * math.asin(gm / 2.0)
+    return 90.0 - math.degrees((d + 0.5) * wc)
+
+
+def open_loop(g: float, d: int, mu: float = 1.0, tau_fraction: float = 0.0, T: float | bool = True):
+    """The sampled loop's open loop as a python-control discrete transfer function.
+
+    L(z) = gμ z^(-d) / (z − 1) for f = 0 (the ZOH-sampled integrator μT/(z − 1) times λ and
+    z^(-d)), and L(z) = gμ ((1 − f) z + f) / (z^(d+1) (z − 1)) with a fractional delay f = τ/T:
+    1 + L(z) = 0 is :func:`characteristic_polynomial`.  ``T`` is the sampling period in s
+    (frequencies in rad/s), or True for an unspecified one (rad/sample).  Real μ only
+    (python-control's systems have real coefficients).
+    """
+    import control
+    d, f, m = _check_d(d), _check_f(tau_fraction), _mu(mu)
+    if isinstance(m, complex):
+        raise ValueError("python-control transfer functions need a real mu")
+    gm = float(g) * m
+    if f == 0.0:
+        return control.tf([gm], np.polymul([1.0, -1.0], [1.0] + [0.0] * d), T)
+    return control.tf([gm * (1.0 - f), gm * f], np.polymul([1.0, -1.0], [1.0] + [0.0] * (d + 1)), T)
+
+
+def control_closed_loop_poles(L) -> np.ndarray:
+    """Poles of the unit negative-feedback loop L / (1 + L) by python-control, sorted by decreasing modulus."""
+    import control
+    p = np.asarray(control.poles(control.feedback(L, 1)), dtype=complex)
+    return p[np.argsort(-np.abs(p), kind="stable")]
+
+
+@dataclasses.dataclass
+class ControlMargins:
+    """python-control's margins of a discrete open loop (frequencies in rad/s if dt = T, else rad/sample)."""
+
+    gain_margin: float        # inf if no phase crossover
+    phase_margin: float       # degrees, inf if no gain crossover
+    phase_crossover: float    # ω where the phase crosses −180° (nan if none)
+    gain_crossover: float     # ω where |L| = 1 (nan if none)
+    nyquist_point: bool       # the phase crossover is at the Nyquist frequency (see control_margins)
+
+    def to_dict(self) -> dict:
+        return {"gain_margin": _f(self.gain_margin), "phase_margin": _f(self.phase_margin),
+                "phase_crossover": _f(self.phase_crossover), "gain_crossover": _f(self.gain_crossover),
+                "nyquist_point": self.nyquist_point}
+
+
+def control_margins(L, epsw: float | None = None) -> ControlMargins:
+    """Gain and phase margins of the discrete open loop L by :func:`control.stability_margins`.
+
+    Crossovers below ``epsw`` (default 1e-6 of the Nyquist frequency) are ignored: the loop's
+    integrator puts a pole at z = 1 (ω = 0), where rounding can make L real and negative,
+    which python-control would otherwise report as a phase crossover with a zero gain margin
+    (it does for the joint-loop model's state space converted to a transfer function).
+
+    python-control 0.10's discrete-time margins keep only the crossovers with 0 ≤ arg z < π, so
+    a phase crossover exactly at the Nyquist frequency (z = −1: the d = 0 loop gμ/(z − 1)) is
+    missed and the gain margin comes back infinite.  When python-control finds no phase
+    crossover, L(−1) is evaluated (python-control's frequency response) and, if it is real and
+    negative, the gain margin is 1/|L(−1)| at ω = π/T (``nyquist_point`` True).
+    """
+    import control
+    dt = 1.0 if L.dt is True else float(L.dt)
+    if epsw is None:
+        epsw = 1e-6 * math.pi / dt
+    with warnings.catch_warnings():  # python-control evaluates L at its pole z = 1 (and warns)
+        warnings.simplefilter("ignore", RuntimeWarning)
+        gm, pm, _, wpc, wgc, _ = control.stability_margins(L, epsw=epsw)
+        nyq = False
+        if not math.isfinite(gm):
+            Lm1 = complex(np.asarray(L(-1.0)).ravel()[0])
+            if Lm1.real < 0 and abs(Lm1.imag) <= 1e-9 * abs(Lm1):
+                gm, wpc, nyq = 1.0 / abs(Lm1), math.pi / dt, True
+    return ControlMargins(float(gm), float(pm), float(wpc), float(wgc), nyq)

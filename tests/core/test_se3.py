@@ -7,7 +7,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import LeafSystem
 
 from drake_vs.core import se3
-from drake_vs.core.stability import expm   # independent of se3: a truncated series
+from scipy.linalg import expm   # independent of se3
 
 
 def _hat(twist):

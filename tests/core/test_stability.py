@@ -276,7 +276,7 @@ def test_gain_margin():
         st.gain_margin(0.0, 1)
 
 
-# ----------------------------------------------------------------------------- report + plot
+# ----------------------------------------------------------------------------- report
 
 def test_analyze_report(tmp_path):
     lam, T = 5.0, 0.04  # g = 0.2
@@ -307,14 +307,7 @@ def test_analyze_report(tmp_path):
     rep3 = st.analyze(5.0, 0.04, 1, mu_values=(1.0, 1j))  # Re μ = 0: no stable gain at all
     d3 = json.loads(json.dumps(rep3.to_dict(), allow_nan=False))
     assert d3["modes"][1]["g_max"] == 0.0 and d3["modes"][1]["g_fastest"] is None and not rep3.stable
-
-    path = str(tmp_path / "stability.png")
-    assert st.plot_stability(rep, path, d_max=5) == path
-    with open(path, "rb") as fh:
-        assert fh.read(8) == b"\x89PNG\r\n\x1a\n"
-    import matplotlib.image
-    img = matplotlib.image.imread(path)
-    assert img.shape[0] > 300 and img.shape[1] > 600 and img[..., :3].std() > 0.01
+    # the plot of this report moved to the app layer: tests/app/test_latency.py::test_stability_plots
 
 
 # ----------------------------------------------------------------------------- Jacobian of a sampled map
@@ -362,3 +355,131 @@ def test_joint_loop_model_reduces_to_the_delay_model_when_stiff():
         assert stiff == pytest.approx(st.max_stable_gain(d, 1.0, f), rel=1e-4)
     soft = st.max_stable_gain_joint_loop(1 / 30, 0, 0.51, 400.0, 40.0)
     assert soft < 0.5 * st.max_stable_gain(0, 1.0, 0.51)
+
+
+# ----------------------------------------------------------------------------- python-control cross-checks
+
+def _control_margins_raw(L):
+    """python-control's own answer, without the Nyquist-point completion of st.control_margins."""
+    import warnings
+    import control
+    with warnings.catch_warnings():     # L is evaluated at its pole z = 1
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return control.stability_margins(L)
+
+
+def test_no_matplotlib_or_control_at_import_of_the_core_module():
+    import subprocess
+    import sys
+    code = ("import sys, drake_vs.core.stability; "
+            "print('matplotlib' in sys.modules, 'control' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False", "False"]
+
+
+@pytest.mark.parametrize("d", [0, 1, 2, 3])
+@pytest.mark.parametrize("g", [0.05, 0.2])
+def test_control_gain_margin_is_the_analytic_bound(d, g):
+    """python-control's gain margin of L(z) = g z^-d / (z - 1) is g_max / g, g_max = 2 sin(pi/(2(2d+1)))."""
+    T = 0.04
+    L = st.open_loop(g, d, T=T)
+    analytic = st.max_stable_gain_closed_form(d) / g
+    assert st.gain_margin(g, d) == pytest.approx(analytic, rel=1e-9)
+    gm, pm, _, wpc, wgc, _ = _control_margins_raw(L)
+    if d == 0:
+        # python-control 0.10 keeps phase crossovers with 0 <= arg z < pi: the d = 0 crossover is
+        # at z = -1 exactly (the Nyquist frequency) and is missed
+        assert math.isinf(gm)
+    else:
+        assert gm == pytest.approx(analytic, rel=1e-6)
+        # the crossover frequency of the boundary locus: (d + 1/2) w T = pi/2
+        assert wpc == pytest.approx(math.pi / (2 * d + 1) / T, rel=1e-6)
+    cm = st.control_margins(L)
+    assert cm.gain_margin == pytest.approx(analytic, rel=1e-6)
+    assert cm.nyquist_point == (d == 0)
+    assert cm.phase_margin == pytest.approx(pm) and cm.gain_crossover == pytest.approx(wgc)
+
+
+@pytest.mark.parametrize("d", [0, 1, 2, 3])
+@pytest.mark.parametrize("g", [0.05, 0.2, 0.4])
+def test_control_phase_margin_is_the_closed_form(d, g):
+    T = 0.04
+    cm = st.control_margins(st.open_loop(g, d, T=T))
+    assert cm.phase_margin == pytest.approx(st.phase_margin_closed_form(g, d), abs=1e-6)
+    assert cm.gain_crossover == pytest.approx(2 * math.asin(g / 2) / T, rel=1e-9)
+    # and mu only scales the gain
+    cm2 = st.control_margins(st.open_loop(g / 2, d, mu=2.0, T=T))
+    assert cm2.phase_margin == pytest.approx(cm.phase_margin, abs=1e-9)
+
+
+@pytest.mark.parametrize("d", [0, 1, 2, 3])
+@pytest.mark.parametrize("f", [0.25, 0.5, 0.8])
+@pytest.mark.parametrize("mu", [1.0, 0.7])
+def test_control_gain_margin_with_a_fractional_delay(d, f, mu):
+    g = 0.1
+    cm = st.control_margins(st.open_loop(g, d, mu, f, T=0.04))
+    assert cm.gain_margin == pytest.approx(st.max_stable_gain(d, mu, f) / g, rel=1e-6)
+    assert cm.gain_margin == pytest.approx(st.crossing_gains(d, mu, f)[0] / g, rel=1e-6)
+
+
+@pytest.mark.parametrize("d", range(5))
+@pytest.mark.parametrize("f", [0.0, 0.25, 0.6])
+@pytest.mark.parametrize("mu", [1.0, 0.7])
+def test_control_poles_are_the_closed_loop_poles(d, f, mu):
+    for scale in (0.3, 0.9, 1.2):                   # stable and unstable gains
+        g = scale * st.max_stable_gain(d, mu, f)
+        p = st.control_closed_loop_poles(st.open_loop(g, d, mu, f, T=0.04))
+        ours = st.closed_loop_poles(g, d, mu, f)
+        assert len(p) == len(ours)
+        assert _match(p, ours) < 1e-9
+        assert np.max(np.abs(p)) == pytest.approx(st.spectral_radius(g, d, mu, f), abs=1e-9)
+
+
+def test_open_loop_is_the_zoh_sampled_integrator_with_delay():
+    """control.sample_system of lambda mu / s (zero-order hold) times z^-d is our L(z) (tau = 0)."""
+    import control
+    T, lam, mu = 0.04, 5.0, 0.8
+    z = control.tf([1, 0], [1], T)
+    w = np.array([0.3, 3.0, 30.0, 70.0])
+    for d in range(4):
+        sampled = control.sample_system(control.tf([lam * mu], [1, 0]), T, method="zoh") * (1 / z) ** d
+        ours = st.open_loop(lam * T, d, mu, T=T)
+        np.testing.assert_allclose(sampled(np.exp(1j * w * T)), ours(np.exp(1j * w * T)), rtol=1e-12)
+
+
+def test_open_loop_needs_a_real_mu():
+    with pytest.raises(ValueError):
+        st.open_loop(0.1, 1, mu=np.exp(0.3j))
+
+
+JOINT_CASES = [(0.04, 0, 0.0, 1e4, 200.0), (1 / 30, 0, 0.51, 400.0, 40.0), (0.04, 2, 0.3, 1e4, 200.0),
+               (1 / 30, 1, 0.2, 1e5, 632.0)]
+
+
+@pytest.mark.parametrize("T,d,f,kp,kd", JOINT_CASES)
+def test_joint_loop_with_python_control(T, d, f, kp, kd):
+    """The joint-loop model as a python-control state space: its closed-loop poles are the
+    eigenvalues of joint_loop_matrix and its gain margin is max_stable_gain_joint_loop / g."""
+    g_max = st.max_stable_gain_joint_loop(T, d, f, kp, kd)
+    for g in (0.3 * g_max, 0.8 * g_max):
+        L = st.joint_loop_open_loop(g, T, d, f, kp, kd)
+        eigs = np.linalg.eigvals(st.joint_loop_matrix(g, T, d, f, kp, kd))
+        assert _match(st.control_closed_loop_poles(L), eigs) < 1e-8
+        assert st.control_margins(L).gain_margin == pytest.approx(g_max / g, rel=1e-6)
+    # the bound is where the spectral radius crosses 1
+    rho = lambda g: np.max(np.abs(np.linalg.eigvals(st.joint_loop_matrix(g, T, d, f, kp, kd))))  # noqa: E731
+    assert rho(g_max * (1 - 1e-6)) < 1 < rho(g_max * (1 + 1e-6))
+
+
+@pytest.mark.parametrize("d", [0, 1, 2])
+def test_joint_loop_open_loop_is_the_zoh_sampled_joint_loop(d):
+    """tau = 0: the model's open loop is lambda z^-d c2d(mu H(s) / s), H = (kd s + kp)/(s^2 + kd s + kp)."""
+    import control
+    T, kp, kd, mu, g = 0.04, 1e4, 200.0, 0.9, 0.3
+    plant = control.tf([mu * kd, mu * kp], [1, kd, kp, 0])
+    z = control.tf([1, 0], [1], T)
+    sampled = (g / T) * control.sample_system(plant, T, method="zoh") * (1 / z) ** d
+    ours = st.joint_loop_open_loop(g, T, d, 0.0, kp, kd, mu)
+    w = np.array([0.3, 3.0, 30.0, 70.0])
+    np.testing.assert_allclose(np.ravel(ours(np.exp(1j * w * T))), np.ravel(sampled(np.exp(1j * w * T))),
+                               rtol=1e-9)
