@@ -53,20 +53,39 @@ def initial_X_WC(sc: Scenario) -> RigidTransform:
 def desired_X_WC(sc: Scenario) -> RigidTransform | None:
     """The goal camera pose in the world, when the goal is a pose or joints (else None)."""
     if sc.goal.q is not None:
-        return camera_pose_at(sc.goal.q)
+        return camera_pose_at(sc, sc.goal.q)
     if sc.goal.cdMo is None:
         return None
     return make_pose(sc.target.X_WO) @ make_pose(sc.goal.cdMo).inverse()
 
 
-def camera_pose_at(q) -> RigidTransform:
+def robot_config(sc: "Scenario"):
+    """The station's :class:`~drake_vs.diagrams.station.RobotConfig` of a robot scenario."""
+    from drake_vs.diagrams import station
+    r = sc.robot
+    if r.controller == "pd":
+        gains = station.PdGains(kp=r.kp, kd=r.kd)
+    else:
+        gains = station.InverseDynamicsGains(kp=1e5 if r.kp is None else r.kp,
+                                             kd=632.0 if r.kd is None else r.kd, ki=r.ki)
+    mount = {} if r.camera_mount is None else dict(camera_mount=station.Pose(
+        list(r.camera_mount.translation), list(r.camera_mount.theta_u_deg)))
+    return station.RobotConfig(model=r.model, flange_frame=r.flange_frame,
+                               base_pose=station.Pose(list(r.base_pose.translation),
+                                                      list(r.base_pose.theta_u_deg)),
+                               controller=gains, plant_period=r.plant_period, nominal_q=r.nominal_q,
+                               **mount)
+
+
+def robot_joint_count(sc: "Scenario") -> int:
+    from drake_vs.diagrams import station
+    return station.make_control_plant(robot_config(sc)).num_positions()
+
+
+def camera_pose_at(sc: "Scenario", q) -> RigidTransform:
     """True X_WC of the robot's camera at joint positions ``q`` (forward kinematics)."""
-    from drake_vs.diagrams import robot_model
-    from drake_vs.diagrams.eye_in_hand import MakeControlPlant
-    plant = MakeControlPlant()
-    ctx = plant.CreateDefaultContext()
-    plant.SetPositions(ctx, np.asarray(q, dtype=float))
-    return plant.GetFrameByName(robot_model.CAMERA_FRAME).CalcPoseInWorld(ctx)
+    from drake_vs.diagrams import station
+    return station.camera_pose_at(robot_config(sc), q)
 
 
 def project_from(sc: Scenario, X_WC: RigidTransform):
@@ -215,13 +234,13 @@ def make_free_flying_setup(sc: Scenario):
 
 
 def make_eye_in_hand_setup(sc: Scenario):
-    from drake_vs.diagrams import robot_model
     from drake_vs.diagrams.eye_in_hand import EyeInHandSetup
     r = sc.robot
-    return EyeInHandSetup(camera=make_camera(sc), sensor=sc.sensor_config, robot=r,
+    config = robot_config(sc)
+    return EyeInHandSetup(camera=make_camera(sc), sensor=sc.sensor_config, robot=r, robot_config=config,
                           q0=np.asarray(sc.initial.q, dtype=float), tag_id=sc.target.tag.id,
                           tag_size=sc.target.tag.size, X_WO=make_pose(sc.target.X_WO),
-                          X_EC_estimate=robot_model.X_FLANGE_CAMERA @ make_pose(r.hand_eye_error),
+                          X_EC_estimate=config.camera_mount.transform() @ make_pose(r.hand_eye_error),
                           motion=sc.target.motion)
 
 

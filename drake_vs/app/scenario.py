@@ -245,8 +245,18 @@ class Robot:
     diffik (Drake's differential IK with joint limits).  ``hand_eye_error``: the
     estimated X_EC used by the hand-eye transform is the true mount times this.
     ``command_timeout``: without a fresh detection the command decays to zero
-    within this time (s).
+    within this time (s).  Your own arm: ``model`` (URDF/SDF path, absolute or relative
+    to drake_vs/models), its ``flange_frame``, the ``camera_mount`` pose X_FC (null: the
+    shipped bracket's), the ``base_pose`` in the world; a redundant arm (more than 6
+    joints) resolved by dls moves its extra joints toward ``nominal_q`` (null: the
+    middle of the joint limits) at ``centering_gain`` in the Jacobian's null space.
     """
+    model: str = "ur5e_class.urdf"                  # URDF/SDF: absolute, or in drake_vs/models
+    flange_frame: str = "flange"                    # the model's frame the camera is mounted on
+    camera_mount: typing.Optional[Pose] = None      # X_FC, camera optical frame in the flange; null: ours
+    base_pose: Pose = dataclasses.field(default_factory=Pose)
+    nominal_q: typing.Optional[list[float]] = None  # dls null-space centering target; null: mid-range
+    centering_gain: float = 1.0                     # 1/s, dls with more than 6 joints; 0: off
     plant_period: float = 0.001
     controller: str = "inverse_dynamics"
     # null: inverse_dynamics 1e5 1/s^2 and 632 1/s (316 rad/s, critically damped);
@@ -485,8 +495,6 @@ def validate(sc: Scenario) -> None:
     _require(sum(x is not None for x in (g.cdMo, g.pixels, g.q)) == 1,
              "goal: give exactly one of cdMo, pixels" + (" or q" if sc.is_robot else ""))
     if g.q is not None:
-        _require(len(g.q) == 6, f"goal.q: expected 6 joint positions, got {len(g.q)}")
-    if g.q is not None:
         _require(g.depth is None, "goal.depth: only used with goal.pixels")
     elif g.cdMo is not None:
         _check_pose(g.cdMo, "goal.cdMo")
@@ -621,4 +629,15 @@ def _validate_robot(sc: Scenario) -> None:
     _require(sc.target.tag is not None, "target.tag: the robot diagram detects an AprilTag; give target.tag")
     _require(sc.initial.q is not None and sc.initial.cMo is None and sc.initial.X_WC is None,
              "initial: with a robot give initial.q (joint positions, rad) only")
-    _require(len(sc.initial.q) == 6, f"initial.q: expected 6 joint positions, got {len(sc.initial.q)}")
+    from drake_vs.app import builders
+    try:
+        nq = builders.robot_joint_count(sc)
+    except (ValueError, RuntimeError) as ex:
+        raise ScenarioError(f"robot.model: {ex}") from None
+    _require(len(sc.initial.q) == nq, f"initial.q: expected {nq} joint positions for {r.model}, "
+             f"got {len(sc.initial.q)}")
+    _require(sc.goal.q is None or len(sc.goal.q) == nq,
+             f"goal.q: expected {nq} joint positions for {r.model}, got {len(sc.goal.q or [])}")
+    _require(r.nominal_q is None or len(r.nominal_q) == nq,
+             f"robot.nominal_q: expected {nq} joint positions, got {len(r.nominal_q or [])}")
+    _require(r.centering_gain >= 0, f"robot.centering_gain: must be >= 0, got {r.centering_gain}")

@@ -20,28 +20,24 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams
 from pydrake.math import RigidTransform
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
-from pydrake.systems.controllers import InverseDynamicsController
+from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from drake_vs.core.camera import CameraIntrinsics
-from drake_vs.diagrams import robot_model
 from drake_vs.diagrams.servo import AddServo, ServoSpec
+from drake_vs.diagrams.station import MakeStation, RobotConfig, Station, TagConfig
 from drake_vs.systems import PointFeatureProjector, ServoLogger
 from drake_vs.systems.servo_controller import ServoController
 from drake_vs.systems.feature_adapter import PixelsToFeatures
-from drake_vs.systems.frame_capture import FrameCapture, RoiRenderer
+from drake_vs.systems.frame_capture import FrameCapture
 from drake_vs.systems.latency_probe import LatencyProbe
-from drake_vs.systems.target_motion import add_moving_tag
 from drake_vs.systems.robot_loop import (CommandTimeout, HandEyeTransform, JointVelocityIntegrator,
                                          JointVelocityResolver)
-from drake_vs.systems.robot_state import FramePose, GravityCompensation
+from drake_vs.systems.robot_state import FramePose
 from drake_vs.systems.tag_detector import TagDetector
-from drake_vs.perception.tag import add_tag, tag_corners_O
+from drake_vs.perception.tag import tag_corners_O
 
-RENDERER = "vtk"
 
 
 @dataclasses.dataclass
@@ -51,15 +47,16 @@ class EyeInHandSetup:
     ``sensor``: the camera's timing and noise (fps, capture_offset, output_delay,
     processing_delay in s; image_noise in grey levels, depth_noise in m, noise_seed,
     dropouts [[start, end], ...] s, roi_margin px or None).  ``robot``: plant_period (s),
-    controller (``inverse_dynamics`` with kp, kd, ki in 1/s^2, 1/s, 1/s^3, or ``pd`` with
-    kp, kd in N m/rad, N m s/rad, None: the model's), resolution (``dls`` with damping,
-    or ``diffik`` with acceleration_limit), command_timeout (s).  ``X_EC_estimate``: the
+    resolution (``dls`` with damping and centering_gain, or ``diffik`` with
+    acceleration_limit), command_timeout (s); ``robot_config``: the station's arm (model
+    file, flange frame, camera mount, joint controller, plant period).  ``X_EC_estimate``: the
     hand-eye transform the law uses.  The tag (``tag_id``, ``tag_size`` m) is at X_WO,
     moving with ``motion`` (or None).
     """
     camera: CameraIntrinsics
     sensor: object
     robot: object
+    robot_config: RobotConfig
     q0: np.ndarray
     tag_id: int
     tag_size: float
@@ -87,6 +84,7 @@ class EyeInHandDiagram:
     servo_offset: float               # first servo sample time, s
     q0: np.ndarray
     X_WO: RigidTransform
+    station: Station = None
     meshcat: object = None
     visualizer: object = None
     probe: object = None              # LatencyProbe: measured capture -> arm latency
@@ -95,46 +93,6 @@ class EyeInHandDiagram:
 def servo_offset(sensor) -> float:
     """Time of the first servo sample: capture offset + output delay + processing delay."""
     return sensor.capture_offset + sensor.output_delay + sensor.processing_delay
-
-
-def MakeControlPlant() -> MultibodyPlant:
-    """The arm alone (continuous), for Jacobians, kinematics and inverse dynamics."""
-    plant = MultibodyPlant(time_step=0.0)
-    robot_model.add_arm(plant)
-    plant.Finalize()
-    return plant
-
-
-def _add_camera(builder, scene_graph, plant, arm, camera: CameraIntrinsics, sensor):
-    """FrameCapture rendering through SceneGraph at 30 Hz (with its region of interest)."""
-    scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
-    frame = plant.GetFrameByName(robot_model.CAMERA_FRAME, arm)
-    renderer = RoiRenderer(camera, plant.GetBodyFrameIdOrThrow(frame.body().index()),
-                           frame.GetFixedPoseInBodyFrame(), RENDERER, sensor.roi_margin)
-    capture = builder.AddNamedSystem("frame_capture", FrameCapture(
-        renderer=renderer, fps=sensor.fps,
-        capture_offset=sensor.capture_offset, output_delay=sensor.output_delay,
-        image_noise=sensor.image_noise, depth_noise=sensor.depth_noise, seed=sensor.noise_seed,
-        dropouts=sensor.dropouts))
-    builder.Connect(scene_graph.get_query_output_port(), capture.GetInputPort("query"))
-    return capture
-
-
-def _add_joint_controller(builder, r, plant, control_plant, arm):
-    n = control_plant.num_positions()
-    state = plant.get_state_output_port(arm)
-    if r.controller == "inverse_dynamics":
-        kp = 1e5 if r.kp is None else r.kp
-        kd = 632.0 if r.kd is None else r.kd
-        ctrl = builder.AddNamedSystem("joint_controller", InverseDynamicsController(
-            control_plant, np.full(n, kp), np.full(n, r.ki), np.full(n, kd), False))
-        builder.Connect(state, ctrl.get_input_port_estimated_state())
-        builder.Connect(ctrl.get_output_port_control(), plant.get_actuation_input_port(arm))
-        return ctrl.get_input_port_desired_state()
-    gravity = builder.AddNamedSystem("gravity_compensation", GravityCompensation(control_plant))
-    builder.Connect(state, gravity.get_input_port())
-    builder.Connect(gravity.get_output_port(), plant.get_actuation_input_port(arm))
-    return plant.get_desired_state_input_port(arm)
 
 
 def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=None,
@@ -155,35 +113,25 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
     X_WO = world.X_WO
 
     builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=r.plant_period)
-    arm = robot_model.add_arm(plant)
-    robot_model.add_floor_table(plant)
-    if world.motion is None:
-        add_tag(plant, None, X_WO, world.tag_size, world.tag_id, name="tag")
-    else:                                   # the tag moves on its own SceneGraph frame
-        add_moving_tag(builder, scene_graph, X_WO, world.tag_size, world.tag_id, world.motion)
-    plant.Finalize()
-    if r.controller == "pd":
-        _set_pd_gains(plant, arm, r.kp, r.kd)     # None: the URDF's per-joint gains
-    control_plant = MakeControlPlant()
-    q0 = np.asarray(world.q0, dtype=float)
-    plant.SetDefaultPositions(arm, q0)
-
-    rgbd = _add_camera(builder, scene_graph, plant, arm, camera, sensor)
+    station = MakeStation(builder, world.robot_config, world.q0, camera, sensor,
+                          tag=TagConfig(world.tag_id, world.tag_size), X_WO=X_WO,
+                          target_motion=world.motion)
+    plant, scene_graph, control_plant, arm = (station.plant, station.scene_graph,
+                                              station.control_plant, station.arm)
+    q0 = station.q0
+    rgbd = station.capture
     detector = builder.AddNamedSystem("tag_detector", TagDetector(world.tag_id, camera.width, camera.height))
     for name in ("color_image", "depth_image", "image_time"):
-        builder.Connect(rgbd.GetOutputPort(name), detector.GetInputPort(name))
-    if rgbd.HasInputPort("roi_hint"):      # (a replacement camera may have no window)
-        builder.Connect(detector.GetOutputPort("corners"), rgbd.GetInputPort("roi_hint"))
+        builder.Connect(station.GetOutputPort(name), detector.GetInputPort(name))
+    builder.Connect(detector.GetOutputPort("corners"), station.GetInputPort("roi_hint"))
     adapter = builder.AddNamedSystem("pixels_to_features", PixelsToFeatures(camera, n))
     for name in ("corners", "corner_valid", "corner_depths"):
         builder.Connect(detector.GetOutputPort(name), adapter.GetInputPort(name))
-    # ground truth: the camera pose from the arm state and the true image of the corners
-    camera_pose = builder.AddNamedSystem("camera_pose", FramePose(control_plant, robot_model.CAMERA_FRAME))
-    builder.Connect(plant.get_state_output_port(arm), camera_pose.get_input_port())
+    # ground truth: the true image of the corners from the camera pose of the arm state
+    camera_pose = station.camera_pose
     p_WP = tag_corners_O(world.tag_size) @ X_WO.rotation().matrix().T + X_WO.translation()
     truth = builder.AddNamedSystem("true_features", PointFeatureProjector(camera, p_WP, world.motion))
-    builder.Connect(camera_pose.GetOutputPort("X_WF"), truth.GetInputPort("X_WC"))
+    builder.Connect(station.GetOutputPort("X_WC"), truth.GetInputPort("X_WC"))
     parts = AddServo(builder, servo, period=T, offset=offset, camera=camera,
                      object_points=tag_corners_O(world.tag_size), features=adapter.GetOutputPort("features"),
                      depths=adapter.GetOutputPort("depths"), visible=adapter.GetOutputPort("visible"),
@@ -201,16 +149,16 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
     hand_eye = builder.AddNamedSystem("hand_eye", HandEyeTransform(world.X_EC_estimate))
     builder.Connect(safety.GetOutputPort("twist"), hand_eye.get_input_port())
     resolver = builder.AddNamedSystem("joint_velocity_resolver", JointVelocityResolver(
-        control_plant, robot_model.FLANGE_FRAME, method=r.resolution, damping=r.damping,
-        time_step=r.plant_period, acceleration_limit=r.acceleration_limit))
+        control_plant, station.flange_frame, method=r.resolution, damping=r.damping,
+        time_step=r.plant_period, acceleration_limit=r.acceleration_limit,
+        centering_gain=r.centering_gain, nominal_q=station.nominal_q))
     builder.Connect(hand_eye.get_output_port(), resolver.GetInputPort("flange_twist"))
     builder.Connect(plant.get_state_output_port(arm), resolver.GetInputPort("state"))
     integrator = builder.AddNamedSystem("joint_velocity_integrator", JointVelocityIntegrator(
         q0, control_plant.GetPositionLowerLimits(), control_plant.GetPositionUpperLimits(),
         control_plant.GetVelocityUpperLimits(), period=r.plant_period))
     builder.Connect(resolver.get_output_port(), integrator.get_input_port())
-    desired_state = _add_joint_controller(builder, r, plant, control_plant, arm)
-    builder.Connect(integrator.GetOutputPort("desired_state"), desired_state)
+    builder.Connect(integrator.GetOutputPort("desired_state"), station.GetInputPort("desired_state"))
 
     # logging, once per servo step
     nq = control_plant.num_positions()
@@ -248,12 +196,4 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
                             sensor=rgbd, detector=detector, controller=servo_sys, safety=safety,
                             integrator=integrator, camera_pose=camera_pose, logger=logger,
                             intrinsics=camera, desired_xy=servo.desired_xy, period=T, servo_offset=offset, q0=q0, X_WO=X_WO,
-                            meshcat=meshcat, visualizer=visualizer, probe=probe)
-
-
-def _set_pd_gains(plant, arm, kp: float | None, kd: float | None) -> None:
-    from pydrake.multibody.tree import PdControllerGains
-    for i, index in enumerate(plant.GetJointActuatorIndices(arm)):
-        p = robot_model.ARM_PD_KP[i] if kp is None else kp
-        d = robot_model.ARM_PD_KD[i] if kd is None else kd
-        plant.get_joint_actuator(index).set_controller_gains(PdControllerGains(p=p, d=d))
+                            meshcat=meshcat, visualizer=visualizer, probe=probe, station=station)

@@ -169,3 +169,21 @@ def test_moving_tag_feedforward_cuts_the_tracking_error():
     assert np.nanmean(ff.log["pixel_error_norm"][-60:]) * 10 < lag
     # the detector saw the moving tag where the ground truth says it is
     assert ff.summary["detection_error_mean_px"] < 0.5
+
+
+@pytest.mark.slow
+def test_seven_joint_arm_converges_within_its_limits():
+    """Your own robot: the shipped 7-joint Panda-class arm (diagrams/eye_in_hand_panda.yaml),
+    its redundancy resolved by DLS with null-space joint centering."""
+    from drake_vs.app import builders
+    from drake_vs.diagrams import station
+    sc = load_scenario(scenario_path("eye_in_hand_panda.yaml"))
+    sc.meshcat = False
+    r = runner.run(scenario=sc)
+    s = r.summary
+    assert s["converged"], s["message"]
+    assert s["final_pixel_error_rms"] < 1.0
+    assert s["final_position_error"] < 2e-3 and s["final_rotation_error_deg"] < 0.5
+    limits = station.joint_limits(station.make_control_plant(builders.robot_config(sc)))
+    q = np.column_stack([r.log[f"q{i}"] for i in range(7)])
+    assert np.all(q >= limits.position_lower) and np.all(q <= limits.position_upper)

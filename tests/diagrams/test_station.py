@@ -77,13 +77,18 @@ def test_bad_model_path_or_frame_is_a_clear_value_error():
         st.MakeStation(DiagramBuilder(), st.RobotConfig(model="panda_class.urdf"), np.zeros(6), None)
 
 
-def test_camera_pose_at_equals_the_app_layer_function():
-    from drake_vs.app import builders
+def test_camera_pose_at_equals_the_urdf_camera_frame():
+    """The station's camera frame (the default mount on the flange) is the URDF's own
+    camera_optical frame of the UR5e-class arm, by that plant's forward kinematics."""
+    plant = rm.make_arm_control_plant()
+    ctx = plant.CreateDefaultContext()
     rng = np.random.default_rng(3)
     robot = st.RobotConfig()
     for q in [rm.Q_OVER_TABLE] + [rng.uniform(-3, 3, 6) for _ in range(5)]:
-        np.testing.assert_allclose(st.camera_pose_at(robot, q).GetAsMatrix4(),
-                                   builders.camera_pose_at(q).GetAsMatrix4(), rtol=0, atol=1e-12)
+        plant.SetPositions(ctx, q)
+        X = plant.GetFrameByName(rm.CAMERA_FRAME).CalcPoseInWorld(ctx)
+        np.testing.assert_allclose(st.camera_pose_at(robot, q).GetAsMatrix4(), X.GetAsMatrix4(),
+                                   rtol=0, atol=1e-12)
     # the camera frame is the mount on the flange, for any mount and base pose
     robot = st.RobotConfig(model="panda_class.urdf",
                            camera_mount=Pose([0.01, 0.02, 0.03], [10.0, 20.0, 30.0]),
