@@ -114,10 +114,22 @@ def bench_batch(R: int) -> dict:
 
 # --- (c) ----------------------------------------------------------------------------------
 
+def _diagram_api():
+    """(make_diagram(sc), make_stop_rule(sc), simulate): the layered API (app.builders,
+    diagrams.simulation), else the earlier one (diagrams.free_flying).  ImportError if neither."""
+    try:
+        from drake_vs.app.builders import make_diagram, make_stop_rule
+        from drake_vs.diagrams.simulation import simulate
+        return make_diagram, make_stop_rule, simulate
+    except ImportError:
+        from drake_vs.diagrams.free_flying import MakeFreeFlyingDiagram, make_stop_rule, simulate
+        return MakeFreeFlyingDiagram, make_stop_rule, simulate
+
+
 def run_diagram(sc):
-    from drake_vs.diagrams.free_flying import MakeFreeFlyingDiagram, make_stop_rule, simulate
+    make_diagram, make_stop_rule, simulate = _diagram_api()
     t0 = time.perf_counter()
-    system = MakeFreeFlyingDiagram(sc)
+    system = make_diagram(sc)
     t1 = time.perf_counter()
     sim = simulate(system, make_stop_rule(sc))
     t2 = time.perf_counter()
@@ -199,15 +211,20 @@ def section(res: dict, info: dict, command: str) -> str:
         (f"(b) `batch_servo_step` alone, R = {res['batch_runs']}",
          f"{res['batch_servo_us_per_run']:.3f} µs/run-step ({_range(res['batch_servo_range'], 3)})",
          "", ""),
-        (f"(c) Drake diagram `simulate`, {res['diagram_steps']} steps (build excluded)",
-         f"{res['diagram_steps_per_s']:.0f} steps/s ({_range(res['diagram_range'], 0)}; "
-         f"{res['diagram_sim_ms']:.1f} ms per run)",
-         f">= {t['diagram_steps_per_s'][0]:g} steps/s", verdict("diagram_steps_per_s", res["diagram_steps_per_s"])),
-        ("(c) Drake diagram build (`MakeFreeFlyingDiagram`)", f"{res['diagram_build_ms']:.2f} ms", "", ""),
-        ("(c) first build + simulate of a fresh process (cold)",
-         f"build {res['diagram_cold_build_ms']:.2f} ms, {res['diagram_cold_steps_per_s']:.0f} steps/s",
-         "", ""),
     ]
+    if "diagram_skipped" in res:
+        rows.append(("(c) Drake diagram", f"skipped: {res['diagram_skipped']}", "", ""))
+    else:
+        rows += [
+            (f"(c) Drake diagram `simulate`, {res['diagram_steps']} steps (build excluded)",
+             f"{res['diagram_steps_per_s']:.0f} steps/s ({_range(res['diagram_range'], 0)}; "
+             f"{res['diagram_sim_ms']:.1f} ms per run)",
+             f">= {t['diagram_steps_per_s'][0]:g} steps/s", verdict("diagram_steps_per_s", res["diagram_steps_per_s"])),
+            ("(c) Drake diagram build (`MakeFreeFlyingDiagram`)", f"{res['diagram_build_ms']:.2f} ms", "", ""),
+            ("(c) first build + simulate of a fresh process (cold)",
+             f"build {res['diagram_cold_build_ms']:.2f} ms, {res['diagram_cold_steps_per_s']:.0f} steps/s",
+             "", ""),
+        ]
     lines = [BEGIN, "## bench_servo.py", "",
              f"- date: {info['date']}",
              f"- machine: {info['cpu']}, nproc {info['nproc']}",
@@ -238,10 +255,17 @@ def main(argv=None) -> int:
     exe = Path(sys.executable)
     exe = exe.relative_to(ROOT) if exe.is_relative_to(ROOT) else exe
     command = " ".join(shlex.quote(str(a)) for a in [exe, *sys.argv])
-    res = bench_diagram_cold()
+    res = {}
+    try:
+        res.update(bench_diagram_cold())
+    except Exception as ex:  # noqa: BLE001 - (c) is skipped, (a) and (b) still run
+        res["diagram_skipped"] = f"{type(ex).__name__}: {ex}"
+        print(f"(c) SKIPPED: the free-flying diagram does not build or run here ({res['diagram_skipped']})",
+              file=sys.stderr)
     res.update(bench_control_law())
     res.update(bench_batch(args.runs))
-    res.update(bench_diagram())
+    if "diagram_skipped" not in res:
+        res.update(bench_diagram())
     info = machine_info()
     text = section(res, info, command)
     print(text)

@@ -17,6 +17,9 @@ from drake_vs.core.features.point import point_interaction_matrix
 from drake_vs.core.task import InteractionChoice, ServoLaw, Task, TaskTerms
 
 
+_new_terms = tuple.__new__   # TaskTerms(s, s*, L, L*) without the NamedTuple's keyword handling
+
+
 class FeatureUnits(str, enum.Enum):
     NORMALIZED = "normalized"
     PIXELS = "pixels"
@@ -90,5 +93,5 @@ class PointIbvs(Task):
 
     def terms(self, *, xy=None, Z=None, X_CO=None) -> TaskTerms:
         """(s, s*, L, L*) from normalised coordinates ``xy`` (n, 2) and the depths ``Z`` (n,) to use."""
-        L = self.interaction_matrix(xy, Z) if self.law.needs_current else None
-        return TaskTerms(self.features(xy), self.s_star, L, self.L_star)
+        L = point_interaction_matrix(xy, Z, self._fx, self._fy) if self.law.needs_current else None
+        return _new_terms(TaskTerms, (self.features(xy), self.s_star, L, self.L_star, None, None))

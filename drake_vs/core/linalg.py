@@ -46,9 +46,20 @@ def inverse_factors(S: np.ndarray, inverse: Inverse) -> np.ndarray:
     """The diagonal that replaces 1/S in L+ = V diag(.) U^T for the chosen inverse."""
     if type(inverse) is DampedLeastSquares:
         return S / (S * S + inverse.damping * inverse.damping + 1e-300)
-    Sl = S.tolist()
-    threshold = inverse.rcond * Sl[0]
-    return np.array([1.0 / s if s > threshold else 0.0 for s in Sl])
+    return truncated_inverse(S, inverse.rcond)
+
+
+def truncated_inverse(S: np.ndarray, rcond: float) -> np.ndarray:
+    """1/S where S > rcond * S[0] (S descending), 0 elsewhere: the truncated-SVD diagonal."""
+    if S.size == 0:
+        return np.empty(0)
+    threshold = rcond * S[0]
+    if S[-1] > threshold:           # the usual case: nothing truncated, one division
+        return 1.0 / S
+    f = np.zeros(S.shape)
+    keep = S > threshold
+    np.divide(1.0, S, out=f, where=keep)
+    return f
 
 
 def condition_number(S: np.ndarray, ncols: int) -> float:

@@ -38,7 +38,7 @@ import numpy as np
 
 from drake_vs.core import linalg
 from drake_vs.core.gain import ConstantGain, Gain
-from drake_vs.core.linalg import Inverse, PseudoInverse
+from drake_vs.core.linalg import DampedLeastSquares, Inverse, PseudoInverse
 
 
 class InteractionChoice(str, enum.Enum):
@@ -110,6 +110,24 @@ class ServoLaw:
         object.__setattr__(self, "interaction", InteractionChoice(self.interaction))
         if self.continuity_mu is not None and not self.continuity_mu > 0:
             raise ValueError(f"continuity mu must be positive, got {self.continuity_mu}")
+        # Per-step constants (private, not fields): the step tests these plain values
+        # instead of enums and types.  dataclasses.replace re-runs __post_init__.
+        mode = {InteractionChoice.CURRENT: 0, InteractionChoice.DESIRED: 1,
+                InteractionChoice.MEAN: 2}[self.interaction]
+        damped = type(self.inverse) is DampedLeastSquares
+        fixed = {
+            "_mode": mode,
+            "_needs_current": mode != 1,
+            "_needs_desired": mode != 0,
+            "_damping2": self.inverse.damping * self.inverse.damping if damped else None,
+            "_rcond": None if damped else self.inverse.rcond,
+            # the pseudo-inverse may use cv2.SVBackSubst when sigma_min > this * sigma_max
+            "_backsubst_rcond": None if damped else max(self.inverse.rcond, _BACKSUBST_RCOND),
+            # a constant gain does not need ||e1||_inf
+            "_constant_gain": self.gain.value if type(self.gain) is ConstantGain else None,
+        }
+        for k, v in fixed.items():
+            object.__setattr__(self, k, v)
 
     def interaction_matrix(self, L: np.ndarray | None, L_star: np.ndarray | None) -> np.ndarray:
         if self.interaction is InteractionChoice.CURRENT:
@@ -120,29 +138,59 @@ class ServoLaw:
 
     @property
     def needs_current(self) -> bool:
-        return self.interaction is not InteractionChoice.DESIRED
+        return self._needs_current
 
     @property
     def needs_desired(self) -> bool:
-        return self.interaction is not InteractionChoice.CURRENT
+        return self._needs_desired
 
     def compute(self, s, s_star, L=None, L_star=None, *, t: float = 0.0, t0: float = 0.0,
                 e1_initial: np.ndarray | None = None, de_dt: np.ndarray | None = None,
                 decoupling: Decoupling | None = None) -> ServoOutput:
         """One servo step.  ``L`` is needed for current/mean (and with a decoupling),
         ``L_star`` for desired/mean."""
+        return self._step(s, s_star, L, L_star, t, t0, e1_initial, de_dt, decoupling, None)
+
+    def _factors(self, S: np.ndarray, Sl: list) -> np.ndarray:
+        """linalg.inverse_factors(S, self.inverse), with S also as a list ``Sl``."""
+        if self._damping2 is not None:
+            return S / (S * S + self._damping2 + 1e-300)
+        if Sl[-1] > self._rcond * Sl[0]:    # nothing truncated (the usual case)
+            return 1.0 / S
+        return linalg.truncated_inverse(S, self._rcond)
+
+    def _step(self, s, s_star, L, L_star, t, t0, e1_initial, de_dt, decoupling, details):
+        """:meth:`compute` with positional arguments and the output's ``details``."""
         e = s - s_star
-        L_hat = self.interaction_matrix(L, L_star)
+        mode = self._mode
+        L_hat = L if mode == 0 else L_star if mode == 1 else 0.5 * (L + L_star)
+        f = None
         if decoupling is None:
             S, U, Vt = cv2.SVDecomp(L_hat)
-            S = S.ravel()
-            f = linalg.inverse_factors(S, self.inverse)
-            e1 = Vt.T @ (f * (U.T @ e))
-            cond = linalg.condition_number(S, L_hat.shape[1])
+            Sl = S.ravel().tolist()
+            e1 = None
+            if self._backsubst_rcond is not None and Sl[-1] > self._backsubst_rcond * Sl[0] \
+                    and len(Sl) <= _BACKSUBST_MAX:
+                # nothing truncated, by rcond nor by OpenCV's own 2 eps sum(S) cut: OpenCV's
+                # back substitution is V diag(1/S) U^T e in one call
+                try:
+                    e1 = cv2.SVBackSubst(S, U, Vt, e[:, None]).ravel()
+                except cv2.error:           # e.g. mixed dtypes: the general path below
+                    pass
+            if e1 is None:
+                S = S.ravel()
+                f = self._factors(S, Sl)
+                e1 = np.dot(np.dot(e, U) * f, Vt)          # V diag(f) U^T e
+            ncols = L_hat.shape[1]
         else:
             e1, (S, U, Vt, f), rest = self._decoupled_e1(e, L, L_hat, decoupling)
-            cond = linalg.condition_number(S, len(rest))
-        lam = self.gain(float(abs(e1).max()))
+            Sl = S.tolist()
+            ncols = len(rest)
+        # linalg.condition_number on the list
+        cond = math.inf if len(Sl) < ncols or Sl[-1] <= 0.0 else Sl[0] / Sl[-1]
+        lam = self._constant_gain
+        if lam is None:
+            lam = self.gain(_abs_max(e1))
         v = -lam * e1
         if self.continuity_mu is not None:
             if e1_initial is None:          # the first step: it defines t0 and e1(t0)
@@ -151,13 +199,15 @@ class ServoLaw:
         if de_dt is not None:
             if decoupling is not None:
                 raise ValueError("feed-forward with a decoupled task is not defined")
-            v -= Vt.T @ (f * (U.T @ de_dt))
+            if f is None:
+                f = 1.0 / S.ravel()
+            v -= np.dot(np.dot(de_dt, U) * f, Vt)
         scale = 1.0
         if self.saturation is not None:
             scale = self.saturation.scale(v)
-            v /= scale
-        return ServoOutput(twist=v, error=e, e1=e1, gain=lam, condition_number=cond,
-                           saturation_scale=scale)
+            if scale != 1.0:
+                v /= scale
+        return ServoOutput(v, e, e1, lam, cond, scale, details)
 
     def _decoupled_e1(self, e, L, L_hat, d: Decoupling):
         if L is None:
@@ -171,9 +221,25 @@ class ServoLaw:
         rhs = e[rows] - L[np.ix_(rows, cols)] @ e1[cols]
         S, U, Vt = cv2.SVDecomp(np.ascontiguousarray(L_hat[np.ix_(rows, rest)]))
         S = S.ravel()
-        f = linalg.inverse_factors(S, self.inverse)
+        f = self._factors(S, S.tolist())
         e1[rest] = Vt.T @ (f * (U.T @ rhs))
         return e1, (S, U, Vt, f), rest
+
+
+# cv2.SVBackSubst drops sigma_i <= 2 DBL_EPSILON sum(sigma) (about 4.4e-16 k sigma_max for k
+# singular values); below 1e-12 sigma_max, or with more than _BACKSUBST_MAX of them, the
+# law uses its own product so that only rcond decides what is truncated.
+_BACKSUBST_RCOND = 1e-12
+_BACKSUBST_MAX = 64
+
+
+def _abs_max(x: np.ndarray) -> float:
+    """float(abs(x).max()) of a small vector: in Python floats when they are finite."""
+    xl = x.tolist()
+    total = sum(xl)
+    if total - total == 0.0:                  # all finite: no nan or inf to propagate
+        return max(map(abs, xl))
+    return float(abs(x).max())
 
 
 class TaskTerms(typing.NamedTuple):
@@ -201,7 +267,5 @@ class Task:
     def compute(self, xy=None, Z=None, X_CO=None, *, t: float = 0.0, t0: float = 0.0,
                 e1_initial: np.ndarray | None = None, de_dt: np.ndarray | None = None) -> ServoOutput:
         s, s_star, L, L_star, decoupling, details = self.terms(xy=xy, Z=Z, X_CO=X_CO)
-        out = self.law.compute(s, s_star, L, L_star, t=t, t0=t0, e1_initial=e1_initial,
-                               de_dt=de_dt, decoupling=decoupling)
-        out.details = details
-        return out
+        # ServoLaw.compute, positionally, with the details in the output
+        return self.law._step(s, s_star, L, L_star, t, t0, e1_initial, de_dt, decoupling, details)

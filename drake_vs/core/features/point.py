@@ -14,6 +14,7 @@ import numpy as np
 
 
 _SMALL_N = 32  # below this many points a pure-Python build beats numpy's per-call overhead
+_FLOAT = np.dtype(float)
 
 
 def point_interaction_matrix(xy, Z, fx: float = 1.0, fy: float = 1.0) -> np.ndarray:
@@ -23,18 +24,28 @@ def point_interaction_matrix(xy, Z, fx: float = 1.0, fy: float = 1.0) -> np.ndar
     With the default fx = fy = 1 this is the matrix of normalised coordinates.
     Works batched too: ``xy`` (..., n, 2), ``Z`` (..., n) -> (..., 2n, 6).
     """
-    xy = np.asarray(xy, dtype=float)
+    if type(xy) is not np.ndarray or xy.dtype is not _FLOAT:
+        xy = np.asarray(xy, dtype=float)
     if xy.ndim == 2 and xy.shape[0] <= _SMALL_N:
-        Zs = Z.tolist() if isinstance(Z, np.ndarray) and Z.ndim == 1 else None
-        if Zs is None or len(Zs) != xy.shape[0]:
-            Zs = np.broadcast_to(np.asarray(Z, dtype=float), xy.shape[:1]).tolist()
+        n = xy.shape[0]
+        Zs = Z.tolist() if type(Z) is np.ndarray and Z.ndim == 1 else None
+        if Zs is None or len(Zs) != n:
+            Zs = np.broadcast_to(np.asarray(Z, dtype=float), (n,)).tolist()
         rows = []
-        for (x, y), z in zip(xy.tolist(), Zs):
-            iz = 1.0 / z
-            xy_ = x * y
-            rows.append((-fx * iz, 0.0, fx * x * iz, fx * xy_, -fx * (1.0 + x * x), fx * y))
-            rows.append((0.0, -fy * iz, fy * y * iz, fy * (1.0 + y * y), -fy * xy_, -fy * x))
-        return np.array(rows).reshape(2 * xy.shape[0], 6)
+        ext = rows.extend
+        if fx == 1.0 and fy == 1.0:
+            for (x, y), z in zip(xy.tolist(), Zs):
+                iz = 1.0 / z
+                xy_ = x * y
+                ext((-iz, 0.0, x * iz, xy_, -(1.0 + x * x), y,
+                     0.0, -iz, y * iz, 1.0 + y * y, -xy_, -x))
+        else:
+            for (x, y), z in zip(xy.tolist(), Zs):
+                iz = 1.0 / z
+                xy_ = x * y
+                ext((-fx * iz, 0.0, fx * x * iz, fx * xy_, -fx * (1.0 + x * x), fx * y,
+                     0.0, -fy * iz, fy * y * iz, fy * (1.0 + y * y), -fy * xy_, -fy * x))
+        return np.fromiter(rows, float, 12 * n).reshape(2 * n, 6)
     x = xy[..., 0]
     y = xy[..., 1]
     inv_z = 1.0 / np.broadcast_to(np.asarray(Z, dtype=float), x.shape)

@@ -59,3 +59,33 @@ def test_batched_build_equals_single():
     batched = point_interaction_matrix(xy, Z)
     for r in range(5):
         np.testing.assert_allclose(batched[r], point_interaction_matrix(xy[r], Z[r]), rtol=1e-15)
+
+
+def _plain(xy, Z, fx=1.0, fy=1.0):
+    """The formula of the module docstring, one point at a time."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    Z = np.broadcast_to(np.asarray(Z, dtype=float), (xy.shape[0],))
+    rows = []
+    for (x, y), z in zip(xy, Z):
+        rows.append(fx * np.array([-1 / z, 0, x / z, x * y, -(1 + x * x), y]))
+        rows.append(fy * np.array([0, -1 / z, y / z, 1 + y * y, -x * y, -x]))
+    return np.array(rows).reshape(-1, 6)
+
+
+@pytest.mark.parametrize("n", [0, 1, 3, 4, 31, 32, 33, 40])
+@pytest.mark.parametrize("scale", [(1.0, 1.0), (812.0, 640.0), (1.0, 2.0)])
+def test_point_interaction_matrix_equals_formula(n, scale):
+    """Both builds (Python below 32 points, numpy above) against the formula, for array,
+    list and scalar depth inputs; a fresh, writable (2n, 6) float array each call."""
+    rng = np.random.default_rng(n)
+    xy = rng.uniform(-0.5, 0.5, (n, 2))
+    Z = rng.uniform(0.3, 3.0, n)
+    for args in [(xy, Z), (xy.tolist(), Z.tolist()), (xy, 1.7), (xy.astype(np.float32), Z),
+                 (np.asfortranarray(xy), Z[::-1].copy()[::-1])]:
+        if n == 0 and isinstance(args[0], list):
+            continue                     # [] has no (0, 2) shape
+        L = point_interaction_matrix(*args, *scale)
+        want = _plain(*args, *scale)
+        assert L.shape == (2 * n, 6) and L.dtype == np.float64 and L.flags.writeable
+        np.testing.assert_allclose(L, want, rtol=1e-15, atol=1e-15)
+    assert point_interaction_matrix(xy, Z) is not point_interaction_matrix(xy, Z)
