@@ -29,7 +29,7 @@ robot:
   controller: inverse_dynamics
   # inverse-dynamics gains are accelerations: wn = sqrt(kp) = 316 rad/s, zeta = 1.  A
   # joint loop this much faster than the camera's Nyquist rate keeps the latency
-  # model of drake-vs analyze exact (tests/test_latency.py); with kp = 400, kd = 40
+  # model of drake-vs analyze exact (tests/app/test_latency.py); with kp = 400, kd = 40
   # the joint dynamics, which the model leaves out, cap the stable gain below 30 1/s.
   kp: 100000.0
   kd: 632.0

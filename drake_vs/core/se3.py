@@ -75,7 +75,7 @@ def se3_exp(twist, dt: float = 1.0) -> RigidTransform:
     translation is the closed form p = (I + c1 [w dt]x + c2 [w dt]x^2) v dt with
     c1 = (1 - cos t)/t^2, c2 = (t - sin t)/t^3 (t = |w| dt), the SO(3) left
     Jacobian, with their series below 1e-2 rad (truncation below 1e-20).
-    Checked against Drake's integration of the same motion in tests/test_se3.py.
+    Checked against Drake's integration of the same motion in tests/core/test_se3.py.
     """
     twist = np.asarray(twist, dtype=float).reshape(6)
     v = twist[:3] * dt

@@ -4,7 +4,7 @@ AprilTag detection, IBVS at the camera rate, and the 1 kHz joint loop.
     FrameCapture (renders through SceneGraph) ─color, depth, image_time─> TagDetector ─corners─> PixelsToFeatures
         (30 Hz: capture at offset + k/fps,                                 │ features, depths, visible
          output output_delay later)                                        v
-                                                          IbvsController (sampled at the camera
+                                                          ServoController (sampled at the camera
                                                           rate, processing_delay after each frame)
                                                                            │ twist, valid, capture time
     MultibodyPlant (1 ms) <─ joint controller <─ JointVelocityIntegrator <─ JointVelocityResolver

@@ -1,6 +1,6 @@
 """The free-flying-camera IBVS diagram: camera -> projector -> servo law -> camera.
 
-    X_WC ──> PointFeatureProjector ──features/depths/visible──> IbvsController
+    X_WC ──> PointFeatureProjector ──features/depths/visible──> ServoController
      ^                                                               │ twist
      └──────────────────── FreeFlyingCamera <────────────────────────┘
 
@@ -8,8 +8,9 @@ All three run at the servo period T; the command computed at t_k from the view
 at t_k is applied over [t_k, t_k+1) (no delay), or, with ``servo.delay_steps`` = d,
 over [t_k+d, t_k+d+1) through a Drake ``ZeroOrderHold`` (d = 1) or
 ``DiscreteTimeDelay`` (d - 1 steps: sampled at the camera's instants it adds one).  A ``ServoLogger`` records one
-row per servo step.  Build with :func:`MakeFreeFlyingDiagram`, simulate with
-:func:`simulate`, or do both and write the results with :func:`drake_vs.app.runner.run`.
+row per servo step.  Build with :func:`MakeFreeFlyingDiagram` from a
+:class:`FreeFlyingSetup` and a :class:`drake_vs.diagrams.servo.ServoSpec`, simulate with
+:func:`drake_vs.diagrams.simulation.simulate`.
 """
 from __future__ import annotations
 

@@ -61,7 +61,7 @@ class RoiRenderer:
     grown by ``max(roi_margin, half its size)``, extended to contain the principal
     point (Drake's CameraInfo requires it inside the image), and leaves the rest of
     the frame blank (grey, no depth return); without a hint it renders the full frame.
-    A crop renders the same pixels as the full image (checked in tests/test_frame_capture.py)
+    A crop renders the same pixels as the full image (checked in tests/systems/test_frame_capture.py)
     at a cost that scales with its area.
     """
 

@@ -17,6 +17,8 @@ from drake_vs.systems import ServoController
 
 from support import scenario_path
 
+pytestmark = pytest.mark.slow     # whole-diagram runs
+
 
 @pytest.fixture(scope="module")
 def _robot():

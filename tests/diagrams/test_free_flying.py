@@ -9,6 +9,8 @@ from drake_vs.app import builders as setup
 from drake_vs.app.runner import run
 from drake_vs.app.scenario import Gain, Pose, Saturation
 
+pytestmark = pytest.mark.slow     # whole-diagram runs
+
 
 def _decay_error(log, lam, T, steps=100):
     e = log["error_norm"][:steps + 1]

@@ -10,6 +10,8 @@ from drake_vs.app.scenario import ScenarioError, load_scenario, parse_scenario
 
 from support import scenario_path
 
+pytestmark = pytest.mark.slow     # whole-diagram runs
+
 Z_STAR = 0.75
 
 

@@ -11,6 +11,8 @@ from drake_vs.systems import PointFeatureProjector
 
 from support import scenario_path
 
+pytestmark = pytest.mark.slow     # whole-diagram runs
+
 
 @pytest.fixture
 def moving():

@@ -6,6 +6,9 @@ from drake_vs.app.scenario import load_scenario
 from drake_vs.systems.frame_capture import RoiRenderer
 
 from support import scenario_path
+import pytest
+
+pytestmark = pytest.mark.slow     # whole-diagram runs
 
 
 def test_roi_render_matches_the_full_frame():

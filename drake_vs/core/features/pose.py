@@ -22,7 +22,7 @@ w = -lambda theta u (cdRc) or w = +lambda theta u (cRcd) gives d(theta u)/dt = -
 The form "I - (theta/2)[u]x + a[u]x^2" quoted for cdRc in some texts (e.g. the
 2006 tutorial) is the inverse *left* Jacobian: it is right for cdRc only with the
 angular velocity expressed in Cd, since J_l^-1(theta u) cdRc = J_r^-1(theta u)
-(checked in tests/test_pose_features.py); with w in C it is wrong.
+(checked in tests/core/features/test_pose.py); with w in C it is wrong.
 
 theta near pi: theta u is defined with theta in [0, pi]; at theta = pi exactly, u and
 -u describe the same rotation and Drake's ``ToAngleAxis`` returns one of them, so
