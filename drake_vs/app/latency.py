@@ -168,7 +168,12 @@ def sweep_gain(sc: Scenario, lo: float, hi: float, rel_tol: float = 0.005, steps
 
     :func:`scipy.optimize.brentq` on the continuous :func:`convergence_measure` (negative
     exactly where :func:`converges`), to within rel_tol·lo of the transition: the answer a
-    bisection of :func:`converges` down to a bracket of width rel_tol·lo gives, in fewer runs."""
+    bisection of :func:`converges` down to a bracket of width rel_tol·lo gives, in fewer runs
+    when the measure is smooth (the free-flying loop).  brentq keeps a sign-changing bracket,
+    so it needs no continuity to be right.  The robot loop's measure is not continuous near its
+    limit (rendered images, tag detection): on eye_in_hand_ibvs near the goal, 120 steps, it
+    was −0.054 at λ = 59.5876 and +0.044 at 59.59, and converges() flips several times between
+    58 and 61.3 1/s, so any of those transitions may be returned (as with bisection)."""
     m_lo = convergence_measure(sc, lo, steps)
     if not m_lo < 0.0:
         raise ValueError(f"the loop does not converge even at the lowest gain {lo}")
