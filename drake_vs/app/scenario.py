@@ -12,15 +12,11 @@ import typing
 
 from pydrake.common.yaml import yaml_load_typed
 
+from drake_vs.core.se3 import Pose  # noqa: F401  (the scenario's poses)
+from drake_vs.diagrams.station import SensorConfig as Sensor, TagConfig as Tag
+
 
 from drake_vs.app.errors import ScenarioError  # noqa: E402  (re-exported)
-
-
-@dataclasses.dataclass
-class Pose:
-    """A rigid transform: translation (m) and rotation as an angle-axis vector theta*u (deg)."""
-    translation: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    theta_u_deg: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
 
 
 @dataclasses.dataclass
@@ -32,13 +28,6 @@ class Camera:
     fy: float = 800.0
     cx: float = 319.5
     cy: float = 239.5
-
-
-@dataclasses.dataclass
-class Tag:
-    """An AprilTag (tag36h11): its ID and the side of its black square (m)."""
-    id: int = 0
-    size: float = 0.1
 
 
 @dataclasses.dataclass
@@ -209,30 +198,6 @@ class Stop:
     divergence_factor: float = 10.0
     lost_timeout: typing.Optional[float] = None    # robot: s without detection before the run ends (default 1)
     depth_limit_factor: typing.Optional[float] = 10.0   # diverged when the target gets this much deeper
-
-
-@dataclasses.dataclass
-class Sensor:
-    """The RGB-D camera of the robot diagram (FrameCapture, rendering through SceneGraph).
-
-    A frame is captured at capture_offset + k / fps and appears output_delay
-    later; the servo law uses it processing_delay after that.  Noise: Gaussian,
-    on the colour image (std in grey levels) and on depth (std in m), seeded by
-    ``noise_seed``.  ``dropouts``: capture-time windows [start, end] (s) in which
-    the camera sees nothing (an occlusion: the tag is not detected).
-    ``roi_margin``: render only a window around the newest detection, grown by this
-    many pixels (a camera's region-of-interest readout; the rest of the frame is
-    blank); the full frame while the tag is not detected.  null: full frames.
-    """
-    fps: float = 30.0
-    capture_offset: float = 0.0
-    output_delay: float = 0.01
-    processing_delay: float = 0.005
-    image_noise: float = 0.0
-    depth_noise: float = 0.0
-    noise_seed: int = 0
-    dropouts: list[list[float]] = dataclasses.field(default_factory=list)   # [[start, end], ...] s
-    roi_margin: typing.Optional[float] = 60.0   # px around the last detection; null: full frames
 
 
 @dataclasses.dataclass

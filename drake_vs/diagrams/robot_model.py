@@ -286,21 +286,9 @@ def panda_dh_forward_kinematics(q: Sequence[float]) -> np.ndarray:
     """X_{link0, flange}(q), 4x4: the product of modified-DH transforms
     T_i = Rx(alpha_i) Tx(a_i) Rz(q_i) Tz(d_i) (:data:`PANDA_DH_A`, ...) and the
     flange's Tz(:data:`PANDA_FLANGE_D`).  Plain numpy (the Panda URDF's test truth)."""
-    q = np.asarray(q, dtype=float).reshape(7)
-    T = np.eye(4)
-    for theta, d, a, alpha in zip(q, PANDA_DH_D, PANDA_DH_A, PANDA_DH_ALPHA):
-        ct, st = math.cos(theta), math.sin(theta)
-        ca, sa = math.cos(alpha), math.sin(alpha)
-        A = np.array([
-            [ct, -st, 0.0, a],
-            [st * ca, ct * ca, -sa, -d * sa],
-            [st * sa, ct * sa, ca, d * ca],
-            [0.0, 0.0, 0.0, 1.0],
-        ])
-        T = T @ A
     F = np.eye(4)
     F[2, 3] = PANDA_FLANGE_D
-    return T @ F
+    return _dh_chain(q, 7, PANDA_DH_D, PANDA_DH_A, PANDA_DH_ALPHA, _modified_dh) @ F
 
 
 def ur5e_dh_forward_kinematics(q: Sequence[float]) -> np.ndarray:
@@ -311,16 +299,24 @@ def ur5e_dh_forward_kinematics(q: Sequence[float]) -> np.ndarray:
     (:data:`UR5E_DH_D`, :data:`UR5E_DH_A`, :data:`UR5E_DH_ALPHA`); q in rad,
     translation in m.  Plain numpy, independent of Drake (the URDF's test truth).
     """
-    q = np.asarray(q, dtype=float).reshape(6)
+    return _dh_chain(q, 6, UR5E_DH_D, UR5E_DH_A, UR5E_DH_ALPHA, _standard_dh)
+
+
+def _standard_dh(ct, st, ca, sa, d, a):
+    """A_i = Rz(q) Tz(d) Tx(a) Rx(alpha)."""
+    return np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
+                     [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]])
+
+
+def _modified_dh(ct, st, ca, sa, d, a):
+    """T_i = Rx(alpha) Tx(a) Rz(q) Tz(d) (Craig's modified convention)."""
+    return np.array([[ct, -st, 0.0, a], [st * ca, ct * ca, -sa, -d * sa],
+                     [st * sa, ct * sa, ca, d * ca], [0.0, 0.0, 0.0, 1.0]])
+
+
+def _dh_chain(q, n, D, A, ALPHA, link) -> np.ndarray:
+    """The product of the n link transforms ``link(cos q, sin q, cos alpha, sin alpha, d, a)``."""
     T = np.eye(4)
-    for theta, d, a, alpha in zip(q, UR5E_DH_D, UR5E_DH_A, UR5E_DH_ALPHA):
-        ct, st = math.cos(theta), math.sin(theta)
-        ca, sa = math.cos(alpha), math.sin(alpha)
-        A = np.array([
-            [ct, -st * ca, st * sa, a * ct],
-            [st, ct * ca, -ct * sa, a * st],
-            [0.0, sa, ca, d],
-            [0.0, 0.0, 0.0, 1.0],
-        ])
-        T = T @ A
+    for theta, d, a, alpha in zip(np.asarray(q, dtype=float).reshape(n), D, A, ALPHA):
+        T = T @ link(math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha), d, a)
     return T
