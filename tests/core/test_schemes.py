@@ -616,3 +616,33 @@ def test_partitioned_adaptive_gain_scales_every_axis():
     a, b = part.compute(xy=near.xy, Z=near.depth), part.compute(xy=far.xy, Z=far.depth)
     assert a.gain > b.gain and a.gain == pytest.approx(g(float(np.abs(a.e1).max())))
     assert b.gain == pytest.approx(g(float(np.abs(b.e1).max())))
+
+
+def test_hybrid25d_interaction_choice_changes_the_law_and_each_matches_its_formula():
+    """2.5D through the one law: the current L gives Malis' closed form
+    w = -lambda theta u, v = -Lv^-1 (lambda e_v + Lvw w); the desired L* (at x*, y*, Z*,
+    theta u = 0, written out from formulas.md) gives v = -lambda L*^-1 e; they differ."""
+    lam = 0.6
+    X_CO = se3.pose([0.05, -0.04, 0.9], np.radians([8.0, -6.0, 40.0]))
+    out = {}
+    for interaction in ("current", "desired"):
+        h = Hybrid25D(law=law(lam, interaction=interaction), depth_ratio_source="pose",
+                      desired_pose=X_CdO_VISP, object_points=SQUARE_O, reference="centroid")
+        out[interaction] = o = h.compute(X_CO=X_CO)
+        x, y = o.details["reference_xy"]
+        Z = o.details["Z_used"]
+        e = o.error
+        xs, ys, Zs = h.s_star[0], h.s_star[1], h.Zstar_used
+        if interaction == "current":
+            w = -lam * e[3:]
+            Lv = np.array([[-1, 0, x], [0, -1, y], [0, 0, -1]]) / Z
+            Lvw = np.array([[x * y, -(1 + x * x), y], [1 + y * y, -x * y, -x], [-y, x, 0]])
+            expected = np.concatenate([-np.linalg.solve(Lv, lam * e[:3] + Lvw @ w), w])
+        else:
+            Ls = np.zeros((6, 6))
+            Ls[:3, :3] = np.array([[-1, 0, xs], [0, -1, ys], [0, 0, -1]]) / Zs
+            Ls[:3, 3:] = np.array([[xs * ys, -(1 + xs * xs), ys], [1 + ys * ys, -xs * ys, -xs], [-ys, xs, 0]])
+            Ls[3:, 3:] = np.eye(3)
+            expected = -lam * np.linalg.solve(Ls, e)
+        np.testing.assert_allclose(o.twist, expected, rtol=1e-9, atol=1e-12)
+    assert np.abs(out["current"].twist - out["desired"].twist).max() > 1e-3
