@@ -37,6 +37,7 @@ class AdaptiveGain:
                              f"({self.gain_at_zero} <= {self.gain_at_infinity})")
         if not self.slope_at_zero > 0:
             raise ValueError(f"slope_at_zero must be positive, got {self.slope_at_zero}")
+        object.__setattr__(self, "_abc", (self.a, self.b, self.c))   # for __call__
 
     @property
     def a(self) -> float:
@@ -51,7 +52,8 @@ class AdaptiveGain:
         return self.gain_at_infinity
 
     def __call__(self, x: float) -> float:
-        return self.a * math.exp(-self.b * x) + self.c
+        a, b, c = self._abc
+        return a * math.exp(-b * x) + c
 
 
 Gain = ConstantGain | AdaptiveGain

@@ -17,6 +17,7 @@ from drake_vs.core.features.point import point_interaction_matrix
 from drake_vs.core.task import InteractionChoice, ServoLaw, Task, TaskTerms
 
 
+_FLOAT = np.dtype(float)
 _new_terms = tuple.__new__   # TaskTerms(s, s*, L, L*) without the NamedTuple's keyword handling
 
 
@@ -67,7 +68,10 @@ class PointIbvs(Task):
 
     def features(self, xy) -> np.ndarray:
         """Feature vector s (2n,) in the task's units from normalised coordinates (n, 2)."""
-        s = np.asarray(xy, dtype=float).reshape(-1)
+        if type(xy) is np.ndarray and xy.dtype is _FLOAT:
+            s = xy.ravel()                  # a view when contiguous, as reshape(-1)
+        else:
+            s = np.asarray(xy, dtype=float).reshape(-1)
         if self._scale is not None:
             s = s * self._scale
         return s

@@ -60,6 +60,12 @@ class Saturation:
 
     def scale(self, twist: np.ndarray) -> float:
         """The common factor (>= 1) the twist is divided by."""
+        if type(twist) is np.ndarray and twist.shape == (6,):
+            vx, vy, vz, wx, wy, wz = vl = twist.tolist()
+            total = sum(vl)
+            if total - total == 0.0:        # finite: Python floats give the same maxima
+                return max(1.0, max(abs(vx), abs(vy), abs(vz)) / self.max_linear,
+                           max(abs(wx), abs(wy), abs(wz)) / self.max_angular)
         return max(1.0, float(np.max(np.abs(twist[:3]))) / self.max_linear,
                    float(np.max(np.abs(twist[3:]))) / self.max_angular)
 
@@ -122,10 +128,15 @@ class ServoLaw:
             "_damping2": self.inverse.damping * self.inverse.damping if damped else None,
             "_rcond": None if damped else self.inverse.rcond,
             # the pseudo-inverse may use cv2.SVBackSubst when sigma_min > this * sigma_max
-            "_backsubst_rcond": None if damped else max(self.inverse.rcond, _BACKSUBST_RCOND),
+            "_backsubst_rcond": math.inf if damped else max(self.inverse.rcond, _BACKSUBST_RCOND),
             # a constant gain does not need ||e1||_inf
             "_constant_gain": self.gain.value if type(self.gain) is ConstantGain else None,
+            # -lambda as a 0-d array: e1 * it is (-lambda) * e1, without the scalar conversion
+            "_neg_constant_gain": (np.array(-self.gain.value) if type(self.gain) is ConstantGain
+                                   else None),
         }
+        fixed["_fast"] = (mode, fixed["_backsubst_rcond"], fixed["_neg_constant_gain"],
+                          self.continuity_mu, self.saturation)
         for k, v in fixed.items():
             object.__setattr__(self, k, v)
 
@@ -161,16 +172,15 @@ class ServoLaw:
 
     def _step(self, s, s_star, L, L_star, t, t0, e1_initial, de_dt, decoupling, details):
         """:meth:`compute` with positional arguments and the output's ``details``."""
+        mode, backsubst_rcond, neg_gain, mu, saturation = self._fast
         e = s - s_star
-        mode = self._mode
         L_hat = L if mode == 0 else L_star if mode == 1 else 0.5 * (L + L_star)
         f = None
         if decoupling is None:
             S, U, Vt = cv2.SVDecomp(L_hat)
             Sl = S.ravel().tolist()
             e1 = None
-            if self._backsubst_rcond is not None and Sl[-1] > self._backsubst_rcond * Sl[0] \
-                    and len(Sl) <= _BACKSUBST_MAX:
+            if Sl[-1] > backsubst_rcond * Sl[0] and len(Sl) <= _BACKSUBST_MAX:
                 # nothing truncated, by rcond nor by OpenCV's own 2 eps sum(S) cut: OpenCV's
                 # back substitution is V diag(1/S) U^T e in one call
                 try:
@@ -188,14 +198,16 @@ class ServoLaw:
             ncols = len(rest)
         # linalg.condition_number on the list
         cond = math.inf if len(Sl) < ncols or Sl[-1] <= 0.0 else Sl[0] / Sl[-1]
-        lam = self._constant_gain
-        if lam is None:
+        if neg_gain is None:
             lam = self.gain(_abs_max(e1))
-        v = -lam * e1
-        if self.continuity_mu is not None:
+            v = -lam * e1
+        else:
+            lam = self._constant_gain
+            v = e1 * neg_gain
+        if mu is not None:
             if e1_initial is None:          # the first step: it defines t0 and e1(t0)
                 e1_initial, t0 = e1, t
-            v += lam * math.exp(-self.continuity_mu * (t - t0)) * e1_initial
+            v += lam * math.exp(-mu * (t - t0)) * e1_initial
         if de_dt is not None:
             if decoupling is not None:
                 raise ValueError("feed-forward with a decoupled task is not defined")
@@ -203,8 +215,8 @@ class ServoLaw:
                 f = 1.0 / S.ravel()
             v -= np.dot(np.dot(de_dt, U) * f, Vt)
         scale = 1.0
-        if self.saturation is not None:
-            scale = self.saturation.scale(v)
+        if saturation is not None:
+            scale = saturation.scale(v)
             if scale != 1.0:
                 v /= scale
         return ServoOutput(v, e, e1, lam, cond, scale, details)
