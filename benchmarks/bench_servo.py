@@ -41,7 +41,7 @@ BEGIN, END = "<!-- bench_servo:begin -->", "<!-- bench_servo:end -->"
 
 # name: (target, "max" = at most / "min" = at least, unit)
 TARGETS = {
-    "control_law_us": (20.0, "max", "µs/call"),
+    "control_law_us": (10.0, "max", "µs/call"),     # was 20 until 2026-12-15
     "batch_step_us_per_run": (1.0, "max", "µs/run-step"),
     "diagram_steps_per_s": (5000.0, "min", "steps/s"),
 }
@@ -93,7 +93,8 @@ def make_batch(R: int, seed: int = 0):
     noise = np.concatenate([rng.uniform(-0.02, 0.02, (R, 3)), rng.uniform(-0.05, 0.05, (R, 3))], 1)
     X = X0 @ batch_se3_exp(noise, 1.0)
     xy_star, _ = setup.desired_features(sc)
-    return BatchFreeFlyingIbvs(X, setup.target_points_W(sc), xy_star, sc.period,
+    period = sc.platform.period if hasattr(sc, "platform") else sc.period   # newer / older Scenario
+    return BatchFreeFlyingIbvs(X, setup.target_points_W(sc), xy_star, period,
                                sc.servo.gain.value), xy_star
 
 

@@ -97,5 +97,12 @@ class PointIbvs(Task):
 
     def terms(self, *, xy=None, Z=None, X_CO=None) -> TaskTerms:
         """(s, s*, L, L*) from normalised coordinates ``xy`` (n, 2) and the depths ``Z`` (n,) to use."""
-        L = point_interaction_matrix(xy, Z, self._fx, self._fy) if self.law.needs_current else None
-        return _new_terms(TaskTerms, (self.features(xy), self.s_star, L, self.L_star, None, None))
+        # self.features(xy), inline
+        if type(xy) is np.ndarray and xy.dtype is _FLOAT:
+            s = xy.ravel()
+        else:
+            s = np.asarray(xy, dtype=float).reshape(-1)
+        if self._scale is not None:
+            s = s * self._scale
+        L = point_interaction_matrix(xy, Z, self._fx, self._fy) if self.law._needs_current else None
+        return _new_terms(TaskTerms, (s, self.s_star, L, self.L_star, None, None))

@@ -160,7 +160,7 @@ class ServoLaw:
                 decoupling: Decoupling | None = None) -> ServoOutput:
         """One servo step.  ``L`` is needed for current/mean (and with a decoupling),
         ``L_star`` for desired/mean."""
-        return self._step(s, s_star, L, L_star, t, t0, e1_initial, de_dt, decoupling, None)
+        return self._step(s, s_star, L, L_star, decoupling, None, t, t0, e1_initial, de_dt)
 
     def _factors(self, S: np.ndarray, Sl: list) -> np.ndarray:
         """linalg.inverse_factors(S, self.inverse), with S also as a list ``Sl``."""
@@ -170,8 +170,9 @@ class ServoLaw:
             return 1.0 / S
         return linalg.truncated_inverse(S, self._rcond)
 
-    def _step(self, s, s_star, L, L_star, t, t0, e1_initial, de_dt, decoupling, details):
-        """:meth:`compute` with positional arguments and the output's ``details``."""
+    def _step(self, s, s_star, L, L_star, decoupling, details, t, t0, e1_initial, de_dt):
+        """:meth:`compute` with positional arguments (a :class:`TaskTerms`, then the step's
+        time arguments) and the output's ``details``."""
         mode, backsubst_rcond, neg_gain, mu, saturation = self._fast
         e = s - s_star
         L_hat = L if mode == 0 else L_star if mode == 1 else 0.5 * (L + L_star)
@@ -278,6 +279,5 @@ class Task:
 
     def compute(self, xy=None, Z=None, X_CO=None, *, t: float = 0.0, t0: float = 0.0,
                 e1_initial: np.ndarray | None = None, de_dt: np.ndarray | None = None) -> ServoOutput:
-        s, s_star, L, L_star, decoupling, details = self.terms(xy=xy, Z=Z, X_CO=X_CO)
-        # ServoLaw.compute, positionally, with the details in the output
-        return self.law._step(s, s_star, L, L_star, t, t0, e1_initial, de_dt, decoupling, details)
+        # ServoLaw.compute on (s, s*, L, L*, decoupling), with the terms' details in the output
+        return self.law._step(*self.terms(xy=xy, Z=Z, X_CO=X_CO), t, t0, e1_initial, de_dt)
