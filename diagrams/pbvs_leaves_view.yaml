@@ -8,20 +8,22 @@ name: pbvs_leaves_view
 description: PBVS drives the features out of the image, IBVS keeps them in
 camera: {width: 640, height: 480, fx: 800.0, fy: 800.0, cx: 319.5, cy: 239.5}
 target:
-  points: [[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]]
-  X_WO: {translation: [0.0, 0.0, 0.0]}
-initial:
-  cMo: {translation: [-0.115, -0.064, 1.059], theta_u_deg: [-0.4, 22.7, -81.6]}
-goal:
-  cdMo: {translation: [0.0, 0.0, 0.75]}
+  points:
+  - [-0.1, -0.1, 0.0]
+  - [0.1, -0.1, 0.0]
+  - [0.1, 0.1, 0.0]
+  - [-0.1, 0.1, 0.0]
+  X_WO:
+    translation: [0.0, 0.0, 0.0]
+initial: !ObjectInCamera
+  translation: [-0.115, -0.064, 1.059]
+  theta_u_deg: [-0.4, 22.7, -81.6]
+goal: !ObjectInCamera
+  translation: [0.0, 0.0, 0.75]
 servo:
-  scheme: pbvs
-  pbvs: {form: cdtc, pose: pnp}
+  scheme: !Pbvs {form: cdtc, pose: pnp}
   interaction: current
-  gain: {value: 0.5}
-  depth: {mode: "true"}
-period: 0.04
-stop:
-  max_steps: 600
-  pixel_error_threshold: 0.5
-  stop_at_threshold: true
+  gain: !ConstantGain {value: 0.5}
+  depth: !MeasuredDepth {}
+stop: {max_steps: 600, pixel_error_threshold: 0.5, stop_at_threshold: true}
+platform: !FreeFlying {period: 0.04}

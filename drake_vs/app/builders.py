@@ -1,26 +1,28 @@
 """From a :class:`~drake_vs.app.scenario.Scenario` to the objects the math layer and diagram use.
 
 Each config block is read here, by one builder; the diagrams below never see the
-Scenario.  (This module does not import :mod:`drake_vs.app.scenario`: the scenario's
-validation calls :func:`check_geometry`, so the dependency runs one way.)"""
+Scenario.  (This module imports the schema, :mod:`drake_vs.app.scenario_schema`, not the loader
+:mod:`drake_vs.app.scenario`, whose validation calls :func:`check_geometry`.)"""
 from __future__ import annotations
 
 
 import numpy as np
 from pydrake.math import RigidTransform
 
-from drake_vs.core import se3
+from drake_vs.app import scenario_schema as S
+from drake_vs.app.errors import ScenarioError
+from drake_vs.core import gain as core_gain
+from drake_vs.core import linalg
 from drake_vs.core.camera import CameraIntrinsics, project_points
 from drake_vs.core.depth import DepthPolicy
-from drake_vs.core.gain import AdaptiveGain, ConstantGain
 from drake_vs.core.ibvs import PointIbvs
-from drake_vs.core.linalg import DampedLeastSquares, PseudoInverse
-from drake_vs.app.errors import ScenarioError
 from drake_vs.core.task import Saturation, ServoLaw
 
+Scenario = S.Scenario
 
-def make_pose(p: Pose) -> RigidTransform:
-    return se3.pose(p.translation, np.radians(p.theta_u_deg))
+
+def make_pose(p: S.Pose) -> RigidTransform:
+    return p.transform()
 
 
 def make_camera(sc: Scenario) -> CameraIntrinsics:
@@ -45,36 +47,29 @@ def initial_X_WC(sc: Scenario) -> RigidTransform:
     """Initial camera pose of a free-flying scenario (a robot's comes from its joints)."""
     if sc.is_robot:
         raise ValueError("a robot scenario's initial camera pose follows from initial.q")
-    if sc.initial.X_WC is not None:
-        return make_pose(sc.initial.X_WC)
-    return make_pose(sc.target.X_WO) @ make_pose(sc.initial.cMo).inverse()
+    if isinstance(sc.initial, S.CameraInWorld):
+        return make_pose(sc.initial)
+    return make_pose(sc.target.X_WO) @ make_pose(sc.initial).inverse()
 
 
 def desired_X_WC(sc: Scenario) -> RigidTransform | None:
     """The goal camera pose in the world, when the goal is a pose or joints (else None)."""
-    if sc.goal.q is not None:
+    if isinstance(sc.goal, S.Joints):
         return camera_pose_at(sc, sc.goal.q)
-    if sc.goal.cdMo is None:
+    if isinstance(sc.goal, S.Pixels):
         return None
-    return make_pose(sc.target.X_WO) @ make_pose(sc.goal.cdMo).inverse()
+    return make_pose(sc.target.X_WO) @ make_pose(sc.goal).inverse()
 
 
-def robot_config(sc: "Scenario"):
+def robot_config(sc: Scenario):
     """The station's :class:`~drake_vs.diagrams.station.RobotConfig` of a robot scenario."""
     from drake_vs.diagrams import station
-    r = sc.robot
-    if r.controller == "pd":
-        gains = station.PdGains(kp=r.kp, kd=r.kd)
-    else:
-        gains = station.InverseDynamicsGains(kp=1e5 if r.kp is None else r.kp,
-                                             kd=632.0 if r.kd is None else r.kd, ki=r.ki)
-    mount = {} if r.camera_mount is None else dict(camera_mount=station.Pose(
-        list(r.camera_mount.translation), list(r.camera_mount.theta_u_deg)))
-    return station.RobotConfig(model=r.model, flange_frame=r.flange_frame,
-                               base_pose=station.Pose(list(r.base_pose.translation),
-                                                      list(r.base_pose.theta_u_deg)),
-                               controller=gains, plant_period=r.plant_period, nominal_q=r.nominal_q,
-                               **mount)
+    r = sc.platform
+    res = r.resolution
+    mount = {} if r.camera_mount is None else dict(camera_mount=r.camera_mount)
+    return station.RobotConfig(model=r.model, flange_frame=r.flange_frame, base_pose=r.base_pose,
+                               controller=r.controller, plant_period=r.plant_period,
+                               nominal_q=None if isinstance(res, S.DiffIk) else res.nominal_q, **mount)
 
 
 def robot_joint_count(sc: "Scenario") -> int:
@@ -96,7 +91,7 @@ def project_from(sc: Scenario, X_WC: RigidTransform):
 
 def desired_features(sc: Scenario) -> tuple[np.ndarray, np.ndarray | None]:
     """(xy* (n, 2) normalised, Z* (n,) or None)."""
-    if sc.goal.cdMo is not None or sc.goal.q is not None:
+    if not isinstance(sc.goal, S.Pixels):
         proj = project_from(sc, desired_X_WC(sc))
         return proj.xy, proj.depth
     xy = make_camera(sc).normalize(np.asarray(sc.goal.pixels, dtype=float))
@@ -107,10 +102,10 @@ def desired_features(sc: Scenario) -> tuple[np.ndarray, np.ndarray | None]:
 def make_law(sc: Scenario) -> ServoLaw:
     s = sc.servo
     g = s.gain
-    gain = (AdaptiveGain(g.gain_at_zero, g.gain_at_infinity, g.slope_at_zero)
-            if g.gain_at_zero is not None else ConstantGain(g.value))
-    inverse = (DampedLeastSquares(s.inverse.damping) if s.inverse.method == "dls"
-               else PseudoInverse(s.inverse.rcond))
+    gain = (core_gain.AdaptiveGain(g.gain_at_zero, g.gain_at_infinity, g.slope_at_zero)
+            if isinstance(g, S.AdaptiveGain) else core_gain.ConstantGain(g.value))
+    inverse = (linalg.DampedLeastSquares(s.inverse.damping) if isinstance(s.inverse, S.DampedLeastSquares)
+               else linalg.PseudoInverse(s.inverse.rcond))
     sat = (Saturation(s.saturation.max_linear, s.saturation.max_angular)
            if s.saturation is not None else None)
     return ServoLaw(interaction=s.interaction, inverse=inverse, gain=gain,
@@ -120,7 +115,12 @@ def make_law(sc: Scenario) -> ServoLaw:
 def make_task(sc: Scenario) -> PointIbvs:
     xy_star, Z_star = desired_features(sc)
     d = sc.servo.depth
-    depth = DepthPolicy(mode=d.mode, value=d.value, window=d.window, initial=d.initial)
+    if isinstance(d, S.ConstantDepth):
+        depth = DepthPolicy(mode="constant", value=d.value)
+    elif isinstance(d, S.EstimatedDepth):
+        depth = DepthPolicy(mode="estimated", window=d.window, initial=d.initial)
+    else:
+        depth = DepthPolicy(mode="true")
     return PointIbvs(camera=make_camera(sc), desired_xy=xy_star, desired_depth=Z_star,
                      law=make_law(sc), depth=depth, units=sc.servo.units)
 
@@ -132,7 +132,7 @@ def check_geometry(sc: Scenario) -> None:
     except ValueError as ex:
         raise ScenarioError(f"camera: {ex}") from None
     if not sc.is_robot:      # with a robot an unseen start is a run outcome, not a bad file
-        where = "initial.X_WC" if sc.initial.X_WC is not None else "initial.cMo"
+        where = "initial"
         start = project_from(sc, initial_X_WC(sc))
         behind = np.flatnonzero(~start.in_front)
         if behind.size:
@@ -142,8 +142,8 @@ def check_geometry(sc: Scenario) -> None:
         if outside.size:
             raise ScenarioError(f"{where}: target points {outside.tolist()} are outside the image at "
                                 f"the start (pixels {np.round(start.uv[outside], 1).tolist()})")
-    if sc.goal.cdMo is not None or sc.goal.q is not None:
-        key = "goal.cdMo" if sc.goal.cdMo is not None else "goal.q"
+    if not isinstance(sc.goal, S.Pixels):
+        key = "goal" if isinstance(sc.goal, S.ObjectInCamera) else "goal.q"
         goal = project_from(sc, desired_X_WC(sc))
         if not np.all(goal.in_front):
             raise ScenarioError(f"{key}: target points are behind the camera at the goal")
@@ -173,31 +173,31 @@ def desired_X_CO(sc: Scenario) -> RigidTransform | None:
     return None if X_WC is None else X_WC.inverse() @ make_pose(sc.target.X_WO)
 
 
-def make_scheme(sc: Scenario, name: str):
-    """The task of scheme ``name`` (:mod:`drake_vs.core.schemes`, or point IBVS) for ``sc``."""
+def make_scheme(sc: Scenario, scheme=None):
+    """The task of ``scheme`` (a schema variant; default the scenario's) for ``sc``: point
+    IBVS (:class:`drake_vs.core.ibvs.PointIbvs`) or one of :mod:`drake_vs.core.schemes`."""
     from drake_vs.core import schemes
+    scheme = sc.servo.scheme if scheme is None else scheme
     law = make_law(sc)
-    s = sc.servo
-    if name == "ibvs":
+    if isinstance(scheme, S.Ibvs):
         return make_task(sc)
-    if name == "pbvs":
-        return schemes.Pbvs(desired_pose=desired_X_CO(sc), form=s.pbvs.form, law=law)
-    if name == "hybrid25d":
-        h = s.hybrid25d
-        args = dict(law=law, depth_ratio_source=h.source, desired_pose=desired_X_CO(sc),
+    if isinstance(scheme, S.Pbvs):
+        return schemes.Pbvs(desired_pose=desired_X_CO(sc), form=scheme.form, law=law)
+    if isinstance(scheme, S.Hybrid25d):
+        args = dict(law=law, depth_ratio_source=scheme.source, desired_pose=desired_X_CO(sc),
                     object_points=target_points_O(sc),
-                    reference="centroid" if h.reference is None else h.reference)
-        Zstar = h.zstar
+                    reference="centroid" if scheme.reference is None else scheme.reference)
+        Zstar = scheme.zstar
         if Zstar is None:      # the true Z* of the reference point, times the factor
-            Zstar = schemes.Hybrid25D(**args).Zstar_used * h.zstar_factor
+            Zstar = schemes.Hybrid25D(**args).Zstar_used * scheme.zstar_factor
         return schemes.Hybrid25D(Zstar_estimate=Zstar, **args)
-    if name == "partitioned":
-        p = s.partitioned
+    if isinstance(scheme, S.Partitioned):
         xy_star, Z_star = desired_features(sc)
-        return schemes.PartitionedIbvs(desired_xy=xy_star, law=law, gain_z=p.gain_z, gain_wz=p.gain_wz,
-                                       segment=None if p.segment is None else tuple(p.segment),
+        return schemes.PartitionedIbvs(desired_xy=xy_star, law=law, gain_z=scheme.gain_z,
+                                       gain_wz=scheme.gain_wz,
+                                       segment=None if scheme.segment is None else tuple(scheme.segment),
                                        desired_depth=Z_star)
-    raise ScenarioError(f"servo.scheme: unknown scheme '{name}'")
+    raise ScenarioError(f"servo.scheme: cannot build {type(scheme).__name__} as a task")
 
 
 def make_servo_spec(sc: Scenario):
@@ -206,8 +206,9 @@ def make_servo_spec(sc: Scenario):
     from drake_vs.diagrams.servo import ServoSpec
     s = sc.servo
     xy_star, Z_star = desired_features(sc)
-    names = [s.switching.far, s.switching.near] if s.scheme == "switching" else [s.scheme]
-    tasks = [make_scheme(sc, name) for name in names]
+    switching = isinstance(s.scheme, S.Switching)
+    variants = [s.scheme.far, s.scheme.near] if switching else [s.scheme]
+    tasks = [make_scheme(sc, v) for v in variants]
     point = make_task(sc)
     mode = point.depth.mode.value
     depth, values = "measured", None
@@ -215,29 +216,40 @@ def make_servo_spec(sc: Scenario):
         depth, values = "constant", point.select_depth(np.full(point.num_points, np.nan))
     elif mode == "estimated":
         depth, values = "estimated", point.initial_depth_estimate()
-    pixels = s.units == "pixels"
+    pose = next((v.pose for v, t in zip(variants, tasks) if "X_CO" in t.inputs), None)
+    ff = s.feedforward
+    free = sc.platform if not sc.is_robot else None
     return ServoSpec(
         tasks=tasks, desired_xy=xy_star, error_size=max(_error_size(sc, t) for t in tasks),
-        switching=(s.switching.switch_below, s.switching.switch_above) if len(tasks) == 2 else None,
-        depth=depth, depth_values=values, depth_window=s.depth.window,
-        pose=s.pbvs.pose if any("X_CO" in t.inputs for t in tasks) else None,
-        feedforward={"none": "none", "true": "given", "estimated": "estimated"}[s.feedforward],
-        feedforward_filter=s.feedforward_filter,
-        feature_scale=np.tile([sc.camera.fx, sc.camera.fy], len(xy_star)) if pixels else None,
-        predictor=s.predictor, delay_steps=s.delay_steps)
+        switching=(s.scheme.switch_below, s.scheme.switch_above) if switching else None,
+        depth=depth, depth_values=values, depth_window=point.depth.window,
+        pose=pose,
+        feedforward=("none" if ff is None else "estimated" if isinstance(ff, S.EstimatedFeedforward)
+                     else "given"),
+        feedforward_filter=ff.filter if isinstance(ff, S.EstimatedFeedforward) else 0.3,
+        feature_scale=(np.tile([sc.camera.fx, sc.camera.fy], len(xy_star)) if s.units == "pixels"
+                       else None),
+        predictor=free.predictor if free else False, delay_steps=free.delay_steps if free else 0)
 
 
 def make_free_flying_setup(sc: Scenario):
     from drake_vs.diagrams.free_flying import FreeFlyingSetup
     return FreeFlyingSetup(camera=make_camera(sc), X_WC0=initial_X_WC(sc), object_points=target_points_O(sc),
-                           X_WO=make_pose(sc.target.X_WO), period=sc.period, motion=sc.target.motion)
+                           X_WO=make_pose(sc.target.X_WO), period=sc.platform.period,
+                           motion=sc.target.motion)
 
 
 def make_eye_in_hand_setup(sc: Scenario):
-    from drake_vs.diagrams.eye_in_hand import EyeInHandSetup
-    r = sc.robot
+    from drake_vs.diagrams.eye_in_hand import ArmLoop, EyeInHandSetup
+    r = sc.platform
+    res = r.resolution
+    dls = isinstance(res, S.JacobianDls)
+    loop = ArmLoop(resolution="dls" if dls else "diffik", damping=res.damping if dls else 0.0,
+                   centering_gain=res.centering_gain if dls else 0.0,
+                   acceleration_limit=None if dls else res.acceleration_limit,
+                   command_timeout=r.command_timeout)
     config = robot_config(sc)
-    return EyeInHandSetup(camera=make_camera(sc), sensor=sc.sensor_config, robot=r, robot_config=config,
+    return EyeInHandSetup(camera=make_camera(sc), sensor=r.sensor, robot=loop, robot_config=config,
                           q0=np.asarray(sc.initial.q, dtype=float), tag_id=sc.target.tag.id,
                           tag_size=sc.target.tag.size, X_WO=make_pose(sc.target.X_WO),
                           X_EC_estimate=config.camera_mount.transform() @ make_pose(r.hand_eye_error),
@@ -260,7 +272,7 @@ def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: 
 def make_stop_rule(sc: Scenario):
     from drake_vs.diagrams.stop_rule import StopRule
     s = sc.stop
-    lost = s.lost_timeout if s.lost_timeout is not None else (1.0 if sc.is_robot else None)
+    lost = sc.platform.lost_timeout if sc.is_robot else None
     _, Z_star = desired_features(sc)
     return StopRule(max_steps=s.max_steps, error_threshold=s.error_threshold,
                     pixel_error_threshold=s.pixel_error_threshold,

@@ -141,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--meshcat", action="store_true",
                    help="robot scenarios: show the run live in Meshcat (localhost), in real time")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario key, e.g. --set initial.cMo.theta_u_deg=[0,0,170] "
+                   help="layer a value on a scenario key, e.g. --set initial.theta_u_deg=[0,0,170] "
                         "(VALUE is YAML); repeatable")
     p.set_defaults(func=_cmd_run)
     c = sub.add_parser("compare", help="run one scenario under several schemes and compare them")

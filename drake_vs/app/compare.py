@@ -10,7 +10,7 @@ import os
 import numpy as np
 
 from drake_vs.app import runner, builders as setup
-from drake_vs.app.scenario import SCHEMES, Scenario, ScenarioError, validate
+from drake_vs.app.scenario import SCHEMES, Scenario, ScenarioError, scheme_name, validate
 
 #: Columns of comparison.csv / comparison.md, in order.
 METRICS = ("scheme", "status", "steps_to_threshold", "final_pixel_error_norm", "camera_path_length",
@@ -29,7 +29,7 @@ def metrics(sc: Scenario, result: runner.RunResult) -> dict:
     ref = max(float(np.mean(depth[0])), float(np.mean(Z_star)) if Z_star is not None else -math.inf)
     visible = np.column_stack([log[f"visible{i}"] for i in range(n)])
     s = result.summary
-    return {"scheme": sc.servo.scheme, "status": s["status"], "steps_to_threshold": s["steps_to_threshold"],
+    return {"scheme": scheme_name(sc.servo.scheme), "status": s["status"], "steps_to_threshold": s["steps_to_threshold"],
             "final_pixel_error_norm": s["final_pixel_error_norm"],
             "camera_path_length": s["camera_path_length"],
             "max_retreat": float(max(0.0, np.nanmax(depth.mean(axis=1)) - ref)),
@@ -45,7 +45,9 @@ def compare(sc: Scenario, schemes: list[str], out_dir: str | None = None) -> lis
     rows, runs = [], []
     for name in schemes:
         variant = copy.deepcopy(sc)
-        variant.servo.scheme = name
+        kind = SCHEMES[name]          # the scenario's own settings when it is that scheme
+        if not isinstance(sc.servo.scheme, kind):
+            variant.servo.scheme = kind()
         validate(variant)
         sub = None if out_dir is None else os.path.join(out_dir, name)
         result = runner.run(scenario=variant, out_dir=sub, make_plots=sub is not None)

@@ -15,7 +15,7 @@ import math
 import numpy as np
 import scipy.optimize
 
-from drake_vs.app.scenario import Scenario, Sensor
+from drake_vs.app.scenario import ConstantGain, Ibvs, InverseDynamicsGains, Joints, Scenario
 
 
 @dataclasses.dataclass
@@ -66,8 +66,8 @@ def budget(sc: Scenario) -> LatencyBudget:
     """The latency budget of the diagram ``sc`` builds (free-flying or robot)."""
     if sc.is_robot:
         return _robot_budget(sc)
-    T = sc.period
-    d = sc.servo.delay_steps
+    T = sc.platform.period
+    d = sc.platform.delay_steps
     stages = [
         Stage("feature projection", None, 0.0, 0.0, "ideal point features of the current pose"),
         Stage("servo law", 1 / T, 0.0, 0.0, "ServoController at t_k"),
@@ -82,8 +82,8 @@ def budget(sc: Scenario) -> LatencyBudget:
 
 
 def _robot_budget(sc: Scenario) -> LatencyBudget:
-    s = sc.sensor or Sensor()
-    r = sc.robot
+    r = sc.platform
+    s = r.sensor
     T = 1.0 / s.fps
     tick = r.plant_period
     servo_time = s.capture_offset + s.output_delay + s.processing_delay
@@ -122,9 +122,7 @@ def convergence_measure(sc: Scenario, gain: float, steps: int = 600) -> float:
     (measure ≥ 1/steps)."""
     from drake_vs.app import runner
     variant = copy.deepcopy(sc)
-    variant.servo.gain.value = float(gain)
-    variant.servo.gain.gain_at_zero = variant.servo.gain.gain_at_infinity = None
-    variant.servo.gain.slope_at_zero = None
+    variant.servo.gain = ConstantGain(float(gain))
     variant.stop.max_steps = steps
     variant.stop.stop_at_threshold = False
     variant.stop.divergence_factor = 1e6
@@ -152,14 +150,14 @@ def converges(sc: Scenario, gain: float, steps: int = 600) -> bool:
 def near_goal(sc: Scenario, offset: float = 0.002) -> Scenario:
     """A robot scenario started ``offset`` rad from ``goal.q`` on the base and wrist-2
     joints: close enough to the goal for the loop to be in its linear regime."""
-    if sc.goal.q is None:
+    if not isinstance(sc.goal, Joints):
         raise ValueError("the robot gain sweep starts near goal.q: give the goal as joint positions")
     out = copy.deepcopy(sc)
     q = np.array(sc.goal.q, dtype=float)
     q[0] += offset
     q[4] += offset
     out.initial.q = q.tolist()
-    out.meshcat = False
+    out.platform.meshcat = False
     return out
 
 
@@ -210,7 +208,7 @@ class SampledLoopMap:
         if self.X_goal is None:
             raise ValueError("linearisation needs a goal pose (goal.cdMo)")
         self._delay = (self.system.diagram.GetSubsystemByName("command_delay")
-                       if sc.servo.delay_steps > 0 else None)
+                       if not sc.is_robot and sc.platform.delay_steps > 0 else None)
         self.simulator = Simulator(self.system.diagram)
         self.context = self.simulator.get_mutable_context()
         self._delay_size = 0
@@ -246,7 +244,8 @@ class SampledLoopMap:
 
 def joint_gains(sc: Scenario) -> tuple[float, float]:
     """(kp, kd) of the robot's inverse-dynamics joint controller (scenario or defaults)."""
-    return (1e5 if sc.robot.kp is None else sc.robot.kp, 632.0 if sc.robot.kd is None else sc.robot.kd)
+    c = sc.platform.controller
+    return float(c.kp), float(c.kd)
 
 
 def modal_eigenvalues(sc: Scenario) -> np.ndarray:
@@ -255,7 +254,7 @@ def modal_eigenvalues(sc: Scenario) -> np.ndarray:
     L is the true interaction matrix at the goal (s*, Z*), L_hat the one the law
     inverts there (its interaction choice and depth policy)."""
     from drake_vs.app import builders as setup
-    if sc.servo.scheme != "ibvs":
+    if not isinstance(sc.servo.scheme, Ibvs):
         return np.ones(1)
     task = setup.make_task(sc)
     if task.desired_depth is None:
@@ -273,7 +272,8 @@ def analyze(sc: Scenario, *, sweep: bool = False, linearize: bool = True) -> dic
     """Budget, analytic stability and (free-flying) the empirical checks, as a dict."""
     from drake_vs.core import stability
     b = budget(sc)
-    lam = sc.servo.gain.value if sc.servo.gain.gain_at_zero is None else sc.servo.gain.gain_at_zero
+    g = sc.servo.gain
+    lam = g.value if isinstance(g, ConstantGain) else g.gain_at_zero
     mu = modal_eigenvalues(sc)
     unique = []
     for m in mu:
@@ -282,7 +282,7 @@ def analyze(sc: Scenario, *, sweep: bool = False, linearize: bool = True) -> dic
     report = stability.analyze(lam, b.period, b.d, mu_values=unique, tau=b.tau)
     out = {"scenario": sc.name, "latency": b.to_dict(), "stability": report.to_dict(),
            "modal_eigenvalues": [[float(np.real(m)), float(np.imag(m))] for m in mu]}
-    if sc.is_robot and sc.robot.controller == "inverse_dynamics":
+    if sc.is_robot and isinstance(sc.platform.controller, InverseDynamicsGains):
         kp, kd = joint_gains(sc)
         g = stability.max_stable_gain_joint_loop(b.period, b.d, b.tau / b.period, kp, kd)
         out["joint_loop"] = {"kp": kp, "kd": kd, "lambda_max": g / b.period,

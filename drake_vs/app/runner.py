@@ -58,7 +58,7 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
     if isinstance(scenario, str):
         scenario = load_scenario(scenario)
     if record_meshcat is None:
-        record_meshcat = scenario.meshcat and out_dir is not None
+        record_meshcat = scenario.is_robot and scenario.platform.meshcat and out_dir is not None
     if scenario.is_robot and record_meshcat and meshcat is None:
         from pydrake.geometry import Meshcat, MeshcatParams
         meshcat = Meshcat(MeshcatParams(host="localhost"))

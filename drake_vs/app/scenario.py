@@ -1,329 +1,120 @@
-"""Scenario files: typed dataclasses loaded from YAML, validated with messages that name the key.
+"""Scenario files: loading, ``--set`` layering and checks whose messages name the key.
 
-A scenario describes one free-flying-camera IBVS run; see ``diagrams/*.yaml`` and
-the README for every key.  Loading is Drake's ``yaml_load_typed`` (unknown keys
-rejected) after a pass of our own that names the full path of a bad key or value.
+The schema is :mod:`drake_vs.app.scenario_schema` (re-exported here).  Loading:
+
+1. the YAML text is read into a tree that keeps its tags (``!AdaptiveGain {...}``);
+2. each ``--set KEY=VALUE`` is layered onto that tree: VALUE is YAML (it may carry a tag);
+   a mapping merges into the mapping at KEY (keeping its variant), anything else
+   replaces it; so ``--set servo.gain.value=2`` edits the gain and
+   ``--set 'servo.gain=!AdaptiveGain {gain_at_zero: 4}'`` switches its kind;
+3. our type pass walks the tree against the schema and names the full path of an unknown
+   key, a wrong type or an unknown tag (Drake's own messages do not); numbers that
+   YAML 1.1 reads as strings (``4e-2``) are taken as numbers;
+4. Drake's ``yaml_load_typed`` builds the dataclasses (defaults from the schema);
+5. :func:`validate` checks ranges, what the scheme can honour, and the geometry.
 """
-# no "from __future__ import annotations": yaml_load_typed needs real field types
-
 import dataclasses
 import math
 import typing
 
+import yaml
 from pydrake.common.yaml import yaml_load_typed
 
-from drake_vs.core.se3 import Pose  # noqa: F401  (the scenario's poses)
-from drake_vs.diagrams.station import SensorConfig as Sensor, TagConfig as Tag
+from drake_vs.app.errors import ScenarioError
+from drake_vs.app.scenario_schema import *  # noqa: F401,F403  (re-exported)
+from drake_vs.app.scenario_schema import (SCHEMES, CameraInWorld, ConstantDepth, DampedLeastSquares,
+                                          DiffIk, EstimatedDepth, EstimatedFeedforward, FreeFlying,
+                                          Hybrid25d, Ibvs, Joints, ObjectInCamera, Partitioned, Pbvs,
+                                          Pixels, Pose, Robot, Scenario, Switching, scheme_name)
+from drake_vs.diagrams.station import InverseDynamicsGains, PdGains
 
 
-from drake_vs.app.errors import ScenarioError  # noqa: E402  (re-exported)
-
-
-@dataclasses.dataclass
-class Camera:
-    """Intrinsics in pixels, OpenCV convention (centre of the top-left pixel at (0, 0))."""
-    width: int = 640
-    height: int = 480
-    fx: float = 800.0
-    fy: float = 800.0
-    cx: float = 319.5
-    cy: float = 239.5
-
+# --- a YAML tree that keeps its tags ---------------------------------------------------------
 
 @dataclasses.dataclass
-class Motion:
-    """Target motion: p_WO(t) = p_WO(0) + velocity t + amplitude sin(2 pi f t) (m, m/s, Hz).
-    With a robot the tag moves on its own SceneGraph frame (it is rendered where it is)."""
-    velocity: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    amplitude: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    frequency_hz: float = 0.0
+class Tagged:
+    tag: str                 # without the "!"
+    value: object
 
 
-@dataclasses.dataclass
-class Target:
-    """The target in its object frame O and the pose X_WO of O in the world.
-
-    Either ``points`` (m, free-flying camera) or ``tag`` (its 4 corners are the
-    points; rendered and detected in the robot diagram).
-    """
-    points: list[list[float]] = dataclasses.field(default_factory=list)
-    tag: typing.Optional[Tag] = None
-    X_WO: Pose = dataclasses.field(default_factory=Pose)
-    motion: typing.Optional[Motion] = None
+class _Loader(yaml.SafeLoader):
+    pass
 
 
-@dataclasses.dataclass
-class Initial:
-    """Initial state: exactly one of cMo (object in camera), X_WC (camera in world)
-    or, with a robot, q (joint positions, rad)."""
-    cMo: typing.Optional[Pose] = None
-    X_WC: typing.Optional[Pose] = None
-    q: typing.Optional[list[float]] = None
+def _construct_tagged(loader, suffix, node):
+    if isinstance(node, yaml.MappingNode):
+        value = loader.construct_mapping(node, deep=True)
+    elif isinstance(node, yaml.SequenceNode):
+        value = loader.construct_sequence(node, deep=True)
+    else:
+        value = loader.construct_scalar(node)
+    return Tagged(suffix, value)
 
 
-@dataclasses.dataclass
-class Goal:
-    """Goal: exactly one of cdMo (desired pose of the object in the camera), pixels,
-    or (robot) q, the joint positions whose camera view of the target is the goal.
-
-    ``pixels`` lists the desired (u, v) of each target point, in order.  With
-    pixels, ``depth`` (m) gives Z* where the servo settings need it (desired or
-    mean interaction matrix, constant or estimated depth defaulting to Z*).
-    """
-    cdMo: typing.Optional[Pose] = None
-    pixels: typing.Optional[list[list[float]]] = None
-    depth: typing.Optional[float] = None
-    q: typing.Optional[list[float]] = None     # robot: the goal view is taught at these joints
+def _no_duplicates(loader, node, deep=False):
+    keys = [loader.construct_object(k, deep=deep) for k, _ in node.value]
+    dup = sorted({k for k in keys if keys.count(k) > 1}, key=str)
+    if dup:
+        raise yaml.constructor.ConstructorError(None, None, f"duplicated key {dup[0]!r}", node.start_mark)
+    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
 
 
-@dataclasses.dataclass
-class Gain:
-    """Constant gain ``value`` (1/s), or adaptive when gain_at_zero/infinity/slope are all set."""
-    value: float = 0.5
-    gain_at_zero: typing.Optional[float] = None
-    gain_at_infinity: typing.Optional[float] = None
-    slope_at_zero: typing.Optional[float] = None
+_Loader.add_multi_constructor("!", _construct_tagged)
+_Loader.construct_mapping = _no_duplicates
 
 
-@dataclasses.dataclass
-class Inverse:
-    """``pinv`` (truncated SVD, singular values below rcond * sigma_max dropped) or ``dls``."""
-    method: str = "pinv"
-    rcond: float = 1e-6
-    damping: float = 0.01
+class _Dumper(yaml.SafeDumper):
+    pass
 
 
-@dataclasses.dataclass
-class Saturation:
-    """Per-component twist limits (m/s, rad/s); the twist is scaled by one common factor."""
-    max_linear: float = math.inf
-    max_angular: float = math.inf
+_Dumper.add_representer(Tagged, lambda d, t: (
+    d.represent_mapping("!" + t.tag, t.value) if isinstance(t.value, dict)
+    else d.represent_sequence("!" + t.tag, t.value) if isinstance(t.value, list)
+    else d.represent_scalar("!" + t.tag, str(t.value))))
 
 
-@dataclasses.dataclass
-class Depth:
-    """``mode``: true | constant | estimated.  See :mod:`drake_vs.core.depth`."""
-    mode: str = "true"
-    value: typing.Optional[float] = None
-    window: int = 3
-    initial: typing.Optional[float] = None
+def read_tree(text: str, where: str):
+    """The YAML ``text`` as a tree of dicts, lists, scalars and :class:`Tagged` nodes."""
+    try:
+        return yaml.load(text, Loader=_Loader)
+    except yaml.YAMLError as ex:
+        raise ScenarioError(f"{where}: not valid YAML: {ex}") from None
 
 
-@dataclasses.dataclass
-class PbvsSettings:
-    """PBVS: ``form`` cdtc (s = (cd t c, theta u), straight camera path) or cto
-    (s = (c t o, theta u), the target origin straight in the image); ``pose``: the
-    pose estimate from ``pnp`` (cv2.solvePnP on the image points) or ``truth``
-    (free-flying camera only)."""
-    form: str = "cdtc"
-    pose: str = "pnp"
-
-
-@dataclasses.dataclass
-class Hybrid25dSettings:
-    """2.5D: rotation and Z/Z* from the ``homography`` between current and desired
-    points, or from the estimated ``pose``; ``zstar``: the depth estimate of the
-    reference point (m; null: the true Z*) or ``zstar_factor`` times the true Z*;
-    ``reference``: index of the reference point (null: the point of the target
-    plane seen at the centroid of the desired image points)."""
-    source: str = "homography"
-    zstar: typing.Optional[float] = None
-    zstar_factor: float = 1.0
-    reference: typing.Optional[int] = None
-
-
-@dataclasses.dataclass
-class PartitionedSettings:
-    """Partitioned IBVS (Corke & Hutchinson 2001): gains of vz (from sqrt(area)) and
-    wz (from a segment angle), null: the servo gain; ``segment``: two point indices
-    (null: the longest segment of the desired view).  The L_xy inverted is
-    ``servo.interaction``'s: with current (the paper's), a pure rotation of 150-180 deg
-    about the optical axis is an unstable path (a tiny perturbation grows into an
-    excursion of the camera: several % retreat at 170 deg); desired keeps it pure."""
-    gain_z: typing.Optional[float] = None
-    gain_wz: typing.Optional[float] = None
-    segment: typing.Optional[list[int]] = None
-
-
-@dataclasses.dataclass
-class SwitchingSettings:
-    """Switching: ``far`` scheme (pbvs or hybrid25d) until the IBVS error norm
-    ||s - s*|| (normalised) falls below ``switch_below``, then ``near`` (ibvs); back
-    to far above ``switch_above`` (hysteresis)."""
-    far: str = "pbvs"
-    near: str = "ibvs"
-    switch_below: float = 0.05
-    switch_above: float = 0.1
-
-
-@dataclasses.dataclass
-class Servo:
-    scheme: str = "ibvs"                  # ibvs | pbvs | hybrid25d | partitioned | switching
-    pbvs: PbvsSettings = dataclasses.field(default_factory=PbvsSettings)
-    hybrid25d: Hybrid25dSettings = dataclasses.field(default_factory=Hybrid25dSettings)
-    partitioned: PartitionedSettings = dataclasses.field(default_factory=PartitionedSettings)
-    switching: SwitchingSettings = dataclasses.field(default_factory=SwitchingSettings)
-    interaction: str = "current"          # current | desired | mean
-    units: str = "normalized"             # normalized | pixels
-    gain: Gain = dataclasses.field(default_factory=Gain)
-    inverse: Inverse = dataclasses.field(default_factory=Inverse)
-    depth: Depth = dataclasses.field(default_factory=Depth)
-    continuity_mu: typing.Optional[float] = None     # 1/s; null: off
-    saturation: typing.Optional[Saturation] = None
-    delay_steps: int = 0                  # free-flying: the command acts this many periods late
-    feedforward: str = "none"             # none | true (given target motion) | estimated (from the image)
-    feedforward_filter: float = 0.3       # estimated: weight of the newest sample (0..1]
-    predictor: bool = False               # Smith-style: predict the features at the time the command acts
-
-
-@dataclasses.dataclass
-class Stop:
-    """Run length and stopping rule.
-
-    The run lasts at most ``max_steps`` servo steps.  It has converged when the
-    error norm is at most ``error_threshold`` (in the task's units) or, if set,
-    the pixel error norm ||s - s*|| in px is at most ``pixel_error_threshold``;
-    with ``stop_at_threshold`` the run ends there.  It has diverged when a
-    feature leaves the image or goes behind the camera, or the error norm
-    exceeds ``divergence_factor`` times its initial value, or the camera runs away:
-    a point's depth exceeds ``depth_limit_factor`` times the larger of its initial
-    and desired depths (null: no limit).  With a robot a lost
-    tag is tolerated for ``lost_timeout`` seconds (default 1 s): never seen by
-    then is ``target_not_detected``, lost for longer mid-run is ``target_lost``.
-    """
-    max_steps: int = 300
-    error_threshold: typing.Optional[float] = None
-    pixel_error_threshold: typing.Optional[float] = None
-    stop_at_threshold: bool = True
-    divergence_factor: float = 10.0
-    lost_timeout: typing.Optional[float] = None    # robot: s without detection before the run ends (default 1)
-    depth_limit_factor: typing.Optional[float] = 10.0   # diverged when the target gets this much deeper
-
-
-@dataclasses.dataclass
-class Robot:
-    """The eye-in-hand arm (models/): joint control at 1 kHz.
-
-    ``controller``: inverse_dynamics (Drake's InverseDynamicsController, gains
-    kp, kd, ki per joint) or pd (the discrete plant's built-in PD with gravity
-    feed-forward).  ``resolution``: dls (damped least squares, ``damping``) or
-    diffik (Drake's differential IK with joint limits).  ``hand_eye_error``: the
-    estimated X_EC used by the hand-eye transform is the true mount times this.
-    ``command_timeout``: without a fresh detection the command decays to zero
-    within this time (s).  Your own arm: ``model`` (URDF/SDF path, absolute or relative
-    to drake_vs/models), its ``flange_frame``, the ``camera_mount`` pose X_FC (null: the
-    shipped bracket's), the ``base_pose`` in the world; a redundant arm (more than 6
-    joints) resolved by dls moves its extra joints toward ``nominal_q`` (null: the
-    middle of the joint limits) at ``centering_gain`` in the Jacobian's null space.
-    """
-    model: str = "ur5e_class.urdf"                  # URDF/SDF: absolute, or in drake_vs/models
-    flange_frame: str = "flange"                    # the model's frame the camera is mounted on
-    camera_mount: typing.Optional[Pose] = None      # X_FC, camera optical frame in the flange; null: ours
-    base_pose: Pose = dataclasses.field(default_factory=Pose)
-    nominal_q: typing.Optional[list[float]] = None  # dls null-space centering target; null: mid-range
-    centering_gain: float = 1.0                     # 1/s, dls with more than 6 joints; 0: off
-    plant_period: float = 0.001
-    controller: str = "inverse_dynamics"
-    # null: inverse_dynamics 1e5 1/s^2 and 632 1/s (316 rad/s, critically damped);
-    # pd: the URDF's per-joint gains (N m/rad, N m s/rad)
-    kp: typing.Optional[float] = None
-    kd: typing.Optional[float] = None
-    ki: float = 0.0
-    resolution: str = "dls"
-    damping: float = 0.01
-    acceleration_limit: typing.Optional[float] = None
-    hand_eye_error: Pose = dataclasses.field(default_factory=Pose)
-    command_timeout: float = 0.2
-
-
-@dataclasses.dataclass
-class Scenario:
-    name: str = ""
-    description: str = ""
-    camera: Camera = dataclasses.field(default_factory=Camera)
-    target: Target = dataclasses.field(default_factory=Target)
-    initial: Initial = dataclasses.field(default_factory=Initial)
-    goal: Goal = dataclasses.field(default_factory=Goal)
-    servo: Servo = dataclasses.field(default_factory=Servo)
-    period: typing.Optional[float] = None           # servo period (s); with a robot: 1 / sensor.fps
-    stop: Stop = dataclasses.field(default_factory=Stop)
-    robot: typing.Optional[Robot] = None            # set: the eye-in-hand robot diagram
-    sensor: typing.Optional[Sensor] = None          # the robot's camera (default Sensor())
-    meshcat: bool = True                            # robot diagram: record meshcat.html
-
-    @property
-    def is_robot(self) -> bool:
-        return self.robot is not None
-
-    @property
-    def sensor_config(self) -> Sensor:
-        """The robot's camera settings (the defaults when the file gives none)."""
-        return self.sensor or Sensor()
-
-    @property
-    def servo_period(self) -> float:
-        if self.is_robot:
-            return 1.0 / (self.sensor or Sensor()).fps
-        return self.period
-
-
-# --- loading --------------------------------------------------------------------------------
+# --- loading ----------------------------------------------------------------------------------
 
 def load_scenario(path: str, overrides: list[str] | None = None) -> Scenario:
     """Load and validate a scenario file; raises :class:`ScenarioError`.
 
-    ``overrides``: "dotted.key=YAML value" strings applied before validation, e.g.
-    ``initial.cMo.theta_u_deg=[0, 0, 170]``.
+    ``overrides``: "dotted.key=YAML value" strings layered on the file, e.g.
+    ``initial.theta_u_deg=[0, 0, 170]`` or ``'servo.scheme=!Pbvs {form: cto}'``.
     """
     try:
         with open(path, encoding="utf-8") as f:
             text = f.read()
     except OSError as ex:
         raise ScenarioError(f"cannot read scenario '{path}': {ex.strerror}") from None
-    if overrides:
-        text = apply_overrides(text, overrides, source=path)
-    return parse_scenario(text, source=path)
+    except UnicodeDecodeError as ex:
+        raise ScenarioError(f"{path}: not UTF-8 text ({ex.reason} at byte {ex.start})") from None
+    return parse_scenario(text, source=path, overrides=overrides)
 
 
-def apply_overrides(text: str, overrides: list[str], source: str = "<string>") -> str:
-    """The scenario YAML ``text`` with "dotted.key=value" overrides applied."""
-    import yaml
-    data = yaml.safe_load(text) or {}
-    for item in overrides:
-        if "=" not in item:
-            raise ScenarioError(f"--set {item}: expected KEY=VALUE")
-        key, value = item.split("=", 1)
-        parts = key.strip().split(".")
-        node = data
-        for part in parts[:-1]:
-            if not isinstance(node.get(part, {}), dict):
-                raise ScenarioError(f"--set {key}: '{part}' is not a mapping")
-            node = node.setdefault(part, {})
-        try:
-            node[parts[-1]] = yaml.safe_load(value)
-        except yaml.YAMLError as ex:
-            raise ScenarioError(f"--set {key}: value is not valid YAML: {ex}") from None
-    return yaml.safe_dump(data, sort_keys=False)
-
-
-def parse_scenario(text: str, source: str = "<string>") -> Scenario:
-    """Parse and validate scenario YAML ``text``; ``source`` names it in messages."""
-    import yaml
+def parse_scenario(text: str, source: str = "<string>", overrides: list[str] | None = None) -> Scenario:
+    """Parse, layer ``overrides`` onto, check and validate scenario YAML ``text``."""
+    tree = read_tree(text, source)
+    if tree is None:
+        tree = {}
+    if not isinstance(tree, dict):
+        raise ScenarioError(f"{source}: a scenario is a mapping of keys, got {_describe(tree)}")
+    for item in overrides or ():
+        tree = apply_override(tree, item)
     try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as ex:
-        raise ScenarioError(f"{source}: not valid YAML: {ex}") from None
-    if raw is None:
-        raw = {}
-    if not isinstance(raw, dict):
-        raise ScenarioError(f"{source}: a scenario is a mapping of keys, got {type(raw).__name__}")
-    try:
-        _check_types(raw, Scenario, "")
+        tree = _check(tree, Scenario, "")
     except ScenarioError as ex:
         raise ScenarioError(f"{source}: {ex}") from None
     try:
-        scenario = yaml_load_typed(schema=Scenario, data=text)
-    except Exception as ex:  # our own pass should have caught it; keep Drake's words
+        scenario = yaml_load_typed(schema=Scenario, data=yaml.dump(tree, Dumper=_Dumper, sort_keys=False))
+    except Exception as ex:  # noqa: BLE001 - our pass should have caught it; keep Drake's words
         raise ScenarioError(f"{source}: {ex}") from None
     try:
         validate(scenario)
@@ -332,78 +123,125 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     return scenario
 
 
+def apply_override(tree: dict, item: str) -> dict:
+    """``tree`` with one "dotted.key=YAML value" layered on (see the module doc)."""
+    if "=" not in item:
+        raise ScenarioError(f"--set {item}: expected KEY=VALUE")
+    key, text = item.split("=", 1)
+    key = key.strip()
+    parts = key.split(".")
+    if not all(parts):
+        raise ScenarioError(f"--set {key}: not a dotted key")
+    value = read_tree(text, f"--set {key}")
+    node = tree
+    for i, part in enumerate(parts[:-1]):
+        child = node.get(part)
+        if child is None:
+            child = node[part] = {}
+        if isinstance(child, Tagged) and isinstance(child.value, dict):
+            child = child.value
+        if not isinstance(child, dict):
+            raise ScenarioError(f"--set {key}: '{'.'.join(parts[:i + 1])}' is not a mapping")
+        node = child
+    last = parts[-1]
+    old = node.get(last)
+    old_map = old.value if isinstance(old, Tagged) else old
+    if isinstance(value, dict) and isinstance(old_map, dict):
+        old_map.update(value)               # layer into the same kind
+    else:
+        node[last] = value
+    return tree
+
+
+# --- the type pass --------------------------------------------------------------------------
+
 def _describe(value) -> str:
+    if isinstance(value, Tagged):
+        return f"!{value.tag} {value.value!r}"
     return f"{value!r} ({type(value).__name__})"
 
 
-def _check_types(value, schema, path: str) -> None:
-    """Raise ScenarioError naming ``path`` when ``value`` does not fit ``schema``."""
+def _variants(schema) -> list:
+    return [a for a in typing.get_args(schema) if a is not type(None)]
+
+
+def _check(value, schema, path: str):
+    """``value`` fitted to ``schema`` (numbers from numeric strings); raises ScenarioError
+    naming ``path`` when it does not fit."""
     where = path or "scenario"
-    origin = typing.get_origin(schema)
-    if origin is typing.Union:
-        args = [a for a in typing.get_args(schema) if a is not type(None)]
+    if typing.get_origin(schema) is typing.Union:
+        options = _variants(schema)
         if value is None:
-            return
-        return _check_types(value, args[0], path)
+            if type(None) in typing.get_args(schema):
+                return None
+            raise ScenarioError(f"{where}: required")
+        kinds = [a for a in options if dataclasses.is_dataclass(a)]
+        if len(kinds) > 1 or isinstance(value, Tagged):
+            names = [k.__name__ for k in kinds]
+            if isinstance(value, Tagged):
+                match = [k for k in kinds if k.__name__ == value.tag]
+                if not match:
+                    raise ScenarioError(f"{where}: unknown kind !{value.tag}; one of "
+                                        + ", ".join("!" + n for n in names))
+                return Tagged(value.tag, _check(value.value if value.value != "" else {},
+                                                match[0], path))
+            return _check(value, kinds[0], path)      # untagged: the first kind
+        return _check(value, options[0], path)
+    if isinstance(value, Tagged):
+        raise ScenarioError(f"{where}: a tag (!{value.tag}) is not allowed here")
     if dataclasses.is_dataclass(schema):
+        if value == "" or value is None:
+            value = {}
         if not isinstance(value, dict):
             raise ScenarioError(f"{where}: expected a mapping, got {_describe(value)}")
         fields = {f.name: f for f in dataclasses.fields(schema)}
         hints = typing.get_type_hints(schema)
+        out = {}
         for key, item in value.items():
             if key not in fields:
-                raise ScenarioError(
-                    f"{path + '.' if path else ''}{key}: unknown key; "
-                    f"{where} accepts {', '.join(fields)}")
-            _check_types(item, hints[key], f"{path + '.' if path else ''}{key}")
-        return
-    if origin is list:
+                accepts = ", ".join(fields) if fields else "no keys"
+                raise ScenarioError(f"{path + '.' if path else ''}{key}: unknown key; "
+                                    f"{where} ({schema.__name__}) accepts {accepts}")
+            out[key] = _check(item, hints[key], f"{path + '.' if path else ''}{key}")
+        return out
+    if typing.get_origin(schema) is list:
         (item_type,) = typing.get_args(schema)
         if not isinstance(value, list):
             raise ScenarioError(f"{where}: expected a list, got {_describe(value)}")
-        for i, item in enumerate(value):
-            _check_types(item, item_type, f"{where}[{i}]")
-        return
+        return [_check(item, item_type, f"{where}[{i}]") for i, item in enumerate(value)]
     if schema is float:
+        if isinstance(value, str):
+            try:
+                value = float(value)        # YAML 1.1 reads 4e-2 as a string
+            except ValueError:
+                pass
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            # YAML 1.1 reads '.inf' as float already; accept the strings inf / -inf too
-            if not (isinstance(value, str) and value.strip().lower() in ("inf", "+inf", "-inf")):
-                raise ScenarioError(f"{where}: expected a number, got {_describe(value)}")
-        return
+            raise ScenarioError(f"{where}: expected a number, got {_describe(value)}")
+        return float(value)
     if schema is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ScenarioError(f"{where}: expected a whole number, got {_describe(value)}")
-        return
+        return value
     if schema is bool:
         if not isinstance(value, bool):
             raise ScenarioError(f"{where}: expected true or false, got {_describe(value)}")
-        return
+        return value
     if schema is str:
         if not isinstance(value, str):
             raise ScenarioError(f"{where}: expected a string, got {_describe(value)}")
-        return
+        return value
+    return value
 
 
-SCHEMES = ("ibvs", "pbvs", "hybrid25d", "partitioned", "switching")
-
-_CHOICES = {
-    "servo.scheme": SCHEMES,
-    "servo.pbvs.form": ("cdtc", "cto"),
-    "servo.pbvs.pose": ("pnp", "truth"),
-    "servo.hybrid25d.source": ("homography", "pose"),
-    "servo.switching.far": ("pbvs", "hybrid25d"),
-    "servo.switching.near": ("ibvs",),
-    "servo.interaction": ("current", "desired", "mean"),
-    "servo.feedforward": ("none", "true", "estimated"),
-    "servo.units": ("normalized", "pixels"),
-    "servo.inverse.method": ("pinv", "dls"),
-    "servo.depth.mode": ("true", "constant", "estimated"),
-}
-
+# --- semantic checks ---------------------------------------------------------------------------
 
 def _require(ok: bool, message: str) -> None:
     if not ok:
         raise ScenarioError(message)
+
+
+def _choice(value: str, key: str, choices) -> None:
+    _require(value in choices, f"{key}: '{value}' is not one of {', '.join(choices)}")
 
 
 def _check_pose(pose: Pose, key: str) -> None:
@@ -412,197 +250,219 @@ def _check_pose(pose: Pose, key: str) -> None:
     _require(all(math.isfinite(v) for v in pose.translation + pose.theta_u_deg), f"{key}: values must be finite")
 
 
+def _positive(value, key: str, allow_none: bool = False) -> None:
+    if value is None and allow_none:
+        return
+    _require(value is not None and math.isfinite(value) and value > 0,
+             f"{key}: must be a positive finite number, got {value}")
+
+
 def validate(sc: Scenario) -> None:
-    """Semantic checks: ranges, exclusive choices, geometry at the start and the goal."""
-    for key, choices in _CHOICES.items():
-        obj = sc
-        for part in key.split("."):
-            obj = getattr(obj, part)
-        _require(obj in choices, f"{key}: '{obj}' is not one of {', '.join(choices)}")
+    """Semantic checks: ranges, exclusive choices, what the scheme honours, the geometry."""
+    _choice(sc.servo.interaction, "servo.interaction", ("current", "desired", "mean"))
+    _choice(sc.servo.units, "servo.units", ("normalized", "pixels"))
     if sc.is_robot:
         _validate_robot(sc)
     else:
-        _require(sc.period is not None, "period: the servo period (s) is required")
-        _require(math.isfinite(sc.period) and sc.period > 0,
-                 f"period: must be a positive number of seconds, got {sc.period}")
-        _require(sc.sensor is None, "sensor: only used with a robot (give robot: {...})")
-    _require(sc.stop.max_steps >= 1, f"stop.max_steps: must be at least 1, got {sc.stop.max_steps}")
-    _require(sc.stop.divergence_factor > 1, f"stop.divergence_factor: must exceed 1, got {sc.stop.divergence_factor}")
-    _require(sc.stop.depth_limit_factor is None or sc.stop.depth_limit_factor > 1,
-             f"stop.depth_limit_factor: must exceed 1, got {sc.stop.depth_limit_factor}")
+        p = sc.platform
+        _positive(p.period, "platform.period")
+        _require(p.delay_steps >= 0, f"platform.delay_steps: must be >= 0, got {p.delay_steps}")
+    st = sc.stop
+    _require(st.max_steps >= 1, f"stop.max_steps: must be at least 1, got {st.max_steps}")
+    _require(st.divergence_factor > 1, f"stop.divergence_factor: must exceed 1, got {st.divergence_factor}")
+    _require(st.depth_limit_factor is None or st.depth_limit_factor > 1,
+             f"stop.depth_limit_factor: must exceed 1, got {st.depth_limit_factor}")
     for key in ("error_threshold", "pixel_error_threshold"):
-        v = getattr(sc.stop, key)
-        _require(v is None or v > 0, f"stop.{key}: must be positive, got {v}")
-    _require(sc.stop.error_threshold is not None or sc.stop.pixel_error_threshold is not None,
+        _positive(getattr(st, key), f"stop.{key}", allow_none=True)
+    _require(st.error_threshold is not None or st.pixel_error_threshold is not None,
              "stop: give error_threshold or pixel_error_threshold (what 'converged' means)")
     c = sc.camera
     _require(c.width > 0 and c.height > 0, f"camera: width and height must be positive, got {c.width}x{c.height}")
     _require(c.fx > 0 and c.fy > 0, f"camera: fx and fy must be positive, got {c.fx}, {c.fy}")
-    if sc.target.tag is not None:
-        _require(not sc.target.points, "target: give points or tag, not both")
-        _require(sc.target.tag.size > 0, f"target.tag.size: must be positive, got {sc.target.tag.size}")
-        _require(sc.target.tag.id >= 0, f"target.tag.id: must be >= 0, got {sc.target.tag.id}")
-        n_points = 4
-    else:
-        pts = sc.target.points
-        _require(len(pts) >= 3, f"target.points: IBVS on points needs at least 3 points, got {len(pts)}")
-        for i, p in enumerate(pts):
-            _require(len(p) == 3, f"target.points[{i}]: expected (x, y, z) in m, got {p}")
-        n_points = len(pts)
-    _check_pose(sc.target.X_WO, "target.X_WO")
-    if not sc.is_robot:
-        _require(sc.initial.q is None, "initial.q: joint positions need a robot")
-        _require((sc.initial.cMo is None) != (sc.initial.X_WC is None),
-                 "initial: give exactly one of cMo or X_WC")
-        _check_pose(sc.initial.cMo or sc.initial.X_WC, "initial.cMo" if sc.initial.cMo else "initial.X_WC")
-    g = sc.goal
-    _require(g.q is None or sc.is_robot, "goal.q: joint positions need a robot")
-    _require(sum(x is not None for x in (g.cdMo, g.pixels, g.q)) == 1,
-             "goal: give exactly one of cdMo, pixels" + (" or q" if sc.is_robot else ""))
-    if g.q is not None:
-        _require(g.depth is None, "goal.depth: only used with goal.pixels")
-    elif g.cdMo is not None:
-        _check_pose(g.cdMo, "goal.cdMo")
-        _require(g.depth is None, "goal.depth: only used with goal.pixels (cdMo gives the depths)")
-    else:
-        _require(len(g.pixels) == n_points,
-                 f"goal.pixels: {len(g.pixels)} pixels for {n_points} target points")
-        for i, uv in enumerate(g.pixels):
-            _require(len(uv) == 2, f"goal.pixels[{i}]: expected (u, v), got {uv}")
-        _require(g.depth is None or g.depth > 0, f"goal.depth: must be positive, got {g.depth}")
-    gain = sc.servo.gain
-    adaptive = [gain.gain_at_zero, gain.gain_at_infinity, gain.slope_at_zero]
-    _require(all(v is None for v in adaptive) or all(v is not None for v in adaptive),
-             "servo.gain: an adaptive gain needs gain_at_zero, gain_at_infinity and slope_at_zero")
-    _require(gain.value > 0, f"servo.gain.value: must be positive, got {gain.value}")
-    _require(sc.servo.inverse.rcond >= 0, f"servo.inverse.rcond: must be >= 0, got {sc.servo.inverse.rcond}")
-    _require(sc.servo.inverse.damping >= 0, f"servo.inverse.damping: must be >= 0, got {sc.servo.inverse.damping}")
-    _require(sc.servo.depth.window >= 1, f"servo.depth.window: must be at least 1, got {sc.servo.depth.window}")
-    for key in ("value", "initial"):
-        v = getattr(sc.servo.depth, key)
-        _require(v is None or v > 0, f"servo.depth.{key}: must be positive, got {v}")
-    _validate_scheme(sc, n_points)
-    _require(sc.servo.delay_steps >= 0, f"servo.delay_steps: must be >= 0, got {sc.servo.delay_steps}")
-    if sc.target.motion is not None:
-        m = sc.target.motion
-        _require(len(m.velocity) == 3 and len(m.amplitude) == 3, "target.motion: velocity and amplitude are 3-vectors")
-        _require(m.frequency_hz >= 0, "target.motion.frequency_hz: must be >= 0")
-    ff = sc.servo.feedforward
-    _require(ff == "none" or sc.servo.scheme == "ibvs", "servo.feedforward: for the ibvs scheme")
-    _require(ff != "estimated" or not sc.is_robot,
-             "servo.feedforward: 'estimated' is for the free-flying camera; a robot can use 'true'")
-    _require(ff == "none" or sc.servo.units == "normalized" or not sc.is_robot,
-             "servo.feedforward: with a robot, use normalized feature units")
-    _require(0 < sc.servo.feedforward_filter <= 1, "servo.feedforward_filter: must be in (0, 1]")
-    _require(not sc.servo.predictor or (sc.servo.scheme == "ibvs" and not sc.is_robot),
-             "servo.predictor: for the ibvs scheme on the free-flying camera")
-    _require(sc.servo.delay_steps == 0 or not sc.is_robot,
-             "servo.delay_steps: for the free-flying camera; a robot's delays are sensor.output_delay "
-             "and sensor.processing_delay")
-    _require(sc.servo.continuity_mu is None or sc.servo.continuity_mu > 0,
-             f"servo.continuity_mu: must be positive, got {sc.servo.continuity_mu}")
-    if sc.servo.saturation is not None:
-        _require(sc.servo.saturation.max_linear > 0 and sc.servo.saturation.max_angular > 0,
-                 "servo.saturation: limits must be positive")
+    n_points = _validate_target(sc)
+    _validate_start_and_goal(sc, n_points)
+    _validate_servo(sc, n_points)
     # geometry: the target must be seen at the start (and at the goal, for a pose goal);
     # with a robot the start is checked by running (an unseen tag is a run outcome)
-    from drake_vs.app import builders as setup  # local import: builders depends on this module
-    setup.check_geometry(sc)
+    from drake_vs.app import builders
+    builders.check_geometry(sc)
 
 
-def _validate_scheme(sc: Scenario, n_points: int) -> None:
+def _validate_target(sc: Scenario) -> int:
+    t = sc.target
+    if t.tag is not None:
+        _require(not t.points, "target: give points or tag, not both")
+        _positive(t.tag.size, "target.tag.size")
+        _require(t.tag.id >= 0, f"target.tag.id: must be >= 0, got {t.tag.id}")
+        n = 4
+    else:
+        _require(len(t.points) >= 3, f"target.points: IBVS on points needs at least 3 points, got {len(t.points)}")
+        for i, p in enumerate(t.points):
+            _require(len(p) == 3, f"target.points[{i}]: expected (x, y, z) in m, got {p}")
+        n = len(t.points)
+    _check_pose(t.X_WO, "target.X_WO")
+    if t.motion is not None:
+        m = t.motion
+        _require(len(m.velocity) == 3 and len(m.amplitude) == 3, "target.motion: velocity and amplitude are 3-vectors")
+        _require(m.frequency_hz >= 0, "target.motion.frequency_hz: must be >= 0")
+    return n
+
+
+def _validate_start_and_goal(sc: Scenario, n_points: int) -> None:
+    i, g = sc.initial, sc.goal
+    robot = sc.is_robot
+    _require(i is not None, "initial: required: " + ("!Joints {q: [...]}" if robot else
+                                                     "!ObjectInCamera {...} (cMo) or !CameraInWorld {...}"))
+    _require(g is not None, "goal: required: !ObjectInCamera {...} (cdMo), !Pixels {...}"
+             + (" or !Joints {q: [...]}" if robot else ""))
+    if robot:
+        _require(isinstance(i, Joints), "initial: with a robot give !Joints {q: [...]} (joint positions, rad)")
+    else:
+        _require(not isinstance(i, Joints), "initial: joint positions (!Joints) need a robot platform")
+        _check_pose(i, "initial")
+    _require(not isinstance(g, Joints) or robot, "goal: joint positions (!Joints) need a robot platform")
+    if isinstance(g, ObjectInCamera):
+        _check_pose(g, "goal")
+    elif isinstance(g, Pixels):
+        _require(len(g.pixels) == n_points, f"goal.pixels: {len(g.pixels)} pixels for {n_points} target points")
+        for k, uv in enumerate(g.pixels):
+            _require(len(uv) == 2, f"goal.pixels[{k}]: expected (u, v), got {uv}")
+        _positive(g.depth, "goal.depth", allow_none=True)
+
+
+def _validate_servo(sc: Scenario, n_points: int) -> None:
     sv = sc.servo
-    used = {sv.scheme} if sv.scheme != "switching" else {sv.switching.far, sv.switching.near}
-    if "pbvs" in used or ("hybrid25d" in used and sv.hybrid25d.source == "pose"):
-        _require(not (sv.pbvs.pose == "truth" and sc.is_robot),
-                 "servo.pbvs.pose: 'truth' is for the free-flying camera; a robot estimates it by PnP")
-    needs_model = "pbvs" in used or "hybrid25d" in used
-    _require(not needs_model or sc.goal.pixels is None,
-             f"servo.scheme: {sv.scheme} needs the desired pose (goal.cdMo or goal.q), "
-             "not only desired pixels")
-    if "hybrid25d" in used:
-        _require(n_points >= 4, f"servo.scheme: hybrid25d needs at least 4 points, got {n_points}")
-        _require(sv.hybrid25d.zstar is None or sv.hybrid25d.zstar > 0, "servo.hybrid25d.zstar: must be positive")
-        _require(sv.hybrid25d.zstar_factor > 0, "servo.hybrid25d.zstar_factor: must be positive")
-        _require(sv.hybrid25d.reference is None or 0 <= sv.hybrid25d.reference < n_points,
-                 f"servo.hybrid25d.reference: a point index in [0, {n_points}), or null (centroid)")
-    if "pbvs" in used and sv.pbvs.pose == "pnp":
-        _require(n_points >= 4, f"servo.pbvs.pose: PnP needs at least 4 points, got {n_points}")
-    if sv.scheme == "partitioned":
-        p = sv.partitioned
+    scheme = sv.scheme
+    name = scheme_name(scheme)
+    gain = sv.gain
+    if isinstance(gain, AdaptiveGain):
+        for key in ("gain_at_zero", "gain_at_infinity", "slope_at_zero"):
+            _positive(getattr(gain, key), f"servo.gain.{key}")
+        _require(gain.gain_at_zero > gain.gain_at_infinity,
+                 "servo.gain: gain_at_zero must exceed gain_at_infinity")
+    else:
+        _positive(gain.value, "servo.gain.value")
+    if isinstance(sv.inverse, DampedLeastSquares):
+        _require(math.isfinite(sv.inverse.damping) and sv.inverse.damping >= 0,
+                 f"servo.inverse.damping: must be >= 0 and finite, got {sv.inverse.damping}")
+    else:
+        _require(0 <= sv.inverse.rcond < 1, f"servo.inverse.rcond: must be in [0, 1), got {sv.inverse.rcond}")
+    if isinstance(sv.depth, ConstantDepth):
+        _positive(sv.depth.value, "servo.depth.value", allow_none=True)
+    if isinstance(sv.depth, EstimatedDepth):
+        _require(sv.depth.window >= 1, f"servo.depth.window: must be at least 1, got {sv.depth.window}")
+        _positive(sv.depth.initial, "servo.depth.initial", allow_none=True)
+    _positive(sv.continuity_mu, "servo.continuity_mu", allow_none=True)
+    if sv.saturation is not None:
+        _require(sv.saturation.max_linear > 0 and sv.saturation.max_angular > 0,
+                 "servo.saturation: limits must be positive")
+    used = [scheme.far, scheme.near] if isinstance(scheme, Switching) else [scheme]
+    for s, key in zip(used, ["servo.scheme.far", "servo.scheme.near"] if len(used) == 2 else ["servo.scheme"]):
+        if isinstance(s, Pbvs):
+            _choice(s.form, f"{key}.form", ("cdtc", "cto"))
+        if isinstance(s, (Pbvs, Hybrid25d)):
+            _choice(s.pose, f"{key}.pose", ("pnp", "truth"))
+            _require(not (s.pose == "truth" and sc.is_robot),
+                     f"{key}.pose: 'truth' is for the free-flying camera; a robot estimates it by PnP")
+            _require(not isinstance(sc.goal, Pixels),
+                     f"servo.scheme: {scheme_name(s)} needs the desired pose (goal !ObjectInCamera or "
+                     "!Joints), not only desired pixels")
+        if isinstance(s, Pbvs) and s.pose == "pnp":
+            _require(n_points >= 4, f"{key}.pose: PnP needs at least 4 points, got {n_points}")
+        if isinstance(s, Hybrid25d):
+            _choice(s.source, f"{key}.source", ("homography", "pose"))
+            _require(n_points >= 4, f"servo.scheme: hybrid25d needs at least 4 points, got {n_points}")
+            _positive(s.zstar, f"{key}.zstar", allow_none=True)
+            _positive(s.zstar_factor, f"{key}.zstar_factor")
+            _require(s.reference is None or 0 <= s.reference < n_points,
+                     f"{key}.reference: a point index in [0, {n_points}), or null (centroid)")
+    if isinstance(scheme, Partitioned):
         for key in ("gain_z", "gain_wz"):
-            v = getattr(p, key)
-            _require(v is None or v > 0, f"servo.partitioned.{key}: must be positive")
-        _require(p.segment is None or (len(p.segment) == 2 and p.segment[0] != p.segment[1]
-                                       and all(0 <= i < n_points for i in p.segment)),
-                 f"servo.partitioned.segment: two different point indices in [0, {n_points})")
-    if sv.scheme == "switching":
-        w = sv.switching
-        _require(0 < w.switch_below < w.switch_above,
-                 "servo.switching: need 0 < switch_below < switch_above (hysteresis)")
+            _positive(getattr(scheme, key), f"servo.scheme.{key}", allow_none=True)
+        seg = scheme.segment
+        _require(seg is None or (len(seg) == 2 and seg[0] != seg[1] and all(0 <= k < n_points for k in seg)),
+                 f"servo.scheme.segment: two different point indices in [0, {n_points})")
+    if isinstance(scheme, Switching):
+        _require(0 < scheme.switch_below < scheme.switch_above,
+                 "servo.scheme: need 0 < switch_below < switch_above (hysteresis)")
     # what each scheme can honour (the one law takes interaction, gain, inverse, continuity
     # and saturation for all); nothing is accepted and ignored
-    if sv.scheme in ("pbvs", "hybrid25d"):
-        _require(sv.depth.mode == "true",
-                 f"servo.depth: {sv.scheme} uses no point depths"
-                 + (" (its depth is servo.hybrid25d.zstar / zstar_factor)" if sv.scheme == "hybrid25d" else "")
+    if isinstance(scheme, (Pbvs, Hybrid25d)):
+        _require(type(sv.depth).__name__ == "MeasuredDepth",
+                 f"servo.depth: {name} uses no point depths"
+                 + (" (its depth is servo.scheme.zstar / zstar_factor)" if name == "hybrid25d" else "")
                  + "; remove servo.depth")
-    if sv.scheme != "ibvs":
-        _require(sv.units == "normalized", f"servo.units: 'pixels' is for the ibvs scheme only, not {sv.scheme}")
-    if sv.scheme != "partitioned":
-        p = sv.partitioned
-        _require(p.gain_z is None and p.gain_wz is None and p.segment is None,
-                 f"servo.partitioned: settings of the partitioned scheme, not {sv.scheme}")
-    if "pbvs" not in used and not ("hybrid25d" in used and sv.hybrid25d.source == "pose"):
-        _require(sv.pbvs.form == "cdtc" and sv.pbvs.pose == "pnp" or "pbvs" in used,
-                 f"servo.pbvs: settings of the pbvs scheme, not {sv.scheme}")
-
-
-_ROBOT_CHOICES = {"robot.controller": ("inverse_dynamics", "pd"), "robot.resolution": ("dls", "diffik")}
+    if not isinstance(scheme, Ibvs):
+        _require(sv.units == "normalized", f"servo.units: 'pixels' is for the ibvs scheme only, not {name}")
+        _require(sv.feedforward is None, f"servo.feedforward: for the ibvs scheme, not {name}")
+    ff = sv.feedforward
+    if isinstance(ff, EstimatedFeedforward):
+        _require(not sc.is_robot,
+                 "servo.feedforward: !EstimatedFeedforward is for the free-flying camera; a robot can use "
+                 "!GivenFeedforward")
+        _require(0 < ff.filter <= 1, "servo.feedforward.filter: must be in (0, 1]")
+    _require(ff is None or sv.units == "normalized" or not sc.is_robot,
+             "servo.feedforward: with a robot, use normalized feature units")
+    if not sc.is_robot:
+        _require(not sc.platform.predictor or isinstance(scheme, Ibvs),
+                 f"platform.predictor: for the ibvs scheme, not {name}")
 
 
 def _validate_robot(sc: Scenario) -> None:
-    r = sc.robot
-    for key, choices in _ROBOT_CHOICES.items():
-        value = getattr(r, key.split(".")[1])
-        _require(value in choices, f"{key}: '{value}' is not one of {', '.join(choices)}")
-    _require(r.plant_period > 0, f"robot.plant_period: must be positive, got {r.plant_period}")
-    for key in ("kp", "kd", "ki", "damping"):
-        v = getattr(r, key)
-        _require(v is None or v >= 0, f"robot.{key}: must be >= 0, got {v}")
-    _require(r.command_timeout > 0, f"robot.command_timeout: must be positive, got {r.command_timeout}")
-    _require(r.acceleration_limit is None or r.acceleration_limit > 0,
-             f"robot.acceleration_limit: must be positive, got {r.acceleration_limit}")
-    _check_pose(r.hand_eye_error, "robot.hand_eye_error")
-    s = sc.sensor or Sensor()
-    _require(math.isfinite(s.fps) and s.fps > 0, f"sensor.fps: must be positive, got {s.fps}")
+    r = sc.platform
+    _positive(r.plant_period, "platform.plant_period")
+    ctrl = r.controller
+    for key in ("kp", "kd") + (("ki",) if isinstance(ctrl, InverseDynamicsGains) else ()):
+        v = getattr(ctrl, key)
+        _require(v is None or (math.isfinite(v) and v >= 0),
+                 f"platform.controller.{key}: must be >= 0 and finite, got {v}")
+    res = r.resolution
+    if isinstance(res, DiffIk):
+        _positive(res.acceleration_limit, "platform.resolution.acceleration_limit", allow_none=True)
+    else:
+        _require(math.isfinite(res.damping) and res.damping >= 0,
+                 f"platform.resolution.damping: must be >= 0 and finite, got {res.damping}")
+        _require(math.isfinite(res.centering_gain) and res.centering_gain >= 0,
+                 f"platform.resolution.centering_gain: must be >= 0, got {res.centering_gain}")
+    _positive(r.command_timeout, "platform.command_timeout")
+    _positive(r.lost_timeout, "platform.lost_timeout")
+    _check_pose(r.hand_eye_error, "platform.hand_eye_error")
+    _check_pose(r.base_pose, "platform.base_pose")
+    if r.camera_mount is not None:
+        _check_pose(r.camera_mount, "platform.camera_mount")
+    s = r.sensor
+    _positive(s.fps, "platform.sensor.fps")
     _require(0 <= s.capture_offset < 1.0 / s.fps,
-             f"sensor.capture_offset: must be in [0, 1/fps) = [0, {1.0 / s.fps:.4g}) s, got {s.capture_offset}")
-    _require(s.output_delay >= 0, f"sensor.output_delay: must be >= 0, got {s.output_delay}")
+             f"platform.sensor.capture_offset: must be in [0, 1/fps) = [0, {1.0 / s.fps:.4g}) s, "
+             f"got {s.capture_offset}")
+    _require(s.output_delay >= 0, f"platform.sensor.output_delay: must be >= 0, got {s.output_delay}")
     _require(s.processing_delay >= r.plant_period,
-             f"sensor.processing_delay: must be at least one plant period ({r.plant_period} s), "
+             f"platform.sensor.processing_delay: must be at least one plant period ({r.plant_period} s), "
              f"got {s.processing_delay}")
-    _require(s.image_noise >= 0 and s.depth_noise >= 0, "sensor: noise levels must be >= 0")
-    _require(s.roi_margin is None or s.roi_margin >= 0, f"sensor.roi_margin: must be >= 0, got {s.roi_margin}")
-    for i, w in enumerate(s.dropouts):
+    _require(s.image_noise >= 0 and s.depth_noise >= 0, "platform.sensor: noise levels must be >= 0")
+    _require(s.roi_margin is None or s.roi_margin >= 0,
+             f"platform.sensor.roi_margin: must be >= 0, got {s.roi_margin}")
+    for k, w in enumerate(s.dropouts):
         _require(len(w) == 2 and w[1] > w[0] >= 0,
-                 f"sensor.dropouts[{i}]: expected [start, end] with 0 <= start < end, got {w}")
+                 f"platform.sensor.dropouts[{k}]: expected [start, end] with 0 <= start < end, got {w}")
     _require(r.command_timeout > 1.5 / s.fps,
-             f"robot.command_timeout: must exceed 1.5 frame periods ({1.5 / s.fps:.3g} s)")
-    _require(sc.period is None or abs(sc.period - 1.0 / s.fps) < 1e-12,
-             "period: with a robot the servo runs at the camera rate; omit period or set 1/fps")
+             f"platform.command_timeout: must exceed 1.5 frame periods ({1.5 / s.fps:.3g} s)")
     _require(sc.target.tag is not None, "target.tag: the robot diagram detects an AprilTag; give target.tag")
-    _require(sc.initial.q is not None and sc.initial.cMo is None and sc.initial.X_WC is None,
-             "initial: with a robot give initial.q (joint positions, rad) only")
     from drake_vs.app import builders
     try:
         nq = builders.robot_joint_count(sc)
     except (ValueError, RuntimeError) as ex:
-        raise ScenarioError(f"robot.model: {ex}") from None
-    _require(len(sc.initial.q) == nq, f"initial.q: expected {nq} joint positions for {r.model}, "
-             f"got {len(sc.initial.q)}")
-    _require(sc.goal.q is None or len(sc.goal.q) == nq,
-             f"goal.q: expected {nq} joint positions for {r.model}, got {len(sc.goal.q or [])}")
-    _require(r.nominal_q is None or len(r.nominal_q) == nq,
-             f"robot.nominal_q: expected {nq} joint positions, got {len(r.nominal_q or [])}")
-    _require(r.centering_gain >= 0, f"robot.centering_gain: must be >= 0, got {r.centering_gain}")
+        raise ScenarioError(f"platform.model: {ex}") from None
+    if isinstance(sc.initial, Joints):
+        _require(len(sc.initial.q) == nq, f"initial.q: expected {nq} joint positions for {r.model}, "
+                 f"got {len(sc.initial.q)}")
+    if isinstance(sc.goal, Joints):
+        _require(len(sc.goal.q) == nq, f"goal.q: expected {nq} joint positions for {r.model}, "
+                 f"got {len(sc.goal.q)}")
+    if isinstance(res, type(r.resolution)) and not isinstance(res, DiffIk):
+        _require(res.nominal_q is None or len(res.nominal_q) == nq,
+                 f"platform.resolution.nominal_q: expected {nq} joint positions, got {len(res.nominal_q or [])}")
+
+
+__all__ = ["ScenarioError", "load_scenario", "parse_scenario", "apply_override", "validate", "read_tree",
+           "Tagged", "SCHEMES"] + [n for n in dir() if n[:1].isupper() and n not in ("Tagged",)]

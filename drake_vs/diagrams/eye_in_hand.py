@@ -41,21 +41,33 @@ from drake_vs.perception.tag import tag_corners_O
 
 
 @dataclasses.dataclass
+class ArmLoop:
+    """The arm's servo-side loop: camera twist -> joint velocities by ``resolution``
+    (``dls``: damped least squares with ``damping`` and, with more than 6 joints,
+    null-space centering at ``centering_gain`` 1/s; ``diffik``: Drake's differential IK
+    with ``acceleration_limit`` rad/s^2 or None), and ``command_timeout`` (s) without a
+    fresh detection before the command has decayed to zero."""
+    resolution: str = "dls"
+    damping: float = 0.01
+    centering_gain: float = 1.0
+    acceleration_limit: float | None = None
+    command_timeout: float = 0.2
+
+
+@dataclasses.dataclass
 class EyeInHandSetup:
     """The eye-in-hand world, built from a scenario by :mod:`drake_vs.app.builders`.
 
     ``sensor``: the camera's timing and noise (fps, capture_offset, output_delay,
     processing_delay in s; image_noise in grey levels, depth_noise in m, noise_seed,
-    dropouts [[start, end], ...] s, roi_margin px or None).  ``robot``: plant_period (s),
-    resolution (``dls`` with damping and centering_gain, or ``diffik`` with
-    acceleration_limit), command_timeout (s); ``robot_config``: the station's arm (model
-    file, flange frame, camera mount, joint controller, plant period).  ``X_EC_estimate``: the
+    dropouts [[start, end], ...] s, roi_margin px or None).  ``robot``: the :class:`ArmLoop`; ``robot_config``: the station's arm (model file,
+    flange frame, camera mount, joint controller, plant period).  ``X_EC_estimate``: the
     hand-eye transform the law uses.  The tag (``tag_id``, ``tag_size`` m) is at X_WO,
     moving with ``motion`` (or None).
     """
     camera: CameraIntrinsics
     sensor: object
-    robot: object
+    robot: ArmLoop
     robot_config: RobotConfig
     q0: np.ndarray
     tag_id: int
@@ -150,13 +162,13 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
     builder.Connect(safety.GetOutputPort("twist"), hand_eye.get_input_port())
     resolver = builder.AddNamedSystem("joint_velocity_resolver", JointVelocityResolver(
         control_plant, station.flange_frame, method=r.resolution, damping=r.damping,
-        time_step=r.plant_period, acceleration_limit=r.acceleration_limit,
+        time_step=world.robot_config.plant_period, acceleration_limit=r.acceleration_limit,
         centering_gain=r.centering_gain, nominal_q=station.nominal_q))
     builder.Connect(hand_eye.get_output_port(), resolver.GetInputPort("flange_twist"))
     builder.Connect(plant.get_state_output_port(arm), resolver.GetInputPort("state"))
     integrator = builder.AddNamedSystem("joint_velocity_integrator", JointVelocityIntegrator(
         q0, control_plant.GetPositionLowerLimits(), control_plant.GetPositionUpperLimits(),
-        control_plant.GetVelocityUpperLimits(), period=r.plant_period))
+        control_plant.GetVelocityUpperLimits(), period=world.robot_config.plant_period))
     builder.Connect(resolver.get_output_port(), integrator.get_input_port())
     builder.Connect(integrator.GetOutputPort("desired_state"), station.GetInputPort("desired_state"))
 
@@ -179,7 +191,7 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
 
     probe = None
     if latency_probe:
-        probe = builder.AddNamedSystem("latency_probe", LatencyProbe(nq, r.plant_period))
+        probe = builder.AddNamedSystem("latency_probe", LatencyProbe(nq, world.robot_config.plant_period))
         builder.Connect(safety.GetOutputPort("command_capture_time"), probe.GetInputPort("capture_time"))
         builder.Connect(integrator.GetOutputPort("desired_state"), probe.GetInputPort("desired_state"))
 

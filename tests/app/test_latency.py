@@ -8,7 +8,7 @@ import pytest
 from drake_vs.app import cli
 from drake_vs.app import latency
 from drake_vs.core import stability
-from drake_vs.app.scenario import ScenarioError, load_scenario
+from drake_vs.app.scenario import ConstantDepth, ScenarioError, load_scenario
 from drake_vs.app.builders import make_diagram, make_stop_rule
 from drake_vs.diagrams.simulation import simulate
 
@@ -21,7 +21,7 @@ def loop():
 
 
 def test_free_flying_budget(loop):
-    loop.servo.delay_steps = 2
+    loop.platform.delay_steps = 2
     b = latency.budget(loop)
     assert (b.d, b.tau) == (2, 0.0)
     assert (b.min_latency, b.mean_latency, b.max_latency) == pytest.approx((0.08, 0.10, 0.12))
@@ -30,15 +30,15 @@ def test_free_flying_budget(loop):
 @pytest.mark.parametrize("d", [0, 1, 2, 3])
 def test_simulated_gain_limit_matches_the_analytic_bound(loop, d):
     """lambda T < 2 sin(pi / (2 (2d + 1))): the simulated loop stops converging within 5 %."""
-    loop.servo.delay_steps = d
-    bound = stability.max_stable_gain_closed_form(d) / loop.period
+    loop.platform.delay_steps = d
+    bound = stability.max_stable_gain_closed_form(d) / loop.platform.period
     measured = latency.sweep_gain(loop, 0.5 * bound, 1.5 * bound)
     assert measured == pytest.approx(bound, rel=0.05)
 
 
 def test_sweep_gain_is_the_transition_of_converges(loop):
     """The root of the continuous convergence measure is where the boolean converges() flips."""
-    bound = stability.max_stable_gain_closed_form(1) / loop.period
+    bound = stability.max_stable_gain_closed_form(1) / loop.platform.period
     measured = latency.sweep_gain(loop, 0.5 * bound, 1.5 * bound, rel_tol=0.005)
     assert latency.converges(loop, measured * (1 - 0.005))
     assert not latency.converges(loop, measured * (1 + 0.005))
@@ -47,10 +47,10 @@ def test_sweep_gain_is_the_transition_of_converges(loop):
 
 @pytest.mark.parametrize("d", [0, 1, 2])
 def test_sampled_loop_eigenvalues_match_the_model(loop, d):
-    loop.servo.delay_steps = d
+    loop.platform.delay_steps = d
     m = latency.SampledLoopMap(loop)
     eigs, _ = stability.eigenvalues_of_sampled_map(m.step, np.zeros(m.size))
-    g = loop.servo.gain.value * loop.period
+    g = loop.servo.gain.value * loop.platform.period
     poles = stability.closed_loop_poles(g, d)
     assert len(eigs) == 6 * (d + 1)
     for z in eigs:                                     # each pole, once per decoupled mode
@@ -60,22 +60,21 @@ def test_sampled_loop_eigenvalues_match_the_model(loop, d):
 
 
 def test_wrong_constant_depth_shows_in_the_modal_eigenvalues(loop):
-    loop.servo.depth.mode = "constant"
-    loop.servo.depth.value = 1.5                       # twice Z*
+    loop.servo.depth = ConstantDepth(value=1.5)        # twice Z*
     mu = latency.modal_eigenvalues(loop)
     assert np.max(np.abs(mu)) > 1.2 and np.min(np.abs(mu)) < 1.0 + 1e-9
 
 
 def test_robot_latency_predicted_and_measured_within_one_tick():
     sc = load_scenario(scenario_path("eye_in_hand_ibvs.yaml"))
-    sc.meshcat = False
+    sc.platform.meshcat = False
     sc.stop.max_steps = 15
     predicted = latency.budget(sc)
     system = make_diagram(sc, latency_probe=True)
     sim = simulate(system, make_stop_rule(sc))
     measured = system.probe.latencies(system.probe.GetMyContextFromRoot(sim.simulator.get_context()))
     assert len(measured) >= 10
-    tick = sc.robot.plant_period
+    tick = sc.platform.plant_period
     assert np.all(np.abs(measured[:, 1] - predicted.min_latency) <= tick + 1e-9)
     np.testing.assert_allclose(np.diff(measured[:, 0]), 1 / 30, rtol=1e-9)
 
@@ -117,14 +116,14 @@ def test_stability_plots(tmp_path):
 
 
 @pytest.mark.parametrize("key, value, word", [
-    ("servo.delay_steps", "-1", "servo.delay_steps"),
-    ("sensor.output_delay", "-0.01", "sensor.output_delay"),
-    ("sensor.fps", "0", "sensor.fps"),
-    ("sensor.capture_offset", "0.05", "sensor.capture_offset"),
-    ("robot.plant_period", "0", "robot.plant_period"),
+    ("platform.delay_steps", "-1", "platform.delay_steps"),
+    ("platform.sensor.output_delay", "-0.01", "platform.sensor.output_delay"),
+    ("platform.sensor.fps", "0", "platform.sensor.fps"),
+    ("platform.sensor.capture_offset", "0.05", "platform.sensor.capture_offset"),
+    ("platform.plant_period", "0", "platform.plant_period"),
 ])
 def test_bad_timing_is_rejected(key, value, word):
-    path = scenario_path("latency_free_flying.yaml" if key.startswith("servo") else "eye_in_hand_ibvs.yaml")
+    path = scenario_path("latency_free_flying.yaml" if key == "platform.delay_steps" else "eye_in_hand_ibvs.yaml")
     with pytest.raises(ScenarioError, match=word.replace(".", r"\.")):
         load_scenario(path, overrides=[f"{key}={value}"])
 
@@ -137,7 +136,7 @@ def test_robot_gain_limit_matches_the_prediction():
     (With kp = 400, kd = 40 the joint dynamics, absent from the budget, bring the limit
     below 30 1/s against 58.8 predicted.)"""
     sc = load_scenario(scenario_path("eye_in_hand_ibvs.yaml"))
-    assert sc.robot.kp == 1e5 and sc.robot.kd == 632.0
+    assert sc.platform.controller.kp == 1e5 and sc.platform.controller.kd == 632.0
     b = latency.budget(sc)
     predicted = stability.max_stable_gain(b.d, 1.0, b.tau / b.period) / b.period
     measured = latency.sweep_gain(latency.near_goal(sc), 0.5 * predicted, 1.2 * predicted,
@@ -151,7 +150,7 @@ def test_robot_gain_limit_with_a_softer_joint_loop_matches_the_joint_loop_model(
     the joint controller's dynamics says 44.3; the simulated robot loop agrees with the
     latter within 10 %."""
     sc = load_scenario(scenario_path("eye_in_hand_ibvs.yaml"))
-    sc.robot.kp, sc.robot.kd = 1e4, 200.0
+    sc.platform.controller.kp, sc.platform.controller.kd = 1e4, 200.0
     b = latency.budget(sc)
     predicted = stability.max_stable_gain_joint_loop(b.period, b.d, b.tau / b.period, 1e4, 200.0) / b.period
     assert predicted < 0.85 * stability.max_stable_gain(b.d, 1.0, b.tau / b.period) / b.period

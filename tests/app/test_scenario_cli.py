@@ -9,7 +9,7 @@ import pytest
 
 from drake_vs.app import cli, runner
 from drake_vs.app.results import read_log_csv
-from drake_vs.app.scenario import ScenarioError, parse_scenario
+from drake_vs.app.scenario import ConstantGain, ObjectInCamera, ScenarioError, parse_scenario
 
 from support import scenario_path
 
@@ -26,32 +26,38 @@ def _bad(text, *expected):
 
 def test_good_scenario_loads():
     sc = parse_scenario(GOOD)
-    assert sc.period == 0.04 and len(sc.target.points) == 4
-    assert sc.initial.cMo.theta_u_deg == [10.0, -10.0, 50.0]
+    assert sc.platform.period == 0.04 and len(sc.target.points) == 4
+    assert isinstance(sc.initial, ObjectInCamera) and sc.initial.theta_u_deg == [10.0, -10.0, 50.0]
+    assert isinstance(sc.servo.gain, ConstantGain) and sc.servo.gain.value == 0.5
 
 
 def test_typo_in_key_is_named():
     _bad(GOOD.replace("max_steps:", "max_step:"), "stop.max_step", "unknown key", "max_steps")
     _bad(GOOD.replace("interaction: current", "interation: current"), "servo.interation")
-    _bad(GOOD.replace("period: 0.04", "perod: 0.04"), "perod")
+    _bad(GOOD.replace("period: 0.04", "perod: 0.04"), "platform.perod", "FreeFlying")
+    _bad(GOOD.replace("!ConstantGain {value: 0.5}", "!ConstantGian {value: 0.5}"), "servo.gain",
+         "unknown kind !ConstantGian", "!AdaptiveGain")
+    _bad(GOOD.replace("!ConstantGain {value: 0.5}", "!AdaptiveGain {value: 0.5}"), "servo.gain.value",
+         "unknown key", "gain_at_zero")
 
 
 def test_bad_values_are_named():
-    _bad(GOOD.replace("period: 0.04", "period: -0.04"), "period", "positive")
-    _bad(GOOD.replace("period: 0.04", "period: fast"), "period", "expected a number")
+    _bad(GOOD.replace("period: 0.04", "period: -0.04"), "platform.period", "positive")
+    _bad(GOOD.replace("period: 0.04", "period: fast"), "platform.period", "expected a number")
     _bad(GOOD.replace("interaction: current", "interaction: median"), "servo.interaction", "median")
-    _bad(GOOD.replace("gain: {value: 0.5}", "gain: {value: -0.5}"), "servo.gain.value")
+    _bad(GOOD.replace("!ConstantGain {value: 0.5}", "!ConstantGain {value: -0.5}"), "servo.gain.value")
     _bad(GOOD.replace("max_steps: 300", "max_steps: 0"), "stop.max_steps")
 
 
 def test_fewer_than_three_points_rejected():
-    text = GOOD.replace("    - [ 0.1,  0.1, 0.0]\n    - [-0.1,  0.1, 0.0]\n", "")
+    text = GOOD.replace("  - [0.1, 0.1, 0.0]\n  - [-0.1, 0.1, 0.0]\n", "")
+    assert text != GOOD
     _bad(text, "target.points", "at least 3")
 
 
 def test_target_behind_camera_rejected():
     text = GOOD.replace("translation: [0.15, -0.1, 1.0]", "translation: [0.15, -0.1, -1.0]")
-    _bad(text, "initial.cMo", "behind the camera")
+    _bad(text, "initial", "behind the camera")
 
 
 def test_target_outside_image_rejected():
@@ -61,11 +67,12 @@ def test_target_outside_image_rejected():
 
 def test_goal_pixels_count_and_missing_depth():
     px = open(scenario_path("ibvs_pixels.yaml"), encoding="utf-8").read()
-    _bad(px.replace("[700, 700], [700, 300]", "[700, 700]"), "goal.pixels", "3 pixels for 4")
+    assert "  - [700, 300]\n" in px
+    _bad(px.replace("  - [700, 300]\n", ""), "goal.pixels", "3 pixels for 4")
     # the desired interaction matrix needs Z*, which pixels alone do not give
     _bad(px.replace("interaction: current", "interaction: desired"), "desired depth")
     parse_scenario(px.replace("interaction: current", "interaction: desired")
-                   .replace("pixels: [[300", "depth: 1.0\n  pixels: [[300"))
+                   .replace("goal: !Pixels\n", "goal: !Pixels\n  depth: 1.0\n"))
 
 
 def test_cli_rejects_bad_scenario_with_exit_code(tmp_path, capsys):
@@ -142,3 +149,33 @@ def test_console_script_runs():
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     assert "converged" in res.stdout
+
+
+def test_set_layers_values_through_the_loader():
+    """--set edits the parsed tree: a mapping merges into the same kind, a tag switches it,
+    numbers YAML 1.1 reads as strings are numbers, and the key is named when it is wrong."""
+    from drake_vs.app.scenario import AdaptiveGain
+    sc = parse_scenario(GOOD, overrides=["servo.gain.value=2", "platform.period=4e-2"])
+    assert sc.servo.gain == ConstantGain(2.0) and sc.platform.period == 0.04
+    sc = parse_scenario(GOOD, overrides=["servo.gain=!AdaptiveGain {gain_at_zero: 3.0}"])
+    assert sc.servo.gain == AdaptiveGain(gain_at_zero=3.0)
+    sc = parse_scenario(GOOD, overrides=["servo.scheme=!Pbvs {form: cto}", "servo.scheme.pose=truth"])
+    assert (sc.servo.scheme.form, sc.servo.scheme.pose) == ("cto", "truth")
+    sc = parse_scenario(GOOD, overrides=["initial.theta_u_deg=[0, 0, 30]"])
+    assert isinstance(sc.initial, ObjectInCamera) and sc.initial.theta_u_deg == [0.0, 0.0, 30.0]
+    _bad_set = lambda item, *words: _bad_override(item, *words)
+    _bad_set("servo.gain.valu=2", "servo.gain.valu", "unknown key")
+    _bad_set("stop.max_steps.x=2", "stop.max_steps", "not a mapping")
+    _bad_set("servo.scheme=!Pbvs {form: cto", "--set servo.scheme", "not valid YAML")
+    _bad_set("no_equals_sign", "expected KEY=VALUE")
+
+
+def _bad_override(item, *words):
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(GOOD, overrides=[item])
+    for word in words:
+        assert word in str(info.value), str(info.value)
+
+
+def test_duplicated_key_is_refused():
+    _bad(GOOD.replace("stop: {", "stop: {max_steps: 5, "), "duplicated key 'max_steps'")

@@ -9,27 +9,28 @@ from drake_vs.app.scenario import ScenarioError, load_scenario
 from support import scenario_path
 
 BASE = scenario_path("ibvs_four_points.yaml")
-SCHEMES = ("ibvs", "pbvs", "hybrid25d", "partitioned")
+SCHEMES = {"ibvs": "!Ibvs {}", "pbvs": "!Pbvs {}", "hybrid25d": "!Hybrid25d {}",
+           "partitioned": "!Partitioned {}"}
 
 #: key=value overrides, and the schemes that honour them (the others must refuse them)
 VARIATIONS = {
     "servo.interaction=desired": SCHEMES,
     "servo.interaction=mean": SCHEMES,
-    "servo.gain={gain_at_zero: 2.0, gain_at_infinity: 0.2, slope_at_zero: 10.0}": SCHEMES,
-    "servo.inverse={method: dls, damping: 0.5}": SCHEMES,
+    "servo.gain=!AdaptiveGain {gain_at_zero: 2.0, gain_at_infinity: 0.2, slope_at_zero: 10.0}": SCHEMES,
+    "servo.inverse=!DampedLeastSquares {damping: 0.5}": SCHEMES,
     "servo.continuity_mu=2.0": SCHEMES,
     "servo.saturation={max_linear: 0.01, max_angular: 0.05}": SCHEMES,
-    "servo.depth={mode: constant, value: 0.4}": ("ibvs", "partitioned"),
-    "servo.depth={mode: estimated, initial: 2.0}": ("ibvs", "partitioned"),
+    "servo.depth=!ConstantDepth {value: 0.4}": ("ibvs", "partitioned"),
+    "servo.depth=!EstimatedDepth {initial: 2.0}": ("ibvs", "partitioned"),
     "servo.units=pixels": ("ibvs",),
 }
 #: a key that matters only with another one: pixel units change the law through the damping
 #: (in task units) -- with a plain pseudo-inverse and fx = fy they give the same twist
-CONTEXT = {"servo.units=pixels": ["servo.inverse={method: dls, damping: 0.05}"]}
+CONTEXT = {"servo.units=pixels": ["servo.inverse=!DampedLeastSquares {damping: 0.05}"]}
 
 
 def _run(scheme, *overrides):
-    sc = load_scenario(BASE, overrides=[f"servo.scheme={scheme}", "stop.max_steps=40",
+    sc = load_scenario(BASE, overrides=[f"servo.scheme={SCHEMES[scheme]}", "stop.max_steps=40",
                                         "stop.stop_at_threshold=false", *overrides])
     return runner.run(scenario=sc).log
 
@@ -46,7 +47,7 @@ def test_a_key_changes_the_run_or_is_refused(baselines, scheme, override):
     key = override.split("=")[0]
     if scheme not in VARIATIONS[override]:
         with pytest.raises(ScenarioError, match=key.replace(".", r"\.")):
-            load_scenario(BASE, overrides=[f"servo.scheme={scheme}", override])
+            load_scenario(BASE, overrides=[f"servo.scheme={SCHEMES[scheme]}", override])
         return
     context = CONTEXT.get(override, [])
     log = _run(scheme, override, *context)

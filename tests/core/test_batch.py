@@ -127,7 +127,7 @@ def four_points_run():
 
 def _batch(sc, X_WC, **kw):
     xy_star, Z_star = setup.desired_features(sc)
-    return BatchFreeFlyingIbvs(X_WC, setup.target_points_W(sc), xy_star, sc.period,
+    return BatchFreeFlyingIbvs(X_WC, setup.target_points_W(sc), xy_star, sc.platform.period,
                                sc.servo.gain.value, **kw)
 
 

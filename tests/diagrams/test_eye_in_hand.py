@@ -10,6 +10,7 @@ import pytest
 from drake_vs.app import cli, runner, builders as setup
 from drake_vs.core import se3
 from drake_vs.app.results import read_log_csv
+from drake_vs.app import scenario as S
 from drake_vs.app.scenario import Pose, load_scenario
 from drake_vs.app.builders import make_diagram, make_stop_rule
 from drake_vs.diagrams.simulation import simulate
@@ -28,7 +29,7 @@ def _robot():
 @pytest.fixture
 def robot(_robot):
     sc = copy.deepcopy(_robot)
-    sc.meshcat = False
+    sc.platform.meshcat = False
     return sc
 
 
@@ -69,12 +70,12 @@ def test_rates_and_image_age(robot):
     np.testing.assert_allclose(np.diff(t), 1 / 30, rtol=1e-9)           # servo at the camera rate
     np.testing.assert_allclose(np.diff(capture), 1 / 30, rtol=1e-9)     # one new frame per step
     age = t - capture
-    assert np.all(age >= robot.sensor.output_delay - 1e-9)              # at least the output delay
-    np.testing.assert_allclose(age, robot.sensor.output_delay + robot.sensor.processing_delay, atol=1e-9)
+    assert np.all(age >= robot.platform.sensor.output_delay - 1e-9)              # at least the output delay
+    np.testing.assert_allclose(age, robot.platform.sensor.output_delay + robot.platform.sensor.processing_delay, atol=1e-9)
 
 
 def test_wrong_hand_eye_estimate_still_converges_in_the_image(robot):
-    robot.robot.hand_eye_error = Pose(translation=[0.01, 0.0, 0.0], theta_u_deg=[0.0, 5.0, 0.0])
+    robot.platform.hand_eye_error = Pose(translation=[0.01, 0.0, 0.0], theta_u_deg=[0.0, 5.0, 0.0])
     robot.stop.stop_at_threshold = True
     r = runner.run(scenario=robot)
     assert r.summary["converged"], r.summary["message"]
@@ -94,7 +95,7 @@ def test_tag_out_of_view_from_the_start(robot, tmp_path):
 
 
 def test_tag_lost_mid_run_command_decays_and_servoing_resumes(robot):
-    robot.sensor.dropouts = [[1.0, 1.6]]
+    robot.platform.sensor.dropouts = [[1.0, 1.6]]
     robot.stop.max_steps = 180
     r = runner.run(scenario=robot)
     t = r.log["t"]
@@ -102,7 +103,7 @@ def test_tag_lost_mid_run_command_decays_and_servoing_resumes(robot):
                          axis=1)
     lost = r.log["valid"] < 0.5
     assert lost[(t > 1.05) & (t < 1.6)].all() and not lost[(t > 1.7)].any()
-    timeout = robot.robot.command_timeout
+    timeout = robot.platform.command_timeout
     last_fresh = t[~lost & (t < 1.05)][-1]
     assert np.all(cmd[(t > last_fresh + timeout + 0.002) & (t < 1.6)] == 0.0)  # zero within the timeout
     assert cmd[(t > 1.0) & (t < last_fresh + timeout)].max() > 0               # decaying, not cut
@@ -111,7 +112,7 @@ def test_tag_lost_mid_run_command_decays_and_servoing_resumes(robot):
 
 
 def test_differential_ik_resolution_converges(robot):
-    robot.robot.resolution = "diffik"
+    robot.platform.resolution = S.DiffIk()
     robot.stop.stop_at_threshold = True
     r = runner.run(scenario=robot)
     assert r.summary["converged"], r.summary["message"]
@@ -150,7 +151,7 @@ def test_pnp_on_rendered_tag_recovers_the_pose(robot):
         assert dp < 0.002 and math.degrees(dr) < 0.5, (dp, math.degrees(dr))
 
 
-@pytest.mark.parametrize("scheme", ["pbvs", "hybrid25d"])
+@pytest.mark.parametrize("scheme", [S.Pbvs(), S.Hybrid25d()])
 def test_schemes_run_in_the_robot_diagram(robot, scheme):
     robot.servo.scheme = scheme
     robot.stop.stop_at_threshold = True
@@ -165,7 +166,7 @@ def test_moving_tag_feedforward_cuts_the_tracking_error():
     plain = runner.run(scenario=sc)
     lag = np.nanmean(plain.log["pixel_error_norm"][-60:])
     assert lag > 10.0
-    sc.servo.feedforward = "true"
+    sc.servo.feedforward = S.GivenFeedforward()
     ff = runner.run(scenario=sc)
     assert ff.summary["converged"]
     assert np.nanmean(ff.log["pixel_error_norm"][-60:]) * 10 < lag
@@ -180,7 +181,7 @@ def test_seven_joint_arm_converges_within_its_limits():
     from drake_vs.app import builders
     from drake_vs.diagrams import station
     sc = load_scenario(scenario_path("eye_in_hand_panda.yaml"))
-    sc.meshcat = False
+    sc.platform.meshcat = False
     r = runner.run(scenario=sc)
     s = r.summary
     assert s["converged"], s["message"]

@@ -7,7 +7,7 @@ import pytest
 from drake_vs.core import se3
 from drake_vs.app import builders as setup
 from drake_vs.app.runner import run
-from drake_vs.app.scenario import Gain, Pose, Saturation
+from drake_vs.app import scenario as S
 
 pytestmark = pytest.mark.slow     # whole-diagram runs
 
@@ -42,7 +42,7 @@ def test_first_row_is_initial_state(four_points):
                                se3.theta_u(X0.rotation()), atol=1e-12)
     # the command of row k moved the camera to the pose of row k+1 (no hidden delay)
     twist0 = np.array([r.log[c][0] for c in ("vx", "vy", "vz", "wx", "wy", "wz")])
-    X1 = X0 @ se3.se3_exp(twist0, four_points.period)
+    X1 = X0 @ se3.se3_exp(twist0, four_points.platform.period)
     np.testing.assert_allclose([r.log["X_WC_x"][1], r.log["X_WC_y"][1], r.log["X_WC_z"][1]],
                                X1.translation(), atol=1e-12)
 
@@ -73,7 +73,7 @@ def test_desired_and_mean_matrices_change_the_run(four_points):
 
 
 def _rotation_about_optical_axis(four_points, angle_deg, interaction):
-    four_points.initial.cMo = Pose(translation=[0.0, 0.0, 0.75], theta_u_deg=[0.0, 0.0, angle_deg])
+    four_points.initial = S.ObjectInCamera(translation=[0.0, 0.0, 0.75], theta_u_deg=[0.0, 0.0, angle_deg])
     four_points.servo.interaction = interaction
     four_points.stop.max_steps = 600
     return run(scenario=four_points)
@@ -93,8 +93,7 @@ def test_rotation_about_optical_axis_retreat_advance_and_none(four_points):
 
 def test_damped_least_squares_slows_convergence(four_points):
     plain = run(scenario=four_points)
-    four_points.servo.inverse.method = "dls"
-    four_points.servo.inverse.damping = 0.1   # of the order of L's smallest singular value
+    four_points.servo.inverse = S.DampedLeastSquares(damping=0.1)   # of the order of L's smallest singular value
     four_points.stop.max_steps = 1000
     damped = run(scenario=four_points)
     assert damped.summary["converged"]
@@ -107,9 +106,9 @@ def test_damped_least_squares_slows_convergence(four_points):
 
 
 def test_adaptive_gain_converges_faster(four_points):
-    four_points.servo.gain = Gain(value=0.4)
+    four_points.servo.gain = S.ConstantGain(value=0.4)
     constant = run(scenario=four_points)
-    four_points.servo.gain = Gain(gain_at_zero=4.0, gain_at_infinity=0.4, slope_at_zero=30.0)
+    four_points.servo.gain = S.AdaptiveGain(gain_at_zero=4.0, gain_at_infinity=0.4, slope_at_zero=30.0)
     adaptive = run(scenario=four_points)
     assert adaptive.summary["converged"]
     assert constant.summary["steps_to_threshold"] is None or (
@@ -120,7 +119,7 @@ def test_adaptive_gain_converges_faster(four_points):
 
 
 def test_saturation_bounds_the_twist_and_keeps_converging(four_points):
-    four_points.servo.saturation = Saturation(max_linear=0.02, max_angular=0.1)
+    four_points.servo.saturation = S.Saturation(max_linear=0.02, max_angular=0.1)
     four_points.stop.max_steps = 600
     r = run(scenario=four_points)
     lin = np.column_stack([r.log[c] for c in ("vx", "vy", "vz")])
@@ -131,13 +130,13 @@ def test_saturation_bounds_the_twist_and_keeps_converging(four_points):
 
 
 def test_constant_depth_changes_the_run(four_points):
-    four_points.servo.depth.mode = "constant"          # Z* of each point
+    four_points.servo.depth = S.ConstantDepth()        # Z* of each point
     zstar = run(scenario=four_points)
     assert zstar.summary["converged"]
     assert _decay_error(zstar.log, 0.5, 0.04) > 0.1   # no longer the exact exponential
     assert _straightness(zstar.log) > 10.0
     np.testing.assert_allclose(zstar.log["depth_used0"], 0.75)
-    four_points.servo.depth.value = 0.3                # far too shallow: slow translation
+    four_points.servo.depth = S.ConstantDepth(0.3)               # far too shallow: slow translation
     shallow = run(scenario=four_points)
     np.testing.assert_allclose(shallow.log["depth_used2"], 0.3)
     assert shallow.summary["status"] == "not_converged"
@@ -145,8 +144,7 @@ def test_constant_depth_changes_the_run(four_points):
 
 
 def test_estimated_depth_tracks_true_depth(four_points):
-    four_points.servo.depth.mode = "estimated"
-    four_points.servo.depth.initial = 3.0              # a bad first guess
+    four_points.servo.depth = S.EstimatedDepth(initial=3.0)             # a bad first guess
     r = run(scenario=four_points)
     assert r.summary["converged"]
     used = np.column_stack([r.log[f"depth_used{i}"] for i in range(4)])

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from drake_vs.app import cli, compare, runner
+from drake_vs.app import scenario as S
 from drake_vs.app.scenario import ScenarioError, load_scenario, parse_scenario
 
 from support import scenario_path
@@ -28,12 +29,12 @@ NUDGE = 1e-9
 def _rot(base, angle_deg, scheme="ibvs", interaction=None, period=None, **stop):
     """Partitioned IBVS inverts L_xy at the desired view unless told (see the test below)."""
     sc = copy.deepcopy(base)
-    sc.initial.cMo.theta_u_deg = [0.0, 0.0, float(angle_deg)]
-    sc.initial.cMo.translation[0] += NUDGE
-    sc.servo.scheme = scheme
+    sc.initial.theta_u_deg = [0.0, 0.0, float(angle_deg)]
+    sc.initial.translation[0] += NUDGE
+    sc.servo.scheme = S.SCHEMES[scheme]()
     sc.servo.interaction = interaction or ("desired" if scheme == "partitioned" else "current")
     if period is not None:
-        sc.period = period
+        sc.platform.period = period
     sc.stop.depth_limit_factor = 30.0
     for k, v in stop.items():
         setattr(sc.stop, k, v)
@@ -91,8 +92,7 @@ def test_partitioned_with_current_matrix_is_unstable_near_180(_rotation):
 
 
 def test_pbvs_moves_the_camera_on_a_straight_line(four_points):
-    four_points.servo.scheme = "pbvs"
-    four_points.servo.pbvs.pose = "truth"
+    four_points.servo.scheme = S.Pbvs(pose="truth")
     four_points.stop.error_threshold = None
     four_points.stop.pixel_error_threshold = 0.5
     four_points.stop.max_steps = 600
@@ -106,7 +106,7 @@ def test_pbvs_moves_the_camera_on_a_straight_line(four_points):
     deviation = np.linalg.norm(rel - np.outer(rel @ d, d), axis=1).max()
     assert deviation < 0.01 * length
     # PnP from the (exact) projected points gives the same run
-    four_points.servo.pbvs.pose = "pnp"
+    four_points.servo.scheme.pose = "pnp"
     r2 = runner.run(scenario=four_points)
     np.testing.assert_allclose(r2.log["X_WC_x"], r.log["X_WC_x"], atol=1e-5)
 
@@ -124,9 +124,9 @@ def test_pbvs_leaves_the_view_where_ibvs_does_not(tmp_path):
 
 def test_25d_rotation_decays_exactly_and_tolerates_wrong_depth(_rotation):
     sc = copy.deepcopy(_rotation)
-    sc.initial.cMo.translation = [0.15, -0.1, 1.0]          # ViSP's start, as ibvs_four_points
-    sc.initial.cMo.theta_u_deg = [10.0, -10.0, 50.0]
-    sc.servo.scheme = "hybrid25d"
+    sc.initial.translation = [0.15, -0.1, 1.0]          # ViSP's start, as ibvs_four_points
+    sc.initial.theta_u_deg = [10.0, -10.0, 50.0]
+    sc.servo.scheme = S.Hybrid25d()
     # a 60 deg vertical field of view: with Z*^ = 10 Z* the translation is 10x too fast
     # and overshoots, which the 33 deg of the f = 800 px camera does not contain
     sc.camera.fx = sc.camera.fy = 240 / math.tan(math.radians(30))
@@ -136,7 +136,7 @@ def test_25d_rotation_decays_exactly_and_tolerates_wrong_depth(_rotation):
     k = np.arange(100)
     np.testing.assert_allclose(theta[:100] / theta[0], (1 - 0.5 * 0.04) ** k, rtol=1e-6)
     for factor in (0.5, 3.0, 10.0):
-        sc.servo.hybrid25d.zstar_factor = factor
+        sc.servo.scheme.zstar_factor = factor
         sc.stop.max_steps = 3000
         rf = runner.run(scenario=sc)
         assert rf.summary["converged"], (factor, rf.summary["message"])
@@ -145,10 +145,7 @@ def test_25d_rotation_decays_exactly_and_tolerates_wrong_depth(_rotation):
 
 
 def test_switching_records_the_scheme_and_switches_once(four_points):
-    four_points.servo.scheme = "switching"
-    four_points.servo.switching.switch_below = 0.1
-    four_points.servo.switching.switch_above = 0.2
-    four_points.servo.pbvs.pose = "truth"
+    four_points.servo.scheme = S.Switching(far=S.Pbvs(pose="truth"), switch_below=0.1, switch_above=0.2)
     r = runner.run(scenario=four_points)
     used = r.log["scheme"]
     assert used[0] == 0 and used[-1] == 1                   # far scheme first, IBVS at the end
@@ -162,22 +159,25 @@ def test_switching_records_the_scheme_and_switches_once(four_points):
 
 def test_unknown_or_unfit_schemes_are_rejected(tmp_path, capsys):
     text = open(scenario_path("ibvs_four_points.yaml"), encoding="utf-8").read()
-    with pytest.raises(ScenarioError, match="servo.scheme"):
-        parse_scenario(text.replace("interaction: current", "scheme: vbps\n  interaction: current"))
-    three = text.replace("    - [-0.1,  0.1, 0.0]\n", "")
+    with pytest.raises(ScenarioError, match="servo.scheme: unknown kind !Vbps"):
+        parse_scenario(text.replace("scheme: !Ibvs {}", "scheme: !Vbps {}"))
+    three = text.replace("  - [-0.1, 0.1, 0.0]\n", "")
+    assert three != text
     with pytest.raises(ScenarioError, match="hybrid25d needs at least 4 points"):
-        parse_scenario(three.replace("interaction: current", "scheme: hybrid25d\n  interaction: current"))
+        parse_scenario(three.replace("scheme: !Ibvs {}", "scheme: !Hybrid25d {}"))
     pixels = open(scenario_path("ibvs_pixels.yaml"), encoding="utf-8").read()
     with pytest.raises(ScenarioError, match="needs the desired pose"):
-        parse_scenario(pixels.replace("interaction: current", "scheme: pbvs\n  interaction: current"))
+        parse_scenario(pixels.replace("scheme: !Ibvs {}", "scheme: !Pbvs {}"))
     assert cli.main(["compare", scenario_path("ibvs_four_points.yaml"), "--schemes", "ibvs,xyz"]) == 2
     assert "unknown scheme" in capsys.readouterr().err
 
 
 def test_cli_set_override(tmp_path):
     code = cli.main(["run", scenario_path("rotation_about_optical_axis.yaml"), "--no-plots",
-                     "--set", "initial.cMo.theta_u_deg=[0, 0, 30]", "--set", "servo.scheme=partitioned",
+                     "--set", "initial.theta_u_deg=[0, 0, 30]", "--set", "servo.scheme=!Partitioned {}",
                      "--out", str(tmp_path)])
     assert code == 0
     with pytest.raises(ScenarioError, match="perod"):
         load_scenario(scenario_path("ibvs_four_points.yaml"), overrides=["perod=1"])
+    with pytest.raises(ScenarioError, match="platform.perod"):
+        load_scenario(scenario_path("ibvs_four_points.yaml"), overrides=["platform.perod=1"])

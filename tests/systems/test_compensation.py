@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from drake_vs.app import scenario as S
 from drake_vs.app import runner
 from drake_vs.core import se3
 from drake_vs.core.camera import CameraIntrinsics
@@ -41,7 +42,7 @@ def test_target_rate_is_the_time_derivative_of_the_projection():
     np.testing.assert_allclose(rate, (plus - minus) / (2 * h), rtol=1e-6, atol=1e-9)
 
 
-@pytest.mark.parametrize("mode", ["true", "estimated"])
+@pytest.mark.parametrize("mode", [S.GivenFeedforward(), S.EstimatedFeedforward()])
 def test_feedforward_cuts_constant_velocity_tracking_error_tenfold(moving, mode):
     plain, r0 = _steady_error(moving)
     assert plain > 10.0                              # IBVS lags a moving target (~ v / lambda)
@@ -54,9 +55,9 @@ def test_feedforward_cuts_constant_velocity_tracking_error_tenfold(moving, mode)
 def test_feedforward_on_a_sinusoidal_target(moving):
     moving.target.motion = Motion(velocity=[0.0, 0.0, 0.0], amplitude=[0.03, 0.02, 0.0], frequency_hz=0.2)
     plain, _ = _steady_error(moving)
-    moving.servo.feedforward = "true"
+    moving.servo.feedforward = S.GivenFeedforward()
     given, _ = _steady_error(moving)
-    moving.servo.feedforward = "estimated"
+    moving.servo.feedforward = S.EstimatedFeedforward()
     estimated, _ = _steady_error(moving)
     assert given * 10 < plain
     assert estimated < 0.5 * plain                   # the estimate lags: it helps, less
@@ -65,13 +66,13 @@ def test_feedforward_on_a_sinusoidal_target(moving):
 @pytest.mark.parametrize("d, g", [(2, 0.8), (3, 0.6)])
 def test_predictor_stabilises_a_gain_the_delayed_loop_cannot_take(d, g):
     sc = load_scenario(scenario_path("latency_free_flying.yaml"))
-    sc.servo.delay_steps = d
-    sc.servo.gain.value = g / sc.period               # above 2 sin(pi / (2 (2d + 1)))
+    sc.platform.delay_steps = d
+    sc.servo.gain.value = g / sc.platform.period               # above 2 sin(pi / (2 (2d + 1)))
     sc.stop.stop_at_threshold = False
     sc.stop.max_steps = 300
     plain = runner.run(scenario=sc)
     assert not plain.summary["converged"]
-    sc.servo.predictor = True
+    sc.platform.predictor = True
     pred = runner.run(scenario=sc)
     assert pred.summary["converged"], pred.summary["message"]
     assert pred.log["pixel_error_norm"][-1] < 1e-6 * pred.log["pixel_error_norm"][0] + 1e-9

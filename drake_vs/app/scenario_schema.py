@@ -1,0 +1,335 @@
+"""The scenario schema: small typed dataclasses, variants selected by YAML tags.
+
+In the style of Drake's ``hardware_sim.py``: a field that can be one of several kinds is a
+``typing.Union`` of dataclasses and the YAML tag names the kind, e.g.
+``gain: !AdaptiveGain {gain_at_zero: 4, gain_at_infinity: 0.4, slope_at_zero: 30}``; an
+untagged mapping is the first kind listed (``gain: {value: 0.5}`` is a ConstantGain).
+Defaults live here.  Loading and checking: :mod:`drake_vs.app.scenario`.  Units: m, rad
+(angles in files: degrees where the key says ``_deg``), s, px.
+"""
+# no "from __future__ import annotations": yaml_load_typed needs real field types
+
+import dataclasses
+import math
+import typing
+
+from drake_vs.core.se3 import Pose
+from drake_vs.diagrams.station import InverseDynamicsGains, PdGains
+from drake_vs.diagrams.station import SensorConfig as Sensor
+from drake_vs.diagrams.station import TagConfig as Tag
+
+# --- the camera and the target -----------------------------------------------------------
+
+
+@dataclasses.dataclass
+class Camera:
+    """Intrinsics in pixels, OpenCV convention (centre of the top-left pixel at (0, 0))."""
+    width: int = 640
+    height: int = 480
+    fx: float = 800.0
+    fy: float = 800.0
+    cx: float = 319.5
+    cy: float = 239.5
+
+
+@dataclasses.dataclass
+class Motion:
+    """Target motion: p_WO(t) = p_WO(0) + velocity t + amplitude sin(2 pi f t) (m, m/s, Hz).
+    With a robot the tag moves on its own SceneGraph frame (it is rendered where it is)."""
+    velocity: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    amplitude: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    frequency_hz: float = 0.0
+
+
+@dataclasses.dataclass
+class Target:
+    """The target in its object frame O and the pose X_WO of O in the world: ``points``
+    (m, free-flying camera) or ``tag`` (its 4 corners are the points; rendered and
+    detected in the robot diagram)."""
+    points: list[list[float]] = dataclasses.field(default_factory=list)
+    tag: typing.Optional[Tag] = None
+    X_WO: Pose = dataclasses.field(default_factory=Pose)
+    motion: typing.Optional[Motion] = None
+
+
+# --- where the run starts and where it should end ----------------------------------------
+
+
+@dataclasses.dataclass
+class ObjectInCamera(Pose):
+    """The target's pose in the camera frame: cMo at the start, cdMo as the goal."""
+
+
+@dataclasses.dataclass
+class CameraInWorld(Pose):
+    """The camera's pose in the world, X_WC (free-flying start)."""
+
+
+@dataclasses.dataclass
+class Joints:
+    """Robot joint positions q (rad), in the model's joint order."""
+    q: list[float] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class Pixels:
+    """The desired (u, v) of each target point, in order; ``depth`` (m) gives Z* where the
+    servo needs it (desired or mean interaction matrix, constant depth from Z*)."""
+    pixels: list[list[float]] = dataclasses.field(default_factory=list)
+    depth: typing.Optional[float] = None
+
+
+Initial = typing.Union[ObjectInCamera, CameraInWorld, Joints]
+Goal = typing.Union[ObjectInCamera, Pixels, Joints]
+
+# --- the servo law ---------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class Ibvs:
+    """IBVS on the target's points (n >= 3)."""
+
+
+@dataclasses.dataclass
+class Pbvs:
+    """PBVS: ``form`` cdtc (s = (cd t c, theta u): the camera centre on a straight line) or
+    cto (s = (c t o, theta u): the target origin straight in the image); ``pose``: the
+    pose estimate from ``pnp`` (cv2.solvePnP on the image points) or ``truth``
+    (free-flying camera only)."""
+    form: str = "cdtc"
+    pose: str = "pnp"
+
+
+@dataclasses.dataclass
+class Hybrid25d:
+    """2.5D (Malis): rotation and Z/Z* from the ``homography`` of current and desired points,
+    or from the estimated ``pose`` (then ``pose`` says which estimate, as for PBVS);
+    ``zstar``: the depth estimate of the reference point (m; null: the true Z*) or
+    ``zstar_factor`` times the true Z*; ``reference``: index of the reference point
+    (null: the point of the target plane seen at the centroid of the desired points)."""
+    source: str = "homography"
+    pose: str = "pnp"
+    zstar: typing.Optional[float] = None
+    zstar_factor: float = 1.0
+    reference: typing.Optional[int] = None
+
+
+@dataclasses.dataclass
+class Partitioned:
+    """Partitioned IBVS (Corke & Hutchinson 2001): vz from sqrt(area) at ``gain_z``, wz from
+    a segment angle at ``gain_wz`` (null: the servo gain), the segment two point indices
+    (null: the longest of the desired view).  The L_xy inverted is servo.interaction's:
+    with current (the paper's) a 150-180 deg rotation about the optical axis is an
+    unstable path; desired keeps it pure."""
+    gain_z: typing.Optional[float] = None
+    gain_wz: typing.Optional[float] = None
+    segment: typing.Optional[list[int]] = None
+
+
+@dataclasses.dataclass
+class Switching:
+    """``far`` (PBVS or 2.5D) until the IBVS error ||xy - xy*|| (normalised) falls below
+    ``switch_below``, then ``near`` (IBVS); back to far above ``switch_above``."""
+    far: typing.Union[Pbvs, Hybrid25d] = dataclasses.field(default_factory=Pbvs)
+    near: Ibvs = dataclasses.field(default_factory=Ibvs)
+    switch_below: float = 0.05
+    switch_above: float = 0.1
+
+
+Scheme = typing.Union[Ibvs, Pbvs, Hybrid25d, Partitioned, Switching]
+#: the scheme names of ``drake-vs compare --schemes`` and their variants
+SCHEMES = {"ibvs": Ibvs, "pbvs": Pbvs, "hybrid25d": Hybrid25d, "partitioned": Partitioned,
+           "switching": Switching}
+
+
+def scheme_name(scheme) -> str:
+    return next(name for name, kind in SCHEMES.items() if type(scheme) is kind)
+
+
+@dataclasses.dataclass
+class ConstantGain:
+    """lambda (1/s)."""
+    value: float = 0.5
+
+
+@dataclasses.dataclass
+class AdaptiveGain:
+    """lambda(x) = a exp(-b x) + c on x = ||L^+ e||_inf, given by its value at zero and at
+    infinity and its slope at zero (ViSP's vpAdaptiveGain), 1/s."""
+    gain_at_zero: float = 4.0
+    gain_at_infinity: float = 0.4
+    slope_at_zero: float = 30.0
+
+
+@dataclasses.dataclass
+class PseudoInverse:
+    """Truncated SVD: singular values below rcond * sigma_max are dropped."""
+    rcond: float = 1e-6
+
+
+@dataclasses.dataclass
+class DampedLeastSquares:
+    """(L^T L + damping^2 I)^-1 L^T (damping in the task's units)."""
+    damping: float = 0.01
+
+
+@dataclasses.dataclass
+class MeasuredDepth:
+    """The measured depth of each point (the depth image, or the simulator's truth)."""
+
+
+@dataclasses.dataclass
+class ConstantDepth:
+    """One depth (m) for every point; null: the desired depth Z* of each point."""
+    value: typing.Optional[float] = None
+
+
+@dataclasses.dataclass
+class EstimatedDepth:
+    """Online least squares from the feature motion over ``window`` samples, starting from
+    ``initial`` (m; null: Z*)."""
+    window: int = 3
+    initial: typing.Optional[float] = None
+
+
+@dataclasses.dataclass
+class Saturation:
+    """Per-component twist limits (m/s, rad/s); the twist is scaled by one common factor."""
+    max_linear: float = math.inf
+    max_angular: float = math.inf
+
+
+@dataclasses.dataclass
+class GivenFeedforward:
+    """The target's true image motion (from its known motion)."""
+
+
+@dataclasses.dataclass
+class EstimatedFeedforward:
+    """Free-flying camera: estimated from the image (measured ds/dt minus the camera's own
+    L v), low-pass filtered with ``filter`` the weight of the newest sample, (0, 1]."""
+    filter: float = 0.3
+
+
+@dataclasses.dataclass
+class Servo:
+    """The one servo law and the scheme whose task it runs."""
+    scheme: Scheme = dataclasses.field(default_factory=Ibvs)
+    interaction: str = "current"          # current | desired | mean
+    units: str = "normalized"             # normalized | pixels (ibvs)
+    gain: typing.Union[ConstantGain, AdaptiveGain] = dataclasses.field(default_factory=ConstantGain)
+    inverse: typing.Union[PseudoInverse, DampedLeastSquares] = dataclasses.field(
+        default_factory=PseudoInverse)
+    depth: typing.Union[MeasuredDepth, ConstantDepth, EstimatedDepth] = dataclasses.field(
+        default_factory=MeasuredDepth)
+    continuity_mu: typing.Optional[float] = None     # 1/s; null: off
+    saturation: typing.Optional[Saturation] = None
+    feedforward: typing.Optional[typing.Union[GivenFeedforward, EstimatedFeedforward]] = None
+
+
+@dataclasses.dataclass
+class Stop:
+    """Run length and stopping rule.
+
+    At most ``max_steps`` servo steps.  Converged when the error norm is at most
+    ``error_threshold`` (task units) or the pixel error norm ||s - s*|| (px) at most
+    ``pixel_error_threshold``; with ``stop_at_threshold`` the run ends there.  Diverged
+    when a feature leaves the image or goes behind the camera, the error norm exceeds
+    ``divergence_factor`` times its initial value, or a point gets ``depth_limit_factor``
+    times deeper than the larger of its initial and desired depths (null: no limit).
+    """
+    max_steps: int = 300
+    error_threshold: typing.Optional[float] = None
+    pixel_error_threshold: typing.Optional[float] = None
+    stop_at_threshold: bool = True
+    divergence_factor: float = 10.0
+    depth_limit_factor: typing.Optional[float] = 10.0
+
+
+# --- the platform: a free-flying camera or a robot ---------------------------------------
+
+
+@dataclasses.dataclass
+class FreeFlying:
+    """A camera that moves as commanded: wMc <- wMc exp(v T) every ``period`` T (s); the
+    command acts ``delay_steps`` periods late; ``predictor``: Smith-style prediction of
+    the features at the time the command acts (IBVS)."""
+    period: float = 0.04
+    delay_steps: int = 0
+    predictor: bool = False
+
+
+@dataclasses.dataclass
+class JacobianDls:
+    """Joint velocities by damped least squares on the flange Jacobian (``damping``); an
+    arm with more than 6 joints moves toward ``nominal_q`` (null: mid-range of the
+    limits) at ``centering_gain`` (1/s) in the Jacobian's null space."""
+    damping: float = 0.01
+    centering_gain: float = 1.0
+    nominal_q: typing.Optional[list[float]] = None
+
+
+@dataclasses.dataclass
+class DiffIk:
+    """Drake's differential IK (a QP with joint position / velocity limits and, if set,
+    ``acceleration_limit`` rad/s^2)."""
+    acceleration_limit: typing.Optional[float] = None
+
+
+@dataclasses.dataclass
+class Robot:
+    """An arm with a camera on its flange, joint control at ``plant_period`` (s).
+
+    ``model``: URDF/SDF path (absolute, or in drake_vs/models: ``ur5e_class.urdf``,
+    ``panda_class.urdf``), ``flange_frame``, ``camera_mount`` (X_FC, the camera optical
+    frame in the flange; null: our bracket's), ``base_pose`` (in the world).
+    ``controller``: Drake's inverse dynamics (accelerations kp 1e5 1/s^2, kd 632 1/s:
+    316 rad/s, critically damped, fast enough that the latency model holds) or the
+    plant's PD with gravity compensation (null gains: the model file's).
+    ``hand_eye_error``: the law's X_FC estimate is the true mount times this.
+    ``command_timeout``: without a fresh detection the command decays to zero within
+    this time (s); ``lost_timeout``: s without the tag before the run ends.
+    ``meshcat``: record the run into meshcat.html.
+    """
+    model: str = "ur5e_class.urdf"
+    flange_frame: str = "flange"
+    camera_mount: typing.Optional[Pose] = None
+    base_pose: Pose = dataclasses.field(default_factory=Pose)
+    plant_period: float = 0.001
+    controller: typing.Union[InverseDynamicsGains, PdGains] = dataclasses.field(
+        default_factory=InverseDynamicsGains)
+    resolution: typing.Union[JacobianDls, DiffIk] = dataclasses.field(default_factory=JacobianDls)
+    hand_eye_error: Pose = dataclasses.field(default_factory=Pose)
+    command_timeout: float = 0.2
+    lost_timeout: float = 1.0
+    sensor: Sensor = dataclasses.field(default_factory=Sensor)
+    meshcat: bool = True
+
+
+Platform = typing.Union[FreeFlying, Robot]
+
+
+@dataclasses.dataclass
+class Scenario:
+    name: str = ""
+    description: str = ""
+    camera: Camera = dataclasses.field(default_factory=Camera)
+    target: Target = dataclasses.field(default_factory=Target)
+    initial: typing.Optional[Initial] = None
+    goal: typing.Optional[Goal] = None
+    servo: Servo = dataclasses.field(default_factory=Servo)
+    stop: Stop = dataclasses.field(default_factory=Stop)
+    platform: Platform = dataclasses.field(default_factory=FreeFlying)
+
+    @property
+    def is_robot(self) -> bool:
+        return isinstance(self.platform, Robot)
+
+    @property
+    def robot(self) -> typing.Optional[Robot]:
+        return self.platform if self.is_robot else None
+
+    @property
+    def servo_period(self) -> float:
+        """The servo period (s): the free-flying period, or the robot camera's 1/fps."""
+        return 1.0 / self.platform.sensor.fps if self.is_robot else self.platform.period
