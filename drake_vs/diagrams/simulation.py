@@ -2,10 +2,10 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import EventStatus
 
 from drake_vs.diagrams.stop_rule import Status, StopRule
 
@@ -25,34 +25,47 @@ class Simulation:
 
 def simulate(system, stop: StopRule, *, realtime_rate: float = 0.0) -> Simulation:
     """Run ``system`` (a diagram wrapper with ``diagram``, ``logger``, ``intrinsics``,
-    ``desired_xy``, ``period`` and ``servo_offset``) until ``stop`` ends it."""
+    ``desired_xy``, ``period`` and ``servo_offset``) until ``stop`` ends it.
+
+    ``stop`` sees every logged row once, right after the logger's publish event wrote it
+    (no per-step monitor): that event returns ``EventStatus.ReachedTermination`` when the
+    rule ends the run, which ends ``AdvanceTo`` at that step as a monitor would.
+    """
     simulator = Simulator(system.diagram)
     simulator.set_target_realtime_rate(realtime_rate)
     context = simulator.get_mutable_context()
     logger = system.logger
     logger_context = logger.GetMyContextFromRoot(context)
-    camera = system.intrinsics
-    pixel_scale = np.array([camera.fx, camera.fy])
-    xy_star = system.desired_xy
-
-    def monitor(root_context):
-        if logger.num_records(logger_context) <= stop.steps:
-            return EventStatus.Succeeded()
-        row = logger.last_row(logger_context)
-        diag, depths, visible = row["diagnostics"], row["depths"], row["visible"]
-        true_depths = row.get("true_depths", depths)
-        features = row["features"].reshape(-1, 2)
-        e_px = ((features - xy_star) * pixel_scale).ravel()
-        in_front = bool(np.all(~(depths <= 0)))       # NaN (unmeasured) depth is not "behind"
-        status = stop.step(error_norm=float(diag[0]), pixel_error_norm=float(np.sqrt(e_px @ e_px)),
-                           all_visible=bool(visible.min() > 0.5), all_in_front=in_front,
-                           max_depth=float(true_depths.max()))
-        if status is Status.RUNNING:
-            return EventStatus.Succeeded()
-        return EventStatus.ReachedTermination(system.diagram, stop.message)
-
-    simulator.set_monitor(monitor)
+    logger.set_on_record(logger_context, _stop_check(stop, logger.columns, system.intrinsics,
+                                                     system.desired_xy))
     simulator.Initialize()
     offset = system.servo_offset
     simulator.AdvanceTo(offset + (stop.max_steps + 1) * system.period)
+    logger.set_on_record(logger_context, None)
     return Simulation(logger.records(logger_context), stop, system, simulator)
+
+
+def _stop_check(stop: StopRule, columns: dict[str, slice], camera, desired_xy):
+    """The logger's per-row callback: account for the row in ``stop``; the message when it
+    ends the run, else None.  Rows already counted by ``stop`` (``stop.steps``) are skipped."""
+    diag0 = columns["diagnostics"].start
+    depths, visible, features = columns["depths"], columns["visible"], columns["features"]
+    true_depths = columns.get("true_depths", depths)
+    xy_star = np.asarray(desired_xy, dtype=float).reshape(-1)
+    pixel_scale = np.tile(np.array([camera.fx, camera.fy]), xy_star.size // 2)
+    seen = [0]
+    running = Status.RUNNING
+    step = stop.step
+
+    def on_record(row):
+        seen[0] += 1
+        if seen[0] <= stop.steps:
+            return None
+        e_px = (row[features] - xy_star) * pixel_scale
+        status = step(error_norm=float(row[diag0]), pixel_error_norm=math.sqrt(e_px @ e_px),
+                      all_visible=bool(row[visible].min() > 0.5),
+                      all_in_front=not bool((row[depths] <= 0).any()),   # NaN (unmeasured) is not "behind"
+                      max_depth=float(row[true_depths].max()))
+        return None if status is running else stop.message
+
+    return on_record

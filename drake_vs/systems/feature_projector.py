@@ -6,7 +6,9 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from drake_vs.core.camera import CameraIntrinsics, project_points
+from drake_vs.core.camera import CameraIntrinsics, Projection
+
+_MIN_DEPTH = 1e-6          # project_points' default: Z at or below it is not in front
 
 
 class PointFeatureProjector(LeafSystem):
@@ -34,6 +36,11 @@ class PointFeatureProjector(LeafSystem):
         n = self._p_WP.shape[0]
         self._motion = motion
         self._zero_rate = np.zeros((n, 2))
+        # project_points' arithmetic with the intrinsics as arrays (no per-step conversions)
+        self._f = np.array([camera.fx, camera.fy], dtype=float)
+        self._c = np.array([camera.cx, camera.cy], dtype=float)
+        self._lo = -0.5
+        self._hi = np.array([camera.width - 0.5, camera.height - 0.5])
         self._X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
         ticket = {self.input_port_ticket(self._X_WC.get_index())}
         if motion is not None:
@@ -65,16 +72,30 @@ class PointFeatureProjector(LeafSystem):
         return self._p_WP + v * t + a * np.sin(w * t), np.broadcast_to(v + a * w * np.cos(w * t),
                                                                          self._p_WP.shape)
 
+    def _project(self, p_C) -> Projection:
+        """:func:`drake_vs.core.camera.project_points` (same operations, same results:
+        tests/systems/test_systems.py) without its per-call conversions."""
+        Z = p_C[:, 2].copy()
+        in_front = Z > _MIN_DEPTH
+        if in_front.all():
+            xy = p_C[:, :2] / Z[:, None]
+        else:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                xy = np.where(in_front[:, None], p_C[:, :2] / Z[:, None], np.nan)
+        uv = xy * self._f + self._c
+        visible = in_front & (uv >= self._lo).all(axis=1) & (uv <= self._hi).all(axis=1)
+        return Projection(xy=xy, uv=uv, depth=Z, in_front=in_front, visible=visible)
+
     def _CalcProjection(self, context, value):
         X_CW = self._X_WC.Eval(context).inverse()
         R = X_CW.rotation().matrix()
         if self._motion is None:
             p_C = self._p_WP @ R.T + X_CW.translation()
-            value.set_value((project_points(self._camera, p_C), self._zero_rate))
+            value.set_value((self._project(p_C), self._zero_rate))
             return
         p_W, pdot_W = self.points_W(context.get_time())
         p_C = p_W @ R.T + X_CW.translation()
-        proj = project_points(self._camera, p_C)
+        proj = self._project(p_C)
         # image motion caused by the target alone (camera still): d(X/Z)/dt, d(Y/Z)/dt
         pdot_C = pdot_W @ R.T
         with np.errstate(divide="ignore", invalid="ignore"):

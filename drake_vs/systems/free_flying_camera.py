@@ -1,6 +1,9 @@
 """A camera flying freely in the world, driven by a commanded camera twist."""
 from __future__ import annotations
 
+import math
+
+from pydrake.common.eigen_geometry import Quaternion
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
@@ -26,7 +29,7 @@ class FreeFlyingCamera(LeafSystem):
         self._period = float(period)
         self._state = self.DeclareDiscreteState(pose_to_vector(X_WC_initial))
         self._twist = self.DeclareVectorInputPort("twist", 6)
-        self.DeclareAbstractOutputPort(
+        self._X_WC = self.DeclareAbstractOutputPort(
             "X_WC", lambda: AbstractValue.Make(RigidTransform()), self._CalcX_WC,
             prerequisites_of_calc={self.xd_ticket()})
         self.DeclareStateOutputPort("pose", self._state)
@@ -44,11 +47,15 @@ class FreeFlyingCamera(LeafSystem):
         return pose_from_vector(context.get_discrete_state(self._state).value())
 
     def _CalcX_WC(self, context, output):
-        output.set_value(self.get_pose(context))
+        # pose_from_vector (the same operations: np.linalg.norm of a vector is sqrt(x . x))
+        x = context.get_discrete_state(self._state).value()
+        q = x[:4]
+        output.set_value(RigidTransform(Quaternion(q / math.sqrt(q.dot(q))), x[4:7]))
 
     def _Integrate(self, context, discrete_state):
-        twist = self._twist.Eval(context)
-        X_WC = self.get_pose(context) @ se3_exp(twist, self._period)
+        # the X_WC output (cached, and already evaluated by the projector this step) is
+        # get_pose(context): no second conversion from the state vector
+        X_WC = self._X_WC.Eval(context) @ se3_exp(self._twist.Eval(context), self._period)
         discrete_state.set_value(self._state, pose_to_vector(X_WC))
 
 

@@ -1,6 +1,7 @@
 """The servo-law system: one or two tasks of the one law, sampled every ``period`` seconds."""
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import numpy as np
@@ -98,9 +99,9 @@ class ServoController(LeafSystem):
 
     # --- calculations -----------------------------------------------------
     def _choose(self, context, seen: bool, xy: np.ndarray) -> int:
-        active = int(context.get_discrete_state(self._active).get_value()[0])
         if len(self._tasks) == 1:
             return 0
+        active = int(context.get_discrete_state(self._active).get_value()[0])
         error = float(np.linalg.norm(xy - self._xy_star)) if seen else np.inf
         if active == 0 and error < self._below:
             return 1
@@ -147,18 +148,29 @@ class ServoController(LeafSystem):
         output.SetFromVector([1.0 if self._servo.Eval(context)[2] else 0.0])
 
     def _CalcErrorNorm(self, context, output):
-        output.SetFromVector([float(np.linalg.norm(self._servo.Eval(context)[0].error))])
+        output.SetFromVector([_norm(self._servo.Eval(context)[0].error)])
 
     def _CalcDiagnostics(self, context, output):
         out, Z, valid, index = self._servo.Eval(context)
-        e = np.full(self._m, np.nan)
-        e[:min(self._m, out.error.size)] = out.error[:self._m]
-        head = [float(np.linalg.norm(out.error)), out.condition_number, out.gain, out.saturation_scale, 1.0 if valid else 0.0, float(index)]
-        output.SetFromVector(np.concatenate([head, Z, e]))
+        k, n, m = len(DIAGNOSTIC_NAMES), self._n, self._m
+        record = np.empty(k + n + m)
+        record[:k] = (_norm(out.error), out.condition_number, out.gain, out.saturation_scale,
+                      1.0 if valid else 0.0, float(index))
+        record[k:k + n] = Z
+        size = min(m, out.error.size)
+        record[k + n:k + n + size] = out.error[:m]
+        record[k + n + size:] = np.nan
+        output.SetFromVector(record)
 
     def _Update(self, context, discrete_state):
+        # discrete_state arrives holding the current state: write only what changes
         out, _, valid, index = self._servo.Eval(context)
-        start = context.get_discrete_state(self._start).get_value()
-        if start[0] < 0.5 and valid:
+        if valid and context.get_discrete_state(self._start).get_value()[0] < 0.5:
             discrete_state.set_value(self._start, np.concatenate([[1.0, context.get_time()], out.e1]))
-        discrete_state.set_value(self._active, [float(index)])
+        if len(self._tasks) > 1:
+            discrete_state.set_value(self._active, [float(index)])
+
+
+def _norm(x: np.ndarray) -> float:
+    """float(np.linalg.norm(x)) of a real vector (the same sqrt(x . x))."""
+    return math.sqrt(x.dot(x))

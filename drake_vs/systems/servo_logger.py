@@ -2,7 +2,8 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import EventStatus, LeafSystem
 
 
 class ServoLogger(LeafSystem):
@@ -12,6 +13,15 @@ class ServoLogger(LeafSystem):
     state a servo step saw and the command it issued; the first row (t = 0) is
     the initial state.  ``inputs`` maps port names to sizes.  Records are kept per
     context (as Drake's ``VectorLogSink`` does); read them with :meth:`records`.
+
+    A row is stored as one line of a preallocated (capacity, 1 + sum of sizes) array
+    (t first, then the inputs in the order given; the capacity doubles when full).
+    :meth:`set_on_record` installs, per context, a function called with each new row
+    (a view into the log, laid out as :attr:`columns`: read it, do not keep or change it) right after it is written; when it
+    returns a message (a str) the publish event returns
+    ``EventStatus.ReachedTermination`` with it, which ends ``Simulator.AdvanceTo`` at
+    that step (as a monitor returning the same status would; during
+    ``Simulator.Initialize`` Drake ignores it, as it ignores a monitor's).
     """
 
     def __init__(self, period: float, inputs: dict[str, int], offset: float = 0.0):
@@ -19,36 +29,90 @@ class ServoLogger(LeafSystem):
         if not period > 0:
             raise ValueError(f"period must be positive, got {period}")
         self._ports = {name: self.DeclareVectorInputPort(name, size) for name, size in inputs.items()}
-        self._log = self.DeclareAbstractState(_new_log())
+        columns, start = {"t": slice(0, 1)}, 1
+        for name, size in inputs.items():
+            columns[name] = slice(start, start + int(size))
+            start += int(size)
+        self._columns = columns
+        self._width = start
+        # (port, column slice) for the publish handler, in row order
+        self._writes = [(port, columns[name]) for name, port in self._ports.items()]
+        self._log = self.DeclareAbstractState(AbstractValue.Make(_Log(self._width)))
         self.DeclarePeriodicPublishEvent(period, offset, self._Record)
+
+    @property
+    def columns(self) -> dict[str, slice]:
+        """Where each record lies in a row: {"t": slice(0, 1), name: slice, ...}."""
+        return dict(self._columns)
 
     def _Record(self, context):
         log = context.get_abstract_state(int(self._log)).get_value()
-        log["t"].append(context.get_time())
-        for name, port in self._ports.items():
-            log[name].append(port.Eval(context).copy())
+        row = log.new_row()
+        row[0] = context.get_time()
+        for port, cols in self._writes:
+            row[cols] = port.Eval(context)
+        if log.on_record is not None:
+            message = log.on_record(row)
+            if message is not None:
+                return EventStatus.ReachedTermination(self, message)
+        return EventStatus.Succeeded()
+
+    def set_on_record(self, context, on_record) -> None:
+        """Call ``on_record(row)`` after each record in this system's ``context`` (None: stop)."""
+        context.get_mutable_abstract_state(int(self._log)).get_mutable_value().on_record = on_record
 
     def records(self, context) -> dict[str, np.ndarray]:
-        """{"t": (N,), name: (N, size), ...} from this system's ``context``."""
-        log = context.get_abstract_state(int(self._log)).get_value()
-        out = {"t": np.asarray(log["t"])}
-        for name, port in self._ports.items():
-            rows = log[name]
-            out[name] = np.asarray(rows) if rows else np.zeros((0, port.size()))
+        """{"t": (N,), name: (N, size), ...} from this system's ``context`` (copies)."""
+        data = self._data(context)
+        out = {"t": data[:, 0].copy()}
+        for name in self._ports:
+            out[name] = data[:, self._columns[name]].copy()
         return out
 
     def last_row(self, context) -> dict | None:
         """The newest record of every input, or None before the first."""
-        log = context.get_abstract_state(int(self._log)).get_value()
-        if not log["t"]:
+        data = self._data(context)
+        if not len(data):
             return None
-        return {name: rows[-1] for name, rows in log.items()}
+        row = data[-1]
+        return {name: (row[cols].copy() if name != "t" else float(row[0]))
+                for name, cols in self._columns.items()}
 
     def num_records(self, context) -> int:
-        return len(context.get_abstract_state(int(self._log)).get_value()["t"])
+        return context.get_abstract_state(int(self._log)).get_value().size
+
+    def _data(self, context) -> np.ndarray:
+        return context.get_abstract_state(int(self._log)).get_value().rows()
 
 
-def _new_log():
-    from collections import defaultdict
-    from pydrake.common.value import AbstractValue
-    return AbstractValue.Make(defaultdict(list))
+class _Log:
+    """Rows of a :class:`ServoLogger` in one context: a (capacity, width) array, doubled
+    when full, the first ``size`` rows used."""
+
+    def __init__(self, width: int, capacity: int = 64):
+        self.data = np.empty((capacity, width))
+        self.size = 0
+        self.on_record = None
+
+    def new_row(self) -> np.ndarray:
+        if self.size == len(self.data):
+            grown = np.empty((2 * len(self.data), self.data.shape[1]))
+            grown[:self.size] = self.data
+            self.data = grown
+        row = self.data[self.size]
+        self.size += 1
+        return row
+
+    def rows(self) -> np.ndarray:
+        return self.data[:self.size]
+
+    def __deepcopy__(self, memo):
+        # Drake clones the abstract state with copy.deepcopy; on_record (a function) is shared
+        new = _Log.__new__(_Log)
+        new.data = self.data.copy()
+        new.size = self.size
+        new.on_record = self.on_record
+        return new
+
+
+__all__ = ["ServoLogger"]

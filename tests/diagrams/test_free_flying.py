@@ -164,3 +164,60 @@ def test_continuity_first_command_zero(four_points):
     np.testing.assert_allclose(first, 0.0, atol=1e-15)
     assert np.linalg.norm([r.log[c][5] for c in ("vx", "vy", "vz")]) > 1e-3
     assert r.summary["converged"]
+
+
+def _simulate_with_monitor(system, stop):
+    """The previous ``simulate``: a Simulator monitor reads the logger's newest row after
+    every step and runs the stop rule on it (the reference for the per-row check)."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import EventStatus
+    from drake_vs.diagrams.stop_rule import Status
+    simulator = Simulator(system.diagram)
+    logger = system.logger
+    ctx = logger.GetMyContextFromRoot(simulator.get_mutable_context())
+    scale = np.array([system.intrinsics.fx, system.intrinsics.fy])
+
+    def monitor(root_context):
+        if logger.num_records(ctx) <= stop.steps:
+            return EventStatus.Succeeded()
+        row = logger.last_row(ctx)
+        depths = row["depths"]
+        e_px = ((row["features"].reshape(-1, 2) - system.desired_xy) * scale).ravel()
+        status = stop.step(error_norm=float(row["diagnostics"][0]), pixel_error_norm=float(np.sqrt(e_px @ e_px)),
+                           all_visible=bool(row["visible"].min() > 0.5),
+                           all_in_front=bool(np.all(~(depths <= 0))),
+                           max_depth=float(row.get("true_depths", depths).max()))
+        if status is Status.RUNNING:
+            return EventStatus.Succeeded()
+        return EventStatus.ReachedTermination(system.diagram, stop.message)
+
+    simulator.set_monitor(monitor)
+    simulator.Initialize()
+    simulator.AdvanceTo(system.servo_offset + (stop.max_steps + 1) * system.period)
+    return logger.records(ctx), simulator.get_context().get_time()
+
+
+@pytest.mark.parametrize("change", ["none", "stop_at_threshold", "max_steps_1", "max_steps_2",
+                                    "diverges", "pixel_threshold", "leaves_view"])
+def test_per_row_stop_check_equals_a_per_step_monitor(four_points, change):
+    import dataclasses
+    from support import scenario_path
+    from drake_vs.diagrams.simulation import simulate
+    sc = S.load_scenario(scenario_path("pbvs_leaves_view.yaml")) if change == "leaves_view" else four_points
+    system = setup.make_diagram(sc)
+    base = setup.make_stop_rule(sc)
+    edits = {"none": {}, "stop_at_threshold": {"stop_at_threshold": True},
+             "max_steps_1": {"max_steps": 1}, "max_steps_2": {"max_steps": 2},
+             "diverges": {"divergence_factor": 0.5},          # "diverged" at step 0, then at step 1
+             "pixel_threshold": {"error_threshold": None, "pixel_error_threshold": 5.0,
+                                 "stop_at_threshold": True},
+             "leaves_view": {}}[change]
+    stop_a, stop_b = dataclasses.replace(base, **edits), dataclasses.replace(base, **edits)
+    sim = simulate(system, stop_a)
+    records, t_end = _simulate_with_monitor(system, stop_b)
+    assert sim.records.keys() == records.keys()
+    for name in records:
+        np.testing.assert_array_equal(sim.records[name], records[name], err_msg=name)
+    assert sim.simulator.get_context().get_time() == t_end
+    assert (stop_a.status, stop_a.message, stop_a.steps_to_threshold, stop_a.steps) == \
+        (stop_b.status, stop_b.message, stop_b.steps_to_threshold, stop_b.steps)

@@ -76,3 +76,108 @@ def test_free_flying_camera_integrates_exactly():
     np.testing.assert_allclose(X1.GetAsMatrix4(), (X0 @ se3.se3_exp(twist, 0.1)).GetAsMatrix4(), atol=1e-14)
     with pytest.raises(ValueError):
         FreeFlyingCamera(0.0)
+
+
+# --- the fast paths of the free-flying diagram's systems: same results as the core functions ---
+def test_projector_projection_equals_project_points_bit_for_bit():
+    from drake_vs.core.camera import project_points
+    rng = np.random.default_rng(3)
+    # in front, behind, on the camera plane, outside the image, on its border
+    p_W = np.vstack([rng.normal([0.0, 0.0, 1.0], [0.5, 0.5, 0.8], size=(40, 3)),
+                     [[0.0, 0.0, 0.0], [0.0, 0.0, 1e-7], [-0.5 / 800.0, 0.0, 1.0], [1.0, 0.0, 0.5]]])
+    proj = PointFeatureProjector(CAM, p_W)
+    for X_WC in (RigidTransform(), se3.pose([0.05, -0.02, -0.3], [0.1, -0.2, 0.3])):
+        ctx = proj.CreateDefaultContext()
+        proj.GetInputPort("X_WC").FixValue(ctx, X_WC)
+        got = proj.project(ctx)
+        X_CW = X_WC.inverse()
+        ref = project_points(CAM, p_W @ X_CW.rotation().matrix().T + X_CW.translation())
+        for field in ("xy", "uv", "depth", "in_front", "visible"):
+            np.testing.assert_array_equal(getattr(got, field), getattr(ref, field), err_msg=field)
+    # all in front: the division without errstate gives the same numbers
+    ctx = proj.CreateDefaultContext()
+    front = PointFeatureProjector(CAM, p_W[p_W[:, 2] > 1e-3])
+    ctx = front.CreateDefaultContext()
+    front.GetInputPort("X_WC").FixValue(ctx, RigidTransform())
+    np.testing.assert_array_equal(front.project(ctx).xy, project_points(CAM, p_W[p_W[:, 2] > 1e-3]).xy)
+
+
+def test_camera_X_WC_output_equals_pose_from_vector():
+    X0 = se3.pose([0.1, 0.2, 0.3], [0.2, -0.1, 0.4])
+    cam = FreeFlyingCamera(0.1, X0)
+    ctx = cam.CreateDefaultContext()
+    ctx.SetDiscreteState(np.array([0.9, 0.1, -0.2, 0.3, 1.0, 2.0, 3.0]))     # not unit: renormalised
+    np.testing.assert_array_equal(cam.GetOutputPort("X_WC").Eval(ctx).GetAsMatrix4(),
+                                  se3.pose_from_vector(ctx.get_discrete_state_vector().value()).GetAsMatrix4())
+
+
+def test_controller_diagnostics_record_layout():
+    task, servo = _controller()
+    ctx = servo.CreateDefaultContext()
+    xy = XY_STAR * 1.1 + 0.01
+    servo.GetInputPort("features").FixValue(ctx, xy.ravel())
+    servo.GetInputPort("depths").FixValue(ctx, np.full(4, 0.8))
+    servo.GetInputPort("visible").FixValue(ctx, np.ones(4))
+    d = servo.GetOutputPort("diagnostics").Eval(ctx)
+    out = task.compute(xy, np.full(4, 0.8), None)
+    k = len(DIAGNOSTIC_NAMES)
+    assert d[0] == float(np.linalg.norm(out.error))
+    assert servo.GetOutputPort("error_norm").Eval(ctx)[0] == float(np.linalg.norm(out.error))
+    np.testing.assert_array_equal(d[1:k], [out.condition_number, out.gain, out.saturation_scale, 1.0, 0.0])
+    np.testing.assert_array_equal(d[k:k + 4], np.full(4, 0.8))
+    np.testing.assert_array_equal(d[k + 4:], out.error)
+
+
+def _logger_diagram(period=0.1):
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+    from drake_vs.systems import ServoLogger
+    b = DiagramBuilder()
+    a = b.AddSystem(ConstantVectorSource(np.array([1.0, 2.0])))
+    c = b.AddSystem(ConstantVectorSource(np.array([3.0])))
+    logger = b.AddSystem(ServoLogger(period, {"a": 2, "c": 1}))
+    b.Connect(a.get_output_port(), logger.GetInputPort("a"))
+    b.Connect(c.get_output_port(), logger.GetInputPort("c"))
+    return b.Build(), logger
+
+
+def test_logger_records_grow_past_their_initial_capacity():
+    diagram, logger = _logger_diagram()
+    sim = Simulator(diagram)
+    ctx = logger.GetMyContextFromRoot(sim.get_mutable_context())
+    assert logger.num_records(ctx) == 0 and logger.last_row(ctx) is None
+    assert logger.records(ctx)["a"].shape == (0, 2)
+    sim.AdvanceTo(20.0)                       # 201 rows: past 64 and 128
+    rec = logger.records(ctx)
+    assert logger.num_records(ctx) == 201
+    np.testing.assert_allclose(rec["t"], 0.1 * np.arange(201), atol=1e-12)
+    np.testing.assert_array_equal(rec["a"], np.tile([1.0, 2.0], (201, 1)))
+    np.testing.assert_array_equal(rec["c"], np.full((201, 1), 3.0))
+    row = logger.last_row(ctx)
+    assert row["t"] == rec["t"][-1]
+    np.testing.assert_array_equal(row["a"], [1.0, 2.0])
+    assert logger.columns == {"t": slice(0, 1), "a": slice(1, 3), "c": slice(3, 4)}
+    # records are per context: a fresh simulator starts empty
+    sim2 = Simulator(diagram)
+    assert logger.num_records(logger.GetMyContextFromRoot(sim2.get_context())) == 0
+
+
+def test_logger_on_record_ends_the_run_at_that_row():
+    diagram, logger = _logger_diagram()
+    sim = Simulator(diagram)
+    ctx = logger.GetMyContextFromRoot(sim.get_mutable_context())
+    seen = []
+
+    def on_record(row):
+        seen.append(row.copy())
+        return "enough" if len(seen) == 5 else None
+
+    logger.set_on_record(ctx, on_record)
+    sim.Initialize()
+    status = sim.AdvanceTo(10.0)
+    assert status.reason().name == "kReachedTerminationCondition"
+    assert "enough" in status.FormatMessage()
+    assert sim.get_context().get_time() == pytest.approx(0.4)
+    assert logger.num_records(ctx) == 5
+    np.testing.assert_array_equal(np.array(seen), np.column_stack([logger.records(ctx)["t"],
+                                                                  np.tile([1.0, 2.0, 3.0], (5, 1))]))
