@@ -2,7 +2,8 @@
 # table at 1.1 cm/s (the tag moves on its own SceneGraph frame and is rendered where it
 # is).  Plain IBVS lags the tag by ~v/lambda; servo.feedforward: !GivenFeedforward adds the tag's
 # own image motion (given) and removes the lag.  The log's pixel_error_norm is the
-# tracking error.   drake-vs run diagrams/moving_tag.yaml --set 'servo.feedforward=!GivenFeedforward {}'
+# tracking error.
+#   drake-vs run diagrams/moving_tag.yaml --set 'servo.feedforward=!GivenFeedforward {}'
 name: moving_tag
 description: eye-in-hand tracking of a tag moving at constant velocity
 camera: {width: 640, height: 480, fx: 600.0, fy: 600.0, cx: 319.5, cy: 239.5}
