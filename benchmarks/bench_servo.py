@@ -1,6 +1,6 @@
 """Servo-loop benchmarks: scalar control law, batched stepper, Drake diagram.
 
-    .venv/bin/python benchmarks/bench_servo.py [--runs R] [--write] [--profile]
+    .venv/bin/python benchmarks/bench_servo.py [--runs R] [--write] [--profile] [--breakdown]
 
 (a) ``PointIbvs.compute`` on the 4-point task of diagrams/ibvs_four_points.yaml
     (build L, SVD pseudo-inverse, gain): microseconds per call;
@@ -13,7 +13,10 @@
 Every figure is the median over several repeats of a timeit loop.  ``--write``
 replaces (or appends) this script's section of benchmarks/RESULTS.md with the
 machine, the date, the command and the numbers against their targets.
-``--profile`` also prints cProfile tables for (a) and (c).
+``--profile`` also prints cProfile tables for (a) and (c); ``--breakdown`` only times
+each piece of (a) alone (median and min of 25 timeit loops) and prints that table.
+If the diagram of (c) does not build or run (its API changing), (c) is skipped with a
+message on stderr and a "skipped" row.
 """
 from __future__ import annotations
 
@@ -79,6 +82,52 @@ def bench_control_law() -> dict:
     fn()
     med, lo, hi = _us(per_call(fn, 5000))
     return {"control_law_us": med, "control_law_us_range": (lo, hi)}
+
+
+def law_breakdown(number: int = 2000, repeat: int = 25) -> list[tuple[str, float, float]]:
+    """(piece, median, min) in µs of each piece of (a), each timed alone on the 4-point case:
+    the steps ``PointIbvs.compute`` takes, in order (the pinv, constant-gain path)."""
+    import math
+    import cv2
+    from drake_vs.core.features.point import point_interaction_matrix
+    from drake_vs.core.task import ServoOutput
+    task, xy, Z = control_law_case()
+    law = task.law
+    terms = task.terms(xy=xy, Z=Z)
+    s, s_star, L = terms.s, terms.s_star, terms.L
+    e = s - s_star
+    S, U, Vt = cv2.SVDecomp(L)
+    Sl = S.ravel().tolist()
+    e1 = cv2.SVBackSubst(S, U, Vt, e[:, None]).ravel()
+    neg = np.array(-0.5)
+    v = e1 * neg
+    pieces = [
+        ("whole `PointIbvs.compute(xy, Z)`", lambda: task.compute(xy, Z)),
+        ("`PointIbvs.terms` (s, L, TaskTerms)", lambda: task.terms(xy=xy, Z=Z)),
+        ("... of which `point_interaction_matrix` (8x6, Python floats + np.fromiter)",
+         lambda: point_interaction_matrix(xy, Z)),
+        ("`ServoLaw._step` on those terms", lambda: law._step(*terms, 0.0, 0.0, None, None)),
+        ("... e = s - s*", lambda: s - s_star),
+        ("... `cv2.SVDecomp(L)`", lambda: cv2.SVDecomp(L)),
+        ("... `S.ravel().tolist()` (threshold test, condition number)", lambda: S.ravel().tolist()),
+        ("... `cv2.SVBackSubst(S, U, Vt, e[:, None]).ravel()` (e1 = V S^-1 U^T e)",
+         lambda: cv2.SVBackSubst(S, U, Vt, e[:, None]).ravel()),
+        ("... condition number from the list",
+         lambda: math.inf if len(Sl) < 6 or Sl[-1] <= 0.0 else Sl[0] / Sl[-1]),
+        ("... v = -lambda e1 (constant gain: no norm)", lambda: e1 * neg),
+        ("... `ServoOutput(...)`", lambda: ServoOutput(v, e, e1, 0.5, 1.0, 1.0, None)),
+        ("for comparison: `np.linalg.svd(L, full_matrices=False)`",
+         lambda: np.linalg.svd(L, full_matrices=False)),
+        ("for comparison: `np.dot(np.dot(e, U) * (1 / S), Vt)` (the general-path product)",
+         lambda: np.dot(np.dot(e, U) * (1.0 / S.ravel()), Vt)),
+        ("for comparison: `float(abs(e1).max())` (adaptive gain only)", lambda: float(abs(e1).max())),
+    ]
+    out = []
+    for name, fn in pieces:
+        fn()
+        t = [x / number * 1e6 for x in timeit.repeat(fn, number=number, repeat=repeat)]
+        out.append((name, statistics.median(t), min(t)))
+    return out
 
 
 # --- (b) ----------------------------------------------------------------------------------
@@ -252,7 +301,14 @@ def main(argv=None) -> int:
     p.add_argument("--runs", type=int, default=1000, help="R for the batched benchmark (default 1000)")
     p.add_argument("--write", action="store_true", help=f"write the results into {RESULTS.relative_to(ROOT)}")
     p.add_argument("--profile", action="store_true", help="print cProfile tables for (a) and (c)")
+    p.add_argument("--breakdown", action="store_true",
+                   help="only time each piece of (a) alone and print the table")
     args = p.parse_args(argv)
+    if args.breakdown:
+        print("| piece of (a) | median µs | min µs |\n|---|---|---|")
+        for name, med, lo in law_breakdown():
+            print(f"| {name} | {med:.2f} | {lo:.2f} |")
+        return 0
     exe = Path(sys.executable)
     exe = exe.relative_to(ROOT) if exe.is_relative_to(ROOT) else exe
     command = " ".join(shlex.quote(str(a)) for a in [exe, *sys.argv])
