@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import cProfile
 import io
+import json
 import os
 import pstats
 import statistics
@@ -50,6 +51,7 @@ from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem  #
 import _report                                                       # noqa: E402
 from drake_vs.app.builders import make_diagram, make_stop_rule       # noqa: E402
 from drake_vs.app.scenario import load_scenario                      # noqa: E402
+from drake_vs.core import se3                                        # noqa: E402
 from drake_vs.diagrams.simulation import simulate                    # noqa: E402
 
 RESULTS = HERE / "RESULTS.md"
@@ -121,6 +123,10 @@ def handler_costs(system, sim) -> dict[str, float]:
     out["camera: X_WC output"] = _median_call(lambda: cam._CalcX_WC(c_cam, X))
     xd_cam = cam.AllocateDiscreteVariables()
     out["camera: integration (update)"] = _median_call(lambda: cam._Integrate(c_cam, xd_cam))
+    twist = cam.GetInputPort("twist").Eval(c_cam)
+    X_WC = cam.get_pose(c_cam)
+    out["  of which se3_exp (core)"] = _median_call(lambda: se3.se3_exp(twist, system.period))
+    out["  of which pose_to_vector (core)"] = _median_call(lambda: se3.pose_to_vector(X_WC))
     out["servo: law cache (_CalcServo)"] = _median_call(lambda: ctrl._CalcServo(c_ctrl, value))
     task = ctrl.tasks[0]
     xy = proj.GetOutputPort("features").Eval(c_proj).reshape(-1, 2)
@@ -214,6 +220,8 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", default=SCENARIO)
     ap.add_argument("--write", action="store_true", help="write the section of benchmarks/RESULTS.md")
     ap.add_argument("--profile", action="store_true", help="print a cProfile table of one run")
+    ap.add_argument("--json", help="also write the figures (us per step) to this JSON file")
+    ap.add_argument("--before", help="a --json file of an earlier checkout: shown as a 'before' column")
     args = ap.parse_args(argv)
     os.chdir(ROOT)
     if args.repeat < 7:
@@ -236,29 +244,51 @@ def main(argv=None) -> int:
     floor = floor_steps_per_s(system.period, system.projector.num_points,
                               system.controller.GetOutputPort("diagnostics").size(), steps, args.repeat)
     us = lambda s: f"{s * 1e6:.1f}"                        # noqa: E731
+    fig = {"simulate median": med / steps, "simulate best": best / steps,
+           "simulate cpu": statistics.median(cpu) / steps,
+           "no stop check": statistics.median(no_stop) / steps,
+           "stop check": (med - statistics.median(no_stop)) / steps, "floor": 1 / floor,
+           "busy": busy, "git": _report.sh(["git", "rev-parse", "--short", "HEAD"])}
+    fig.update({"handler " + k: v for k, v in costs.items()})
+    if args.json:
+        Path(args.json).write_text(json.dumps(fig, indent=1), encoding="utf-8")
+    before = json.loads(Path(args.before).read_text(encoding="utf-8")) if args.before else None
+    def sps(x):
+        return f"{1 / x:,.0f} steps/s ({us(x)} us/step)"
+
+    def cells(key, fmt):
+        now = fmt(fig[key])
+        return f"| {fmt(before[key])} | {now} |" if before else f"| {now} |"
+
+    head = "| measure | before | after |\n|---|---|---|" if before else "| measure | value |\n|---|---|"
+    dirty = _report.sh(["git", "status", "--porcelain", "--untracked-files=no"]) not in ("", "?")
     lines = [BEGIN, "## Free-flying diagram steps per second", "",
              f"bench_diagram.py, 2026-12-15; {_report.cpu_model()}, {ncpu} CPUs; "
-             f"drake {_report.versions(['drake']).get('drake', '?')}, "
-             f"numpy {np.__version__}, Python {sys.version.split()[0]}; git {_report.sh(['git', 'rev-parse', '--short', 'HEAD'])}"
-             + (" (+ uncommitted changes)" if _report.sh(['git', 'status', '--porcelain', '--untracked-files=no']) not in ('', '?') else ""),
-             "", f"Command: `.venv/bin/python benchmarks/bench_diagram.py --repeat {args.repeat}`"
-             + (" --write" if args.write else ""), "",
-             f"Scenario {args.scenario}: {steps} servo steps per run, build {build_s:.2f} s (excluded).", "",
-             "| measure | value |", "|---|---|",
-             f"| `simulate`, median of {args.repeat} | **{steps / med:,.0f} steps/s** ({us(med / steps)} us/step) |",
-             f"| `simulate`, best run | {steps / best:,.0f} steps/s ({us(best / steps)} us/step) |",
-             f"| `simulate`, process CPU time, median | {us(statistics.median(cpu) / steps)} us/step |",
-             f"| without the stop check (Simulator, no monitor / per-row callback), median | "
-             f"{steps / statistics.median(no_stop):,.0f} steps/s ({us(statistics.median(no_stop) / steps)} us/step) |",
-             f"| stop check (difference) | {us((med - statistics.median(no_stop)) / steps)} us/step |",
-             f"| framework floor: same systems, events, ports and Evals, trivial bodies | "
-             f"{floor:,.0f} steps/s ({us(1 / floor)} us/step) |",
-             f"| CPUs busy during the timed runs (all processes, /proc/stat) | {100 * busy:.0f}% of {ncpu} |",
-             "", "Cost of each handler, called directly (median; upstream values cached):", "",
-             "| handler | us per call |", "|---|---|"]
-    lines += [f"| {k} | {us(v)} |" for k, v in costs.items()]
+             f"drake {_report.versions(['drake']).get('drake', '?')}, numpy {np.__version__}, "
+             f"Python {sys.version.split()[0]}; git {fig['git']}" + (" (+ uncommitted changes)" if dirty else "")
+             + (f"; before: git {before['git']}" if before else ""), "",
+             f"Command: `.venv/bin/python benchmarks/bench_diagram.py --repeat {args.repeat}"
+             + (" --before BEFORE.json" if before else "") + (" --write" if args.write else "") + "`"
+             + (" (BEFORE.json: `--json` of the same script run on the earlier checkout)" if before else ""), "",
+             f"Scenario {args.scenario}: {steps} servo steps per run (the build, {build_s:.2f} s, excluded).", "",
+             head,
+             f"| `simulate`, median of {args.repeat} " + cells("simulate median", lambda x: f"**{sps(x)}**"),
+             "| `simulate`, best run " + cells("simulate best", sps),
+             "| `simulate`, process CPU time per step, median " + cells("simulate cpu", lambda x: f"{us(x)} us"),
+             "| without the stop check (Simulator, no monitor or per-row callback) " + cells("no stop check", sps),
+             "| stop check (difference of the medians) " + cells("stop check", lambda x: f"{us(x)} us/step"),
+             "| framework floor: the same systems, events, ports and Evals with trivial bodies "
+             + cells("floor", sps),
+             f"| CPUs busy during the timed runs (all processes, /proc/stat; of {ncpu}) "
+             + cells("busy", lambda x: f"{100 * x:.0f}%"),
+             "", "Cost of each handler, called directly (median; upstream values cached; us per call):", "",
+             "| handler | before | after |\n|---|---|---|" if before else "| handler | us per call |\n|---|---|"]
+    for k in costs:
+        b = before.get("handler " + k) if before else None
+        lines.append(f"| {k} | " + (f"{us(b)} | " if before else "") + f"{us(costs[k])} |")
     total = sum(v for k, v in costs.items() if not k.startswith("  "))
-    lines += [f"| sum (one call each per step) | {us(total)} |", "", END]
+    tb = sum(v for k, v in before.items() if k.startswith("handler ") and not k.startswith("handler  ")) if before else 0
+    lines += [f"| sum (one call each per step) | " + (f"{us(tb)} | " if before else "") + f"{us(total)} |", "", END]
     text = "\n".join(lines) + "\n"
     print(text)
     if args.profile:

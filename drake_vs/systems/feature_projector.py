@@ -40,7 +40,7 @@ class PointFeatureProjector(LeafSystem):
         self._f = np.array([camera.fx, camera.fy], dtype=float)
         self._c = np.array([camera.cx, camera.cy], dtype=float)
         self._lo = -0.5
-        self._hi = np.array([camera.width - 0.5, camera.height - 0.5])
+        self._u_hi, self._v_hi = float(camera.width - 0.5), float(camera.height - 0.5)
         self._X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
         ticket = {self.input_port_ticket(self._X_WC.get_index())}
         if motion is not None:
@@ -83,7 +83,11 @@ class PointFeatureProjector(LeafSystem):
             with np.errstate(divide="ignore", invalid="ignore"):
                 xy = np.where(in_front[:, None], p_C[:, :2] / Z[:, None], np.nan)
         uv = xy * self._f + self._c
-        visible = in_front & (uv >= self._lo).all(axis=1) & (uv <= self._hi).all(axis=1)
+        # CameraIntrinsics.in_image, compared in Python floats (the same IEEE comparisons;
+        # a NaN coordinate compares False, so it is not visible)
+        lo, u_hi, v_hi = self._lo, self._u_hi, self._v_hi
+        visible = np.array([front and lo <= u <= u_hi and lo <= v <= v_hi
+                            for front, (u, v) in zip(in_front.tolist(), uv.tolist())], dtype=bool)
         return Projection(xy=xy, uv=uv, depth=Z, in_front=in_front, visible=visible)
 
     def _CalcProjection(self, context, value):

@@ -84,7 +84,8 @@ def test_projector_projection_equals_project_points_bit_for_bit():
     rng = np.random.default_rng(3)
     # in front, behind, on the camera plane, outside the image, on its border
     p_W = np.vstack([rng.normal([0.0, 0.0, 1.0], [0.5, 0.5, 0.8], size=(40, 3)),
-                     [[0.0, 0.0, 0.0], [0.0, 0.0, 1e-7], [-0.5 / 800.0, 0.0, 1.0], [1.0, 0.0, 0.5]]])
+                     [[0.0, 0.0, 0.0], [0.0, 0.0, 1e-7], [-0.4, 0.0, 1.0], [0.4, 0.3, 1.0], [0.4, 0.3000001, 1.0],
+                      [1.0, 0.0, 0.5]]])
     proj = PointFeatureProjector(CAM, p_W)
     for X_WC in (RigidTransform(), se3.pose([0.05, -0.02, -0.3], [0.1, -0.2, 0.3])):
         ctx = proj.CreateDefaultContext()
