@@ -493,13 +493,8 @@ def print_profile(limit: int = 25) -> None:
 
 def machine_info() -> dict:
     model = _report.cpu_model()
-    versions = {}
-    for dist in ("drake", "numpy", "opencv-python", "opencv-python-headless", "opencv-contrib-python",
-                 "opencv-contrib-python-headless"):
-        try:
-            versions[dist] = importlib.metadata.version(dist)
-        except importlib.metadata.PackageNotFoundError:
-            pass
+    versions = _report.versions(("drake", "numpy", "opencv-python", "opencv-python-headless",
+                                 "opencv-contrib-python", "opencv-contrib-python-headless"))
     commit = _report.sh(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"])
     dirty = _report.sh(["git", "-C", str(ROOT), "status", "--porcelain", "--", "drake_vs", "diagrams", "models"])
     return {"cpu": model, "nproc": _report.sh(["nproc"]), "python": sys.version.split()[0],

@@ -339,7 +339,7 @@ class PartitionedIbvs(Task):
             if g is not None and not (g > 0 and math.isfinite(g)):
                 raise ValueError(f"{name} must be positive and finite, got {g}")
         rz, rwz = ((lam0 if g is None else g) / lam0 for g in (self.gain_z, self.gain_wz))
-        self.decoupling = Decoupling(rows=(2 * n, 2 * n + 1), columns=(2, 5), ratios=(rz, -rwz))
+        self.decoupling = Decoupling(rows=(2 * n, 2 * n + 1), columns=moments.Z_COLUMNS, ratios=(rz, -rwz))
         if self.segment is None:
             self.segment = moments.longest_segment(self.desired_xy)
         i, j = (int(k) for k in self.segment)

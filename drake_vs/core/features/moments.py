@@ -35,7 +35,7 @@ rows); :func:`polygon_centroid` the centroid of the polygon *region* (Green's th
 whose chain-rule rows equal Chaumette's Lxg, Lyg of formulas.md for vertices on a
 plane (tested, with the polygon's centred moments n20, n11, n02).
 
-Partitioned law (what :func:`partitioned_control` implements)
+Partitioned law (what :class:`drake_vs.core.schemes.PartitionedIbvs` implements)
 -------------------------------------------------------------
 Corke & Hutchinson split the point interaction matrix into L_xy (columns vx, vy,
 wx, wy) and L_z (columns vz, wz), ds/dt = L_xy v_xy + L_z v_z, control v_z from
@@ -60,7 +60,6 @@ import math
 
 import numpy as np
 
-from drake_vs.core import linalg
 from drake_vs.core.features.point import point_interaction_matrix
 
 
@@ -230,58 +229,12 @@ def polygon_centroid_interaction_matrix(xy, Z) -> np.ndarray:
     return polygon_centroid_gradient(xy) @ point_interaction_matrix(_xy(xy), Z)
 
 
-# --- partitioned law --------------------------------------------------------
-XY_COLUMNS = (0, 1, 3, 4)     # vx, vy, wx, wy
+# --- partitioned IBVS: the twist columns its scalar features set -----------
 Z_COLUMNS = (2, 5)            # vz, wz
-
-
-def partitioned_z_control(xy, xy_star, segment: tuple[int, int], gain_z: float,
-                          gain_wz: float) -> tuple[float, float, float, float]:
-    """(vz, wz, theta error, log sigma ratio): wz = gain_wz wrap(theta - theta*),
-    vz = gain_z ln(sigma*/sigma)."""
-    i, j = segment
-    e_theta = wrap_angle(segment_angle(xy, i, j) - segment_angle(xy_star, i, j))
-    log_ratio = math.log(sqrt_area(xy_star) / sqrt_area(xy))
-    return gain_z * log_ratio, gain_wz * e_theta, e_theta, log_ratio
-
-
-def partitioned_control(xy, Z, xy_star, segment: tuple[int, int], gain_xy: float,
-                        gain_z: float, gain_wz: float, inverse=None,
-                        L_xy_hat: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
-    """Twist (6,) of the partitioned law and a dict of its intermediate values.
-
-    ``xy`` (n, 2) current and ``xy_star`` (n, 2) desired normalised points, ``Z`` (n,)
-    the depths the point rows use.  ``inverse``: a :mod:`drake_vs.core.linalg` inverse for
-    L_xy^+ (default: pseudo-inverse).  ``L_xy_hat`` (2n, 4): use this matrix instead
-    of the current L_xy in the pseudo-inverse (e.g. the desired one); L_z, the flow
-    of (vz, wz) that is removed, is always the current one.  See the module docstring.
-    """
-    xy = _xy(xy)
-    xy_star = _xy(xy_star)
-    if xy.shape != xy_star.shape:
-        raise ValueError(f"current {xy.shape} and desired {xy_star.shape} points differ in shape")
-    vz, wz, e_theta, log_ratio = partitioned_z_control(xy, xy_star, segment, gain_z, gain_wz)
-    L = point_interaction_matrix(xy, Z)
-    L_xy = L[:, XY_COLUMNS]
-    L_z = L[:, Z_COLUMNS]
-    e = (xy - xy_star).reshape(-1)
-    rhs = gain_xy * e + L_z @ np.array([vz, wz])
-    if L_xy_hat is not None:
-        L_xy = np.asarray(L_xy_hat, dtype=float)
-        if L_xy.shape != (2 * xy.shape[0], 4):
-            raise ValueError(f"L_xy_hat must have shape {(2 * xy.shape[0], 4)}, got {L_xy.shape}")
-    sol, _, cond = linalg.solve(L_xy, rhs, inverse if inverse is not None else linalg.PseudoInverse())
-    twist = np.empty(6)
-    twist[list(XY_COLUMNS)] = -sol
-    twist[2] = vz
-    twist[5] = wz
-    return twist, dict(error=e, theta_error=e_theta, log_sigma_ratio=log_ratio,
-                       condition_number=cond, L_xy=L_xy, L_z=L_z)
 
 
 __all__ = ["wrap_angle", "segment_angle", "segment_angle_interaction_row", "longest_segment",
            "polygon_area", "polygon_area_gradient", "polygon_area_interaction_row", "sqrt_area",
            "sqrt_area_interaction_row", "points_centroid", "points_centroid_interaction_matrix",
            "polygon_moments", "polygon_centroid", "polygon_centroid_gradient",
-           "polygon_centroid_interaction_matrix", "XY_COLUMNS", "Z_COLUMNS", "partitioned_z_control",
-           "partitioned_control"]
+           "polygon_centroid_interaction_matrix", "Z_COLUMNS"]

@@ -74,8 +74,3 @@ def point_interaction_matrix_pixels(xy, Z, fx: float, fy: float) -> np.ndarray:
     """Interaction matrix (2n, 6) of n points in pixel units: d(u, v)/dt = L v."""
     return point_interaction_matrix(xy, Z, fx, fy)
 
-
-def stack_points(xy) -> np.ndarray:
-    """(n, 2) point coordinates -> feature vector s = (x1, y1, ..., xn, yn)."""
-    xy = np.asarray(xy, dtype=float)
-    return xy.reshape(xy.shape[:-2] + (-1,))

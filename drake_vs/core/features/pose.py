@@ -168,33 +168,7 @@ def hybrid25d_interaction_matrix(x: float, y: float, Z: float, theta_u_vec) -> n
     return L
 
 
-def hybrid25d_inverse_translation_block(x: float, y: float, Z: float) -> np.ndarray:
-    """Lv^-1 = Z [[-1, 0, -x], [0, -1, -y], [0, 0, -1]] (closed form)."""
-    return Z * np.array([[-1.0, 0.0, -x], [0.0, -1.0, -y], [0.0, 0.0, -1.0]])
-
-
-def hybrid25d_e1(e, x: float, y: float, Z: float) -> np.ndarray:
-    """L^-1 e (6,) for the 2.5D matrix: (Lv^-1 (e_v - Lvw theta u), theta u).
-
-    The law v = -lambda L^-1 e is w = -lambda theta u, v = -Lv^-1 (lambda e_v + Lvw w).
-    """
-    e = np.asarray(e, dtype=float).reshape(6)
-    _, Lvw = hybrid25d_translation_blocks(x, y, Z)
-    tu = e[3:]
-    return np.concatenate([hybrid25d_inverse_translation_block(x, y, Z) @ (e[:3] - Lvw @ tu), tu])
-
-
-def hybrid25d_control(e, x: float, y: float, Z: float, gain: float) -> np.ndarray:
-    """Camera twist (6,) of the 2.5D law: w = -lambda theta u, v = -Lv^-1 (lambda e_v + Lvw w)."""
-    e = np.asarray(e, dtype=float).reshape(6)
-    w = -gain * e[3:]
-    _, Lvw = hybrid25d_translation_blocks(x, y, Z)
-    v = -hybrid25d_inverse_translation_block(x, y, Z) @ (gain * e[:3] + Lvw @ w)
-    return np.concatenate([v, w])
-
-
 __all__ = ["THETA_U_CONVENTIONS", "sinc_ratio_a", "theta_u_jacobian", "theta_u_interaction_matrix",
            "theta_u_feature", "cd_t_c_interaction_matrix", "point_3d_interaction_matrix",
            "c_t_cd_interaction_matrix", "c_t_o_interaction_matrix",
-           "hybrid25d_translation_blocks", "hybrid25d_features", "hybrid25d_interaction_matrix",
-           "hybrid25d_inverse_translation_block", "hybrid25d_e1", "hybrid25d_control"]
+           "hybrid25d_translation_blocks", "hybrid25d_features", "hybrid25d_interaction_matrix"]

@@ -183,19 +183,24 @@ def test_hybrid25d_interaction_matrix(seed):
 
 @pytest.mark.parametrize("seed", range(10))
 def test_hybrid25d_law_is_exact_inverse(seed):
-    """v = -Lv^-1 (lambda e_v + Lvw w), w = -lambda theta u gives L v = -lambda e exactly."""
+    """Malis' closed form v = -Lv^-1 (lambda e_v + Lvw w), w = -lambda theta u, written out
+    here, is what the one law gives on the 2.5D matrix, and L v = -lambda e exactly."""
+    from drake_vs.core.gain import ConstantGain
+    from drake_vs.core.task import ServoLaw
     rng = np.random.default_rng(500 + seed)
     x, y = rng.uniform(-0.5, 0.5, 2)
     Z = rng.uniform(0.3, 3.0)
     e = np.concatenate([rng.normal(size=3), _random_rotation_vector(rng, 0.0, 3.0)])
     lam = rng.uniform(0.1, 2.0)
     L = pose.hybrid25d_interaction_matrix(x, y, Z, e[3:])
-    v = pose.hybrid25d_control(e, x, y, Z, lam)
-    np.testing.assert_allclose(L @ v, -lam * e, atol=1e-12)
-    np.testing.assert_allclose(pose.hybrid25d_e1(e, x, y, Z), np.linalg.solve(L, e), atol=1e-10)
-    Lv, _ = pose.hybrid25d_translation_blocks(x, y, Z)
-    np.testing.assert_allclose(pose.hybrid25d_inverse_translation_block(x, y, Z) @ Lv, np.eye(3),
-                               atol=1e-14)
+    Lv, Lvw = pose.hybrid25d_translation_blocks(x, y, Z)
+    w = -lam * e[3:]
+    Lv_inv = Z * np.array([[-1.0, 0.0, -x], [0.0, -1.0, -y], [0.0, 0.0, -1.0]])   # closed form
+    np.testing.assert_allclose(Lv_inv @ Lv, np.eye(3), atol=1e-14)
+    closed = np.concatenate([-Lv_inv @ (lam * e[:3] + Lvw @ w), w])
+    v = ServoLaw(gain=ConstantGain(lam)).compute(e, np.zeros(6), L).twist
+    np.testing.assert_allclose(v, closed, rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(L @ v, -lam * e, atol=1e-10)
 
 
 # --- segment angle, area, sqrt(area) ---------------------------------------------------------
@@ -290,13 +295,19 @@ def test_wrap_angle():
     assert moments.wrap_angle(-0.1) == pytest.approx(-0.1)
 
 
-def test_partitioned_control_structure():
-    """v_z from the scalar laws; L_xy v_xy = -proj_{range L_xy}(lambda e + L_z v_z)."""
+def test_partitioned_task_structure():
+    """v_z from the scalar laws; L_xy v_xy = -proj_{range L_xy}(lambda e + L_z v_z)
+    (the partitioned task of the one law, drake_vs.core.schemes.PartitionedIbvs)."""
+    from drake_vs.core.gain import ConstantGain
+    from drake_vs.core.schemes import PartitionedIbvs
+    from drake_vs.core.task import ServoLaw
     rng = np.random.default_rng(9)
     xy_star = np.array([[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]])
     xy = xy_star @ np.array([[0.9, -0.3], [0.3, 0.9]]).T + rng.normal(0, 0.02, (4, 2))
     Z = rng.uniform(0.6, 0.9, 4)
-    twist, info = moments.partitioned_control(xy, Z, xy_star, (0, 2), 0.4, 0.7, 0.9)
+    part = PartitionedIbvs(xy_star, law=ServoLaw(gain=ConstantGain(0.4)), gain_z=0.7, gain_wz=0.9,
+                           segment=(0, 2))
+    twist = part.compute(xy=xy, Z=Z).twist
     th = moments.segment_angle(xy, 0, 2) - moments.segment_angle(xy_star, 0, 2)
     assert twist[5] == pytest.approx(0.9 * moments.wrap_angle(th))
     assert twist[2] == pytest.approx(0.7 * math.log(moments.sqrt_area(xy_star) / moments.sqrt_area(xy)))
