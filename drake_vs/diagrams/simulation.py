@@ -57,15 +57,19 @@ def _stop_check(stop: StopRule, columns: dict[str, slice], camera, desired_xy):
     running = Status.RUNNING
     step = stop.step
 
+    use_depth = stop.depth_limit_factor is not None    # else the rule never reads max_depth
+
     def on_record(row):
         seen[0] += 1
         if seen[0] <= stop.steps:
             return None
         e_px = (row[features] - xy_star) * pixel_scale
         status = step(error_norm=float(row[diag0]), pixel_error_norm=math.sqrt(e_px @ e_px),
-                      all_visible=bool(row[visible].min() > 0.5),
-                      all_in_front=not bool((row[depths] <= 0).any()),   # NaN (unmeasured) is not "behind"
-                      max_depth=float(row[true_depths].max()))
+                      # visible.min() > 0.5 and np.all(~(depths <= 0)) in Python floats (the
+                      # same comparisons; NaN compares False: unseen, and not "behind")
+                      all_visible=all(v > 0.5 for v in row[visible].tolist()),
+                      all_in_front=not any(d <= 0 for d in row[depths].tolist()),
+                      max_depth=float(row[true_depths].max()) if use_depth else math.nan)
         return None if status is running else stop.message
 
     return on_record

@@ -110,9 +110,13 @@ class ServoController(LeafSystem):
         return active
 
     def _CalcServo(self, context, value):
-        xy = self._features.Eval(context).reshape(-1, 2)
+        features = self._features.Eval(context)
+        xy = features.reshape(-1, 2)
         Z = self._depths.Eval(context)
-        seen = bool(self._visible.Eval(context).min() > 0.5 and np.isfinite(xy).all())
+        # visible.min() > 0.5 and np.isfinite(xy).all(), in Python floats (the same
+        # comparisons: a NaN compares False either way)
+        seen = (all(v > 0.5 for v in self._visible.Eval(context).tolist())
+                and all(map(math.isfinite, features.tolist())))
         index = self._choose(context, seen, xy)
         task = self._tasks[index]
         X_CO = None
@@ -122,7 +126,8 @@ class ServoController(LeafSystem):
             X_CO = self._X_CO.Eval(context) if pose_ok else None
             valid = valid and X_CO is not None
         if self._uses_depth[index]:
-            valid = valid and bool(np.isfinite(Z).all() and Z.min() > 0)
+            # np.isfinite(Z).all() and Z.min() > 0
+            valid = valid and all(math.isfinite(z) and z > 0 for z in Z.tolist())
         out = None
         if valid:
             start = context.get_discrete_state(self._start).get_value()

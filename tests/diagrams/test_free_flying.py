@@ -198,12 +198,15 @@ def _simulate_with_monitor(system, stop):
 
 
 @pytest.mark.parametrize("change", ["none", "stop_at_threshold", "max_steps_1", "max_steps_2",
-                                    "diverges", "pixel_threshold", "leaves_view"])
+                                    "diverges", "pixel_threshold", "leaves_view", "rotation",
+                                    "rotation_runs_away"])
 def test_per_row_stop_check_equals_a_per_step_monitor(four_points, change):
     import dataclasses
     from support import scenario_path
     from drake_vs.diagrams.simulation import simulate
-    sc = S.load_scenario(scenario_path("pbvs_leaves_view.yaml")) if change == "leaves_view" else four_points
+    sc = {"leaves_view": "pbvs_leaves_view.yaml", "rotation": "rotation_about_optical_axis.yaml",
+          "rotation_runs_away": "rotation_about_optical_axis.yaml"}.get(change)
+    sc = S.load_scenario(scenario_path(sc)) if sc else four_points
     system = setup.make_diagram(sc)
     base = setup.make_stop_rule(sc)
     edits = {"none": {}, "stop_at_threshold": {"stop_at_threshold": True},
@@ -211,7 +214,8 @@ def test_per_row_stop_check_equals_a_per_step_monitor(four_points, change):
              "diverges": {"divergence_factor": 0.5},          # "diverged" at step 0, then at step 1
              "pixel_threshold": {"error_threshold": None, "pixel_error_threshold": 5.0,
                                  "stop_at_threshold": True},
-             "leaves_view": {}}[change]
+             "leaves_view": {}, "rotation": {},                 # its depth limit: 10x
+             "rotation_runs_away": {"depth_limit_factor": 1.05}}[change]
     stop_a, stop_b = dataclasses.replace(base, **edits), dataclasses.replace(base, **edits)
     sim = simulate(system, stop_a)
     records, t_end = _simulate_with_monitor(system, stop_b)
