@@ -210,7 +210,7 @@ def make_servo_spec(sc: Scenario):
     variants = [s.scheme.far, s.scheme.near] if switching else [s.scheme]
     tasks = [make_scheme(sc, v) for v in variants]
     point = make_task(sc)
-    mode = point.depth.mode.value
+    mode = point.depth.mode
     depth, values = "measured", None
     if mode == "constant":
         depth, values = "constant", point.select_depth(np.full(point.num_points, np.nan))

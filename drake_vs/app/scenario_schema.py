@@ -26,10 +26,13 @@ class Camera:
     """Intrinsics in pixels, OpenCV convention (centre of the top-left pixel at (0, 0))."""
     width: int = 640
     height: int = 480
+    """image size, px"""
     fx: float = 800.0
     fy: float = 800.0
+    """focal lengths, px"""
     cx: float = 319.5
     cy: float = 239.5
+    """principal point, px"""
 
 
 @dataclasses.dataclass

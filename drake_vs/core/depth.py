@@ -19,27 +19,25 @@ Policies (one applies to every point):
 from __future__ import annotations
 
 import dataclasses
-import enum
 
 import numpy as np
 
 
-class DepthMode(str, enum.Enum):
-    TRUE = "true"
-    CONSTANT = "constant"
-    ESTIMATED = "estimated"
+#: Where the depth of each point comes from (see the module doc).
+DEPTH_MODES = ("true", "constant", "estimated")
 
 
 @dataclasses.dataclass(frozen=True)
 class DepthPolicy:
-    mode: DepthMode = DepthMode.TRUE
+    mode: str = "true"
     value: float | None = None          # constant depth (m); None: Z* of each point
     window: int = 3                     # estimated: number of sample intervals
     initial: float | None = None        # estimated: depth before the first estimate; None: Z*
     min_excitation: float = 1e-10       # estimated: see module doc (normalised units^2)
 
     def __post_init__(self):
-        object.__setattr__(self, "mode", DepthMode(self.mode))
+        if self.mode not in DEPTH_MODES:
+            raise ValueError(f"depth mode must be one of {DEPTH_MODES}, got {self.mode!r}")
         if self.value is not None and not self.value > 0:
             raise ValueError(f"constant depth must be positive, got {self.value}")
         if self.initial is not None and not self.initial > 0:
@@ -49,8 +47,8 @@ class DepthPolicy:
 
     @property
     def needs_desired_depth(self) -> bool:
-        return ((self.mode is DepthMode.CONSTANT and self.value is None)
-                or (self.mode is DepthMode.ESTIMATED and self.initial is None))
+        return ((self.mode == "constant" and self.value is None)
+                or (self.mode == "estimated" and self.initial is None))
 
 
 def estimate_depth(xy_history: np.ndarray, twists: np.ndarray, dt: float,

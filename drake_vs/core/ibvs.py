@@ -12,7 +12,7 @@ import enum
 import numpy as np
 
 from drake_vs.core.camera import CameraIntrinsics
-from drake_vs.core.depth import DepthMode, DepthPolicy
+from drake_vs.core.depth import DepthPolicy
 from drake_vs.core.features.point import point_interaction_matrix
 from drake_vs.core.task import InteractionChoice, ServoLaw, Task, TaskTerms
 
@@ -53,7 +53,7 @@ class PointIbvs(Task):
         if needs_Z_star and self.desired_depth is None:
             raise ValueError(
                 f"the '{self.law.interaction.value}' interaction matrix with depth mode "
-                f"'{self.depth.mode.value}' needs the desired depth Z*: give a desired pose "
+                f"'{self.depth.mode}' needs the desired depth Z*: give a desired pose "
                 "or a desired depth")
         pixels = self.units is FeatureUnits.PIXELS
         self._scale = np.tile([self.camera.fx, self.camera.fy], n) if pixels else None
@@ -82,9 +82,9 @@ class PointIbvs(Task):
     def select_depth(self, measured: np.ndarray, estimate: np.ndarray | None = None) -> np.ndarray:
         """Depth (n,) the interaction matrix uses under the depth policy."""
         mode = self.depth.mode
-        if mode is DepthMode.TRUE:
+        if mode == "true":
             return measured
-        if mode is DepthMode.CONSTANT:
+        if mode == "constant":
             if self.depth.value is not None:
                 return np.full(self.num_points, self.depth.value)
             return self.desired_depth

@@ -591,27 +591,12 @@ class StabilityReport:
         """Configured λT."""
         return self.lambda_ * self.T
 
-    @property
-    def stable(self) -> bool:
-        return all(m.stable for m in self.modes)
-
-    @property
-    def lambda_max(self) -> float:
-        """Worst case over the modes (1/s)."""
-        return min(m.lambda_max for m in self.modes)
-
-    @property
-    def g_max(self) -> float:
-        return min(m.g_max for m in self.modes)
-
-    @property
-    def gain_margin(self) -> float:
-        return min(m.gain_margin for m in self.modes)
-
-    @property
-    def settling_time(self) -> float:
-        """Slowest mode (s)."""
-        return max(m.settling_time for m in self.modes)
+    # the worst case over the modes
+    stable = property(lambda self: all(m.stable for m in self.modes))
+    lambda_max = property(lambda self: min(m.lambda_max for m in self.modes), doc="1/s")
+    g_max = property(lambda self: min(m.g_max for m in self.modes), doc="largest stable lambda T")
+    gain_margin = property(lambda self: min(m.gain_margin for m in self.modes), doc="g_max / g")
+    settling_time = property(lambda self: max(m.settling_time for m in self.modes), doc="s")
 
     def to_dict(self) -> dict:
         return {

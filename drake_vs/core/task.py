@@ -42,6 +42,7 @@ from drake_vs.core.linalg import DampedLeastSquares, Inverse, PseudoInverse
 
 
 class InteractionChoice(str, enum.Enum):
+    """Which L the law inverts: at the current features, the desired ones, or their mean."""
     CURRENT = "current"
     DESIRED = "desired"
     MEAN = "mean"

@@ -112,10 +112,10 @@ class SensorConfig:
     capture_offset: float = 0.0
     output_delay: float = 0.01
     processing_delay: float = 0.005
+    dropouts: list[list[float]] = dataclasses.field(default_factory=list)
     image_noise: float = 0.0
     depth_noise: float = 0.0
     noise_seed: int = 0
-    dropouts: list[list[float]] = dataclasses.field(default_factory=list)
     roi_margin: Optional[float] = 60.0
 
 

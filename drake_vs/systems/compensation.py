@@ -25,9 +25,7 @@ class TargetMotionEstimator(LeafSystem):
             raise ValueError(f"alpha must be in (0, 1], got {alpha}")
         n = num_points
         self._n, self._T, self._alpha = n, float(period), float(alpha)
-        self._features = self.DeclareVectorInputPort("features", 2 * n)
-        self._depths = self.DeclareVectorInputPort("depths", n)
-        self._twist = self.DeclareVectorInputPort("applied_twist", 6)
+        self._features, self._depths, self._twist = _declare_point_inputs(self, n, "applied_twist")
         # [count, previous s (2n), previous twist (6), estimate (2n)]
         self._state = self.DeclareDiscreteState(1 + 2 * n + 6 + 2 * n)
         self.DeclarePeriodicDiscreteUpdateEvent(self._T, 0.0, self._Update)
@@ -69,9 +67,7 @@ class SmithPredictor(LeafSystem):
             raise ValueError(f"the predictor needs a delay of at least one sample, got {delay_steps}")
         n = num_points
         self._n, self._T, self._d = n, float(period), int(delay_steps)
-        self._features = self.DeclareVectorInputPort("features", 2 * n)
-        self._depths = self.DeclareVectorInputPort("depths", n)
-        self._twist = self.DeclareVectorInputPort("twist", 6)
+        self._features, self._depths, self._twist = _declare_point_inputs(self, n, "twist")
         self._state = self.DeclareDiscreteState(6 * self._d)      # v_{k-d} .. v_{k-1}
         self.DeclarePeriodicDiscreteUpdateEvent(self._T, 0.0, self._Update)
         self.DeclareVectorOutputPort("features", 2 * n, self._Calc,
@@ -89,3 +85,9 @@ class SmithPredictor(LeafSystem):
     def _Update(self, context, discrete_state):
         past = context.get_discrete_state(self._state).value().reshape(self._d, 6)
         discrete_state.set_value(self._state, np.concatenate([past[1:], self._twist.Eval(context)[None]]).ravel())
+
+
+def _declare_point_inputs(system: LeafSystem, n: int, twist_name: str):
+    """The ``features`` (2n), ``depths`` (n) and camera-twist (6) inputs both systems read."""
+    return (system.DeclareVectorInputPort("features", 2 * n), system.DeclareVectorInputPort("depths", n),
+            system.DeclareVectorInputPort(twist_name, 6))
