@@ -75,6 +75,7 @@ class EyeInHandSetup:
     X_WO: RigidTransform
     X_EC_estimate: RigidTransform
     motion: object = None
+    add_camera: object = None         # a replacement camera (see MakeStation), or None
 
 
 @dataclasses.dataclass
@@ -127,7 +128,7 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
     builder = DiagramBuilder()
     station = MakeStation(builder, world.robot_config, world.q0, camera, sensor,
                           tag=TagConfig(world.tag_id, world.tag_size), X_WO=X_WO,
-                          target_motion=world.motion)
+                          target_motion=world.motion, add_camera=world.add_camera)
     plant, scene_graph, control_plant, arm = (station.plant, station.scene_graph,
                                               station.control_plant, station.arm)
     q0 = station.q0
@@ -135,7 +136,8 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
     detector = builder.AddNamedSystem("tag_detector", TagDetector(world.tag_id, camera.width, camera.height))
     for name in ("color_image", "depth_image", "image_time"):
         builder.Connect(station.GetOutputPort(name), detector.GetInputPort(name))
-    builder.Connect(detector.GetOutputPort("corners"), station.GetInputPort("roi_hint"))
+    if "roi_hint" in station.ports:       # (a replacement camera may have no window)
+        builder.Connect(detector.GetOutputPort("corners"), station.GetInputPort("roi_hint"))
     adapter = builder.AddNamedSystem("pixels_to_features", PixelsToFeatures(camera, n))
     for name in ("corners", "corner_valid", "corner_depths"):
         builder.Connect(detector.GetOutputPort(name), adapter.GetInputPort(name))

@@ -293,10 +293,15 @@ def _add_joint_controller(builder, robot: RobotConfig, plant, control_plant, arm
 
 def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsics] = None,
                 sensor=None, *, tag=None, X_WO: Optional[RigidTransform] = None,
-                target_motion=None, floor_table: bool = True) -> Station:
+                target_motion=None, floor_table: bool = True, add_camera=None) -> Station:
     """Add the station to ``builder``: a discrete MultibodyPlant (``robot.plant_period``)
     and SceneGraph with the arm (default positions ``q0``), floor and table, the tag;
     the joint controller; the flange camera; the true camera pose.
+
+    ``add_camera(builder, scene_graph, plant, arm, camera, sensor)``: replaces the camera
+    (default: our FrameCapture with its region of interest); it returns a system with
+    the ``color_image``, ``depth_image`` and ``image_time`` outputs, and ``roi_hint``
+    input if it has one (e.g. Drake's RgbdSensorAsync, benchmarks/bench_async_sensor.py).
 
     ``camera``: the camera's intrinsics (None: no renderer and no camera);
     ``sensor``: a :class:`SensorConfig` or any object with its attributes (e.g. the
@@ -341,10 +346,11 @@ def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsi
              "query": scene_graph.get_query_output_port()}
     capture = None
     if camera is not None:
-        capture = _add_camera(builder, scene_graph, plant, arm, camera, sensor)
+        capture = (add_camera or _add_camera)(builder, scene_graph, plant, arm, camera, sensor)
         for name in ("color_image", "depth_image", "image_time"):
             ports[name] = capture.GetOutputPort(name)
-        ports["roi_hint"] = capture.GetInputPort("roi_hint")
+        if capture.HasInputPort("roi_hint"):
+            ports["roi_hint"] = capture.GetInputPort("roi_hint")
     controller, desired = _add_joint_controller(builder, robot, plant, control_plant, arm)
     ports["desired_state"] = desired
     camera_pose = builder.AddNamedSystem("camera_pose", FramePose(control_plant, CAMERA_FRAME))
