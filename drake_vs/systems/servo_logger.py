@@ -17,11 +17,11 @@ class ServoLogger(LeafSystem):
     A row is stored as one line of a preallocated (capacity, 1 + sum of sizes) array
     (t first, then the inputs in the order given; the capacity doubles when full).
     :meth:`set_on_record` installs, per context, a function called with each new row
-    (a view into the log, laid out as :attr:`columns`: read it, do not keep or change it) right after it is written; when it
-    returns a message (a str) the publish event returns
-    ``EventStatus.ReachedTermination`` with it, which ends ``Simulator.AdvanceTo`` at
-    that step (as a monitor returning the same status would; during
-    ``Simulator.Initialize`` Drake ignores it, as it ignores a monitor's).
+    right after it is written (a view into the log, laid out as :attr:`columns`: read
+    it, do not keep or change it).  When it returns a message (a str) the publish event
+    returns ``EventStatus.ReachedTermination`` with it, which ends
+    ``Simulator.AdvanceTo`` at that step, as a monitor returning the same status would
+    (during ``Simulator.Initialize`` Drake ignores it, as it ignores a monitor's).
     """
 
     def __init__(self, period: float, inputs: dict[str, int], offset: float = 0.0):
