@@ -56,3 +56,16 @@ def test_a_key_changes_the_run_or_is_refused(baselines, scheme, override):
     twist0 = np.column_stack([base[c] for c in ("vx", "vy", "vz", "wx", "wy", "wz")])
     assert twist.shape == twist0.shape
     assert np.abs(twist - twist0).max() > 1e-6, f"{override} changed nothing for {scheme}"
+
+
+@pytest.mark.slow
+def test_adaptive_gain_under_partitioned_varies_along_the_run():
+    """The adaptive gain is the law's for every scheme (it once became the constant
+    lambda(0) under partitioned): along a partitioned run the logged gain rises toward
+    gain_at_zero as the error falls, and equals lambda(||e1||_inf) of the adaptive law."""
+    log = _run("partitioned",
+               "servo.gain=!AdaptiveGain {gain_at_zero: 2.0, gain_at_infinity: 0.2, slope_at_zero: 10.0}")
+    gain = np.asarray(log["gain"])
+    assert gain.max() - gain.min() > 0.5
+    assert gain[-1] > gain[0]
+    assert np.all((gain > 0.2 - 1e-12) & (gain < 2.0 + 1e-12))

@@ -20,120 +20,15 @@ from drake_vs.perception.pnp import is_tag_square, pose_from_points
 from drake_vs.perception.tag import tag_corners_O
 from drake_vs.core.gain import ConstantGain
 from drake_vs.core.task import ServoLaw, ServoOutput
+from scenes import (CAM, SQUARE_O, X_CdO_VISP, X_CO_VISP, facing_pose as _facing_pose,  # noqa: F401
+                    in_camera as _in_camera, looking_pose as _looking_pose, project as _project,
+                    rot_err as _rot_err, step as _step)
 
 
 def law(gain=0.5, **kw) -> ServoLaw:
     """The one servo law with a constant gain (1/s)."""
     return ServoLaw(gain=ConstantGain(gain), **kw)
 
-CAM = CameraIntrinsics.from_fov(640, 480, math.radians(60))
-#: ViSP's tutorial square (side 0.2 m) in the object frame, and its poses.
-SQUARE_O = np.array([[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]])
-X_CdO_VISP = se3.pose([0.0, 0.0, 0.75])
-X_CO_VISP = se3.pose([0.15, -0.1, 1.0], np.radians([10.0, -10.0, 50.0]))
-
-
-def _in_camera(X_CO, P_O):
-    return P_O @ X_CO.rotation().matrix().T + X_CO.translation()
-
-
-def _project(X_CO, P_O=SQUARE_O):
-    return project_points(CAM, _in_camera(X_CO, P_O))
-
-
-def _step(X_CO, twist, T):
-    return se3.se3_exp(twist, T).inverse() @ X_CO
-
-
-def _rot_err(Ra, Rb) -> float:
-    """Rotation distance (rad), accurate near 0 (unlike acos of the trace)."""
-    Ra = Ra.matrix() if hasattr(Ra, "matrix") else Ra
-    Rb = Rb.matrix() if hasattr(Rb, "matrix") else Rb
-    return float(np.linalg.norm(Ra.T @ Rb - np.eye(3)) / math.sqrt(2))
-
-
-def _facing_pose(rng, dmin=0.3, dmax=0.8, tilt_deg=50.0, offcentre=0.1) -> RigidTransform:
-    """A tag pose seen from the front (tag +z toward the camera), up to ``tilt_deg`` off."""
-    tu = rng.normal(size=3)
-    tu *= math.radians(rng.uniform(0, tilt_deg)) / np.linalg.norm(tu)
-    R = RotationMatrix.MakeXRotation(math.pi) @ se3.rotation_from_theta_u(tu)
-    z = rng.uniform(dmin, dmax)
-    return RigidTransform(R, [rng.uniform(-offcentre, offcentre) * z,
-                              rng.uniform(-offcentre, offcentre) * z, z])
-
-
-def _looking_pose(rng, tilt_deg, dmin, dmax) -> RigidTransform:
-    """X_CO of an object frame whose z axis points away from the camera (ViSP style)."""
-    tu = rng.normal(size=3)
-    tu *= math.radians(rng.uniform(0, tilt_deg)) / np.linalg.norm(tu)
-    z = rng.uniform(dmin, dmax)
-    return se3.pose([rng.uniform(-0.1, 0.1) * z, rng.uniform(-0.1, 0.1) * z, z], tu)
-
-
-# =============================================================================
-# pose_from_points
-# =============================================================================
-def _rand_points(rng, kind):
-    if kind == "tag":
-        return tag_corners_O(0.1)
-    if kind == "coplanar":
-        return np.column_stack([rng.uniform(-0.1, 0.1, (6, 2)), np.zeros(6)])
-    return rng.uniform(-0.1, 0.1, (8, 3))
-
-
-@pytest.mark.parametrize("kind,method", [("tag", "auto"), ("tag", "ippe_square"), ("coplanar", "ippe"),
-                                         ("coplanar", "auto"), ("cloud", "auto"), ("cloud", "iterative"),
-                                         ("cloud", "sqpnp")])
-def test_pose_from_points_exact(kind, method):
-    rng = np.random.default_rng(1)
-    for _ in range(30):
-        P = _rand_points(rng, kind)
-        X = _facing_pose(rng, tilt_deg=40.0)
-        uv = _project(X, P).uv
-        Xe = pose_from_points(CAM, uv, P, method)
-        assert np.linalg.norm(Xe.translation() - X.translation()) < 1e-6
-        assert _rot_err(Xe.rotation(), X.rotation()) < 1e-6
-
-
-@pytest.mark.parametrize("kind,t_median,t_max,r_median_deg", [("tag", 3e-3, 0.02, 2.0),
-                                                              ("cloud", 2e-3, 0.01, 0.5)])
-def test_pose_from_points_noise(kind, t_median, t_max, r_median_deg):
-    """0.3 px Gaussian noise, 10 cm tag / 20 cm cloud at 0.3-0.8 m, 640x480 at 60 deg fov.
-    (The tag's worst rotation errors, several degrees, are IPPE's planar flip ambiguity.)"""
-    rng = np.random.default_rng(2)
-    et, er = [], []
-    for _ in range(200):
-        P = _rand_points(rng, kind)
-        X = _facing_pose(rng)
-        uv = _project(X, P).uv + rng.normal(0.0, 0.3, (len(P), 2))
-        Xe = pose_from_points(CAM, uv, P)
-        et.append(np.linalg.norm(Xe.translation() - X.translation()))
-        er.append(_rot_err(Xe.rotation(), X.rotation()))
-    assert np.median(et) < t_median and max(et) < t_max
-    assert math.degrees(np.median(er)) < r_median_deg
-
-
-def test_pose_from_points_validation():
-    P = tag_corners_O(0.1)
-    X = _facing_pose(np.random.default_rng(0))
-    uv = _project(X, P).uv
-    assert is_tag_square(P) and not is_tag_square(P[[1, 0, 2, 3]])
-    with pytest.raises(ValueError, match="at least 4 points"):
-        pose_from_points(CAM, uv[:3], P[:3])
-    with pytest.raises(ValueError, match="IPPE_SQUARE"):
-        pose_from_points(CAM, uv[[1, 0, 2, 3]], P[[1, 0, 2, 3]], "ippe_square")
-    with pytest.raises(ValueError, match="method"):
-        pose_from_points(CAM, uv, P, "p3p")
-    with pytest.raises(ValueError, match=r"\(n, 2\)"):
-        pose_from_points(CAM, uv[:, :1], P)
-    # a wrong corner order is not silently "auto"-solved as a square: EPnP still works
-    Xe = pose_from_points(CAM, uv[[1, 0, 2, 3]], P[[1, 0, 2, 3]])
-    assert np.linalg.norm(Xe.translation() - X.translation()) < 1e-6
-
-
-# =============================================================================
-# PBVS
-# =============================================================================
 @pytest.mark.parametrize("form", ["cdtc", "cto"])
 @pytest.mark.parametrize("seed", range(5))
 def test_pbvs_law_and_interaction_matrix(form, seed):
@@ -265,48 +160,6 @@ def test_pbvs_validation():
 # =============================================================================
 # Homography and its decomposition
 # =============================================================================
-def test_euclidean_homography_exact_and_normalised():
-    P_O = np.vstack([SQUARE_O, [[0.03, 0.07, 0.0]]])
-    rng = np.random.default_rng(20)
-    for _ in range(50):
-        X_CdO = _looking_pose(rng, 40, 0.5, 1.0)
-        X_CO = _looking_pose(rng, 60, 0.3, 2.0)
-        pd, pc = _in_camera(X_CdO, P_O), _in_camera(X_CO, P_O)
-        H = euclidean_homography(pd[:, :2] / pd[:, 2:], pc[:, :2] / pc[:, 2:])
-        X_CCd = X_CO @ X_CdO.inverse()
-        n = X_CdO.rotation().matrix()[:, 2]
-        d = n @ X_CdO.translation()
-        H_true = X_CCd.rotation().matrix() + np.outer(X_CCd.translation(), n) / d
-        np.testing.assert_allclose(H, H_true, atol=1e-11)
-        # (H p*)_3 = Z / Z*
-        q = np.column_stack([pd[:, :2] / pd[:, 2:], np.ones(len(P_O))]) @ H.T
-        np.testing.assert_allclose(q[:, 2], pc[:, 2] / pd[:, 2], rtol=1e-11)
-
-
-@pytest.mark.parametrize("desired", ["fronto", "tilted"])
-def test_homography_decomposition_picks_the_truth(desired):
-    """Visibility leaves 2 solutions (sometimes 1); the desired-plane normal picks the truth:
-    the default prior (0, 0, 1) for a fronto-parallel desired view, the model's normal otherwise."""
-    P_O = np.vstack([SQUARE_O, [[0.03, 0.07, 0.0]]])
-    rng = np.random.default_rng(21)
-    visible_counts = []
-    for _ in range(300):
-        X_CdO = X_CdO_VISP if desired == "fronto" else _looking_pose(rng, 40, 0.5, 1.0)
-        X_CO = _looking_pose(rng, 70, 0.3, 2.0)
-        pd, pc = _in_camera(X_CdO, P_O), _in_camera(X_CO, P_O)
-        xd, xc = pd[:, :2] / pd[:, 2:], pc[:, :2] / pc[:, 2:]
-        H = euclidean_homography(xd, xc)
-        n_true = X_CdO.rotation().matrix()[:, 2]
-        prior = (0.0, 0.0, 1.0) if desired == "fronto" else n_true
-        R, t, n, info = decompose_homography(H, xd, xc, prior)
-        X_CCd = X_CO @ X_CdO.inverse()
-        assert _rot_err(R, X_CCd.rotation()) < 1e-9
-        np.testing.assert_allclose(n, n_true, atol=1e-8)
-        np.testing.assert_allclose(t, X_CCd.translation() / (n_true @ X_CdO.translation()), atol=1e-8)
-        visible_counts.append(info["num_visible"])
-    assert set(visible_counts) <= {1, 2} and 2 in visible_counts
-
-
 # =============================================================================
 # 2.5D
 # =============================================================================
@@ -538,31 +391,6 @@ def test_partitioned_validation():
         part.compute(Z=np.full(4, 0.75))
     with pytest.raises(ValueError, match="4 points"):
         part.compute(xy=xd[:3], Z=0.75)
-
-
-@pytest.mark.parametrize("t_over_d", [1e-5, 3e-4])
-def test_homography_near_pure_rotation(t_over_d):
-    """OpenCV returns R = H (not a rotation) when |H^T H - I| < 1e-3; the fallback fits R on the
-    plane directions: exact with the true normal, within |t/d*| x (prior error) otherwise."""
-    P_O = np.vstack([SQUARE_O, [[0.03, 0.07, 0.0]]])
-    rng = np.random.default_rng(40)
-    for _ in range(20):
-        X_CdO = _looking_pose(rng, 40, 0.5, 1.0)
-        n_true = X_CdO.rotation().matrix()[:, 2]
-        d = n_true @ X_CdO.translation()
-        u = rng.normal(size=3)
-        X_CCd = se3.pose(t_over_d * d * u / np.linalg.norm(u), rng.normal(size=3) * 0.2)
-        X_CO = X_CCd @ X_CdO
-        pd, pc = _in_camera(X_CdO, P_O), _in_camera(X_CO, P_O)
-        xd, xc = pd[:, :2] / pd[:, 2:], pc[:, :2] / pc[:, 2:]
-        H = euclidean_homography(xd, xc)
-        R, t, n, info = decompose_homography(H, xd, xc, n_true)
-        assert info["near_pure_rotation"]
-        assert _rot_err(R, X_CCd.rotation()) < 1e-10
-        np.testing.assert_allclose(t, X_CCd.translation() / d, atol=1e-10)
-        R, *_ = decompose_homography(H, xd, xc, (0.0, 0.0, 1.0))          # a wrong prior
-        delta = math.acos(n_true[2])
-        assert _rot_err(R, X_CCd.rotation()) < 2 * t_over_d * max(delta, 1e-3)
 
 
 @pytest.mark.parametrize("axis", [(1.0, 0.0, 0.0), (0.0, 0.0, 1.0), (0.3, -0.5, 0.8)])
