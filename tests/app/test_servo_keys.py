@@ -61,11 +61,13 @@ def test_a_key_changes_the_run_or_is_refused(baselines, scheme, override):
 @pytest.mark.slow
 def test_adaptive_gain_under_partitioned_varies_along_the_run():
     """The adaptive gain is the law's for every scheme (it once became the constant
-    lambda(0) under partitioned): along a partitioned run the logged gain rises toward
-    gain_at_zero as the error falls, and equals lambda(||e1||_inf) of the adaptive law."""
-    log = _run("partitioned",
-               "servo.gain=!AdaptiveGain {gain_at_zero: 2.0, gain_at_infinity: 0.2, slope_at_zero: 10.0}")
-    gain = np.asarray(log["gain"])
-    assert gain.max() - gain.min() > 0.5
-    assert gain[-1] > gain[0]
+    lambda(0) under partitioned): along a partitioned run the logged gain rises from near
+    gain_at_infinity toward gain_at_zero as the error falls."""
+    sc = load_scenario(BASE, overrides=[
+        f"servo.scheme={SCHEMES['partitioned']}", "stop.max_steps=300", "stop.stop_at_threshold=false",
+        "servo.gain=!AdaptiveGain {gain_at_zero: 2.0, gain_at_infinity: 0.2, slope_at_zero: 10.0}"])
+    r = runner.run(scenario=sc)
+    gain = np.asarray(r.log["gain"])
+    assert r.summary["converged"], r.summary["message"]
+    assert gain[0] < 0.3 and gain[-1] > 1.9
     assert np.all((gain > 0.2 - 1e-12) & (gain < 2.0 + 1e-12))
