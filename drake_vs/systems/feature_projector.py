@@ -6,6 +6,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
+from drake_vs.core.motion import TargetTrajectory
 from drake_vs.core.camera import CameraIntrinsics, Projection
 
 _MIN_DEPTH = 1e-6          # project_points' default: Z at or below it is not in front
@@ -25,8 +26,8 @@ class PointFeatureProjector(LeafSystem):
     * ``target_rate`` (2n): the image motion the target's own motion causes
       (normalised coordinates per second), the true feed-forward term.
 
-    ``motion`` (a :class:`drake_vs.app.scenario.Motion`): the points move as
-    p(t) = p(0) + velocity t + amplitude sin(2 pi f t).
+    ``motion`` (a :class:`drake_vs.core.motion.TargetTrajectory` or any object with its
+    fields): the points move as p(t) = p(0) + velocity t + amplitude sin(2 pi f t).
     """
 
     def __init__(self, camera: CameraIntrinsics, p_WP, motion=None):
@@ -34,7 +35,7 @@ class PointFeatureProjector(LeafSystem):
         self._camera = camera
         self._p_WP = np.asarray(p_WP, dtype=float).reshape(-1, 3)
         n = self._p_WP.shape[0]
-        self._motion = motion
+        self._motion = TargetTrajectory.of(motion)
         self._zero_rate = np.zeros((n, 2))
         # project_points' arithmetic with the intrinsics as arrays (no per-step conversions)
         self._f = np.array([camera.fx, camera.fy], dtype=float)
@@ -66,11 +67,8 @@ class PointFeatureProjector(LeafSystem):
         """Target points (n, 3) and their velocities (n, 3) in the world at time t."""
         if self._motion is None:
             return self._p_WP, np.zeros_like(self._p_WP)
-        m = self._motion
-        w = 2 * np.pi * m.frequency_hz
-        v, a = np.asarray(m.velocity, dtype=float), np.asarray(m.amplitude, dtype=float)
-        return self._p_WP + v * t + a * np.sin(w * t), np.broadcast_to(v + a * w * np.cos(w * t),
-                                                                         self._p_WP.shape)
+        return (self._p_WP + self._motion.offset(t),
+                np.broadcast_to(self._motion.rate(t), self._p_WP.shape))
 
     def _project(self, p_C) -> Projection:
         """:func:`drake_vs.core.camera.project_points` (same operations, same results:
