@@ -20,7 +20,7 @@ AprilTag detection, IBVS, 1 kHz arm and joint loop; meshcat off):
     colour and depth render (full frames through the QueryObject of a built diagram, the arm
     positions nudged before each call so the cache is invalid); tag detection
     (``detect_tag_corners`` on a render) and ``sample_depth``; the servo law
-    (``PointIbvs.compute`` of ``system.task``); the 1 kHz Python chain
+    (``PointIbvs.compute`` of the servo's task); the 1 kHz Python chain
     (CommandTimeout twist, HandEyeTransform, JointVelocityResolver, each an
     output-port Eval after the time and arm state were changed, in a clone of
     the context a run of (1) ended with; JointVelocityIntegrator's update via
@@ -80,21 +80,20 @@ GAP_MS = 20.0
 # --- helpers ------------------------------------------------------------------------------
 
 def load():
-    from drake_vs.app.scenario import Sensor, load_scenario
+    from drake_vs.app.scenario import load_scenario
     sc = load_scenario(str(SCENARIO))
-    sc.meshcat = False
-    sc.sensor = sc.sensor or Sensor()
+    sc.platform.meshcat = False
     return sc
 
 
 def low_rate(sc, fps: float = LOW_FPS):
     """``sc`` with the camera (and so the servo) at ``fps``, same simulated duration."""
-    duration = sc.stop.max_steps / sc.sensor.fps
-    sc.sensor.fps = fps
+    duration = sc.stop.max_steps / sc.platform.sensor.fps
+    sc.platform.sensor.fps = fps
     sc.stop.max_steps = int(round(duration * fps))
     # CommandTimeout holds a command 1.5 frame periods and needs hold < timeout
-    sc.robot.command_timeout = max(sc.robot.command_timeout, 2.0 / fps)
-    sc.stop.lost_timeout = max(sc.stop.lost_timeout or 1.0, 2.0 / fps)
+    sc.platform.command_timeout = max(sc.platform.command_timeout, 2.0 / fps)
+    sc.platform.lost_timeout = max(sc.platform.lost_timeout, 2.0 / fps)
     return sc
 
 
@@ -151,10 +150,10 @@ def _nudged(q, i: int) -> np.ndarray:
 # --- (1), (2A): whole-diagram runs --------------------------------------------------------
 
 def run_once(sc) -> dict:
-    from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
-    from drake_vs.diagrams.simulation import make_stop_rule, simulate
+    from drake_vs.app.builders import make_diagram, make_stop_rule
+    from drake_vs.diagrams.simulation import simulate
     t0 = time.perf_counter()
-    system = MakeEyeInHandDiagram(sc)
+    system = make_diagram(sc)
     t1 = time.perf_counter()
     c1 = time.process_time()
     with OtherLoad() as others:
@@ -165,8 +164,8 @@ def run_once(sc) -> dict:
     integrator = sim.simulator.get_integrator()
     return {"build": t1 - t0, "wall": t2 - t1, "cpu": c2 - c1, "sim": t_sim, "rtf": t_sim / (t2 - t1),
             "others": others.cores,
-            "frames": num_frames(t_sim, sc.sensor), "detections": system.detector.num_detections_run,
-            "status": sim.status.value, "steps": int(sim.stop.steps), "command_timeout": sc.robot.command_timeout,
+            "frames": num_frames(t_sim, sc.platform.sensor), "detections": system.detector.num_detections_run,
+            "status": sim.status.value, "steps": int(sim.stop.steps), "command_timeout": sc.platform.command_timeout,
             "integrator_steps": integrator.get_num_steps_taken(),
             "system": system, "simulator": sim.simulator}
 
@@ -224,8 +223,8 @@ class _FullFrameRenders:
 
 
 def _render_context(sc):
-    from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
-    system = MakeEyeInHandDiagram(sc)
+    from drake_vs.app.builders import make_diagram
+    system = make_diagram(sc)
     context = system.diagram.CreateDefaultContext()
     return system, context, _FullFrameRenders(system, context), None
 
@@ -305,7 +304,7 @@ def bench_detection(render: dict, tag_id: int, n_gap: int = 25) -> dict:
 
 
 def bench_servo(system, detection: dict) -> dict:
-    task = system.task
+    task = system.controller.tasks[0]
     xy = task.camera.normalize(detection["corners"])
     Z = detection["Z"]
     out = task.compute(xy, Z)
@@ -380,19 +379,16 @@ def build_plant_only(sc, renderer: bool = False):
     from pydrake.systems.primitives import ConstantVectorSource
 
     from drake_vs.app import builders as setup
-    from drake_vs.diagrams.station import RENDERER, InverseDynamicsGains, MakeStation, RobotConfig
-    r = sc.robot
-    gains = InverseDynamicsGains(kp=1e5 if r.kp is None else r.kp, kd=632.0 if r.kd is None else r.kd,
-                                 ki=r.ki)
+    from drake_vs.diagrams.station import RENDERER, MakeStation
     builder = DiagramBuilder()
     q0 = np.asarray(sc.initial.q, dtype=float)
-    station = MakeStation(builder, RobotConfig(controller=gains, plant_period=r.plant_period), q0,
+    station = MakeStation(builder, setup.robot_config(sc), q0,
                           camera=None, tag=sc.target.tag, X_WO=setup.make_pose(sc.target.X_WO))
     if renderer:
         from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams
         station.scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
     n = station.control_plant.num_positions()
-    q_d = np.asarray(sc.goal.q if sc.goal.q is not None else q0, dtype=float)
+    q_d = np.asarray(getattr(sc.goal, "q", q0), dtype=float)
     desired = builder.AddSystem(ConstantVectorSource(np.concatenate([q_d, np.zeros(n)])))
     builder.Connect(desired.get_output_port(), station.GetInputPort("desired_state"))
     return builder.Build(), station.plant, station.arm, q0
@@ -401,7 +397,7 @@ def build_plant_only(sc, renderer: bool = False):
 def bench_plant(sc, repeat: int = 3, duration: float = 1.0, renderer: bool = False) -> dict:
     from pydrake.systems.analysis import Simulator
     diagram, plant, arm, q0 = build_plant_only(sc, renderer)
-    steps = int(round(duration / sc.robot.plant_period))
+    steps = int(round(duration / sc.platform.plant_period))
     walls = []
     for _ in range(repeat):
         simulator = Simulator(diagram)
@@ -443,7 +439,7 @@ def derived(full: dict, low: dict, comp: dict) -> dict:
     for key, res in (("rest_us_30", full), ("rest_us_low", low)):
         v = [(r["wall"] - camera_time(r["frames"], comp)) / (r["sim"] * 1e3) * 1e6 for r in res["runs"]]
         out[key] = statistics.median(v)
-    fps = load().sensor.fps
+    fps = load().platform.sensor.fps
     c, rd = comp, comp["render"]
     rows = [
         ("render, colour", rd["color"]["med"], fps),
@@ -523,14 +519,14 @@ def section(res: dict, info: dict, command: str) -> str:
              f"- python {info['python']}, {versions}",
              f"- command: `{command}` ({res['elapsed']:.0f} s in all); code: {info['code']}",
              f"- scenario `diagrams/eye_in_hand_ibvs.yaml`: {cam.width}x{cam.height} RGB-D at "
-             f"{sc.sensor.fps:g} Hz, plant and joint loop at {1 / sc.robot.plant_period:g} Hz, meshcat off; "
+             f"{sc.platform.sensor.fps:g} Hz, plant and joint loop at {1 / sc.platform.plant_period:g} Hz, meshcat off; "
              f"{r0['steps']} servo steps, {r0['sim']:.3f} s simulated, {frames} frames, status `{r0['status']}`; "
              f"{len(res['systems'])} systems: {', '.join(res['systems'])}",
              f"- whole-diagram figures: median (min-max) of {len(full['runs'])} build + simulate runs in "
              "one process, after a warm-up render; per-call figures: median (10th-90th percentile) in ms",
              "", "### Real-time factor (simulated s / wall s)", "",
              "| figure | measured | target | |", "|---|---|---|---|",
-             f"| **RTF, whole diagram**, {cam.width}x{cam.height} at {sc.sensor.fps:g} Hz (build excluded) | "
+             f"| **RTF, whole diagram**, {cam.width}x{cam.height} at {sc.platform.sensor.fps:g} Hz (build excluded) | "
              f"**{full['rtf']:.2f}** ({rng(full['rtf_range'])}); {full['wall_per_s']:.2f} s wall per "
              f"simulated s | >= {TARGET_RTF:g} | {'met' if ok else '**missed**'} |",
              f"| A. RTF, camera at {LOW_FPS:g} Hz: {low['runs'][0]['frames']} frames rendered, detected and "
@@ -548,7 +544,7 @@ def section(res: dict, info: dict, command: str) -> str:
              f"{comp['cold']['process_first_depth_ms']:.0f} ms | | |",
              f"| process CPU time / wall time of the runs (min): the renderer (llvmpipe) uses both cores | "
              f"{full['cpu_over_wall']:.2f} | | |",
-             f"| cores kept busy by other processes (and hypervisor steal) during the {sc.sensor.fps:g} Hz runs "
+             f"| cores kept busy by other processes (and hypervisor steal) during the {sc.platform.sensor.fps:g} Hz runs "
              f"(`/proc/stat`), "
              f"per run | {', '.join(f'{x:.2f}' for x in full['others'])}; "
              f"during the render measurements below: {comp['others_render']:.2f} | 0 | |",
@@ -613,7 +609,7 @@ def section(res: dict, info: dict, command: str) -> str:
         f"{(measured - extended) / measured:.0%} |",
         "",
         f"- in situ, everything but the camera work (wall - frames x back-to-back (render + detection + "
-        f"servo)), per 1 ms step: {der['rest_us_30']:.0f} µs in the {sc.sensor.fps:g} Hz runs and "
+        f"servo)), per 1 ms step: {der['rest_us_30']:.0f} µs in the {sc.platform.sensor.fps:g} Hz runs and "
         f"{der['rest_us_low']:.0f} µs in the {LOW_FPS:g} Hz runs (A), against "
         f"{ch['total_us'] + pl['step']['med'] * 1e3:.0f} µs budgeted for chain + plant step "
         f"({ch['total_us'] + plr['step']['med'] * 1e3:.0f} µs with the renderer's pose updates).  The rest "

@@ -46,7 +46,7 @@ BEGIN, END = "<!-- bench_servo:begin -->", "<!-- bench_servo:end -->"
 TARGETS = {
     "control_law_us": (10.0, "max", "µs/call"),     # was 20 until 2026-12-15
     "batch_step_us_per_run": (1.0, "max", "µs/run-step"),
-    "diagram_steps_per_s": (5000.0, "min", "steps/s"),
+    "diagram_steps_per_s": (10000.0, "min", "steps/s"),   # issue 8 (was 5000)
 }
 
 
