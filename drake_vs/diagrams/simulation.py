@@ -24,8 +24,8 @@ class Simulation:
 
 
 def simulate(system, stop: StopRule, *, realtime_rate: float = 0.0) -> Simulation:
-    """Run ``system`` (a diagram wrapper with ``diagram``, ``logger``, ``intrinsics``,
-    ``desired_xy``, ``period`` and ``servo_offset``) until ``stop`` ends it.
+    """Run ``system`` (a diagram wrapper with ``diagram``, ``logger``, ``controller``,
+    ``intrinsics``, ``desired_xy``, ``period`` and ``servo_offset``) until ``stop`` ends it.
 
     ``stop`` sees every logged row once, right after the logger's publish event wrote it
     (no per-step monitor): that event returns ``EventStatus.ReachedTermination`` when the
@@ -36,8 +36,9 @@ def simulate(system, stop: StopRule, *, realtime_rate: float = 0.0) -> Simulatio
     context = simulator.get_mutable_context()
     logger = system.logger
     logger_context = logger.GetMyContextFromRoot(context)
-    logger.set_on_record(logger_context, _stop_check(stop, logger.columns, system.intrinsics,
-                                                     system.desired_xy))
+    error_norm = system.controller.diagnostic_names().index("error_norm")
+    logger.set_on_record(logger_context, _stop_check(stop, logger.columns, error_norm,
+                                                     system.intrinsics, system.desired_xy))
     simulator.Initialize()
     offset = system.servo_offset
     simulator.AdvanceTo(offset + (stop.max_steps + 1) * system.period)
@@ -45,10 +46,11 @@ def simulate(system, stop: StopRule, *, realtime_rate: float = 0.0) -> Simulatio
     return Simulation(logger.records(logger_context), stop, system, simulator)
 
 
-def _stop_check(stop: StopRule, columns: dict[str, slice], camera, desired_xy):
+def _stop_check(stop: StopRule, columns: dict[str, slice], error_norm: int, camera, desired_xy):
     """The logger's per-row callback: account for the row in ``stop``; the message when it
-    ends the run, else None.  Rows already counted by ``stop`` (``stop.steps``) are skipped."""
-    diag0 = columns["diagnostics"].start
+    ends the run, else None.  Rows already counted by ``stop`` (``stop.steps``) are skipped.
+    ``error_norm``: the entry of the servo's diagnostics record that holds ||e||."""
+    diag0 = columns["diagnostics"].start + error_norm
     depths, visible, features = columns["depths"], columns["visible"], columns["features"]
     true_depths = columns.get("true_depths", depths)
     xy_star = np.asarray(desired_xy, dtype=float).reshape(-1)
