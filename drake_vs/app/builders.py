@@ -279,7 +279,8 @@ def make_stop_rule(sc: Scenario):
                     stop_at_threshold=s.stop_at_threshold, divergence_factor=s.divergence_factor,
                     lost_timeout=lost, period=sc.servo_period,
                     depth_limit_factor=s.depth_limit_factor,
-                    depth_reference=float(np.max(Z_star)) if Z_star is not None else float("nan"))
+                    depth_reference=float(np.max(Z_star)) if Z_star is not None else float("nan"),
+                    wall_time_limit=s.wall_time_limit)
 
 
 def _error_size(sc: Scenario, scheme) -> int:

@@ -21,6 +21,8 @@ EXIT_NOT_CONVERGED = 1
 EXIT_BAD_SCENARIO = 2
 EXIT_DIVERGED = 3
 EXIT_NOT_DETECTED = 4
+EXIT_WALL_TIME = 5
+EXIT_INTERNAL_ERROR = 6
 
 
 @dataclasses.dataclass
@@ -39,6 +41,8 @@ class RunResult:
             return EXIT_CONVERGED
         if self.status is Status.TARGET_NOT_DETECTED:
             return EXIT_NOT_DETECTED
+        if self.status is Status.WALL_TIME_EXCEEDED:
+            return EXIT_WALL_TIME
         return EXIT_DIVERGED if self.status.diverged else EXIT_NOT_CONVERGED
 
 

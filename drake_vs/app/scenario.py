@@ -259,6 +259,8 @@ def _positive(value, key: str, allow_none: bool = False) -> None:
 
 def validate(sc: Scenario) -> None:
     """Semantic checks: ranges, exclusive choices, what the scheme honours, the geometry."""
+    from drake_vs.app.ranges import check_ranges
+    check_ranges(sc)
     _choice(sc.servo.interaction, "servo.interaction", ("current", "desired", "mean"))
     _choice(sc.servo.units, "servo.units", ("normalized", "pixels"))
     if sc.is_robot:
@@ -279,6 +281,9 @@ def validate(sc: Scenario) -> None:
     c = sc.camera
     _require(c.width > 0 and c.height > 0, f"camera: width and height must be positive, got {c.width}x{c.height}")
     _require(c.fx > 0 and c.fy > 0, f"camera: fx and fy must be positive, got {c.fx}, {c.fy}")
+    for key, v, size in (("cx", c.cx, c.width), ("cy", c.cy, c.height)):
+        _require(-0.5 <= v <= size - 0.5,
+                 f"camera.{key}: the principal point must lie in the image, [-0.5, {size - 0.5:g}] px, got {v:g}")
     n_points = _validate_target(sc)
     _validate_start_and_goal(sc, n_points)
     _validate_servo(sc, n_points)

@@ -240,6 +240,8 @@ class Stop:
     when a feature leaves the image or goes behind the camera, the error norm exceeds
     ``divergence_factor`` times its initial value, or a point gets ``depth_limit_factor``
     times deeper than the larger of its initial and desired depths (null: no limit).
+    A run is stopped after ``wall_time_limit`` s of wall-clock time (status
+    wall_time_exceeded), so no input can make it hang.
     """
     max_steps: int = 300
     error_threshold: typing.Optional[float] = None
@@ -247,6 +249,7 @@ class Stop:
     stop_at_threshold: bool = True
     divergence_factor: float = 10.0
     depth_limit_factor: typing.Optional[float] = 10.0
+    wall_time_limit: float = 3600.0       # s of wall-clock time before the run is stopped
 
 
 # --- the platform: a free-flying camera or a robot ---------------------------------------

@@ -4,6 +4,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+import time
 
 
 class Status(str, enum.Enum):
@@ -16,6 +17,7 @@ class Status(str, enum.Enum):
     TARGET_NOT_DETECTED = "target_not_detected"   # robot: never detected within lost_timeout
     TARGET_LOST = "target_lost"                   # robot: lost for longer than lost_timeout
     CAMERA_RAN_AWAY = "camera_ran_away"           # the target's depth grew past depth_limit_factor
+    WALL_TIME_EXCEEDED = "wall_time_exceeded"     # the run took longer than wall_time_limit (s)
 
     @property
     def failed(self) -> bool:
@@ -44,6 +46,8 @@ class StopRule:
     #: the larger of its initial and desired values (None: no limit)
     depth_limit_factor: float | None = None
     depth_reference: float = math.nan
+    #: the run is stopped after this much wall-clock time (s) from its first step (None: never)
+    wall_time_limit: float | None = None
 
     # progress, updated by :meth:`step`
     steps: int = 0
@@ -53,6 +57,7 @@ class StopRule:
     message: str = ""
     lost_steps: int = 0           # consecutive steps without the features
     seen: bool = False
+    _t0: float = 0.0              # wall-clock time of the first step
 
     def reached_threshold(self, error_norm: float, pixel_error_norm: float) -> bool:
         return ((self.error_threshold is not None and error_norm <= self.error_threshold)
@@ -64,6 +69,13 @@ class StopRule:
         """Account for one servo step (row k = self.steps); return the status after it."""
         k = self.steps
         self.steps += 1
+        if self.wall_time_limit is not None:
+            if k == 0:
+                self._t0 = time.perf_counter()
+            elif time.perf_counter() - self._t0 > self.wall_time_limit:
+                return self._end(Status.WALL_TIME_EXCEEDED,
+                                 f"stopped at step {k}: the run took longer than the wall-clock limit "
+                                 f"stop.wall_time_limit = {self.wall_time_limit:g} s")
         if self.lost_timeout is not None:
             if not all_visible:
                 self.lost_steps += 1

@@ -42,7 +42,7 @@ def test_typo_in_key_is_named():
 
 
 def test_bad_values_are_named():
-    _bad(GOOD.replace("period: 0.04", "period: -0.04"), "platform.period", "positive")
+    _bad(GOOD.replace("period: 0.04", "period: -0.04"), "platform.period", "must be in [0.0001, 10]")
     _bad(GOOD.replace("period: 0.04", "period: fast"), "platform.period", "expected a number")
     _bad(GOOD.replace("interaction: current", "interaction: median"), "servo.interaction", "median")
     _bad(GOOD.replace("!ConstantGain {value: 0.5}", "!ConstantGain {value: -0.5}"), "servo.gain.value")

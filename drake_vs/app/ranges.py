@@ -1,0 +1,136 @@
+"""The finite, meaningful range of every number a scenario can hold, checked at load time.
+
+:func:`check_ranges` walks the loaded scenario and checks each number against the rule of
+its key path (list indices dropped: ``target.points[2][0]`` uses ``target.points``; the
+variant's tag does not matter: ``initial.translation`` holds for !ObjectInCamera and
+!CameraInWorld).  A number without a rule must still be finite.  The message names the key
+and the range.  Ranges are wide (a user may want an unusual setup) but bounded: beyond them
+a run would overflow, hang or mean nothing (``sensor.fps: 1e308``, ``output_delay: .inf``).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+
+from drake_vs.app.errors import ScenarioError
+
+INF = math.inf
+
+
+@dataclasses.dataclass(frozen=True)
+class Range:
+    low: float
+    high: float
+    low_open: bool = False       # low excluded
+    high_open: bool = False      # high excluded
+    allow_inf: bool = False      # +inf means "no limit"
+
+    def holds(self, v: float) -> bool:
+        if self.allow_inf and v == INF:
+            return True
+        if not math.isfinite(v):
+            return False
+        above = v > self.low if self.low_open else v >= self.low
+        below = v < self.high if self.high_open else v <= self.high
+        return above and below
+
+    def text(self) -> str:
+        lo = "(" if self.low_open else "["
+        hi = ")" if self.high_open else "]"
+        return f"{lo}{self.low:g}, {self.high:g}{hi}" + (" or .inf (no limit)" if self.allow_inf else "")
+
+
+def _pos(high: float, **kw) -> Range:
+    return Range(0.0, high, low_open=True, **kw)
+
+
+def _sym(bound: float) -> Range:
+    return Range(-bound, bound)
+
+
+POSE = {"translation": _sym(1e3), "theta_u_deg": _sym(360.0)}
+
+#: key path -> range; "*" stands for any pose block (see POSE).
+RULES: dict[str, Range] = {
+    "camera.width": Range(2, 20000), "camera.height": Range(2, 20000),
+    "camera.fx": _pos(1e6), "camera.fy": _pos(1e6),
+    "target.points": _sym(1e3),
+    "target.tag.id": Range(0, 586),              # tag36h11 has 587 codes
+    "target.tag.size": _pos(10.0),
+    "target.motion.velocity": _sym(10.0), "target.motion.amplitude": _sym(10.0),
+    "target.motion.frequency_hz": Range(0.0, 100.0),
+    "initial.q": _sym(100.0), "goal.q": _sym(100.0),
+    "goal.pixels": _sym(1e6), "goal.depth": _pos(1e3),
+    "servo.gain.value": _pos(1e4), "servo.gain.gain_at_zero": _pos(1e4),
+    "servo.gain.gain_at_infinity": _pos(1e4), "servo.gain.slope_at_zero": _pos(1e6),
+    "servo.inverse.rcond": Range(0.0, 1.0, high_open=True), "servo.inverse.damping": Range(0.0, 1e6),
+    "servo.depth.value": _pos(1e3), "servo.depth.window": Range(1, 1000), "servo.depth.initial": _pos(1e3),
+    "servo.continuity_mu": _pos(1e4),
+    "servo.saturation.max_linear": _pos(1e3, allow_inf=True),
+    "servo.saturation.max_angular": _pos(1e3, allow_inf=True),
+    "servo.feedforward.filter": Range(0.0, 1.0, low_open=True),
+    "servo.scheme.zstar": _pos(1e3), "servo.scheme.zstar_factor": _pos(1e3),
+    "servo.scheme.far.zstar": _pos(1e3), "servo.scheme.far.zstar_factor": _pos(1e3),
+    "servo.scheme.reference": Range(0, 1e6), "servo.scheme.far.reference": Range(0, 1e6),
+    "servo.scheme.gain_z": _pos(1e4), "servo.scheme.gain_wz": _pos(1e4),
+    "servo.scheme.segment": Range(0, 1e6),
+    "servo.scheme.switch_below": _pos(1e3), "servo.scheme.switch_above": _pos(1e3),
+    "stop.max_steps": Range(1, 10_000_000), "stop.error_threshold": _pos(1e3),
+    "stop.pixel_error_threshold": _pos(1e5), "stop.divergence_factor": Range(1.0, 1e12, low_open=True),
+    "stop.depth_limit_factor": Range(1.0, 1e6, low_open=True),
+    "stop.wall_time_limit": _pos(1e6),
+    "platform.period": Range(1e-4, 10.0), "platform.delay_steps": Range(0, 1000),
+    "platform.plant_period": Range(1e-5, 0.01),
+    "platform.controller.kp": Range(0.0, 1e9), "platform.controller.kd": Range(0.0, 1e6),
+    "platform.controller.ki": Range(0.0, 1e9),
+    "platform.resolution.damping": Range(0.0, 1e3), "platform.resolution.centering_gain": Range(0.0, 1e3),
+    "platform.resolution.nominal_q": _sym(100.0), "platform.resolution.acceleration_limit": _pos(1e6),
+    "platform.hand_eye_error.translation": _sym(1.0), "platform.hand_eye_error.theta_u_deg": _sym(180.0),
+    "platform.command_timeout": _pos(60.0), "platform.lost_timeout": _pos(3600.0),
+    "platform.sensor.fps": Range(0.1, 1000.0), "platform.sensor.capture_offset": Range(0.0, 10.0),
+    "platform.sensor.output_delay": Range(0.0, 10.0), "platform.sensor.processing_delay": Range(0.0, 10.0),
+    "platform.sensor.image_noise": Range(0.0, 255.0), "platform.sensor.depth_noise": Range(0.0, 10.0),
+    "platform.sensor.noise_seed": Range(0, 2**32 - 1), "platform.sensor.dropouts": Range(0.0, 1e6),
+    "platform.sensor.roi_margin": Range(0.0, 1e4),
+}
+#: pose blocks: their translation (m) and theta_u_deg (deg) components
+POSE_BLOCKS = ("target.X_WO", "initial", "goal", "platform.camera_mount", "platform.base_pose")
+
+
+def rule(path: str) -> Range | None:
+    key = re.sub(r"\[\d+\]", "", path)
+    if key in RULES:
+        return RULES[key]
+    block, _, leaf = key.rpartition(".")
+    if block in POSE_BLOCKS and leaf in POSE:
+        return POSE[leaf]
+    return None
+
+
+def _numbers(value, path: str):
+    """(path, number) of every number in a loaded scenario value."""
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return
+    if isinstance(value, (int, float)):
+        yield path, value
+    elif isinstance(value, (list, tuple)):
+        for i, item in enumerate(value):
+            yield from _numbers(item, f"{path}[{i}]")
+    elif dataclasses.is_dataclass(value):
+        for f in dataclasses.fields(value):
+            yield from _numbers(getattr(value, f.name), f"{path}.{f.name}" if path else f.name)
+
+
+def check_ranges(scenario) -> None:
+    """Raise ScenarioError naming the first number outside its range (or not finite)."""
+    for path, v in _numbers(scenario, ""):
+        r = rule(path)
+        if r is None:
+            if not math.isfinite(v):
+                raise ScenarioError(f"{path}: must be a finite number, got {v}")
+        elif not r.holds(float(v)):
+            raise ScenarioError(f"{path}: must be in {r.text()}, got {v}")
+
+
+__all__ = ["Range", "RULES", "rule", "check_ranges"]
