@@ -3,7 +3,7 @@
 # a goal inside the image, keeps them in (Chaumette 1998).  The 4-point square, goal
 # 0.75 m ahead; the start (found by a search over random starts) sees the target
 # off-centre and turned by 82 deg about the optical axis, tilted by 23 deg.
-#   drake-vs compare diagrams/pbvs_leaves_view.yaml --schemes ibvs,pbvs --out runs/leaves
+#   drake-vs compare diagrams/pbvs_leaves_view.yaml --schemes ibvs,pbvs --failures-are-data --out runs/leaves
 name: pbvs_leaves_view
 description: PBVS drives the features out of the image, IBVS keeps them in
 camera: {width: 640, height: 480, fx: 800.0, fy: 800.0, cx: 319.5, cy: 239.5}

@@ -3,7 +3,7 @@
 # an angle about its optical axis.  The angle is the last entry of
 # initial.theta_u_deg: change it with  --set initial.theta_u_deg=[0,0,170]
 # IBVS (current L) retreats to Z*/cos(angle/2); partitioned and 2.5D do not.
-#   drake-vs compare diagrams/rotation_about_optical_axis.yaml --set initial.theta_u_deg=[0,0,170] --out runs/rot170
+#   drake-vs compare diagrams/rotation_about_optical_axis.yaml --set initial.theta_u_deg=[0,0,170] --failures-are-data --out runs/rot170
 name: rotation_about_optical_axis
 description: pure rotation about the optical axis at the goal depth
 camera: {width: 640, height: 480, fx: 800.0, fy: 800.0, cx: 319.5, cy: 239.5}

@@ -1,7 +1,8 @@
 """Command line: ``drake-vs run SCENARIO --out DIR [--meshcat]``.
 
-Exit codes: 0 converged, 1 not converged, 2 bad scenario, 3 diverged / target lost,
-4 target not detected.
+Exit codes: 0 converged, 1 not converged (compare: a scheme did not converge), 2 bad
+scenario, command line or --out folder, 3 diverged / target lost, 4 target not detected,
+5 stopped by the wall-clock limit, 6 internal error, 130 interrupted.
 """
 from __future__ import annotations
 
@@ -63,6 +64,11 @@ def _cmd_compare(args) -> int:
     print(compare.format_table(rows))
     if args.out:
         print(f"results in {args.out}/ (comparison.md, comparison.csv, compare_*.png, one folder per scheme)")
+    failed = [r["scheme"] for r in rows if r["status"] != "converged"]
+    if failed and not args.failures_are_data:
+        print(f"drake-vs: not converged: {', '.join(failed)} (exit 1; --failures-are-data exits 0)",
+              file=sys.stderr)
+        return runner.EXIT_NOT_CONVERGED
     return 0
 
 
@@ -76,6 +82,9 @@ def _cmd_analyze(args) -> int:
     from drake_vs.app.scenario import load_scenario
     try:
         scenario = load_scenario(args.scenario, overrides=args.set)
+        if args.out:
+            from drake_vs.app import output
+            output.check_out_dir(args.out)          # before the analysis, not after it
         result = latency.analyze(scenario, sweep=args.sweep_gain)
     except ScenarioError as ex:
         print(f"drake-vs: bad scenario: {ex}", file=sys.stderr)
@@ -122,11 +131,12 @@ def _cmd_analyze(args) -> int:
         print(f"gain sweep: simulated loop stops converging at lambda = {sw['simulated_lambda_limit']:.4g} 1/s; "
               f"predicted {sw['predicted_lambda_max']:.4g} 1/s (ratio {sw['ratio']:.3f})")
     if args.out:
-        os.makedirs(args.out, exist_ok=True)
-        with open(os.path.join(args.out, "latency.json"), "w", encoding="utf-8") as f:
-            json.dump(result, f, indent=2, default=str)
-            f.write("\n")
-        stability_plots.write_stability_plots(report, args.out)
+        from drake_vs.app import output, results
+        with output.staged(args.out) as stage:
+            with open(os.path.join(stage, "latency.json"), "w", encoding="utf-8") as f:
+                json.dump(results.strict(result), f, indent=2, default=str, allow_nan=False)
+                f.write("\n")
+            stability_plots.write_stability_plots(report, stage)
         print(f"results in {args.out}/ (latency.json, {', '.join(stability_plots.STABILITY_PLOT_FILES)})")
     return 0
 
@@ -149,6 +159,8 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--schemes", default="ibvs,pbvs,hybrid25d,partitioned",
                    help="comma-separated schemes (ibvs, pbvs, hybrid25d, partitioned, switching)")
     c.add_argument("--out", help="output folder")
+    c.add_argument("--failures-are-data", action="store_true",
+                   help="exit 0 even when a scheme does not converge (the table says which)")
     c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for run")
     c.set_defaults(func=_cmd_compare)
     a = sub.add_parser("analyze", help="latency budget and stability margins of a scenario's loop")
@@ -159,7 +171,30 @@ def main(argv: list[str] | None = None) -> int:
     a.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for run")
     a.set_defaults(func=_cmd_analyze)
     args = parser.parse_args(argv)
-    return args.func(args)
+    return _guarded(args)
+
+
+def _guarded(args) -> int:
+    """Run the command; what a user can cause ends in a message and an exit code, never a
+    traceback (DRAKE_VS_DEBUG=1 shows the traceback of an internal error)."""
+    import os
+    from drake_vs.app import runner
+    from drake_vs.app.output import OutputError
+    try:
+        return args.func(args)
+    except (ScenarioError, OutputError) as ex:
+        print(f"drake-vs: {ex}", file=sys.stderr)
+        return runner.EXIT_BAD_SCENARIO
+    except KeyboardInterrupt:
+        print("drake-vs: interrupted (no results written; an earlier results folder is untouched)",
+              file=sys.stderr)
+        return 130
+    except (Exception, SystemExit) as ex:  # noqa: BLE001 - Drake reports failed checks as SystemExit
+        if os.environ.get("DRAKE_VS_DEBUG"):
+            raise
+        print(f"drake-vs: internal error: {type(ex).__name__}: {ex} (DRAKE_VS_DEBUG=1 shows the "
+              "traceback; please report it)", file=sys.stderr)
+        return runner.EXIT_INTERNAL_ERROR
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ import os
 
 import numpy as np
 
-from drake_vs.app import runner, builders as setup
+from drake_vs.app import output, runner, builders as setup
 from drake_vs.app.scenario import SCHEMES, Scenario, ScenarioError, scheme_name, validate
 
 #: Columns of comparison.csv / comparison.md, in order.
@@ -38,10 +38,22 @@ def metrics(sc: Scenario, result: runner.RunResult) -> dict:
 
 
 def compare(sc: Scenario, schemes: list[str], out_dir: str | None = None) -> list[dict]:
-    """Run ``sc`` under each scheme; write the table and plots into ``out_dir``."""
+    """Run ``sc`` under each scheme; write the table and plots into ``out_dir`` (written
+    whole at the end, :mod:`drake_vs.app.output`)."""
+    if not schemes:
+        raise ScenarioError(f"--schemes: no scheme given (known: {', '.join(SCHEMES)})")
     for name in schemes:
         if name not in SCHEMES:
             raise ScenarioError(f"--schemes: unknown scheme '{name}' (known: {', '.join(SCHEMES)})")
+    if len(set(schemes)) != len(schemes):
+        raise ScenarioError(f"--schemes: a scheme is named twice ({', '.join(schemes)})")
+    if out_dir is None:
+        return _compare(sc, schemes, None)
+    with output.staged(out_dir) as stage:
+        return _compare(sc, schemes, stage)
+
+
+def _compare(sc: Scenario, schemes: list[str], out_dir: str | None) -> list[dict]:
     rows, runs = [], []
     for name in schemes:
         variant = copy.deepcopy(sc)

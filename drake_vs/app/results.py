@@ -83,17 +83,18 @@ def write_log_csv(path: str, header: list[str], rows: np.ndarray) -> None:
 
 
 def _fmt(v: float) -> str:
+    """A cell: the number, or empty where there is none (no NaN or inf in the file)."""
     if isinstance(v, (int, np.integer)):
         return str(v)
-    return repr(float(v)) if math.isfinite(v) else ("nan" if math.isnan(v) else ("inf" if v > 0 else "-inf"))
+    return repr(float(v)) if math.isfinite(v) else ""
 
 
 def read_log_csv(path: str) -> dict[str, np.ndarray]:
-    """Columns of a ``log.csv`` as float arrays."""
+    """Columns of a ``log.csv`` as float arrays (an empty cell is NaN)."""
     with open(path, newline="", encoding="utf-8") as f:
         reader = csv.reader(f)
         header = next(reader)
-        data = np.array([[float(x) for x in row] for row in reader]).reshape(-1, len(header))
+        data = np.array([[float(x) if x else math.nan for x in row] for row in reader]).reshape(-1, len(header))
     return {h: data[:, i] for i, h in enumerate(header)}
 
 
@@ -140,12 +141,21 @@ def _num(v) -> float | None:
     return v if math.isfinite(v) else None
 
 
+def strict(value):
+    """``value`` with every non-finite float replaced by None (strict JSON)."""
+    if isinstance(value, dict):
+        return {k: strict(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict(v) for v in value]
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
 def write_summary(path: str, summary: dict) -> None:
+    """Strict JSON: a number that is not finite is written as null."""
     with open(path, "w", encoding="utf-8") as f:
-        json.dump(summary, f, indent=2)
+        json.dump(strict(summary), f, indent=2, allow_nan=False)
         f.write("\n")
-
-
-def ensure_dir(path: str) -> str:
-    os.makedirs(path, exist_ok=True)
-    return path

@@ -1,6 +1,7 @@
 """``run()``: build a scenario's diagram, simulate it and write the results to disk."""
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -9,7 +10,7 @@ import subprocess
 
 import numpy as np
 
-from drake_vs.app import plots, results, builders as setup
+from drake_vs.app import output, plots, results, builders as setup
 from drake_vs.core import se3
 from drake_vs.app.scenario import Scenario, load_scenario
 from drake_vs.diagrams.simulation import simulate
@@ -61,6 +62,18 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
     """
     if isinstance(scenario, str):
         scenario = load_scenario(scenario)
+    with contextlib.ExitStack() as stack:
+        # the results folder is checked (and a fresh one made beside it) before simulating;
+        # it replaces out_dir only when every file is written
+        stage = None if out_dir is None else stack.enter_context(output.staged(out_dir))
+        result = _run(scenario, stage, make_plots, meshcat, record_meshcat, realtime_rate)
+    if out_dir is not None:
+        result.files = output.moved(result.files, stage, os.path.abspath(out_dir))
+    return result
+
+
+def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, record_meshcat,
+         realtime_rate: float) -> RunResult:
     if record_meshcat is None:
         record_meshcat = scenario.is_robot and scenario.platform.meshcat and out_dir is not None
     if scenario.is_robot and record_meshcat and meshcat is None:
@@ -87,7 +100,6 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
                                 period=scenario.servo_period, extra=extra)
     files: list[str] = []
     if out_dir is not None:
-        results.ensure_dir(out_dir)
         log_path = os.path.join(out_dir, "log.csv")
         results.write_log_csv(log_path, header, rows)
         summary_path = os.path.join(out_dir, "summary.json")

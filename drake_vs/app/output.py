@@ -1,0 +1,81 @@
+"""Results folders written atomically: a run writes into a fresh folder beside ``--out`` and
+moves it into place only when every file is written.
+
+So an interrupted run (Ctrl-C while simulating or while writing) leaves the previous
+results untouched and no mix of two runs, and a run into a folder of an earlier run
+replaces all of it (no stale ``joints.png`` from a robot run under a free-flying one).
+The folder is checked before anything is simulated.  An existing folder is replaced only
+when it is empty or was written by drake-vs (it holds the :data:`MARKER` file): never a
+folder of the user's own files.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+
+#: the file that marks a folder as drake-vs results (written into every results folder)
+MARKER = ".drake-vs-results"
+
+
+class OutputError(ValueError):
+    """The ``--out`` folder cannot be used; the message says why."""
+
+
+def check_out_dir(path: str) -> str:
+    """The absolute path of a usable results folder ``path``, or OutputError naming ``--out``."""
+    if not isinstance(path, str) or not path.strip():
+        raise OutputError("--out: give a folder name (got an empty string)")
+    full = os.path.abspath(path)
+    if os.path.exists(full):
+        if not os.path.isdir(full):
+            raise OutputError(f"--out {path}: exists and is not a folder")
+        entries = os.listdir(full)
+        if entries and MARKER not in entries:
+            raise OutputError(f"--out {path}: exists and holds files that drake-vs did not write; "
+                              "give a new or empty folder (drake-vs replaces a results folder whole)")
+    ancestor = os.path.dirname(full)
+    while not os.path.exists(ancestor):
+        ancestor = os.path.dirname(ancestor)
+    if not os.path.isdir(ancestor):
+        raise OutputError(f"--out {path}: '{ancestor}' is a file, not a folder")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise OutputError(f"--out {path}: cannot write in '{ancestor}' (permission denied)")
+    return full
+
+
+@contextlib.contextmanager
+def staged(path: str):
+    """Yield a fresh folder to write into; on success it replaces ``path``, on any
+    exception (KeyboardInterrupt included) it is removed and ``path`` is left as it was."""
+    full = check_out_dir(path)
+    parent, name = os.path.split(full)
+    try:
+        os.makedirs(parent, exist_ok=True)
+        stage = tempfile.mkdtemp(prefix=f".{name}.partial-", dir=parent)
+    except OSError as ex:
+        raise OutputError(f"--out {path}: cannot create a folder there ({ex.strerror})") from None
+    try:
+        with open(os.path.join(stage, MARKER), "w", encoding="utf-8") as f:
+            f.write("written by drake-vs; the folder is replaced whole by the next run into it\n")
+        yield stage
+        old = None
+        if os.path.exists(full):
+            old = tempfile.mkdtemp(prefix=f".{name}.old-", dir=parent)
+            os.rmdir(old)
+            os.rename(full, old)
+        os.rename(stage, full)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def moved(paths: list[str], stage: str, final: str) -> list[str]:
+    """``paths`` inside ``stage`` as they are after the stage became ``final``."""
+    return [os.path.join(final, os.path.relpath(p, stage)) for p in paths]
+
+
+__all__ = ["MARKER", "OutputError", "check_out_dir", "staged", "moved"]
