@@ -280,7 +280,7 @@ def make_stop_rule(sc: Scenario):
                     lost_timeout=lost, period=sc.servo_period,
                     depth_limit_factor=s.depth_limit_factor,
                     depth_reference=float(np.max(Z_star)) if Z_star is not None else float("nan"),
-                    wall_time_limit=s.wall_time_limit)
+                    wall_time_limit=s.wall_time_limit, settle_steps=s.settle_steps)
 
 
 def _error_size(sc: Scenario, scheme) -> int:

@@ -79,7 +79,7 @@ RULES: dict[str, Range] = {
     "stop.max_steps": Range(1, 10_000_000), "stop.error_threshold": _pos(1e3),
     "stop.pixel_error_threshold": _pos(1e5), "stop.divergence_factor": Range(1.0, 1e12, low_open=True),
     "stop.depth_limit_factor": Range(1.0, 1e6, low_open=True),
-    "stop.wall_time_limit": _pos(1e6),
+    "stop.wall_time_limit": _pos(1e6), "stop.settle_steps": Range(1, 1_000_000),
     "platform.period": Range(1e-4, 10.0), "platform.delay_steps": Range(0, 1000),
     "platform.plant_period": Range(1e-5, 0.01),
     "platform.controller.kp": Range(0.0, 1e9), "platform.controller.kd": Range(0.0, 1e6),

@@ -29,6 +29,9 @@ def log_table(records: dict[str, np.ndarray], camera: CameraIntrinsics, desired_
     pixel_error = np.linalg.norm(uv - uv_star, axis=1)
     cols = {"t": t, "step": np.arange(N), "error_norm": diag[:, names.index("error_norm")],
             "pixel_error_norm": pixel_error}
+    if "true_features" in records:
+        uv_true_all = camera.unnormalize(records["true_features"].reshape(N, n, 2)).reshape(N, 2 * n)
+        cols["true_pixel_error_norm"] = np.linalg.norm(uv_true_all - uv_star, axis=1)
     for i, c in enumerate(("vx", "vy", "vz", "wx", "wy", "wz")):
         cols[c] = records["twist"][:, i]
     for i, c in enumerate("xyz"):
@@ -111,6 +114,11 @@ def summarize(header: list[str], rows: np.ndarray, *, status: str, message: str,
         extra["detection_error_mean_px"] = _num(err[ok].mean()) if ok.any() else None
         extra["detection_error_max_px"] = _num(err[ok].max()) if ok.any() else None
         extra["detected_steps"] = int(np.all(ok, axis=1).sum())
+        # the true image error (the tag's analytic projection from the true camera pose)
+        # against the goal pixels: what the robot's verdict is judged on
+        extra["final_true_pixel_error_norm"] = _last_finite(col["true_pixel_error_norm"])
+        extra["final_true_pixel_error_rms"] = (None if extra["final_true_pixel_error_norm"] is None
+                                               else extra["final_true_pixel_error_norm"] / math.sqrt(n))
     depth = np.column_stack([col[f"depth{i}"] for i in range(n)]) if len(rows) else np.zeros((0, n))
     position = np.column_stack([col["X_WC_x"], col["X_WC_y"], col["X_WC_z"]])
     cond = col["condition_number"]
@@ -121,9 +129,10 @@ def summarize(header: list[str], rows: np.ndarray, *, status: str, message: str,
         "message": message,
         "steps": int(len(rows)),
         "period": period,
-        "final_error_norm": _num(col["error_norm"][-1]) if len(rows) else None,
-        "final_pixel_error_norm": _num(col["pixel_error_norm"][-1]) if len(rows) else None,
-        "final_pixel_error_rms": _num(col["pixel_error_norm"][-1] / math.sqrt(n)) if len(rows) else None,
+        # the last sample that had the features (a dropped last frame has none)
+        "final_error_norm": _last_finite(col["error_norm"]),
+        "final_pixel_error_norm": _last_finite(col["pixel_error_norm"]),
+        "final_pixel_error_rms": _last_finite(col["pixel_error_norm"] / math.sqrt(n)),
         "initial_error_norm": _num(col["error_norm"][0]) if len(rows) else None,
         "steps_to_threshold": steps_to_threshold,
         "time_to_threshold": None if steps_to_threshold is None else steps_to_threshold * period,
@@ -134,6 +143,13 @@ def summarize(header: list[str], rows: np.ndarray, *, status: str, message: str,
     }
     summary.update(extra or {})
     return summary
+
+
+def _last_finite(values) -> float | None:
+    """The last finite entry of ``values`` (the last sample that had it), or None."""
+    values = np.asarray(values, dtype=float)
+    ok = np.flatnonzero(np.isfinite(values))
+    return float(values[ok[-1]]) if ok.size else None
 
 
 def _num(v) -> float | None:

@@ -240,8 +240,13 @@ class Stop:
     when a feature leaves the image or goes behind the camera, the error norm exceeds
     ``divergence_factor`` times its initial value, or a point gets ``depth_limit_factor``
     times deeper than the larger of its initial and desired depths (null: no limit).
-    A run is stopped after ``wall_time_limit`` s of wall-clock time (status
-    wall_time_exceeded), so no input can make it hang.
+    Converged means at the threshold on ``settle_steps`` consecutive samples that had the
+    features (a sample without them, e.g. a dropped frame, neither counts nor breaks the
+    streak); with a robot the pixel threshold is judged on the true image of the tag
+    (the analytic projection from the true camera pose), not on the detected corners, so
+    detection noise does not flip the verdict.  A run is stopped after
+    ``wall_time_limit`` s of wall-clock time (status wall_time_exceeded), so no input can
+    make it hang.
     """
     max_steps: int = 300
     error_threshold: typing.Optional[float] = None
@@ -250,6 +255,7 @@ class Stop:
     divergence_factor: float = 10.0
     depth_limit_factor: typing.Optional[float] = 10.0
     wall_time_limit: float = 3600.0       # s of wall-clock time before the run is stopped
+    settle_steps: int = 1                 # consecutive samples at the threshold that make "converged"
 
 
 # --- the platform: a free-flying camera or a robot ---------------------------------------

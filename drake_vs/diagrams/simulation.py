@@ -51,7 +51,10 @@ def _stop_check(stop: StopRule, columns: dict[str, slice], error_norm: int, came
     ends the run, else None.  Rows already counted by ``stop`` (``stop.steps``) are skipped.
     ``error_norm``: the entry of the servo's diagnostics record that holds ||e||."""
     diag0 = columns["diagnostics"].start + error_norm
-    depths, visible, features = columns["depths"], columns["visible"], columns["features"]
+    depths, visible = columns["depths"], columns["visible"]
+    # the pixel threshold is judged on the true image where the diagram logs it (robot:
+    # the analytic projection of the tag from the true camera pose), else on the features
+    features = columns.get("true_features", columns["features"])
     true_depths = columns.get("true_depths", depths)
     xy_star = np.asarray(desired_xy, dtype=float).reshape(-1)
     pixel_scale = np.tile(np.array([camera.fx, camera.fy]), xy_star.size // 2)

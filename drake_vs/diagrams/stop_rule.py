@@ -48,6 +48,9 @@ class StopRule:
     depth_reference: float = math.nan
     #: the run is stopped after this much wall-clock time (s) from its first step (None: never)
     wall_time_limit: float | None = None
+    #: converged means the threshold held on this many consecutive samples that had the
+    #: features (a sample without them, e.g. a dropped frame, neither counts nor breaks it)
+    settle_steps: int = 1
 
     # progress, updated by :meth:`step`
     steps: int = 0
@@ -58,6 +61,7 @@ class StopRule:
     lost_steps: int = 0           # consecutive steps without the features
     seen: bool = False
     _t0: float = 0.0              # wall-clock time of the first step
+    settled: int = 0              # consecutive valid samples at the threshold
 
     def reached_threshold(self, error_norm: float, pixel_error_norm: float) -> bool:
         return ((self.error_threshold is not None and error_norm <= self.error_threshold)
@@ -112,16 +116,22 @@ class StopRule:
         at_threshold = self.reached_threshold(error_norm, pixel_error_norm)
         if at_threshold and self.steps_to_threshold is None:
             self.steps_to_threshold = k
-        if at_threshold and self.stop_at_threshold:
-            return self._end(Status.CONVERGED, f"converged at step {k}")
+        self.settled = self.settled + 1 if at_threshold else 0
+        settled = self.settled >= self.settle_steps
+        if settled and self.stop_at_threshold:
+            return self._end(Status.CONVERGED, f"converged at step {k}" + (
+                f" (below the threshold for {self.settled} steps)" if self.settle_steps > 1 else ""))
         if self.steps >= self.max_steps:
-            return self._end_of_run(k, at_threshold, error_norm, pixel_error_norm)
+            return self._end_of_run(k, settled, error_norm, pixel_error_norm)
         return Status.RUNNING
 
     def _end_of_run(self, k: int, at_threshold: bool, error_norm: float = math.nan,
                     pixel_error_norm: float = math.nan) -> Status:
+        if self.lost_timeout is not None and not at_threshold and self.settled >= self.settle_steps:
+            at_threshold = True          # the last samples had no features: judge the ones before
         if at_threshold:
-            return self._end(Status.CONVERGED, f"converged; ran all {self.max_steps} steps")
+            return self._end(Status.CONVERGED, f"ran all {self.max_steps} steps, at the threshold for the "
+                             f"last {self.settled} sample{'s' if self.settled != 1 else ''} with features")
         if not self.seen and self.lost_timeout is not None:
             return self._end(Status.TARGET_NOT_DETECTED, "target never detected")
         return self._end(Status.NOT_CONVERGED,

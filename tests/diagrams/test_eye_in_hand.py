@@ -79,7 +79,9 @@ def test_wrong_hand_eye_estimate_still_converges_in_the_image(robot):
     robot.stop.stop_at_threshold = True
     r = runner.run(scenario=robot)
     assert r.summary["converged"], r.summary["message"]
-    assert r.summary["final_pixel_error_rms"] < 1.0
+    # the verdict is on the true image of the tag; the detected corners agree to ~0.1 px
+    assert r.summary["final_true_pixel_error_rms"] < 1.0
+    assert r.summary["final_pixel_error_rms"] < 1.1
 
 
 def test_tag_out_of_view_from_the_start(robot, tmp_path):
