@@ -72,6 +72,13 @@ def robot_config(sc: Scenario):
                                nominal_q=None if isinstance(res, S.DiffIk) else res.nominal_q, **mount)
 
 
+def robot_joint_limits(sc: "Scenario") -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) joint position limits (rad) of the scenario's robot model."""
+    from drake_vs.diagrams import station
+    limits = station.joint_limits(station.make_control_plant(robot_config(sc)))
+    return limits.position_lower, limits.position_upper
+
+
 def robot_joint_count(sc: "Scenario") -> int:
     from drake_vs.diagrams import station
     return station.make_control_plant(robot_config(sc)).num_positions()
@@ -154,10 +161,72 @@ def check_geometry(sc: Scenario) -> None:
         if not np.all(inside):
             raise ScenarioError(f"goal.pixels: points {np.flatnonzero(~inside).tolist()} are "
                                 "outside the image")
+    check_target_shape(sc)
     try:
-        make_task(sc)
+        task = make_task(sc)
     except ValueError as ex:
         raise ScenarioError(f"servo: {ex}") from None
+    if not sc.is_robot:
+        _check_conditioning(sc, task, "initial", project_from(sc, initial_X_WC(sc)))
+    if not isinstance(sc.goal, S.Pixels):
+        _check_conditioning(sc, task, "goal", project_from(sc, desired_X_WC(sc)))
+    else:
+        check_goal_pixels(sc)
+
+
+#: above this condition number the point interaction matrix is numerically singular
+SINGULAR_CONDITION = 1e8
+#: a goal in pixels that the target model cannot reproduce closer than this (px RMS) is refused
+GOAL_PIXELS_TOLERANCE = 2.0
+
+
+def check_target_shape(sc: Scenario) -> None:
+    """Refuse a target whose points coincide or lie on one line: no pose of the camera is
+    determined by them (the interaction matrix is singular everywhere)."""
+    P = target_points_O(sc)
+    spread = np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
+    if spread[0] <= 1e-9:
+        raise ScenarioError("target.points: all points coincide; give at least 3 distinct, "
+                            "non-collinear points")
+    if len(spread) < 2 or spread[1] <= 1e-9 * max(1.0, spread[0]):
+        raise ScenarioError("target.points: the points are collinear; a line of points does not "
+                            "fix the camera (give at least 3 non-collinear points)")
+
+
+def _check_conditioning(sc: Scenario, task, key: str, view) -> None:
+    if not np.all(view.in_front):
+        return
+    cond = np.linalg.cond(task.interaction_matrix(view.xy, view.depth))
+    if not np.isfinite(cond) or cond > SINGULAR_CONDITION:
+        raise ScenarioError(f"{key}: the interaction matrix of the target's points is singular there "
+                            f"(cond(L) = {cond:.3g} > {SINGULAR_CONDITION:g}): the view does not fix "
+                            "the camera's motion")
+
+
+def check_goal_pixels(sc: Scenario) -> None:
+    """A goal in pixels must be a view of the target: fit the target model to the goal
+    pixels by PnP (4 or more points) and refuse it when the best reprojection error exceeds
+    ``goal.max_reprojection_px`` (null: do not check)."""
+    g = sc.goal
+    tol = g.max_reprojection_px
+    P = target_points_O(sc)
+    if tol is None or len(P) < 4:
+        return
+    from drake_vs.perception.pnp import pose_from_points
+    cam = make_camera(sc)
+    uv = np.asarray(g.pixels, dtype=float)
+    try:
+        X_CO = pose_from_points(cam, uv, P)
+    except (ValueError, RuntimeError) as ex:
+        raise ScenarioError(f"goal.pixels: no pose of the target gives these pixels ({ex})") from None
+    p_C = P @ X_CO.rotation().matrix().T + X_CO.translation()
+    proj = project_points(cam, p_C)
+    rms = float(np.sqrt(np.mean(np.sum((proj.uv - uv) ** 2, axis=1)))) if np.all(proj.in_front) else np.inf
+    if not rms <= tol:
+        raise ScenarioError(
+            f"goal.pixels: no view of the target gives these pixels: the best pose (PnP) reprojects "
+            f"them with {rms:.3g} px RMS error, over goal.max_reprojection_px = {tol:g} px; the run "
+            "could not converge.  Fix the pixels or set goal.max_reprojection_px: null to run anyway")
 
 
 __all__ = ["make_pose", "make_camera", "target_points_O", "target_points_W", "initial_X_WC",

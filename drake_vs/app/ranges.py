@@ -61,7 +61,7 @@ RULES: dict[str, Range] = {
     "target.motion.velocity": _sym(10.0), "target.motion.amplitude": _sym(10.0),
     "target.motion.frequency_hz": Range(0.0, 100.0),
     "initial.q": _sym(100.0), "goal.q": _sym(100.0),
-    "goal.pixels": _sym(1e6), "goal.depth": _pos(1e3),
+    "goal.pixels": _sym(1e6), "goal.depth": _pos(1e3), "goal.max_reprojection_px": _pos(1e4),
     "servo.gain.value": _pos(1e4), "servo.gain.gain_at_zero": _pos(1e4),
     "servo.gain.gain_at_infinity": _pos(1e4), "servo.gain.slope_at_zero": _pos(1e6),
     "servo.inverse.rcond": Range(0.0, 1.0, high_open=True), "servo.inverse.damping": Range(0.0, 1e6),

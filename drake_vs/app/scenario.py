@@ -260,6 +260,10 @@ def _positive(value, key: str, allow_none: bool = False) -> None:
 def validate(sc: Scenario) -> None:
     """Semantic checks: ranges, exclusive choices, what the scheme honours, the geometry."""
     from drake_vs.app.ranges import check_ranges
+    _require(sc.initial is not None, "initial: required: " + (
+        "!Joints {q: [...]}" if sc.is_robot else "!ObjectInCamera {...} (cMo) or !CameraInWorld {...}"))
+    _require(sc.goal is not None, "goal: required: !ObjectInCamera {...} (cdMo), !Pixels {...}"
+             + (" or !Joints {q: [...]}" if sc.is_robot else ""))
     check_ranges(sc)
     _choice(sc.servo.interaction, "servo.interaction", ("current", "desired", "mean"))
     _choice(sc.servo.units, "servo.units", ("normalized", "pixels"))
@@ -458,12 +462,15 @@ def _validate_robot(sc: Scenario) -> None:
         nq = builders.robot_joint_count(sc)
     except (ValueError, RuntimeError) as ex:
         raise ScenarioError(f"platform.model: {ex}") from None
-    if isinstance(sc.initial, Joints):
-        _require(len(sc.initial.q) == nq, f"initial.q: expected {nq} joint positions for {r.model}, "
-                 f"got {len(sc.initial.q)}")
-    if isinstance(sc.goal, Joints):
-        _require(len(sc.goal.q) == nq, f"goal.q: expected {nq} joint positions for {r.model}, "
-                 f"got {len(sc.goal.q)}")
+    lower, upper = builders.robot_joint_limits(sc)
+    for key, block in (("initial", sc.initial), ("goal", sc.goal)):
+        if not isinstance(block, Joints):
+            continue
+        _require(len(block.q) == nq, f"{key}.q: expected {nq} joint positions for {r.model}, "
+                 f"got {len(block.q)}")
+        out = [i for i, (q, lo, hi) in enumerate(zip(block.q, lower, upper)) if not lo <= q <= hi]
+        _require(not out, f"{key}.q: joints {out} are outside their limits "
+                 + ", ".join(f"q{i} = {block.q[i]:.4g} not in [{lower[i]:.4g}, {upper[i]:.4g}]" for i in out))
     if isinstance(res, type(r.resolution)) and not isinstance(res, DiffIk):
         _require(res.nominal_q is None or len(res.nominal_q) == nq,
                  f"platform.resolution.nominal_q: expected {nq} joint positions, got {len(res.nominal_q or [])}")

@@ -77,9 +77,12 @@ class Joints:
 @dataclasses.dataclass
 class Pixels:
     """The desired (u, v) of each target point, in order; ``depth`` (m) gives Z* where the
-    servo needs it (desired or mean interaction matrix, constant depth from Z*)."""
+    servo needs it (desired or mean interaction matrix, constant depth from Z*).  With 4 or
+    more points the target model is fitted to the pixels (PnP) at load time, and pixels that
+    no view reproduces within ``max_reprojection_px`` (px RMS) are refused (null: run anyway)."""
     pixels: list[list[float]] = dataclasses.field(default_factory=list)
     depth: typing.Optional[float] = None
+    max_reprojection_px: typing.Optional[float] = 2.0   # refuse pixels no view gives; null: run anyway
 
 
 Initial = typing.Union[ObjectInCamera, CameraInWorld, Joints]

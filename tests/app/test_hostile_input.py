@@ -1,0 +1,281 @@
+"""Bad input never crashes or hangs (issue 9's campaign): each case runs the real command
+line in a fresh process with a wall-clock bound, and checks the exit code, that the message
+names the key, that no traceback is printed, and that what is written is strict JSON with
+no NaN or inf."""
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from support import ROOT, scenario_path
+
+pytestmark = pytest.mark.slow      # a process per case
+
+FF = open(scenario_path("ibvs_four_points.yaml"), encoding="utf-8").read()
+ROBOT = open(scenario_path("eye_in_hand_ibvs.yaml"), encoding="utf-8").read()
+WALL = 90.0       # s: a case that takes longer has hung
+
+
+def cli(*args, timeout=WALL, cwd=ROOT):
+    """Run ``drake-vs ARGS`` in a fresh interpreter; (exit code, stdout + stderr)."""
+    proc = subprocess.run([sys.executable, "-m", "drake_vs.app.cli", *args], capture_output=True,
+                          text=True, timeout=timeout, cwd=cwd, env={**os.environ, "DRAKE_VS_DEBUG": ""})
+    return proc.returncode, proc.stdout + proc.stderr
+
+
+def _reject(value):
+    raise ValueError(f"not strict JSON: {value}")
+
+
+def check_outputs(folder):
+    """Every summary.json / latency.json under ``folder`` is strict JSON; no CSV cell is nan/inf."""
+    for base, _, files in os.walk(folder):
+        for name in files:
+            path = os.path.join(base, name)
+            if name.endswith(".json"):
+                with open(path, encoding="utf-8") as f:
+                    json.loads(f.read(), parse_constant=_reject)
+            if name.endswith(".csv"):
+                with open(path, encoding="utf-8") as f:
+                    cells = f.read().replace("\n", ",").split(",")
+                bad = [c for c in cells if c.strip().lower() in ("nan", "inf", "-inf", "+inf")]
+                assert not bad, f"{path} holds {bad[:3]}"
+
+
+def write(tmp_path, text, name="s.yaml", mode="w"):
+    path = tmp_path / name
+    with open(path, mode) as f:
+        f.write(text)
+    return str(path)
+
+
+# (name, base text, [(old, new) replacements], words the message must hold)
+BAD_SCENARIOS = [
+    ("huge period", FF, [("period: 0.04", "period: 1.0e+308")], ["platform.period"]),
+    ("huge gain", FF, [("{value: 0.5}", "{value: 1.0e+308}")], ["servo.gain.value"]),
+    ("inf continuity", FF, [("depth: !MeasuredDepth {}", "depth: !MeasuredDepth {}\n  continuity_mu: .inf")],
+     ["servo.continuity_mu"]),
+    ("nan point", FF, [("- [0.1, 0.1, 0.0]", "- [.nan, 0.1, 0.0]")], ["target.points"]),
+    ("identical points", FF, [("- [-0.1, -0.1, 0.0]\n  - [0.1, -0.1, 0.0]\n  - [0.1, 0.1, 0.0]\n  - [-0.1, 0.1, 0.0]",
+                               "- [0.1, 0.1, 0.0]\n  - [0.1, 0.1, 0.0]\n  - [0.1, 0.1, 0.0]\n  - [0.1, 0.1, 0.0]")],
+     ["target.points", "coincide"]),
+    ("collinear points", FF, [("- [-0.1, -0.1, 0.0]\n  - [0.1, -0.1, 0.0]\n  - [0.1, 0.1, 0.0]\n  - [-0.1, 0.1, 0.0]",
+                               "- [-0.1, 0.0, 0.0]\n  - [0.0, 0.0, 0.0]\n  - [0.1, 0.0, 0.0]\n  - [0.05, 0.0, 0.0]")],
+     ["target.points", "collinear"]),
+    ("principal point", FF, [("cx: 319.5", "cx: 5000")], ["camera.cx"]),
+    ("inf focal length", FF, [("fx: 800.0", "fx: .inf")], ["camera.fx"]),
+    ("inf damping", FF, [("!PseudoInverse {rcond: 1.0e-06}", "!DampedLeastSquares {damping: .inf}")],
+     ["servo.inverse.damping"]),
+    ("inf constant depth", FF, [("!MeasuredDepth {}", "!ConstantDepth {value: .inf}")], ["servo.depth.value"]),
+    ("huge max_steps", FF, [("max_steps: 300", "max_steps: 1000000000")], ["stop.max_steps"]),
+    ("duplicated key", FF, [("stop: {", "stop: {max_steps: 5, ")], ["duplicated key", "max_steps"]),
+    ("unsafe tag", FF, [("name: ibvs_four_points", "name: !!python/object/apply:os.system ['true']")],
+     ["not valid YAML"]),
+    ("unknown kind", FF, [("!ConstantGain", "!ConstantGian")], ["servo.gain", "!ConstantGian"]),
+    ("robot output delay", ROBOT, [("output_delay: 0.01", "output_delay: .inf")], ["platform.sensor.output_delay"]),
+    ("robot processing delay", ROBOT, [("processing_delay: 0.005", "processing_delay: .inf")],
+     ["platform.sensor.processing_delay"]),
+    ("robot huge fps", ROBOT, [("fps: 30.0", "fps: 1.0e+308")], ["platform.sensor.fps"]),
+    ("robot tiny fps", ROBOT, [("fps: 30.0", "fps: 0.001")], ["platform.sensor.fps"]),
+    ("robot inf damping", ROBOT, [("!JacobianDls {damping: 0.01}", "!JacobianDls {damping: .inf}")],
+     ["platform.resolution.damping"]),
+    ("robot inf kp", ROBOT, [("kp: 100000.0", "kp: .inf")], ["platform.controller.kp"]),
+    ("robot nan q", ROBOT, [("q: [2.820022,", "q: [.nan,")], ["initial.q"]),
+    ("robot q beyond limits", ROBOT, [("q: [2.820022,", "q: [9.0,")], ["initial.q", "limits"]),
+    ("robot q count", ROBOT, [("q: [2.820022, ", "q: [")], ["initial.q", "6 joint positions"]),
+    ("robot tag id", ROBOT, [("tag: {id: 0,", "tag: {id: 100000,")], ["target.tag.id"]),
+    ("robot noise seed", ROBOT, [("processing_delay: 0.005}", "processing_delay: 0.005, noise_seed: -1}")],
+     ["platform.sensor.noise_seed"]),
+    ("robot image noise", ROBOT, [("processing_delay: 0.005}", "processing_delay: 0.005, image_noise: .inf}")],
+     ["platform.sensor.image_noise"]),
+    ("robot lost timeout", ROBOT, [("command_timeout: 0.2", "command_timeout: 0.2\n  lost_timeout: -1")],
+     ["platform.lost_timeout"]),
+    ("robot plant period", ROBOT, [("plant_period: 0.001", "plant_period: 0.1")], ["platform.plant_period"]),
+    ("robot model", ROBOT, [("plant_period: 0.001", "plant_period: 0.001\n  model: no_such_arm.urdf")],
+     ["platform.model"]),
+]
+
+
+@pytest.mark.parametrize("name, base, edits, words", BAD_SCENARIOS, ids=[c[0] for c in BAD_SCENARIOS])
+def test_bad_scenario_exits_2_naming_the_key(tmp_path, name, base, edits, words):
+    text = base
+    for old, new in edits:
+        assert old in text, (name, old)
+        text = text.replace(old, new)
+    code, out = cli("run", write(tmp_path, text), "--out", str(tmp_path / "out"))
+    assert code == 2, out
+    assert "Traceback" not in out, out
+    for word in words:
+        assert word in out, out
+    assert not (tmp_path / "out").exists()          # nothing was written
+
+
+def test_unreachable_goal_pixels_are_refused_with_the_figure(tmp_path):
+    """The seed's worked example: a 240 x 160 px rectangle that no view of a square gives."""
+    text = FF.replace("fx: 800.0, fy: 800.0", "fx: 500.0, fy: 500.0").replace(
+        "goal: !ObjectInCamera\n  translation: [0.0, 0.0, 0.75]",
+        "goal: !Pixels\n  pixels: [[200, 200], [440, 200], [440, 360], [200, 360]]")
+    text = text.replace("- [-0.1, -0.1, 0.0]\n  - [0.1, -0.1, 0.0]\n  - [0.1, 0.1, 0.0]\n  - [-0.1, 0.1, 0.0]",
+                        "- [-0.05, -0.05, 0.0]\n  - [0.05, -0.05, 0.0]\n  - [0.05, 0.05, 0.0]\n  - [-0.05, 0.05, 0.0]")
+    text = text.replace("error_threshold: 0.002", "pixel_error_threshold: 1.0")
+    code, out = cli("run", write(tmp_path, text))
+    assert code == 2 and "goal.pixels" in out and "px RMS" in out and "Traceback" not in out, out
+    code, out = cli("run", write(tmp_path, text), "--set", "goal.max_reprojection_px=null",
+                    "--set", "stop.max_steps=50")
+    assert code in (1, 3) and "Traceback" not in out, out        # runs anyway, and says it failed
+
+
+@pytest.mark.parametrize("content, mode, words", [
+    ("name: caf\xe9\n", "w", ["UTF-8"]),                         # one Latin-1 byte
+    (bytes(range(256)) * 4, "wb", ["UTF-8"]),                    # binary
+    ("", "w", ["initial", "required"]),                         # empty
+    ("- 1\n- 2\n", "w", ["a scenario is a mapping"]),            # a list
+    ("camera: [unclosed\n", "w", ["not valid YAML"]),
+], ids=["latin1", "binary", "empty", "list", "not-yaml"])
+def test_bad_files(tmp_path, content, mode, words):
+    path = tmp_path / "s.yaml"
+    if mode == "wb":
+        path.write_bytes(content)
+    else:
+        path.write_text(content, encoding="latin-1")
+    for extra in ([], ["--set", "stop.max_steps=5"]):
+        code, out = cli("run", str(path), *extra)
+        assert code == 2 and "Traceback" not in out, out
+        for word in words:
+            assert word in out, out
+
+
+def test_dev_null_and_missing_file():
+    for path in ("/dev/null", "/no/such/scenario.yaml"):
+        code, out = cli("run", path)
+        assert code == 2 and "Traceback" not in out, out
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--set", "servo.gain.value=abc"], ["servo.gain.value", "expected a number"]),
+    (["--set", "stop.max_steps.deeper=3"], ["not a mapping"]),
+    (["--set", "nokeyvalue"], ["KEY=VALUE"]),
+    (["--set", "servo.gain=!ConstantGain {value: 0.5"], ["not valid YAML"]),
+], ids=["type", "not-mapping", "no-equals", "bad-yaml"])
+def test_bad_overrides(args, words):
+    code, out = cli("run", scenario_path("ibvs_four_points.yaml"), *args)
+    assert code == 2 and "Traceback" not in out, out
+    for word in words:
+        assert word in out, out
+
+
+def test_bad_out_folders_are_refused_before_simulating(tmp_path):
+    a_file = tmp_path / "a_file"
+    a_file.write_text("x")
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("my own work")
+    for out, word in ((str(a_file), "not a folder"), ("", "empty"), (str(a_file / "sub"), "is a file"),
+                      (str(mine), "did not write")):
+        t = time.perf_counter()
+        code, text = cli("run", scenario_path("eye_in_hand_ibvs.yaml"), "--out", out)
+        assert code == 2 and word in text and "Traceback" not in text, text
+        assert time.perf_counter() - t < 30.0         # refused at once, not after a 10 s robot run
+    assert (mine / "thesis.tex").read_text() == "my own work"
+    for command in (["compare", scenario_path("ibvs_four_points.yaml")],
+                    ["analyze", scenario_path("latency_free_flying.yaml")]):
+        code, text = cli(*command, "--out", str(a_file))
+        assert code == 2 and "--out" in text and "Traceback" not in text, text
+
+
+def test_compare_with_no_scheme():
+    code, out = cli("compare", scenario_path("ibvs_four_points.yaml"), "--schemes", ",")
+    assert code == 2 and "no scheme" in out and "Traceback" not in out, out
+
+
+def test_compare_exit_code_says_when_a_scheme_fails(tmp_path):
+    path = scenario_path("pbvs_leaves_view.yaml")
+    code, out = cli("compare", path, "--schemes", "ibvs,pbvs", "--out", str(tmp_path / "c"))
+    assert code == 1 and "pbvs" in out, out
+    check_outputs(tmp_path / "c")
+    code, out = cli("compare", path, "--schemes", "ibvs,pbvs", "--failures-are-data")
+    assert code == 0, out
+
+
+def test_period_written_4e_minus_2_is_a_number(tmp_path):
+    code, out = cli("run", write(tmp_path, FF.replace("period: 0.04", "period: 4e-2")))
+    assert code == 0, out
+
+
+def test_failed_runs_write_strict_outputs(tmp_path):
+    """A diverging free-flying run (exit 3) and a robot that never sees the tag (exit 4):
+    strict JSON, no nan or inf in the log."""
+    code, out = cli("run", scenario_path("ibvs_four_points.yaml"), "--set", "servo.gain.value=60",
+                    "--out", str(tmp_path / "diverged"))
+    assert code == 3 and "Traceback" not in out, out
+    check_outputs(tmp_path / "diverged")
+    text = ROBOT.replace("q: [2.820022, -1.631548,", "q: [1.2, -1.631548,").replace(
+        "meshcat: true", "meshcat: false")
+    code, out = cli("run", write(tmp_path, text), "--out", str(tmp_path / "unseen"), "--no-plots")
+    assert code == 4 and "Traceback" not in out, out
+    check_outputs(tmp_path / "unseen")
+    summary = json.loads((tmp_path / "unseen" / "summary.json").read_text())
+    assert summary["status"] == "target_not_detected"
+
+
+def test_wall_clock_limit_stops_a_run(tmp_path):
+    code, out = cli("run", scenario_path("ibvs_four_points.yaml"), "--set", "stop.max_steps=10000000",
+                    "--set", "stop.wall_time_limit=1.0", "--set", "stop.stop_at_threshold=false",
+                    "--out", str(tmp_path / "w"))
+    assert code == 5 and "wall" in out, out
+    check_outputs(tmp_path / "w")
+
+
+def _previous_run(tmp_path):
+    out = tmp_path / "out"
+    code, text = cli("run", scenario_path("ibvs_four_points.yaml"), "--out", str(out), "--no-plots")
+    assert code == 0, text
+    return out, (out / "summary.json").read_text(), sorted(os.listdir(out))
+
+
+def test_sigint_during_the_simulation_leaves_the_previous_results(tmp_path):
+    out, summary, files = _previous_run(tmp_path)
+    proc = subprocess.Popen([sys.executable, "-m", "drake_vs.app.cli", "run", scenario_path("ibvs_four_points.yaml"),
+                             "--set", "stop.max_steps=2000000", "--set", "stop.stop_at_threshold=false",
+                             "--set", "servo.gain.value=0.001", "--out", str(out)],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)                                   # imports, build, then well into the run
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=WALL)
+    assert proc.returncode == 130, stdout + stderr
+    assert "Traceback" not in stdout + stderr
+    assert (out / "summary.json").read_text() == summary and sorted(os.listdir(out)) == files
+    assert [p for p in os.listdir(tmp_path) if p.startswith(".")] == []     # no partial folder left
+
+
+def test_interrupt_while_writing_leaves_the_previous_results(tmp_path, monkeypatch):
+    """KeyboardInterrupt after the log is half written (in process: the moment is exact)."""
+    from drake_vs.app import results, runner
+    out, summary, files = _previous_run(tmp_path)
+    real = results.write_log_csv
+
+    def interrupted(path, header, rows):
+        real(path, header, rows[: len(rows) // 2])
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(results, "write_log_csv", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        runner.run(scenario=scenario_path("ibvs_four_points.yaml"), out_dir=str(out), make_plots=False)
+    assert (out / "summary.json").read_text() == summary and sorted(os.listdir(out)) == files
+    assert [p for p in os.listdir(tmp_path) if p.startswith(".")] == []
+
+
+def test_a_run_into_another_runs_folder_replaces_it_whole(tmp_path):
+    out = tmp_path / "out"
+    code, text = cli("run", scenario_path("eye_in_hand_ibvs.yaml"), "--set", "stop.max_steps=5",
+                     "--set", "platform.meshcat=false", "--out", str(out))
+    assert (out / "joints.png").exists(), text
+    code, text = cli("run", scenario_path("ibvs_four_points.yaml"), "--no-plots", "--out", str(out))
+    assert code == 0, text
+    assert not (out / "joints.png").exists() and not (out / "error.png").exists()
+    assert math.isfinite(json.loads((out / "summary.json").read_text())["final_error_norm"])
