@@ -69,6 +69,7 @@ def robot_config(sc: Scenario):
     mount = {} if r.camera_mount is None else dict(camera_mount=r.camera_mount)
     return station.RobotConfig(model=r.model, flange_frame=r.flange_frame, base_pose=r.base_pose,
                                controller=r.controller, plant_period=r.plant_period,
+                               joint_acceleration_limit=r.joint_acceleration_limit,
                                nominal_q=None if isinstance(res, S.DiffIk) else res.nominal_q, **mount)
 
 

@@ -87,7 +87,7 @@ RULES: dict[str, Range] = {
     "platform.resolution.damping": Range(0.0, 1e3), "platform.resolution.centering_gain": Range(0.0, 1e3),
     "platform.resolution.nominal_q": _sym(100.0), "platform.resolution.acceleration_limit": _pos(1e6),
     "platform.hand_eye_error.translation": _sym(1.0), "platform.hand_eye_error.theta_u_deg": _sym(180.0),
-    "platform.command_timeout": _pos(60.0), "platform.lost_timeout": _pos(3600.0),
+    "platform.command_timeout": _pos(60.0), "platform.joint_acceleration_limit": _pos(1e4), "platform.lost_timeout": _pos(3600.0),
     "platform.sensor.fps": Range(0.1, 1000.0), "platform.sensor.capture_offset": Range(0.0, 10.0),
     "platform.sensor.output_delay": Range(0.0, 10.0), "platform.sensor.processing_delay": Range(0.0, 10.0),
     "platform.sensor.image_noise": Range(0.0, 255.0), "platform.sensor.depth_noise": Range(0.0, 10.0),

@@ -24,6 +24,10 @@ EXIT_DIVERGED = 3
 EXIT_NOT_DETECTED = 4
 EXIT_WALL_TIME = 5
 EXIT_INTERNAL_ERROR = 6
+EXIT_LIMITS_EXCEEDED = 7
+#: a peak ratio above 1 + this counts as exceeding the limit (the arm tracks its clipped
+#: desired state closely but not exactly)
+LIMIT_TOLERANCE = {"velocity": 0.05, "acceleration": 0.05, "torque": 1e-6}
 
 
 @dataclasses.dataclass
@@ -38,6 +42,8 @@ class RunResult:
 
     @property
     def exit_code(self) -> int:
+        if self.summary.get("limits_exceeded") and self.status in (Status.CONVERGED, Status.NOT_CONVERGED):
+            return EXIT_LIMITS_EXCEEDED        # never 0 for an arm that exceeded its limits
         if self.status is Status.CONVERGED:
             return EXIT_CONVERGED
         if self.status is Status.TARGET_NOT_DETECTED:
@@ -95,6 +101,15 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
         extra.update(final_position_error=dp, final_rotation_error_deg=math.degrees(dr))
     if scenario.is_robot:
         extra["simulated_time"] = sim.simulator.get_context().get_time()
+        monitor = system.limit_monitor
+        report = monitor.report(monitor.GetMyContextFromRoot(sim.simulator.get_context()))
+        exceeded = [name for name, key in (("velocity", "peak_velocity_ratio"),
+                                           ("acceleration", "peak_acceleration_ratio"),
+                                           ("torque", "peak_torque_ratio"))
+                    if report[key] > 1.0 + LIMIT_TOLERANCE[name]]
+        if report["min_position_margin_rad"] < 0.0:
+            exceeded.append("position")
+        extra.update(limits=report, limits_exceeded=exceeded)
     summary = results.summarize(header, rows, status=sim.status.value, message=sim.stop.message,
                                 steps_to_threshold=sim.stop.steps_to_threshold,
                                 period=scenario.servo_period, extra=extra)

@@ -302,6 +302,10 @@ class Robot:
     316 rad/s, critically damped, fast enough that the latency model holds) or the
     plant's PD with gravity compensation (null gains: the model file's).
     ``hand_eye_error``: the law's X_FC estimate is the true mount times this.
+    Limits are enforced where a real controller has them: the desired joint velocity is
+    clipped to the model's velocity limits and its rate to ``joint_acceleration_limit``
+    (rad/s^2), the inverse-dynamics torques to the model's effort limits; a run whose arm
+    still exceeds a limit says so (summary ``limits``, exit 7).
     ``command_timeout``: without a fresh detection the command decays to zero within
     this time (s); ``lost_timeout``: s without the tag before the run ends.
     ``meshcat``: record the run into meshcat.html.
@@ -315,6 +319,7 @@ class Robot:
         default_factory=InverseDynamicsGains)
     resolution: typing.Union[JacobianDls, DiffIk] = dataclasses.field(default_factory=JacobianDls)
     hand_eye_error: Pose = dataclasses.field(default_factory=Pose)
+    joint_acceleration_limit: float = 50.0
     command_timeout: float = 0.2
     lost_timeout: float = 1.0
     sensor: Sensor = dataclasses.field(default_factory=Sensor)

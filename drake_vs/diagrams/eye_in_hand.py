@@ -32,12 +32,17 @@ from drake_vs.systems.servo_controller import ServoController
 from drake_vs.systems.feature_adapter import PixelsToFeatures
 from drake_vs.systems.frame_capture import FrameCapture
 from drake_vs.systems.latency_probe import LatencyProbe
+from drake_vs.systems.limit_monitor import JointLimitMonitor
 from drake_vs.systems.robot_loop import (CommandTimeout, HandEyeTransform, JointVelocityIntegrator,
                                          JointVelocityResolver)
 from drake_vs.systems.robot_state import FramePose
 from drake_vs.systems.tag_detector import TagDetector
 from drake_vs.perception.tag import tag_corners_O
 
+
+
+#: the share of the joint acceleration limit the desired state may use (see the integrator)
+DESIRED_ACCELERATION_SHARE = 0.75
 
 
 @dataclasses.dataclass
@@ -98,6 +103,7 @@ class EyeInHandDiagram:
     q0: np.ndarray
     X_WO: RigidTransform
     station: Station = None
+    limit_monitor: JointLimitMonitor = None
     meshcat: object = None
     visualizer: object = None
     probe: object = None              # LatencyProbe: measured capture -> arm latency
@@ -168,11 +174,23 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
         centering_gain=r.centering_gain, nominal_q=station.nominal_q))
     builder.Connect(hand_eye.get_output_port(), resolver.GetInputPort("flange_twist"))
     builder.Connect(plant.get_state_output_port(arm), resolver.GetInputPort("state"))
+    tick = world.robot_config.plant_period
+    a_max = world.robot_config.joint_acceleration_limit
+    # the desired state's acceleration keeps headroom under the limit: the joint loop
+    # (kd s + kp) / (s^2 + kd s + kp) overshoots a step of its desired acceleration by 13.5 %,
+    # a reversal (a step of twice the limit) by 27 % of the limit
     integrator = builder.AddNamedSystem("joint_velocity_integrator", JointVelocityIntegrator(
         q0, control_plant.GetPositionLowerLimits(), control_plant.GetPositionUpperLimits(),
-        control_plant.GetVelocityUpperLimits(), period=world.robot_config.plant_period))
+        control_plant.GetVelocityUpperLimits(), period=tick,
+        acceleration_limit=DESIRED_ACCELERATION_SHARE * a_max))
     builder.Connect(resolver.get_output_port(), integrator.get_input_port())
     builder.Connect(integrator.GetOutputPort("desired_state"), station.GetInputPort("desired_state"))
+    limits = station.limits
+    monitor = builder.AddNamedSystem("joint_limit_monitor", JointLimitMonitor(
+        limits.position_lower, limits.position_upper, limits.velocity_upper, a_max, limits.effort_upper,
+        tick))
+    builder.Connect(station.GetOutputPort("arm_state"), monitor.GetInputPort("state"))
+    builder.Connect(station.GetOutputPort("torque"), monitor.GetInputPort("torque"))
 
     # logging, once per servo step
     nq = control_plant.num_positions()
@@ -210,4 +228,5 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
                             sensor=rgbd, detector=detector, controller=servo_sys, safety=safety,
                             integrator=integrator, camera_pose=camera_pose, logger=logger,
                             intrinsics=camera, desired_xy=servo.desired_xy, period=T, servo_offset=offset, q0=q0, X_WO=X_WO,
-                            meshcat=meshcat, visualizer=visualizer, probe=probe, station=station)
+                            meshcat=meshcat, visualizer=visualizer, probe=probe, station=station,
+                            limit_monitor=monitor)

@@ -39,6 +39,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, PdControllerGains
 from pydrake.systems.controllers import InverseDynamicsController
+from pydrake.systems.primitives import Saturation
 
 from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.core.se3 import Pose
@@ -98,6 +99,7 @@ class RobotConfig:
         default_factory=InverseDynamicsGains)
     plant_period: float = 0.001
     nominal_q: Optional[list[float]] = None
+    joint_acceleration_limit: float = 50.0      # rad/s^2, every joint (the models give none)
 
 
 @dataclasses.dataclass
@@ -279,7 +281,11 @@ def _add_joint_controller(builder, robot: RobotConfig, plant, control_plant, arm
         ctrl = builder.AddNamedSystem("joint_controller", InverseDynamicsController(
             control_plant, np.full(n, c.kp), np.full(n, c.ki), np.full(n, c.kd), False))
         builder.Connect(state, ctrl.get_input_port_estimated_state())
-        builder.Connect(ctrl.get_output_port_control(), plant.get_actuation_input_port(arm))
+        # the motors' torque limits (the model's effort limits), as a real drive has them
+        effort = control_plant.GetEffortUpperLimits()
+        limit = builder.AddNamedSystem("torque_limit", Saturation(-effort, effort))
+        builder.Connect(ctrl.get_output_port_control(), limit.get_input_port())
+        builder.Connect(limit.get_output_port(), plant.get_actuation_input_port(arm))
         return ctrl, ctrl.get_input_port_desired_state()
     if isinstance(c, PdGains):
         gravity = builder.AddNamedSystem("gravity_compensation", GravityCompensation(control_plant))
@@ -353,6 +359,7 @@ def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsi
             ports["roi_hint"] = capture.GetInputPort("roi_hint")
     controller, desired = _add_joint_controller(builder, robot, plant, control_plant, arm)
     ports["desired_state"] = desired
+    ports["torque"] = plant.get_net_actuation_output_port(arm)   # what the motors apply (N m)
     camera_pose = builder.AddNamedSystem("camera_pose", FramePose(control_plant, CAMERA_FRAME))
     builder.Connect(plant.get_state_output_port(arm), camera_pose.get_input_port())
     ports["X_WC"] = camera_pose.GetOutputPort("X_WF")

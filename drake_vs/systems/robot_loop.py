@@ -207,13 +207,15 @@ class JointVelocityIntegrator(LeafSystem):
     """Integrates a joint-velocity command into the desired state of the joint controller.
 
     Input ``qdot`` (n).  Each ``period`` (1 ms): qdot is clipped to the velocity
-    limits, zeroed where it would push a joint past its position limits
-    (shrunk by ``margin`` rad), and q_d += qdot * period.  Output
+    limits, then (with ``acceleration_limit``, rad/s^2) to within acceleration_limit * period
+    of the previous desired velocity, zeroed where it would push a joint past its position
+    limits (shrunk by ``margin`` rad), and q_d += qdot * period.  Output
     ``desired_state`` = (q_d, qdot) from the state, so the joint controller
     tracks a trajectory that never leaves the limits.
     """
 
-    def __init__(self, q0, lower, upper, velocity_limit, *, period: float = 0.001, margin: float = 1e-3):
+    def __init__(self, q0, lower, upper, velocity_limit, *, period: float = 0.001, margin: float = 1e-3,
+                 acceleration_limit=None):
         super().__init__()
         q0 = np.asarray(q0, dtype=float)
         n = q0.size
@@ -222,6 +224,8 @@ class JointVelocityIntegrator(LeafSystem):
         if np.any(q0 < self._lo) or np.any(q0 > self._hi):
             raise ValueError("initial joint configuration is outside the joint limits")
         self._vmax = np.broadcast_to(np.asarray(velocity_limit, dtype=float), (n,)).copy()
+        self._dv = (None if acceleration_limit is None else
+                    np.broadcast_to(np.asarray(acceleration_limit, dtype=float), (n,)) * float(period))
         self._T = float(period)
         self._n = n
         self._qdot = self.DeclareVectorInputPort("qdot", n)
@@ -236,6 +240,9 @@ class JointVelocityIntegrator(LeafSystem):
         x = context.get_discrete_state(self._state).value()
         q = x[:self._n]
         qdot = np.minimum(np.maximum(self._qdot.Eval(context), -self._vmax), self._vmax)
+        if self._dv is not None:
+            previous = x[self._n:]
+            qdot = np.minimum(np.maximum(qdot, previous - self._dv), previous + self._dv)
         q_next = np.minimum(np.maximum(q + qdot * self._T, self._lo), self._hi)
         qdot = (q_next - q) / self._T                  # zero past a limit
         discrete_state.set_value(self._state, np.concatenate([q_next, qdot]))

@@ -137,6 +137,10 @@ def test_robot_gain_limit_matches_the_prediction():
     below 30 1/s against 58.8 predicted.)"""
     sc = load_scenario(scenario_path("eye_in_hand_ibvs.yaml"))
     assert sc.platform.controller.kp == 1e5 and sc.platform.controller.kd == 632.0
+    # the model assumes an arm that follows its command: lift the desired state's
+    # acceleration limit (at the default 50 rad/s^2 the limit it adds lowers the simulated
+    # gain limit to about 50 1/s: README, "Latency")
+    sc.platform.joint_acceleration_limit = 1e4
     b = latency.budget(sc)
     predicted = stability.max_stable_gain(b.d, 1.0, b.tau / b.period) / b.period
     measured = latency.sweep_gain(latency.near_goal(sc), 0.5 * predicted, 1.2 * predicted,
@@ -151,6 +155,7 @@ def test_robot_gain_limit_with_a_softer_joint_loop_matches_the_joint_loop_model(
     latter within 10 %."""
     sc = load_scenario(scenario_path("eye_in_hand_ibvs.yaml"))
     sc.platform.controller.kp, sc.platform.controller.kd = 1e4, 200.0
+    sc.platform.joint_acceleration_limit = 1e4          # as above: the model's arm follows its command
     b = latency.budget(sc)
     predicted = stability.max_stable_gain_joint_loop(b.period, b.d, b.tau / b.period, 1e4, 200.0) / b.period
     assert predicted < 0.85 * stability.max_stable_gain(b.d, 1.0, b.tau / b.period) / b.period

@@ -192,3 +192,30 @@ def test_seven_joint_arm_converges_within_its_limits():
     limits = station.joint_limits(station.make_control_plant(builders.robot_config(sc)))
     q = np.column_stack([r.log[f"q{i}"] for i in range(7)])
     assert np.all(q >= limits.position_lower) and np.all(q <= limits.position_upper)
+
+
+def test_the_arm_stays_within_its_limits_and_says_so(robot):
+    """The shipped run stays within the velocity, acceleration and torque limits (reported
+    as peak ratios); at gain 40 the loop shakes the arm past them: reported, non-zero exit."""
+    r = runner.run(scenario=robot)
+    L = r.summary["limits"]
+    assert r.summary["limits_exceeded"] == [] and r.exit_code == 0, L
+    assert L["peak_velocity_ratio"] < 0.5 and L["peak_acceleration_ratio"] <= 1.0 + 1e-9
+    assert L["peak_torque_ratio"] <= 1.0 + 1e-9 and L["min_position_margin_rad"] > 0.1
+    robot.servo.gain.value = 40.0
+    robot.stop.max_steps = 120
+    r = runner.run(scenario=robot)
+    assert r.summary["limits_exceeded"], r.summary["limits"]
+    assert r.exit_code != 0
+    assert r.summary["limits"]["peak_torque_ratio"] <= 1.0 + 1e-9      # the drives' limit holds
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_image_noise_does_not_flip_the_verdict(robot, seed):
+    """Noisy images (0.2 px mean corner error): the verdict, judged on the tag's true image,
+    is the same for every noise seed."""
+    robot.platform.sensor.image_noise = 40.0
+    robot.platform.sensor.noise_seed = seed
+    r = runner.run(scenario=robot)
+    assert r.summary["status"] == "converged" and r.exit_code == 0, r.summary["message"]
+    assert r.summary["detection_error_mean_px"] > 0.1          # the noise is there

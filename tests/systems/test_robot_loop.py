@@ -151,3 +151,33 @@ def test_centering_moves_the_seven_joint_arm_towards_nominal_without_moving_the_
         np.testing.assert_allclose(N @ N, N, atol=1e-12)
     with pytest.raises(ValueError):
         JointVelocityResolver(plant, "flange", centering_gain=-1.0)
+
+
+def test_integrator_limits_the_desired_acceleration():
+    """With acceleration_limit the desired velocity changes by at most a_max * period per tick."""
+    from pydrake.systems.analysis import Simulator
+    from drake_vs.systems.robot_loop import JointVelocityIntegrator
+    integ = JointVelocityIntegrator(np.zeros(2), [-3, -3], [3, 3], [2.0, 2.0], period=0.001,
+                                    acceleration_limit=[10.0, 100.0])
+    ctx = integ.CreateDefaultContext()
+    integ.get_input_port().FixValue(ctx, [1.0, -1.0])
+    sim = Simulator(integ, ctx)
+    sim.AdvanceTo(0.0495)                  # 50 updates, at t = 0, 1, ..., 49 ms
+    qdot = integ.GetOutputPort("desired_state").Eval(sim.get_context())[2:]
+    np.testing.assert_allclose(qdot, [10.0 * 0.050, -1.0], atol=1e-9)   # ramping at 10, done at 100
+
+
+def test_limit_monitor_keeps_the_peaks():
+    from drake_vs.systems.limit_monitor import JointLimitMonitor
+    mon = JointLimitMonitor([-1.0], [1.0], [2.0], [10.0], [5.0], period=0.001)
+    sim = Simulator(mon)
+    ctx = sim.get_mutable_context()
+    for k, (q, v, tau) in enumerate(((0.0, 0.0, 1.0), (0.5, 0.005, -4.0), (0.9, 1.0, 2.0), (0.2, 0.0, 0.0))):
+        mon.GetInputPort("state").FixValue(ctx, [q, v])
+        mon.GetInputPort("torque").FixValue(ctx, [tau])
+        sim.AdvanceTo(0.001 * k + 0.0005)              # the update at t = k ms reads these
+    r = mon.report(ctx)
+    assert r["peak_velocity_ratio"] == pytest.approx(0.5)
+    assert r["peak_acceleration_ratio"] == pytest.approx(1.0 / 0.001 / 10.0)      # 1 rad/s to 0 in 1 ms
+    assert r["peak_torque_ratio"] == pytest.approx(0.8)
+    assert r["min_position_margin_rad"] == pytest.approx(0.1)
