@@ -454,6 +454,9 @@ def _validate_robot(sc: Scenario) -> None:
     for k, w in enumerate(s.dropouts):
         _require(len(w) == 2 and w[1] > w[0] >= 0,
                  f"platform.sensor.dropouts[{k}]: expected [start, end] with 0 <= start < end, got {w}")
+    _require(r.plant_period <= 0.5 / s.fps,
+             f"platform.plant_period: must be at most half the camera period ({0.5 / s.fps:.4g} s), "
+             f"got {r.plant_period}")
     _require(r.command_timeout > 1.5 / s.fps,
              f"platform.command_timeout: must exceed 1.5 frame periods ({1.5 / s.fps:.3g} s)")
     _require(sc.target.tag is not None, "target.tag: the robot diagram detects an AprilTag; give target.tag")
