@@ -273,7 +273,7 @@ def _set_pd_gains(plant, arm, robot: RobotConfig) -> None:
 
 
 def _add_joint_controller(builder, robot: RobotConfig, plant, control_plant, arm):
-    """The joint controller; returns (system, its desired-state input port)."""
+    """The joint controller; returns (system, its desired-state input port, the torque port)."""
     c = robot.controller
     n = control_plant.num_positions()
     state = plant.get_state_output_port(arm)
@@ -286,12 +286,12 @@ def _add_joint_controller(builder, robot: RobotConfig, plant, control_plant, arm
         limit = builder.AddNamedSystem("torque_limit", Saturation(-effort, effort))
         builder.Connect(ctrl.get_output_port_control(), limit.get_input_port())
         builder.Connect(limit.get_output_port(), plant.get_actuation_input_port(arm))
-        return ctrl, ctrl.get_input_port_desired_state()
+        return ctrl, ctrl.get_input_port_desired_state(), limit.get_output_port()
     if isinstance(c, PdGains):
         gravity = builder.AddNamedSystem("gravity_compensation", GravityCompensation(control_plant))
         builder.Connect(state, gravity.get_input_port())
         builder.Connect(gravity.get_output_port(), plant.get_actuation_input_port(arm))
-        return gravity, plant.get_desired_state_input_port(arm)
+        return gravity, plant.get_desired_state_input_port(arm), plant.get_net_actuation_output_port(arm)
     raise ValueError(f"robot controller must be InverseDynamicsGains or PdGains, got {c!r}")
 
 
@@ -357,9 +357,9 @@ def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsi
             ports[name] = capture.GetOutputPort(name)
         if capture.HasInputPort("roi_hint"):
             ports["roi_hint"] = capture.GetInputPort("roi_hint")
-    controller, desired = _add_joint_controller(builder, robot, plant, control_plant, arm)
+    controller, desired, torque = _add_joint_controller(builder, robot, plant, control_plant, arm)
     ports["desired_state"] = desired
-    ports["torque"] = plant.get_net_actuation_output_port(arm)   # what the motors apply (N m)
+    ports["torque"] = torque      # what the motors apply (N m): the limited ID torque, or the plant's PD
     camera_pose = builder.AddNamedSystem("camera_pose", FramePose(control_plant, CAMERA_FRAME))
     builder.Connect(plant.get_state_output_port(arm), camera_pose.get_input_port())
     ports["X_WC"] = camera_pose.GetOutputPort("X_WF")

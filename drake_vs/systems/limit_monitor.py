@@ -2,12 +2,15 @@
 ratios of their limits, and the smallest distance to each position limit."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 
 class JointLimitMonitor(LeafSystem):
-    """Samples the arm every ``period`` (the plant's, 1 kHz) and keeps, per joint, the
+    """Samples the arm every ``period`` (the plant's, 1 kHz; a publish event) and keeps, per joint, the
     peaks of |v| / v_max, |dv/dt| / a_max (finite difference over one period) and
     |tau| / tau_max, and the smallest distance to the nearer position limit (rad).
 
@@ -23,41 +26,62 @@ class JointLimitMonitor(LeafSystem):
 
     def __init__(self, lower, upper, velocity_limit, acceleration_limit, effort_limit, period: float):
         super().__init__()
-        self._lo, self._hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-        n = self._n = self._lo.size
-        self._vmax = np.broadcast_to(np.asarray(velocity_limit, dtype=float), (n,)).copy()
-        self._amax = np.broadcast_to(np.asarray(acceleration_limit, dtype=float), (n,)).copy()
-        self._tmax = np.broadcast_to(np.asarray(effort_limit, dtype=float), (n,)).copy()
+        self._lo = [float(v) for v in lower]
+        self._hi = [float(v) for v in upper]
+        n = self._n = len(self._lo)
+        self._vmax = [float(v) for v in np.broadcast_to(np.asarray(velocity_limit, dtype=float), (n,))]
+        self._amax = [float(v) for v in np.broadcast_to(np.asarray(acceleration_limit, dtype=float), (n,))]
+        self._tmax = [float(v) for v in np.broadcast_to(np.asarray(effort_limit, dtype=float), (n,))]
         self._T = float(period)
         self._state = self.DeclareVectorInputPort("state", 2 * n)
         self._torque = self.DeclareVectorInputPort("torque", n)
-        # [started, previous v (n), peak v ratio (n), peak a ratio (n), peak tau ratio (n), min margin (n)]
-        init = np.concatenate([[0.0], np.zeros(4 * n), np.full(n, np.inf)])
-        self._x = self.DeclareDiscreteState(init)
-        self.DeclarePeriodicDiscreteUpdateEvent(self._T, 0.0, self._Update)
+        # the peaks live in a mutable record updated by a publish event (as the logger's
+        # rows): no discrete-state copy every 1 ms tick
+        self._record = self.DeclareAbstractState(AbstractValue.Make(_Peaks(n)))
+        self.DeclarePeriodicPublishEvent(self._T, 0.0, self._Sample)
 
-    def _Update(self, context, discrete_state):
+    def _Sample(self, context):
+        rec = context.get_abstract_state(int(self._record)).get_value()
         n = self._n
-        x = context.get_discrete_state(self._x).get_value().copy()
-        state = self._state.Eval(context)
-        q, v = state[:n], state[n:]
-        peaks_v, peaks_a, peaks_t, margin = (x[1 + n * k:1 + n * (k + 1)] for k in range(1, 5))
-        np.maximum(peaks_v, np.abs(v) / self._vmax, out=peaks_v)
-        if x[0] > 0.5:
-            np.maximum(peaks_a, np.abs(v - x[1:1 + n]) / self._T / self._amax, out=peaks_a)
-        if self._torque.HasValue(context):
-            np.maximum(peaks_t, np.abs(self._torque.Eval(context)) / self._tmax, out=peaks_t)
-        np.minimum(margin, np.minimum(q - self._lo, self._hi - q), out=margin)
-        x[0] = 1.0
-        x[1:1 + n] = v
-        discrete_state.set_value(self._x, x)
+        x = self._state.Eval(context).tolist()
+        q, v = x[:n], x[n:]
+        torque = self._torque.Eval(context).tolist() if self._torque.HasValue(context) else None
+        for i in range(n):
+            r = abs(v[i]) / self._vmax[i]
+            if r > rec.v[i]:
+                rec.v[i] = r
+            if rec.previous is not None:
+                r = abs(v[i] - rec.previous[i]) / self._T / self._amax[i]
+                if r > rec.a[i]:
+                    rec.a[i] = r
+            if torque is not None:
+                r = abs(torque[i]) / self._tmax[i]
+                if r > rec.t[i]:
+                    rec.t[i] = r
+            m = min(q[i] - self._lo[i], self._hi[i] - q[i])
+            if m < rec.margin[i]:
+                rec.margin[i] = m
+        rec.previous = v
 
     def report(self, context) -> dict:
         """Peak ratios (max over joints and per joint) and the smallest position margin (rad)."""
-        n = self._n
-        x = context.get_discrete_state(self._x).get_value()
-        v, a, t, m = (x[1 + n * k:1 + n * (k + 1)] for k in range(1, 5))
-        return {"peak_velocity_ratio": float(v.max()), "peak_acceleration_ratio": float(a.max()),
-                "peak_torque_ratio": float(t.max()), "min_position_margin_rad": float(m.min()),
-                "per_joint": {"velocity_ratio": v.tolist(), "acceleration_ratio": a.tolist(),
-                              "torque_ratio": t.tolist(), "position_margin_rad": m.tolist()}}
+        rec = context.get_abstract_state(int(self._record)).get_value()
+        return {"peak_velocity_ratio": max(rec.v), "peak_acceleration_ratio": max(rec.a),
+                "peak_torque_ratio": max(rec.t), "min_position_margin_rad": min(rec.margin),
+                "per_joint": {"velocity_ratio": list(rec.v), "acceleration_ratio": list(rec.a),
+                              "torque_ratio": list(rec.t), "position_margin_rad": list(rec.margin)}}
+
+
+class _Peaks:
+    def __init__(self, n: int):
+        self.v, self.a, self.t = [0.0] * n, [0.0] * n, [0.0] * n
+        self.margin = [math.inf] * n
+        self.previous = None
+
+    def __copy__(self):            # a context clone gets its own record
+        other = _Peaks(len(self.v))
+        other.v, other.a, other.t, other.margin = list(self.v), list(self.a), list(self.t), list(self.margin)
+        other.previous = None if self.previous is None else list(self.previous)
+        return other
+
+    __deepcopy__ = lambda self, memo: self.__copy__()  # noqa: E731
