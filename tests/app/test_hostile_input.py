@@ -98,6 +98,61 @@ BAD_SCENARIOS = [
     ("robot plant period", ROBOT, [("plant_period: 0.001", "plant_period: 0.1")], ["platform.plant_period"]),
     ("robot model", ROBOT, [("plant_period: 0.001", "plant_period: 0.001\n  model: no_such_arm.urdf")],
      ["platform.model"]),
+    # more of our own
+    ("negative width", FF, [("width: 640", "width: -640")], ["camera.width"]),
+    ("fractional width", FF, [("width: 640", "width: 640.5")], ["camera.width", "whole number"]),
+    ("string focal length", FF, [("fx: 800.0", "fx: eight hundred")], ["camera.fx", "expected a number"]),
+    ("two points", FF, [("  - [0.1, 0.1, 0.0]\n  - [-0.1, 0.1, 0.0]\n", "")], ["target.points", "at least 3"]),
+    ("point with 2 coordinates", FF, [("- [0.1, 0.1, 0.0]", "- [0.1, 0.1]")], ["target.points[2]"]),
+    ("huge translation", FF, [("translation: [0.15, -0.1, 1.0]", "translation: [0.15, -0.1, 1.0e+9]")],
+     ["initial.translation"]),
+    ("inf rotation", FF, [("theta_u_deg: [10.0, -10.0, 50.0]", "theta_u_deg: [10.0, -10.0, .inf]")],
+     ["initial.theta_u_deg"]),
+    ("target behind", FF, [("translation: [0.15, -0.1, 1.0]", "translation: [0.15, -0.1, -1.0]")],
+     ["initial", "behind the camera"]),
+    ("goal behind", FF, [("translation: [0.0, 0.0, 0.75]", "translation: [0.0, 0.0, -0.75]")],
+     ["goal", "behind the camera"]),
+    ("nan threshold", FF, [("error_threshold: 0.002", "error_threshold: .nan")], ["stop.error_threshold"]),
+    ("no threshold", FF, [(", error_threshold: 0.002", "")], ["stop", "error_threshold or pixel_error_threshold"]),
+    ("divergence factor 1", FF, [("stop: {", "stop: {divergence_factor: 1.0, ")], ["stop.divergence_factor"]),
+    ("rcond 1", FF, [("rcond: 1.0e-06", "rcond: 1.0")], ["servo.inverse.rcond"]),
+    ("adaptive gain order", FF, [("!ConstantGain {value: 0.5}",
+                                  "!AdaptiveGain {gain_at_zero: 0.1, gain_at_infinity: 0.5, slope_at_zero: 1}")],
+     ["servo.gain", "gain_at_zero must exceed"]),
+    ("interaction typo", FF, [("interaction: current", "interaction: curent")], ["servo.interaction", "curent"]),
+    ("units typo", FF, [("units: normalized", "units: metres")], ["servo.units"]),
+    ("pbvs depth", FF, [("!Ibvs {}", "!Pbvs {}"), ("!MeasuredDepth {}", "!ConstantDepth {value: 0.5}")],
+     ["servo.depth", "uses no point depths"]),
+    ("pbvs form", FF, [("!Ibvs {}", "!Pbvs {form: ctcd}")], ["servo.scheme.form", "ctcd"]),
+    ("switching order", FF, [("!Ibvs {}", "!Switching {switch_below: 0.2, switch_above: 0.1}")],
+     ["switch_below < switch_above"]),
+    ("partitioned segment", FF, [("!Ibvs {}", "!Partitioned {segment: [1, 1]}")], ["servo.scheme.segment"]),
+    ("negative delay", FF, [("period: 0.04", "period: 0.04, delay_steps: -1")], ["platform.delay_steps"]),
+    ("predictor with pbvs", FF, [("!Ibvs {}", "!Pbvs {}"), ("period: 0.04", "period: 0.04, predictor: true")],
+     ["platform.predictor"]),
+    ("bool as number", FF, [("max_steps: 300", "max_steps: true")], ["stop.max_steps", "whole number"]),
+    ("string as bool", FF, [("stop_at_threshold: false", "stop_at_threshold: nope")],
+     ["stop.stop_at_threshold", "true or false"]),
+    ("wall limit", FF, [("stop: {", "stop: {wall_time_limit: 0, ")], ["stop.wall_time_limit"]),
+    ("joints for free flying", FF, [("initial: !ObjectInCamera\n  translation: [0.15, -0.1, 1.0]\n"
+                                     "  theta_u_deg: [10.0, -10.0, 50.0]", "initial: !Joints {q: [0, 0, 0]}")],
+     ["initial", "need a robot"]),
+    ("robot capture offset", ROBOT, [("capture_offset: 0.0", "capture_offset: 0.05")],
+     ["platform.sensor.capture_offset"]),
+    ("robot dropout order", ROBOT, [("processing_delay: 0.005}", "processing_delay: 0.005, dropouts: [[2.0, 1.0]]}")],
+     ["platform.sensor.dropouts[0]"]),
+    ("robot command timeout", ROBOT, [("command_timeout: 0.2", "command_timeout: 0.01")],
+     ["platform.command_timeout", "1.5 frame periods"]),
+    ("robot hand-eye error", ROBOT, [("hand_eye_error:\n    translation: [0.0, 0.0, 0.0]",
+                                      "hand_eye_error:\n    translation: [5.0, 0.0, 0.0]")],
+     ["platform.hand_eye_error.translation"]),
+    ("robot flange frame", ROBOT, [("plant_period: 0.001", "plant_period: 0.001\n  flange_frame: no_such_frame")],
+     ["platform.model", "no_such_frame"]),
+    ("robot estimated feed-forward", ROBOT, [("depth: !MeasuredDepth {}", "depth: !MeasuredDepth {}\n  feedforward: !EstimatedFeedforward {}")],
+     ["servo.feedforward", "free-flying"]),
+    ("robot truth pose", ROBOT, [("!Ibvs {}", "!Pbvs {pose: truth}")], ["servo.scheme.pose", "truth"]),
+    ("robot points target", ROBOT, [("tag: {id: 0, size: 0.1}", "points: [[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0]]")],
+     ["target.tag"]),
 ]
 
 
@@ -279,3 +334,11 @@ def test_a_run_into_another_runs_folder_replaces_it_whole(tmp_path):
     assert code == 0, text
     assert not (out / "joints.png").exists() and not (out / "error.png").exists()
     assert math.isfinite(json.loads((out / "summary.json").read_text())["final_error_norm"])
+
+
+def test_an_unwritable_out_parent_is_named(tmp_path, monkeypatch):
+    """(As root every folder is writable, so the permission answer is stubbed here.)"""
+    from drake_vs.app import output
+    monkeypatch.setattr(output.os, "access", lambda path, mode: False)
+    with pytest.raises(output.OutputError, match="permission denied"):
+        output.check_out_dir(str(tmp_path / "out"))
