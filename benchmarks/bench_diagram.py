@@ -288,7 +288,7 @@ def main(argv=None) -> int:
         lines.append(f"| {k} | " + (f"{us(b)} | " if before else "") + f"{us(costs[k])} |")
     total = sum(v for k, v in costs.items() if not k.startswith("  "))
     tb = sum(v for k, v in before.items() if k.startswith("handler ") and not k.startswith("handler  ")) if before else 0
-    lines += [f"| sum (one call each per step) | " + (f"{us(tb)} | " if before else "") + f"{us(total)} |", "", END]
+    lines += ["| sum (one call each per step) | " + (f"{us(tb)} | " if before else "") + f"{us(total)} |", "", END]
     text = "\n".join(lines) + "\n"
     print(text)
     if args.profile:

@@ -47,7 +47,6 @@ from __future__ import annotations
 
 import argparse
 import cProfile
-import importlib.metadata
 
 import io
 import math

@@ -3,8 +3,6 @@ ones, and the module import graph (function-level imports included) has no cycle
 import ast
 import pathlib
 
-import pytest
-
 PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "drake_vs"
 LAYERS = ("core", "perception", "systems", "diagrams", "app")
 

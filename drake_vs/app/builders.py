@@ -80,11 +80,6 @@ def robot_joint_limits(sc: "Scenario") -> tuple[np.ndarray, np.ndarray]:
     return limits.position_lower, limits.position_upper
 
 
-def robot_joint_count(sc: "Scenario") -> int:
-    from drake_vs.diagrams import station
-    return station.make_control_plant(robot_config(sc)).num_positions()
-
-
 def camera_pose_at(sc: "Scenario", q) -> RigidTransform:
     """True X_WC of the robot's camera at joint positions ``q`` (forward kinematics)."""
     from drake_vs.diagrams import station
@@ -293,6 +288,7 @@ def make_servo_spec(sc: Scenario):
         tasks=tasks, desired_xy=xy_star, error_size=max(_error_size(sc, t) for t in tasks),
         switching=(s.scheme.switch_below, s.scheme.switch_above) if switching else None,
         depth=depth, depth_values=values, depth_window=point.depth.window,
+        depth_min_excitation=point.depth.min_excitation,
         pose=pose,
         feedforward=("none" if ff is None else "estimated" if isinstance(ff, S.EstimatedFeedforward)
                      else "given"),

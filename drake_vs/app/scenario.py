@@ -22,11 +22,11 @@ from pydrake.common.yaml import yaml_load_typed
 
 from drake_vs.app.errors import ScenarioError
 from drake_vs.app.scenario_schema import *  # noqa: F401,F403  (re-exported)
-from drake_vs.app.scenario_schema import (SCHEMES, CameraInWorld, ConstantDepth, DampedLeastSquares,
-                                          DiffIk, EstimatedDepth, EstimatedFeedforward, FreeFlying,
-                                          Hybrid25d, Ibvs, Joints, ObjectInCamera, Partitioned, Pbvs,
-                                          Pixels, Pose, Robot, Scenario, Switching, scheme_name)
-from drake_vs.diagrams.station import InverseDynamicsGains, PdGains
+from drake_vs.app.scenario_schema import (SCHEMES, AdaptiveGain, ConstantDepth, DampedLeastSquares,  # noqa: F401
+                                          DiffIk, EstimatedDepth, EstimatedFeedforward, Hybrid25d, Ibvs,
+                                          Joints, ObjectInCamera, Partitioned, Pbvs, Pixels, Pose,
+                                          Scenario, Switching, scheme_name)
+from drake_vs.diagrams.station import InverseDynamicsGains
 
 
 # --- a YAML tree that keeps its tags ---------------------------------------------------------
@@ -318,12 +318,8 @@ def _validate_target(sc: Scenario) -> int:
 
 
 def _validate_start_and_goal(sc: Scenario, n_points: int) -> None:
-    i, g = sc.initial, sc.goal
+    i, g = sc.initial, sc.goal          # both given: validate() checks that first
     robot = sc.is_robot
-    _require(i is not None, "initial: required: " + ("!Joints {q: [...]}" if robot else
-                                                     "!ObjectInCamera {...} (cMo) or !CameraInWorld {...}"))
-    _require(g is not None, "goal: required: !ObjectInCamera {...} (cdMo), !Pixels {...}"
-             + (" or !Joints {q: [...]}" if robot else ""))
     if robot:
         _require(isinstance(i, Joints), "initial: with a robot give !Joints {q: [...]} (joint positions, rad)")
     else:
@@ -462,10 +458,10 @@ def _validate_robot(sc: Scenario) -> None:
     _require(sc.target.tag is not None, "target.tag: the robot diagram detects an AprilTag; give target.tag")
     from drake_vs.app import builders
     try:
-        nq = builders.robot_joint_count(sc)
+        lower, upper = builders.robot_joint_limits(sc)     # loads the model once
     except (ValueError, RuntimeError) as ex:
         raise ScenarioError(f"platform.model: {ex}") from None
-    lower, upper = builders.robot_joint_limits(sc)
+    nq = len(lower)
     for key, block in (("initial", sc.initial), ("goal", sc.goal)):
         if not isinstance(block, Joints):
             continue
@@ -474,7 +470,7 @@ def _validate_robot(sc: Scenario) -> None:
         out = [i for i, (q, lo, hi) in enumerate(zip(block.q, lower, upper)) if not lo <= q <= hi]
         _require(not out, f"{key}.q: joints {out} are outside their limits "
                  + ", ".join(f"q{i} = {block.q[i]:.4g} not in [{lower[i]:.4g}, {upper[i]:.4g}]" for i in out))
-    if isinstance(res, type(r.resolution)) and not isinstance(res, DiffIk):
+    if not isinstance(res, DiffIk):
         _require(res.nominal_q is None or len(res.nominal_q) == nq,
                  f"platform.resolution.nominal_q: expected {nq} joint positions, got {len(res.nominal_q or [])}")
 

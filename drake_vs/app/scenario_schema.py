@@ -346,10 +346,6 @@ class Scenario:
         return isinstance(self.platform, Robot)
 
     @property
-    def robot(self) -> typing.Optional[Robot]:
-        return self.platform if self.is_robot else None
-
-    @property
     def servo_period(self) -> float:
         """The servo period (s): the free-flying period, or the robot camera's 1/fps."""
         return 1.0 / self.platform.sensor.fps if self.is_robot else self.platform.period

@@ -111,26 +111,27 @@ class Pbvs(Task):
         L[3:, 3:] = theta_u_jacobian(tu, "cdRc")
         return L
 
-    def features(self, X_CO: RigidTransform) -> tuple[np.ndarray, np.ndarray]:
-        """(s, s*) of the chosen form."""
+    def _measure(self, X_CO: RigidTransform):
+        """(X_CdC, theta u of cdRc, s) at the pose estimate X_CO."""
         X_CdC = self.desired_pose @ X_CO.inverse()
         tu = theta_u_feature(X_CdC.rotation(), "cdRc")
         t = X_CdC.translation() if self.form == "cdtc" else X_CO.translation()
-        return np.concatenate([t, tu]), self.s_star
+        return X_CdC, tu, np.concatenate([t, tu])
+
+    def features(self, X_CO: RigidTransform) -> tuple[np.ndarray, np.ndarray]:
+        """(s, s*) of the chosen form."""
+        return self._measure(X_CO)[2], self.s_star
 
     def interaction_matrix(self, X_CO: RigidTransform) -> np.ndarray:
-        X_CdC = self.desired_pose @ X_CO.inverse()
-        return self._matrix(X_CdC.rotation().matrix(), X_CO.translation(),
-                            theta_u_feature(X_CdC.rotation(), "cdRc"))
+        X_CdC, tu, _ = self._measure(X_CO)
+        return self._matrix(X_CdC.rotation().matrix(), X_CO.translation(), tu)
 
     def terms(self, *, xy=None, Z=None, X_CO=None) -> TaskTerms:
         X_CO = _as_transform(_require("X_CO", X_CO, "Pbvs", "the pose estimate cMo"), "X_CO")
-        X_CdC = self.desired_pose @ X_CO.inverse()
-        tu = theta_u_feature(X_CdC.rotation(), "cdRc")
-        t = X_CdC.translation() if self.form == "cdtc" else X_CO.translation()
+        X_CdC, tu, s = self._measure(X_CO)
         L = (self._matrix(X_CdC.rotation().matrix(), X_CO.translation(), tu)
              if self.law.needs_current else None)
-        return TaskTerms(np.concatenate([t, tu]), self.s_star, L, self.L_star,
+        return TaskTerms(s, self.s_star, L, self.L_star,
                          details=dict(X_CdC=X_CdC, theta=float(np.linalg.norm(tu))))
 
 

@@ -1,4 +1,4 @@
-"""PBVS, 2.5D and partitioned IBVS schemes, and pose from points, in tiny numpy loops.
+"""PBVS, 2.5D and partitioned IBVS schemes, in tiny numpy loops.
 
 The camera is free-flying: X_CO <- exp(v T)^-1 X_CO (the same as X_WC <- X_WC exp(v T)
 with the object fixed), the twist held constant over each period T.
@@ -10,19 +10,14 @@ import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
 from drake_vs.core import se3
-from drake_vs.core.camera import CameraIntrinsics, project_points
 from drake_vs.core.features import moments
 from drake_vs.core.features.point import point_interaction_matrix
 from drake_vs.core.ibvs import PointIbvs
 from drake_vs.core.schemes import Hybrid25D, PartitionedIbvs, Pbvs, SchemeOutput
-from drake_vs.core.homography import decompose_homography, euclidean_homography
-from drake_vs.perception.pnp import is_tag_square, pose_from_points
-from drake_vs.perception.tag import tag_corners_O
 from drake_vs.core.gain import ConstantGain
 from drake_vs.core.task import ServoLaw, ServoOutput
-from scenes import (CAM, SQUARE_O, X_CdO_VISP, X_CO_VISP, facing_pose as _facing_pose,  # noqa: F401
-                    in_camera as _in_camera, looking_pose as _looking_pose, project as _project,
-                    rot_err as _rot_err, step as _step)
+from scenes import (CAM, SQUARE_O, X_CdO_VISP, X_CO_VISP, in_camera as _in_camera,
+                    looking_pose as _looking_pose, project as _project, step as _step)
 
 
 def law(gain=0.5, **kw) -> ServoLaw:

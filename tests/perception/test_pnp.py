@@ -3,16 +3,11 @@ import math
 
 import numpy as np
 import pytest
-from pydrake.math import RigidTransform, RotationMatrix
 
-from drake_vs.core import se3
-from drake_vs.core.camera import CameraIntrinsics, project_points
 from drake_vs.perception.pnp import is_tag_square, pose_from_points
 from drake_vs.perception.tag import tag_corners_O
 
-from scenes import (CAM, SQUARE_O, X_CdO_VISP, X_CO_VISP, facing_pose as _facing_pose,  # noqa: F401
-                    in_camera as _in_camera, looking_pose as _looking_pose, project as _project,
-                    rot_err as _rot_err, step as _step)
+from scenes import CAM, facing_pose as _facing_pose, project as _project, rot_err as _rot_err
 
 
 # =============================================================================
