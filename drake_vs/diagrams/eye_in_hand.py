@@ -64,8 +64,8 @@ class EyeInHandSetup:
     """The eye-in-hand world, built from a scenario by :mod:`drake_vs.app.builders`.
 
     ``sensor``: the camera's timing and noise (fps, capture_offset, output_delay,
-    processing_delay in s; image_noise in grey levels, depth_noise in m, noise_seed,
-    dropouts [[start, end], ...] s, roi_margin px or None).  ``robot``: the :class:`ArmLoop`; ``robot_config``: the station's arm (model file,
+    processing_delay in s; image_noise in grey levels, depth_noise in m, corner_noise in
+    px, noise_seed, dropouts [[start, end], ...] s, roi_margin px or None).  ``robot``: the :class:`ArmLoop`; ``robot_config``: the station's arm (model file,
     flange frame, camera mount, joint controller, plant period).  ``X_EC_estimate``: the
     hand-eye transform the law uses.  The tag (``tag_id``, ``tag_size`` m) is at X_WO,
     moving with ``motion`` (or None).
@@ -139,7 +139,9 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
                                               station.control_plant, station.arm)
     q0 = station.q0
     rgbd = station.capture
-    detector = builder.AddNamedSystem("tag_detector", TagDetector(world.tag_id, camera.width, camera.height))
+    detector = builder.AddNamedSystem("tag_detector", TagDetector(
+        world.tag_id, camera.width, camera.height,
+        corner_noise=sensor.corner_noise, seed=sensor.noise_seed))
     for name in ("color_image", "depth_image", "image_time"):
         builder.Connect(station.GetOutputPort(name), detector.GetInputPort(name))
     if "roi_hint" in station.ports:       # (a replacement camera may have no window)

@@ -108,6 +108,7 @@ class SensorConfig:
     capture at capture_offset + k / fps, frames appear output_delay later;
     ``processing_delay`` is not used by the station (the servo's), kept so that one
     object describes the sensor.  Noise std in grey levels / m, seeded;
+    ``corner_noise``: std (px) added to each detected corner coordinate by the detector;
     ``dropouts``: capture-time windows [start, end] (s) that see nothing;
     ``roi_margin``: render only a window around the last detection (px), None: full frames."""
     fps: float = 30.0
@@ -117,6 +118,7 @@ class SensorConfig:
     dropouts: list[list[float]] = dataclasses.field(default_factory=list)
     image_noise: float = 0.0
     depth_noise: float = 0.0
+    corner_noise: float = 0.0
     noise_seed: int = 0
     roi_margin: Optional[float] = 60.0
 

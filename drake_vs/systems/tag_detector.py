@@ -62,12 +62,22 @@ class TagDetector(LeafSystem):
     of the image it was computed from and, when the image is identical, keeps its
     result (a 640x480 comparison costs ~0.1 ms; detection ~3 ms).
     Corner refinement: :func:`drake_vs.perception.detection.detect_tag_corners` (``refine``).
+
+    ``corner_noise`` (px): standard deviation of Gaussian noise added to each detected
+    corner coordinate (a model of a detector's localisation error, independent of the
+    image noise of the camera).  It is drawn from a generator seeded by ``seed`` and
+    the capture time (in microseconds), so one frame always gets the same noise,
+    whichever context or evaluation order asks for it.
     """
 
-    def __init__(self, tag_id: int, width: int, height: int, refine: bool = True):
+    def __init__(self, tag_id: int, width: int, height: int, refine: bool = True,
+                 corner_noise: float = 0.0, seed: int = 0):
         super().__init__()
         if int(width) != width or int(height) != height or width <= 0 or height <= 0:
             raise ValueError(f"image size must be positive whole pixels, got {width}x{height}")
+        if not (math.isfinite(corner_noise) and corner_noise >= 0):
+            raise ValueError(f"corner_noise must be a finite std >= 0 px, got {corner_noise}")
+        self._corner_noise, self._seed = float(corner_noise), int(seed)
         self._tag_id = int(tag_id)
         self._width, self._height = int(width), int(height)
         self._refine = refine
@@ -138,8 +148,13 @@ class TagDetector(LeafSystem):
         if isinstance(prev, _Frame) and prev.image is not None and np.array_equal(prev.image, data):
             return                                  # same frame: keep the stored detection
         self.num_detections_run += 1
-        value.set_value(_Frame(data.copy(), detect_tag_corners(data, self._tag_id,
-                                                               refine=self._refine)))
+        detection = detect_tag_corners(data, self._tag_id, refine=self._refine)
+        if self._corner_noise > 0 and detection.found:
+            stamp = int(round(self._image_time(context) * 1e6))
+            rng = np.random.default_rng([self._seed, max(stamp, 0)])
+            detection = dataclasses.replace(
+                detection, corners=detection.corners + rng.normal(0.0, self._corner_noise, (4, 2)))
+        value.set_value(_Frame(data.copy(), detection))
 
     def _CalcDepthsCache(self, context, value):
         det = self.detection(context)

@@ -219,3 +219,15 @@ def test_image_noise_does_not_flip_the_verdict(robot, seed):
     r = runner.run(scenario=robot)
     assert r.summary["status"] == "converged" and r.exit_code == 0, r.summary["message"]
     assert r.summary["detection_error_mean_px"] > 0.1          # the noise is there
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(5))
+def test_one_pixel_corner_noise_does_not_flip_the_verdict(robot, seed):
+    """1 px (std) of corner noise: the closed loop low-passes it (true image error ~0.2 px),
+    so the verdict, judged on the true image over the settling window, is the same each seed."""
+    robot.platform.sensor.corner_noise = 1.0
+    robot.platform.sensor.noise_seed = seed
+    r = runner.run(scenario=robot)
+    assert r.summary["status"] == "converged" and r.exit_code == 0, r.summary["message"]
+    assert 0.9 < r.summary["detection_error_mean_px"] < 1.8    # E|n| = 1.25 px for 2D std 1

@@ -140,6 +140,29 @@ def test_both_controllers_hold_the_arm_at_q0_against_gravity(model, controller):
     assert dq < 1e-6 and dp < 1e-6, (dq, dp)
 
 
+@pytest.mark.parametrize("controller", [st.InverseDynamicsGains(), st.PdGains(kp=1e5, kd=100.0)],
+                         ids=["inverse_dynamics", "pd"])
+def test_a_far_step_saturates_the_torques_at_the_effort_limits(controller):
+    """A 1 rad step in q_d asks for far more than the drives give (kp * 1 rad >> e): the
+    station's ``torque`` port, and what the arm feels, stays at the effort limits.  For PD
+    Drake's plant clamps the total actuation, u = max(-e, min(e, u~)); for inverse dynamics
+    the station does."""
+    builder, station = _station("ur5e_class.urdf", controller, camera=None)
+    x_d = np.concatenate([station.q0 + 1.0, np.zeros(6)])
+    source = builder.AddSystem(ConstantVectorSource(x_d))
+    builder.Connect(source.get_output_port(), station.GetInputPort("desired_state"))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    e = st.joint_limits(station.control_plant).effort_upper
+    port, peak = station.GetOutputPort("torque"), np.zeros(6)
+    for k in range(1, 21):
+        simulator.AdvanceTo(0.002 * k)
+        tau = port.Eval(port.get_system().GetMyContextFromRoot(simulator.get_context()))
+        peak = np.maximum(peak, np.abs(tau))
+    assert np.all(peak <= e * (1 + 1e-9)), (peak, e)
+    assert np.all(peak >= 0.999 * e), (peak, e)          # every drive is at its limit
+
+
 def test_pd_gains_default_to_the_model_file_and_can_be_overridden():
     _, station = _station("panda_class.urdf", st.PdGains(), camera=None)
     plant = station.plant
