@@ -59,7 +59,7 @@ RULES: dict[str, Range] = {
     "target.tag.id": Range(0, 586),              # tag36h11 has 587 codes
     "target.tag.size": _pos(10.0),
     "target.motion.velocity": _sym(10.0), "target.motion.amplitude": _sym(10.0),
-    "target.motion.frequency_hz": Range(0.0, 100.0),
+    "target.motion.frequency_hz": Range(0.0, 100.0), "target.motion.tracking_window": _pos(1e5),
     "initial.q": _sym(100.0), "goal.q": _sym(100.0),
     "goal.pixels": _sym(1e6), "goal.depth": _pos(1e3), "goal.max_reprojection_px": _pos(1e4),
     "servo.gain.value": _pos(1e4), "servo.gain.gain_at_zero": _pos(1e4),

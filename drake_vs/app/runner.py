@@ -11,7 +11,8 @@ import subprocess
 import numpy as np
 
 from drake_vs.app import output, plots, results, builders as setup
-from drake_vs.core import se3
+from drake_vs.core import se3, tracking
+from drake_vs.core.motion import TargetTrajectory
 from drake_vs.app.scenario import Scenario, load_scenario
 from drake_vs.diagrams.simulation import simulate
 from drake_vs.diagrams.stop_rule import Status
@@ -92,13 +93,16 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
     camera = system.intrinsics
     header, rows = results.log_table(sim.records, camera, system.desired_xy,
                                      system.controller.diagnostic_names())
-    log = {h: rows[:, i] for i, h in enumerate(header)}
     extra = {"scenario": scenario.name}
     X_goal = setup.desired_X_WC(scenario)
+    header, rows, tracked = _goal_columns(scenario, header, rows, sim.records["pose"], X_goal)
+    log = {h: rows[:, i] for i, h in enumerate(header)}
     if X_goal is not None and len(rows):
-        X_end = se3.pose_from_vector(sim.records["pose"][-1])
-        dp, dr = se3.pose_error(X_end, X_goal)
-        extra.update(final_position_error=dp, final_rotation_error_deg=math.degrees(dr))
+        # against the goal where the target is now (a moving target carries the goal along)
+        extra.update(final_position_error=float(log["goal_position_error"][-1]),
+                     final_rotation_error_deg=float(log["goal_rotation_error_deg"][-1]))
+    if tracked is not None:
+        extra["tracking"] = dataclasses.asdict(tracked)
     if scenario.is_robot:
         extra["simulated_time"] = sim.simulator.get_context().get_time()
         monitor = system.limit_monitor
@@ -130,8 +134,40 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
         if scenario.is_robot:
             if record_meshcat and system.visualizer is not None:
                 files.append(_write_meshcat(system, log, out_dir))
-            files += _write_diagram_picture(system.diagram, out_dir)
+        files += diagram_picture.write_diagram_picture(system.diagram, out_dir)
+        files.append(report.write_report(out_dir, summary, files))     # last: it shows the others
     return RunResult(summary=summary, log=log, files=files)
+
+
+def _goal_columns(scenario: Scenario, header: list[str], rows: np.ndarray, poses: np.ndarray, X_goal):
+    """The log's target and goal columns: ``X_WO_x/y/z`` (a moving target's origin in the
+    world, m), ``goal_position_error`` (m) and ``goal_rotation_error_deg`` (the camera
+    against the goal pose where the target is at that row's time); and the tracking
+    figures of a moving target (None for a still one)."""
+    t = rows[:, header.index("t")] if len(rows) else np.zeros(0)
+    motion = TargetTrajectory.of(scenario.target.motion)
+    extra: dict[str, np.ndarray] = {}
+    if motion is not None:
+        p_WO = tracking.target_positions(t, setup.make_pose(scenario.target.X_WO).translation(), motion)
+        extra.update({f"X_WO_{c}": p_WO[:, i] for i, c in enumerate("xyz")})
+    dr = None
+    if X_goal is not None:
+        X_WC = [se3.pose_from_vector(p) for p in poses]
+        dp, dr = tracking.pose_errors(X_WC, tracking.goal_poses(t, X_goal, motion))
+        extra.update(goal_position_error=dp, goal_rotation_error_deg=np.degrees(dr))
+    if extra:
+        header = header + list(extra)
+        rows = np.column_stack([rows] + [extra[k] for k in extra]) if len(rows) else \
+            np.zeros((0, len(header)))
+    if motion is None or not len(rows):
+        return header, rows, None
+    col = {h: rows[:, i] for i, h in enumerate(header)}
+    n = sum(1 for h in header if h.startswith("depth") and h[5:].isdigit())
+    pixel = col.get("true_pixel_error_norm", col["pixel_error_norm"]) / math.sqrt(n)
+    p_WC = np.column_stack([col["X_WC_x"], col["X_WC_y"], col["X_WC_z"]])
+    figures = tracking.tracking_figures(t, pixel, p_WC, X_goal, motion,
+                                        scenario.target.motion.tracking_window, rotation_error=dr)
+    return header, rows, figures
 
 
 def _write_meshcat(system, log, out_dir: str) -> str:

@@ -38,10 +38,13 @@ class Camera:
 @dataclasses.dataclass
 class Motion:
     """Target motion: p_WO(t) = p_WO(0) + velocity t + amplitude sin(2 pi f t) (m, m/s, Hz).
-    With a robot the tag moves on its own SceneGraph frame (it is rendered where it is)."""
+    With a robot the tag moves on its own SceneGraph frame (it is rendered where it is).
+    The goal pose moves with the target; the summary's ``tracking`` figures (steady-state
+    errors against the moving goal, lag) are taken over the last ``tracking_window`` s."""
     velocity: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     amplitude: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     frequency_hz: float = 0.0
+    tracking_window: float = 2.0
 
 
 @dataclasses.dataclass

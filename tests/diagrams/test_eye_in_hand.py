@@ -174,6 +174,15 @@ def test_moving_tag_feedforward_cuts_the_tracking_error():
     assert np.nanmean(ff.log["pixel_error_norm"][-60:]) * 10 < lag
     # the detector saw the moving tag where the ground truth says it is
     assert ff.summary["detection_error_mean_px"] < 0.5
+    # the pose error is against the goal where the tag is now (not where it was at t = 0,
+    # 89 mm of travel away); plain IBVS lags a ramp by about 1 / lambda = 1 s
+    assert plain.summary["tracking"]["lag"] == pytest.approx(1.0, abs=0.1)
+    assert ff.summary["final_position_error"] < 1e-3
+    assert ff.summary["tracking"]["position_error_rms"] < 1e-3
+    assert ff.summary["tracking"]["lag"] < 0.05
+    travel = np.hypot(plain.log["X_WO_x"][-1] - plain.log["X_WO_x"][0],
+                      plain.log["X_WO_y"][-1] - plain.log["X_WO_y"][0])
+    assert travel == pytest.approx(np.hypot(0.01, 0.005) * (plain.log["t"][-1] - plain.log["t"][0]))
 
 
 @pytest.mark.slow

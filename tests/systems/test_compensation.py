@@ -50,6 +50,12 @@ def test_feedforward_cuts_constant_velocity_tracking_error_tenfold(moving, mode)
     ff, r1 = _steady_error(moving)
     assert ff * 10 < plain, (plain, ff)
     assert r1.summary["converged"]
+    # the pose error is against the goal that moved with the target (the target travelled
+    # 0.02 m/s x 16 s = 319 mm).  Per step the camera closes lambda T of the gap, so a
+    # ramp v t is followed at a distance d with lambda T d = v T: a lag d / v = 1 / lambda
+    assert r0.summary["tracking"]["lag"] == pytest.approx(1 / moving.servo.gain.value, rel=0.01)
+    assert r1.summary["final_position_error"] < 2e-3
+    assert r1.summary["tracking"]["position_error_rms"] < 2e-3
 
 
 def test_feedforward_on_a_sinusoidal_target(moving):
