@@ -11,6 +11,8 @@ import subprocess
 import numpy as np
 
 from drake_vs.app import output, plots, results, builders as setup
+from drake_vs.app.diagram_picture import write_diagram_picture
+from drake_vs.app.report import write_report
 from drake_vs.core import se3, tracking
 from drake_vs.core.motion import TargetTrajectory
 from drake_vs.app.scenario import Scenario, load_scenario
@@ -134,8 +136,8 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
         if scenario.is_robot:
             if record_meshcat and system.visualizer is not None:
                 files.append(_write_meshcat(system, log, out_dir))
-        files += diagram_picture.write_diagram_picture(system.diagram, out_dir)
-        files.append(report.write_report(out_dir, summary, files))     # last: it shows the others
+        files += write_diagram_picture(system.diagram, out_dir)
+        files.append(write_report(out_dir, summary, files))     # last: it shows the others
     return RunResult(summary=summary, log=log, files=files)
 
 
@@ -180,17 +182,3 @@ def _write_meshcat(system, log, out_dir: str) -> str:
         f.write(system.meshcat.StaticHtml())
     return path
 
-
-def _write_diagram_picture(diagram, out_dir: str) -> list[str]:
-    """diagram.dot always; diagram.svg when Graphviz's ``dot`` is installed."""
-    dot_path = os.path.join(out_dir, "diagram.dot")
-    with open(dot_path, "w", encoding="utf-8") as f:
-        f.write(diagram.GetGraphvizString(max_depth=1))
-    out = [dot_path]
-    dot = shutil.which("dot")
-    if dot:
-        svg = os.path.join(out_dir, "diagram.svg")
-        subprocess.run([dot, "-Tsvg", dot_path, "-o", svg], check=False, capture_output=True, timeout=60)
-        if os.path.exists(svg):
-            out.append(svg)
-    return out
