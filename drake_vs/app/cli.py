@@ -57,10 +57,11 @@ def _cmd_compare(args) -> int:
     try:
         scenario = load_scenario(args.scenario, overrides=args.set)
         rows = compare.compare(scenario, [s.strip() for s in args.schemes.split(",") if s.strip()],
-                               args.out)
+                               args.out, pixel_threshold_px=args.pixel_threshold)
     except ScenarioError as ex:
         print(f"drake-vs: bad scenario: {ex}", file=sys.stderr)
         return runner.EXIT_BAD_SCENARIO
+    print(compare.criterion(scenario, *compare.pixel_threshold(scenario, args.pixel_threshold)))
     print(compare.format_table(rows))
     if args.out:
         print(f"results in {args.out}/ (comparison.md, comparison.csv, compare_*.png, one folder per scheme)")
@@ -159,6 +160,9 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--schemes", default="ibvs,pbvs,hybrid25d,partitioned",
                    help="comma-separated schemes (ibvs, pbvs, hybrid25d, partitioned, switching)")
     c.add_argument("--out", help="output folder")
+    c.add_argument("--pixel-threshold", type=float, default=None, metavar="PX",
+                   help="judge every scheme by ||uv - uv*|| <= PX (default: the scenario's "
+                        "stop.pixel_error_threshold, else its stop.error_threshold in px, else 0.5)")
     c.add_argument("--failures-are-data", action="store_true",
                    help="exit 0 even when a scheme does not converge (the table says which)")
     c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for run")

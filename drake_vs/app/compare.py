@@ -37,9 +37,50 @@ def metrics(sc: Scenario, result: runner.RunResult) -> dict:
             "left_image": bool((visible < 0.5).any())}
 
 
-def compare(sc: Scenario, schemes: list[str], out_dir: str | None = None) -> list[dict]:
-    """Run ``sc`` under each scheme; write the table and plots into ``out_dir`` (written
-    whole at the end, :mod:`drake_vs.app.output`)."""
+#: the image-space threshold compare judges every scheme by when the scenario names none (px)
+DEFAULT_PIXEL_THRESHOLD = 0.5
+
+
+def pixel_threshold(sc: Scenario, override: float | None = None) -> tuple[float, str]:
+    """(threshold, where it came from): the pixel error norm ||uv - uv*|| (px) every
+    scheme is judged by: ``override``; else the scenario's ``stop.pixel_error_threshold``;
+    else its point-IBVS task threshold ``stop.error_threshold`` in pixels (normalised
+    units: times the mean focal length); else :data:`DEFAULT_PIXEL_THRESHOLD`."""
+    if override is not None:
+        if not (math.isfinite(override) and 0 < override <= 1e4):
+            raise ScenarioError(f"--pixel-threshold: must be a number in (0, 1e4] px, got {override}")
+        return float(override), "--pixel-threshold"
+    if sc.stop.pixel_error_threshold is not None:
+        return float(sc.stop.pixel_error_threshold), "stop.pixel_error_threshold"
+    if sc.stop.error_threshold is not None:
+        if sc.servo.units == "pixels":
+            return float(sc.stop.error_threshold), "stop.error_threshold (pixel units)"
+        f = 0.5 * (sc.camera.fx + sc.camera.fy)
+        return (float(sc.stop.error_threshold) * f,
+                f"stop.error_threshold {sc.stop.error_threshold:g} x mean focal length {f:g} px")
+    return DEFAULT_PIXEL_THRESHOLD, "the default"
+
+
+def criterion(sc: Scenario, threshold: float, source: str) -> str:
+    """One sentence saying how compare judged the schemes (printed above the table)."""
+    image = "the tag's true image" if sc.is_robot else "the image"
+    settle = sc.stop.settle_steps
+    held = "" if settle == 1 else f" on {settle} consecutive samples"
+    return (f"Every scheme is judged by the same image-space criterion: converged when "
+            f"||uv - uv*|| <= {threshold:.4g} px in {image}{held} (from {source}; task-unit "
+            f"thresholds are not used: their units differ per scheme).")
+
+
+def compare(sc: Scenario, schemes: list[str], out_dir: str | None = None,
+            pixel_threshold_px: float | None = None) -> list[dict]:
+    """Run ``sc`` under each scheme, each judged by one pixel threshold
+    (:func:`pixel_threshold`); write the table and plots into ``out_dir`` (written whole
+    at the end, :mod:`drake_vs.app.output`)."""
+    threshold, source = pixel_threshold(sc, pixel_threshold_px)
+    how = criterion(sc, threshold, source)
+    sc = copy.deepcopy(sc)
+    sc.stop.error_threshold = None
+    sc.stop.pixel_error_threshold = threshold
     if not schemes:
         raise ScenarioError(f"--schemes: no scheme given (known: {', '.join(SCHEMES)})")
     for name in schemes:
@@ -48,12 +89,12 @@ def compare(sc: Scenario, schemes: list[str], out_dir: str | None = None) -> lis
     if len(set(schemes)) != len(schemes):
         raise ScenarioError(f"--schemes: a scheme is named twice ({', '.join(schemes)})")
     if out_dir is None:
-        return _compare(sc, schemes, None)
+        return _compare(sc, schemes, None, how)
     with output.staged(out_dir) as stage:
-        return _compare(sc, schemes, stage)
+        return _compare(sc, schemes, stage, how)
 
 
-def _compare(sc: Scenario, schemes: list[str], out_dir: str | None) -> list[dict]:
+def _compare(sc: Scenario, schemes: list[str], out_dir: str | None, how: str) -> list[dict]:
     rows, runs = [], []
     for name in schemes:
         variant = copy.deepcopy(sc)
@@ -66,22 +107,22 @@ def _compare(sc: Scenario, schemes: list[str], out_dir: str | None) -> list[dict
         rows.append(metrics(variant, result))
         runs.append((name, result))
     if out_dir is not None:
-        _write_table(out_dir, rows)
+        _write_table(out_dir, rows, how)
         from drake_vs.app import plots
         plots.plot_comparison(out_dir, runs, setup.make_camera(sc), setup.target_points_W(sc),
                               setup.make_camera(sc).unnormalize(setup.desired_features(sc)[0]))
     return rows
 
 
-def _write_table(out_dir: str, rows: list[dict]) -> None:
+def _write_table(out_dir: str, rows: list[dict], how: str) -> None:
     with open(os.path.join(out_dir, "comparison.csv"), "w", newline="", encoding="utf-8") as f:
         w = csv.DictWriter(f, fieldnames=METRICS)
         w.writeheader()
         w.writerows(rows)
     with open(os.path.join(out_dir, "comparison.json"), "w", encoding="utf-8") as f:
-        json.dump(rows, f, indent=2)
+        json.dump({"criterion": how, "rows": rows}, f, indent=2)
     with open(os.path.join(out_dir, "comparison.md"), "w", encoding="utf-8") as f:
-        f.write(format_table(rows) + "\n")
+        f.write(how + "\n\n" + format_table(rows) + "\n")
 
 
 def format_table(rows: list[dict]) -> str:

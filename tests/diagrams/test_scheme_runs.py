@@ -1,5 +1,6 @@
 """The schemes in the diagrams, against the behaviours the literature reports."""
 import copy
+import json
 import math
 
 import numpy as np
@@ -120,6 +121,23 @@ def test_pbvs_leaves_the_view_where_ibvs_does_not(tmp_path):
     for f in ("comparison.md", "comparison.csv", "compare_image.png", "compare_camera.png",
               "compare_error.png", "ibvs/log.csv", "pbvs/summary.json"):
         assert (tmp_path / f).exists(), f
+
+
+def test_compare_judges_every_scheme_by_one_pixel_threshold(tmp_path):
+    """The four schemes' task errors have different units; compare judges them all by
+    ||uv - uv*|| in the image: the scenario's task threshold 0.002 (normalised) times
+    f = 800 px = 1.6 px, or --pixel-threshold.  A scheme converged iff it got there."""
+    sc = load_scenario(scenario_path("ibvs_four_points.yaml"))
+    rows = compare.compare(sc, ["ibvs", "pbvs", "hybrid25d", "partitioned"], str(tmp_path / "c"))
+    for row in rows:
+        assert (row["status"] == "converged") == (row["final_pixel_error_norm"] <= 1.6), row
+    assert {r["scheme"] for r in rows if r["status"] == "converged"} == {"ibvs", "pbvs", "hybrid25d"}
+    md = (tmp_path / "c" / "comparison.md").read_text()
+    assert "||uv - uv*|| <= 1.6 px" in md and "stop.error_threshold" in md
+    assert json.loads((tmp_path / "c" / "comparison.json").read_text())["criterion"].startswith("Every")
+    strict = compare.compare(sc, ["ibvs", "pbvs"], pixel_threshold_px=0.5)
+    assert [r["status"] for r in strict] == ["not_converged", "not_converged"]
+    assert sc.stop.error_threshold == 0.002            # the caller's scenario is untouched
 
 
 def test_25d_rotation_decays_exactly_and_tolerates_wrong_depth(_rotation):
