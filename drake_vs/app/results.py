@@ -76,12 +76,29 @@ def log_table(records: dict[str, np.ndarray], camera: CameraIntrinsics, desired_
     return header, np.column_stack([cols[h] for h in header]) if N else np.zeros((0, len(header)))
 
 
+def is_integer_column(name: str) -> bool:
+    """Columns holding counts, flags or indices: written as integers (``3``, not ``3.0``)."""
+    return (name in ("step", "valid", "scheme")
+            or (name.startswith("visible") and name[7:].isdigit()))
+
+
 def write_log_csv(path: str, header: list[str], rows: np.ndarray) -> None:
+    integer = [is_integer_column(h) for h in header]
     with open(path, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(header)
         for r in rows:
-            w.writerow([_fmt(v) for v in r])
+            w.writerow([_fmt_int(v) if i else _fmt(v) for v, i in zip(r, integer)])
+
+
+def _fmt_int(v: float) -> str:
+    """An integer cell (empty where there is none)."""
+    v = float(v)
+    if not math.isfinite(v):
+        return ""
+    if v != round(v):
+        raise ValueError(f"an integer log column holds {v}")
+    return str(int(round(v)))
 
 
 def _fmt(v: float) -> str:

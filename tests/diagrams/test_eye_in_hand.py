@@ -53,6 +53,12 @@ def test_shipped_scenario_converges_and_writes_everything(tmp_path):
     log = read_log_csv(os.path.join(out, "log.csv"))
     for c in ["q0", "q5", "qdot0", "capture_time", "u_true0", "depth_measured0", "cmd_vx"]:
         assert c in log, c
+    # row k at t0 + k / fps, t0 = capture offset + output delay + processing delay (README)
+    np.testing.assert_allclose(log["t"], 0.0 + 0.01 + 0.005 + np.arange(300) / 30.0, atol=1e-12)
+    with open(os.path.join(out, "log.csv"), encoding="utf-8") as f:
+        header, row0 = f.readline().strip().split(","), f.readline().strip().split(",")
+    cell = dict(zip(header, row0))
+    assert cell["step"] == "0" and cell["valid"] == "1" and cell["visible0"] == "1", cell
     # detections agree with the analytic projection of the tag corners
     assert summary["detection_error_mean_px"] < 0.5
 
