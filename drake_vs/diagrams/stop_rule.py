@@ -119,7 +119,7 @@ class StopRule:
         self.settled = self.settled + 1 if at_threshold else 0
         settled = self.settled >= self.settle_steps
         if settled and self.stop_at_threshold:
-            return self._end(Status.CONVERGED, f"converged at step {k}" + (
+            return self._end(Status.CONVERGED, f"at the threshold at step {k}" + (
                 f" (below the threshold for {self.settled} steps)" if self.settle_steps > 1 else ""))
         if self.steps >= self.max_steps:
             return self._end_of_run(k, settled, error_norm, pixel_error_norm)
@@ -135,8 +135,8 @@ class StopRule:
         if not self.seen and self.lost_timeout is not None:
             return self._end(Status.TARGET_NOT_DETECTED, "target never detected")
         return self._end(Status.NOT_CONVERGED,
-                         f"not converged after {self.max_steps} steps "
-                         f"(error norm {error_norm:.3g}, pixel error {pixel_error_norm:.3g} px)")
+                         f"ran all {self.max_steps} steps without settling at the threshold "
+                         f"(last error norm {error_norm:.3g}, pixel error {pixel_error_norm:.3g} px)")
 
     def _end(self, status: Status, message: str) -> Status:
         self.status = status
