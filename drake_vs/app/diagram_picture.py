@@ -93,7 +93,7 @@ def readable_dot(dot: str) -> str:
 def _title(header: str) -> str:
     """The block's title cell: its name in bold over its short class name."""
     cls = re.search(r"<B>(.*?)</B>", header, re.S)
-    name = re.search(r"^name=(.*)$", header, re.M)
+    name = re.search(r"^name=(.*?)(?:<BR/>)?$", header, re.M)
     cls = short_class_name(cls[1]) if cls else ""
     name = short_system_name(name[1]) if name else ""
     if not name or name == cls:

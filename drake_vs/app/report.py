@@ -1,11 +1,12 @@
 """``report.html``: one self-contained page per results folder.
 
 It shows the run's summary as a table (the numbers of ``summary.json``, the robot's joint
-limits when present), every PNG plot of the folder, the Meshcat recording
-(``meshcat.html`` in an ``<iframe>``) when there is one, the diagram (``diagram.svg``, or a
-link to ``diagram.dot`` and how to render it) and links to ``log.csv`` and
-``summary.json``.  Everything it refers to is a relative path in the folder: no external
-resource (it opens offline, and the folder can be moved or archived whole).
+limits when present), links to every file of the folder (``log.csv``, ``summary.json``
+first), every PNG plot (and GIF) of it, the Meshcat recording (``meshcat.html`` in an
+``<iframe>``) when there is one, and the diagram (``diagram.svg``, or a link to
+``diagram.dot`` and how to render it).  Everything it refers to is a relative path in the
+folder: no external resource (it opens offline, and the folder can be moved or archived
+whole).
 
 A tiny inline script writes, on the window's ``load`` event, how many of the page's images
 loaded into attributes of ``<body>`` (``data-images-ok``, ``data-images-total``,
@@ -79,7 +80,7 @@ th { background: #f3f3f3; font-weight: normal; }
 .status-converged { color: #176117; font-weight: bold; }
 .status-other { color: #a11; font-weight: bold; }
 .over { color: #a11; font-weight: bold; }
-figure { display: inline-block; margin: 0.5em 1em 0.5em 0; vertical-align: top; }
+figure { display: inline-block; margin: 0.5em 1em 0.5em 0; vertical-align: top; max-width: calc(50% - 1.5em); }
 figure img { max-width: 100%; border: 1px solid #ddd; }
 figcaption { font-size: 0.9em; color: #555; }
 iframe { width: 100%; height: 600px; border: 1px solid #ccc; }
@@ -211,13 +212,14 @@ def render_report(summary: dict, names: list[str]) -> str:
         cls = "converged" if status == "converged" else "other"
         out.append(f'<p>Status: <span class="status-{cls}">{_esc(status)}</span>'
                    + (f" — {_esc(summary['message'])}" if summary.get("message") else "") + "</p>")
-    links = [n for n in ("log.csv", "summary.json", "diagram.dot", "meshcat.html") if n in present]
+    first = [n for n in ("log.csv", "summary.json", "diagram.dot", "meshcat.html") if n in present]
+    links = first + [n for n in names if n not in first]       # every file of the folder
     if links:
         out.append("<p>Files: " + " · ".join(f'<a href="{_href(n)}">{_esc(n)}</a>' for n in links) + "</p>")
     out += ["<h2>Summary</h2>", "<table>", *_summary_rows(summary), "</table>"]
     if isinstance(summary.get("limits"), dict):
         out += _limits_section(summary["limits"])
-    plots = [n for n in names if n.lower().endswith(".png")]
+    plots = [n for n in names if n.lower().endswith((".png", ".gif"))]
     if plots:
         out.append("<h2>Plots</h2>")
         for n in plots:

@@ -5,8 +5,6 @@ import contextlib
 import dataclasses
 import math
 import os
-import shutil
-import subprocess
 
 import numpy as np
 
