@@ -72,7 +72,7 @@ def criterion(sc: Scenario, threshold: float, source: str) -> str:
 
 
 def compare(sc: Scenario, schemes: list[str], out_dir: str | None = None,
-            pixel_threshold_px: float | None = None) -> list[dict]:
+            pixel_threshold_px: float | None = None, command: list[str] | None = None) -> list[dict]:
     """Run ``sc`` under each scheme, each judged by one pixel threshold
     (:func:`pixel_threshold`); write the table and plots into ``out_dir`` (written whole
     at the end, :mod:`drake_vs.app.output`)."""
@@ -89,12 +89,13 @@ def compare(sc: Scenario, schemes: list[str], out_dir: str | None = None,
     if len(set(schemes)) != len(schemes):
         raise ScenarioError(f"--schemes: a scheme is named twice ({', '.join(schemes)})")
     if out_dir is None:
-        return _compare(sc, schemes, None, how)
+        return _compare(sc, schemes, None, how, command)
     with output.staged(out_dir) as stage:
-        return _compare(sc, schemes, stage, how)
+        return _compare(sc, schemes, stage, how, command)
 
 
-def _compare(sc: Scenario, schemes: list[str], out_dir: str | None, how: str) -> list[dict]:
+def _compare(sc: Scenario, schemes: list[str], out_dir: str | None, how: str,
+             command: list[str] | None) -> list[dict]:
     rows, runs = [], []
     for name in schemes:
         variant = copy.deepcopy(sc)
@@ -103,14 +104,15 @@ def _compare(sc: Scenario, schemes: list[str], out_dir: str | None, how: str) ->
             variant.servo.scheme = kind()
         validate(variant)
         sub = None if out_dir is None else os.path.join(out_dir, name)
-        result = runner.run(scenario=variant, out_dir=sub, make_plots=sub is not None)
+        result = runner.run(scenario=variant, out_dir=sub, make_plots=sub is not None, command=command)
         rows.append(metrics(variant, result))
         runs.append((name, result))
     if out_dir is not None:
         _write_table(out_dir, rows, how)
         from drake_vs.app import plots
         plots.plot_comparison(out_dir, runs, setup.make_camera(sc), setup.target_points_W(sc),
-                              setup.make_camera(sc).unnormalize(setup.desired_features(sc)[0]))
+                              setup.make_camera(sc).unnormalize(setup.desired_features(sc)[0]),
+                              threshold_px=sc.stop.pixel_error_threshold)
     return rows
 
 

@@ -73,6 +73,14 @@ _Dumper.add_representer(Tagged, lambda d, t: (
     else d.represent_scalar("!" + t.tag, str(t.value))))
 
 
+class _AsRunDumper(_Dumper):
+    """Block mappings; lists of numbers on one line ([0.0, 0.0, 0.75])."""
+
+    def represent_sequence(self, tag, sequence, flow_style=None):
+        flat = all(not isinstance(v, (list, dict, Tagged)) for v in sequence)
+        return super().represent_sequence(tag, sequence, flow_style=flat or flow_style)
+
+
 def read_tree(text: str, where: str):
     """The YAML ``text`` as a tree of dicts, lists, scalars and :class:`Tagged` nodes."""
     try:
@@ -154,6 +162,36 @@ def apply_override(tree: dict, item: str) -> dict:
 
 
 # --- the type pass --------------------------------------------------------------------------
+
+def dump_scenario(sc: Scenario, header: str = "") -> str:
+    """``sc`` as scenario YAML that :func:`parse_scenario` reads back equal: every key
+    written (defaults filled in, ``null`` kept), every variant with its tag (``!Ibvs {}``,
+    also the default kind).  ``header``: comment lines put on top."""
+    body = yaml.dump(_tree(sc, Scenario), Dumper=_AsRunDumper, sort_keys=False,
+                     default_flow_style=False, width=100)
+    comments = "".join(f"# {line}".rstrip() + "\n" for line in header.splitlines())
+    return comments + body
+
+
+def _tree(value, schema):
+    """The YAML tree of ``value`` (a scenario dataclass or a field value) under ``schema``."""
+    if typing.get_origin(schema) is typing.Union:
+        if value is None:
+            return None
+        kinds = [a for a in _variants(schema) if dataclasses.is_dataclass(a)]
+        if len(kinds) > 1:
+            return Tagged(type(value).__name__, _tree(value, type(value)))
+        return _tree(value, _variants(schema)[0])
+    if dataclasses.is_dataclass(schema):
+        hints = typing.get_type_hints(type(value))
+        return {f.name: _tree(getattr(value, f.name), hints[f.name]) for f in dataclasses.fields(value)}
+    if typing.get_origin(schema) is list:
+        (item_type,) = typing.get_args(schema)
+        return [_tree(item, item_type) for item in value]
+    if isinstance(value, float):
+        return float(value)
+    return value
+
 
 def _describe(value) -> str:
     if isinstance(value, Tagged):
