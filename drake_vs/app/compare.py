@@ -72,7 +72,8 @@ def criterion(sc: Scenario, threshold: float, source: str) -> str:
 
 
 def compare(sc: Scenario, schemes: list[str], out_dir: str | None = None,
-            pixel_threshold_px: float | None = None, command: list[str] | None = None) -> list[dict]:
+            pixel_threshold_px: float | None = None, command: list[str] | None = None,
+            progress=None) -> list[dict]:
     """Run ``sc`` under each scheme, each judged by one pixel threshold
     (:func:`pixel_threshold`); write the table and plots into ``out_dir`` (written whole
     at the end, :mod:`drake_vs.app.output`)."""
@@ -89,22 +90,24 @@ def compare(sc: Scenario, schemes: list[str], out_dir: str | None = None,
     if len(set(schemes)) != len(schemes):
         raise ScenarioError(f"--schemes: a scheme is named twice ({', '.join(schemes)})")
     if out_dir is None:
-        return _compare(sc, schemes, None, how, command)
+        return _compare(sc, schemes, None, how, command, progress)
     with output.staged(out_dir) as stage:
-        return _compare(sc, schemes, stage, how, command)
+        return _compare(sc, schemes, stage, how, command, progress)
 
 
 def _compare(sc: Scenario, schemes: list[str], out_dir: str | None, how: str,
-             command: list[str] | None) -> list[dict]:
+             command: list[str] | None, progress) -> list[dict]:
     rows, runs = [], []
-    for name in schemes:
+    for i, name in enumerate(schemes):
         variant = copy.deepcopy(sc)
         kind = SCHEMES[name]          # the scenario's own settings when it is that scheme
         if not isinstance(sc.servo.scheme, kind):
             variant.servo.scheme = kind()
         validate(variant)
         sub = None if out_dir is None else os.path.join(out_dir, name)
-        result = runner.run(scenario=variant, out_dir=sub, make_plots=sub is not None, command=command)
+        report = None if progress is None else progress.simulation(f"[{i + 1}/{len(schemes)}] {name}")
+        result = runner.run(scenario=variant, out_dir=sub, make_plots=sub is not None, command=command,
+                            progress=report)
         rows.append(metrics(variant, result))
         runs.append((name, result))
     if out_dir is not None:

@@ -161,7 +161,8 @@ def near_goal(sc: Scenario, offset: float = 0.002) -> Scenario:
     return out
 
 
-def sweep_gain(sc: Scenario, lo: float, hi: float, rel_tol: float = 0.005, steps: int = 600) -> float:
+def sweep_gain(sc: Scenario, lo: float, hi: float, rel_tol: float = 0.005, steps: int = 600,
+               progress=None) -> float:
     """The gain (1/s) at which the simulated loop stops converging, in [lo, hi].
 
     :func:`scipy.optimize.brentq` on the continuous :func:`convergence_measure` (negative
@@ -171,17 +172,26 @@ def sweep_gain(sc: Scenario, lo: float, hi: float, rel_tol: float = 0.005, steps
     so it needs no continuity to be right.  The robot loop's measure is not continuous near its
     limit (rendered images, tag detection): on eye_in_hand_ibvs near the goal, 120 steps, it
     was −0.054 at λ = 59.5876 and +0.044 at 59.59, and converges() flips several times between
-    58 and 61.3 1/s, so any of those transitions may be returned (as with bisection)."""
-    m_lo = convergence_measure(sc, lo, steps)
+    58 and 61.3 1/s, so any of those transitions may be returned (as with bisection).
+    ``progress``: a :class:`drake_vs.app.progress.Progress` told of each simulated gain."""
+    runs = [0]
+
+    def simulated(g: float) -> float:
+        runs[0] += 1
+        if progress is not None:
+            progress.show(f"gain sweep [{lo:.4g}, {hi:.4g}] 1/s: run {runs[0]}, gain {g:.5g} 1/s")
+        return convergence_measure(sc, g, steps)
+
+    m_lo = simulated(lo)
     if not m_lo < 0.0:
         raise ValueError(f"the loop does not converge even at the lowest gain {lo}")
-    m_hi = convergence_measure(sc, hi, steps)
+    m_hi = simulated(hi)
     if m_hi < 0.0:
         raise ValueError(f"the loop still converges at the highest gain {hi}")
     known = {float(lo): m_lo, float(hi): m_hi}
 
     def measure(g: float) -> float:
-        return known[g] if g in known else convergence_measure(sc, g, steps)
+        return known[g] if g in known else simulated(g)
 
     return float(scipy.optimize.brentq(measure, lo, hi, xtol=0.5 * rel_tol * lo))
 
@@ -268,7 +278,7 @@ def modal_eigenvalues(sc: Scenario) -> np.ndarray:
     return np.sort_complex(mu)
 
 
-def analyze(sc: Scenario, *, sweep: bool = False, linearize: bool = True) -> dict:
+def analyze(sc: Scenario, *, sweep: bool = False, linearize: bool = True, progress=None) -> dict:
     """Budget, analytic stability and (free-flying) the empirical checks, as a dict."""
     from drake_vs.core import stability
     b = budget(sc)
@@ -300,9 +310,10 @@ def analyze(sc: Scenario, *, sweep: bool = False, linearize: bool = True) -> dic
     if sweep:
         lam_max = out.get("joint_loop", {}).get("lambda_max", report.modes[0].lambda_max)
         if sc.is_robot:
-            measured = sweep_gain(near_goal(sc), 0.5 * lam_max, 1.2 * lam_max, rel_tol=0.02, steps=120)
+            measured = sweep_gain(near_goal(sc), 0.5 * lam_max, 1.2 * lam_max, rel_tol=0.02, steps=120,
+                                  progress=progress)
         else:
-            measured = sweep_gain(sc, 0.3 * lam_max, 1.5 * lam_max)
+            measured = sweep_gain(sc, 0.3 * lam_max, 1.5 * lam_max, progress=progress)
         out["sweep"] = {"predicted_lambda_max": lam_max, "simulated_lambda_limit": measured,
                         "ratio": measured / lam_max}
     out["_report"] = report

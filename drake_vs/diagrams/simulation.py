@@ -23,13 +23,15 @@ class Simulation:
         return self.stop.status
 
 
-def simulate(system, stop: StopRule, *, realtime_rate: float = 0.0) -> Simulation:
+def simulate(system, stop: StopRule, *, realtime_rate: float = 0.0, on_progress=None) -> Simulation:
     """Run ``system`` (a diagram wrapper with ``diagram``, ``logger``, ``controller``,
     ``intrinsics``, ``desired_xy``, ``period`` and ``servo_offset``) until ``stop`` ends it.
 
     ``stop`` sees every logged row once, right after the logger's publish event wrote it
     (no per-step monitor): that event returns ``EventStatus.ReachedTermination`` when the
     rule ends the run, which ends ``AdvanceTo`` at that step as a monitor would.
+    ``on_progress(t, t_end)``: called after each logged row with its time and the time
+    the run ends at the latest (s), e.g. to draw a progress line.
     """
     simulator = Simulator(system.diagram)
     simulator.set_target_realtime_rate(realtime_rate)
@@ -37,11 +39,20 @@ def simulate(system, stop: StopRule, *, realtime_rate: float = 0.0) -> Simulatio
     logger = system.logger
     logger_context = logger.GetMyContextFromRoot(context)
     error_norm = system.controller.diagnostic_names().index("error_norm")
-    logger.set_on_record(logger_context, _stop_check(stop, logger.columns, error_norm,
-                                                     system.intrinsics, system.desired_xy))
+    t_end = system.servo_offset + (stop.max_steps + 1) * system.period
+    check = _stop_check(stop, logger.columns, error_norm, system.intrinsics, system.desired_xy)
+    if on_progress is not None:
+        last_row = system.servo_offset + (stop.max_steps - 1) * system.period
+
+        def check_and_report(row, check=check):
+            verdict = check(row)
+            on_progress(last_row if verdict is not None else float(row[0]), last_row)
+            return verdict
+        logger.set_on_record(logger_context, check_and_report)
+    else:
+        logger.set_on_record(logger_context, check)
     simulator.Initialize()
-    offset = system.servo_offset
-    simulator.AdvanceTo(offset + (stop.max_steps + 1) * system.period)
+    simulator.AdvanceTo(t_end)
     logger.set_on_record(logger_context, None)
     return Simulation(logger.records(logger_context), stop, system, simulator)
 
