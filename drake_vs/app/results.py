@@ -49,8 +49,9 @@ def log_table(records: dict[str, np.ndarray], camera: CameraIntrinsics, desired_
     if "true_depths" in records:                       # robot: the depth image's reading
         for i in range(n):
             cols[f"depth_measured{i}"] = records["depths"][:, i]
-    for i in range(n):
-        cols[f"depth_used{i}"] = diag[:, names.index(f"depth_used{i}")]
+    for i in range(n):                                 # (a custom law may not report it)
+        name = f"depth_used{i}"
+        cols[name] = diag[:, names.index(name)] if name in names else np.full(N, np.nan)
     if "true_features" in records:                     # robot: analytic projection (ground truth)
         uv_true = camera.unnormalize(records["true_features"].reshape(N, n, 2)).reshape(N, 2 * n)
         for i in range(n):
@@ -137,7 +138,7 @@ def summarize(header: list[str], rows: np.ndarray, *, status: str, message: str,
                                                else extra["final_true_pixel_error_norm"] / math.sqrt(n))
     depth = np.column_stack([col[f"depth{i}"] for i in range(n)]) if len(rows) else np.zeros((0, n))
     position = np.column_stack([col["X_WC_x"], col["X_WC_y"], col["X_WC_z"]])
-    cond = col["condition_number"]
+    cond = col.get("condition_number", np.zeros(0))
     cond = cond[np.isfinite(cond)]
     summary = {
         "status": status,

@@ -44,6 +44,10 @@ class ServoController(LeafSystem):
 
     State: the first valid sample time and L^+e there (the law's continuity term), and
     the active task.
+
+    These ports (with ``diagnostic_names()``, which holds ``error_norm``) are the contract
+    a replacement law honours: ``drake-vs run --controller`` / ``run(controller=...)``
+    check it (``drake_vs.app.custom_controller``, README "Your own controller").
     """
 
     def __init__(self, tasks: Sequence[Task], period: float, *, desired_xy, error_size: int,
