@@ -7,6 +7,7 @@ scenario, command line or --out folder, 3 diverged / target lost, 4 target not d
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 from drake_vs.app.scenario import ScenarioError
@@ -20,16 +21,24 @@ def _cmd_run(args) -> int:
     except ScenarioError as ex:
         print(f"drake-vs: bad scenario: {ex}", file=sys.stderr)
         return runner.EXIT_BAD_SCENARIO
+    if args.video and not args.out:
+        print("drake-vs: --video needs --out (the folder camera.mp4 is written into)", file=sys.stderr)
+        return runner.EXIT_BAD_SCENARIO
+    if not (math.isfinite(args.meshcat_wait) and args.meshcat_wait >= 0):
+        print(f"drake-vs: --meshcat-wait must be a finite number of seconds >= 0, got {args.meshcat_wait}",
+              file=sys.stderr)
+        return runner.EXIT_BAD_SCENARIO
     meshcat = None
     if args.meshcat:
         if not scenario.is_robot:
             print("drake-vs: --meshcat needs a robot scenario", file=sys.stderr)
             return runner.EXIT_BAD_SCENARIO
-        from pydrake.geometry import Meshcat, MeshcatParams
-        meshcat = Meshcat(MeshcatParams(host="localhost"))
+        from drake_vs.app import meshcat_drawing
+        meshcat = meshcat_drawing.live_meshcat()
         print(f"meshcat        {meshcat.web_url()} (live, in real time)")
+        meshcat_drawing.wait_for_viewer(meshcat, args.meshcat_wait)
     result = runner.run(scenario=scenario, out_dir=args.out, make_plots=not args.no_plots,
-                        meshcat=meshcat, realtime_rate=1.0 if args.meshcat else 0.0)
+                        meshcat=meshcat, realtime_rate=1.0 if args.meshcat else 0.0, video=args.video)
     s = result.summary
     fmt = lambda v, spec: "n/a" if v is None else format(v, spec)  # noqa: E731
     print(f"scenario       {args.scenario}")
@@ -48,6 +57,8 @@ def _cmd_run(args) -> int:
               f"{s['final_rotation_error_deg']:.3f} deg")
     if args.out:
         print(f"results in     {args.out}/ ({', '.join(f.rsplit('/', 1)[-1] for f in result.files)})")
+    if meshcat is not None:       # the run stays on show (and to replay) until Ctrl-C
+        meshcat_drawing.serve_until_interrupted(meshcat)
     return result.exit_code
 
 
@@ -150,7 +161,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", help="output folder (created if missing)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--meshcat", action="store_true",
-                   help="robot scenarios: show the run live in Meshcat (localhost), in real time")
+                   help="robot scenarios: show the run live in Meshcat (localhost), in real time: "
+                        "waits for a viewer (--meshcat-wait), then serves until Ctrl-C")
+    p.add_argument("--meshcat-wait", type=float, default=60.0, metavar="SECONDS",
+                   help="with --meshcat: wait up to SECONDS for a browser to connect before "
+                        "simulating (default 60; 0: do not wait)")
+    p.add_argument("--video", action="store_true",
+                   help="write camera.mp4 into --out: the camera's frames (robot) or the image "
+                        "plane (free-flying) with the detected and desired features drawn")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="layer a value on a scenario key, e.g. --set initial.theta_u_deg=[0,0,170] "
                         "(VALUE is YAML); repeatable")

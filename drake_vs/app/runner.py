@@ -54,18 +54,27 @@ class RunResult:
         return EXIT_DIVERGED if self.status.diverged else EXIT_NOT_CONVERGED
 
 
-def build(scenario: Scenario, *, meshcat=None):
-    """The diagram wrapper of ``scenario``: free-flying camera, or eye-in-hand robot."""
+def build(scenario: Scenario, *, meshcat=None, record_frames=None):
+    """The diagram wrapper of ``scenario``: free-flying camera, or eye-in-hand robot
+    (``record_frames``: a :class:`~drake_vs.systems.frame_recorder.FrameRecording` to keep
+    the robot camera's frames, or None)."""
+    if record_frames is not None and scenario.is_robot:
+        from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
+        return MakeEyeInHandDiagram(setup.make_eye_in_hand_setup(scenario), setup.make_servo_spec(scenario),
+                                    meshcat=meshcat, record_frames=record_frames)
     return setup.make_diagram(scenario, meshcat=meshcat)
 
 
 def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: bool = True,
-        meshcat=None, record_meshcat: bool | None = None, realtime_rate: float = 0.0) -> RunResult:
+        meshcat=None, record_meshcat: bool | None = None, realtime_rate: float = 0.0,
+        video: bool = False) -> RunResult:
     """Simulate ``scenario`` (a :class:`Scenario` or a path); write files into ``out_dir`` if given.
 
     Robot scenarios: ``meshcat`` is a live ``Meshcat`` to show the run in; when
     ``record_meshcat`` (default: the scenario's ``meshcat`` key, if ``out_dir`` is
-    given) the run is recorded and saved as ``meshcat.html``.
+    given) the run is recorded and saved as ``meshcat.html``.  A live ``meshcat`` also gets
+    the recording after the run (to replay).  ``video`` (with ``out_dir``): write
+    ``camera.mp4`` (or ``camera.gif``), the camera's frames with the features drawn.
     """
     if isinstance(scenario, str):
         scenario = load_scenario(scenario)
@@ -73,22 +82,29 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
         # the results folder is checked (and a fresh one made beside it) before simulating;
         # it replaces out_dir only when every file is written
         stage = None if out_dir is None else stack.enter_context(output.staged(out_dir))
-        result = _run(scenario, stage, make_plots, meshcat, record_meshcat, realtime_rate)
+        result = _run(scenario, stage, make_plots, meshcat, record_meshcat, realtime_rate, video)
     if out_dir is not None:
         result.files = output.moved(result.files, stage, os.path.abspath(out_dir))
     return result
 
 
 def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, record_meshcat,
-         realtime_rate: float) -> RunResult:
+         realtime_rate: float, video: bool = False) -> RunResult:
+    from drake_vs.app import meshcat_drawing
     if record_meshcat is None:
         record_meshcat = scenario.is_robot and scenario.platform.meshcat and out_dir is not None
+    live = scenario.is_robot and meshcat is not None     # a viewer may watch: it gets the replay too
     if scenario.is_robot and record_meshcat and meshcat is None:
-        from pydrake.geometry import Meshcat, MeshcatParams
-        meshcat = Meshcat(MeshcatParams(host="localhost"))
-    system = build(scenario, meshcat=meshcat if scenario.is_robot else None)
-    if getattr(system, "visualizer", None) is not None and record_meshcat:
-        system.visualizer.StartRecording(False)
+        meshcat = meshcat_drawing.recording_meshcat()    # quiet: no "listening for connections"
+    video = video and out_dir is not None
+    system = build(scenario, meshcat=meshcat if scenario.is_robot else None,
+                   record_frames=_frame_recording(scenario, video, meshcat is not None))
+    recording = getattr(system, "visualizer", None) is not None and (record_meshcat or live)
+    if recording:
+        view = meshcat_drawing.set_workcell_view(
+            system.meshcat, meshcat_drawing.arm_base_position(system.plant, system.arm),
+            system.X_WO.translation())
+        system.visualizer.StartRecording(live)          # live: the viewer sees the run as it runs
     sim = simulate(system, setup.make_stop_rule(scenario), realtime_rate=realtime_rate)
     camera = system.intrinsics
     header, rows = results.log_table(sim.records, camera, system.desired_xy,
@@ -117,6 +133,9 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
     summary = results.summarize(header, rows, status=sim.status.value, message=sim.stop.message,
                                 steps_to_threshold=sim.stop.steps_to_threshold,
                                 period=scenario.servo_period, extra=extra)
+    frames = _recorded_frames(system, sim.simulator.get_context())
+    if recording:
+        _finish_meshcat(system, log, frames, view)
     files: list[str] = []
     if out_dir is not None:
         log_path = os.path.join(out_dir, "log.csv")
@@ -131,9 +150,11 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
                                        None if X_goal is None else X_goal.translation())
             if "q0" in log:
                 files.append(plots.plot_joints(log, os.path.join(out_dir, "joints.png")))
+        if video:
+            files += _write_video(scenario, system, log, frames, out_dir)
         if scenario.is_robot:
             if record_meshcat and system.visualizer is not None:
-                files.append(_write_meshcat(system, log, out_dir))
+                files.append(_write_meshcat(system, out_dir))
         files += write_diagram_picture(system.diagram, out_dir)
         files.append(write_report(out_dir, summary, files))     # last: it shows the others
     return RunResult(summary=summary, log=log, files=files)
@@ -170,11 +191,43 @@ def _goal_columns(scenario: Scenario, header: list[str], rows: np.ndarray, poses
     return header, rows, figures
 
 
-def _write_meshcat(system, log, out_dir: str) -> str:
-    from drake_vs.app import meshcat_drawing
+def _frame_recording(scenario: Scenario, video: bool, meshcat: bool):
+    """What the robot's frame recorder keeps: every frame for a video, the first and the last
+    for Meshcat's images, else no recorder."""
+    if not scenario.is_robot or not (video or meshcat):
+        return None
+    from drake_vs.systems.frame_recorder import FrameRecording
+    return FrameRecording(keep="all" if video else "ends")
+
+
+def _recorded_frames(system, root_context):
+    recorder = getattr(system, "frame_recorder", None)
+    return None if recorder is None else recorder.frames(recorder.GetMyContextFromRoot(root_context))
+
+
+def _write_video(scenario: Scenario, system, log, frames, out_dir: str) -> list[str]:
+    from drake_vs.app import video
+    goal_uv = system.intrinsics.unnormalize(system.desired_xy)
+    if scenario.is_robot:
+        path = video.write_robot_video(out_dir, frames, goal_uv, 1.0 / system.period)
+    else:
+        path = video.write_free_flying_video(out_dir, log, system.intrinsics, goal_uv, scenario.servo_period)
+    return [] if path is None else [path]
+
+
+def _finish_meshcat(system, log, frames, view) -> None:
+    """End the recording; add the camera's path and frustum, and its first and last frames
+    beside the workcell; publish the recording (the page, and a live viewer's replay)."""
+    from drake_vs.app import meshcat_drawing, video
     system.visualizer.StopRecording()
     meshcat_drawing.draw_camera_path(system.meshcat, log, system.intrinsics)
+    images = video.end_images(frames, system.intrinsics.unnormalize(system.desired_xy), log)
+    if images:
+        meshcat_drawing.show_images(system.meshcat, images, *view)
     system.visualizer.PublishRecording()
+
+
+def _write_meshcat(system, out_dir: str) -> str:
     path = os.path.join(out_dir, "meshcat.html")
     with open(path, "w", encoding="utf-8") as f:
         f.write(system.meshcat.StaticHtml())

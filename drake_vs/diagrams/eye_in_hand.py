@@ -31,6 +31,7 @@ from drake_vs.systems import PointFeatureProjector, ServoLogger
 from drake_vs.systems.servo_controller import ServoController
 from drake_vs.systems.feature_adapter import PixelsToFeatures
 from drake_vs.systems.frame_capture import FrameCapture
+from drake_vs.systems.frame_recorder import FrameRecorder, FrameRecording
 from drake_vs.systems.latency_probe import LatencyProbe
 from drake_vs.systems.limit_monitor import JointLimitMonitor
 from drake_vs.systems.robot_loop import (CommandTimeout, HandEyeTransform, JointVelocityIntegrator,
@@ -107,6 +108,7 @@ class EyeInHandDiagram:
     meshcat: object = None
     visualizer: object = None
     probe: object = None              # LatencyProbe: measured capture -> arm latency
+    frame_recorder: FrameRecorder = None   # the camera's frames and corners (record_frames), or None
 
 
 def servo_offset(sensor) -> float:
@@ -116,12 +118,15 @@ def servo_offset(sensor) -> float:
 
 def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=None,
                          controller: ServoController | None = None,
-                         latency_probe: bool = False) -> EyeInHandDiagram:
+                         latency_probe: bool = False,
+                         record_frames: FrameRecording | None = None) -> EyeInHandDiagram:
     """Build the eye-in-hand diagram of ``world`` with the servo ``servo``.
 
     ``meshcat``: a ``pydrake.geometry.Meshcat`` to visualise in (and record), or None.
     ``controller``: a replacement servo law with :class:`ServoController`'s ports.
     ``latency_probe``: add a :class:`LatencyProbe` (1 kHz) measuring capture-to-arm latency.
+    ``record_frames``: add a :class:`FrameRecorder` keeping the camera's frames and the detected
+    corners at the servo times (off by default; it does not change the simulation).
     """
     r = world.robot
     sensor = world.sensor
@@ -217,6 +222,14 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
         builder.Connect(safety.GetOutputPort("command_capture_time"), probe.GetInputPort("capture_time"))
         builder.Connect(integrator.GetOutputPort("desired_state"), probe.GetInputPort("desired_state"))
 
+    recorder = None
+    if record_frames is not None:
+        recorder = builder.AddNamedSystem("frame_recorder", FrameRecorder(
+            camera.width, camera.height, 4, period=T, offset=offset, recording=record_frames))
+        for name in ("color_image", "image_time"):
+            builder.Connect(station.GetOutputPort(name), recorder.GetInputPort(name))
+        builder.Connect(detector.GetOutputPort("corners"), recorder.GetInputPort("corners"))
+
     visualizer = None
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
@@ -231,4 +244,4 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
                             integrator=integrator, camera_pose=camera_pose, logger=logger,
                             intrinsics=camera, desired_xy=servo.desired_xy, period=T, servo_offset=offset, q0=q0, X_WO=X_WO,
                             meshcat=meshcat, visualizer=visualizer, probe=probe, station=station,
-                            limit_monitor=monitor)
+                            limit_monitor=monitor, frame_recorder=recorder)
