@@ -10,8 +10,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
-#: default memory budget of the stored frames (bytes): 256 MB holds 1110 frames of 320 x 240
-#: RGB (37 s at 30 Hz) before the recorder starts thinning
+#: default memory budget of the stored frames (bytes): 256 MiB holds 1165 frames of 320 x 240
+#: RGB (38.8 s at 30 Hz) before the recorder starts thinning
 DEFAULT_MAX_BYTES = 256 * 2 ** 20
 
 
