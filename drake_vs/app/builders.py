@@ -322,15 +322,19 @@ def make_eye_in_hand_setup(sc: Scenario):
                           motion=sc.target.motion)
 
 
-def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: bool = False):
+def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: bool = False,
+                 record_frames=None):
     """Build the scenario's diagram: the eye-in-hand robot (``robot:`` set) or the
-    free-flying camera.  ``controller`` replaces the servo law (same ports)."""
+    free-flying camera.  ``controller`` replaces the servo law (same ports);
+    ``record_frames`` (robot): a :class:`~drake_vs.systems.frame_recorder.FrameRecording`
+    that keeps the camera's frames."""
     if sc.is_robot:
         from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
         return MakeEyeInHandDiagram(make_eye_in_hand_setup(sc), make_servo_spec(sc), meshcat=meshcat,
-                                    controller=controller, latency_probe=latency_probe)
-    if meshcat is not None or latency_probe:
-        raise ValueError("meshcat and the latency probe are for the robot diagram")
+                                    controller=controller, latency_probe=latency_probe,
+                                    record_frames=record_frames)
+    if meshcat is not None or latency_probe or record_frames is not None:
+        raise ValueError("meshcat, the latency probe and the frame recorder are for the robot diagram")
     from drake_vs.diagrams.free_flying import MakeFreeFlyingDiagram
     return MakeFreeFlyingDiagram(make_free_flying_setup(sc), make_servo_spec(sc), controller=controller)
 

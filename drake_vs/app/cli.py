@@ -10,6 +10,7 @@ import argparse
 import math
 import sys
 
+from drake_vs.app.progress import Progress
 from drake_vs.app.scenario import ScenarioError
 
 
@@ -18,6 +19,10 @@ def _cmd_run(args) -> int:
     from drake_vs.app.scenario import load_scenario
     try:
         scenario = load_scenario(args.scenario, overrides=args.set)
+        factory = None
+        if args.controller:
+            from drake_vs.app.custom_controller import load_factory
+            factory = load_factory(args.controller)
     except ScenarioError as ex:
         print(f"drake-vs: bad scenario: {ex}", file=sys.stderr)
         return runner.EXIT_BAD_SCENARIO
@@ -37,8 +42,14 @@ def _cmd_run(args) -> int:
         meshcat = meshcat_drawing.live_meshcat()
         print(f"meshcat        {meshcat.web_url()} (live, in real time)")
         meshcat_drawing.wait_for_viewer(meshcat, args.meshcat_wait)
-    result = runner.run(scenario=scenario, out_dir=args.out, make_plots=not args.no_plots,
-                        meshcat=meshcat, realtime_rate=1.0 if args.meshcat else 0.0, video=args.video)
+    bar = Progress(quiet=args.quiet)
+    try:
+        result = runner.run(scenario=scenario, out_dir=args.out, make_plots=not args.no_plots,
+                            meshcat=meshcat, realtime_rate=1.0 if args.meshcat else 0.0,
+                            video=args.video, command=args.argv, controller=factory,
+                            progress=bar.simulation(scenario.name or "run") if bar.enabled else None)
+    finally:
+        bar.close()
     s = result.summary
     fmt = lambda v, spec: "n/a" if v is None else format(v, spec)  # noqa: E731
     print(f"scenario       {args.scenario}")
@@ -65,13 +76,18 @@ def _cmd_run(args) -> int:
 def _cmd_compare(args) -> int:
     from drake_vs.app import compare, runner
     from drake_vs.app.scenario import load_scenario
+    bar = Progress(quiet=args.quiet)
     try:
         scenario = load_scenario(args.scenario, overrides=args.set)
         rows = compare.compare(scenario, [s.strip() for s in args.schemes.split(",") if s.strip()],
-                               args.out, pixel_threshold_px=args.pixel_threshold)
+                               args.out, pixel_threshold_px=args.pixel_threshold, command=args.argv,
+                               progress=bar if bar.enabled else None)
     except ScenarioError as ex:
+        bar.close()
         print(f"drake-vs: bad scenario: {ex}", file=sys.stderr)
         return runner.EXIT_BAD_SCENARIO
+    finally:
+        bar.close()
     print(compare.criterion(scenario, *compare.pixel_threshold(scenario, args.pixel_threshold)))
     print(compare.format_table(rows))
     if args.out:
@@ -97,7 +113,11 @@ def _cmd_analyze(args) -> int:
         if args.out:
             from drake_vs.app import output
             output.check_out_dir(args.out)          # before the analysis, not after it
-        result = latency.analyze(scenario, sweep=args.sweep_gain)
+        bar = Progress(quiet=args.quiet)
+        try:
+            result = latency.analyze(scenario, sweep=args.sweep_gain, progress=bar if bar.enabled else None)
+        finally:
+            bar.close()
     except ScenarioError as ex:
         print(f"drake-vs: bad scenario: {ex}", file=sys.stderr)
         return runner.EXIT_BAD_SCENARIO
@@ -154,7 +174,9 @@ def _cmd_analyze(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from drake_vs.app import provenance
     parser = argparse.ArgumentParser(prog="drake-vs", description="Visual servoing as Drake diagrams.")
+    parser.add_argument("--version", action="version", version=f"drake-vs {provenance.version()}")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("run", help="simulate a scenario and write log.csv, summary.json and plots")
     p.add_argument("scenario", help="scenario YAML file (see diagrams/)")
@@ -172,6 +194,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="layer a value on a scenario key, e.g. --set initial.theta_u_deg=[0,0,170] "
                         "(VALUE is YAML); repeatable")
+    p.add_argument("--controller", metavar="MODULE:FUNCTION",
+                   help="your own servo law: FUNCTION(request) returns a Drake system with the "
+                        "servo's ports (README, 'Your own controller'); MODULE may be FILE.py")
     p.set_defaults(func=_cmd_run)
     c = sub.add_parser("compare", help="run one scenario under several schemes and compare them")
     c.add_argument("scenario", help="scenario YAML file")
@@ -192,7 +217,11 @@ def main(argv: list[str] | None = None) -> int:
                    help="free-flying: simulate over a gain range and report where it stops converging")
     a.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for run")
     a.set_defaults(func=_cmd_analyze)
+    for command in (p, c, a):
+        command.add_argument("--quiet", action="store_true",
+                             help="no progress line (it is only drawn on a terminal anyway)")
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)     # recorded in summary.json
     return _guarded(args)
 
 

@@ -3,17 +3,19 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import datetime
 import math
 import os
+import time
 
 import numpy as np
 
-from drake_vs.app import output, plots, results, builders as setup
+from drake_vs.app import output, plots, provenance, results, builders as setup
 from drake_vs.app.diagram_picture import write_diagram_picture
 from drake_vs.app.report import write_report
 from drake_vs.core import se3, tracking
 from drake_vs.core.motion import TargetTrajectory
-from drake_vs.app.scenario import Scenario, load_scenario
+from drake_vs.app.scenario import Scenario, dump_scenario, load_scenario
 from drake_vs.diagrams.simulation import simulate
 from drake_vs.diagrams.stop_rule import Status
 
@@ -54,20 +56,19 @@ class RunResult:
         return EXIT_DIVERGED if self.status.diverged else EXIT_NOT_CONVERGED
 
 
-def build(scenario: Scenario, *, meshcat=None, record_frames=None):
+def build(scenario: Scenario, *, meshcat=None, record_frames=None, controller=None):
     """The diagram wrapper of ``scenario``: free-flying camera, or eye-in-hand robot
     (``record_frames``: a :class:`~drake_vs.systems.frame_recorder.FrameRecording` to keep
-    the robot camera's frames, or None)."""
-    if record_frames is not None and scenario.is_robot:
-        from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
-        return MakeEyeInHandDiagram(setup.make_eye_in_hand_setup(scenario), setup.make_servo_spec(scenario),
-                                    meshcat=meshcat, record_frames=record_frames)
-    return setup.make_diagram(scenario, meshcat=meshcat)
+    the robot camera's frames, or None; ``controller``: a servo-law system replacing the
+    scenario's, :mod:`drake_vs.app.custom_controller`)."""
+    return setup.make_diagram(scenario, meshcat=meshcat, controller=controller,
+                              record_frames=record_frames if scenario.is_robot else None)
 
 
 def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: bool = True,
         meshcat=None, record_meshcat: bool | None = None, realtime_rate: float = 0.0,
-        video: bool = False) -> RunResult:
+        video: bool = False, command: list[str] | None = None, progress=None,
+        controller=None) -> RunResult:
     """Simulate ``scenario`` (a :class:`Scenario` or a path); write files into ``out_dir`` if given.
 
     Robot scenarios: ``meshcat`` is a live ``Meshcat`` to show the run in; when
@@ -75,21 +76,33 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
     given) the run is recorded and saved as ``meshcat.html``.  A live ``meshcat`` also gets
     the recording after the run (to replay).  ``video`` (with ``out_dir``): write
     ``camera.mp4`` (or ``camera.gif``), the camera's frames with the features drawn.
+    ``command``: the command line, recorded in the summary; ``progress(t, t_end)``: called
+    as the simulation advances (:class:`drake_vs.app.progress.Progress`).  ``controller``:
+    your own servo law, a factory ``f(request) -> System`` with the ports of
+    :mod:`drake_vs.app.custom_controller` (checked before anything runs); the log, plots
+    and summary are written as for the built-in law.
     """
     if isinstance(scenario, str):
         scenario = load_scenario(scenario)
+    law = None
+    if controller is not None:
+        from drake_vs.app import custom_controller
+        law = custom_controller.make_controller(controller, scenario)
     with contextlib.ExitStack() as stack:
         # the results folder is checked (and a fresh one made beside it) before simulating;
         # it replaces out_dir only when every file is written
         stage = None if out_dir is None else stack.enter_context(output.staged(out_dir))
-        result = _run(scenario, stage, make_plots, meshcat, record_meshcat, realtime_rate, video)
+        result = _run(scenario, stage, make_plots, meshcat, record_meshcat, realtime_rate, video,
+                      command=command, progress=progress, controller=law)
     if out_dir is not None:
         result.files = output.moved(result.files, stage, os.path.abspath(out_dir))
     return result
 
 
 def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, record_meshcat,
-         realtime_rate: float, video: bool = False) -> RunResult:
+         realtime_rate: float, video: bool = False, command: list[str] | None = None,
+         progress=None, controller=None) -> RunResult:
+    started, wall0 = datetime.datetime.now(datetime.timezone.utc), time.perf_counter()
     from drake_vs.app import meshcat_drawing
     if record_meshcat is None:
         record_meshcat = scenario.is_robot and scenario.platform.meshcat and out_dir is not None
@@ -98,14 +111,16 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
         meshcat = meshcat_drawing.recording_meshcat()    # quiet: no "listening for connections"
     video = video and out_dir is not None
     system = build(scenario, meshcat=meshcat if scenario.is_robot else None,
-                   record_frames=_frame_recording(scenario, video, meshcat is not None))
+                   record_frames=_frame_recording(scenario, video, meshcat is not None),
+                   controller=controller)
     recording = getattr(system, "visualizer", None) is not None and (record_meshcat or live)
     if recording:
         view = meshcat_drawing.set_workcell_view(
             system.meshcat, meshcat_drawing.arm_base_position(system.plant, system.arm),
             system.X_WO.translation())
         system.visualizer.StartRecording(live)          # live: the viewer sees the run as it runs
-    sim = simulate(system, setup.make_stop_rule(scenario), realtime_rate=realtime_rate)
+    sim = simulate(system, setup.make_stop_rule(scenario), realtime_rate=realtime_rate,
+                   on_progress=progress)
     camera = system.intrinsics
     header, rows = results.log_table(sim.records, camera, system.desired_xy,
                                      system.controller.diagnostic_names())
@@ -130,6 +145,8 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
         if report["min_position_margin_rad"] < 0.0:
             exceeded.append("position")
         extra.update(limits=report, limits_exceeded=exceeded)
+    extra["provenance"] = provenance.record(scenario, command, started, time.perf_counter() - wall0,
+                                            sim.simulator.get_context().get_time())
     summary = results.summarize(header, rows, status=sim.status.value, message=sim.stop.message,
                                 steps_to_threshold=sim.stop.steps_to_threshold,
                                 period=scenario.servo_period, extra=extra)
@@ -142,14 +159,18 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
         results.write_log_csv(log_path, header, rows)
         summary_path = os.path.join(out_dir, "summary.json")
         results.write_summary(summary_path, summary)
-        files += [log_path, summary_path]
+        files += [log_path, summary_path, _write_scenario(scenario, command, out_dir)]
         if make_plots and len(rows):
             goal_uv = camera.unnormalize(system.desired_xy)
             files += plots.write_plots(out_dir, log, camera, goal_uv,
                                        setup.target_points_W(scenario),
-                                       None if X_goal is None else X_goal.translation())
+                                       None if X_goal is None else X_goal.translation(),
+                                       threshold_px=scenario.stop.pixel_error_threshold,
+                                       error_threshold=scenario.stop.error_threshold,
+                                       time_to_threshold=summary["time_to_threshold"])
             if "q0" in log:
-                files.append(plots.plot_joints(log, os.path.join(out_dir, "joints.png")))
+                files.append(plots.plot_joints(log, os.path.join(out_dir, "joints.png"),
+                                               limits=system.station.limits))
         if video:
             files += _write_video(scenario, system, log, frames, out_dir)
         if scenario.is_robot:
@@ -158,6 +179,18 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
         files += write_diagram_picture(system.diagram, out_dir)
         files.append(write_report(out_dir, summary, files))     # last: it shows the others
     return RunResult(summary=summary, log=log, files=files)
+
+
+def _write_scenario(scenario: Scenario, command: list[str] | None, out_dir: str) -> str:
+    """``scenario.yaml``: the scenario as run (after --set, defaults filled in); ``drake-vs
+    run scenario.yaml`` repeats the run (the same log.csv)."""
+    how = "from Python" if command is None else "by: " + " ".join(["drake-vs", *command])
+    path = os.path.join(out_dir, "scenario.yaml")
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(dump_scenario(scenario, f"The scenario as run (drake-vs {provenance.version()}), {how}\n"
+                              "Every key is written, defaults included; `drake-vs run` on this\n"
+                              "file repeats the run."))
+    return path
 
 
 def _goal_columns(scenario: Scenario, header: list[str], rows: np.ndarray, poses: np.ndarray, X_goal):
