@@ -1,0 +1,97 @@
+"""A task of mixed features: points, lines, ellipses, moments, 3D points, theta u, ...
+stacked with per-feature weights into the one law (:class:`drake_vs.core.task.ServoLaw`).
+
+Each feature (:class:`drake_vs.core.features.base.Feature`) gives its value and
+interaction matrix from the pose estimate X_CO; the goal is the pose X_CdO (cMo at the
+goal), where s* and L* are evaluated once.  The stacked, weighted task is
+
+    e_w = W (s - s*),   L_w = W L,   v = -lambda L_w^+ e_w
+
+with W = diag(w_i) per feature row (a weight per feature, repeated over its rows), i.e.
+the weighted least-squares twist: it minimises ||W (L v + lambda e)||.  An angle feature
+contributes its wrapped error.  A ``robust`` weighting (an M-estimator,
+:mod:`drake_vs.core.robust`) multiplies W by weights computed from the current errors.
+
+``details``: ``rank`` -- the numerical rank of the weighted L the law inverts (singular
+values above ``rank_rcond`` times the largest); a task of fewer than 6 independent
+constraints (one line: rank 2) moves only in the directions it constrains (the
+pseudo-inverse's minimum-norm twist), and says so through its rank.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable, Sequence
+
+import numpy as np
+from pydrake.math import RigidTransform
+
+from drake_vs.core.features.base import Feature
+from drake_vs.core.task import ServoLaw, Task, TaskTerms
+
+
+@dataclasses.dataclass
+class FeatureTask(Task):
+    """Features of one rigid target with their weights, the goal pose X_CdO and the law;
+    ``robust``: None or a callable ``weights(e) -> (m,)`` applied to the stacked error
+    (after the feature weights)."""
+
+    features: Sequence[Feature]
+    X_CdO: RigidTransform
+    law: ServoLaw = dataclasses.field(default_factory=ServoLaw)
+    weights: Sequence[float] | None = None
+    robust: Callable[[np.ndarray], np.ndarray] | None = None
+    rank_rcond: float = 1e-6
+
+    inputs = ("X_CO",)
+
+    def __post_init__(self):
+        self.features = list(self.features)
+        if not self.features:
+            raise ValueError("a feature task needs at least one feature")
+        w = np.ones(len(self.features)) if self.weights is None else np.asarray(self.weights, float)
+        if w.shape != (len(self.features),) or not np.all(np.isfinite(w)) or not np.all(w > 0):
+            raise ValueError(f"one positive finite weight per feature, got {self.weights}")
+        self.weights = w
+        self.sizes = [int(f.size) for f in self.features]
+        self.row_weights = np.repeat(w, self.sizes)
+        self.s_star = np.concatenate([f.measure(self.X_CdO) for f in self.features])
+        self.L_star = self._stack_L(self.s_star, self.X_CdO)
+
+    @property
+    def size(self) -> int:
+        return int(sum(self.sizes))
+
+    def _split(self, s: np.ndarray) -> list[np.ndarray]:
+        return np.split(np.asarray(s, dtype=float), np.cumsum(self.sizes)[:-1])
+
+    def _stack_L(self, s: np.ndarray, X_CO: RigidTransform) -> np.ndarray:
+        return np.vstack([f.interaction_matrix(si, X_CO) for f, si in zip(self.features, self._split(s))])
+
+    def features_at(self, X_CO: RigidTransform) -> np.ndarray:
+        """The stacked feature vector s (unweighted) at the pose X_CO."""
+        return np.concatenate([f.measure(X_CO) for f in self.features])
+
+    def error(self, s: np.ndarray) -> np.ndarray:
+        """s - s* feature by feature (angles wrapped), unweighted."""
+        return np.concatenate([f.error(si, ti) for f, si, ti in
+                               zip(self.features, self._split(s), self._split(self.s_star))])
+
+    def terms(self, *, xy=None, Z=None, X_CO=None) -> TaskTerms:
+        if X_CO is None:
+            raise ValueError("a feature task needs the pose estimate X_CO")
+        s = self.features_at(X_CO)
+        e = self.error(s)
+        w = self.row_weights
+        if self.robust is not None:
+            w = w * np.asarray(self.robust(w * e), dtype=float)
+        L = self._stack_L(s, X_CO) * w[:, None] if self.law.needs_current else None
+        L_star = self.L_star * w[:, None] if self.law.needs_desired else None
+        L_hat = self.law.interaction_matrix(L, L_star)
+        sv = np.linalg.svd(L_hat, compute_uv=False)
+        rank = int(np.sum(sv > self.rank_rcond * sv[0])) if sv.size and sv[0] > 0 else 0
+        s_star_w = w * self.s_star
+        return TaskTerms(s_star_w + w * e, s_star_w, L, L_star,
+                         details={"rank": rank, "weights": w, "features": s})
+
+
+__all__ = ["FeatureTask"]

@@ -1,0 +1,68 @@
+"""The mixed-feature task (drake_vs.core.feature_task): stacking, weights, rank, the law."""
+import numpy as np
+import pytest
+
+from drake_vs.core import se3
+from drake_vs.core.feature_task import FeatureTask
+from drake_vs.core.features.point import point_interaction_matrix
+from drake_vs.core.features.three_d import ImagePoints, Point3d, ThetaU, Translation
+from drake_vs.core.gain import ConstantGain
+from drake_vs.core.task import ServoLaw
+
+SQUARE = np.array([[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]])
+GOAL = se3.pose([0.0, 0.0, 0.75])
+START = se3.pose([0.05, -0.05, 1.0], [5.0, -5.0, 30.0])
+
+
+def _servo(task, X_CO, steps=300, T=0.04):
+    for _ in range(steps):
+        v = task.compute(X_CO=X_CO).twist
+        X_CO = se3.se3_exp(v, T).inverse() @ X_CO
+    return X_CO
+
+
+def test_points_alone_are_point_ibvs():
+    task = FeatureTask([ImagePoints(SQUARE)], GOAL, law=ServoLaw(gain=ConstantGain(0.5)))
+    t = task.terms(X_CO=START)
+    xy = t.s.reshape(-1, 2)
+    Z = START.multiply(SQUARE.T)[2]
+    np.testing.assert_allclose(t.L, point_interaction_matrix(xy, Z))
+    out = task.compute(X_CO=START)
+    np.testing.assert_allclose(out.twist, -0.5 * np.linalg.pinv(t.L) @ (t.s - t.s_star), atol=1e-12)
+    assert t.details["rank"] == 6
+
+
+def test_weights_are_weighted_least_squares():
+    feats = [ImagePoints(SQUARE), Point3d([0.0, 0.0, 0.0])]
+    task = FeatureTask(feats, GOAL, law=ServoLaw(gain=ConstantGain(1.0)), weights=[1.0, 3.0])
+    plain = FeatureTask(feats, GOAL, law=ServoLaw(gain=ConstantGain(1.0)))
+    tp = plain.terms(X_CO=START)
+    W = np.diag(np.repeat([1.0, 3.0], [8, 3]))
+    v = task.compute(X_CO=START).twist
+    np.testing.assert_allclose(v, -np.linalg.pinv(W @ tp.L) @ (W @ (tp.s - tp.s_star)), atol=1e-12)
+    with pytest.raises(ValueError, match="weight"):
+        FeatureTask(feats, GOAL, weights=[1.0, 0.0])
+
+
+@pytest.mark.parametrize("features", [
+    lambda: [ImagePoints(SQUARE)],
+    lambda: [ThetaU(GOAL), Translation(GOAL)],                       # PBVS as features
+    lambda: [ImagePoints(SQUARE[:2]), ThetaU(GOAL), Point3d([0.1, 0.1, 0.0])],   # mixed
+], ids=["points", "pbvs", "mixed"])
+def test_mixed_tasks_converge_to_the_goal(features):
+    task = FeatureTask(features(), GOAL, law=ServoLaw(gain=ConstantGain(0.5)))
+    X = _servo(task, START)
+    dp, dr = se3.pose_error(X.inverse(), GOAL.inverse())
+    assert dp < 1e-3 and np.degrees(dr) < 0.1, (dp, np.degrees(dr))
+
+
+def test_an_under_constrained_task_reports_its_rank_and_moves_only_where_it_constrains():
+    task = FeatureTask([Point3d([0.0, 0.0, 0.0])], GOAL, law=ServoLaw(gain=ConstantGain(0.5)))
+    t = task.terms(X_CO=START)
+    assert t.details["rank"] == 3
+    v = task.compute(X_CO=START).twist
+    # the minimum-norm twist: orthogonal to the null space of L
+    _, S, Vt = np.linalg.svd(t.L)
+    np.testing.assert_allclose(Vt[3:] @ v, 0.0, atol=1e-12)
+    X = _servo(task, START)
+    np.testing.assert_allclose(X.translation(), GOAL.translation(), atol=1e-3)   # its 3 constraints met
