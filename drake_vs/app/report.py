@@ -86,6 +86,7 @@ figcaption { font-size: 0.9em; color: #555; }
 iframe { width: 100%; height: 600px; border: 1px solid #ccc; }
 .diagram img { max-width: 100%; }
 code { background: #f3f3f3; padding: 0 0.2em; }
+table.inner { margin: 0; font-size: 0.92em; } table.inner th, table.inner td { padding: 0.1em 0.4em; }
 """
 
 
@@ -149,9 +150,20 @@ def _summary_rows(summary: dict) -> list[str]:
     for key, value in summary.items():
         if key in seen or key in _SKIP:
             continue
-        cls = ' class="num"' if _is_number(value) else ""
-        rows.append(f"<tr><th>{_esc(key)}</th><td{cls}>{_esc(format_value(value))}</td></tr>")
+        rows.append(f"<tr><th>{_esc(key)}</th>{_cell(key, value)}</tr>")
     return rows
+
+
+def _cell(key: str, value) -> str:
+    """A ``<td>`` for any summary value: a nested table for a dict (``tracking``,
+    ``provenance``), a command line as one line, numbers right-aligned."""
+    if isinstance(value, dict):
+        inner = "".join(f"<tr><th>{_esc(k)}</th>{_cell(k, v)}</tr>" for k, v in value.items())
+        return f'<td><table class="inner">{inner}</table></td>' if value else "<td>—</td>"
+    if key == "command" and isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value):
+        return f"<td><code>{_esc(' '.join(value))}</code></td>"
+    cls = ' class="num"' if _is_number(value) else ""
+    return f"<td{cls}>{_esc(format_value(value))}</td>"
 
 
 def _limits_section(limits: dict) -> list[str]:

@@ -98,6 +98,14 @@ def test_limits_table(tmp_path):
     assert ">velocity<" in page
 
 
+def test_nested_values_are_tables(tmp_path):
+    page = _write(tmp_path, summary=_summary(tracking={"lag": 0.9931, "samples": 51},
+                                             provenance={"command": ["drake-vs", "run", "x.yaml"],
+                                                         "versions": {"drake": "1.51.1"}}))
+    assert '<table class="inner"><tr><th>lag</th><td class="num">0.9931</td>' in page
+    assert "<code>drake-vs run x.yaml</code>" in page and "<th>drake</th><td>1.51.1</td>" in page
+
+
 # ---------------------------------------------------------------- a real run folder
 
 @pytest.fixture(scope="module")
