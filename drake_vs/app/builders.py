@@ -262,7 +262,25 @@ def make_scheme(sc: Scenario, scheme=None):
                                        gain_wz=scheme.gain_wz,
                                        segment=None if scheme.segment is None else tuple(scheme.segment),
                                        desired_depth=Z_star)
+    if isinstance(scheme, S.Features):
+        return make_feature_task(sc, scheme, law)
     raise ScenarioError(f"servo.scheme: cannot build {type(scheme).__name__} as a task")
+
+
+def make_feature_task(sc: Scenario, scheme, law):
+    """The :class:`drake_vs.core.feature_task.FeatureTask` of a ``!Features`` scheme."""
+    from drake_vs.core.feature_task import FeatureTask
+    from drake_vs.core.features import three_d
+    X_CdO = desired_X_CO(sc)
+    if X_CdO is None:
+        raise ScenarioError("servo.scheme: !Features needs a goal pose (not goal pixels)")
+    P = target_points_O(sc)
+    build = {S.Points: lambda f: three_d.ImagePoints(P),
+             S.Point3d: lambda f: three_d.Point3d(f.point),
+             S.ThetaU: lambda f: three_d.ThetaU(X_CdO),
+             S.Translation: lambda f: three_d.Translation(X_CdO)}
+    features = [build[type(f)](f) for f in scheme.features]
+    return FeatureTask(features, X_CdO, law=law, weights=[f.weight for f in scheme.features])
 
 
 def make_servo_spec(sc: Scenario):

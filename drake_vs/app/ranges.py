@@ -75,6 +75,7 @@ RULES: dict[str, Range] = {
     "servo.scheme.reference": Range(0, 1e6), "servo.scheme.far.reference": Range(0, 1e6),
     "servo.scheme.gain_z": _pos(1e4), "servo.scheme.gain_wz": _pos(1e4),
     "servo.scheme.segment": Range(0, 1e6),
+    "servo.scheme.features.weight": _pos(1e6), "servo.scheme.features.point": _sym(100.0),
     "servo.scheme.switch_below": _pos(1e3), "servo.scheme.switch_above": _pos(1e3),
     "stop.max_steps": Range(1, 10_000_000), "stop.error_threshold": _pos(1e3),
     "stop.pixel_error_threshold": _pos(1e5), "stop.divergence_factor": Range(1.0, 1e12, low_open=True),

@@ -24,7 +24,7 @@ from drake_vs.app.errors import ScenarioError
 from drake_vs.app.scenario_schema import *  # noqa: F401,F403  (re-exported)
 from drake_vs.app.scenario_schema import (SCHEMES, AdaptiveGain, ConstantDepth, DampedLeastSquares,  # noqa: F401
                                           DiffIk, EstimatedDepth, EstimatedFeedforward, Hybrid25d, Ibvs,
-                                          Joints, ObjectInCamera, Partitioned, Pbvs, Pixels, Pose,
+                                          Features, Joints, ObjectInCamera, Partitioned, Pbvs, Pixels, Pose,
                                           Scenario, Switching, scheme_name)
 from drake_vs.diagrams.station import InverseDynamicsGains
 
@@ -419,6 +419,19 @@ def _validate_servo(sc: Scenario, n_points: int) -> None:
             _positive(s.zstar_factor, f"{key}.zstar_factor")
             _require(s.reference is None or 0 <= s.reference < n_points,
                      f"{key}.reference: a point index in [0, {n_points}), or null (centroid)")
+    if isinstance(scheme, Features):
+        _choice(scheme.pose, "servo.scheme.pose", ("pnp", "truth"))
+        _require(not (scheme.pose == "truth" and sc.is_robot),
+                 "servo.scheme.pose: 'truth' is for the free-flying camera; a robot estimates it by PnP")
+        _require(not (scheme.pose == "pnp" and n_points < 4),
+                 f"servo.scheme.pose: PnP needs at least 4 points, got {n_points}")
+        _require(not isinstance(sc.goal, Pixels),
+                 "servo.scheme: !Features needs the desired pose (goal !ObjectInCamera or !Joints)")
+        _require(len(scheme.features) >= 1, "servo.scheme.features: give at least one feature")
+        for i, f in enumerate(scheme.features):
+            _positive(f.weight, f"servo.scheme.features[{i}].weight")
+            if hasattr(f, "point"):
+                _require(len(f.point) == 3, f"servo.scheme.features[{i}].point: a 3-vector (m, in O)")
     if isinstance(scheme, Partitioned):
         for key in ("gain_z", "gain_wz"):
             _positive(getattr(scheme, key), f"servo.scheme.{key}", allow_none=True)
@@ -430,7 +443,7 @@ def _validate_servo(sc: Scenario, n_points: int) -> None:
                  "servo.scheme: need 0 < switch_below < switch_above (hysteresis)")
     # what each scheme can honour (the one law takes interaction, gain, inverse, continuity
     # and saturation for all); nothing is accepted and ignored
-    if isinstance(scheme, (Pbvs, Hybrid25d)):
+    if isinstance(scheme, (Pbvs, Hybrid25d, Features)):
         _require(type(sv.depth).__name__ == "MeasuredDepth",
                  f"servo.depth: {name} uses no point depths"
                  + (" (its depth is servo.scheme.zstar / zstar_factor)" if name == "hybrid25d" else "")

@@ -145,10 +145,51 @@ class Switching:
     switch_above: float = 0.1
 
 
-Scheme = typing.Union[Ibvs, Pbvs, Hybrid25d, Partitioned, Switching]
+# --- features of a mixed task (servo.scheme: !Features) ---------------------------------------
+
+
+@dataclasses.dataclass
+class Points:
+    """The image of the target's points (2 rows each), normalised coordinates."""
+    weight: float = 1.0
+
+
+@dataclasses.dataclass
+class Point3d:
+    """A target point ``point`` (m, in O) seen in the camera frame (3 rows)."""
+    point: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    weight: float = 1.0
+
+
+@dataclasses.dataclass
+class ThetaU:
+    """The rotation to the goal camera, theta u of cdRc (3 rows, rad)."""
+    weight: float = 1.0
+
+
+@dataclasses.dataclass
+class Translation:
+    """The camera's position in the goal camera frame, cd t c (3 rows, m)."""
+    weight: float = 1.0
+
+
+FeatureSpec = typing.Union[Points, Point3d, ThetaU, Translation]
+
+
+@dataclasses.dataclass
+class Features:
+    """A task of mixed features stacked into the one law, each row block scaled by its
+    feature's ``weight`` (weighted least squares); the features are evaluated from the
+    pose estimate ``pose`` (``truth``: the free-flying camera's true pose; ``pnp``:
+    cv2.solvePnP on the image points), the goal is the scenario's goal pose."""
+    features: list[FeatureSpec] = dataclasses.field(default_factory=lambda: [Points()])
+    pose: str = "truth"
+
+
+Scheme = typing.Union[Ibvs, Pbvs, Hybrid25d, Partitioned, Switching, Features]
 #: the scheme names of ``drake-vs compare --schemes`` and their variants
 SCHEMES = {"ibvs": Ibvs, "pbvs": Pbvs, "hybrid25d": Hybrid25d, "partitioned": Partitioned,
-           "switching": Switching}
+           "switching": Switching, "features": Features}
 
 
 def scheme_name(scheme) -> str:
