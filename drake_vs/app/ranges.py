@@ -92,7 +92,8 @@ RULES: dict[str, Range] = {
     "platform.sensor.fps": Range(0.1, 1000.0), "platform.sensor.capture_offset": Range(0.0, 10.0),
     "platform.sensor.output_delay": Range(0.0, 10.0), "platform.sensor.processing_delay": Range(0.0, 10.0),
     "platform.sensor.image_noise": Range(0.0, 255.0), "platform.sensor.depth_noise": Range(0.0, 10.0),
-    "platform.sensor.corner_noise": Range(0.0, 50.0),
+    "platform.sensor.corner_noise": Range(0.0, 50.0), "platform.sensor.dropout_rate": Range(0.0, 0.99),
+    "platform.sensor.outlier_corner": Range(0, 3), "platform.sensor.outlier_px": _sym(1e4),
     "platform.sensor.noise_seed": Range(0, 2**32 - 1), "platform.sensor.dropouts": Range(0.0, 1e6),
     "platform.sensor.roi_margin": Range(0.0, 1e4),
 }

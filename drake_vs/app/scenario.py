@@ -496,6 +496,9 @@ def _validate_robot(sc: Scenario) -> None:
              f"platform.sensor.processing_delay: must be at least one plant period ({r.plant_period} s), "
              f"got {s.processing_delay}")
     _require(s.image_noise >= 0 and s.depth_noise >= 0, "platform.sensor: noise levels must be >= 0")
+    _require(len(s.outlier_px) == 2, "platform.sensor.outlier_px: (du, dv) in pixels")
+    _require(s.outlier_corner is None or 0 <= s.outlier_corner <= 3,
+             "platform.sensor.outlier_corner: a tag corner index 0-3, or null")
     _require(s.roi_margin is None or s.roi_margin >= 0,
              f"platform.sensor.roi_margin: must be >= 0, got {s.roi_margin}")
     for k, w in enumerate(s.dropouts):

@@ -146,7 +146,8 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
     rgbd = station.capture
     detector = builder.AddNamedSystem("tag_detector", TagDetector(
         world.tag_id, camera.width, camera.height,
-        corner_noise=sensor.corner_noise, seed=sensor.noise_seed))
+        corner_noise=sensor.corner_noise, seed=sensor.noise_seed, dropout_rate=sensor.dropout_rate,
+        outlier_corner=sensor.outlier_corner, outlier_px=sensor.outlier_px))
     for name in ("color_image", "depth_image", "image_time"):
         builder.Connect(station.GetOutputPort(name), detector.GetInputPort(name))
     if "roi_hint" in station.ports:       # (a replacement camera may have no window)

@@ -109,6 +109,8 @@ class SensorConfig:
     ``processing_delay`` is not used by the station (the servo's), kept so that one
     object describes the sensor.  Noise std in grey levels / m, seeded;
     ``corner_noise``: std (px) added to each detected corner coordinate by the detector;
+    ``dropout_rate``: probability that a frame's detection is lost; ``outlier_corner`` /
+    ``outlier_px``: that corner reported displaced by (du, dv) px in every frame;
     ``dropouts``: capture-time windows [start, end] (s) that see nothing;
     ``roi_margin``: render only a window around the last detection (px), None: full frames."""
     fps: float = 30.0
@@ -119,6 +121,9 @@ class SensorConfig:
     image_noise: float = 0.0
     depth_noise: float = 0.0
     corner_noise: float = 0.0
+    dropout_rate: float = 0.0
+    outlier_corner: Optional[int] = None
+    outlier_px: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0])
     noise_seed: int = 0
     roi_margin: Optional[float] = 60.0
 

@@ -63,21 +63,34 @@ class TagDetector(LeafSystem):
     result (a 640x480 comparison costs ~0.1 ms; detection ~3 ms).
     Corner refinement: :func:`drake_vs.perception.detection.detect_tag_corners` (``refine``).
 
-    ``corner_noise`` (px): standard deviation of Gaussian noise added to each detected
-    corner coordinate (a model of a detector's localisation error, independent of the
-    image noise of the camera).  It is drawn from a generator seeded by ``seed`` and
-    the capture time (in microseconds), so one frame always gets the same noise,
-    whichever context or evaluation order asks for it.
+    Fault injection (for testing robust laws and filters), each drawn from a generator
+    seeded by ``seed`` and the capture time (in microseconds), so one frame always gets
+    the same faults, whichever context or evaluation order asks for it:
+
+    * ``corner_noise`` (px): standard deviation of Gaussian noise added to each detected
+      corner coordinate (a detector's localisation error, independent of image noise);
+    * ``dropout_rate``: the probability that a frame's detection is lost (as if the tag
+      were not found), independently per frame;
+    * ``outlier_corner`` / ``outlier_px``: that corner (0-3) is reported displaced by
+      ``outlier_px`` (du, dv) pixels in every frame (a gross outlier).
     """
 
     def __init__(self, tag_id: int, width: int, height: int, refine: bool = True,
-                 corner_noise: float = 0.0, seed: int = 0):
+                 corner_noise: float = 0.0, seed: int = 0, dropout_rate: float = 0.0,
+                 outlier_corner: int | None = None, outlier_px=(0.0, 0.0)):
         super().__init__()
         if int(width) != width or int(height) != height or width <= 0 or height <= 0:
             raise ValueError(f"image size must be positive whole pixels, got {width}x{height}")
         if not (math.isfinite(corner_noise) and corner_noise >= 0):
             raise ValueError(f"corner_noise must be a finite std >= 0 px, got {corner_noise}")
+        if not (math.isfinite(dropout_rate) and 0 <= dropout_rate < 1):
+            raise ValueError(f"dropout_rate must be in [0, 1), got {dropout_rate}")
+        if outlier_corner is not None and outlier_corner not in range(4):
+            raise ValueError(f"outlier_corner must be a corner index 0-3, got {outlier_corner}")
         self._corner_noise, self._seed = float(corner_noise), int(seed)
+        self._dropout_rate = float(dropout_rate)
+        self._outlier = (None if outlier_corner is None
+                         else (int(outlier_corner), np.asarray(outlier_px, dtype=float).reshape(2)))
         self._tag_id = int(tag_id)
         self._width, self._height = int(width), int(height)
         self._refine = refine
@@ -148,13 +161,25 @@ class TagDetector(LeafSystem):
         if isinstance(prev, _Frame) and prev.image is not None and np.array_equal(prev.image, data):
             return                                  # same frame: keep the stored detection
         self.num_detections_run += 1
-        detection = detect_tag_corners(data, self._tag_id, refine=self._refine)
-        if self._corner_noise > 0 and detection.found:
-            stamp = int(round(self._image_time(context) * 1e6))
-            rng = np.random.default_rng([self._seed, max(stamp, 0)])
-            detection = dataclasses.replace(
-                detection, corners=detection.corners + rng.normal(0.0, self._corner_noise, (4, 2)))
+        detection = self._faulty(detect_tag_corners(data, self._tag_id, refine=self._refine), context)
         value.set_value(_Frame(data.copy(), detection))
+
+    def _faulty(self, detection: Detection, context) -> Detection:
+        """``detection`` with this frame's injected faults (see the class docstring)."""
+        if not detection.found or not (self._corner_noise > 0 or self._dropout_rate > 0
+                                       or self._outlier is not None):
+            return detection
+        stamp = int(round(self._image_time(context) * 1e6))
+        rng = np.random.default_rng([self._seed, max(stamp, 0)])
+        noise = rng.normal(0.0, 1.0, (4, 2))        # drawn first: the noise is the same with or
+        drop = rng.uniform()                         # without the other faults
+        if drop < self._dropout_rate:
+            return Detection.not_found(self._tag_id, detection.num_other_markers)
+        corners = detection.corners + self._corner_noise * noise
+        if self._outlier is not None:
+            corners = corners.copy()
+            corners[self._outlier[0]] += self._outlier[1]
+        return dataclasses.replace(detection, corners=corners)
 
     def _CalcDepthsCache(self, context, value):
         det = self.detection(context)

@@ -246,3 +246,27 @@ def test_one_pixel_corner_noise_does_not_flip_the_verdict(robot, seed):
     r = runner.run(scenario=robot)
     assert r.summary["status"] == "converged" and r.exit_code == 0, r.summary["message"]
     assert 0.9 < r.summary["detection_error_mean_px"] < 1.8    # E|n| = 1.25 px for 2D std 1
+
+
+@pytest.mark.slow
+def test_thirty_percent_random_frame_drops_still_converge(robot):
+    """Issue 11's fault: 30 % of the frames lose their detection (independently, seeded)."""
+    robot.platform.sensor.dropout_rate = 0.3
+    r = runner.run(scenario=robot)
+    lost = 1.0 - r.summary["detected_steps"] / r.summary["steps"]
+    assert 0.2 < lost < 0.4, lost
+    assert r.summary["status"] == "converged" and r.summary["final_position_error"] < 2e-3, r.summary["message"]
+
+
+@pytest.mark.slow
+def test_an_outlier_corner_is_reported_where_it_was_put(robot):
+    """A corner displaced by (20, 0) px in every frame: the detection error says so, and the
+    plain law, trusting it, ends off the goal (a robust law is the remedy)."""
+    robot.platform.sensor.outlier_corner = 2
+    robot.platform.sensor.outlier_px = [20.0, 0.0]
+    robot.stop.max_steps = 150
+    r = runner.run(scenario=robot)
+    du = r.log["u2"] - r.log["u_true2"]
+    ok = np.isfinite(du)
+    assert np.allclose(du[ok], 20.0, atol=1.5)           # plus the detector's own (sub-px) error
+    assert r.summary["final_true_pixel_error_norm"] > 5.0

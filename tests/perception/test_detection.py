@@ -371,3 +371,30 @@ def test_scene_graph_only_route(tmp_path):
     assert out["capture_time"][0] == 0.7          # image_time unconnected: context time
     np.testing.assert_allclose(out["corners"].reshape(4, 2), uv, atol=0.2)
     np.testing.assert_allclose(out["corner_depths"], z, atol=1e-3)
+
+
+def test_detector_fault_injection_is_seeded_per_frame(renders):
+    """corner_noise, dropout_rate and an outlier corner: drawn per capture time and seed, so
+    a frame always gets the same faults; the outlier is exactly where it was put."""
+    X, rgba, dep = renders[2]
+    def corners(sys_, t):
+        return _outputs(sys_, _fixed_detector_context(sys_, rgba, dep, t))
+
+    clean = corners(TagDetector(TAG_ID, W, H), 0.1)
+
+    noisy = TagDetector(TAG_ID, W, H, corner_noise=1.0, seed=3)
+    a, b = corners(noisy, 0.1), corners(noisy, 0.1)
+    np.testing.assert_array_equal(a["corners"], b["corners"])                # the same frame
+    assert not np.allclose(a["corners"], corners(noisy, 0.2)["corners"])     # another frame
+    d = np.concatenate([corners(noisy, 0.01 * k)["corners"] - clean["corners"] for k in range(60)])
+    assert 0.8 < d.std() < 1.2                                               # 1 px std
+    dropping = TagDetector(TAG_ID, W, H, dropout_rate=0.3, seed=1)
+    lost = np.mean([corners(dropping, 0.01 * k)["detected"][0] == 0.0 for k in range(200)])
+    assert 0.22 < lost < 0.38, lost
+    outlier = TagDetector(TAG_ID, W, H, outlier_corner=1, outlier_px=(20.0, -5.0))
+    shift = (corners(outlier, 0.1)["corners"] - clean["corners"]).reshape(4, 2)
+    np.testing.assert_allclose(shift, [[0, 0], [20.0, -5.0], [0, 0], [0, 0]], atol=1e-12)
+    with pytest.raises(ValueError, match="dropout_rate"):
+        TagDetector(TAG_ID, W, H, dropout_rate=1.0)
+    with pytest.raises(ValueError, match="outlier_corner"):
+        TagDetector(TAG_ID, W, H, outlier_corner=4)
