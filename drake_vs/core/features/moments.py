@@ -35,6 +35,11 @@ rows); :func:`polygon_centroid` the centroid of the polygon *region* (Green's th
 whose chain-rule rows equal Chaumette's Lxg, Lyg of formulas.md for vertices on a
 plane (tested, with the polygon's centred moments n20, n11, n02).
 
+Moments of any order, of binary images, and Chaumette's rows for all of them (with the
+image of a circle and Tahri & Chaumette's moment features) are in
+:mod:`drake_vs.core.features.image_moments` and :mod:`drake_vs.core.features.ellipse`,
+which build on the area here.
+
 Partitioned law (what :class:`drake_vs.core.schemes.PartitionedIbvs` implements)
 -------------------------------------------------------------
 Corke & Hutchinson split the point interaction matrix into L_xy (columns vx, vy,

@@ -1,0 +1,448 @@
+"""Image moments of a planar region and the moment features of Tahri & Chaumette (2005).
+
+Moments of a region R of the (normalised) image plane: raw m_ij = int_R x^i y^j dx dy,
+area a = m00, centroid (xg, yg) = (m10, m01) / a, centred
+mu_ij = int_R (x - xg)^i (y - yg)^j dx dy and n_ij = mu_ij / a.
+
+Computing them
+--------------
+* :func:`polygon_raw_moments` -- exact, for any order, of the polygon with the given
+  vertices (Green's theorem on each edge; the closed form for m_pq is the usual
+  polygon-moment sum, e.g. Steger 1996, "On the calculation of arbitrary moments of
+  polygons"); the orders 0..2 agree with :func:`drake_vs.core.features.moments.polygon_moments`
+  (tested), whose shoelace area (:func:`~drake_vs.core.features.moments.polygon_area`) it
+  reuses.  :func:`polygon_region_moments` gives a :class:`RegionMoments` (raw and centred,
+  the centred ones computed from the vertices moved to the centroid, not by expanding the
+  raw ones, so they keep their precision).
+* :func:`binary_image_moments` -- of a binary image region, from ``cv2.moments`` (pixels,
+  OpenCV's pixel-centre convention of :mod:`drake_vs.core.camera`) converted to normalised
+  coordinates: x = (u - cx)/fx, y = (v - cy)/fy, so xg = (ug - cx)/fx and
+  mu_ij = mu_ij^px / (fx^(i+1) fy^(j+1)) (the area element is du dv / (fx fy)).  Each
+  pixel is taken as a unit square (cv2 sums its centre only), which adds a/12 to mu20 and
+  mu02 (in px^4) and nothing to the odd centred moments of order 3.  Up to order 3 (what
+  cv2 gives).
+
+Interaction rows (Chaumette 2004, "Image moments: a general and useful set of features
+for visual servoing", IEEE T-RO 20(4)), the region lying on the plane 1/Z = A x + B y + C
+-----------------------------------------------------------------------------------------
+:func:`area_interaction_row`, :func:`centroid_interaction_rows`,
+:func:`raw_moment_interaction_row` and :func:`centred_moment_interaction_row` are the rows
+of ``../shared/reference/formulas.md`` (section "Image moments of a planar region"): the
+centred row of order k needs the centred moments up to order k + 1 (a moment with a
+negative index is 0).  They are exact for any region of a plane (a polygon, the image of
+a disc): every one is checked against central finite differences of the exact moments
+(``tests/core/features/test_image_moments.py``, ``test_ellipse.py``), and they agree to
+about 1e-8 relative (the differences' own error) -- formulas.md's moment rows are
+right as written.  :func:`plane_coefficients`
+gives (A, B, C) of a plane from its normal and one of its points in the camera frame:
+1/Z = (n . (x, y, 1)) / (n . p).
+
+MomentFeatures (Tahri & Chaumette 2005, "Point-based and region-based image moments for
+visual servoing of planar objects", IEEE T-RO 21(6))
+----------------------------------------------------------------------------------
+s = (xn, yn, an, alpha, r1, r2):
+
+    an = Z* sqrt(a* / a),  xn = an xg,  yn = an yg,  alpha = 1/2 atan2(2 mu11, mu20 - mu02)
+
+with a* the area and Z* the depth of the target plane on the centroid's ray
+(1/Z* = A* xg* + B* yg* + C*) at the goal pose.  Their rows by the chain rule:
+L_an = -an L_a / (2 a), L_xn = an L_xg + xg L_an, L_yn = an L_yg + yg L_an,
+L_alpha = ((mu20 - mu02) L_mu11 - mu11 (L_mu20 - L_mu02)) / ((mu20 - mu02)^2 + 4 mu11^2).
+At a pose parallel to the target (A = B = 0) the (xn, yn, an) rows against (vx, vy, vz)
+are -I (an = Z there) and alpha's wz entry is -1 whatever the pose (tested).
+
+alpha over a full turn.  1/2 atan2(.) is the orientation of the principal axis, defined
+modulo pi: a target turned by 170 deg about the optical axis has alpha - alpha* = -10 deg
+mod pi, and since r1, r2 are rotation invariants the task then has an exact zero at
+the pose turned by 180 deg -- it converges there, to the wrong pose.  For a
+non-symmetric target the third-order moments lift the ambiguity (as ViSP's
+``vpMomentAlpha`` does with its mu3 reference): of the two directions of the principal
+axis, alpha is the one along which the skewness
+mu30' = c^3 mu30 + 3 c^2 s mu21 + 3 c s^2 mu12 + s^3 mu03 (c, s = cos, sin of the axis
+angle) is positive.  That is a function over (-pi, pi], covariant with image rotations
+(a rotation phi of the region adds phi to it), with the same derivative as the axis angle
+(the +pi is locally constant), so the interaction row is unchanged; :meth:`MomentFeatures.error`
+wraps the difference to (-pi, pi].  ``full_turn=False`` keeps the paper's modulo-pi
+alpha (its error wrapped to (-pi/2, pi/2]).  Either is undefined for a region whose
+second-order moments are isotropic (mu20 = mu02, mu11 = 0: a square, a disc), the full
+turn also where mu30' = 0; the constructor refuses such a target at the goal.
+
+The two invariants for wx, wy (non-symmetric objects).  Tahri & Chaumette (2005) build
+them from moments of order 2 and 3; the pair used here is the one ViSP implements for
+them for non-symmetric objects (``vpMomentCInvariant`` Px, Py, cited there to that
+paper); I could not check it against the paper's text, so take it as "the ViSP P-pair":
+
+    I1 = (mu20 - mu02)^2 + 4 mu11^2
+    I2 = (mu03 - 3 mu21)^2 + (mu30 - 3 mu12)^2
+    I3 = mu20 + mu02
+    r1 = Px = I1 / I3^2,     r2 = Py = a I2 / I3^3
+
+I1 and I2 are squared moduli of complex moments (of orders 2 and 3), hence invariant to
+image rotations; centred moments make them translation invariant; mu_ij scales as
+k^(i+j+2) under an image scaling k, so both ratios are of degree 0 (I1 ~ k^8 = I3^2,
+a I2 ~ k^12 = I3^3) -- invariant to 2D translation, rotation and scale (tested: a
+rotation about the optical axis leaves them unchanged).  Their rows follow by the chain
+rule through the centred rows up to order 3, which need the centred moments of order 4.
+At a parallel pose their translation and wz entries are 0, so they carry wx, wy only.
+
+What the closed loop shows (``tests/core/features/test_image_moments.py``; gain 0.5,
+T = 0.04 s, the camera 0.75 m from a non-symmetric pentagon): from a 170 deg turn about
+the optical axis the task converges in ~740 steps (||e|| < 1e-6, pose within 1e-4) and
+the camera's distance to the target never grows (0.00 % above the start; with a 5/-4 deg
+tilt and a 2 cm offset too), where the points' IBVS retreats to 11-13 times the start
+distance.  The features are decoupled only near parallel poses, and (r1, r2) do not
+determine the tilt uniquely: from a 15 deg tilt about y turned by 60 deg the task reaches
+e = 0 at a pose 9.7 deg and 5 mm off the goal (another pose with the same six
+features) -- a local, not a global, parametrisation.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.math import RigidTransform
+
+from drake_vs.core.features.base import Feature, wrap_angle
+from drake_vs.core.features.moments import _xy, polygon_area
+
+DEFAULT_ORDER = 4
+
+
+# --- moments of a region ------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class RegionMoments:
+    """Moments of an image region up to ``order``: ``m[i, j]`` raw, ``mu[i, j]`` centred
+    ((order + 1) x (order + 1) arrays, 0 where i + j > order), area ``a`` = m00 (> 0),
+    centroid ``xg``, ``yg``."""
+
+    m: np.ndarray
+    mu: np.ndarray
+    order: int
+
+    @property
+    def a(self) -> float:
+        return float(self.m[0, 0])
+
+    @property
+    def xg(self) -> float:
+        return float(self.m[1, 0] / self.m[0, 0])
+
+    @property
+    def yg(self) -> float:
+        return float(self.m[0, 1] / self.m[0, 0])
+
+    def n(self, i: int, j: int) -> float:
+        """n_ij = mu_ij / a."""
+        return float(self.mu[i, j] / self.m[0, 0])
+
+
+def _binomial_table(n: int) -> np.ndarray:
+    C = np.zeros((n + 1, n + 1))
+    for i in range(n + 1):
+        for k in range(i + 1):
+            C[i, k] = math.comb(i, k)
+    return C
+
+
+def polygon_raw_moments(xy, order: int = DEFAULT_ORDER) -> np.ndarray:
+    """Raw moments m[p, q] = int x^p y^q over the polygon with vertices ``xy`` (n, 2) in order,
+    p + q <= ``order`` (exact; signed like :func:`~drake_vs.core.features.moments.polygon_area`,
+    positive for vertices clockwise as displayed in y-down coordinates).
+
+    m_pq = sum_edges c_i sum_{k<=p, l<=q} C(k+l, l) C(p+q-k-l, q-l) x_i^k x_{i+1}^(p-k)
+           y_i^l y_{i+1}^(q-l) / ((p+q+2)(p+q+1) C(p+q, p)),  c_i = x_i y_{i+1} - x_{i+1} y_i
+    """
+    xy = _xy(xy)
+    if xy.shape[0] < 3:
+        raise ValueError(f"a polygon needs at least 3 vertices, got {xy.shape[0]}")
+    order = int(order)
+    if order < 0:
+        raise ValueError(f"moment order must be >= 0, got {order}")
+    x0, y0 = xy[:, 0], xy[:, 1]
+    x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
+    c = x0 * y1 - x1 * y0
+    Cb = _binomial_table(order)
+    px0 = np.stack([x0 ** k for k in range(order + 1)])      # [k, edge]
+    px1 = np.stack([x1 ** k for k in range(order + 1)])
+    py0 = np.stack([y0 ** k for k in range(order + 1)])
+    py1 = np.stack([y1 ** k for k in range(order + 1)])
+    m = np.zeros((order + 1, order + 1))
+    for p in range(order + 1):
+        for q in range(order + 1 - p):
+            acc = np.zeros_like(c)
+            for k in range(p + 1):
+                for l in range(q + 1):
+                    acc += (Cb[k + l, l] * Cb[p + q - k - l, q - l]
+                            * px0[k] * px1[p - k] * py0[l] * py1[q - l])
+            m[p, q] = float(c @ acc) / ((p + q + 2) * (p + q + 1) * Cb[p + q, p])
+    return m
+
+
+def polygon_region_moments(xy, order: int = DEFAULT_ORDER) -> RegionMoments:
+    """Raw and centred moments of the polygon *region* (orientation-free: the signs of a
+    clockwise-as-displayed polygon, area > 0, whatever the vertex order)."""
+    xy = _xy(xy)
+    a = polygon_area(xy)
+    if a == 0.0:
+        raise ValueError("the polygon has zero area")
+    sign = math.copysign(1.0, a)
+    m = sign * polygon_raw_moments(xy, order)
+    g = np.array([m[1, 0], m[0, 1]]) / m[0, 0] if order >= 1 else _centroid(xy)
+    mu = sign * polygon_raw_moments(xy - g, order)
+    if order >= 1:
+        mu[1, 0] = mu[0, 1] = 0.0                      # exactly, not to rounding
+    return RegionMoments(m=m, mu=mu, order=order)
+
+
+def _centroid(xy) -> np.ndarray:
+    m = polygon_raw_moments(xy, 1)
+    return np.array([m[1, 0], m[0, 1]]) / m[0, 0]
+
+
+def raw_from_centred(a: float, xg: float, yg: float, mu: np.ndarray) -> np.ndarray:
+    """m_pq = sum_{k<=p, l<=q} C(p,k) C(q,l) xg^(p-k) yg^(q-l) mu_kl (mu00 = a)."""
+    order = mu.shape[0] - 1
+    mu = np.array(mu, dtype=float)
+    mu[0, 0] = a
+    Cb = _binomial_table(order)
+    m = np.zeros_like(mu)
+    for p in range(order + 1):
+        for q in range(order + 1 - p):
+            m[p, q] = sum(Cb[p, k] * Cb[q, l] * xg ** (p - k) * yg ** (q - l) * mu[k, l]
+                          for k in range(p + 1) for l in range(q + 1) if k + l <= order)
+    return m
+
+
+def binary_image_moments(mask, fx: float, fy: float, cx: float, cy: float) -> RegionMoments:
+    """Moments (order 3) in normalised coordinates of the non-zero pixels of ``mask`` (2D),
+    from ``cv2.moments`` (pixel centres at integer (u, v), OpenCV's convention; each pixel
+    a unit square, see the module docstring)."""
+    import cv2
+    mask = np.asarray(mask)
+    if mask.ndim != 2:
+        raise ValueError(f"a binary image is 2D, got shape {mask.shape}")
+    M = cv2.moments((mask != 0).astype(np.uint8), binaryImage=True)
+    a_px = M["m00"]
+    if a_px == 0:
+        raise ValueError("the binary image region is empty")
+    ug, vg = M["m10"] / a_px, M["m01"] / a_px
+    mu_px = np.zeros((4, 4))
+    mu_px[0, 0] = a_px
+    for (i, j) in [(2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3)]:
+        mu_px[i, j] = M[f"mu{i}{j}"]
+    mu_px[2, 0] += a_px / 12.0
+    mu_px[0, 2] += a_px / 12.0
+    scale = np.array([[1.0 / (fx ** (i + 1) * fy ** (j + 1)) for j in range(4)] for i in range(4)])
+    mu = mu_px * scale
+    a = float(mu[0, 0])
+    xg, yg = (ug - cx) / fx, (vg - cy) / fy
+    m = raw_from_centred(a, xg, yg, mu)
+    return RegionMoments(m=m, mu=mu, order=3)
+
+
+# --- interaction rows (Chaumette 2004) ---------------------------------------------
+def plane_coefficients(n_C, p_C) -> tuple[float, float, float]:
+    """(A, B, C) of 1/Z = A x + B y + C for the plane through ``p_C`` with normal ``n_C``
+    (camera frame); the plane must not pass through the camera centre."""
+    n_C = np.asarray(n_C, dtype=float).reshape(3)
+    d = float(n_C @ np.asarray(p_C, dtype=float).reshape(3))
+    if abs(d) < 1e-12 * max(1.0, float(np.linalg.norm(p_C))):
+        raise ValueError("the target plane passes through the camera centre")
+    A, B, C = n_C / d
+    return float(A), float(B), float(C)
+
+
+def _get(M: np.ndarray, i: int, j: int) -> float:
+    if i < 0 or j < 0:
+        return 0.0
+    if i + j >= M.shape[0]:
+        raise ValueError(f"moment ({i}, {j}) needed: compute the moments to order >= {i + j}")
+    return float(M[i, j])
+
+
+def area_interaction_row(a: float, xg: float, yg: float, A: float, B: float, C: float) -> np.ndarray:
+    """La = a [-A, -B, 3/Zg - C, 3 yg, -3 xg, 0], 1/Zg = A xg + B yg + C."""
+    inv_zg = A * xg + B * yg + C
+    return a * np.array([-A, -B, 3.0 * inv_zg - C, 3.0 * yg, -3.0 * xg, 0.0])
+
+
+def centroid_interaction_rows(xg: float, yg: float, n20: float, n11: float, n02: float,
+                              A: float, B: float, C: float) -> np.ndarray:
+    """(2, 6): Lxg, Lyg of formulas.md (n_ij = mu_ij / a)."""
+    iz = A * xg + B * yg + C
+    return np.array([
+        [-iz, 0.0, xg * iz + 4 * (A * n20 + B * n11), xg * yg + 4 * n11, -(1 + xg * xg + 4 * n20), yg],
+        [0.0, -iz, yg * iz + 4 * (A * n11 + B * n02), 1 + yg * yg + 4 * n02, -xg * yg - 4 * n11, -xg]])
+
+
+def raw_moment_interaction_row(i: int, j: int, m: np.ndarray, A: float, B: float, C: float) -> np.ndarray:
+    """L_mij (6,) of the raw moment m_ij (Chaumette 2004, eq. for m_ij); needs order i+j+1."""
+    g = lambda p, q: _get(m, p, q)  # noqa: E731
+    return np.array([
+        -i * (A * g(i, j) + B * g(i - 1, j + 1) + C * g(i - 1, j)) - A * g(i, j),
+        -j * (A * g(i + 1, j - 1) + B * g(i, j) + C * g(i, j - 1)) - B * g(i, j),
+        (i + j + 3) * (A * g(i + 1, j) + B * g(i, j + 1) + C * g(i, j)) - C * g(i, j),
+        (i + j + 3) * g(i, j + 1) + j * g(i, j - 1),
+        -(i + j + 3) * g(i + 1, j) - i * g(i - 1, j),
+        i * g(i - 1, j + 1) - j * g(i + 1, j - 1)])
+
+
+def centred_moment_interaction_row(i: int, j: int, mu: np.ndarray, xg: float, yg: float,
+                                   A: float, B: float, C: float) -> np.ndarray:
+    """L_muij (6,) of the centred moment mu_ij (formulas.md); ``mu`` up to order i+j+1 with
+    mu[0, 0] = a.  Linear in mu: with mu / a it gives L_muij / a."""
+    g = lambda p, q: _get(mu, p, q)  # noqa: E731
+    a = float(mu[0, 0])
+    n11, n02, n20 = g(1, 1) / a, g(0, 2) / a, g(2, 0) / a
+    wx = ((i + j + 3) * g(i, j + 1) + i * xg * g(i - 1, j + 1) + (i + 2 * j + 3) * yg * g(i, j)
+          - 4 * i * n11 * g(i - 1, j) - 4 * j * n02 * g(i, j - 1))
+    wy = (-(i + j + 3) * g(i + 1, j) - (2 * i + j + 3) * xg * g(i, j) - j * yg * g(i + 1, j - 1)
+          + 4 * i * n20 * g(i - 1, j) + 4 * j * n11 * g(i, j - 1))
+    wz = i * g(i - 1, j + 1) - j * g(i + 1, j - 1)
+    vx = -(i + 1) * A * g(i, j) - i * B * g(i - 1, j + 1)
+    vy = -j * A * g(i + 1, j - 1) - (j + 1) * B * g(i, j)
+    vz = -A * wy + B * wx + (i + j + 2) * C * g(i, j)
+    return np.array([vx, vy, vz, wx, wy, wz])
+
+
+def centred_moment_interaction_rows(mu: np.ndarray, xg: float, yg: float, A: float, B: float,
+                                    C: float, order: int) -> dict:
+    """{(i, j): L_muij} for 2 <= i + j <= ``order`` (mu known to order + 1)."""
+    return {(i, k - i): centred_moment_interaction_row(i, k - i, mu, xg, yg, A, B, C)
+            for k in range(2, order + 1) for i in range(k + 1)}
+
+
+# --- the moment features of Tahri & Chaumette 2005 ----------------------------------
+def principal_angle(mu: np.ndarray, full_turn: bool = True) -> float:
+    """alpha = 1/2 atan2(2 mu11, mu20 - mu02) (rad), moved by pi when the skewness along the
+    axis mu30' < 0 if ``full_turn`` (see the module docstring)."""
+    alpha = 0.5 * math.atan2(2.0 * mu[1, 1], mu[2, 0] - mu[0, 2])
+    if full_turn:
+        if _axis_skewness(mu, alpha) < 0.0:
+            alpha += math.pi
+        alpha = float(wrap_angle(alpha))
+    return alpha
+
+
+def _axis_skewness(mu: np.ndarray, alpha: float) -> float:
+    c, s = math.cos(alpha), math.sin(alpha)
+    return float(c ** 3 * mu[3, 0] + 3 * c * c * s * mu[2, 1] + 3 * c * s * s * mu[1, 2] + s ** 3 * mu[0, 3])
+
+
+def invariants_px_py(mu: np.ndarray) -> tuple[float, float]:
+    """(r1, r2) = (Px, Py) = (I1 / I3^2, a I2 / I3^3) (module docstring); mu[0, 0] = a."""
+    I1 = (mu[2, 0] - mu[0, 2]) ** 2 + 4 * mu[1, 1] ** 2
+    I2 = (mu[0, 3] - 3 * mu[2, 1]) ** 2 + (mu[3, 0] - 3 * mu[1, 2]) ** 2
+    I3 = mu[2, 0] + mu[0, 2]
+    return float(I1 / I3 ** 2), float(mu[0, 0] * I2 / I3 ** 3)
+
+
+def _check_planar(vertices_O: np.ndarray) -> np.ndarray:
+    """Unit normal of the plane of the vertices (raises if they are not coplanar)."""
+    p = np.asarray(vertices_O, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] < 3 or not np.all(np.isfinite(p)):
+        raise ValueError(f"polygon vertices must be a finite (n >= 3, 3) array, got shape {p.shape}")
+    centred = p - p.mean(axis=0)
+    _, sv, Vt = np.linalg.svd(centred)
+    if sv[1] <= 1e-12 * max(sv[0], 1e-300):
+        raise ValueError("the polygon's vertices are collinear")
+    if sv[2] > 1e-9 * sv[0]:
+        raise ValueError("the polygon's vertices are not coplanar")
+    return Vt[2]
+
+
+class MomentFeatures(Feature):
+    """s = (xn, yn, an, alpha, r1, r2) of a planar polygonal target (``vertices_O`` (n, 3), m,
+    in O, in polygon order, coplanar; non-symmetric for alpha over a full turn and for the
+    invariants); Z*, a* from the goal pose ``X_CdO`` (module docstring)."""
+
+    name = "moments"
+    size = 6
+    ALPHA = 3
+
+    def __init__(self, vertices_O, X_CdO: RigidTransform, *, full_turn: bool = True):
+        self.vertices_O = np.asarray(vertices_O, dtype=float)
+        self.normal_O = _check_planar(self.vertices_O)
+        self.full_turn = bool(full_turn)
+        self.X_CdO = X_CdO
+        M = self.region_moments(X_CdO)
+        A, B, C = self._plane(X_CdO)
+        self.a_star = M.a
+        self.Z_star = 1.0 / (A * M.xg + B * M.yg + C)
+        mu = M.mu
+        if (mu[2, 0] - mu[0, 2]) ** 2 + 4 * mu[1, 1] ** 2 <= 1e-12 * (mu[2, 0] + mu[0, 2]) ** 2:
+            raise ValueError("the target's second-order moments are isotropic at the goal: "
+                             "alpha and r1 are undefined there")
+        if self.full_turn:
+            alpha0 = 0.5 * math.atan2(2.0 * mu[1, 1], mu[2, 0] - mu[0, 2])
+            skew = abs(_axis_skewness(mu, alpha0))
+            if skew <= 1e-9 * (mu[2, 0] + mu[0, 2]) ** 1.5 / math.sqrt(M.a):
+                raise ValueError("the target is symmetric about its principal axis at the goal: "
+                                 "alpha over a full turn is undefined (use full_turn=False)")
+
+    # geometry ------------------------------------------------------------------
+    def image_vertices(self, X_CO: RigidTransform) -> np.ndarray:
+        p = X_CO.multiply(self.vertices_O.T).T
+        if not np.all(p[:, 2] > 0):
+            raise ValueError("a target vertex is behind the camera")
+        return p[:, :2] / p[:, 2:3]
+
+    def region_moments(self, X_CO: RigidTransform, order: int = DEFAULT_ORDER) -> RegionMoments:
+        return polygon_region_moments(self.image_vertices(X_CO), order)
+
+    def _plane(self, X_CO: RigidTransform) -> tuple[float, float, float]:
+        n_C = X_CO.rotation().multiply(self.normal_O)
+        return plane_coefficients(n_C, X_CO.multiply(self.vertices_O[0]))
+
+    # Feature -------------------------------------------------------------------
+    def _value(self, M: RegionMoments) -> np.ndarray:
+        an = self.Z_star * math.sqrt(self.a_star / M.a)
+        r1, r2 = invariants_px_py(M.mu)
+        return np.array([an * M.xg, an * M.yg, an, principal_angle(M.mu, self.full_turn), r1, r2])
+
+    def measure(self, X_CO):
+        return self._value(self.region_moments(X_CO))
+
+    def interaction_matrix(self, s, X_CO):
+        """The chain rule through Chaumette's rows at the pose's moments and plane (``s`` is
+        not needed beyond what the pose gives: the region's moments of order 4 are not in s)."""
+        M = self.region_moments(X_CO)
+        A, B, C = self._plane(X_CO)
+        a, xg, yg, mu = M.a, M.xg, M.yg, M.mu
+        La = area_interaction_row(a, xg, yg, A, B, C)
+        Lg = centroid_interaction_rows(xg, yg, M.n(2, 0), M.n(1, 1), M.n(0, 2), A, B, C)
+        Lmu = centred_moment_interaction_rows(mu, xg, yg, A, B, C, order=3)
+        an = self.Z_star * math.sqrt(self.a_star / a)
+        L_an = -an * La / (2.0 * a)
+        L_xn = an * Lg[0] + xg * L_an
+        L_yn = an * Lg[1] + yg * L_an
+        d = mu[2, 0] - mu[0, 2]
+        L_alpha = (d * Lmu[1, 1] - mu[1, 1] * (Lmu[2, 0] - Lmu[0, 2])) / (d * d + 4 * mu[1, 1] ** 2)
+        # r1 = I1 / I3^2, r2 = a I2 / I3^3
+        I1 = d * d + 4 * mu[1, 1] ** 2
+        c2, s2 = mu[0, 3] - 3 * mu[2, 1], mu[3, 0] - 3 * mu[1, 2]
+        I2 = c2 * c2 + s2 * s2
+        I3 = mu[2, 0] + mu[0, 2]
+        L_I1 = 2 * d * (Lmu[2, 0] - Lmu[0, 2]) + 8 * mu[1, 1] * Lmu[1, 1]
+        L_I2 = 2 * c2 * (Lmu[0, 3] - 3 * Lmu[2, 1]) + 2 * s2 * (Lmu[3, 0] - 3 * Lmu[1, 2])
+        L_I3 = Lmu[2, 0] + Lmu[0, 2]
+        L_r1 = L_I1 / I3 ** 2 - 2 * I1 * L_I3 / I3 ** 3
+        L_r2 = (La * I2 + a * L_I2) / I3 ** 3 - 3 * a * I2 * L_I3 / I3 ** 4
+        return np.vstack([L_xn, L_yn, L_an, L_alpha, L_r1, L_r2])
+
+    def error(self, s, s_star):
+        e = np.asarray(s, dtype=float) - np.asarray(s_star, dtype=float)
+        k = self.ALPHA
+        if self.full_turn:
+            e[..., k] = wrap_angle(e[..., k])
+        else:
+            e[..., k] = 0.5 * wrap_angle(2.0 * e[..., k])
+        return e
+
+
+__all__ = ["RegionMoments", "polygon_raw_moments", "polygon_region_moments", "raw_from_centred",
+           "binary_image_moments", "plane_coefficients", "area_interaction_row",
+           "centroid_interaction_rows", "raw_moment_interaction_row",
+           "centred_moment_interaction_row", "centred_moment_interaction_rows",
+           "principal_angle", "invariants_px_py", "MomentFeatures", "DEFAULT_ORDER"]

@@ -1,0 +1,245 @@
+"""Image moments of polygons and binary images, Chaumette's rows and Tahri & Chaumette's
+moment features: exact values, finite differences, decoupling, invariance, closed loop."""
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from drake_vs.core import se3
+from drake_vs.core.camera import CameraIntrinsics
+from drake_vs.core.feature_task import FeatureTask
+from drake_vs.core.features.base import finite_difference_interaction_matrix, wrap_angle
+from drake_vs.core.features.image_moments import (
+    MomentFeatures, binary_image_moments, centred_moment_interaction_row, invariants_px_py,
+    plane_coefficients, polygon_raw_moments, polygon_region_moments, principal_angle,
+    raw_from_centred, raw_moment_interaction_row)
+from drake_vs.core.features.moments import polygon_moments
+from drake_vs.core.features.three_d import ImagePoints
+from drake_vs.core.gain import ConstantGain
+from drake_vs.core.task import ServoLaw
+
+#: a non-symmetric planar pentagon (m) on the plane z = 0 of O
+POLY = np.array([[-0.08, -0.06, 0.0], [0.1, -0.07, 0.0], [0.06, 0.05, 0.0], [-0.02, 0.09, 0.0],
+                 [-0.09, 0.02, 0.0]])
+GOAL = se3.pose([0.0, 0.0, 0.75])
+
+
+def _random_pose(rng):
+    return se3.pose(rng.uniform([-0.1, -0.1, 0.6], [0.1, 0.1, 1.2]), np.radians(rng.uniform(-25, 25, 3)))
+
+
+def _fd(fun, X_CO, h=1e-6):
+    """d fun(X_CO)/dt under each unit camera twist (central differences), (m, 6)."""
+    cols = []
+    for k in range(6):
+        e = np.zeros(6)
+        e[k] = 1.0
+        cols.append((np.atleast_1d(fun(se3.se3_exp(e, h).inverse() @ X_CO))
+                     - np.atleast_1d(fun(se3.se3_exp(e, -h).inverse() @ X_CO))) / (2 * h))
+    return np.column_stack(cols)
+
+
+def _rel_err_rows(L, L_fd):
+    return np.abs(L - L_fd).max(axis=1) / np.abs(L_fd).max(axis=1)
+
+
+# --- moments of polygons -----------------------------------------------------------
+def test_polygon_raw_moments_exact_shapes():
+    tri = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])     # m_pq = p! q! / (p + q + 2)!
+    m = polygon_raw_moments(tri, 5)
+    x0, x1, y0, y1 = -0.3, 0.5, 0.2, 0.9                        # rectangle, closed form
+    rect = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+    mr = polygon_raw_moments(rect, 5)
+    for p in range(6):
+        for q in range(6 - p):
+            want = math.factorial(p) * math.factorial(q) / math.factorial(p + q + 2)
+            assert m[p, q] == pytest.approx(want, rel=1e-12)
+            want = (x1 ** (p + 1) - x0 ** (p + 1)) * (y1 ** (q + 1) - y0 ** (q + 1)) / ((p + 1) * (q + 1))
+            assert mr[p, q] == pytest.approx(want, rel=1e-12, abs=1e-15)
+    # the other orientation: signed moments flip, the region's do not
+    np.testing.assert_allclose(polygon_raw_moments(tri[::-1], 4), -polygon_raw_moments(tri, 4))
+    np.testing.assert_allclose(polygon_region_moments(tri[::-1]).mu, polygon_region_moments(tri).mu)
+
+
+def test_polygon_moments_agree_with_moments_module_and_cv2():
+    xy = POLY[:, :2] * 3 + [0.05, -0.02]
+    M = polygon_region_moments(xy, 4)
+    old = polygon_moments(xy)
+    for k in ["a", "xg", "yg"]:
+        assert getattr(M, k) == pytest.approx(old[k], rel=1e-12)
+    for (i, j) in [(2, 0), (1, 1), (0, 2)]:
+        assert M.mu[i, j] == pytest.approx(old[f"mu{i}{j}"], rel=1e-10)
+    # cv2.moments of a contour (Green's theorem too, to order 3), scaled to avoid float32 loss
+    k = 1000.0
+    cm = cv2.moments((xy * k).astype(np.float32).reshape(-1, 1, 2))
+    for (i, j) in [(2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3)]:
+        assert M.mu[i, j] * k ** (i + j + 2) == pytest.approx(cm[f"mu{i}{j}"], rel=1e-4,
+                                                              abs=1e-4 * abs(cm["mu20"]) * k)
+    # raw from centred reproduces the raw moments
+    np.testing.assert_allclose(raw_from_centred(M.a, M.xg, M.yg, M.mu), M.m, rtol=1e-10, atol=1e-16)
+
+
+def test_binary_image_moments_match_the_polygon_within_rasterisation():
+    cam = CameraIntrinsics(width=800, height=600, fx=900.0, fy=850.0, cx=403.5, cy=297.0)
+    X = se3.pose([0.02, -0.01, 0.5], np.radians([12.0, -8.0, 25.0]))
+    p = X.multiply(POLY.T).T
+    xy = p[:, :2] / p[:, 2:3]
+    uv = cam.unnormalize(xy)
+    shift = 8                                                    # sub-pixel vertices
+    mask = np.zeros((cam.height, cam.width), np.uint8)
+    cv2.fillPoly(mask, [np.round(uv * 2 ** shift).astype(np.int32)], 1, lineType=cv2.LINE_8, shift=shift)
+    B = binary_image_moments(mask, cam.fx, cam.fy, cam.cx, cam.cy)
+    P = polygon_region_moments(xy, 3)
+    size = math.sqrt(P.a)                                        # the region's length scale
+    assert B.a == pytest.approx(P.a, rel=1e-2)
+    assert abs(B.xg - P.xg) < 0.3 / cam.fx and abs(B.yg - P.yg) < 0.3 / cam.fy
+    for (i, j) in [(2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3)]:
+        assert abs(B.n(i, j) - P.n(i, j)) < 1.5e-2 * size ** (i + j)
+    np.testing.assert_allclose(B.m[:2, :2], P.m[:2, :2], rtol=2e-2, atol=1e-2 * P.a * size)
+
+
+# --- Chaumette's rows against finite differences --------------------------------------
+@pytest.mark.parametrize("seed", range(5))
+def test_moment_rows_match_finite_differences(seed):
+    X = _random_pose(np.random.default_rng(seed))
+    f = MomentFeatures(POLY, GOAL)
+    M = f.region_moments(X)
+    n_C = X.rotation().multiply(f.normal_O)
+    A, B, C = plane_coefficients(n_C, X.multiply(POLY[0]))
+    for order in range(0, 4):
+        for i in range(order + 1):
+            j = order - i
+            L = raw_moment_interaction_row(i, j, M.m, A, B, C)
+            L_fd = _fd(lambda Y: f.region_moments(Y).m[i, j], X)[0]
+            np.testing.assert_allclose(L, L_fd, rtol=1e-5, atol=1e-6 * np.abs(L_fd).max())
+            if order >= 2:
+                L = centred_moment_interaction_row(i, j, M.mu, M.xg, M.yg, A, B, C)
+                L_fd = _fd(lambda Y: f.region_moments(Y).mu[i, j], X)[0]
+                np.testing.assert_allclose(L, L_fd, rtol=1e-5, atol=1e-6 * np.abs(L_fd).max())
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_moment_features_match_finite_differences(seed):
+    f = MomentFeatures(POLY, GOAL)
+    X = _random_pose(np.random.default_rng(10 + seed))
+    L = f.interaction_matrix(f.measure(X), X)
+    L_fd = finite_difference_interaction_matrix(f, X)
+    assert L.shape == (6, 6)
+    assert np.all(_rel_err_rows(L, L_fd) < 1e-5), _rel_err_rows(L, L_fd)
+
+
+# --- the paper's properties ----------------------------------------------------------
+@pytest.mark.parametrize("t, wz_deg", [([0.0, 0.0, 0.75], 0.0), ([0.04, -0.03, 0.9], 30.0),
+                                       ([-0.05, 0.02, 0.6], -140.0), ([0.0, 0.05, 1.1], 95.0)])
+def test_decoupled_at_parallel_poses(t, wz_deg):
+    """Camera z along the plane normal: (xn, yn, an) vs (vx, vy, vz) is -I, alpha vs wz -1,
+    and the invariants react to wx, wy only."""
+    f = MomentFeatures(POLY, GOAL)
+    X = se3.pose(t, np.radians([0.0, 0.0, wz_deg]))
+    s = f.measure(X)
+    L = f.interaction_matrix(s, X)
+    np.testing.assert_allclose(L[:3, :3], -np.eye(3), atol=1e-12)
+    assert s[2] == pytest.approx(t[2], rel=1e-12)                     # an = Z at a parallel pose
+    assert L[3, 5] == pytest.approx(-1.0, abs=1e-12)
+    np.testing.assert_allclose(L[3, :3], 0.0, atol=1e-12)
+    np.testing.assert_allclose(L[4:, [0, 1, 2, 5]], 0.0, atol=1e-12)
+    assert abs(np.linalg.det(L[4:, 3:5])) > 1e-5                       # they do carry wx, wy
+
+
+def test_alpha_wz_entry_is_minus_one_anywhere():
+    f = MomentFeatures(POLY, GOAL)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        X = _random_pose(rng)
+        assert f.interaction_matrix(f.measure(X), X)[3, 5] == pytest.approx(-1.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_invariants_unchanged_by_a_rotation_about_the_optical_axis(seed):
+    f = MomentFeatures(POLY, GOAL)
+    X = _random_pose(np.random.default_rng(20 + seed))
+    s = f.measure(X)
+    for phi in np.radians([17.0, 90.0, 170.0, -123.0]):
+        R = se3.pose([0.0, 0.0, 0.0], [0.0, 0.0, phi])        # the camera turned by phi about z
+        s2 = f.measure(R.inverse() @ X)
+        np.testing.assert_allclose(s2[4:], s[4:], rtol=1e-10)
+        # alpha (full turn) follows the image rotation, -phi, over the whole circle
+        assert wrap_angle(s2[3] - s[3] + phi) == pytest.approx(0.0, abs=1e-10)
+    # and the scale: fronto-parallel at two depths
+    s_near, s_far = f.measure(se3.pose([0.01, 0, 0.5])), f.measure(se3.pose([0.02, 0, 1.5]))
+    np.testing.assert_allclose(s_near[4:], s_far[4:], rtol=1e-10)
+
+
+def test_invariants_px_py_values():
+    M = polygon_region_moments(POLY[:, :2], 4)
+    mu = M.mu
+    I1 = (mu[2, 0] - mu[0, 2]) ** 2 + 4 * mu[1, 1] ** 2
+    I2 = (mu[0, 3] - 3 * mu[2, 1]) ** 2 + (mu[3, 0] - 3 * mu[1, 2]) ** 2
+    I3 = mu[2, 0] + mu[0, 2]
+    assert invariants_px_py(mu) == pytest.approx((I1 / I3 ** 2, M.a * I2 / I3 ** 3))
+    # alpha mod pi vs over a full turn
+    a_full, a_half = principal_angle(mu, True), principal_angle(mu, False)
+    assert wrap_angle(2 * (a_full - a_half)) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_error_wraps_alpha_and_construction_checks():
+    f = MomentFeatures(POLY, GOAL)
+    s, t = np.zeros(6), np.zeros(6)
+    s[3], t[3] = np.radians(175.0), np.radians(-175.0)
+    assert f.error(s, t)[3] == pytest.approx(np.radians(-10.0))
+    h = MomentFeatures(POLY, GOAL, full_turn=False)
+    s[3], t[3] = np.radians(85.0), np.radians(-85.0)
+    assert h.error(s, t)[3] == pytest.approx(np.radians(-10.0))
+    square = np.array([[-0.1, -0.1, 0], [0.1, -0.1, 0], [0.1, 0.1, 0], [-0.1, 0.1, 0]])
+    with pytest.raises(ValueError, match="isotropic"):
+        MomentFeatures(square, GOAL)
+    with pytest.raises(ValueError, match="coplanar"):
+        MomentFeatures(POLY + np.vstack([np.zeros((4, 3)), [[0, 0, 0.01]]]), GOAL)
+    with pytest.raises(ValueError, match="behind"):
+        f.measure(se3.pose([0.0, 0.0, -1.0]))
+
+
+# --- closed loop: 170 deg about the optical axis ----------------------------------------
+def _servo(task, X, steps, T=0.04, tol=1e-6):
+    """X_CO <- exp(v T)^-1 X_CO until ||e|| < tol; returns (X, steps, max camera-plane distance)."""
+    depth_max = abs(X.inverse().translation()[2])                # camera's distance to z = 0 of O
+    for k in range(1, steps + 1):
+        out = task.compute(X_CO=X)
+        X = se3.se3_exp(out.twist, T).inverse() @ X
+        depth_max = max(depth_max, abs(X.inverse().translation()[2]))
+        if np.linalg.norm(out.error) < tol:
+            return X, k, depth_max, out
+    return X, steps, depth_max, out
+
+
+@pytest.mark.parametrize("t, rot_deg", [([0.0, 0.0, 0.75], [0.0, 0.0, 170.0]),
+                                        ([0.02, -0.01, 0.78], [5.0, -4.0, 170.0])],
+                         ids=["pure", "offset"])
+def test_170_degrees_about_the_optical_axis_converges_without_retreat(t, rot_deg):
+    law = ServoLaw(gain=ConstantGain(0.5))
+    X0 = se3.pose(t, np.radians(rot_deg))
+    depth0 = abs(X0.inverse().translation()[2])
+    task = FeatureTask([MomentFeatures(POLY, GOAL)], X_CdO=GOAL, law=law)
+    X, steps, depth_max, out = _servo(task, X0, 1500)
+    dt, dr = se3.pose_error(X, GOAL)
+    print(f"moments 170 deg ({t}, {rot_deg}): {steps} steps, depth max {depth_max / depth0 - 1:+.2%}, "
+          f"final error {dt:.1e} m {np.degrees(dr):.1e} deg")
+    assert steps < 1500 and out.details["rank"] == 6
+    assert dt < 1e-4 and dr < 1e-4
+    assert depth_max <= 1.05 * depth0
+    # the points' IBVS retreats along the optical axis from the same start
+    points = FeatureTask([ImagePoints(POLY)], X_CdO=GOAL, law=law)
+    _, steps_p, depth_max_p, _ = _servo(points, X0, 1500)
+    print(f"points 170 deg: {steps_p} steps, depth max x{depth_max_p / depth0:.1f}")
+    assert depth_max_p > 5 * depth0
+
+
+def test_alpha_modulo_pi_converges_to_the_half_turn():
+    """The paper's alpha (mod pi) with rotation invariants: the task has an exact zero at the
+    pose turned by 180 deg, where it ends from 170 deg."""
+    task = FeatureTask([MomentFeatures(POLY, GOAL, full_turn=False)], X_CdO=GOAL,
+                       law=ServoLaw(gain=ConstantGain(0.5)))
+    X, steps, _, out = _servo(task, se3.pose([0.0, 0.0, 0.75], np.radians([0.0, 0.0, 170.0])), 1500)
+    assert np.linalg.norm(out.error) < 1e-6
+    assert se3.pose_error(X, GOAL)[1] == pytest.approx(np.pi, abs=1e-4)
