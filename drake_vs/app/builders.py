@@ -162,6 +162,8 @@ def check_geometry(sc: Scenario) -> None:
         task = make_task(sc)
     except ValueError as ex:
         raise ScenarioError(f"servo: {ex}") from None
+    if isinstance(sc.servo.scheme, S.Features):
+        make_scheme(sc)                  # its features' own checks (ScenarioError, key named)
     if not sc.is_robot:
         _check_conditioning(sc, task, "initial", project_from(sc, initial_X_WC(sc)))
     if not isinstance(sc.goal, S.Pixels):
@@ -275,12 +277,28 @@ def make_feature_task(sc: Scenario, scheme, law):
     if X_CdO is None:
         raise ScenarioError("servo.scheme: !Features needs a goal pose (not goal pixels)")
     P = target_points_O(sc)
-    build = {S.Points: lambda f: three_d.ImagePoints(P),
-             S.Point3d: lambda f: three_d.Point3d(f.point),
-             S.ThetaU: lambda f: three_d.ThetaU(X_CdO),
-             S.Translation: lambda f: three_d.Translation(X_CdO)}
-    features = [build[type(f)](f) for f in scheme.features]
-    return FeatureTask(features, X_CdO, law=law, weights=[f.weight for f in scheme.features])
+    from drake_vs.core.features.ellipse import ImageEllipse
+    from drake_vs.core.features.image_moments import MomentFeatures
+    from drake_vs.core.features.line import ImageLine, polygon_edges
+    build = {S.Points: lambda f: [three_d.ImagePoints(P if f.indices is None else P[f.indices])],
+             S.Point3d: lambda f: [three_d.Point3d(f.point)],
+             S.ThetaU: lambda f: [three_d.ThetaU(X_CdO)],
+             S.Translation: lambda f: [three_d.Translation(X_CdO)],
+             S.Lines: lambda f: polygon_edges(P),
+             S.Line: lambda f: [ImageLine(f.p1, f.p2)],
+             S.Ellipse: lambda f: [ImageEllipse(f.center, f.normal, f.radius)],
+             S.Moments: lambda f: [MomentFeatures(P, X_CdO)]}
+    features, weights = [], []
+    for i, f in enumerate(scheme.features):
+        try:
+            made = build[type(f)](f)
+            for feature in made:
+                feature.measure(X_CdO)           # defined at the goal
+        except ValueError as ex:
+            raise ScenarioError(f"servo.scheme.features[{i}]: {ex}") from None
+        features += made
+        weights += [f.weight] * len(made)
+    return FeatureTask(features, X_CdO, law=law, weights=weights)
 
 
 def make_servo_spec(sc: Scenario):

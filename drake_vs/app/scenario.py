@@ -432,6 +432,17 @@ def _validate_servo(sc: Scenario, n_points: int) -> None:
             _positive(f.weight, f"servo.scheme.features[{i}].weight")
             if hasattr(f, "point"):
                 _require(len(f.point) == 3, f"servo.scheme.features[{i}].point: a 3-vector (m, in O)")
+            if getattr(f, "indices", None) is not None:
+                _require(len(f.indices) >= 1 and all(0 <= k < n_points for k in f.indices)
+                         and len(set(f.indices)) == len(f.indices),
+                         f"servo.scheme.features[{i}].indices: distinct point indices in [0, {n_points})")
+            if hasattr(f, "p1"):
+                _require(len(f.p1) == 3 and len(f.p2) == 3 and f.p1 != f.p2,
+                         f"servo.scheme.features[{i}]: p1 and p2 are two different 3-vectors (m, in O)")
+            if hasattr(f, "radius"):
+                _require(len(f.center) == 3 and len(f.normal) == 3,
+                         f"servo.scheme.features[{i}]: center and normal are 3-vectors")
+                _positive(f.radius, f"servo.scheme.features[{i}].radius")
     if isinstance(scheme, Partitioned):
         for key in ("gain_z", "gain_wz"):
             _positive(getattr(scheme, key), f"servo.scheme.{key}", allow_none=True)

@@ -150,7 +150,42 @@ class Switching:
 
 @dataclasses.dataclass
 class Points:
-    """The image of the target's points (2 rows each), normalised coordinates."""
+    """The image of the target's points (2 rows each), normalised coordinates;
+    ``indices``: a subset of target.points (null: all)."""
+    indices: typing.Optional[list[int]] = None
+    weight: float = 1.0
+
+
+@dataclasses.dataclass
+class Ellipse:
+    """The image of a circle of the target (a disc's rim): centre ``center`` (m, in O),
+    ``normal`` (in O) and ``radius`` (m); 5 rows (xg, yg, n20, n11, n02)."""
+    center: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    normal: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 1.0])
+    radius: float = 0.1
+    weight: float = 1.0
+
+
+@dataclasses.dataclass
+class Lines:
+    """The image lines (rho, theta) of the edges of the polygon whose corners are
+    target.points, in order (corner k to k + 1, closed): 2 rows per edge."""
+    weight: float = 1.0
+
+
+@dataclasses.dataclass
+class Line:
+    """The image line (rho, theta) of the 3D line through ``p1`` and ``p2`` (m, in O;
+    its direction fixes the sign of rho): 2 rows."""
+    p1: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    p2: list[float] = dataclasses.field(default_factory=lambda: [0.1, 0.0, 0.0])
+    weight: float = 1.0
+
+
+@dataclasses.dataclass
+class Moments:
+    """Image moments of the planar polygon whose vertices are target.points, in order
+    (Tahri & Chaumette 2005): 6 rows (xn, yn, an, alpha, r1, r2)."""
     weight: float = 1.0
 
 
@@ -173,7 +208,7 @@ class Translation:
     weight: float = 1.0
 
 
-FeatureSpec = typing.Union[Points, Point3d, ThetaU, Translation]
+FeatureSpec = typing.Union[Points, Point3d, ThetaU, Translation, Lines, Line, Ellipse, Moments]
 
 
 @dataclasses.dataclass
