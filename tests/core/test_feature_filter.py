@@ -8,7 +8,7 @@ import pytest
 import scipy.linalg
 
 from drake_vs.core import se3
-from drake_vs.core.feature_filter import (FeatureKalmanFilter, FeatureLowPass, KalmanState,
+from drake_vs.core.feature_filter import (FeatureKalmanFilter, FeatureLowPass,
                                           camera_feature_rate)
 from drake_vs.core.features.point import point_interaction_matrix
 from drake_vs.core.gain import ConstantGain
@@ -38,6 +38,20 @@ def test_camera_feature_rate_is_the_exact_displacement_of_static_points():
 
 
 # --- the Kalman filter -----------------------------------------------------------------------
+def test_filter_is_transparent_on_a_static_target_without_noise():
+    """The camera's motion is predicted exactly, so noise-free static points are not delayed:
+    the servo loop's own motion passes the filter unchanged, whatever the filter's bandwidth."""
+    z, Zs = _scene(100, [0, 0, 0], 0.0, np.array([0.02, -0.01, 0.03, 0.2, -0.1, 0.3]), 0.0, 0)
+    for kf in (FeatureKalmanFilter(T, 1e-10, R), FeatureLowPass(T, 5.0, use_camera_motion=True)):
+        st = kf.initial_state(8)
+        for k in range(len(z)):
+            st = kf.update(st, z[k])
+            np.testing.assert_allclose(kf.outputs(st)[0], z[k], atol=1e-12)
+            np.testing.assert_allclose(kf.outputs(st)[1], 0.0, atol=1e-10)
+            st = kf.predict(st, camera_feature_rate(kf.outputs(st)[0].reshape(-1, 2), Zs[k],
+                                                    [0.02, -0.01, 0.03, 0.2, -0.1, 0.3], T))
+
+
 def _run_filter(kf, z, u=None):
     """Filter a sequence z (steps, m) with inputs u (steps, m); the posterior states."""
     st = kf.initial_state(z.shape[1])

@@ -158,14 +158,14 @@ def _project(X_CO):
 
 
 def _servo(estimator):
-    """Free-flying IBVS (current L, true depths) on the measured points, one of them 20 px off."""
+    """Free-flying IBVS (current L at the measured points, true depths), one point 20 px off."""
     law = ServoLaw(gain=ConstantGain(GAIN))
     s_star = _project(X_CdO)[0].ravel()
     X_CO = X_CO0
     for _ in range(STEPS):
         xy, Z = _project(X_CO)
         s = xy.ravel() + DISPLACEMENT
-        L = point_interaction_matrix(xy, Z)
+        L = point_interaction_matrix(s.reshape(-1, 2), Z)   # at the measured points
         if estimator is None:
             v = law.compute(s, s_star, L).twist
         else:
@@ -180,18 +180,30 @@ def _servo(estimator):
 
 def test_plain_ibvs_is_biased_by_one_outlying_point():
     px, position, angle = _servo(None)
-    # measured: 6.14 px on the worst true point, 120 mm and 13.8 deg from the goal pose
+    # measured: 5.97 px on the worst true point, 118 mm and 13.5 deg from the goal pose
     assert px > 5.0 and position > 0.1 and angle > 10.0, (px, position, angle)
 
 
 @pytest.mark.parametrize("per", ["row", "point"])
 def test_tukey_weighted_law_reaches_the_true_goal(per):
     px, position, angle = _servo(MEstimator("tukey", per=per))
-    # measured: 0.051 / 0.052 px, 0.23 / 0.35 mm after 400 steps (-> 0 with more steps)
+    # measured (row / point): 0.052 / 0.053 px, 0.25 / 0.48 mm after 400 steps (-> 0 with more)
     assert px < 0.5 and position < 2e-3, (px, position, angle)
 
 
 def test_huber_only_reduces_the_bias():
     px, position, _ = _servo(MEstimator("huber"))
-    # measured: 0.14 px, 4.4 mm: Huber's weight never reaches zero
+    # measured: 0.12 px, 3.9 mm: Huber's weight never reaches zero
     assert 2e-3 < position < 0.02
+
+
+def test_m_estimator_is_the_robust_hook_of_a_feature_task():
+    feature_task = pytest.importorskip("drake_vs.core.feature_task")
+    three_d = pytest.importorskip("drake_vs.core.features.three_d")
+    task = feature_task.FeatureTask([three_d.ImagePoints(POINTS_O)], X_CdO,
+                                    robust=MEstimator("tukey", per="point"))
+    terms = task.terms(X_CO=X_CO0)
+    w = terms.details["weights"]
+    assert w.shape == (16,) and np.all((w >= 0) & (w <= 1))
+    np.testing.assert_array_equal(w[0::2], w[1::2])
+    assert np.all(np.isfinite(task.compute(X_CO=X_CO0).twist))
