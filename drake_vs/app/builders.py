@@ -125,7 +125,31 @@ def make_task(sc: Scenario) -> PointIbvs:
     else:
         depth = DepthPolicy(mode="true")
     return PointIbvs(camera=make_camera(sc), desired_xy=xy_star, desired_depth=Z_star,
-                     law=make_law(sc), depth=depth, units=sc.servo.units)
+                     law=make_law(sc), depth=depth, units=sc.servo.units,
+                     robust=make_robust(sc) if isinstance(sc.servo.scheme, S.Ibvs) else None)
+
+
+def make_robust(sc: Scenario):
+    """The scenario's M-estimator (:class:`drake_vs.core.robust.MEstimator`), or None."""
+    r = sc.servo.robust
+    if r is None:
+        return None
+    from drake_vs.core.robust import MEstimator
+    scale = sc.camera.fx if sc.servo.units == "pixels" else 1.0
+    return MEstimator(kind=r.kind, c=r.c, per=r.per, min_scale=r.min_scale * scale)
+
+
+def make_feature_filter(sc: Scenario):
+    """The scenario's point-feature filter (:mod:`drake_vs.core.feature_filter`), or None."""
+    f = sc.servo.feature_filter
+    if f is None:
+        return None
+    from drake_vs.core import feature_filter
+    T = sc.servo_period
+    if isinstance(f, S.Kalman):
+        r = (f.noise_px / (0.5 * (sc.camera.fx + sc.camera.fy))) ** 2
+        return feature_filter.FeatureKalmanFilter(T, f.q, r, f.rate_std0)
+    return feature_filter.FeatureLowPass(T, f.time_constant, f.use_camera_motion)
 
 
 def check_geometry(sc: Scenario) -> None:
@@ -298,7 +322,7 @@ def make_feature_task(sc: Scenario, scheme, law):
             raise ScenarioError(f"servo.scheme.features[{i}]: {ex}") from None
         features += made
         weights += [f.weight] * len(made)
-    return FeatureTask(features, X_CdO, law=law, weights=weights)
+    return FeatureTask(features, X_CdO, law=law, weights=weights, robust=make_robust(sc))
 
 
 def make_servo_spec(sc: Scenario):
@@ -331,14 +355,22 @@ def make_servo_spec(sc: Scenario):
         feedforward_filter=ff.filter if isinstance(ff, S.EstimatedFeedforward) else 0.3,
         feature_scale=(np.tile([sc.camera.fx, sc.camera.fy], len(xy_star)) if s.units == "pixels"
                        else None),
-        predictor=free.predictor if free else False, delay_steps=free.delay_steps if free else 0)
+        predictor=free.predictor if free else False, delay_steps=free.delay_steps if free else 0,
+        feature_filter=make_feature_filter(sc))
 
 
 def make_free_flying_setup(sc: Scenario):
     from drake_vs.diagrams.free_flying import FreeFlyingSetup
     return FreeFlyingSetup(camera=make_camera(sc), X_WC0=initial_X_WC(sc), object_points=target_points_O(sc),
                            X_WO=make_pose(sc.target.X_WO), period=sc.platform.period,
-                           motion=sc.target.motion)
+                           motion=sc.target.motion, faults=_free_flying_faults(sc.platform))
+
+
+def _free_flying_faults(p) -> dict | None:
+    if p.feature_noise_px == 0 and p.outlier_point is None:
+        return None
+    return dict(noise_px=p.feature_noise_px, outlier_point=p.outlier_point,
+                outlier_px=list(p.outlier_px), seed=p.noise_seed)
 
 
 def make_eye_in_hand_setup(sc: Scenario):

@@ -221,8 +221,9 @@ def _check(value, schema, path: str):
                 if not match:
                     raise ScenarioError(f"{where}: unknown kind !{value.tag}; one of "
                                         + ", ".join("!" + n for n in names))
-                return Tagged(value.tag, _check(value.value if value.value != "" else {},
-                                                match[0], path))
+                checked = _check(value.value if value.value != "" else {}, match[0], path)
+                # one kind (an optional block): its tag is allowed and says nothing more
+                return checked if len(kinds) == 1 else Tagged(value.tag, checked)
             return _check(value, kinds[0], path)      # untagged: the first kind
         return _check(value, options[0], path)
     if isinstance(value, Tagged):
@@ -311,6 +312,7 @@ def validate(sc: Scenario) -> None:
         p = sc.platform
         _positive(p.period, "platform.period")
         _require(p.delay_steps >= 0, f"platform.delay_steps: must be >= 0, got {p.delay_steps}")
+        _require(len(p.outlier_px) == 2, "platform.outlier_px: (du, dv) in pixels")
     st = sc.stop
     _require(st.max_steps >= 1, f"stop.max_steps: must be at least 1, got {st.max_steps}")
     _require(st.divergence_factor > 1, f"stop.divergence_factor: must exceed 1, got {st.divergence_factor}")
@@ -327,6 +329,10 @@ def validate(sc: Scenario) -> None:
         _require(-0.5 <= v <= size - 0.5,
                  f"camera.{key}: the principal point must lie in the image, [-0.5, {size - 0.5:g}] px, got {v:g}")
     n_points = _validate_target(sc)
+    if not sc.is_robot:
+        op = sc.platform.outlier_point
+        _require(op is None or 0 <= op < n_points,
+                 f"platform.outlier_point: a point index in [0, {n_points}), or null")
     _validate_start_and_goal(sc, n_points)
     _validate_servo(sc, n_points)
     # geometry: the target must be seen at the start (and at the goal, for a pose goal);
@@ -462,6 +468,23 @@ def _validate_servo(sc: Scenario, n_points: int) -> None:
     if not isinstance(scheme, Ibvs):
         _require(sv.units == "normalized", f"servo.units: 'pixels' is for the ibvs scheme only, not {name}")
         _require(sv.feedforward is None, f"servo.feedforward: for the ibvs scheme, not {name}")
+    if sv.robust is not None:
+        _choice(sv.robust.kind, "servo.robust.kind", ("huber", "tukey", "cauchy"))
+        _choice(sv.robust.per, "servo.robust.per", ("row", "point"))
+        _positive(sv.robust.c, "servo.robust.c", allow_none=True)
+        _positive(sv.robust.min_scale, "servo.robust.min_scale")
+        _require(isinstance(scheme, (Ibvs, Features)),
+                 f"servo.robust: for the ibvs and features schemes, not {name}")
+        _require(sv.feedforward is None, "servo.robust: not with servo.feedforward (the "
+                 "feed-forward error rate would need the same weights)")
+    filt = sv.feature_filter
+    if filt is not None:
+        if hasattr(filt, "q"):
+            _require(filt.q >= 0, "servo.feature_filter.q: must be >= 0")
+            _positive(filt.noise_px, "servo.feature_filter.noise_px")
+            _require(filt.rate_std0 >= 0, "servo.feature_filter.rate_std0: must be >= 0")
+        else:
+            _require(filt.time_constant >= 0, "servo.feature_filter.time_constant: must be >= 0")
     ff = sv.feedforward
     if isinstance(ff, EstimatedFeedforward):
         _require(not sc.is_robot,

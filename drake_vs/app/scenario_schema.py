@@ -145,6 +145,41 @@ class Switching:
     switch_above: float = 0.1
 
 
+# --- robust weighting and feature filtering ----------------------------------------------------
+
+
+@dataclasses.dataclass
+class MEstimator:
+    """Robust weights of the error rows (iteratively reweighted, ViSP / Comport 2006):
+    ``kind`` huber, tukey or cauchy; ``c`` the tuning constant (null: the kind's standard
+    one, on residuals scaled by sigma = 1.4826 MAD); ``per`` row or point (a point's two rows
+    share the weight of its residual norm); ``min_scale`` the floor of sigma (normalised
+    units; times fx with servo.units: pixels).  The law inverts W L for W e."""
+    kind: str = "tukey"
+    c: typing.Optional[float] = None
+    per: str = "row"
+    min_scale: float = 0.0017
+
+
+@dataclasses.dataclass
+class Kalman:
+    """A constant-velocity Kalman filter per feature coordinate, with the camera's own image
+    motion as the known input: ``q`` process noise ((normalised)^2 / s^3: small = a slow
+    filter that trusts the model), ``noise_px`` the measurement noise std (px),
+    ``rate_std0`` the initial std of the target-motion estimate (normalised / s)."""
+    q: float = 1e-3
+    noise_px: float = 1.0
+    rate_std0: float = 0.01
+
+
+@dataclasses.dataclass
+class LowPass:
+    """A first-order low-pass of each feature coordinate (``time_constant`` s); with
+    ``use_camera_motion`` it predicts the camera's own image motion between samples."""
+    time_constant: float = 0.2
+    use_camera_motion: bool = True
+
+
 # --- features of a mixed task (servo.scheme: !Features) ---------------------------------------
 
 
@@ -298,7 +333,9 @@ class EstimatedFeedforward:
 
 @dataclasses.dataclass
 class Servo:
-    """The one servo law and the scheme whose task it runs."""
+    """The one servo law and the scheme whose task it runs; ``robust``: M-estimator weights
+    of the error rows (ibvs and features schemes); ``feature_filter``: the point features
+    filtered before the law (a Kalman filter or a low-pass)."""
     scheme: Scheme = dataclasses.field(default_factory=Ibvs)
     interaction: str = "current"          # current | desired | mean
     units: str = "normalized"             # normalized | pixels (ibvs)
@@ -310,6 +347,8 @@ class Servo:
     continuity_mu: typing.Optional[float] = None     # 1/s; null: off
     saturation: typing.Optional[Saturation] = None
     feedforward: typing.Optional[typing.Union[GivenFeedforward, EstimatedFeedforward]] = None
+    robust: typing.Optional[MEstimator] = None
+    feature_filter: typing.Optional[typing.Union[Kalman, LowPass]] = None
 
 
 @dataclasses.dataclass
@@ -347,10 +386,18 @@ class Stop:
 class FreeFlying:
     """A camera that moves as commanded: wMc <- wMc exp(v T) every ``period`` T (s); the
     command acts ``delay_steps`` periods late; ``predictor``: Smith-style prediction of
-    the features at the time the command acts (IBVS)."""
+    the features at the time the command acts (IBVS).  Measurement faults (for robust laws
+    and filters; the log and the verdict keep the true image): ``feature_noise_px``
+    Gaussian noise std (px) on every measured coordinate, seeded by ``noise_seed``;
+    ``outlier_point`` (an index, or null) measured ``outlier_px`` (du, dv) px off at every
+    sample."""
     period: float = 0.04
     delay_steps: int = 0
     predictor: bool = False
+    feature_noise_px: float = 0.0
+    outlier_point: typing.Optional[int] = None
+    outlier_px: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0])
+    noise_seed: int = 0
 
 
 @dataclasses.dataclass

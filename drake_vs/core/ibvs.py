@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import typing
 
 import numpy as np
 
@@ -34,6 +35,9 @@ class PointIbvs(Task):
     law: ServoLaw = dataclasses.field(default_factory=ServoLaw)
     depth: DepthPolicy = dataclasses.field(default_factory=DepthPolicy)
     units: FeatureUnits = FeatureUnits.NORMALIZED
+    #: None, or robust weights of the error (an M-estimator, :mod:`drake_vs.core.robust`):
+    #: the law then inverts W L for W e (v = -lambda (W L)^+ W e)
+    robust: typing.Callable[[np.ndarray], np.ndarray] | None = None
 
     inputs = ("xy", "Z")
 
@@ -105,4 +109,13 @@ class PointIbvs(Task):
         if self._scale is not None:
             s = s * self._scale
         L = point_interaction_matrix(xy, Z, self._fx, self._fy) if self.law._needs_current else None
+        if self.robust is not None:
+            return self._weighted(s, L)
         return _new_terms(TaskTerms, (s, self.s_star, L, self.L_star, None, None))
+
+    def _weighted(self, s, L) -> TaskTerms:
+        """The terms with every row scaled by its robust weight (``details['weights']``)."""
+        w = np.asarray(self.robust(s - self.s_star), dtype=float)
+        return TaskTerms(w * s, w * self.s_star, None if L is None else L * w[:, None],
+                         None if self.L_star is None else self.L_star * w[:, None], None,
+                         {"weights": w})

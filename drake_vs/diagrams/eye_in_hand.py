@@ -25,7 +25,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from drake_vs.core.camera import CameraIntrinsics
-from drake_vs.diagrams.servo import AddServo, ServoSpec
+from drake_vs.diagrams.servo import AddFeatureFilter, AddServo, ServoSpec
 from drake_vs.diagrams.station import MakeStation, RobotConfig, Station, TagConfig
 from drake_vs.systems import PointFeatureProjector, ServoLogger
 from drake_vs.systems.servo_controller import ServoController
@@ -160,11 +160,18 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
     p_WP = tag_corners_O(world.tag_size) @ X_WO.rotation().matrix().T + X_WO.translation()
     truth = builder.AddNamedSystem("true_features", PointFeatureProjector(camera, p_WP, world.motion))
     builder.Connect(station.GetOutputPort("X_WC"), truth.GetInputPort("X_WC"))
+    features = adapter.GetOutputPort("features")
+    filt = AddFeatureFilter(builder, servo, offset=offset, features=features,
+                            visible=adapter.GetOutputPort("visible"), depths=adapter.GetOutputPort("depths"))
+    if filt is not None:
+        features = filt.GetOutputPort("features")
     parts = AddServo(builder, servo, period=T, offset=offset, camera=camera,
-                     object_points=tag_corners_O(world.tag_size), features=adapter.GetOutputPort("features"),
+                     object_points=tag_corners_O(world.tag_size), features=features,
                      depths=adapter.GetOutputPort("depths"), visible=adapter.GetOutputPort("visible"),
                      target_rate=truth.GetOutputPort("target_rate"), controller=controller)
     servo_sys = parts.controller
+    if filt is not None:      # the commanded twist: the arm tracks it within the joint loop's lag
+        builder.Connect(servo_sys.GetOutputPort("twist"), filt.GetInputPort("twist"))
 
     # the command is sampled at the servo times (processing_delay after each frame)
     # by the safety layer, which holds it and lets it decay without fresh detections

@@ -22,7 +22,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import DiscreteTimeDelay, ZeroOrderHold
 
 from drake_vs.core.camera import CameraIntrinsics
-from drake_vs.diagrams.servo import AddFeedforward, AddServo, ServoSpec
+from drake_vs.diagrams.servo import AddFeatureFilter, AddFeedforward, AddServo, ServoSpec
 from drake_vs.systems import FreeFlyingCamera, PointFeatureProjector, ServoLogger
 from drake_vs.systems.compensation import SmithPredictor, TargetMotionEstimator
 from drake_vs.systems.servo_controller import ServoController
@@ -31,13 +31,17 @@ from drake_vs.systems.servo_controller import ServoController
 @dataclasses.dataclass
 class FreeFlyingSetup:
     """The free-flying camera's world: intrinsics, initial pose X_WC0, the target's points
-    in its frame O (n, 3, m), its pose X_WO and its motion (or None), the servo period T (s)."""
+    in its frame O (n, 3, m), its pose X_WO and its motion (or None), the servo period T (s);
+    ``faults``: keyword arguments of a :class:`~drake_vs.systems.feature_faults.FeatureFaults`
+    the measured features go through (noise_px, outlier_point, outlier_px, seed), or None
+    (the log keeps the true features)."""
     camera: CameraIntrinsics
     X_WC0: RigidTransform
     object_points: np.ndarray
     X_WO: RigidTransform
     period: float
     motion: object = None
+    faults: dict | None = None
 
     @property
     def points_W(self) -> np.ndarray:
@@ -70,10 +74,21 @@ def MakeFreeFlyingDiagram(world: FreeFlyingSetup, servo: ServoSpec, *,
         "projector", PointFeatureProjector(world.camera, world.points_W, world.motion))
     builder.Connect(camera.GetOutputPort("X_WC"), projector.GetInputPort("X_WC"))
     features = projector.GetOutputPort("features")
+    if world.faults:
+        from drake_vs.systems.feature_faults import FeatureFaults
+        faults = builder.AddNamedSystem("feature_faults", FeatureFaults(world.camera, n, **world.faults))
+        builder.Connect(features, faults.get_input_port())
+        features = faults.get_output_port()
+    measured = features
+    filt = AddFeatureFilter(builder, servo, offset=0.0, features=features,
+                            visible=projector.GetOutputPort("visible"),
+                            depths=projector.GetOutputPort("depths"))
+    if filt is not None:
+        features = filt.GetOutputPort("features")
     predictor = None
     if servo.predictor:
         predictor = builder.AddNamedSystem("predictor", SmithPredictor(n, T, max(1, servo.delay_steps)))
-        builder.Connect(projector.GetOutputPort("features"), predictor.GetInputPort("features"))
+        builder.Connect(features, predictor.GetInputPort("features"))
         builder.Connect(projector.GetOutputPort("depths"), predictor.GetInputPort("depths"))
         features = predictor.GetOutputPort("features")
     parts = AddServo(builder, servo, period=T, offset=0.0, camera=world.camera,
@@ -96,10 +111,12 @@ def MakeFreeFlyingDiagram(world: FreeFlyingSetup, servo: ServoSpec, *,
         builder.Connect(twist, delay.get_input_port())
         applied = delay.get_output_port()
     builder.Connect(applied, camera.GetInputPort("twist"))
+    if filt is not None:
+        builder.Connect(applied, filt.GetInputPort("twist"))     # the twist that moves the camera
     if servo.feedforward == "estimated":
         estimator = builder.AddNamedSystem("target_motion_estimator", TargetMotionEstimator(
             n, T, servo.feedforward_filter))
-        builder.Connect(projector.GetOutputPort("features"), estimator.GetInputPort("features"))
+        builder.Connect(measured, estimator.GetInputPort("features"))
         builder.Connect(projector.GetOutputPort("depths"), estimator.GetInputPort("depths"))
         builder.Connect(applied, estimator.GetInputPort("applied_twist"))
         AddFeedforward(builder, servo, estimator.get_output_port(), controller)

@@ -34,7 +34,9 @@ class ServoSpec:
     ``feature_scale`` into the task's units), ``estimated`` (free-flying: from the image)
     or ``none``; ``feedforward_filter``: the estimate's weight of the newest sample.
     ``predictor`` and ``delay_steps``: the free-flying camera's Smith predictor and
-    command delay (samples).
+    command delay (samples).  ``feature_filter``: a
+    :mod:`drake_vs.core.feature_filter` filter the point features go through before the
+    law (:func:`AddFeatureFilter`), or None.
     """
     tasks: list[Task]
     desired_xy: np.ndarray                      # (n, 2) normalised
@@ -50,6 +52,7 @@ class ServoSpec:
     feature_scale: np.ndarray | None = None     # (2n,) normalised -> task units
     predictor: bool = False
     delay_steps: int = 0
+    feature_filter: object | None = None        # core.feature_filter filter, or None
 
     def __post_init__(self):
         self.desired_xy = np.asarray(self.desired_xy, dtype=float).reshape(-1, 2)
@@ -138,3 +141,19 @@ def AddFeedforward(builder: DiagramBuilder, spec: ServoSpec, rate: OutputPort, s
     gain = builder.AddNamedSystem("feedforward_units", Gain(np.asarray(scale, dtype=float)))
     builder.Connect(rate, gain.get_input_port())
     builder.Connect(gain.get_output_port(), servo.GetInputPort("error_rate"))
+
+
+def AddFeatureFilter(builder: DiagramBuilder, spec: ServoSpec, *, offset: float, features: OutputPort,
+                     visible: OutputPort, depths: OutputPort):
+    """The :class:`~drake_vs.systems.feature_filter.FeatureFilter` of ``spec`` fed by the
+    measured features (None when the spec has no filter); connect its ``twist`` input to the
+    twist that moves the camera, and use its ``features`` output for the law."""
+    if spec.feature_filter is None:
+        return None
+    from drake_vs.systems.feature_filter import FeatureFilter
+    filt = builder.AddNamedSystem("feature_filter", FeatureFilter(spec.feature_filter, spec.num_points,
+                                                                  offset=offset))
+    builder.Connect(features, filt.GetInputPort("features"))
+    builder.Connect(visible, filt.GetInputPort("visible"))
+    builder.Connect(depths, filt.GetInputPort("depths"))
+    return filt

@@ -270,3 +270,20 @@ def test_an_outlier_corner_is_reported_where_it_was_put(robot):
     ok = np.isfinite(du)
     assert np.allclose(du[ok], 20.0, atol=1.5)           # plus the detector's own (sub-px) error
     assert r.summary["final_true_pixel_error_norm"] > 5.0
+
+
+@pytest.mark.slow
+def test_the_kalman_filter_cuts_the_arm_jitter_of_1_px_corner_noise(robot):
+    """1 px corner noise on the rendered, detected tag; the same gain with and without the
+    Kalman filter: the camera's position jitter over the last 5 s (measured: 3.36 mm plain,
+    0.49 mm filtered)."""
+    def jitter(filt):
+        sc = copy.deepcopy(robot)
+        sc.platform.sensor.corner_noise = 1.0
+        sc.stop.max_steps = 600
+        sc.servo.feature_filter = filt
+        r = runner.run(scenario=sc)
+        assert r.summary["converged"], r.summary["message"]
+        p = np.column_stack([r.log["X_WC_x"], r.log["X_WC_y"], r.log["X_WC_z"]])[-150:]
+        return float(np.sqrt(np.mean(np.sum((p - p.mean(axis=0)) ** 2, axis=1))))
+    assert jitter(None) > 3.0 * jitter(S.Kalman(q=1e-10, noise_px=1.0))
