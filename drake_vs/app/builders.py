@@ -351,7 +351,7 @@ def make_servo_spec(sc: Scenario):
         depth_min_excitation=point.depth.min_excitation,
         pose=pose,
         feedforward=("none" if ff is None else "estimated" if isinstance(ff, S.EstimatedFeedforward)
-                     else "given"),
+                     else "kalman" if isinstance(ff, S.KalmanFeedforward) else "given"),
         feedforward_filter=ff.filter if isinstance(ff, S.EstimatedFeedforward) else 0.3,
         feature_scale=(np.tile([sc.camera.fx, sc.camera.fy], len(xy_star)) if s.units == "pixels"
                        else None),

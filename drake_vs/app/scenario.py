@@ -486,6 +486,9 @@ def _validate_servo(sc: Scenario, n_points: int) -> None:
         else:
             _require(filt.time_constant >= 0, "servo.feature_filter.time_constant: must be >= 0")
     ff = sv.feedforward
+    if type(ff).__name__ == "KalmanFeedforward":
+        _require(type(filt).__name__ == "Kalman",
+                 "servo.feedforward: !KalmanFeedforward needs servo.feature_filter: !Kalman {...}")
     if isinstance(ff, EstimatedFeedforward):
         _require(not sc.is_robot,
                  "servo.feedforward: !EstimatedFeedforward is for the free-flying camera; a robot can use "

@@ -332,6 +332,12 @@ class EstimatedFeedforward:
 
 
 @dataclasses.dataclass
+class KalmanFeedforward:
+    """The target's image motion as the servo.feature_filter Kalman filter estimates it (its
+    rate state; free-flying or robot).  Needs servo.feature_filter: !Kalman."""
+
+
+@dataclasses.dataclass
 class Servo:
     """The one servo law and the scheme whose task it runs; ``robust``: M-estimator weights
     of the error rows (ibvs and features schemes); ``feature_filter``: the point features
@@ -346,7 +352,8 @@ class Servo:
         default_factory=MeasuredDepth)
     continuity_mu: typing.Optional[float] = None     # 1/s; null: off
     saturation: typing.Optional[Saturation] = None
-    feedforward: typing.Optional[typing.Union[GivenFeedforward, EstimatedFeedforward]] = None
+    feedforward: typing.Optional[typing.Union[GivenFeedforward, EstimatedFeedforward,
+                                              KalmanFeedforward]] = None
     robust: typing.Optional[MEstimator] = None
     feature_filter: typing.Optional[typing.Union[Kalman, LowPass]] = None
 

@@ -25,7 +25,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from drake_vs.core.camera import CameraIntrinsics
-from drake_vs.diagrams.servo import AddFeatureFilter, AddServo, ServoSpec
+from drake_vs.diagrams.servo import AddFeatureFilter, AddFeedforward, AddServo, ServoSpec
 from drake_vs.diagrams.station import MakeStation, RobotConfig, Station, TagConfig
 from drake_vs.systems import PointFeatureProjector, ServoLogger
 from drake_vs.systems.servo_controller import ServoController
@@ -172,6 +172,8 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
     servo_sys = parts.controller
     if filt is not None:      # the commanded twist: the arm tracks it within the joint loop's lag
         builder.Connect(servo_sys.GetOutputPort("twist"), filt.GetInputPort("twist"))
+    if servo.feedforward == "kalman":
+        AddFeedforward(builder, servo, filt.GetOutputPort("target_rate"), servo_sys)
 
     # the command is sampled at the servo times (processing_delay after each frame)
     # by the safety layer, which holds it and lets it decay without fresh detections

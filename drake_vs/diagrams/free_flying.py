@@ -113,6 +113,8 @@ def MakeFreeFlyingDiagram(world: FreeFlyingSetup, servo: ServoSpec, *,
     builder.Connect(applied, camera.GetInputPort("twist"))
     if filt is not None:
         builder.Connect(applied, filt.GetInputPort("twist"))     # the twist that moves the camera
+    if servo.feedforward == "kalman":
+        AddFeedforward(builder, servo, filt.GetOutputPort("target_rate"), controller)
     if servo.feedforward == "estimated":
         estimator = builder.AddNamedSystem("target_motion_estimator", TargetMotionEstimator(
             n, T, servo.feedforward_filter))

@@ -17,7 +17,7 @@ from drake_vs.systems.servo_controller import ServoController
 
 DEPTH_SOURCES = ("measured", "constant", "estimated")
 POSE_SOURCES = ("pnp", "truth")
-FEEDFORWARDS = ("none", "given", "estimated")
+FEEDFORWARDS = ("none", "given", "estimated", "kalman")
 
 
 @dataclasses.dataclass
@@ -31,8 +31,9 @@ class ServoSpec:
     ``pose``: the pose estimate for tasks that need one, ``pnp`` (cv2.solvePnP on the
     image points and ``object_points``) or ``truth`` (free-flying camera).
     ``feedforward``: ``given`` (the target's true image motion, scaled by
-    ``feature_scale`` into the task's units), ``estimated`` (free-flying: from the image)
-    or ``none``; ``feedforward_filter``: the estimate's weight of the newest sample.
+    ``feature_scale`` into the task's units), ``estimated`` (free-flying: from the image),
+    ``kalman`` (the feature filter's target-rate estimate) or ``none``;
+    ``feedforward_filter``: the estimate's weight of the newest sample.
     ``predictor`` and ``delay_steps``: the free-flying camera's Smith predictor and
     command delay (samples).  ``feature_filter``: a
     :mod:`drake_vs.core.feature_filter` filter the point features go through before the
@@ -67,6 +68,8 @@ class ServoSpec:
             raise ValueError(f"pose source must be one of {POSE_SOURCES}, got {self.pose!r}")
         if self.feedforward not in FEEDFORWARDS:
             raise ValueError(f"feedforward must be one of {FEEDFORWARDS}, got {self.feedforward!r}")
+        if self.feedforward == "kalman" and not hasattr(self.feature_filter, "q"):
+            raise ValueError("the kalman feed-forward needs a Kalman feature filter")
 
     @property
     def num_points(self) -> int:

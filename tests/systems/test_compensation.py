@@ -82,3 +82,17 @@ def test_predictor_stabilises_a_gain_the_delayed_loop_cannot_take(d, g):
     pred = runner.run(scenario=sc)
     assert pred.summary["converged"], pred.summary["message"]
     assert pred.log["pixel_error_norm"][-1] < 1e-6 * pred.log["pixel_error_norm"][0] + 1e-9
+
+
+def test_the_kalman_filters_target_rate_is_a_feedforward(moving):
+    """servo.feedforward: !KalmanFeedforward -- the feature filter's own estimate of the
+    target's image motion (its rate state) replaces the alpha filter."""
+    plain, _ = _steady_error(moving)
+    moving.servo.feature_filter = S.Kalman(q=1e-3, noise_px=0.1)
+    moving.servo.feedforward = S.KalmanFeedforward()
+    ff, r = _steady_error(moving)
+    assert ff * 10 < plain, (plain, ff)
+    assert r.summary["converged"] and r.summary["tracking"]["lag"] < 0.05
+    moving.servo.feature_filter = None
+    with pytest.raises(ValueError, match="Kalman"):
+        S.validate(moving)
