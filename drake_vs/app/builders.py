@@ -356,7 +356,9 @@ def make_servo_spec(sc: Scenario):
         feature_scale=(np.tile([sc.camera.fx, sc.camera.fy], len(xy_star)) if s.units == "pixels"
                        else None),
         predictor=free.predictor if free else False, delay_steps=free.delay_steps if free else 0,
-        feature_filter=make_feature_filter(sc))
+        feature_filter=make_feature_filter(sc),
+        outlier_threshold=(None if s.outlier_rejection is None
+                           else s.outlier_rejection.threshold_px / (0.5 * (sc.camera.fx + sc.camera.fy))))
 
 
 def make_free_flying_setup(sc: Scenario):

@@ -477,6 +477,10 @@ def _validate_servo(sc: Scenario, n_points: int) -> None:
                  f"servo.robust: for the ibvs and features schemes, not {name}")
         _require(sv.feedforward is None, "servo.robust: not with servo.feedforward (the "
                  "feed-forward error rate would need the same weights)")
+    if sv.outlier_rejection is not None:
+        _positive(sv.outlier_rejection.threshold_px, "servo.outlier_rejection.threshold_px")
+        _require(n_points >= 5, f"servo.outlier_rejection: RANSAC needs at least 5 points to out-vote "
+                 f"one (a tag's 4 corners cannot), got {n_points}")
     filt = sv.feature_filter
     if filt is not None:
         if hasattr(filt, "q"):

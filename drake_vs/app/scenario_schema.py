@@ -162,6 +162,14 @@ class MEstimator:
 
 
 @dataclasses.dataclass
+class Ransac:
+    """Outlier rejection before the law: the points that disagree by more than
+    ``threshold_px`` with the pose RANSAC finds (cv2.solvePnPRansac on the target model)
+    are replaced by where that pose puts them; needs at least 5 points."""
+    threshold_px: float = 3.0
+
+
+@dataclasses.dataclass
 class Kalman:
     """A constant-velocity Kalman filter per feature coordinate, with the camera's own image
     motion as the known input: ``q`` process noise ((normalised)^2 / s^3: small = a slow
@@ -355,6 +363,7 @@ class Servo:
     feedforward: typing.Optional[typing.Union[GivenFeedforward, EstimatedFeedforward,
                                               KalmanFeedforward]] = None
     robust: typing.Optional[MEstimator] = None
+    outlier_rejection: typing.Optional[Ransac] = None
     feature_filter: typing.Optional[typing.Union[Kalman, LowPass]] = None
 
 

@@ -25,7 +25,8 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from drake_vs.core.camera import CameraIntrinsics
-from drake_vs.diagrams.servo import AddFeatureFilter, AddFeedforward, AddServo, ServoSpec
+from drake_vs.diagrams.servo import (AddFeatureFilter, AddFeedforward, AddOutlierRejection, AddServo,
+                                     ServoSpec)
 from drake_vs.diagrams.station import MakeStation, RobotConfig, Station, TagConfig
 from drake_vs.systems import PointFeatureProjector, ServoLogger
 from drake_vs.systems.servo_controller import ServoController
@@ -161,6 +162,9 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
     truth = builder.AddNamedSystem("true_features", PointFeatureProjector(camera, p_WP, world.motion))
     builder.Connect(station.GetOutputPort("X_WC"), truth.GetInputPort("X_WC"))
     features = adapter.GetOutputPort("features")
+    rejection = AddOutlierRejection(builder, servo, tag_corners_O(world.tag_size), features)
+    if rejection is not None:
+        features = rejection.GetOutputPort("features")
     filt = AddFeatureFilter(builder, servo, offset=offset, features=features,
                             visible=adapter.GetOutputPort("visible"), depths=adapter.GetOutputPort("depths"))
     if filt is not None:

@@ -22,7 +22,8 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import DiscreteTimeDelay, ZeroOrderHold
 
 from drake_vs.core.camera import CameraIntrinsics
-from drake_vs.diagrams.servo import AddFeatureFilter, AddFeedforward, AddServo, ServoSpec
+from drake_vs.diagrams.servo import (AddFeatureFilter, AddFeedforward, AddOutlierRejection, AddServo,
+                                     ServoSpec)
 from drake_vs.systems import FreeFlyingCamera, PointFeatureProjector, ServoLogger
 from drake_vs.systems.compensation import SmithPredictor, TargetMotionEstimator
 from drake_vs.systems.servo_controller import ServoController
@@ -79,6 +80,9 @@ def MakeFreeFlyingDiagram(world: FreeFlyingSetup, servo: ServoSpec, *,
         faults = builder.AddNamedSystem("feature_faults", FeatureFaults(world.camera, n, **world.faults))
         builder.Connect(features, faults.get_input_port())
         features = faults.get_output_port()
+    rejection = AddOutlierRejection(builder, servo, world.object_points, features)
+    if rejection is not None:
+        features = rejection.GetOutputPort("features")
     measured = features
     filt = AddFeatureFilter(builder, servo, offset=0.0, features=features,
                             visible=projector.GetOutputPort("visible"),

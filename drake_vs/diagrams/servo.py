@@ -37,7 +37,8 @@ class ServoSpec:
     ``predictor`` and ``delay_steps``: the free-flying camera's Smith predictor and
     command delay (samples).  ``feature_filter``: a
     :mod:`drake_vs.core.feature_filter` filter the point features go through before the
-    law (:func:`AddFeatureFilter`), or None.
+    law (:func:`AddFeatureFilter`), or None.  ``outlier_threshold``: RANSAC outlier
+    rejection of the points before that (:func:`AddOutlierRejection`), or None.
     """
     tasks: list[Task]
     desired_xy: np.ndarray                      # (n, 2) normalised
@@ -54,6 +55,7 @@ class ServoSpec:
     predictor: bool = False
     delay_steps: int = 0
     feature_filter: object | None = None        # core.feature_filter filter, or None
+    outlier_threshold: float | None = None      # RANSAC inlier threshold (normalised), or None
 
     def __post_init__(self):
         self.desired_xy = np.asarray(self.desired_xy, dtype=float).reshape(-1, 2)
@@ -160,3 +162,15 @@ def AddFeatureFilter(builder: DiagramBuilder, spec: ServoSpec, *, offset: float,
     builder.Connect(visible, filt.GetInputPort("visible"))
     builder.Connect(depths, filt.GetInputPort("depths"))
     return filt
+
+
+def AddOutlierRejection(builder: DiagramBuilder, spec: ServoSpec, object_points, features: OutputPort):
+    """The :class:`~drake_vs.systems.outlier_rejection.OutlierRejection` of ``spec`` on
+    ``features`` (its output replaces them for the law), or None when the spec has none."""
+    if spec.outlier_threshold is None:
+        return None
+    from drake_vs.systems.outlier_rejection import OutlierRejection
+    rejection = builder.AddNamedSystem("outlier_rejection", OutlierRejection(object_points,
+                                                                            spec.outlier_threshold))
+    builder.Connect(features, rejection.GetInputPort("features"))
+    return rejection

@@ -75,3 +75,32 @@ def test_without_faults_a_filter_changes_nothing_and_keys_are_checked():
             continue
         with pytest.raises(ScenarioError, match=key):
             load_scenario(scenario_path("ibvs_four_points.yaml"), overrides=[override])
+
+
+def test_ransac_replaces_the_outlier_before_the_law():
+    """servo.outlier_rejection: !Ransac -- the point that disagrees with the inliers' pose is
+    replaced by where that pose puts it: the plain law then reaches the goal."""
+    sc = load_scenario(scenario_path("ibvs_four_points.yaml"),
+                       overrides=OUTLIER + ["servo.outlier_rejection={threshold_px: 3.0}"])
+    r = runner.run(scenario=sc)
+    err = _final_true_errors(r, sc)
+    assert err.max() < 0.5 and r.summary["final_position_error"] < 2e-3, (err, r.summary["message"])
+    with pytest.raises(ScenarioError, match="at least 5 points"):
+        load_scenario(scenario_path("ibvs_four_points.yaml"), overrides=["servo.outlier_rejection={}"])
+
+
+def test_ransac_inliers_flags_the_displaced_point():
+    from drake_vs.core import se3
+    from drake_vs.perception.outliers import ransac_inliers
+    P = np.array([[-0.25, -0.1, 0], [-0.05, -0.1, 0], [-0.05, 0.1, 0], [-0.25, 0.1, 0],
+                  [0.05, -0.1, 0], [0.25, -0.1, 0], [0.25, 0.1, 0], [0.05, 0.1, 0]])
+    X = se3.pose([0.02, -0.01, 0.9], [5.0, -3.0, 10.0])
+    p = X.multiply(P.T).T
+    xy = p[:, :2] / p[:, 2:]
+    bad = xy.copy()
+    bad[5, 0] += 20 / 800
+    mask, model = ransac_inliers(bad, P, threshold=3 / 800)
+    assert mask.tolist() == [True] * 5 + [False] + [True] * 2
+    np.testing.assert_allclose(model, xy, atol=1e-9)
+    mask, _ = ransac_inliers(bad[:4], P[:4], threshold=3 / 800)      # no redundancy: all in
+    assert mask.all()
