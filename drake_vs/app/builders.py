@@ -389,7 +389,9 @@ def make_eye_in_hand_setup(sc: Scenario):
                           q0=np.asarray(sc.initial.q, dtype=float), tag_id=sc.target.tag.id,
                           tag_size=sc.target.tag.size, X_WO=make_pose(sc.target.X_WO),
                           X_EC_estimate=config.camera_mount.transform() @ make_pose(r.hand_eye_error),
-                          motion=sc.target.motion)
+                          motion=sc.target.motion,
+                          occluders=tuple((list(o.size), make_pose(o.pose), list(o.color))
+                                          for o in r.occluders))
 
 
 def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: bool = False,

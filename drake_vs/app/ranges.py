@@ -104,9 +104,11 @@ RULES: dict[str, Range] = {
     "platform.sensor.outlier_corner": Range(0, 3), "platform.sensor.outlier_px": _sym(1e4),
     "platform.sensor.noise_seed": Range(0, 2**32 - 1), "platform.sensor.dropouts": Range(0.0, 1e6),
     "platform.sensor.roi_margin": Range(0.0, 1e4),
+    "platform.occluders.size": _pos(10.0), "platform.occluders.color": Range(0.0, 1.0),
 }
 #: pose blocks: their translation (m) and theta_u_deg (deg) components
-POSE_BLOCKS = ("target.X_WO", "initial", "goal", "platform.camera_mount", "platform.base_pose")
+POSE_BLOCKS = ("target.X_WO", "initial", "goal", "platform.camera_mount", "platform.base_pose",
+               "platform.occluders.pose")
 
 
 def rule(path: str) -> Range | None:

@@ -538,6 +538,12 @@ def _validate_robot(sc: Scenario) -> None:
              f"got {s.processing_delay}")
     _require(s.image_noise >= 0 and s.depth_noise >= 0, "platform.sensor: noise levels must be >= 0")
     _require(len(s.outlier_px) == 2, "platform.sensor.outlier_px: (du, dv) in pixels")
+    for k, o in enumerate(sc.platform.occluders):
+        _require(len(o.size) == 3 and all(v > 0 for v in o.size),
+                 f"platform.occluders[{k}].size: three positive lengths (m)")
+        _require(len(o.color) == 4 and all(0 <= v <= 1 for v in o.color),
+                 f"platform.occluders[{k}].color: RGBA in [0, 1]")
+        _check_pose(o.pose, f"platform.occluders[{k}].pose")
     _require(s.outlier_corner is None or 0 <= s.outlier_corner <= 3,
              "platform.sensor.outlier_corner: a tag corner index 0-3, or null")
     _require(s.roi_margin is None or s.roi_margin >= 0,

@@ -417,6 +417,15 @@ class FreeFlying:
 
 
 @dataclasses.dataclass
+class Occluder:
+    """A box in the world that the camera sees (a fault: it can hide part of the tag):
+    ``size`` (m), ``pose`` of its centre in the world, ``color`` RGBA in [0, 1]."""
+    size: list[float] = dataclasses.field(default_factory=lambda: [0.05, 0.05, 0.05])
+    pose: Pose = dataclasses.field(default_factory=Pose)
+    color: list[float] = dataclasses.field(default_factory=lambda: [0.3, 0.3, 0.8, 1.0])
+
+
+@dataclasses.dataclass
 class JacobianDls:
     """Joint velocities by damped least squares on the flange Jacobian (``damping``); an
     arm with more than 6 joints moves toward ``nominal_q`` (null: mid-range of the
@@ -465,6 +474,7 @@ class Robot:
     command_timeout: float = 0.2
     lost_timeout: float = 1.0
     sensor: Sensor = dataclasses.field(default_factory=Sensor)
+    occluders: list[Occluder] = dataclasses.field(default_factory=list)
     meshcat: bool = True
 
 

@@ -83,6 +83,7 @@ class EyeInHandSetup:
     X_EC_estimate: RigidTransform
     motion: object = None
     add_camera: object = None         # a replacement camera (see MakeStation), or None
+    occluders: tuple = ()             # boxes hiding part of the scene (see MakeStation)
 
 
 @dataclasses.dataclass
@@ -140,7 +141,8 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
     builder = DiagramBuilder()
     station = MakeStation(builder, world.robot_config, world.q0, camera, sensor,
                           tag=TagConfig(world.tag_id, world.tag_size), X_WO=X_WO,
-                          target_motion=world.motion, add_camera=world.add_camera)
+                          target_motion=world.motion, add_camera=world.add_camera,
+                          occluders=world.occluders)
     plant, scene_graph, control_plant, arm = (station.plant, station.scene_graph,
                                               station.control_plant, station.arm)
     q0 = station.q0

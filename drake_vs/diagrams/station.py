@@ -306,7 +306,8 @@ def _add_joint_controller(builder, robot: RobotConfig, plant, control_plant, arm
 
 def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsics] = None,
                 sensor=None, *, tag=None, X_WO: Optional[RigidTransform] = None,
-                target_motion=None, floor_table: bool = True, add_camera=None) -> Station:
+                target_motion=None, floor_table: bool = True, add_camera=None,
+                occluders=()) -> Station:
     """Add the station to ``builder``: a discrete MultibodyPlant (``robot.plant_period``)
     and SceneGraph with the arm (default positions ``q0``), floor and table, the tag;
     the joint controller; the flange camera; the true camera pose.
@@ -324,7 +325,9 @@ def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsi
     ``target_motion`` (velocity, amplitude, frequency_hz) is given.  Raises
     ``ValueError`` for a bad model path, a missing flange frame, or q0 of the wrong
     size.  The UR5e-class default builds the same plant, controller and camera as
-    the eye-in-hand diagram did before the station existed.
+    the eye-in-hand diagram did before the station existed.  ``occluders``: boxes in the
+    world, (size (3,) m, X_WB, rgba (4,)) each, seen by the camera (visual geometry, no
+    collision): a fault that hides part of the tag.
     """
     from drake_vs.perception.tag import add_tag
     from drake_vs.systems.target_motion import add_moving_tag
@@ -334,6 +337,11 @@ def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsi
     arm = _add_robot(plant, robot, visual=camera is not None)
     if floor_table:
         robot_model.add_floor_table(plant)
+    if occluders:
+        from pydrake.geometry import Box
+    for k, (size, X_WB, rgba) in enumerate(occluders):
+        plant.RegisterVisualGeometry(plant.world_body(), RigidTransform(X_WB), Box(*size),
+                                     f"occluder_{k}", np.asarray(rgba, dtype=float))
     added_tag = None
     if tag is not None:
         if target_motion is None:

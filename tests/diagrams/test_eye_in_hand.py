@@ -299,3 +299,19 @@ def test_the_kalman_feedforward_tracks_the_moving_tag_from_the_images_alone():
     r = runner.run(scenario=sc)
     assert r.summary["converged"] and r.summary["tracking"]["pixel_error_rms"] < 0.5
     assert r.summary["tracking"]["lag"] < 0.05 and r.summary["tracking"]["position_error_rms"] < 1e-3
+
+
+@pytest.mark.slow
+def test_a_box_over_part_of_the_tag(robot):
+    """platform.occluders: a 3 cm box over the tag's centre hides some of its bits (the
+    decoder corrects them: still detected, converged); over a corner it hides the border
+    and the tag is never found: the run says so (exit 4), it does not move."""
+    from drake_vs.app.scenario_schema import Occluder, Pose
+    robot.stop.max_steps = 150
+    robot.platform.occluders = [Occluder(size=[0.03, 0.03, 0.002], pose=Pose(translation=[0.55, 0.0, 0.205]))]
+    centre = runner.run(scenario=copy.deepcopy(robot))
+    assert centre.summary["status"] == "converged" and centre.summary["detected_steps"] == 150
+    robot.platform.occluders = [Occluder(size=[0.03, 0.03, 0.002], pose=Pose(translation=[0.6, 0.05, 0.205]))]
+    corner = runner.run(scenario=robot)
+    assert corner.summary["status"] == "target_not_detected" and corner.exit_code == 4
+    assert corner.summary["camera_path_length"] < 1e-6
