@@ -121,8 +121,7 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
         system.visualizer.StartRecording(live)          # live: the viewer sees the run as it runs
     sim = simulate(system, setup.make_stop_rule(scenario), realtime_rate=realtime_rate,
                    on_progress=progress)
-    camera = system.intrinsics
-    header, rows = results.log_table(sim.records, camera, system.desired_xy,
+    header, rows = results.log_table(sim.records, system.intrinsics, system.desired_xy,
                                      system.controller.diagnostic_names())
     extra = {"scenario": scenario.name}
     X_goal = setup.desired_X_WC(scenario)
@@ -136,15 +135,7 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
         extra["tracking"] = dataclasses.asdict(tracked)
     if scenario.is_robot:
         extra["simulated_time"] = sim.simulator.get_context().get_time()
-        monitor = system.limit_monitor
-        report = monitor.report(monitor.GetMyContextFromRoot(sim.simulator.get_context()))
-        exceeded = [name for name, key in (("velocity", "peak_velocity_ratio"),
-                                           ("acceleration", "peak_acceleration_ratio"),
-                                           ("torque", "peak_torque_ratio"))
-                    if report[key] > 1.0 + LIMIT_TOLERANCE[name]]
-        if report["min_position_margin_rad"] < 0.0:
-            exceeded.append("position")
-        extra.update(limits=report, limits_exceeded=exceeded)
+        extra.update(_limits(system, sim))
     extra["provenance"] = provenance.record(scenario, command, started, time.perf_counter() - wall0,
                                             sim.simulator.get_context().get_time())
     summary = results.summarize(header, rows, status=sim.status.value, message=sim.stop.message,
@@ -161,24 +152,42 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
         results.write_summary(summary_path, summary)
         files += [log_path, summary_path, _write_scenario(scenario, command, out_dir)]
         if make_plots and len(rows):
-            goal_uv = camera.unnormalize(system.desired_xy)
-            files += plots.write_plots(out_dir, log, camera, goal_uv,
-                                       setup.target_points_W(scenario),
-                                       None if X_goal is None else X_goal.translation(),
-                                       threshold_px=scenario.stop.pixel_error_threshold,
-                                       error_threshold=scenario.stop.error_threshold,
-                                       time_to_threshold=summary["time_to_threshold"])
-            if "q0" in log:
-                files.append(plots.plot_joints(log, os.path.join(out_dir, "joints.png"),
-                                               limits=system.station.limits))
+            files += _write_plots(scenario, system, log, summary, X_goal, out_dir)
         if video:
             files += _write_video(scenario, system, log, frames, out_dir)
-        if scenario.is_robot:
-            if record_meshcat and system.visualizer is not None:
-                files.append(_write_meshcat(system, out_dir))
+        if scenario.is_robot and record_meshcat and system.visualizer is not None:
+            files.append(_write_meshcat(system, out_dir))
         files += write_diagram_picture(system.diagram, out_dir)
         files.append(write_report(out_dir, summary, files))     # last: it shows the others
     return RunResult(summary=summary, log=log, files=files)
+
+
+def _limits(system, sim) -> dict:
+    """The robot's ``limits`` report (peak ratios, position margins) and which it exceeded."""
+    monitor = system.limit_monitor
+    report = monitor.report(monitor.GetMyContextFromRoot(sim.simulator.get_context()))
+    exceeded = [name for name, key in (("velocity", "peak_velocity_ratio"),
+                                       ("acceleration", "peak_acceleration_ratio"),
+                                       ("torque", "peak_torque_ratio"))
+                if report[key] > 1.0 + LIMIT_TOLERANCE[name]]
+    if report["min_position_margin_rad"] < 0.0:
+        exceeded.append("position")
+    return {"limits": report, "limits_exceeded": exceeded}
+
+
+def _write_plots(scenario: Scenario, system, log: dict, summary: dict, X_goal, out_dir: str) -> list[str]:
+    """The run's PNG plots (and the robot's joints.png)."""
+    camera = system.intrinsics
+    files = plots.write_plots(out_dir, log, camera, camera.unnormalize(system.desired_xy),
+                              setup.target_points_W(scenario),
+                              None if X_goal is None else X_goal.translation(),
+                              threshold_px=scenario.stop.pixel_error_threshold,
+                              error_threshold=scenario.stop.error_threshold,
+                              time_to_threshold=summary["time_to_threshold"])
+    if "q0" in log:
+        files.append(plots.plot_joints(log, os.path.join(out_dir, "joints.png"),
+                                       limits=system.station.limits))
+    return files
 
 
 def _write_scenario(scenario: Scenario, command: list[str] | None, out_dir: str) -> str:
