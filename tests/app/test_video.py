@@ -4,7 +4,6 @@ changes nothing in the run."""
 import math
 import os
 
-import cv2
 import numpy as np
 import pytest
 
