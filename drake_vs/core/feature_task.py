@@ -12,6 +12,13 @@ the weighted least-squares twist: it minimises ||W (L v + lambda e)||.  An angle
 contributes its wrapped error.  A ``robust`` weighting (an M-estimator,
 :mod:`drake_vs.core.robust`) multiplies W by weights computed from the current errors.
 
+Measured features (``measured=True``): the stacked features s come from a detector
+(images) and are passed to :meth:`FeatureTask.terms` as ``s``; the pose X_CO is then
+needed only for the 3D information of L at the current features (depths, planes), so a
+law on L* alone (``interaction: desired``) needs no pose: ``inputs`` is ("s",) then,
+("s", "X_CO") otherwise.  Without ``measured`` the features are evaluated at X_CO
+(``inputs`` ("X_CO",)).
+
 ``details``: ``rank`` -- the numerical rank of the weighted L the law inverts (singular
 values above ``rank_rcond`` times the largest); a task of fewer than 6 independent
 constraints (one line: rank 2) moves only in the directions it constrains (the
@@ -41,10 +48,13 @@ class FeatureTask(Task):
     weights: Sequence[float] | None = None
     robust: Callable[[np.ndarray], np.ndarray] | None = None
     rank_rcond: float = 1e-6
+    measured: bool = False
 
     inputs = ("X_CO",)
 
     def __post_init__(self):
+        if self.measured:
+            self.inputs = ("s", "X_CO") if self.law.needs_current else ("s",)
         self.features = list(self.features)
         if not self.features:
             raise ValueError("a feature task needs at least one feature")
@@ -76,10 +86,20 @@ class FeatureTask(Task):
         return np.concatenate([f.error(si, ti) for f, si, ti in
                                zip(self.features, self._split(s), self._split(self.s_star))])
 
-    def terms(self, *, xy=None, Z=None, X_CO=None) -> TaskTerms:
-        if X_CO is None:
-            raise ValueError("a feature task needs the pose estimate X_CO")
-        s = self.features_at(X_CO)
+    def terms(self, *, xy=None, Z=None, X_CO=None, s=None) -> TaskTerms:
+        """The terms at the measured features ``s`` (stacked, unweighted) when given, else
+        at the features evaluated at X_CO; L at the current features takes its 3D
+        information from X_CO (needed unless the law uses L* alone)."""
+        if s is None:
+            if X_CO is None:
+                raise ValueError("a feature task needs the pose estimate X_CO")
+            s = self.features_at(X_CO)
+        else:
+            s = np.asarray(s, dtype=float).reshape(-1)
+            if s.shape != (self.size,):
+                raise ValueError(f"measured features: {self.size} values expected, got {s.shape}")
+            if X_CO is None and self.law.needs_current:
+                raise ValueError("L at the current features needs the pose estimate X_CO")
         e = self.error(s)
         w = self.row_weights
         if self.robust is not None:

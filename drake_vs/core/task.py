@@ -270,7 +270,8 @@ class Task:
     """A scheme's task: subclasses give :meth:`terms` and a ``law``; :meth:`compute` runs
     the one law on them (ViSP's vpServo split: features supply (s, s*, L), the task
     owns the law).  ``inputs`` names what :meth:`terms` needs of ``xy`` (current
-    normalised points (n, 2)), ``Z`` (their depths, m) and ``X_CO`` (the pose cMo)."""
+    normalised points (n, 2)), ``Z`` (their depths, m), ``X_CO`` (the pose cMo) and ``s``
+    (the task's own measured features, stacked: a measured FeatureTask)."""
 
     law: ServoLaw
     inputs: tuple[str, ...] = ()
@@ -279,6 +280,10 @@ class Task:
         raise NotImplementedError
 
     def compute(self, xy=None, Z=None, X_CO=None, *, t: float = 0.0, t0: float = 0.0,
-                e1_initial: np.ndarray | None = None, de_dt: np.ndarray | None = None) -> ServoOutput:
-        # ServoLaw.compute on (s, s*, L, L*, decoupling), with the terms' details in the output
-        return self.law._step(*self.terms(xy=xy, Z=Z, X_CO=X_CO), t, t0, e1_initial, de_dt)
+                e1_initial: np.ndarray | None = None, de_dt: np.ndarray | None = None,
+                s=None) -> ServoOutput:
+        # ServoLaw.compute on (s, s*, L, L*, decoupling), with the terms' details in the output;
+        # ``s``: the measured features of a task whose inputs hold "s" (a measured FeatureTask)
+        terms = (self.terms(xy=xy, Z=Z, X_CO=X_CO) if s is None
+                 else self.terms(xy=xy, Z=Z, X_CO=X_CO, s=s))
+        return self.law._step(*terms, t, t0, e1_initial, de_dt)

@@ -29,6 +29,7 @@ class ServoController(LeafSystem):
         - X_CO          # abstract RigidTransform, the pose estimate cMo (tasks that need it)
         - pose_valid    # 1, 1.0 when X_CO is usable (unconnected: no pose)
         - error_rate    # 2n, feed-forward de/dt from target motion (unconnected: zero)
+        - task_features # m, the measured features of a measured FeatureTask (NaN: unseen)
         output_ports:
         - twist         # 6, camera twist in the camera frame, m/s and rad/s
         - valid         # 1, 1.0 when the law had every input it needs
@@ -37,7 +38,11 @@ class ServoController(LeafSystem):
 
     The output at t_k is computed from that sample's inputs (no added delay).  When a
     feature is unseen, a depth unusable, the pose missing or the task cannot be
-    evaluated, the twist is zero and ``valid`` is 0.  With two tasks (``far``, ``near``)
+    evaluated, the twist is zero and ``valid`` is 0.  A task whose ``inputs`` hold "s"
+    (a measured :class:`~drake_vs.core.feature_task.FeatureTask`) takes its features from
+    ``task_features`` (its first ``task.size`` entries; the port has ``error_size``
+    entries); a NaN entry, or the port unconnected, is an invalid sample like an unseen
+    point.  With two tasks (``far``, ``near``)
     it switches to near when the point error ||xy - xy*|| (normalised) falls below
     ``switch_below`` and back above ``switch_above`` (hysteresis); ``scheme`` in the
     record says which ran (0 far, 1 near).
@@ -71,12 +76,14 @@ class ServoController(LeafSystem):
         self._m = int(error_size)
         self._uses_pose = [("X_CO" in t.inputs) for t in self._tasks]
         self._uses_depth = [("Z" in t.inputs) for t in self._tasks]
+        self._uses_s = [("s" in t.inputs) for t in self._tasks]
         self._features = self.DeclareVectorInputPort("features", 2 * n)
         self._depths = self.DeclareVectorInputPort("depths", n)
         self._visible = self.DeclareVectorInputPort("visible", n)
         self._X_CO = self.DeclareAbstractInputPort("X_CO", AbstractValue.Make(RigidTransform()))
         self._pose_valid = self.DeclareVectorInputPort("pose_valid", 1)
         self._error_rate = self.DeclareVectorInputPort("error_rate", 2 * n)
+        self._task_features = self.DeclareVectorInputPort("task_features", self._m)
         self._start = self.DeclareDiscreteState(8)               # [started, t0, e1_initial(6)]
         self._active = self.DeclareDiscreteState(1)              # index of the task in use
         self._servo = self.DeclareCacheEntry(
@@ -132,13 +139,21 @@ class ServoController(LeafSystem):
         if self._uses_depth[index]:
             # np.isfinite(Z).all() and Z.min() > 0
             valid = valid and all(math.isfinite(z) and z > 0 for z in Z.tolist())
+        s = None
+        if self._uses_s[index]:
+            if self._task_features.HasValue(context):
+                s = self._task_features.Eval(context)[:task.size]
+                valid = valid and bool(np.isfinite(s).all())
+            else:
+                valid = False
         out = None
         if valid:
             start = context.get_discrete_state(self._start).get_value()
             de_dt = self._error_rate.Eval(context) if self._error_rate.HasValue(context) else None
             try:
                 out = task.compute(xy, Z, X_CO, t=context.get_time(), t0=start[1],
-                                   e1_initial=start[2:8] if start[0] > 0.5 else None, de_dt=de_dt)
+                                   e1_initial=start[2:8] if start[0] > 0.5 else None, de_dt=de_dt,
+                                   **({} if s is None else {"s": s}))
             except ValueError:
                 out = None          # e.g. a degenerate homography: no command this step
         if out is None:

@@ -66,3 +66,34 @@ def test_an_under_constrained_task_reports_its_rank_and_moves_only_where_it_cons
     np.testing.assert_allclose(Vt[3:] @ v, 0.0, atol=1e-12)
     X = _servo(task, START)
     np.testing.assert_allclose(X.translation(), GOAL.translation(), atol=1e-3)   # its 3 constraints met
+
+
+def test_measured_features_replace_the_pose_evaluation():
+    law = ServoLaw(gain=ConstantGain(0.5))
+    feats = [ImagePoints(SQUARE), Point3d([0.0, 0.0, 0.0])]
+    measured = FeatureTask(feats, GOAL, law=law, measured=True)
+    assert measured.inputs == ("s", "X_CO")
+    plain = FeatureTask(feats, GOAL, law=law)
+    assert plain.inputs == ("X_CO",)
+    s = plain.features_at(START)
+    np.testing.assert_allclose(measured.compute(X_CO=START, s=s).twist, plain.compute(X_CO=START).twist,
+                               atol=1e-14)
+    # a shifted measurement moves the error, L stays the pose's
+    s2 = s + 0.01
+    t = measured.terms(X_CO=START, s=s2)
+    np.testing.assert_allclose(t.s - t.s_star, s2 - plain.s_star, atol=1e-14)
+    with pytest.raises(ValueError, match="X_CO"):
+        measured.terms(s=s)
+    with pytest.raises(ValueError, match="values expected"):
+        measured.terms(X_CO=START, s=s[:3])
+
+
+def test_measured_task_with_the_desired_interaction_needs_no_pose():
+    task = FeatureTask([ImagePoints(SQUARE)], GOAL, law=ServoLaw(gain=ConstantGain(0.5), interaction="desired"),
+                       measured=True)
+    assert task.inputs == ("s",)
+    X_CO = START
+    for _ in range(800):
+        v = task.compute(s=ImagePoints(SQUARE).measure(X_CO)).twist
+        X_CO = se3.se3_exp(v, 0.04).inverse() @ X_CO
+    np.testing.assert_allclose(X_CO.GetAsMatrix4(), GOAL.GetAsMatrix4(), atol=1e-5)

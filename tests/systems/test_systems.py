@@ -182,3 +182,28 @@ def test_logger_on_record_ends_the_run_at_that_row():
     assert logger.num_records(ctx) == 5
     np.testing.assert_array_equal(np.array(seen), np.column_stack([logger.records(ctx)["t"],
                                                                   np.tile([1.0, 2.0, 3.0], (5, 1))]))
+
+
+def test_controller_takes_a_measured_feature_task_from_task_features():
+    from drake_vs.core.feature_task import FeatureTask
+    from drake_vs.core.features.three_d import ImagePoints
+    from drake_vs.core.gain import ConstantGain
+    from drake_vs.core.task import ServoLaw
+    square = np.array([[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]])
+    goal = se3.pose([0.0, 0.0, 0.75])
+    law = ServoLaw(gain=ConstantGain(0.5), interaction="desired")
+    task = FeatureTask([ImagePoints(square[:3])], goal, law=law, measured=True)
+    ctrl = ServoController([task], 0.04, desired_xy=XY_STAR, error_size=8)
+    ctx = ctrl.CreateDefaultContext()
+    ctrl.GetInputPort("features").FixValue(ctx, XY_STAR.reshape(-1))
+    ctrl.GetInputPort("depths").FixValue(ctx, np.full(4, 0.75))
+    ctrl.GetInputPort("visible").FixValue(ctx, np.ones(4))
+    assert ctrl.GetOutputPort("valid").Eval(ctx)[0] == 0.0          # unconnected: no features
+    s = XY_STAR[:3].reshape(-1) * 1.1
+    ctrl.GetInputPort("task_features").FixValue(ctx, np.r_[s, np.nan, np.nan])
+    assert ctrl.GetOutputPort("valid").Eval(ctx)[0] == 1.0           # no pose needed (L*)
+    np.testing.assert_allclose(ctrl.GetOutputPort("twist").Eval(ctx), task.compute(s=s).twist)
+    s[2] = np.nan
+    ctrl.GetInputPort("task_features").FixValue(ctx, np.r_[s, 0.0, 0.0])
+    assert ctrl.GetOutputPort("valid").Eval(ctx)[0] == 0.0
+    assert not ctrl.GetOutputPort("twist").Eval(ctx).any()
