@@ -119,4 +119,11 @@ class ImageEllipse(Feature):
         return np.vstack(rows)
 
 
-__all__ = ["ImageEllipse", "circle_image_conic", "ellipse_from_conic"]
+def ellipse_features_from_moments(M) -> np.ndarray:
+    """s = (xg, yg, n20, n11, n02) of an image region of moments ``M``
+    (:class:`~drake_vs.core.features.image_moments.RegionMoments`, e.g. measured on an image):
+    the same quantities :meth:`ImageEllipse.measure` gives for the image of a disc."""
+    return np.array([M.xg, M.yg, M.n(2, 0), M.n(1, 1), M.n(0, 2)])
+
+
+__all__ = ["ImageEllipse", "circle_image_conic", "ellipse_from_conic", "ellipse_features_from_moments"]

@@ -20,7 +20,10 @@ Computing them
   mu_ij = mu_ij^px / (fx^(i+1) fy^(j+1)) (the area element is du dv / (fx fy)).  Each
   pixel is taken as a unit square (cv2 sums its centre only), which adds a/12 to mu20 and
   mu02 (in px^4) and nothing to the odd centred moments of order 3.  Up to order 3 (what
-  cv2 gives).
+  cv2 gives).  :func:`weighted_image_moments` does the same for per-pixel coverage weights
+  in [0, 1] (an anti-aliased region: its grey levels), which keeps the sub-pixel
+  information a threshold loses; :meth:`MomentFeatures.value_from_moments` turns measured
+  moments into the features.
 
 Interaction rows (Chaumette 2004, "Image moments: a general and useful set of features
 for visual servoing", IEEE T-RO 20(4)), the region lying on the plane 1/Z = A x + B y + C
@@ -218,15 +221,33 @@ def binary_image_moments(mask, fx: float, fy: float, cx: float, cy: float) -> Re
     """Moments (order 3) in normalised coordinates of the non-zero pixels of ``mask`` (2D),
     from ``cv2.moments`` (pixel centres at integer (u, v), OpenCV's convention; each pixel
     a unit square, see the module docstring)."""
-    import cv2
     mask = np.asarray(mask)
     if mask.ndim != 2:
         raise ValueError(f"a binary image is 2D, got shape {mask.shape}")
-    M = cv2.moments((mask != 0).astype(np.uint8), binaryImage=True)
+    return _cv_moments((mask != 0).astype(np.uint8), True, fx, fy, cx, cy, (0, 0))
+
+
+def weighted_image_moments(weights, fx: float, fy: float, cx: float, cy: float,
+                           origin=(0, 0)) -> RegionMoments:
+    """Moments (order 3) in normalised coordinates of a region given as per-pixel
+    coverage ``weights`` (2D, floats in [0, 1]: 1 inside, 0 outside, the share of the
+    pixel covered on the border -- e.g. a grey level between the region's and the
+    background's), as :func:`binary_image_moments` does for a mask (each pixel a unit
+    square of density w).  ``origin`` (u0, v0): the pixel of ``weights[0, 0]`` in the full
+    image (a window)."""
+    w = np.asarray(weights, dtype=np.float64)
+    if w.ndim != 2:
+        raise ValueError(f"a weight image is 2D, got shape {w.shape}")
+    return _cv_moments(w, False, fx, fy, cx, cy, origin)
+
+
+def _cv_moments(image, binary: bool, fx, fy, cx, cy, origin) -> RegionMoments:
+    import cv2
+    M = cv2.moments(image, binaryImage=binary)
     a_px = M["m00"]
-    if a_px == 0:
-        raise ValueError("the binary image region is empty")
-    ug, vg = M["m10"] / a_px, M["m01"] / a_px
+    if not a_px > 0:
+        raise ValueError("the image region is empty")
+    ug, vg = M["m10"] / a_px + origin[0], M["m01"] / a_px + origin[1]
     mu_px = np.zeros((4, 4))
     mu_px[0, 0] = a_px
     for (i, j) in [(2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3)]:
@@ -396,6 +417,12 @@ class MomentFeatures(Feature):
         return plane_coefficients(n_C, X_CO.multiply(self.vertices_O[0]))
 
     # Feature -------------------------------------------------------------------
+    def value_from_moments(self, M: RegionMoments) -> np.ndarray:
+        """s = (xn, yn, an, alpha, r1, r2) of a region of moments ``M`` (order >= 3; e.g.
+        measured on an image by :func:`binary_image_moments` / :func:`weighted_image_moments`),
+        with this feature's goal a* and Z*."""
+        return self._value(M)
+
     def _value(self, M: RegionMoments) -> np.ndarray:
         an = self.Z_star * math.sqrt(self.a_star / M.a)
         r1, r2 = invariants_px_py(M.mu)
@@ -442,7 +469,7 @@ class MomentFeatures(Feature):
 
 
 __all__ = ["RegionMoments", "polygon_raw_moments", "polygon_region_moments", "raw_from_centred",
-           "binary_image_moments", "plane_coefficients", "area_interaction_row",
+           "binary_image_moments", "weighted_image_moments", "plane_coefficients", "area_interaction_row",
            "centroid_interaction_rows", "raw_moment_interaction_row",
            "centred_moment_interaction_row", "centred_moment_interaction_rows",
            "principal_angle", "invariants_px_py", "MomentFeatures", "DEFAULT_ORDER"]
