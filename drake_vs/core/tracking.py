@@ -43,9 +43,10 @@ def pose_errors(X_WC: list, X_goal: list) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclasses.dataclass(frozen=True)
 class TrackingFigures:
-    """Steady-state tracking over the last ``window`` s of a run (samples with features).
+    """Steady-state tracking over the last ``window`` s of a run.
 
-    ``pixel_error_rms``: RMS over the window of the per-point RMS pixel error (px);
+    ``pixel_error_rms``: RMS over the window's samples that have the features of the
+    per-point RMS pixel error (px); the pose figures use every sample (the pose is known);
     ``position_error_rms`` (m) / ``rotation_error_rms_deg``: RMS pose error against the
     moving goal; ``position_error_max`` (m); ``lag``: the delay tau (s) for which the
     goal path delayed by tau, p*(t - tau), best matches the camera path over the window

@@ -17,7 +17,9 @@ class _Frame:
     """A cached detection and (a copy of) the colour image it was computed from."""
 
     image: np.ndarray | None
-    detection: Detection
+    detection: Detection                 # with this frame's injected faults
+    raw: Detection | None = None         # as detected (the faults are drawn per capture time)
+    time: float = math.nan               # the capture time the faults were drawn for
 
 
 class TagDetector(LeafSystem):
@@ -91,6 +93,7 @@ class TagDetector(LeafSystem):
         self._dropout_rate = float(dropout_rate)
         self._outlier = (None if outlier_corner is None
                          else (int(outlier_corner), np.asarray(outlier_px, dtype=float).reshape(2)))
+        self._has_faults = self._corner_noise > 0 or self._dropout_rate > 0 or self._outlier is not None
         self._tag_id = int(tag_id)
         self._width, self._height = int(width), int(height)
         self._refine = refine
@@ -158,16 +161,20 @@ class TagDetector(LeafSystem):
                              f"{image.width()}x{image.height()}")
         data = image.data
         prev = value.get_value()
+        t = self._image_time(context)
         if isinstance(prev, _Frame) and prev.image is not None and np.array_equal(prev.image, data):
-            return                                  # same frame: keep the stored detection
+            if prev.time == t or not self._has_faults:
+                return                              # same frame: keep the stored detection
+            # the same image at a new capture time: the detection again, this frame's faults
+            value.set_value(_Frame(prev.image, self._faulty(prev.raw, context), prev.raw, t))
+            return
         self.num_detections_run += 1
-        detection = self._faulty(detect_tag_corners(data, self._tag_id, refine=self._refine), context)
-        value.set_value(_Frame(data.copy(), detection))
+        raw = detect_tag_corners(data, self._tag_id, refine=self._refine)
+        value.set_value(_Frame(data.copy(), self._faulty(raw, context), raw, t))
 
     def _faulty(self, detection: Detection, context) -> Detection:
         """``detection`` with this frame's injected faults (see the class docstring)."""
-        if not detection.found or not (self._corner_noise > 0 or self._dropout_rate > 0
-                                       or self._outlier is not None):
+        if not detection.found or not self._has_faults:
             return detection
         stamp = int(round(self._image_time(context) * 1e6))
         rng = np.random.default_rng([self._seed, max(stamp, 0)])

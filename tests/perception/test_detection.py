@@ -398,3 +398,21 @@ def test_detector_fault_injection_is_seeded_per_frame(renders):
         TagDetector(TAG_ID, W, H, dropout_rate=1.0)
     with pytest.raises(ValueError, match="outlier_corner"):
         TagDetector(TAG_ID, W, H, outlier_corner=4)
+
+
+def test_an_identical_image_at_a_new_capture_time_gets_that_frames_faults(renders):
+    """A still arm renders the same image frame after frame: detection is not run again, but
+    each capture time draws its own noise and dropout (a dropout is not sticky)."""
+    X, rgba, dep = renders[2]
+    sys_ = TagDetector(TAG_ID, W, H, corner_noise=1.0, dropout_rate=0.5, seed=4)
+    ctx = _fixed_detector_context(sys_, rgba, dep, 0.1)
+    seen = []
+    for k in range(40):
+        sys_.get_image_time_input_port().FixValue(ctx, [0.1 + k / 30])
+        out = _outputs(sys_, ctx)
+        seen.append((out["detected"][0], out["corners"][0]))
+    assert sys_.num_detections_run == 1
+    detected = [d for d, _ in seen]
+    assert 0 < sum(detected) < 40                        # both outcomes occur
+    firsts = {round(c, 9) for d, c in seen if d == 1.0}
+    assert len(firsts) == int(sum(detected))             # a new noise draw every frame
