@@ -17,8 +17,17 @@ from drake_vs.core.task import ServoLaw
 U = np.array([0.0, 0.3, -1.0, 1.345, -2.0, 2.3849, 4.0, -4.6851, 5.0, 50.0])
 
 
-def test_standard_tuning_constants():
-    assert (HUBER_C, TUKEY_C, CAUCHY_C) == (1.345, 4.6851, 2.3849)
+@pytest.mark.parametrize("weight", [huber, tukey, cauchy], ids=["huber", "tukey", "cauchy"])
+def test_standard_tuning_constants_give_95_percent_gaussian_efficiency(weight):
+    """The constants are the ones with 95 % asymptotic efficiency at the normal law:
+    eff = E[psi']^2 / E[psi^2], psi(u) = u w(u), u ~ N(0, 1) (numerical integration)."""
+    from scipy import integrate, stats
+    psi = lambda u: u * float(weight(np.array([u]))[0])                      # noqa: E731
+    dpsi = lambda u, h=1e-6: (psi(u + h) - psi(u - h)) / (2 * h)               # noqa: E731
+    pdf = stats.norm.pdf
+    a = integrate.quad(lambda u: dpsi(u) * pdf(u), -12, 12, limit=400, points=[-4.6851, -1.345, 1.345, 4.6851])[0]
+    b = integrate.quad(lambda u: psi(u) ** 2 * pdf(u), -12, 12, limit=400, points=[-4.6851, -1.345, 1.345, 4.6851])[0]
+    assert a * a / b == pytest.approx(0.95, abs=2e-3)
 
 
 def test_huber_closed_form():
