@@ -14,6 +14,10 @@ from drake_vs.app.progress import Progress
 from drake_vs.app.scenario import ScenarioError
 
 
+#: s: how long --meshcat waits for a viewer by default
+MESHCAT_WAIT = 60.0
+
+
 def _cmd_run(args) -> int:
     from drake_vs.app import runner
     from drake_vs.app.scenario import load_scenario
@@ -29,9 +33,12 @@ def _cmd_run(args) -> int:
     if args.video and not args.out:
         print("drake-vs: --video needs --out (the folder camera.mp4 is written into)", file=sys.stderr)
         return runner.EXIT_BAD_SCENARIO
-    if not (math.isfinite(args.meshcat_wait) and args.meshcat_wait >= 0):
-        print(f"drake-vs: --meshcat-wait must be a finite number of seconds >= 0, got {args.meshcat_wait}",
-              file=sys.stderr)
+    if args.meshcat_wait is not None and not args.meshcat:
+        print("drake-vs: --meshcat-wait is for --meshcat (it waits for a viewer)", file=sys.stderr)
+        return runner.EXIT_BAD_SCENARIO
+    wait = MESHCAT_WAIT if args.meshcat_wait is None else args.meshcat_wait
+    if not (math.isfinite(wait) and 0 <= wait <= 3600):
+        print(f"drake-vs: --meshcat-wait must be in [0, 3600] s, got {wait}", file=sys.stderr)
         return runner.EXIT_BAD_SCENARIO
     meshcat = None
     if args.meshcat:
@@ -41,7 +48,7 @@ def _cmd_run(args) -> int:
         from drake_vs.app import meshcat_drawing
         meshcat = meshcat_drawing.live_meshcat()
         print(f"meshcat        {meshcat.web_url()} (live, in real time)")
-        meshcat_drawing.wait_for_viewer(meshcat, args.meshcat_wait)
+        meshcat_drawing.wait_for_viewer(meshcat, wait)
     bar = Progress(quiet=args.quiet)
     try:
         result = runner.run(scenario=scenario, out_dir=args.out, make_plots=not args.no_plots,
@@ -185,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--meshcat", action="store_true",
                    help="robot scenarios: show the run live in Meshcat (localhost), in real time: "
                         "waits for a viewer (--meshcat-wait), then serves until Ctrl-C")
-    p.add_argument("--meshcat-wait", type=float, default=60.0, metavar="SECONDS",
+    p.add_argument("--meshcat-wait", type=float, default=None, metavar="SECONDS",
                    help="with --meshcat: wait up to SECONDS for a browser to connect before "
                         "simulating (default 60; 0: do not wait)")
     p.add_argument("--video", action="store_true",

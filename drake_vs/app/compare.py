@@ -103,6 +103,8 @@ def _compare(sc: Scenario, schemes: list[str], out_dir: str | None, how: str,
         kind = SCHEMES[name]          # the scenario's own settings when it is that scheme
         if not isinstance(sc.servo.scheme, kind):
             variant.servo.scheme = kind()
+            if sc.is_robot and hasattr(variant.servo.scheme, "pose"):
+                variant.servo.scheme.pose = "pnp"       # a robot estimates the pose
         validate(variant)
         sub = None if out_dir is None else os.path.join(out_dir, name)
         report = None if progress is None else progress.simulation(f"[{i + 1}/{len(schemes)}] {name}")

@@ -164,3 +164,10 @@ def test_cli_meshcat_waits_then_serves(tmp_path, monkeypatch, capsys):
 def test_bad_meshcat_wait_is_refused(capsys):
     code = cli.main(["run", scenario_path("eye_in_hand_ibvs.yaml"), "--meshcat", "--meshcat-wait", "-1"])
     assert code == runner.EXIT_BAD_SCENARIO and "--meshcat-wait" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv", [["--meshcat", "--meshcat-wait", "1e9"], ["--meshcat-wait", "5"]],
+                         ids=["over_an_hour", "without_meshcat"])
+def test_meshcat_wait_has_a_range_and_needs_meshcat(argv, capsys):
+    code = cli.main(["run", scenario_path("eye_in_hand_ibvs.yaml"), *argv])
+    assert code == runner.EXIT_BAD_SCENARIO and "--meshcat-wait" in capsys.readouterr().err

@@ -11,7 +11,9 @@ from support import scenario_path
 #: two 0.2 m squares side by side: eight points
 EIGHT = ("target.points=[[-0.25,-0.1,0],[-0.05,-0.1,0],[-0.05,0.1,0],[-0.25,0.1,0],"
          "[0.05,-0.1,0],[0.25,-0.1,0],[0.25,0.1,0],[0.05,0.1,0]]")
-OUTLIER = [EIGHT, "platform.outlier_point=5", "platform.outlier_px=[20.0, 0.0]", "stop.max_steps=600",
+#: the verdict on the true image (a task-unit threshold would judge the law's measured error)
+TRUE_VERDICT = ["stop.error_threshold=null", "stop.pixel_error_threshold=1.0"]
+OUTLIER = TRUE_VERDICT + [EIGHT, "platform.outlier_point=5", "platform.outlier_px=[20.0, 0.0]", "stop.max_steps=600",
            "stop.stop_at_threshold=false", "initial.translation=[0.05,-0.05,1.2]",
            "initial.theta_u_deg=[5,-5,20]"]
 
@@ -37,7 +39,7 @@ def test_tukey_weights_reject_a_20_px_outlier_that_biases_the_plain_law():
 
 
 def _jitter(filt, seed):
-    o = ["platform.feature_noise_px=1.0", f"platform.noise_seed={seed}", "stop.max_steps=1000",
+    o = TRUE_VERDICT + ["platform.feature_noise_px=1.0", f"platform.noise_seed={seed}", "stop.max_steps=1000",
          "stop.stop_at_threshold=false", "initial.translation=[0.01,-0.01,0.76]", "initial.theta_u_deg=[1,-1,3]"]
     if filt:
         o.append(f"servo.feature_filter={filt}")
@@ -59,10 +61,15 @@ def test_the_kalman_filter_cuts_the_pose_jitter_of_1_px_noise_threefold():
 def test_without_faults_a_filter_changes_nothing_and_keys_are_checked():
     sc = load_scenario(scenario_path("ibvs_four_points.yaml"))
     base = runner.run(scenario=sc)
-    filtered = runner.run(scenario=load_scenario(scenario_path("ibvs_four_points.yaml"), overrides=[
+    filtered = runner.run(scenario=load_scenario(scenario_path("ibvs_four_points.yaml"), overrides=TRUE_VERDICT + [
         "servo.feature_filter=!Kalman {q: 1.0e-10}"]))
     # the camera's own image motion is predicted exactly: noise-free features pass unchanged
     np.testing.assert_allclose(filtered.log["X_WC_x"], base.log["X_WC_x"], atol=1e-9)
+    lowpass = runner.run(scenario=load_scenario(scenario_path("ibvs_four_points.yaml"), overrides=TRUE_VERDICT + [
+        "servo.feature_filter=!LowPass {time_constant: 1.0}"]))
+    for k in ("X_WC_x", "X_WC_y", "X_WC_z", "X_WC_rz"):
+        np.testing.assert_allclose(filtered.log[k], base.log[k], atol=1e-9)
+        np.testing.assert_allclose(lowpass.log[k], base.log[k], atol=1e-9)
     for override, key in (("servo.robust={kind: median}", "servo.robust.kind"),
                           ("servo.robust={per: corner}", "servo.robust.per"),
                           ("platform.outlier_point=9", "platform.outlier_point"),
@@ -71,10 +78,16 @@ def test_without_faults_a_filter_changes_nothing_and_keys_are_checked():
         if key is None:      # robust weights are for the ibvs and features schemes only
             with pytest.raises(ScenarioError, match="servo.robust"):
                 load_scenario(scenario_path("ibvs_four_points.yaml"),
-                              overrides=[override, "servo.robust={kind: tukey}"])
+                              overrides=TRUE_VERDICT + [override, "servo.robust={kind: tukey}"])
             continue
         with pytest.raises(ScenarioError, match=key):
-            load_scenario(scenario_path("ibvs_four_points.yaml"), overrides=[override])
+            load_scenario(scenario_path("ibvs_four_points.yaml"), overrides=TRUE_VERDICT + [override])
+    # nothing accepted and ignored: faults on a scheme that reads only the true pose, and a
+    # task-unit threshold with faults
+    with pytest.raises(ScenarioError, match="platform.feature_noise_px.*reads no image"):
+        load_scenario(scenario_path("ibvs_mixed.yaml"), overrides=["platform.feature_noise_px=1.0"])
+    with pytest.raises(ScenarioError, match="stop.error_threshold"):
+        load_scenario(scenario_path("ibvs_four_points.yaml"), overrides=["platform.feature_noise_px=1.0"])
 
 
 def test_ransac_replaces_the_outlier_before_the_law():
@@ -86,7 +99,7 @@ def test_ransac_replaces_the_outlier_before_the_law():
     err = _final_true_errors(r, sc)
     assert err.max() < 0.5 and r.summary["final_position_error"] < 2e-3, (err, r.summary["message"])
     with pytest.raises(ScenarioError, match="at least 5 points"):
-        load_scenario(scenario_path("ibvs_four_points.yaml"), overrides=["servo.outlier_rejection={}"])
+        load_scenario(scenario_path("ibvs_four_points.yaml"), overrides=TRUE_VERDICT + ["servo.outlier_rejection={}"])
 
 
 def test_ransac_inliers_flags_the_displaced_point():
