@@ -7,6 +7,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_vs.core.camera import CameraIntrinsics
+from drake_vs.core.noise import instant_rng
 
 
 class FeatureFaults(LeafSystem):
@@ -48,8 +49,7 @@ class FeatureFaults(LeafSystem):
     def _CalcFeatures(self, context, output: BasicVector):
         s = self._in.Eval(context) + self._offset
         if self._noise.any():
-            stamp = max(int(round(context.get_time() * 1e6)), 0)
-            s = s + self._noise * np.random.default_rng([self._seed, stamp]).standard_normal(s.size)
+            s = s + self._noise * instant_rng(self._seed, context.get_time()).standard_normal(s.size)
         output.SetFromVector(s)
 
 

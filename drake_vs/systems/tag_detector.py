@@ -9,6 +9,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
+from drake_vs.core.noise import instant_rng
 from drake_vs.perception.detection import Detection, detect_tag_corners, sample_depth
 
 
@@ -176,8 +177,7 @@ class TagDetector(LeafSystem):
         """``detection`` with this frame's injected faults (see the class docstring)."""
         if not detection.found or not self._has_faults:
             return detection
-        stamp = int(round(self._image_time(context) * 1e6))
-        rng = np.random.default_rng([self._seed, max(stamp, 0)])
+        rng = instant_rng(self._seed, self._image_time(context))
         noise = rng.normal(0.0, 1.0, (4, 2))        # drawn first: the noise is the same with or
         drop = rng.uniform()                         # without the other faults
         if drop < self._dropout_rate:
