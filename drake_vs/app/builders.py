@@ -187,7 +187,17 @@ def check_geometry(sc: Scenario) -> None:
     except ValueError as ex:
         raise ScenarioError(f"servo: {ex}") from None
     if isinstance(sc.servo.scheme, S.Features):
-        make_scheme(sc)                  # its features' own checks (ScenarioError, key named)
+        feature_task = make_scheme(sc)   # its features' own checks (ScenarioError, key named)
+        if not sc.is_robot:              # and each defined at the start (e.g. a line seen edge-on)
+            X_C0O = initial_X_WC(sc).inverse() @ make_pose(sc.target.X_WO)
+            for i, f in enumerate(feature_task.features):
+                try:
+                    ok = np.all(np.isfinite(f.interaction_matrix(f.measure(X_C0O), X_C0O)))
+                except ValueError as ex:
+                    raise ScenarioError(f"servo.scheme: feature {i} ({f.name}) at the start: {ex}") from None
+                if not ok:
+                    raise ScenarioError(f"servo.scheme: feature {i} ({f.name}) is not defined at the "
+                                        "start view (its interaction matrix is not finite)")
     if not sc.is_robot:
         _check_conditioning(sc, task, "initial", project_from(sc, initial_X_WC(sc)))
     if not isinstance(sc.goal, S.Pixels):
@@ -311,7 +321,8 @@ def make_feature_task(sc: Scenario, scheme, law):
              S.Lines: lambda f: polygon_edges(P),
              S.Line: lambda f: [ImageLine(f.p1, f.p2)],
              S.Ellipse: lambda f: [ImageEllipse(f.center, f.normal, f.radius)],
-             S.Moments: lambda f: [MomentFeatures(P, X_CdO)]}
+             S.Moments: lambda f: [MomentFeatures(P if f.polygon is None else np.asarray(f.polygon, float),
+                                                  X_CdO)]}
     features, weights = [], []
     for i, f in enumerate(scheme.features):
         try:
@@ -322,7 +333,30 @@ def make_feature_task(sc: Scenario, scheme, law):
             raise ScenarioError(f"servo.scheme.features[{i}]: {ex}") from None
         features += made
         weights += [f.weight] * len(made)
-    return FeatureTask(features, X_CdO, law=law, weights=weights, robust=make_robust(sc))
+    return FeatureTask(features, X_CdO, law=law, weights=weights,
+                       measured=scheme.measure == "image")
+
+
+def make_plate(sc: Scenario):
+    """The :class:`drake_vs.diagrams.station.PlateConfig` of target.plate, printed with the
+    !Moments polygons and !Ellipse discs of a ``!Features {measure: image}`` scheme (None
+    without a plate)."""
+    from drake_vs.diagrams.station import PlateConfig
+    plate = sc.target.plate
+    if plate is None:
+        return None
+    schemes = [sc.servo.scheme] + ([sc.servo.scheme.far, sc.servo.scheme.near]
+                                   if isinstance(sc.servo.scheme, S.Switching) else [])
+    polygons, discs = [], []
+    for scheme in schemes:
+        if isinstance(scheme, S.Features) and scheme.measure == "image":
+            for f in scheme.features:
+                if isinstance(f, S.Moments) and f.polygon is not None:
+                    polygons.append(np.asarray(f.polygon, dtype=float))
+                elif isinstance(f, S.Ellipse):
+                    discs.append((list(f.center[:2]), float(f.radius)))
+    return PlateConfig(size=tuple(plate.size), center=tuple(plate.center), polygons=tuple(polygons),
+                       discs=tuple(discs))
 
 
 def make_servo_spec(sc: Scenario):
@@ -391,7 +425,8 @@ def make_eye_in_hand_setup(sc: Scenario):
                           X_EC_estimate=config.camera_mount.transform() @ make_pose(r.hand_eye_error),
                           motion=sc.target.motion,
                           occluders=tuple((list(o.size), make_pose(o.pose), list(o.color))
-                                          for o in r.occluders))
+                                          for o in r.occluders),
+                          plate=make_plate(sc))
 
 
 def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: bool = False,
@@ -402,13 +437,29 @@ def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: 
     that keeps the camera's frames."""
     if sc.is_robot:
         from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
-        return MakeEyeInHandDiagram(make_eye_in_hand_setup(sc), make_servo_spec(sc), meshcat=meshcat,
+        setup, spec = make_eye_in_hand_setup(sc), make_servo_spec(sc)
+        teach_desired_features(sc, setup, spec)
+        return MakeEyeInHandDiagram(setup, spec, meshcat=meshcat,
                                     controller=controller, latency_probe=latency_probe,
                                     record_frames=record_frames)
     if meshcat is not None or latency_probe or record_frames is not None:
         raise ValueError("meshcat, the latency probe and the frame recorder are for the robot diagram")
     from drake_vs.diagrams.free_flying import MakeFreeFlyingDiagram
     return MakeFreeFlyingDiagram(make_free_flying_setup(sc), make_servo_spec(sc), controller=controller)
+
+
+def teach_desired_features(sc: Scenario, setup, spec) -> None:
+    """``servo.scheme: !Features {desired: image}``: s* of the measured task from the view
+    rendered at goal.q (:func:`drake_vs.diagrams.eye_in_hand.MeasureDesiredFeatures`)."""
+    scheme = sc.servo.scheme
+    if not (isinstance(scheme, S.Features) and scheme.desired == "image"):
+        return
+    from drake_vs.diagrams.eye_in_hand import MeasureDesiredFeatures
+    try:
+        s_star = MeasureDesiredFeatures(setup, spec, sc.goal.q)
+    except ValueError as ex:
+        raise ScenarioError(f"servo.scheme.desired: {ex}") from None
+    spec.tasks[0].set_desired(s_star)
 
 
 def make_stop_rule(sc: Scenario):

@@ -354,11 +354,110 @@ def _validate_target(sc: Scenario) -> int:
             _require(len(p) == 3, f"target.points[{i}]: expected (x, y, z) in m, got {p}")
         n = len(t.points)
     _check_pose(t.X_WO, "target.X_WO")
+    _validate_plate(sc)
     if t.motion is not None:
         m = t.motion
         _require(len(m.velocity) == 3 and len(m.amplitude) == 3, "target.motion: velocity and amplitude are 3-vectors")
         _require(m.frequency_hz >= 0, "target.motion.frequency_hz: must be >= 0")
     return n
+
+
+def _validate_measured_features(sc: Scenario, scheme) -> None:
+    """servo.scheme.measure, the !Moments polygons and target.plate (what is printed on it)."""
+    from drake_vs.app.scenario_schema import Ellipse, Moments
+    _choice(scheme.measure, "servo.scheme.measure", ("pose", "image"))
+    image = scheme.measure == "image"
+    _choice(scheme.desired, "servo.scheme.desired", ("pose", "image"))
+    _require(scheme.desired == "pose" or (image and isinstance(sc.goal, Joints)),
+             "servo.scheme.desired: 'image' measures s* on the goal view: needs measure: image and a "
+             "!Joints goal")
+    _require(not image or sc.is_robot,
+             "servo.scheme.measure: 'image' measures on the robot's rendered images; "
+             "the free-flying camera has none (use 'pose')")
+    for i, f in enumerate(scheme.features):
+        key = f"servo.scheme.features[{i}]"
+        if isinstance(f, Moments) and f.polygon is not None:
+            _require(len(f.polygon) >= 3 and all(len(p) == 3 for p in f.polygon),
+                     f"{key}.polygon: at least 3 vertices (x, y, z), m, in O")
+        if image and isinstance(f, (Moments, Ellipse)):
+            _require(sc.target.plate is not None,
+                     f"{key}: measured on the image, it is printed on target.plate; give target.plate")
+            _require(sc.platform.sensor.roi_margin is None,
+                     "platform.sensor.roi_margin: the plate's regions are measured on the whole frame "
+                     "(the window around the tag would leave them out): set it to null")
+            if isinstance(f, Moments):
+                _require(f.polygon is not None, f"{key}.polygon: the polygon printed on target.plate")
+                pts = [p[:2] for p in f.polygon]
+                _require(all(abs(p[2]) < 1e-9 for p in f.polygon),
+                         f"{key}.polygon: printed on the plate, its vertices have z = 0")
+            else:
+                _require(abs(f.center[2]) < 1e-9 and abs(f.normal[0]) < 1e-12 and abs(f.normal[1]) < 1e-12,
+                         f"{key}: printed on the plate, the disc has center z = 0 and normal [0, 0, 1]")
+                c, r = f.center, f.radius
+                pts = [[c[0] - r, c[1] - r], [c[0] + r, c[1] + r]]
+            pl = sc.target.plate
+            inside = all(abs(p[0] - pl.center[0]) < pl.size[0] / 2 and abs(p[1] - pl.center[1]) < pl.size[1] / 2
+                         for p in pts)
+            _require(inside, f"{key}: the shape is not within target.plate")
+
+
+def _validate_plate(sc: Scenario) -> None:
+    plate = sc.target.plate
+    if plate is not None:
+        _require(len(plate.size) == 2 and len(plate.center) == 2,
+                 "target.plate: size [w, h] and center [x, y] (m, in O)")
+        _positive(min(plate.size), "target.plate.size")
+        _require(sc.is_robot and sc.target.tag is not None and sc.target.motion is None,
+                 "target.plate: printed beside the robot's (fixed) tag: needs platform !Robot, target.tag, "
+                 "no target.motion")
+        from drake_vs.perception.tag import plate_side
+        h = plate_side(sc.target.tag.size) / 2
+        apart = (abs(plate.center[0]) - plate.size[0] / 2 >= h or abs(plate.center[1]) - plate.size[1] / 2 >= h)
+        _require(apart, "target.plate: it overlaps the tag's plate (the tag and its quiet zone, "
+                 f"{2 * h:.4g} m across, centred at O)")
+
+
+def _reads_image(scheme) -> bool:
+    """Whether the scheme's law reads the measured image points (else only a true pose)."""
+    if isinstance(scheme, Switching):
+        return True                                  # its near scheme is ibvs
+    if isinstance(scheme, Features):
+        return scheme.pose == "pnp" or getattr(scheme, "measure", "pose") == "image"
+    if isinstance(scheme, Pbvs):
+        return scheme.pose == "pnp"
+    if isinstance(scheme, Hybrid25d):
+        return scheme.source == "homography" or scheme.pose == "pnp"
+    return True
+
+
+def _validate_measurement_options(sc: Scenario, scheme, name: str) -> None:
+    """Nothing accepted and ignored: measurement faults, filters and outlier rejection act on
+    the image points, so a scheme that reads only the true pose refuses them; and the task-unit
+    threshold is the law's own (measured, filtered, weighted) error, so with any of them the
+    verdict must come from the pixel threshold (judged on the true image)."""
+    sv = sc.servo
+    faults = []
+    if not sc.is_robot:
+        p = sc.platform
+        faults += [k for k, on in (("platform.feature_noise_px", p.feature_noise_px > 0),
+                                   ("platform.outlier_point", p.outlier_point is not None)) if on]
+    else:
+        s = sc.platform.sensor
+        faults += [k for k, on in (("platform.sensor.corner_noise", s.corner_noise > 0),
+                                   ("platform.sensor.outlier_corner", s.outlier_corner is not None),
+                                   ("platform.sensor.image_noise", s.image_noise > 0)) if on]
+    options = faults + [k for k, on in (("servo.feature_filter", sv.feature_filter is not None),
+                                        ("servo.outlier_rejection", sv.outlier_rejection is not None),
+                                        ("servo.robust", sv.robust is not None)) if on]
+    if not options:
+        return
+    if not _reads_image(scheme) and not sc.is_robot:
+        _require(False, f"{options[0]}: {name} with pose: truth reads no image measurement "
+                 "(the true pose only), so this would be ignored; use pose: pnp or remove it")
+    _require(sc.stop.error_threshold is None,
+             f"stop.error_threshold: with {options[0]} the task error is the law's own (measured, "
+             "filtered or weighted), not the true one; judge convergence by stop.pixel_error_threshold "
+             "(on the true image) and set stop.error_threshold: null")
 
 
 def _validate_start_and_goal(sc: Scenario, n_points: int) -> None:
@@ -449,6 +548,8 @@ def _validate_servo(sc: Scenario, n_points: int) -> None:
                 _require(len(f.center) == 3 and len(f.normal) == 3,
                          f"servo.scheme.features[{i}]: center and normal are 3-vectors")
                 _positive(f.radius, f"servo.scheme.features[{i}].radius")
+    if isinstance(scheme, Features):
+        _validate_measured_features(sc, scheme)
     if isinstance(scheme, Partitioned):
         for key in ("gain_z", "gain_wz"):
             _positive(getattr(scheme, key), f"servo.scheme.{key}", allow_none=True)
@@ -456,6 +557,8 @@ def _validate_servo(sc: Scenario, n_points: int) -> None:
         _require(seg is None or (len(seg) == 2 and seg[0] != seg[1] and all(0 <= k < n_points for k in seg)),
                  f"servo.scheme.segment: two different point indices in [0, {n_points})")
     if isinstance(scheme, Switching):
+        _require(not any(isinstance(v, Features) and v.measure == "image" for v in (scheme.far, scheme.near)),
+                 "servo.scheme: a !Features task measured on the image runs alone, not within switching")
         _require(0 < scheme.switch_below < scheme.switch_above,
                  "servo.scheme: need 0 < switch_below < switch_above (hysteresis)")
     # what each scheme can honour (the one law takes interaction, gain, inverse, continuity
@@ -473,8 +576,9 @@ def _validate_servo(sc: Scenario, n_points: int) -> None:
         _choice(sv.robust.per, "servo.robust.per", ("row", "point"))
         _positive(sv.robust.c, "servo.robust.c", allow_none=True)
         _positive(sv.robust.min_scale, "servo.robust.min_scale")
-        _require(isinstance(scheme, (Ibvs, Features)),
-                 f"servo.robust: for the ibvs and features schemes, not {name}")
+        # one MAD scale over rows of one kind: a features task mixes units (and pairs rows
+        # across features), so its rows cannot share one
+        _require(isinstance(scheme, Ibvs), f"servo.robust: for the ibvs scheme, not {name}")
         _require(sv.feedforward is None, "servo.robust: not with servo.feedforward (the "
                  "feed-forward error rate would need the same weights)")
     if sv.outlier_rejection is not None:
@@ -489,6 +593,7 @@ def _validate_servo(sc: Scenario, n_points: int) -> None:
             _require(filt.rate_std0 >= 0, "servo.feature_filter.rate_std0: must be >= 0")
         else:
             _require(filt.time_constant >= 0, "servo.feature_filter.time_constant: must be >= 0")
+    _validate_measurement_options(sc, scheme, name)
     ff = sv.feedforward
     if type(ff).__name__ == "KalmanFeedforward":
         _require(type(filt).__name__ == "Kalman",

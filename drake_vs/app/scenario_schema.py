@@ -48,6 +48,16 @@ class Motion:
 
 
 @dataclasses.dataclass
+class Plate:
+    """Robot: a white plate beside the tag, printed with the dark shapes the features measure
+    on the images (``servo.scheme: !Features {measure: image}``: each !Moments polygon and
+    each !Ellipse disc), in the tag's plane z = 0 of O: ``size`` [w, h] m, centred at
+    ``center`` [x, y] m in O (it must not overlap the tag's plate)."""
+    size: list[float] = dataclasses.field(default_factory=lambda: [0.14, 0.14])
+    center: list[float] = dataclasses.field(default_factory=lambda: [0.135, 0.0])
+
+
+@dataclasses.dataclass
 class Target:
     """The target in its object frame O and the pose X_WO of O in the world: ``points``
     (m, free-flying camera) or ``tag`` (its 4 corners are the points; rendered and
@@ -56,6 +66,7 @@ class Target:
     tag: typing.Optional[Tag] = None
     X_WO: Pose = dataclasses.field(default_factory=Pose)
     motion: typing.Optional[Motion] = None
+    plate: typing.Optional[Plate] = None
 
 
 # --- where the run starts and where it should end ----------------------------------------
@@ -227,9 +238,11 @@ class Line:
 
 @dataclasses.dataclass
 class Moments:
-    """Image moments of the planar polygon whose vertices are target.points, in order
-    (Tahri & Chaumette 2005): 6 rows (xn, yn, an, alpha, r1, r2)."""
+    """Image moments of a planar polygon (Tahri & Chaumette 2005): 6 rows (xn, yn, an,
+    alpha, r1, r2); ``polygon``: its vertices (m, in O, in order; null: target.points --
+    on the robot a polygon printed on target.plate, since the tag's square is symmetric)."""
     weight: float = 1.0
+    polygon: typing.Optional[list[list[float]]] = None
 
 
 @dataclasses.dataclass
@@ -259,9 +272,19 @@ class Features:
     """A task of mixed features stacked into the one law, each row block scaled by its
     feature's ``weight`` (weighted least squares); the features are evaluated from the
     pose estimate ``pose`` (``truth``: the free-flying camera's true pose; ``pnp``:
-    cv2.solvePnP on the image points), the goal is the scenario's goal pose."""
+    cv2.solvePnP on the image points), the goal is the scenario's goal pose.  ``measure``:
+    ``pose`` (the image features evaluated at the pose estimate) or ``image`` (robot:
+    measured on the rendered images -- points: the tag's detected corners, lines: detected
+    edges, ellipses and moments: the dark regions of target.plate; 3D features from the
+    pose; the pose estimate still gives the 3D information of L and the predictions the
+    measurements are matched to).  ``desired``: s* ``pose`` (evaluated at the goal pose) or
+    ``image`` (robot, with ``measure: image`` and a !Joints goal: measured on the view rendered
+    at goal.q before the run -- teach by showing, which cancels the measurement's bias common
+    to both views)."""
     features: list[FeatureSpec] = dataclasses.field(default_factory=lambda: [Points()])
     pose: str = "truth"
+    measure: str = "pose"
+    desired: str = "pose"
 
 
 Scheme = typing.Union[Ibvs, Pbvs, Hybrid25d, Partitioned, Switching, Features]

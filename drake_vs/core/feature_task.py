@@ -67,6 +67,16 @@ class FeatureTask(Task):
         self.s_star = np.concatenate([f.measure(self.X_CdO) for f in self.features])
         self.L_star = self._stack_L(self.s_star, self.X_CdO)
 
+    def set_desired(self, s_star) -> None:
+        """Replace s* by ``s_star`` (stacked, e.g. measured on an image taken at the goal pose:
+        teach by showing, which cancels a measurement's bias common to both images); L* is
+        re-evaluated there (its 3D information still from X_CdO)."""
+        s_star = np.asarray(s_star, dtype=float).reshape(-1)
+        if s_star.shape != (self.size,) or not np.all(np.isfinite(s_star)):
+            raise ValueError(f"s*: {self.size} finite values expected, got {s_star}")
+        self.s_star = s_star
+        self.L_star = self._stack_L(s_star, self.X_CdO)
+
     @property
     def size(self) -> int:
         return int(sum(self.sizes))

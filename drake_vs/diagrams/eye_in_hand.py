@@ -84,6 +84,7 @@ class EyeInHandSetup:
     motion: object = None
     add_camera: object = None         # a replacement camera (see MakeStation), or None
     occluders: tuple = ()             # boxes hiding part of the scene (see MakeStation)
+    plate: object = None              # a station.PlateConfig printed beside the tag, or None
 
 
 @dataclasses.dataclass
@@ -111,6 +112,7 @@ class EyeInHandDiagram:
     visualizer: object = None
     probe: object = None              # LatencyProbe: measured capture -> arm latency
     frame_recorder: FrameRecorder = None   # the camera's frames and corners (record_frames), or None
+    feature_detector: object = None   # FeatureDetector of a measured feature task, or None
 
 
 def servo_offset(sensor) -> float:
@@ -142,7 +144,7 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
     station = MakeStation(builder, world.robot_config, world.q0, camera, sensor,
                           tag=TagConfig(world.tag_id, world.tag_size), X_WO=X_WO,
                           target_motion=world.motion, add_camera=world.add_camera,
-                          occluders=world.occluders)
+                          occluders=world.occluders, plate=world.plate)
     plant, scene_graph, control_plant, arm = (station.plant, station.scene_graph,
                                               station.control_plant, station.arm)
     q0 = station.q0
@@ -176,6 +178,9 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
                      depths=adapter.GetOutputPort("depths"), visible=adapter.GetOutputPort("visible"),
                      target_rate=truth.GetOutputPort("target_rate"), controller=controller)
     servo_sys = parts.controller
+    feature_detector = AddFeatureDetector(builder, servo, parts, station, camera,
+                                          tag_corners_O(world.tag_size), features,
+                                          adapter.GetOutputPort("visible"))
     if filt is not None:      # the commanded twist: the arm tracks it within the joint loop's lag
         builder.Connect(servo_sys.GetOutputPort("twist"), filt.GetInputPort("twist"))
     if servo.feedforward == "kalman":
@@ -260,4 +265,80 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
                             integrator=integrator, camera_pose=camera_pose, logger=logger,
                             intrinsics=camera, desired_xy=servo.desired_xy, period=T, servo_offset=offset, q0=q0, X_WO=X_WO,
                             meshcat=meshcat, visualizer=visualizer, probe=probe, station=station,
-                            limit_monitor=monitor, frame_recorder=recorder)
+                            limit_monitor=monitor, frame_recorder=recorder,
+                            feature_detector=feature_detector)
+
+
+def MeasureDesiredFeatures(world: EyeInHandSetup, servo: ServoSpec, q_goal) -> np.ndarray:
+    """Teach by showing: the measured feature task's features as its
+    :class:`~drake_vs.systems.feature_detector.FeatureDetector` measures them on the first
+    frame rendered with the arm held at ``q_goal`` (the station, the tag detector and the PnP
+    pose of the diagram, nothing else).  Raises ``ValueError`` when a feature is not found."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.primitives import ConstantVectorSource
+    sensor, camera = world.sensor, world.camera
+    n = 4
+    builder = DiagramBuilder()
+    station = MakeStation(builder, world.robot_config, q_goal, camera, sensor,
+                          tag=TagConfig(world.tag_id, world.tag_size), X_WO=world.X_WO,
+                          add_camera=world.add_camera, occluders=world.occluders, plate=world.plate)
+    q_goal = np.asarray(q_goal, dtype=float)
+    hold = builder.AddSystem(ConstantVectorSource(np.concatenate([q_goal, np.zeros(q_goal.size)])))
+    builder.Connect(hold.get_output_port(), station.GetInputPort("desired_state"))
+    detector = builder.AddSystem(TagDetector(world.tag_id, camera.width, camera.height))
+    for name in ("color_image", "depth_image", "image_time"):
+        builder.Connect(station.GetOutputPort(name), detector.GetInputPort(name))
+    if "roi_hint" in station.ports:
+        builder.Connect(detector.GetOutputPort("corners"), station.GetInputPort("roi_hint"))
+    adapter = builder.AddSystem(PixelsToFeatures(camera, n))
+    for name in ("corners", "corner_valid", "corner_depths"):
+        builder.Connect(detector.GetOutputPort(name), adapter.GetInputPort(name))
+
+    class _Parts:
+        pose_estimator = None
+        controller = None
+    parts = _Parts()
+    fd = AddFeatureDetector(builder, servo, parts, station, camera, tag_corners_O(world.tag_size),
+                            adapter.GetOutputPort("features"), adapter.GetOutputPort("visible"))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(sensor.capture_offset + sensor.output_delay + 1e-3)
+    s = fd.GetOutputPort("features").Eval(fd.GetMyContextFromRoot(simulator.get_context()))
+    if not np.all(np.isfinite(s)):
+        raise ValueError(f"the goal view does not show every feature (measured: {np.round(s, 6).tolist()})")
+    return np.array(s)
+
+
+def AddFeatureDetector(builder, servo: ServoSpec, parts, station, camera, object_points, features,
+                       visible):
+    """For a measured feature task (its ``inputs`` hold "s"): a
+    :class:`~drake_vs.systems.feature_detector.FeatureDetector` on the station's colour image,
+    matched to the predictions of the PnP pose (the servo's pose estimator, or one of its own
+    when the law needs no pose), feeding the controller's ``task_features``; else None."""
+    tasks = [t for t in servo.tasks if "s" in getattr(t, "inputs", ())]
+    if not tasks:
+        return None
+    if len(servo.tasks) != 1:
+        raise ValueError("a measured feature task runs alone (not within switching)")
+    from drake_vs.systems.feature_detector import FeatureDetector
+    from drake_vs.systems.pose_estimator import PnpPoseEstimator
+    task = tasks[0]
+    detector = builder.AddNamedSystem("feature_detector", FeatureDetector(task.features, camera, object_points))
+    for name in ("color_image", "image_time"):
+        builder.Connect(station.GetOutputPort(name), detector.GetInputPort(name))
+    pose = parts.pose_estimator
+    if pose is None:
+        pose = builder.AddNamedSystem("pose_estimator", PnpPoseEstimator(camera, object_points))
+        builder.Connect(features, pose.GetInputPort("features"))
+        builder.Connect(visible, pose.GetInputPort("visible"))
+    builder.Connect(pose.GetOutputPort("X_CO"), detector.GetInputPort("X_CO"))
+    builder.Connect(pose.GetOutputPort("valid"), detector.GetInputPort("pose_valid"))
+    builder.Connect(features, detector.GetInputPort("points"))
+    controller = parts.controller
+    if controller is None:          # (MeasureDesiredFeatures: no law)
+        return detector
+    port = controller.GetInputPort("task_features")
+    if port.size() != detector.size:
+        raise ValueError(f"the controller's task_features has {port.size()} entries, the task {detector.size}")
+    builder.Connect(detector.GetOutputPort("features"), port)
+    return detector

@@ -136,6 +136,17 @@ class TagConfig:
 
 
 @dataclasses.dataclass
+class PlateConfig:
+    """A printed plate beside the tag (:mod:`drake_vs.perception.plate`): a white rectangle
+    ``size`` (w, h) m centred at ``center`` (x, y) in the tag frame O, with dark
+    ``polygons`` (each a list of (x, y[, 0]) in O) and ``discs`` ((center, radius) each)."""
+    size: tuple = (0.14, 0.14)
+    center: tuple = (0.13, 0.0)
+    polygons: tuple = ()
+    discs: tuple = ()
+
+
+@dataclasses.dataclass
 class JointLimits:
     """The arm's joint limits as the model declares them (rad, rad/s, N m)."""
     position_lower: np.ndarray
@@ -307,7 +318,7 @@ def _add_joint_controller(builder, robot: RobotConfig, plant, control_plant, arm
 def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsics] = None,
                 sensor=None, *, tag=None, X_WO: Optional[RigidTransform] = None,
                 target_motion=None, floor_table: bool = True, add_camera=None,
-                occluders=()) -> Station:
+                occluders=(), plate: Optional[PlateConfig] = None) -> Station:
     """Add the station to ``builder``: a discrete MultibodyPlant (``robot.plant_period``)
     and SceneGraph with the arm (default positions ``q0``), floor and table, the tag;
     the joint controller; the flange camera; the true camera pose.
@@ -327,7 +338,9 @@ def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsi
     size.  The UR5e-class default builds the same plant, controller and camera as
     the eye-in-hand diagram did before the station existed.  ``occluders``: boxes in the
     world, (size (3,) m, X_WB, rgba (4,)) each, seen by the camera (visual geometry, no
-    collision): a fault that hides part of the tag.
+    collision): a fault that hides part of the tag.  ``plate``: a :class:`PlateConfig`
+    printed with dark shapes, welded to the world at ``X_WO`` (the tag's frame; a fixed
+    target only), or None.
     """
     from drake_vs.perception.tag import add_tag
     from drake_vs.systems.target_motion import add_moving_tag
@@ -348,6 +361,11 @@ def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsi
             added_tag = add_tag(plant, None, X_WO, tag.size, tag.id, name="tag")
         else:                               # the tag moves on its own SceneGraph frame
             added_tag = add_moving_tag(builder, scene_graph, X_WO, tag.size, tag.id, target_motion)
+    if plate is not None:
+        if target_motion is not None:
+            raise ValueError("a plate on a moving target is not supported")
+        from drake_vs.perception.plate import add_plate, write_plate_model
+        add_plate(plant, X_WO, write_plate_model(plate.size, plate.center, plate.polygons, plate.discs))
     plant.Finalize()
     if isinstance(robot.controller, PdGains):
         _set_pd_gains(plant, arm, robot)
@@ -403,6 +421,6 @@ def _add_camera(builder, scene_graph, plant, arm, camera: CameraIntrinsics, sens
     return capture
 
 
-__all__ = ["InverseDynamicsGains", "PdGains", "RobotConfig", "SensorConfig", "TagConfig",
+__all__ = ["InverseDynamicsGains", "PdGains", "PlateConfig", "RobotConfig", "SensorConfig", "TagConfig",
            "JointLimits", "Station", "MakeStation", "make_control_plant", "camera_pose_at",
            "joint_limits", "CAMERA_FRAME", "RENDERER"]

@@ -60,9 +60,9 @@ def _circle_O(center, radius, n=720):
     return center + radius * np.column_stack([np.cos(t), np.sin(t), np.zeros(n)])
 
 
-POSES = [se3.pose([0.01, -0.02, 0.5], [0.0, 0.0, 170.0]),
-         se3.pose([-0.03, 0.02, 0.6], [10.0, -8.0, 40.0]),
-         se3.pose([0.04, 0.03, 0.8], [-15.0, 5.0, -100.0])]
+POSES = [se3.pose([0.01, -0.02, 0.5], np.radians([0.0, 0.0, 170.0])),
+         se3.pose([-0.03, 0.02, 0.6], np.radians([10.0, -8.0, 40.0])),
+         se3.pose([0.04, 0.03, 0.8], np.radians([-15.0, 5.0, -100.0]))]
 
 
 @pytest.mark.parametrize("X_CO", POSES)
