@@ -16,6 +16,9 @@ input port     size   meaning
 ``error_rate`` 2n     feed-forward de/dt (task units / s); only with ``servo.feedforward``
 ============== ====== ==================================================================
 
+and ``task_features`` (m, the task's size): the measured features of a
+``!Features {measure: image}`` task (robot), NaN when not measured.
+
 ============== ====== ==================================================================
 output port    size   meaning
 ============== ====== ==================================================================
@@ -95,8 +98,10 @@ def request_for(sc: Scenario) -> ControllerRequest:
     if sc.is_robot:
         from drake_vs.diagrams.eye_in_hand import servo_offset
         offset = servo_offset(sc.platform.sensor)
-    return ControllerRequest(sc, builders.make_servo_spec(sc), sc.servo_period, offset,
-                             builders.make_camera(sc))
+    spec = builders.make_servo_spec(sc)
+    if sc.is_robot:         # a measured feature task's s* taught on the goal view, as the built-in law's
+        builders.teach_desired_features(sc, builders.make_eye_in_hand_setup(sc), spec)
+    return ControllerRequest(sc, spec, sc.servo_period, offset, builders.make_camera(sc))
 
 
 def make_controller(factory: Callable, sc: Scenario):
@@ -118,6 +123,8 @@ def check_ports(system, request: ControllerRequest) -> None:
         need_in.update(X_CO=None, pose_valid=1)
     if spec.feedforward != "none":
         need_in["error_rate"] = 2 * n
+    if any("s" in getattr(task, "inputs", ()) for task in spec.tasks):
+        need_in["task_features"] = spec.error_size
     need_out = {"twist": 6, "valid": 1, "diagnostics": None}
     for kind, has, get, need in (("input", "HasInputPort", "GetInputPort", need_in),
                                  ("output", "HasOutputPort", "GetOutputPort", need_out)):

@@ -140,3 +140,30 @@ def test_mixed_points_lines_ellipse_on_rendered_images():
     assert np.all(_px_equivalent(task, _final_task_error(r, task)) < 0.5)
     assert s["final_pixel_error_norm"] < 0.5
     assert s["final_position_error"] < 0.002 and s["final_rotation_error_deg"] < 0.2
+
+
+def test_a_replacement_law_needs_the_task_features_port():
+    from drake_vs.app.custom_controller import make_controller
+    from drake_vs.systems.servo_controller import ServoController
+    sc = _load("eye_in_hand_mixed.yaml")
+
+    def law(request):                    # the built-in law has the port
+        spec = request.spec
+        return ServoController(spec.tasks, request.period, desired_xy=spec.desired_xy,
+                               error_size=spec.error_size, offset=request.offset)
+
+    assert make_controller(law, sc).GetInputPort("task_features").size() == 17
+
+    class Without:
+        """The built-in law with its task_features port hidden."""
+        def __init__(self, c):
+            self._c = c
+
+        def HasInputPort(self, name):
+            return name != "task_features" and self._c.HasInputPort(name)
+
+        def __getattr__(self, name):
+            return getattr(self._c, name)
+
+    with pytest.raises(ScenarioError, match="task_features"):
+        make_controller(lambda request: Without(law(request)), sc)
