@@ -24,9 +24,13 @@ Pipeline (numpy + OpenCV):
 Conventions: OpenCV pixels (the centre of the top-left pixel at (0, 0)) through
 :class:`drake_vs.core.camera.CameraIntrinsics`; normalised x right, y down.
 
-Accuracy (``tests/perception/test_region_features.py``: area-sampled renders of a dark
-pentagon and disc at 0.5-0.8 m, tilted, 640x480, f = 600 px; and Drake renders of the
-plate): centroid within 0.05 px, the features within a few 1e-4 relative (see the tests).
+Accuracy.  ``tests/perception/test_region_features.py`` (area-sampled renders, 640x480,
+f = 600 px, a 9 x 8 cm pentagon and a 3 cm disc at 0.5-0.8 m, tilted up to 15 deg): centroid
+within 0.02 px (0.05 px with a 0.8 px blur and noise of 4 grey levels), area within 0.05 %,
+alpha within 0.12 deg, the invariants r1, r2 within 0.5 %, the disc's n_ij within 0.2 % (a
+blur of sigma px adds sigma^2 px^2 to n20 and n02).  On Drake renders of the printed plate
+(``tests/diagrams/test_measured_features.py``, the goal views at 0.40 m): (xn, yn, an) within
+0.11 px-equivalent, alpha 0.02 deg, r1, r2 0.25 %, the disc's centroid 0.002 px.
 """
 from __future__ import annotations
 
