@@ -181,8 +181,6 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
     feature_detector = AddFeatureDetector(builder, servo, parts, station, camera,
                                           tag_corners_O(world.tag_size), features,
                                           adapter.GetOutputPort("visible"))
-    if filt is not None:      # the commanded twist: the arm tracks it within the joint loop's lag
-        builder.Connect(servo_sys.GetOutputPort("twist"), filt.GetInputPort("twist"))
     if servo.feedforward == "kalman":
         AddFeedforward(builder, servo, filt.GetOutputPort("target_rate"), servo_sys)
 
@@ -196,6 +194,8 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
     builder.Connect(detector.GetOutputPort("capture_time"), safety.GetInputPort("capture_time"))
     hand_eye = builder.AddNamedSystem("hand_eye", HandEyeTransform(world.X_EC_estimate))
     builder.Connect(safety.GetOutputPort("twist"), hand_eye.get_input_port())
+    if filt is not None:      # the command the arm tracks (held, or decaying without detections)
+        builder.Connect(safety.GetOutputPort("twist"), filt.GetInputPort("twist"))
     resolver = builder.AddNamedSystem("joint_velocity_resolver", JointVelocityResolver(
         control_plant, station.flange_frame, method=r.resolution, damping=r.damping,
         time_step=world.robot_config.plant_period, acceleration_limit=r.acceleration_limit,
