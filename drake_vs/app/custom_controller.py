@@ -31,8 +31,8 @@ output port    size   meaning
 
 ``diagnostic_names()`` (a method of the system) lists the k names; it must hold
 ``error_norm`` (what the stop rule reads, task units).  The log takes ``e0 …``,
-``depth_used0 …``, ``condition_number``, ``gain``, ``saturation_scale``, ``valid`` and
-``scheme`` from it when present (missing ones are empty cells).  Rates: the system is
+``depth_used0 …``, ``condition_number``, ``gain``, ``saturation_scale``, ``valid``,
+``scheme`` and ``rank`` from it when present (missing ones are empty cells).  Rates: the system is
 evaluated at the servo samples t_k = offset + k·period (given in the request); a
 discrete update / publish period of its own should use the same.
 """

@@ -70,7 +70,7 @@ def log_table(records: dict[str, np.ndarray], camera: CameraIntrinsics, desired_
             cols[f"qdot{i}"] = records["q"][:, nq + i]
     for i in range(n):
         cols[f"visible{i}"] = records["visible"][:, i]
-    for c in ("condition_number", "gain", "saturation_scale", "valid", "scheme"):
+    for c in ("condition_number", "gain", "saturation_scale", "valid", "scheme", "rank"):
         if c in names:
             cols[c] = diag[:, names.index(c)]
     header = list(cols)
@@ -79,7 +79,7 @@ def log_table(records: dict[str, np.ndarray], camera: CameraIntrinsics, desired_
 
 def is_integer_column(name: str) -> bool:
     """Columns holding counts, flags or indices: written as integers (``3``, not ``3.0``)."""
-    return (name in ("step", "valid", "scheme")
+    return (name in ("step", "valid", "scheme", "rank")
             or (name.startswith("visible") and name[7:].isdigit()))
 
 
@@ -158,6 +158,10 @@ def summarize(header: list[str], rows: np.ndarray, *, status: str, message: str,
         "max_depth": _num(depth.max()) if depth.size else None,
         "camera_path_length": _num(np.sum(np.linalg.norm(np.diff(position, axis=0), axis=1))),
     }
+    rank = col.get("rank", np.zeros(0))
+    rank = rank[np.isfinite(rank)]
+    if rank.size:          # a features task: the rank of the L it inverted (6: every direction)
+        summary.update(task_rank_min=int(rank.min()), task_rank_max=int(rank.max()))
     summary.update(extra or {})
     return summary
 

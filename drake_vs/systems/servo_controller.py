@@ -12,7 +12,8 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 from drake_vs.core.task import ServoOutput, Task
 
 #: Leading entries of the ``diagnostics`` record, then depth_used (n), then the error (m).
-DIAGNOSTIC_NAMES = ("error_norm", "condition_number", "gain", "saturation_scale", "valid", "scheme")
+DIAGNOSTIC_NAMES = ("error_norm", "condition_number", "gain", "saturation_scale", "valid", "scheme",
+                    "rank")
 
 
 class ServoController(LeafSystem):
@@ -178,8 +179,9 @@ class ServoController(LeafSystem):
         out, Z, valid, index = self._servo.Eval(context)
         k, n, m = len(DIAGNOSTIC_NAMES), self._n, self._m
         record = np.empty(k + n + m)
+        rank = out.details.get("rank", math.nan) if out.details else math.nan
         record[:k] = (_norm(out.error), out.condition_number, out.gain, out.saturation_scale,
-                      1.0 if valid else 0.0, float(index))
+                      1.0 if valid else 0.0, float(index), rank)
         record[k:k + n] = Z
         size = min(m, out.error.size)
         record[k + n:k + n + size] = out.error[:m]

@@ -80,6 +80,9 @@ def test_four_lines_converge_and_one_line_constrains_two_directions():
     start = builders.make_pose(one.initial)
     assert task.terms(X_CO=start).details["rank"] == 2
     r1 = runner.run(scenario=one)
+    # the law says so: the rank of the task it inverted, in the log and the summary
+    assert np.all(r1.log["rank"] == 2) and r1.summary["task_rank_min"] == r1.summary["task_rank_max"] == 2
+    assert r.summary["task_rank_min"] == 6
     assert r1.summary["status"] == "not_converged"             # the points are not all fixed ...
     e = np.linalg.norm(np.column_stack([r1.log["e0"], r1.log["e1"]]), axis=1)
     # ... but the line's own error decays at the law's rate, (1 - lambda T) per step

@@ -124,7 +124,8 @@ def test_controller_diagnostics_record_layout():
     k = len(DIAGNOSTIC_NAMES)
     assert d[0] == float(np.linalg.norm(out.error))
     assert servo.GetOutputPort("error_norm").Eval(ctx)[0] == float(np.linalg.norm(out.error))
-    np.testing.assert_array_equal(d[1:k], [out.condition_number, out.gain, out.saturation_scale, 1.0, 0.0])
+    np.testing.assert_array_equal(d[1:k], [out.condition_number, out.gain, out.saturation_scale, 1.0, 0.0,
+                                           np.nan])            # rank: reported by feature tasks
     np.testing.assert_array_equal(d[k:k + 4], np.full(4, 0.8))
     np.testing.assert_array_equal(d[k + 4:], out.error)
 
