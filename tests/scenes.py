@@ -50,3 +50,16 @@ def looking_pose(rng, tilt_deg, dmin, dmax) -> RigidTransform:
     tu *= math.radians(rng.uniform(0, tilt_deg)) / np.linalg.norm(tu)
     z = rng.uniform(dmin, dmax)
     return se3.pose([rng.uniform(-0.1, 0.1) * z, rng.uniform(-0.1, 0.1) * z, z], tu)
+
+
+def inset(P: np.ndarray, d: float) -> np.ndarray:
+    """A convex polygon (n, 2) with every edge moved inward by d."""
+    c = P.mean(axis=0)
+    lines = []
+    for a, b in zip(P, np.roll(P, -1, axis=0)):
+        t = (b - a) / np.linalg.norm(b - a)
+        n = np.array([-t[1], t[0]])
+        n = n if n @ (c - a) > 0 else -n
+        lines.append((n, n @ a + d))
+    return np.array([np.linalg.solve([lines[k - 1][0], lines[k][0]], [lines[k - 1][1], lines[k][1]])
+                     for k in range(len(P))])

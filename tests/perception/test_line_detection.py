@@ -26,22 +26,10 @@ from drake_vs.core.features.line import square_edges
 from drake_vs.perception.line_detection import (DetectedLine, detect_lines, match_lines,
                                                 normalized_line_to_pixel, orient_like,
                                                 pixel_line_to_normalized)
+from scenes import inset as _inset
 
 CAMERA = CameraIntrinsics.from_fov(640, 480, math.radians(50.0))
 SQUARE = np.array([[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]])
-
-
-def _inset(P: np.ndarray, d: float) -> np.ndarray:
-    """A convex polygon (n, 2) with every edge moved inward by d."""
-    c = P.mean(axis=0)
-    lines = []
-    for a, b in zip(P, np.roll(P, -1, axis=0)):
-        t = (b - a) / np.linalg.norm(b - a)
-        n = np.array([-t[1], t[0]])
-        n = n if n @ (c - a) > 0 else -n
-        lines.append((n, n @ a + d))
-    return np.array([np.linalg.solve([lines[k - 1][0], lines[k][0]], [lines[k - 1][1], lines[k][1]])
-                     for k in range(len(P))])
 
 
 def render_polygon(camera, uv, k: int = 16, fg: int = 30, bg: int = 255) -> np.ndarray:

@@ -18,24 +18,12 @@ from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.core.features.ellipse import ImageEllipse, ellipse_features_from_moments
 from drake_vs.core.features.image_moments import MomentFeatures
 from drake_vs.perception.region_features import measure_region
+from scenes import inset as _inset
 
 CAMERA = CameraIntrinsics(640, 480, 600.0, 600.0, 319.5, 239.5)
 PENTAGON = 0.5 * np.array([[-0.08, -0.06, 0.0], [0.1, -0.07, 0.0], [0.06, 0.05, 0.0],
                            [-0.02, 0.09, 0.0], [-0.09, 0.02, 0.0]])
 DISC = (np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]), 0.03)
-
-
-def _inset(P: np.ndarray, d: float) -> np.ndarray:
-    """A convex polygon (n, 2) with every edge moved inward by d."""
-    c = P.mean(axis=0)
-    lines = []
-    for a, b in zip(P, np.roll(P, -1, axis=0)):
-        t = (b - a) / np.linalg.norm(b - a)
-        n = np.array([-t[1], t[0]])
-        n = n if n @ (c - a) > 0 else -n
-        lines.append((n, n @ a + d))
-    return np.array([np.linalg.solve([lines[k - 1][0], lines[k][0]], [lines[k - 1][1], lines[k][1]])
-                     for k in range(len(P))])
 
 
 def render(camera, polygons_uv, k: int = 16, fg: int = 30, bg: int = 230) -> np.ndarray:
