@@ -1,5 +1,6 @@
 """Test scenes shared by the scheme, homography and PnP tests: a 60 deg camera, ViSP's
-tutorial square (side 0.2 m) and its poses, projection and random poses."""
+tutorial square (side 0.2 m) and its poses, projection and random poses; and the
+photometric tests' analytic images of a textured plane."""
 import math
 
 import numpy as np
@@ -63,3 +64,22 @@ def inset(P: np.ndarray, d: float) -> np.ndarray:
         lines.append((n, n @ a + d))
     return np.array([np.linalg.solve([lines[k - 1][0], lines[k][0]], [lines[k - 1][1], lines[k][1]])
                      for k in range(len(P))])
+
+
+def smooth_texture(X, Y):
+    """A smooth intensity on the plane z_O = 0 (grey levels; wavelengths 15-25 cm)."""
+    return (128 + 50 * np.sin(2 * np.pi * X / 0.25 + 0.3) * np.cos(2 * np.pi * Y / 0.2)
+            + 30 * np.cos(2 * np.pi * (X + 0.5 * Y) / 0.17))
+
+
+def plane_image(camera, X_CO, texture=smooth_texture, du=0.0, dv=0.0):
+    """(I, Z): the analytic image (H, W) of the plane z_O = 0 painted with ``texture``(X, Y)
+    seen from X_CO, sampled at the pixel centres shifted by (du, dv) px, and its depths (m)."""
+    u, v = np.meshgrid(np.arange(camera.width, dtype=float) + du, np.arange(camera.height, dtype=float) + dv)
+    d_C = np.stack([(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, np.ones_like(u)], axis=-1)
+    X_OC = X_CO.inverse()
+    R, p = X_OC.rotation().matrix(), X_OC.translation()
+    d_O = d_C @ R.T
+    Z = -p[2] / d_O[..., 2]                 # the ray p + Z d hits z_O = 0 (d_C has z = 1)
+    P = p + Z[..., None] * d_O
+    return texture(P[..., 0], P[..., 1]), Z

@@ -1,7 +1,11 @@
-"""Inverses of an interaction matrix: truncated SVD pseudo-inverse and damped least squares.
+"""Inverses of an interaction matrix: truncated SVD pseudo-inverse, damped least squares
+and Levenberg-Marquardt.
 
-Both come from one SVD (OpenCV's ``cv2.SVDecomp``, a few microseconds for an 8x6
-matrix), which also gives the condition number reported every servo step.
+The first two come from one SVD (OpenCV's ``cv2.SVDecomp``, a few microseconds for an 8x6
+matrix), which also gives the condition number reported every servo step; for a tall L
+(photometric VS: one row per pixel) the law takes the same factors from the 6x6
+H = L^T L instead (:mod:`drake_vs.core.task`).  Levenberg-Marquardt is
+(H + mu diag(H))^-1 L^T, with mu by a schedule in time.
 """
 from __future__ import annotations
 
@@ -33,7 +37,35 @@ class DampedLeastSquares:
             raise ValueError(f"damping must be >= 0, got {self.damping}")
 
 
-Inverse = PseudoInverse | DampedLeastSquares
+@dataclasses.dataclass(frozen=True)
+class LevenbergMarquardt:
+    """(H + mu diag(H))^-1 L^T with H = L^T L (Collewet & Marchand 2011's law for
+    photometric VS); mu = 0 is Gauss-Newton.  ``schedule``: ((t_1, mu_1), ...), t
+    ascending (s of servo time): mu is ``mu`` before t_1, mu_i from t_i on (the reference
+    example: 0.01, then 1e-4 after 90 iterations)."""
+
+    mu: float = 0.01
+    schedule: tuple = ()
+
+    def __post_init__(self):
+        sched = tuple((float(t), float(m)) for t, m in self.schedule)
+        object.__setattr__(self, "schedule", sched)
+        for m in (self.mu, *(m for _, m in sched)):
+            if not (0.0 <= m < 1e12):
+                raise ValueError(f"Levenberg-Marquardt mu must be in [0, 1e12), got {m}")
+        times = [t for t, _ in sched]
+        if any(not (t >= 0.0 and t < float("inf")) for t in times) or times != sorted(times):
+            raise ValueError(f"the mu schedule needs finite times >= 0 in ascending order, got {times}")
+
+    def mu_at(self, t: float) -> float:
+        mu = self.mu
+        for ti, mi in self.schedule:
+            if t + 1e-9 >= ti:
+                mu = mi
+        return mu
+
+
+Inverse = PseudoInverse | DampedLeastSquares | LevenbergMarquardt
 
 
 def svd(L: np.ndarray):

@@ -38,7 +38,7 @@ import numpy as np
 
 from drake_vs.core import linalg
 from drake_vs.core.gain import ConstantGain, Gain
-from drake_vs.core.linalg import DampedLeastSquares, Inverse, PseudoInverse
+from drake_vs.core.linalg import DampedLeastSquares, Inverse, LevenbergMarquardt, PseudoInverse
 
 
 class InteractionChoice(str, enum.Enum):
@@ -122,14 +122,17 @@ class ServoLaw:
         mode = {InteractionChoice.CURRENT: 0, InteractionChoice.DESIRED: 1,
                 InteractionChoice.MEAN: 2}[self.interaction]
         damped = type(self.inverse) is DampedLeastSquares
+        lm = type(self.inverse) is LevenbergMarquardt
         fixed = {
             "_mode": mode,
             "_needs_current": mode != 1,
             "_needs_desired": mode != 0,
             "_damping2": self.inverse.damping * self.inverse.damping if damped else None,
-            "_rcond": None if damped else self.inverse.rcond,
+            "_rcond": None if damped or lm else self.inverse.rcond,
+            "_lm": lm,
             # the pseudo-inverse may use cv2.SVBackSubst when sigma_min > this * sigma_max
-            "_backsubst_rcond": math.inf if damped else max(self.inverse.rcond, _BACKSUBST_RCOND),
+            "_backsubst_rcond": (math.inf if damped or lm
+                                 else max(self.inverse.rcond, _BACKSUBST_RCOND)),
             # a constant gain does not need ||e1||_inf
             "_constant_gain": self.gain.value if type(self.gain) is ConstantGain else None,
             # -lambda as a 0-d array: e1 * it is (-lambda) * e1, without the scalar conversion
@@ -178,7 +181,11 @@ class ServoLaw:
         e = s - s_star
         L_hat = L if mode == 0 else L_star if mode == 1 else 0.5 * (L + L_star)
         f = None
-        if decoupling is None:
+        apply_inverse = None            # r -> L_hat^+ r on the normal-equations path
+        if decoupling is None and (self._lm or L_hat.shape[0] > _NORMAL_ROWS):
+            e1, Sl, apply_inverse = self._normal_e1(L_hat, e, t)
+            ncols = L_hat.shape[1]
+        elif decoupling is None:
             S, U, Vt = cv2.SVDecomp(L_hat)
             Sl = S.ravel().tolist()
             e1 = None
@@ -213,15 +220,50 @@ class ServoLaw:
         if de_dt is not None:
             if decoupling is not None:
                 raise ValueError("feed-forward with a decoupled task is not defined")
-            if f is None:
-                f = 1.0 / S.ravel()
-            v -= np.dot(np.dot(de_dt, U) * f, Vt)
+            if apply_inverse is not None:
+                v -= apply_inverse(de_dt)
+            else:
+                if f is None:
+                    f = 1.0 / S.ravel()
+                v -= np.dot(np.dot(de_dt, U) * f, Vt)
         scale = 1.0
         if saturation is not None:
             scale = saturation.scale(v)
             if scale != 1.0:
                 v /= scale
         return ServoOutput(v, e, e1, lam, cond, scale, details)
+
+    def _normal_e1(self, L_hat, e, t):
+        """e1 from H = L^T L (6x6) for a tall L (photometric: a row per pixel) or the
+        Levenberg-Marquardt inverse: L = U S V^T gives L^T L = V S^2 V^T, so
+        L^+ r = V diag(f(S) / S) V^T L^T r with the SVD path's factors f;
+        Levenberg-Marquardt: (H + mu diag(H))^-1 L^T r.  Returns (e1, the singular values
+        of L (descending, from H's eigenvalues), r -> L^+ r).  A singular H (no texture)
+        gives zero in its null directions and an infinite condition number, never a
+        solve of a singular system."""
+        H = L_hat.T @ L_hat
+        w, V = np.linalg.eigh(H)
+        w, V = np.maximum(w[::-1], 0.0), V[:, ::-1]
+        S = np.sqrt(w)
+        Sl = S.tolist()
+        if self._lm:
+            mu = self.inverse.mu_at(t)
+            A = H + mu * np.diag(np.diag(H))
+            wa, Va = np.linalg.eigh(A)
+            keep = wa > _LM_RCOND * max(float(wa[-1]), 0.0)
+            fa = np.zeros_like(wa)
+            np.divide(1.0, wa, out=fa, where=keep)
+
+            def apply_inverse(r):
+                return Va @ (fa * (Va.T @ (L_hat.T @ r)))
+        else:
+            f = self._factors(S, Sl) if Sl[0] > 0.0 else np.zeros_like(S)
+            fs = np.zeros_like(S)
+            np.divide(f, S, out=fs, where=S > 0.0)
+
+            def apply_inverse(r):
+                return V @ (fs * (V.T @ (L_hat.T @ r)))
+        return apply_inverse(e), Sl, apply_inverse
 
     def _decoupled_e1(self, e, L, L_hat, d: Decoupling):
         if L is None:
@@ -245,6 +287,11 @@ class ServoLaw:
 # law uses its own product so that only rcond decides what is truncated.
 _BACKSUBST_RCOND = 1e-12
 _BACKSUBST_MAX = 64
+# above this many rows the law factors the 6x6 H = L^T L instead of L itself (the same
+# pseudo-inverse; H's eigen-decomposition is microseconds, an SVD of 70 000 rows is not)
+_NORMAL_ROWS = 512
+# Levenberg-Marquardt: eigenvalues of H + mu diag(H) below this times the largest are null
+_LM_RCOND = 1e-12
 
 
 def _abs_max(x: np.ndarray) -> float:
@@ -270,8 +317,12 @@ class Task:
     """A scheme's task: subclasses give :meth:`terms` and a ``law``; :meth:`compute` runs
     the one law on them (ViSP's vpServo split: features supply (s, s*, L), the task
     owns the law).  ``inputs`` names what :meth:`terms` needs of ``xy`` (current
-    normalised points (n, 2)), ``Z`` (their depths, m), ``X_CO`` (the pose cMo) and ``s``
-    (the task's own measured features, stacked: a measured FeatureTask)."""
+    normalised points (n, 2)), ``Z`` (their depths, m), ``X_CO`` (the pose cMo), ``s``
+    (the task's own measured features, stacked: a measured FeatureTask), ``image`` and
+    ``depth_image`` (the grey image and the depth image: a photometric task).
+    ``extra_diagnostics`` names entries of the terms' ``details`` the servo system logs."""
+
+    extra_diagnostics: tuple[str, ...] = ()
 
     law: ServoLaw
     inputs: tuple[str, ...] = ()
@@ -281,9 +332,9 @@ class Task:
 
     def compute(self, xy=None, Z=None, X_CO=None, *, t: float = 0.0, t0: float = 0.0,
                 e1_initial: np.ndarray | None = None, de_dt: np.ndarray | None = None,
-                s=None) -> ServoOutput:
+                **measured) -> ServoOutput:
         # ServoLaw.compute on (s, s*, L, L*, decoupling), with the terms' details in the output;
-        # ``s``: the measured features of a task whose inputs hold "s" (a measured FeatureTask)
-        terms = (self.terms(xy=xy, Z=Z, X_CO=X_CO) if s is None
-                 else self.terms(xy=xy, Z=Z, X_CO=X_CO, s=s))
+        # ``measured``: what a task's ``inputs`` name beyond xy / Z / X_CO -- ``s``, the measured
+        # features of a measured FeatureTask; ``image`` / ``depth_image``, a photometric task's
+        terms = self.terms(xy=xy, Z=Z, X_CO=X_CO, **{k: v for k, v in measured.items() if v is not None})
         return self.law._step(*terms, t, t0, e1_initial, de_dt)
