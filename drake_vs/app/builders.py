@@ -107,8 +107,13 @@ def make_law(sc: Scenario) -> ServoLaw:
     g = s.gain
     gain = (core_gain.AdaptiveGain(g.gain_at_zero, g.gain_at_infinity, g.slope_at_zero)
             if isinstance(g, S.AdaptiveGain) else core_gain.ConstantGain(g.value))
-    inverse = (linalg.DampedLeastSquares(s.inverse.damping) if isinstance(s.inverse, S.DampedLeastSquares)
-               else linalg.PseudoInverse(s.inverse.rcond))
+    inv = s.inverse
+    if isinstance(inv, S.LevenbergMarquardt):
+        inverse = linalg.LevenbergMarquardt(inv.mu, tuple(tuple(step) for step in inv.schedule))
+    elif isinstance(inv, S.DampedLeastSquares):
+        inverse = linalg.DampedLeastSquares(inv.damping)
+    else:
+        inverse = linalg.PseudoInverse(inv.rcond)
     sat = (Saturation(s.saturation.max_linear, s.saturation.max_angular)
            if s.saturation is not None else None)
     return ServoLaw(interaction=s.interaction, inverse=inverse, gain=gain,
@@ -430,11 +435,18 @@ def make_eye_in_hand_setup(sc: Scenario):
 
 
 def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: bool = False,
-                 record_frames=None):
+                 record_frames=None, cache_dir: str | None = None):
     """Build the scenario's diagram: the eye-in-hand robot (``robot:`` set) or the
     free-flying camera.  ``controller`` replaces the servo law (same ports);
     ``record_frames`` (robot): a :class:`~drake_vs.systems.frame_recorder.FrameRecording`
-    that keeps the camera's frames."""
+    that keeps the camera's frames.  Photometric VS (:mod:`drake_vs.app.photometric_setup`)
+    keeps its panel model and subspace basis in ``cache_dir`` (None: the user cache)."""
+    if isinstance(sc.servo.scheme, S.Photometric):
+        from drake_vs.app import photometric_setup
+        if meshcat is not None or latency_probe or record_frames is not None:
+            raise ValueError("meshcat, the latency probe and the frame recorder are not for photometric VS")
+        return photometric_setup.make_diagram(sc, cache_dir=cache_dir or photometric_setup.DEFAULT_CACHE_DIR,
+                                              controller=controller)
     if sc.is_robot:
         from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
         setup, spec = make_eye_in_hand_setup(sc), make_servo_spec(sc)
@@ -466,9 +478,10 @@ def make_stop_rule(sc: Scenario):
     from drake_vs.diagrams.stop_rule import StopRule
     s = sc.stop
     lost = sc.platform.lost_timeout if sc.is_robot else None
-    _, Z_star = desired_features(sc)
+    Z_star = None if isinstance(sc.servo.scheme, S.Photometric) else desired_features(sc)[1]
     return StopRule(max_steps=s.max_steps, error_threshold=s.error_threshold,
                     pixel_error_threshold=s.pixel_error_threshold,
+                    image_error_threshold=s.image_error_threshold,
                     stop_at_threshold=s.stop_at_threshold, divergence_factor=s.divergence_factor,
                     lost_timeout=lost, period=sc.servo_period,
                     depth_limit_factor=s.depth_limit_factor,

@@ -62,11 +62,17 @@ def _cmd_run(args) -> int:
     print(f"scenario       {args.scenario}")
     print(f"status         {s['status']}: {s['message']}")
     print(f"steps          {s['steps']} (period {s['period']:g} s)")
-    print(f"final error    {fmt(s['final_error_norm'], '.3g')} (task units), "
-          f"{fmt(s['final_pixel_error_norm'], '.3g')} px")
+    if "final_image_error_rms" in s:           # photometric: no points, grey levels
+        print(f"final error    {fmt(s['final_error_norm'], '.3g')} (task units), "
+              f"{fmt(s['final_image_error_rms'], '.3g')} grey levels RMS "
+              f"(from {fmt(s['initial_image_error_rms'], '.3g')})")
+    else:
+        print(f"final error    {fmt(s['final_error_norm'], '.3g')} (task units), "
+              f"{fmt(s.get('final_pixel_error_norm'), '.3g')} px")
     print(f"to threshold   {s['steps_to_threshold'] if s['steps_to_threshold'] is not None else 'never'}")
     print(f"max cond(L)    {fmt(s['max_condition_number'], '.3g')}")
-    print(f"depth range    {fmt(s['min_depth'], '.3f')} .. {fmt(s['max_depth'], '.3f')} m")
+    if s["min_depth"] is not None:
+        print(f"depth range    {fmt(s['min_depth'], '.3f')} .. {fmt(s['max_depth'], '.3f')} m")
     print(f"camera path    {fmt(s['camera_path_length'], '.3f')} m")
     if s.get("detection_error_mean_px") is not None:
         print(f"detection      {s['detection_error_mean_px']:.3f} px mean error vs. the true corners")

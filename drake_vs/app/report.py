@@ -39,6 +39,8 @@ _KNOWN = [
     ("final_error_norm", "final error ‖s − s*‖", "task units", 1.0),
     ("final_pixel_error_norm", "final pixel error (norm)", "px", 1.0),
     ("final_pixel_error_rms", "final pixel error (rms per point)", "px", 1.0),
+    ("initial_image_error_rms", "initial image error (RMS over the region)", "grey levels", 1.0),
+    ("final_image_error_rms", "final image error (RMS over the region)", "grey levels", 1.0),
     ("final_true_pixel_error_norm", "final true pixel error (norm)", "px", 1.0),
     ("final_true_pixel_error_rms", "final true pixel error (rms per point)", "px", 1.0),
     ("final_position_error", "final camera position error", "mm", 1000.0),

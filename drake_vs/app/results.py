@@ -26,8 +26,11 @@ def log_table(records: dict[str, np.ndarray], camera: CameraIntrinsics, desired_
     uv = camera.unnormalize(records["features"].reshape(N, n, 2)).reshape(N, 2 * n)
     uv_star = camera.unnormalize(desired_xy).reshape(-1)
     pixel_error = np.linalg.norm(uv - uv_star, axis=1)
-    cols = {"t": t, "step": np.arange(N), "error_norm": diag[:, names.index("error_norm")],
-            "pixel_error_norm": pixel_error}
+    cols = {"t": t, "step": np.arange(N), "error_norm": diag[:, names.index("error_norm")]}
+    if n:                       # a task with points (not photometric)
+        cols["pixel_error_norm"] = pixel_error
+    for name in _task_diagnostics(names):   # e.g. image_error_rms (photometric)
+        cols[name] = diag[:, names.index(name)]
     if "true_features" in records:
         uv_true_all = camera.unnormalize(records["true_features"].reshape(N, n, 2)).reshape(N, 2 * n)
         cols["true_pixel_error_norm"] = np.linalg.norm(uv_true_all - uv_star, axis=1)
@@ -75,6 +78,13 @@ def log_table(records: dict[str, np.ndarray], camera: CameraIntrinsics, desired_
             cols[c] = diag[:, names.index(c)]
     header = list(cols)
     return header, np.column_stack([cols[h] for h in header]) if N else np.zeros((0, len(header)))
+
+
+def _task_diagnostics(names: list[str]) -> list[str]:
+    """The entries a task adds to the servo's diagnostics record (its ``extra_diagnostics``)."""
+    from drake_vs.systems.servo_controller import DIAGNOSTIC_NAMES
+    return [h for h in names if h not in DIAGNOSTIC_NAMES and not h.startswith("depth_used")
+            and not (h.startswith("e") and h[1:].isdigit())]
 
 
 def is_integer_column(name: str) -> bool:
@@ -136,7 +146,7 @@ def summarize(header: list[str], rows: np.ndarray, *, status: str, message: str,
         extra["final_true_pixel_error_norm"] = _last_finite(col["true_pixel_error_norm"])
         extra["final_true_pixel_error_rms"] = (None if extra["final_true_pixel_error_norm"] is None
                                                else extra["final_true_pixel_error_norm"] / math.sqrt(n))
-    depth = np.column_stack([col[f"depth{i}"] for i in range(n)]) if len(rows) else np.zeros((0, n))
+    depth = np.column_stack([col[f"depth{i}"] for i in range(n)]) if len(rows) and n else np.zeros((0, n))
     position = np.column_stack([col["X_WC_x"], col["X_WC_y"], col["X_WC_z"]])
     cond = col.get("condition_number", np.zeros(0))
     cond = cond[np.isfinite(cond)]
@@ -148,8 +158,6 @@ def summarize(header: list[str], rows: np.ndarray, *, status: str, message: str,
         "period": period,
         # the last sample that had the features (a dropped last frame has none)
         "final_error_norm": _last_finite(col["error_norm"]),
-        "final_pixel_error_norm": _last_finite(col["pixel_error_norm"]),
-        "final_pixel_error_rms": _last_finite(col["pixel_error_norm"] / math.sqrt(n)),
         "initial_error_norm": _num(col["error_norm"][0]) if len(rows) else None,
         "steps_to_threshold": steps_to_threshold,
         "time_to_threshold": None if steps_to_threshold is None else steps_to_threshold * period,
@@ -158,6 +166,12 @@ def summarize(header: list[str], rows: np.ndarray, *, status: str, message: str,
         "max_depth": _num(depth.max()) if depth.size else None,
         "camera_path_length": _num(np.sum(np.linalg.norm(np.diff(position, axis=0), axis=1))),
     }
+    if n:
+        summary.update(final_pixel_error_norm=_last_finite(col["pixel_error_norm"]),
+                       final_pixel_error_rms=_last_finite(col["pixel_error_norm"] / math.sqrt(n)))
+    if "image_error_rms" in col:    # photometric: the RMS grey-level error I - I* over the region
+        summary.update(initial_image_error_rms=_num(col["image_error_rms"][0]) if len(rows) else None,
+                       final_image_error_rms=_last_finite(col["image_error_rms"]))
     rank = col.get("rank", np.zeros(0))
     rank = rank[np.isfinite(rank)]
     if rank.size:          # a features task: the rank of the L it inverted (6: every direction)

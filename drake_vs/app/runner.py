@@ -10,7 +10,8 @@ import time
 
 import numpy as np
 
-from drake_vs.app import output, plots, provenance, results, builders as setup
+from drake_vs.app import output, photometric_setup, plots, provenance, results, builders as setup
+from drake_vs.app.errors import ScenarioError
 from drake_vs.app.diagram_picture import write_diagram_picture
 from drake_vs.app.report import write_report
 from drake_vs.core import se3, tracking
@@ -56,13 +57,15 @@ class RunResult:
         return EXIT_DIVERGED if self.status.diverged else EXIT_NOT_CONVERGED
 
 
-def build(scenario: Scenario, *, meshcat=None, record_frames=None, controller=None):
+def build(scenario: Scenario, *, meshcat=None, record_frames=None, controller=None, cache_dir=None):
     """The diagram wrapper of ``scenario``: free-flying camera, or eye-in-hand robot
     (``record_frames``: a :class:`~drake_vs.systems.frame_recorder.FrameRecording` to keep
     the robot camera's frames, or None; ``controller``: a servo-law system replacing the
-    scenario's, :mod:`drake_vs.app.custom_controller`)."""
+    scenario's, :mod:`drake_vs.app.custom_controller`; ``cache_dir``: where photometric VS
+    keeps its panel model and subspace basis)."""
     return setup.make_diagram(scenario, meshcat=meshcat, controller=controller,
-                              record_frames=record_frames if scenario.is_robot else None)
+                              record_frames=record_frames if scenario.is_robot else None,
+                              cache_dir=cache_dir)
 
 
 def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: bool = True,
@@ -84,6 +87,9 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
     """
     if isinstance(scenario, str):
         scenario = load_scenario(scenario)
+    if video and photometric_setup.is_photometric(scenario):
+        raise ScenarioError("--video: not built for photometric VS yet (its images.png shows the "
+                            "start, desired and end images)")
     law = None
     if controller is not None:
         from drake_vs.app import custom_controller
@@ -93,7 +99,8 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
         # it replaces out_dir only when every file is written
         stage = None if out_dir is None else stack.enter_context(output.staged(out_dir))
         result = _run(scenario, stage, make_plots, meshcat, record_meshcat, realtime_rate, video,
-                      command=command, progress=progress, controller=law)
+                      command=command, progress=progress, controller=law,
+                      cache_dir=photometric_setup.cache_dir_for(out_dir))
     if out_dir is not None:
         result.files = output.moved(result.files, stage, os.path.abspath(out_dir))
     return result
@@ -101,7 +108,7 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
 
 def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, record_meshcat,
          realtime_rate: float, video: bool = False, command: list[str] | None = None,
-         progress=None, controller=None) -> RunResult:
+         progress=None, controller=None, cache_dir: str | None = None) -> RunResult:
     started, wall0 = datetime.datetime.now(datetime.timezone.utc), time.perf_counter()
     from drake_vs.app import meshcat_drawing
     if record_meshcat is None:
@@ -112,7 +119,7 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
     video = video and out_dir is not None
     system = build(scenario, meshcat=meshcat if scenario.is_robot else None,
                    record_frames=_frame_recording(scenario, video, meshcat is not None),
-                   controller=controller)
+                   controller=controller, cache_dir=cache_dir)
     recording = getattr(system, "visualizer", None) is not None and (record_meshcat or live)
     if recording:
         view = meshcat_drawing.set_workcell_view(
@@ -133,6 +140,8 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
                      final_rotation_error_deg=float(log["goal_rotation_error_deg"][-1]))
     if tracked is not None:
         extra["tracking"] = dataclasses.asdict(tracked)
+    if getattr(system, "subspace", None) is not None:
+        extra["subspace"] = system.subspace
     if scenario.is_robot:
         extra["simulated_time"] = sim.simulator.get_context().get_time()
         extra.update(_limits(system, sim))
@@ -177,6 +186,14 @@ def _limits(system, sim) -> dict:
 
 def _write_plots(scenario: Scenario, system, log: dict, summary: dict, X_goal, out_dir: str) -> list[str]:
     """The run's PNG plots (and the robot's joints.png)."""
+    if photometric_setup.is_photometric(scenario):
+        from drake_vs.app import photometric_plots
+        poses = [se3.pose([log[f"X_WC_{c}"][k] for c in "xyz"], [log[f"X_WC_r{c}"][k] for c in "xyz"])
+                 for k in (0, -1)]
+        images = (system.scene.render(poses[0])[0], system.desired_image, system.scene.render(poses[1])[0])
+        return photometric_plots.write_plots(out_dir, log, images, photometric_setup.panel_corners_W(scenario),
+                                             None if X_goal is None else X_goal.translation(),
+                                             image_threshold=scenario.stop.image_error_threshold)
     camera = system.intrinsics
     files = plots.write_plots(out_dir, log, camera, camera.unnormalize(system.desired_xy),
                               setup.target_points_W(scenario),

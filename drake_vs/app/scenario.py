@@ -24,8 +24,8 @@ from drake_vs.app.errors import ScenarioError
 from drake_vs.app.scenario_schema import *  # noqa: F401,F403  (re-exported)
 from drake_vs.app.scenario_schema import (SCHEMES, AdaptiveGain, ConstantDepth, DampedLeastSquares,  # noqa: F401
                                           DiffIk, EstimatedDepth, EstimatedFeedforward, Hybrid25d, Ibvs,
-                                          Features, Joints, ObjectInCamera, Partitioned, Pbvs, Pixels, Pose,
-                                          Scenario, Switching, scheme_name)
+                                          Features, Joints, LevenbergMarquardt, ObjectInCamera, Partitioned,
+                                          Pbvs, Photometric, Pixels, Pose, Scenario, Switching, scheme_name)
 from drake_vs.diagrams.station import InverseDynamicsGains
 
 
@@ -318,16 +318,36 @@ def validate(sc: Scenario) -> None:
     _require(st.divergence_factor > 1, f"stop.divergence_factor: must exceed 1, got {st.divergence_factor}")
     _require(st.depth_limit_factor is None or st.depth_limit_factor > 1,
              f"stop.depth_limit_factor: must exceed 1, got {st.depth_limit_factor}")
-    for key in ("error_threshold", "pixel_error_threshold"):
+    for key in ("error_threshold", "pixel_error_threshold", "image_error_threshold"):
         _positive(getattr(st, key), f"stop.{key}", allow_none=True)
-    _require(st.error_threshold is not None or st.pixel_error_threshold is not None,
-             "stop: give error_threshold or pixel_error_threshold (what 'converged' means)")
+    photometric = isinstance(sc.servo.scheme, Photometric)
+    _require(photometric or st.image_error_threshold is None,
+             "stop.image_error_threshold: for photometric VS (servo.scheme: !Photometric)")
+    _require(photometric or sc.target.texture is None,
+             "target.texture: a textured panel is for photometric VS (servo.scheme: !Photometric)")
+    _require(photometric or not isinstance(sc.servo.inverse, LevenbergMarquardt),
+             "servo.inverse: !LevenbergMarquardt is for photometric VS; use !PseudoInverse or "
+             "!DampedLeastSquares")
+    if not photometric:
+        _require(st.error_threshold is not None or st.pixel_error_threshold is not None,
+                 "stop: give error_threshold or pixel_error_threshold (what 'converged' means)")
     c = sc.camera
     _require(c.width > 0 and c.height > 0, f"camera: width and height must be positive, got {c.width}x{c.height}")
     _require(c.fx > 0 and c.fy > 0, f"camera: fx and fy must be positive, got {c.fx}, {c.fy}")
     for key, v, size in (("cx", c.cx, c.width), ("cy", c.cy, c.height)):
         _require(-0.5 <= v <= size - 0.5,
                  f"camera.{key}: the principal point must lie in the image, [-0.5, {size - 0.5:g}] px, got {v:g}")
+    if photometric:                     # its own checks: a panel, not points
+        from drake_vs.app import photometric_setup
+        if not isinstance(sc.initial, Joints):
+            _check_pose(sc.initial, "initial")
+        if isinstance(sc.goal, ObjectInCamera):
+            _check_pose(sc.goal, "goal")
+        _check_pose(sc.target.X_WO, "target.X_WO")
+        _require(not isinstance(sc.initial, Joints) or sc.is_robot,
+                 "initial: joint positions (!Joints) need a robot platform")
+        photometric_setup.check(sc)
+        return
     n_points = _validate_target(sc)
     if not sc.is_robot:
         op = sc.platform.outlier_point

@@ -58,15 +58,30 @@ class Plate:
 
 
 @dataclasses.dataclass
+class Texture:
+    """A textured planar panel, the scene of photometric VS: ``image`` an image file OpenCV
+    reads (absolute, relative to the working folder, or a file in drake_vs/models/textures;
+    null: our pink_noise.png, 1/f noise), stretched over ``size`` [w, h] m and rendered in
+    grey; its frame O is at the panel's centre, x right, y down, z into the panel (a camera at
+cMo = (0, 0, d), no rotation, sees it upright: the reference example's convention).
+    ``light_changes``: [[t, scale], ...] -- from t (s) on the light is ``scale`` times the
+    renderer's default (brightness constancy broken on purpose)."""
+    image: typing.Optional[str] = None
+    size: list[float] = dataclasses.field(default_factory=lambda: [0.6, 0.43])
+    light_changes: list[list[float]] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
 class Target:
     """The target in its object frame O and the pose X_WO of O in the world: ``points``
-    (m, free-flying camera) or ``tag`` (its 4 corners are the points; rendered and
-    detected in the robot diagram)."""
+    (m, free-flying camera), ``tag`` (its 4 corners are the points; rendered and
+    detected in the robot diagram) or ``texture`` (a textured panel: photometric VS)."""
     points: list[list[float]] = dataclasses.field(default_factory=list)
     tag: typing.Optional[Tag] = None
     X_WO: Pose = dataclasses.field(default_factory=Pose)
     motion: typing.Optional[Motion] = None
     plate: typing.Optional[Plate] = None
+    texture: typing.Optional[Texture] = None
 
 
 # --- where the run starts and where it should end ----------------------------------------
@@ -287,10 +302,44 @@ class Features:
     desired: str = "pose"
 
 
-Scheme = typing.Union[Ibvs, Pbvs, Hybrid25d, Partitioned, Switching, Features]
+@dataclasses.dataclass
+class Pca:
+    """PCA subspace (Marchand 2019): the first ``k`` principal components of ``views`` training
+    images rendered by the scenario's camera around the goal -- each from the goal position
+    moved by a uniform offset in a box of +/- ``position_noise`` m, looking at the panel point
+    the goal looks at, rolled by a uniform +/- ``roll_deg`` about its optical axis; seeded by
+    ``seed``.  The basis is cached on disk (``.drake-vs-cache`` beside the run folder)."""
+    k: int = 32
+    views: int = 120
+    position_noise: float = 0.05
+    roll_deg: float = 10.0
+    seed: int = 0
+
+
+@dataclasses.dataclass
+class Dct:
+    """DCT subspace (Marchand 2020): the first ``k`` coefficients of the region's 2D DCT in
+    zig-zag order (the region's sides must be even)."""
+    k: int = 32
+
+
+@dataclasses.dataclass
+class Photometric:
+    """Direct (photometric) VS (Collewet & Marchand 2011) on target.texture: the error is the
+    grey image minus the desired one over the image less ``border`` px per side; ``depth``:
+    the constant Z (m) of every pixel in L_I (null: per pixel, from the depth image);
+    ``subspace``: null (the luminance itself), !Pca or !Dct.  servo.interaction picks L at
+    the desired image (the reference's), the current one or their mean; servo.inverse
+    !LevenbergMarquardt is the reference law (!PseudoInverse: Gauss-Newton)."""
+    border: int = 10
+    depth: typing.Optional[float] = 1.0
+    subspace: typing.Optional[typing.Union[Pca, Dct]] = None
+
+
+Scheme = typing.Union[Ibvs, Pbvs, Hybrid25d, Partitioned, Switching, Features, Photometric]
 #: the scheme names of ``drake-vs compare --schemes`` and their variants
 SCHEMES = {"ibvs": Ibvs, "pbvs": Pbvs, "hybrid25d": Hybrid25d, "partitioned": Partitioned,
-           "switching": Switching, "features": Features}
+           "switching": Switching, "features": Features, "photometric": Photometric}
 
 
 def scheme_name(scheme) -> str:
@@ -322,6 +371,14 @@ class PseudoInverse:
 class DampedLeastSquares:
     """(L^T L + damping^2 I)^-1 L^T (damping in the task's units)."""
     damping: float = 0.01
+
+
+@dataclasses.dataclass
+class LevenbergMarquardt:
+    """(H + mu diag(H))^-1 L^T with H = L^T L (photometric VS); ``schedule``: [[t, mu], ...],
+    from t (s) on mu is that value (the reference example: 0.01, then 1e-4 from 3.6 s)."""
+    mu: float = 0.01
+    schedule: list[list[float]] = dataclasses.field(default_factory=list)
 
 
 @dataclasses.dataclass
@@ -377,7 +434,7 @@ class Servo:
     interaction: str = "current"          # current | desired | mean
     units: str = "normalized"             # normalized | pixels (ibvs)
     gain: typing.Union[ConstantGain, AdaptiveGain] = dataclasses.field(default_factory=ConstantGain)
-    inverse: typing.Union[PseudoInverse, DampedLeastSquares] = dataclasses.field(
+    inverse: typing.Union[PseudoInverse, DampedLeastSquares, LevenbergMarquardt] = dataclasses.field(
         default_factory=PseudoInverse)
     depth: typing.Union[MeasuredDepth, ConstantDepth, EstimatedDepth] = dataclasses.field(
         default_factory=MeasuredDepth)
@@ -402,7 +459,8 @@ class Stop:
     times deeper than the larger of its initial and desired depths (null: no limit).
     Converged means at the threshold on ``settle_steps`` consecutive samples that had the
     features (a sample without them, e.g. a dropped frame, neither counts nor breaks the
-    streak); with a robot the pixel threshold is judged on the true image of the tag
+    streak); photometric VS: converged when the RMS grey-level error over the region is
+    at most ``image_error_threshold``; with a robot the pixel threshold is judged on the true image of the tag
     (the analytic projection from the true camera pose), not on the detected corners, so
     detection noise does not flip the verdict.  A run is stopped after
     ``wall_time_limit`` s of wall-clock time (status wall_time_exceeded), so no input can
@@ -411,6 +469,7 @@ class Stop:
     max_steps: int = 300
     error_threshold: typing.Optional[float] = None
     pixel_error_threshold: typing.Optional[float] = None
+    image_error_threshold: typing.Optional[float] = None
     stop_at_threshold: bool = True
     divergence_factor: float = 10.0
     depth_limit_factor: typing.Optional[float] = 10.0

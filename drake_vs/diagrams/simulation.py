@@ -38,9 +38,11 @@ def simulate(system, stop: StopRule, *, realtime_rate: float = 0.0, on_progress=
     context = simulator.get_mutable_context()
     logger = system.logger
     logger_context = logger.GetMyContextFromRoot(context)
-    error_norm = system.controller.diagnostic_names().index("error_norm")
+    names = system.controller.diagnostic_names()
+    error_norm = names.index("error_norm")
+    image_error = names.index("image_error_rms") if "image_error_rms" in names else None
     t_end = system.servo_offset + (stop.max_steps + 1) * system.period
-    check = _stop_check(stop, logger.columns, error_norm, system.intrinsics, system.desired_xy)
+    check = _stop_check(stop, logger.columns, error_norm, system.intrinsics, system.desired_xy, image_error)
     if on_progress is not None:
         last_row = system.servo_offset + (stop.max_steps - 1) * system.period
 
@@ -57,11 +59,16 @@ def simulate(system, stop: StopRule, *, realtime_rate: float = 0.0, on_progress=
     return Simulation(logger.records(logger_context), stop, system, simulator)
 
 
-def _stop_check(stop: StopRule, columns: dict[str, slice], error_norm: int, camera, desired_xy):
+def _stop_check(stop: StopRule, columns: dict[str, slice], error_norm: int, camera, desired_xy,
+                image_error: int | None = None):
     """The logger's per-row callback: account for the row in ``stop``; the message when it
     ends the run, else None.  Rows already counted by ``stop`` (``stop.steps``) are skipped.
-    ``error_norm``: the entry of the servo's diagnostics record that holds ||e||."""
+    ``error_norm``: the entry of the servo's diagnostics record that holds ||e||;
+    ``image_error``: the one that holds the RMS grey-level error (photometric), or None.
+    A diagram without points (photometric) has no pixel error (NaN: never at a pixel
+    threshold) and no depths to limit."""
     diag0 = columns["diagnostics"].start + error_norm
+    image0 = None if image_error is None else columns["diagnostics"].start + image_error
     depths, visible = columns["depths"], columns["visible"]
     # the pixel threshold is judged on the true image where the diagram logs it (robot:
     # the analytic projection of the tag from the true camera pose), else on the features
@@ -73,14 +80,17 @@ def _stop_check(stop: StopRule, columns: dict[str, slice], error_norm: int, came
     running = Status.RUNNING
     step = stop.step
 
-    use_depth = stop.depth_limit_factor is not None    # else the rule never reads max_depth
+    # (else the rule never reads max_depth)
+    use_depth = stop.depth_limit_factor is not None and true_depths.stop > true_depths.start
+    points = xy_star.size > 0
 
     def on_record(row):
         seen[0] += 1
         if seen[0] <= stop.steps:
             return None
         e_px = (row[features] - xy_star) * pixel_scale
-        status = step(error_norm=float(row[diag0]), pixel_error_norm=math.sqrt(e_px @ e_px),
+        status = step(error_norm=float(row[diag0]), pixel_error_norm=math.sqrt(e_px @ e_px) if points else math.nan,
+                      image_error=math.nan if image0 is None else float(row[image0]),
                       # visible.min() > 0.5 and np.all(~(depths <= 0)) in Python floats (the
                       # same comparisons; NaN compares False: unseen, and not "behind")
                       all_visible=all(v > 0.5 for v in row[visible].tolist()),

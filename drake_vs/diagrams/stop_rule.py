@@ -36,6 +36,8 @@ class StopRule:
     max_steps: int
     error_threshold: float | None = None
     pixel_error_threshold: float | None = None
+    #: photometric VS: the RMS grey-level error over the region (the ``image_error`` of a step)
+    image_error_threshold: float | None = None
     stop_at_threshold: bool = True
     divergence_factor: float = 10.0
     #: None: a lost feature ends the run.  Else (robot): losing the features is
@@ -63,13 +65,15 @@ class StopRule:
     _t0: float = 0.0              # wall-clock time of the first step
     settled: int = 0              # consecutive valid samples at the threshold
 
-    def reached_threshold(self, error_norm: float, pixel_error_norm: float) -> bool:
+    def reached_threshold(self, error_norm: float, pixel_error_norm: float,
+                          image_error: float = math.nan) -> bool:
         return ((self.error_threshold is not None and error_norm <= self.error_threshold)
                 or (self.pixel_error_threshold is not None
-                    and pixel_error_norm <= self.pixel_error_threshold))
+                    and pixel_error_norm <= self.pixel_error_threshold)
+                or (self.image_error_threshold is not None and image_error <= self.image_error_threshold))
 
     def step(self, *, error_norm: float, pixel_error_norm: float, all_visible: bool,
-             all_in_front: bool, max_depth: float = math.nan) -> Status:
+             all_in_front: bool, max_depth: float = math.nan, image_error: float = math.nan) -> Status:
         """Account for one servo step (row k = self.steps); return the status after it."""
         k = self.steps
         self.steps += 1
@@ -113,7 +117,7 @@ class StopRule:
             return self._end(Status.ERROR_DIVERGED,
                              f"the error norm grew to {error_norm:.3g}, over "
                              f"{self.divergence_factor:g}x its initial {self.initial_error:.3g}, at step {k}")
-        at_threshold = self.reached_threshold(error_norm, pixel_error_norm)
+        at_threshold = self.reached_threshold(error_norm, pixel_error_norm, image_error)
         if at_threshold and self.steps_to_threshold is None:
             self.steps_to_threshold = k
         self.settled = self.settled + 1 if at_threshold else 0

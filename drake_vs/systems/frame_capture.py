@@ -99,8 +99,11 @@ class RoiRenderer:
 
     def render(self, query, hint=None):
         """(color (H, W, 4) uint8, depth (H, W, 1) float32) of the full frame."""
+        return self.render_at(query, query.GetPoseInWorld(self.parent_id) @ self.X_PC, hint)
+
+    def render_at(self, query, X_WC, hint=None):
+        """:meth:`render` from the camera pose X_WC (a camera on no frame: free-flying)."""
         x0, y0, w, h = self.roi(hint)
-        X_WC = query.GetPoseInWorld(self.parent_id) @ self.X_PC
         color_cam, depth_cam = self._cameras(x0, y0, w, h)
         world = query.inspector().world_frame_id()
         color_crop = query.RenderColorImage(color_cam, world, X_WC).data

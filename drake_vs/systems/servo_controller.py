@@ -31,6 +31,8 @@ class ServoController(LeafSystem):
         - pose_valid    # 1, 1.0 when X_CO is usable (unconnected: no pose)
         - error_rate    # 2n, feed-forward de/dt from target motion (unconnected: zero)
         - task_features # m, the measured features of a measured FeatureTask (NaN: unseen)
+        - image         # abstract numpy float32 (H, W), grey levels (a photometric task)
+        - depth_image   # abstract numpy float32 (H, W), m (a photometric task with per-pixel depth)
         output_ports:
         - twist         # 6, camera twist in the camera frame, m/s and rad/s
         - valid         # 1, 1.0 when the law had every input it needs
@@ -43,7 +45,10 @@ class ServoController(LeafSystem):
     (a measured :class:`~drake_vs.core.feature_task.FeatureTask`) takes its features from
     ``task_features`` (its first ``task.size`` entries; the port has ``error_size``
     entries); a NaN entry, or the port unconnected, is an invalid sample like an unseen
-    point.  With two tasks (``far``, ``near``)
+    point.  A task whose ``inputs`` hold "image" (photometric) reads the ``image`` port
+    (and ``depth_image`` when it names it); such a task has no points (``desired_xy``
+    empty), and the ``diagnostics`` record ends with the entries its
+    ``extra_diagnostics`` names.  With two tasks (``far``, ``near``)
     it switches to near when the point error ||xy - xy*|| (normalised) falls below
     ``switch_below`` and back above ``switch_above`` (hysteresis); ``scheme`` in the
     record says which ran (0 far, 1 near).
@@ -78,6 +83,9 @@ class ServoController(LeafSystem):
         self._uses_pose = [("X_CO" in t.inputs) for t in self._tasks]
         self._uses_depth = [("Z" in t.inputs) for t in self._tasks]
         self._uses_s = [("s" in t.inputs) for t in self._tasks]
+        self._uses_image = [("image" in t.inputs) for t in self._tasks]
+        self._uses_depth_image = [("depth_image" in t.inputs) for t in self._tasks]
+        self._extra = tuple(self._tasks[0].extra_diagnostics)
         self._features = self.DeclareVectorInputPort("features", 2 * n)
         self._depths = self.DeclareVectorInputPort("depths", n)
         self._visible = self.DeclareVectorInputPort("visible", n)
@@ -85,6 +93,9 @@ class ServoController(LeafSystem):
         self._pose_valid = self.DeclareVectorInputPort("pose_valid", 1)
         self._error_rate = self.DeclareVectorInputPort("error_rate", 2 * n)
         self._task_features = self.DeclareVectorInputPort("task_features", self._m)
+        self._image = self.DeclareAbstractInputPort("image", AbstractValue.Make(np.zeros((0, 0), np.float32)))
+        self._depth_image = self.DeclareAbstractInputPort("depth_image",
+                                                          AbstractValue.Make(np.zeros((0, 0), np.float32)))
         self._start = self.DeclareDiscreteState(8)               # [started, t0, e1_initial(6)]
         self._active = self.DeclareDiscreteState(1)              # index of the task in use
         self._servo = self.DeclareCacheEntry(
@@ -94,7 +105,7 @@ class ServoController(LeafSystem):
         self.DeclareVectorOutputPort("twist", 6, self._CalcTwist, ticket)
         self.DeclareVectorOutputPort("valid", 1, self._CalcValid, ticket)
         self.DeclareVectorOutputPort("error_norm", 1, self._CalcErrorNorm, ticket)
-        self.DeclareVectorOutputPort("diagnostics", len(DIAGNOSTIC_NAMES) + n + self._m,
+        self.DeclareVectorOutputPort("diagnostics", len(DIAGNOSTIC_NAMES) + n + self._m + len(self._extra),
                                      self._CalcDiagnostics, ticket)
         self.DeclarePeriodicDiscreteUpdateEvent(float(period), float(offset), self._Update)
 
@@ -107,7 +118,7 @@ class ServoController(LeafSystem):
 
     def diagnostic_names(self) -> list[str]:
         return (list(DIAGNOSTIC_NAMES) + [f"depth_used{i}" for i in range(self._n)]
-                + [f"e{i}" for i in range(self._m)])
+                + [f"e{i}" for i in range(self._m)] + list(self._extra))
 
     # --- calculations -----------------------------------------------------
     def _choose(self, context, seen: bool, xy: np.ndarray) -> int:
@@ -122,13 +133,16 @@ class ServoController(LeafSystem):
         return active
 
     def _CalcServo(self, context, value):
-        features = self._features.Eval(context)
-        xy = features.reshape(-1, 2)
-        Z = self._depths.Eval(context)
-        # visible.min() > 0.5 and np.isfinite(xy).all(), in Python floats (the same
-        # comparisons: a NaN compares False either way)
-        seen = (all(v > 0.5 for v in self._visible.Eval(context).tolist())
-                and all(map(math.isfinite, features.tolist())))
+        if self._n:
+            features = self._features.Eval(context)
+            xy = features.reshape(-1, 2)
+            Z = self._depths.Eval(context)
+            # visible.min() > 0.5 and np.isfinite(xy).all(), in Python floats (the same
+            # comparisons: a NaN compares False either way)
+            seen = (all(v > 0.5 for v in self._visible.Eval(context).tolist())
+                    and all(map(math.isfinite, features.tolist())))
+        else:                       # a task without points (photometric)
+            xy, Z, seen = np.zeros((0, 2)), np.zeros(0), True
         index = self._choose(context, seen, xy)
         task = self._tasks[index]
         X_CO = None
@@ -147,6 +161,16 @@ class ServoController(LeafSystem):
                 valid = valid and bool(np.isfinite(s).all())
             else:
                 valid = False
+        measured = {} if s is None else {"s": s}
+        if self._uses_image[index]:
+            ports = [("image", self._image)] + ([("depth_image", self._depth_image)]
+                                                 if self._uses_depth_image[index] else [])
+            for name, port in ports:
+                if port.HasValue(context):
+                    measured[name] = port.Eval(context)
+                    valid = valid and measured[name].size > 0
+                else:
+                    valid = False
         out = None
         if valid:
             start = context.get_discrete_state(self._start).get_value()
@@ -154,7 +178,7 @@ class ServoController(LeafSystem):
             try:
                 out = task.compute(xy, Z, X_CO, t=context.get_time(), t0=start[1],
                                    e1_initial=start[2:8] if start[0] > 0.5 else None, de_dt=de_dt,
-                                   **({} if s is None else {"s": s}))
+                                   **measured)
             except ValueError:
                 out = None          # e.g. a degenerate homography: no command this step
         if out is None:
@@ -178,7 +202,7 @@ class ServoController(LeafSystem):
     def _CalcDiagnostics(self, context, output):
         out, Z, valid, index = self._servo.Eval(context)
         k, n, m = len(DIAGNOSTIC_NAMES), self._n, self._m
-        record = np.empty(k + n + m)
+        record = np.empty(k + n + m + len(self._extra))
         rank = out.details.get("rank", math.nan) if out.details else math.nan
         record[:k] = (_norm(out.error), out.condition_number, out.gain, out.saturation_scale,
                       1.0 if valid else 0.0, float(index), rank)
@@ -186,6 +210,8 @@ class ServoController(LeafSystem):
         size = min(m, out.error.size)
         record[k + n:k + n + size] = out.error[:m]
         record[k + n + size:] = np.nan
+        for i, name in enumerate(self._extra):
+            record[k + n + m + i] = out.details.get(name, math.nan) if out.details else math.nan
         output.SetFromVector(record)
 
     def _Update(self, context, discrete_state):

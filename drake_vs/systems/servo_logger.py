@@ -36,7 +36,8 @@ class ServoLogger(LeafSystem):
         self._columns = columns
         self._width = start
         # (port, column slice) for the publish handler, in row order
-        self._writes = [(port, columns[name]) for name, port in self._ports.items()]
+        self._writes = [(port, columns[name]) for name, port in self._ports.items()
+                       if inputs[name] > 0]         # an empty group needs no connection
         self._log = self.DeclareAbstractState(AbstractValue.Make(_Log(self._width)))
         self.DeclarePeriodicPublishEvent(period, offset, self._Record)
 

@@ -1,0 +1,289 @@
+"""A photometric scenario (``servo.scheme: !Photometric``) to the objects its diagram uses:
+the load-time checks, the panel model, the desired image, the subspace basis (trained on
+rendered views and cached on disk) and the task.  The point-target builders are
+:mod:`drake_vs.app.builders`; this module reads the photometric blocks only."""
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+
+from drake_vs.app import scenario_schema as S
+from drake_vs.app.errors import ScenarioError
+
+#: where bases and panel models go when a run has no output folder
+DEFAULT_CACHE_DIR = os.path.join(os.path.expanduser("~"), ".cache", "drake-vs")
+
+
+def is_photometric(sc: S.Scenario) -> bool:
+    return isinstance(sc.servo.scheme, S.Photometric)
+
+
+def cache_dir_for(out_dir: str | None) -> str:
+    """``.drake-vs-cache`` beside the run folder (a re-run of the scenario reuses its basis),
+    or the user cache without one."""
+    if out_dir is None:
+        return DEFAULT_CACHE_DIR
+    return os.path.join(os.path.dirname(os.path.abspath(out_dir)), ".drake-vs-cache")
+
+
+def texture_path(sc: S.Scenario) -> str:
+    """The texture file: absolute, relative to the working folder, or in models/textures."""
+    from drake_vs.diagrams.robot_model import models_dir
+    from drake_vs.perception.texture import DEFAULT_TEXTURE
+    name = sc.target.texture.image
+    if name is None:
+        return os.path.join(str(models_dir()), DEFAULT_TEXTURE)
+    if os.path.isabs(name) or os.path.exists(name):
+        return os.path.abspath(name)
+    shipped = os.path.join(str(models_dir()), "textures", name)
+    return shipped if os.path.exists(shipped) else os.path.abspath(name)
+
+
+def _camera(sc):
+    from drake_vs.app.builders import make_camera
+    return make_camera(sc)
+
+
+def _pose(p) -> RigidTransform:
+    return p.transform()
+
+
+def initial_X_WC(sc) -> RigidTransform:
+    from drake_vs.app.builders import initial_X_WC as initial
+    return initial(sc)
+
+
+def desired_X_WC(sc) -> RigidTransform:
+    return _pose(sc.target.X_WO) @ _pose(sc.goal).inverse()
+
+
+def panel_corners_W(sc) -> np.ndarray:
+    """(4, 3) corners of the panel in the world (m)."""
+    w, h = sc.target.texture.size
+    P = np.array([[-w / 2, -h / 2, 0.0], [w / 2, -h / 2, 0.0], [w / 2, h / 2, 0.0], [-w / 2, h / 2, 0.0]])
+    X = _pose(sc.target.X_WO)
+    return P @ X.rotation().matrix().T + X.translation()
+
+
+def _region_rays_on_panel(sc, X_WC: RigidTransform, pixels) -> np.ndarray:
+    """For pixels (n, 2): True where the pixel's ray meets the panel's textured face in front
+    of the camera."""
+    cam = _camera(sc)
+    X_OC = _pose(sc.target.X_WO).inverse() @ X_WC
+    R, p = X_OC.rotation().matrix(), X_OC.translation()
+    uv = np.asarray(pixels, dtype=float)
+    d = np.column_stack([(uv[:, 0] - cam.cx) / cam.fx, (uv[:, 1] - cam.cy) / cam.fy, np.ones(len(uv))]) @ R.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = -p[2] / d[:, 2]
+    P = p + s[:, None] * d
+    w, h = sc.target.texture.size
+    return (p[2] < 0) & (s > 0)          # the face is seen from z < 0 & (np.abs(P[:, 0]) <= w / 2) & (np.abs(P[:, 1]) <= h / 2)
+
+
+def check(sc: S.Scenario) -> None:
+    """The photometric scenario's load-time checks (ScenarioError naming the key)."""
+    from drake_vs.core.features.luminance import KERNEL_RADIUS
+    from drake_vs.perception.texture import load_texture
+    t, sv, scheme = sc.target, sc.servo, sc.servo.scheme
+    _require(t.texture is not None, "target.texture: photometric VS needs a textured panel "
+             "(target.texture: {image: FILE, size: [w, h]})")
+    _require(not t.points and t.tag is None,
+             "target: photometric VS servos on target.texture; remove target.points / target.tag")
+    _require(t.motion is None and t.plate is None, "target: motion and plate are not for photometric VS")
+    tex = t.texture
+    _require(len(tex.size) == 2, f"target.texture.size: [w, h] in m, got {tex.size}")
+    for i, change in enumerate(tex.light_changes):
+        _require(len(change) == 2 and 0 <= change[1] < 100,
+                 f"target.texture.light_changes[{i}]: [t (s), scale in [0, 100)], got {change}")
+    try:
+        load_texture(texture_path(sc))
+    except ValueError as ex:
+        raise ScenarioError(f"target.texture.image: {ex}") from None
+    _require(isinstance(sc.goal, S.ObjectInCamera),
+             "goal: photometric VS needs the goal pose (!ObjectInCamera): the desired image is rendered there")
+    _require(sc.is_robot or isinstance(sc.initial, (S.ObjectInCamera, S.CameraInWorld)),
+             "initial: !ObjectInCamera or !CameraInWorld")
+    st = sc.stop
+    _require(st.pixel_error_threshold is None,
+             "stop.pixel_error_threshold: photometric VS has no points; use stop.image_error_threshold "
+             "(RMS grey levels)")
+    _require(st.image_error_threshold is not None or st.error_threshold is not None,
+             "stop: give image_error_threshold (RMS grey levels over the region) for photometric VS")
+    b = scheme.border
+    c = sc.camera
+    _require(b >= KERNEL_RADIUS and c.width - 2 * b >= 8 and c.height - 2 * b >= 8,
+             f"servo.scheme.border: {b} px must be >= {KERNEL_RADIUS} and leave a region of at least "
+             f"8x8 px in the {c.width}x{c.height} image")
+    sub = scheme.subspace
+    m = (c.width - 2 * b) * (c.height - 2 * b)
+    if isinstance(sub, S.Dct):
+        _require((c.width - 2 * b) % 2 == 0 and (c.height - 2 * b) % 2 == 0,
+                 f"servo.scheme.subspace: the DCT needs a region of even sides, got "
+                 f"{c.width - 2 * b}x{c.height - 2 * b} (change servo.scheme.border or the image size)")
+        _require(6 <= sub.k <= m, f"servo.scheme.subspace.k: in [6, {m}] (6 constraints at least), got {sub.k}")
+    if isinstance(sub, S.Pca):
+        _require(6 <= sub.k <= min(sub.views, m),
+                 f"servo.scheme.subspace.k: in [6, views = {sub.views}], got {sub.k}")
+    # what the photometric task cannot honour: refused, not ignored
+    _require(type(sv.depth).__name__ == "MeasuredDepth",
+             "servo.depth: photometric VS sets its depth with servo.scheme.depth; remove servo.depth")
+    _require(sv.units == "normalized", "servo.units: 'pixels' is for the ibvs scheme only, not photometric")
+    for key in ("feedforward", "robust", "outlier_rejection", "feature_filter"):
+        _require(getattr(sv, key) is None, f"servo.{key}: not for photometric VS")
+    if isinstance(sv.inverse, S.LevenbergMarquardt):
+        times = [s[0] for s in sv.inverse.schedule]
+        _require(all(len(s) == 2 for s in sv.inverse.schedule) and times == sorted(times),
+                 "servo.inverse.schedule: [[t (s), mu], ...] with t ascending")
+    if sc.is_robot:
+        r = sc.platform
+        _require(not r.occluders, "platform.occluders: not with photometric VS")
+        for key in ("corner_noise", "dropout_rate"):
+            _require(getattr(r.sensor, key) == 0, f"platform.sensor.{key}: a tag detector's fault, not "
+                     "photometric VS's (use platform.sensor.image_noise)")
+        _require(r.sensor.outlier_corner is None, "platform.sensor.outlier_corner: not for photometric VS")
+    else:
+        p = sc.platform
+        _require(p.delay_steps == 0 and not p.predictor,
+                 "platform: delay_steps and predictor are not implemented for photometric VS")
+        _require(p.feature_noise_px == 0 and p.outlier_point is None,
+                 "platform: feature_noise_px / outlier_point are point faults, not photometric VS's")
+    # the scene: the panel fills the region at the goal, and is seen at the start
+    cam = _camera(sc)
+    corners = np.array([[b, b], [cam.width - 1 - b, b], [b, cam.height - 1 - b],
+                        [cam.width - 1 - b, cam.height - 1 - b], [cam.cx, cam.cy]], dtype=float)
+    _require(bool(np.all(_region_rays_on_panel(sc, desired_X_WC(sc), corners))),
+             "goal: the panel does not fill the image region at the goal pose (the desired image "
+             "would show the background): move the goal closer or enlarge target.texture.size")
+    if not sc.is_robot:
+        _require(bool(np.any(_region_rays_on_panel(sc, initial_X_WC(sc), corners))),
+                 "initial: the panel is not in view at the start")
+
+
+def _require(ok: bool, message: str) -> None:
+    if not ok:
+        raise ScenarioError(message)
+
+
+def panel_files(sc, cache_dir: str):
+    from drake_vs.perception.texture import write_panel_model
+    return write_panel_model(texture_path(sc), sc.target.texture.size, os.path.join(cache_dir, "panels"))
+
+
+def look_at(position, target, up_hint) -> RigidTransform:
+    """X_WC of a camera at ``position`` whose optical axis (z) points at ``target``, its x
+    axis along ``up_hint`` made orthogonal to z."""
+    z = np.asarray(target, float) - np.asarray(position, float)
+    z /= np.linalg.norm(z)
+    x = np.asarray(up_hint, float) - z * (np.asarray(up_hint, float) @ z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    return RigidTransform(RotationMatrix(np.column_stack([x, y, z])), np.asarray(position, float))
+
+
+def training_views(sc, pca: S.Pca) -> list[RigidTransform]:
+    """The PCA's training camera poses: look-at views of the goal's fixation point (where
+    the goal's optical axis meets the panel), from the goal position moved uniformly in
+    +/- position_noise m, rolled uniformly by +/- roll_deg; seeded."""
+    X_goal = desired_X_WC(sc)
+    X_WO = _pose(sc.target.X_WO)
+    p, R = X_goal.translation(), X_goal.rotation().matrix()
+    n, o = X_WO.rotation().matrix()[:, 2], X_WO.translation()
+    z = R[:, 2]
+    s = float(n @ (o - p)) / float(n @ z)
+    fixation = p + s * z
+    rng = np.random.default_rng(pca.seed)
+    views = []
+    for _ in range(pca.views):
+        position = p + rng.uniform(-pca.position_noise, pca.position_noise, 3)
+        X = look_at(position, fixation, R[:, 0])
+        roll = math.radians(rng.uniform(-pca.roll_deg, pca.roll_deg))
+        views.append(X @ RigidTransform(RotationMatrix.MakeZRotation(roll), np.zeros(3)))
+    return views
+
+
+def _basis_key(sc, texture_bytes: bytes) -> str:
+    c, tex, scheme = sc.camera, sc.target.texture, sc.servo.scheme
+    sub = scheme.subspace
+    parts = (texture_bytes, repr((c.width, c.height, c.fx, c.fy, c.cx, c.cy, scheme.border, list(tex.size),
+                                  sc.target.X_WO.translation, sc.target.X_WO.theta_u_deg,
+                                  sc.goal.translation, sc.goal.theta_u_deg,
+                                  sub.k, sub.views, sub.position_noise, sub.roll_deg, sub.seed)).encode())
+    return hashlib.sha1(b"".join(parts)).hexdigest()[:16]
+
+
+def make_basis(sc, scene, feature, cache_dir: str):
+    """The scheme's subspace basis (None without one): a DCT, or the PCA of the training
+    views, read from the cache when this scenario's was trained before.  Returns
+    (basis, info) with info the summary's ``subspace`` record."""
+    from drake_vs.core.features.subspace import DctBasis, PcaBasis, load_basis
+    from drake_vs.perception.texture import load_texture
+    sub = sc.servo.scheme.subspace
+    if sub is None:
+        return None, None
+    if isinstance(sub, S.Dct):
+        return DctBasis(sub.k, feature.shape), {"kind": "dct", "k": sub.k}
+    key = _basis_key(sc, load_texture(texture_path(sc)).tobytes())
+    path = os.path.join(cache_dir, "bases", f"pca_{key}.npz")
+    info = {"kind": "pca", "k": sub.k, "views": sub.views, "cache": path}
+    if os.path.exists(path):
+        try:
+            basis = load_basis(path)
+            if basis.U.shape == (feature.size, sub.k):
+                return basis, dict(info, from_cache=True)
+        except (OSError, ValueError, KeyError):
+            pass                            # a damaged cache file: train again
+    regions = np.array([feature.value(scene.render(X)[0]) for X in training_views(sc, sub)])
+    try:
+        basis = PcaBasis.fit(regions, sub.k, feature.shape)
+    except ValueError as ex:
+        raise ScenarioError(f"servo.scheme.subspace: {ex}") from None
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    tmp = path + f".{os.getpid()}.tmp.npz"
+    basis.save(tmp)
+    os.replace(tmp, path)
+    return basis, dict(info, from_cache=False)
+
+
+def make_task(sc, scene, cache_dir: str):
+    """(PhotometricTask, its desired image, the summary's ``subspace`` record or None)."""
+    from drake_vs.app.builders import make_law
+    from drake_vs.core.features.luminance import Luminance
+    from drake_vs.core.photometric import PhotometricTask
+    scheme = sc.servo.scheme
+    feature = Luminance(_camera(sc), scheme.border)
+    I_star, Z_star = scene.render(desired_X_WC(sc))
+    basis, info = make_basis(sc, scene, feature, cache_dir)
+    try:
+        task = PhotometricTask(feature, I_star, make_law(sc), depth=scheme.depth, desired_depth=Z_star,
+                               basis=basis)
+    except ValueError as ex:
+        raise ScenarioError(f"target.texture: {ex}") from None
+    return task, I_star, info
+
+
+def make_diagram(sc, *, cache_dir: str, controller=None):
+    """The free-flying photometric diagram of ``sc`` (its ``desired_image`` and ``subspace``
+    record set on it)."""
+    from drake_vs.diagrams.photometric import MakePhotometricDiagram, PhotometricSetup, TexturedScene
+    from drake_vs.systems.servo_controller import ServoController
+    if sc.is_robot:
+        raise ScenarioError("platform: photometric VS on the robot is not built yet")
+    cam = _camera(sc)
+    panel = panel_files(sc, cache_dir)
+    X_WO = _pose(sc.target.X_WO)
+    scene = TexturedScene(cam, panel, X_WO)
+    task, I_star, info = make_task(sc, scene, cache_dir)
+    servo = controller or ServoController([task], sc.platform.period, desired_xy=np.zeros((0, 2)), error_size=0)
+    system = MakePhotometricDiagram(PhotometricSetup(cam, initial_X_WC(sc), panel, X_WO, sc.platform.period,
+                                                     tuple(tuple(c) for c in sc.target.texture.light_changes)),
+                                    servo)
+    system.desired_image, system.subspace, system.scene = I_star, info, scene
+    return system
+
+
+__all__ = ["DEFAULT_CACHE_DIR", "is_photometric", "cache_dir_for", "texture_path", "panel_corners_W", "check",
+           "panel_files", "look_at", "training_views", "make_basis", "make_task", "make_diagram"]

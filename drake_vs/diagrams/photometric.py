@@ -1,0 +1,115 @@
+"""The free-flying photometric diagram: camera pose -> render -> grey image -> law -> camera.
+
+    FreeFlyingCamera ──X_WC──> PoseCamera ──color──> GreyImage ──image──> ServoController
+          ^                  (SceneGraph: the textured panel)                   │ twist
+          └─────────────────────────────────────────────────────────────────────┘
+
+Everything runs at the servo period T: the view at t_k is rendered from the pose at t_k
+(RenderEngineVtk, the renderer's default light) and the command computed from it moves the
+camera over [t_k, t_k+1).  :class:`TexturedScene` renders the same scene at any pose
+outside a simulation (the desired image, training images of a subspace).
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams, SceneGraph
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import Diagram, DiagramBuilder
+
+from drake_vs.core.camera import CameraIntrinsics
+from drake_vs.perception.texture import PanelFiles, panel_geometry
+from drake_vs.systems.free_flying_camera import FreeFlyingCamera
+from drake_vs.systems.frame_capture import RoiRenderer
+from drake_vs.systems.grey_image import GreyImage
+from drake_vs.systems.pose_camera import PoseCamera
+from drake_vs.systems.servo_controller import ServoController
+from drake_vs.systems.servo_logger import ServoLogger
+
+RENDERER = "vtk"
+
+
+def AddTexturedPanel(builder: DiagramBuilder, panel: PanelFiles, X_WO: RigidTransform) -> SceneGraph:
+    """A SceneGraph with a VTK render engine and the panel anchored at X_WO."""
+    scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
+    scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    source = scene_graph.RegisterSource("panel")
+    scene_graph.RegisterAnchoredGeometry(source, panel_geometry(panel, X_WO))
+    return scene_graph
+
+
+class TexturedScene:
+    """The panel rendered by ``camera`` at any pose: :meth:`render` (grey float32 (H, W),
+    depth float32 (H, W) m)."""
+
+    def __init__(self, camera: CameraIntrinsics, panel: PanelFiles, X_WO: RigidTransform):
+        builder = DiagramBuilder()
+        self._scene_graph = AddTexturedPanel(builder, panel, X_WO)
+        self._diagram = builder.Build()
+        self._context = self._diagram.CreateDefaultContext()
+        self._renderer = RoiRenderer(camera, None, None, RENDERER, None)
+
+    def render(self, X_WC: RigidTransform):
+        from drake_vs.core.features.luminance import grey
+        query = self._scene_graph.get_query_output_port().Eval(
+            self._scene_graph.GetMyContextFromRoot(self._context))
+        color, depth = self._renderer.render_at(query, X_WC)
+        return grey(color), np.ascontiguousarray(depth[..., 0])
+
+
+@dataclasses.dataclass
+class PhotometricSetup:
+    """The free-flying photometric world: intrinsics, the start pose X_WC0, the panel and its
+    pose X_WO, the servo period T (s) and the light changes [(t, scale), ...]."""
+    camera: CameraIntrinsics
+    X_WC0: RigidTransform
+    panel: PanelFiles
+    X_WO: RigidTransform
+    period: float
+    light_changes: tuple = ()
+
+
+@dataclasses.dataclass
+class PhotometricDiagram:
+    diagram: Diagram
+    camera: FreeFlyingCamera
+    controller: ServoController
+    logger: ServoLogger
+    grey_image: GreyImage
+    intrinsics: CameraIntrinsics
+    period: float
+    desired_xy: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 2)))
+    servo_offset: float = 0.0
+
+
+def MakePhotometricDiagram(world: PhotometricSetup, controller: ServoController) -> PhotometricDiagram:
+    """Wire ``controller`` (a ServoController running a photometric task) into the loop."""
+    T = world.period
+    builder = DiagramBuilder()
+    scene_graph = AddTexturedPanel(builder, world.panel, world.X_WO)
+    camera = builder.AddNamedSystem("camera", FreeFlyingCamera(T, world.X_WC0))
+    view = builder.AddNamedSystem("pose_camera", PoseCamera(RoiRenderer(world.camera, None, None, RENDERER, None)))
+    builder.Connect(camera.GetOutputPort("X_WC"), view.GetInputPort("X_WC"))
+    builder.Connect(scene_graph.get_query_output_port(), view.GetInputPort("query"))
+    grey = builder.AddNamedSystem("grey_image", GreyImage(world.camera.width, world.camera.height,
+                                                          world.light_changes))
+    builder.Connect(view.GetOutputPort("color_image"), grey.GetInputPort("color_image"))
+    builder.Connect(view.GetOutputPort("depth_image"), grey.GetInputPort("depth_image"))
+    servo = builder.AddNamedSystem("servo", controller)
+    builder.Connect(grey.GetOutputPort("image"), servo.GetInputPort("image"))
+    builder.Connect(grey.GetOutputPort("depth"), servo.GetInputPort("depth_image"))
+    builder.Connect(servo.GetOutputPort("twist"), camera.GetInputPort("twist"))
+    logger = builder.AddNamedSystem("logger", ServoLogger(T, {
+        "pose": 7, "twist": 6, "features": 0, "depths": 0, "visible": 0,
+        "diagnostics": servo.GetOutputPort("diagnostics").size()}))
+    builder.Connect(servo.GetOutputPort("twist"), logger.GetInputPort("twist"))
+    builder.Connect(servo.GetOutputPort("diagnostics"), logger.GetInputPort("diagnostics"))
+    builder.Connect(camera.GetOutputPort("pose"), logger.GetInputPort("pose"))
+    diagram = builder.Build()
+    diagram.set_name("free_flying_photometric")
+    return PhotometricDiagram(diagram, camera, servo, logger, grey, world.camera, T)
+
+
+__all__ = ["AddTexturedPanel", "TexturedScene", "PhotometricSetup", "PhotometricDiagram",
+           "MakePhotometricDiagram", "RENDERER"]

@@ -1,0 +1,139 @@
+"""A textured planar panel for direct visual servoing: any image file on a w x h rectangle,
+as a quad Drake renders (PNG + OBJ/MTL with ``map_Kd``, generated into a cache folder like
+:mod:`drake_vs.perception.tag`'s models), and the default texture we ship.
+
+Geometry: the panel frame O has its origin at the panel's centre, x right, y down, z into
+the panel (the convention of the free-flying point targets and of the reference example: a
+camera at cMo = (0, 0, d) with no rotation looks straight at it, upright); the textured
+face is seen from z < 0, the image's top-left corner at (-w/2, -h/2), its rows along +y.
+The texture is stored in grey (the servo works on grey levels).
+
+Default texture (``models/textures/pink_noise.png``, :func:`pink_noise`): seeded noise with
+the 1/f amplitude spectrum of natural images, 600 x 430 texels -- large shapes that give a
+wide convergence domain and detail down to 4 texels that gives precision, like a photograph
+(the reference example's painting) but generated, with no licence to carry.  A band-limited
+noise of one scale (period 16 texels) was tried first: from the reference start (20 deg
+about the optical axis) its images do not correlate and the servo did not converge.
+Regenerate with ``python -m drake_vs.perception.texture models/textures/pink_noise.png``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import os
+
+import cv2
+import numpy as np
+
+from drake_vs.perception.tag import DEFAULT_CACHE_DIR, _fmt, _write_atomic
+
+#: A texture whose grey levels vary less than this (std) is textureless: refused.
+MIN_TEXTURE_STD = 2.0
+
+
+#: The default texture, relative to the models folder (``drake_vs.diagrams.robot_model.models_dir``).
+DEFAULT_TEXTURE = os.path.join("textures", "pink_noise.png")
+
+
+def pink_noise(width: int = 600, height: int = 430, seed: int = 7, beta: float = 1.0,
+               finest_texels: float = 4.0) -> np.ndarray:
+    """Grey uint8 (height, width): seeded white noise shaped to an amplitude spectrum
+    f^-beta (1/f for beta = 1, the spectrum of natural images) from the image's size down to
+    a period of ``finest_texels`` texels (Gaussian roll-off there), stretched to [0, 255]."""
+    rng = np.random.default_rng(seed)
+    noise = rng.normal(size=(height, width))
+    fy = np.fft.fftfreq(height)[:, None]
+    fx = np.fft.rfftfreq(width)[None, :]
+    f = np.hypot(fx, fy)
+    f[0, 0] = 1.0
+    fmax = 1.0 / finest_texels
+    amp = np.where(f >= 1.0 / max(width, height), f ** -beta, 0.0) * np.exp(-(f / fmax) ** 2)
+    shaped = np.fft.irfft2(np.fft.rfft2(noise) * amp, s=(height, width))
+    lo, hi = np.percentile(shaped, [0.5, 99.5])
+    return np.clip(np.rint(255 * (shaped - lo) / (hi - lo)), 0, 255).astype(np.uint8)
+
+
+def load_texture(path: str) -> np.ndarray:
+    """The grey uint8 image of an image file OpenCV reads; ValueError naming what is wrong
+    (missing, not an image, textureless)."""
+    if not os.path.isfile(path):
+        raise ValueError(f"no such texture file: {path}")
+    img = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        raise ValueError(f"{path} is not an image OpenCV can read")
+    if min(img.shape) < 8:
+        raise ValueError(f"the texture {path} is {img.shape[1]}x{img.shape[0]} texels: too small")
+    std = float(img.std())
+    if std < MIN_TEXTURE_STD:
+        raise ValueError(f"the texture {path} is textureless (grey-level std {std:.2f} < "
+                         f"{MIN_TEXTURE_STD}): photometric VS has nothing to servo on")
+    return img
+
+
+@dataclasses.dataclass(frozen=True)
+class PanelFiles:
+    png: str
+    mtl: str
+    obj: str
+    size: tuple[float, float]
+
+
+def write_panel_model(texture_path: str, size, cache_dir: str | None = None) -> PanelFiles:
+    """The panel's PNG / MTL / OBJ for ``texture_path`` on a ``size`` (w, h) m rectangle,
+    into ``cache_dir`` (named by a hash of the texture's grey levels and the size)."""
+    w, h = (float(s) for s in size)
+    if not (0 < w < 100 and 0 < h < 100):
+        raise ValueError(f"the panel size must be in (0, 100) m, got {size}")
+    img = load_texture(texture_path)
+    key = hashlib.sha1(img.tobytes() + repr((img.shape, round(w, 9), round(h, 9))).encode()).hexdigest()[:16]
+    out = os.path.abspath(cache_dir or DEFAULT_CACHE_DIR)
+    os.makedirs(out, exist_ok=True)
+    stem = os.path.join(out, "panel_" + key)
+    files = PanelFiles(stem + ".png", stem + ".mtl", stem + ".obj", (w, h))
+    if not all(os.path.exists(p) for p in (files.png, files.mtl, files.obj)):
+        ok, png = cv2.imencode(".png", cv2.cvtColor(img, cv2.COLOR_GRAY2BGR))
+        if not ok:
+            raise RuntimeError("PNG encoding of the panel texture failed")
+        _write_atomic(files.png, png.tobytes())
+        _write_atomic(files.mtl, ("newmtl panel\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nNs 1\nd 1\nillum 1\n"
+                                  f"map_Kd {os.path.basename(files.png)}\n").encode())
+        x, y = w / 2, h / 2
+        # the image's top-left corner (texture v = 1) at (-w/2, -h/2); the face looks down -z
+        obj = (f"# textured panel {_fmt(w)} x {_fmt(h)} m, frame O at its centre, seen from z < 0\n"
+               f"mtllib {os.path.basename(files.mtl)}\n"
+               f"v {_fmt(-x)} {_fmt(-y)} 0\nv {_fmt(x)} {_fmt(-y)} 0\nv {_fmt(x)} {_fmt(y)} 0\n"
+               f"v {_fmt(-x)} {_fmt(y)} 0\n"
+               "vt 0 1\nvt 1 1\nvt 1 0\nvt 0 0\nvn 0 0 -1\nusemtl panel\n"
+               "f 1/1/1 3/3/1 2/2/1\nf 1/1/1 4/4/1 3/3/1\n")
+        _write_atomic(files.obj, obj.encode())
+    return files
+
+
+def panel_geometry(files: PanelFiles, X_PO, name: str = "panel"):
+    """A ``GeometryInstance`` of the panel at X_PO, with illustration and perception roles."""
+    from pydrake.geometry import GeometryInstance, IllustrationProperties, Mesh, PerceptionProperties
+    g = GeometryInstance(X_PO, Mesh(files.obj, 1.0), name)
+    g.set_illustration_properties(IllustrationProperties())
+    g.set_perception_properties(PerceptionProperties())
+    return g
+
+
+def main(argv=None) -> int:
+    """Write the default texture: ``python -m drake_vs.perception.texture models/textures/pink_noise.png``."""
+    import sys
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 1:
+        print("usage: python -m drake_vs.perception.texture PATH.png")
+        return 2
+    path = args[0]
+    ok, png = cv2.imencode(".png", pink_noise(), [cv2.IMWRITE_PNG_COMPRESSION, 9])
+    _write_atomic(path, png.tobytes())
+    print(path)
+    return 0
+
+
+__all__ = ["MIN_TEXTURE_STD", "DEFAULT_TEXTURE", "pink_noise", "load_texture", "PanelFiles",
+           "write_panel_model", "panel_geometry"]
+
+if __name__ == "__main__":
+    raise SystemExit(main())
