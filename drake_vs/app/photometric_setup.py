@@ -81,7 +81,8 @@ def _region_rays_on_panel(sc, X_WC: RigidTransform, pixels) -> np.ndarray:
         s = -p[2] / d[:, 2]
     P = p + s[:, None] * d
     w, h = sc.target.texture.size
-    return (p[2] < 0) & (s > 0)          # the face is seen from z < 0 & (np.abs(P[:, 0]) <= w / 2) & (np.abs(P[:, 1]) <= h / 2)
+    # the face is seen from z < 0
+    return (p[2] < 0) & (s > 0) & (np.abs(P[:, 0]) <= w / 2) & (np.abs(P[:, 1]) <= h / 2)
 
 
 def check(sc: S.Scenario) -> None:
