@@ -425,8 +425,10 @@ def make_eye_in_hand_setup(sc: Scenario):
                    command_timeout=r.command_timeout)
     config = robot_config(sc)
     return EyeInHandSetup(camera=make_camera(sc), sensor=r.sensor, robot=loop, robot_config=config,
-                          q0=np.asarray(sc.initial.q, dtype=float), tag_id=sc.target.tag.id,
-                          tag_size=sc.target.tag.size, X_WO=make_pose(sc.target.X_WO),
+                          q0=np.asarray(sc.initial.q, dtype=float),
+                          tag_id=None if sc.target.tag is None else sc.target.tag.id,
+                          tag_size=None if sc.target.tag is None else sc.target.tag.size,
+                          X_WO=make_pose(sc.target.X_WO),
                           X_EC_estimate=config.camera_mount.transform() @ make_pose(r.hand_eye_error),
                           motion=sc.target.motion,
                           occluders=tuple((list(o.size), make_pose(o.pose), list(o.color))
@@ -443,10 +445,10 @@ def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: 
     keeps its panel model and subspace basis in ``cache_dir`` (None: the user cache)."""
     if isinstance(sc.servo.scheme, S.Photometric):
         from drake_vs.app import photometric_setup
-        if meshcat is not None or latency_probe or record_frames is not None:
-            raise ValueError("meshcat, the latency probe and the frame recorder are not for photometric VS")
+        if latency_probe or record_frames is not None:
+            raise ValueError("the latency probe and the frame recorder are not for photometric VS")
         return photometric_setup.make_diagram(sc, cache_dir=cache_dir or photometric_setup.DEFAULT_CACHE_DIR,
-                                              controller=controller)
+                                              controller=controller, meshcat=meshcat)
     if sc.is_robot:
         from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
         setup, spec = make_eye_in_hand_setup(sc), make_servo_spec(sc)

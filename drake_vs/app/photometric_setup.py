@@ -58,7 +58,9 @@ def initial_X_WC(sc) -> RigidTransform:
 
 
 def desired_X_WC(sc) -> RigidTransform:
-    return _pose(sc.target.X_WO) @ _pose(sc.goal).inverse()
+    """The goal camera pose: from the goal pose in the panel frame, or the arm's goal.q."""
+    from drake_vs.app.builders import desired_X_WC as desired
+    return desired(sc)
 
 
 def panel_corners_W(sc) -> np.ndarray:
@@ -104,8 +106,9 @@ def check(sc: S.Scenario) -> None:
         load_texture(texture_path(sc))
     except ValueError as ex:
         raise ScenarioError(f"target.texture.image: {ex}") from None
-    _require(isinstance(sc.goal, S.ObjectInCamera),
-             "goal: photometric VS needs the goal pose (!ObjectInCamera): the desired image is rendered there")
+    _require(isinstance(sc.goal, S.ObjectInCamera) or (sc.is_robot and isinstance(sc.goal, S.Joints)),
+             "goal: photometric VS needs the goal pose (!ObjectInCamera, or a robot's !Joints): the "
+             "desired image is rendered there")
     _require(sc.is_robot or isinstance(sc.initial, (S.ObjectInCamera, S.CameraInWorld)),
              "initial: !ObjectInCamera or !CameraInWorld")
     st = sc.stop
@@ -266,22 +269,34 @@ def make_task(sc, scene, cache_dir: str):
     return task, I_star, info
 
 
-def make_diagram(sc, *, cache_dir: str, controller=None):
-    """The free-flying photometric diagram of ``sc`` (its ``desired_image`` and ``subspace``
-    record set on it)."""
+def make_diagram(sc, *, cache_dir: str, controller=None, meshcat=None):
+    """The photometric diagram of ``sc``, free-flying or eye-in-hand (its ``desired_image``,
+    ``subspace`` record and ``scene`` set on it).  The desired image (and a PCA's training
+    views) are rendered from the panel alone (:class:`TexturedScene`): the load-time check
+    makes sure the panel fills the region at the goal, so nothing else would be seen there."""
     from drake_vs.diagrams.photometric import MakePhotometricDiagram, PhotometricSetup, TexturedScene
     from drake_vs.systems.servo_controller import ServoController
-    if sc.is_robot:
-        raise ScenarioError("platform: photometric VS on the robot is not built yet")
     cam = _camera(sc)
     panel = panel_files(sc, cache_dir)
     X_WO = _pose(sc.target.X_WO)
     scene = TexturedScene(cam, panel, X_WO)
     task, I_star, info = make_task(sc, scene, cache_dir)
-    servo = controller or ServoController([task], sc.platform.period, desired_xy=np.zeros((0, 2)), error_size=0)
-    system = MakePhotometricDiagram(PhotometricSetup(cam, initial_X_WC(sc), panel, X_WO, sc.platform.period,
-                                                     tuple(tuple(c) for c in sc.target.texture.light_changes)),
-                                    servo)
+    light = tuple(tuple(c) for c in sc.target.texture.light_changes)
+    if sc.is_robot:
+        from drake_vs.app.builders import make_eye_in_hand_setup
+        from drake_vs.diagrams.eye_in_hand import servo_offset
+        from drake_vs.diagrams.eye_in_hand_photometric import MakeEyeInHandPhotometricDiagram
+        world = make_eye_in_hand_setup(sc)
+        servo = controller or ServoController([task], 1.0 / world.sensor.fps, desired_xy=np.zeros((0, 2)),
+                                              error_size=0, offset=servo_offset(world.sensor))
+        system = MakeEyeInHandPhotometricDiagram(world, panel, servo, light_changes=light, meshcat=meshcat)
+    else:
+        if meshcat is not None:
+            raise ValueError("meshcat is for the robot diagram")
+        servo = controller or ServoController([task], sc.platform.period, desired_xy=np.zeros((0, 2)),
+                                              error_size=0)
+        system = MakePhotometricDiagram(PhotometricSetup(cam, initial_X_WC(sc), panel, X_WO, sc.platform.period,
+                                                         light), servo)
     system.desired_image, system.subspace, system.scene = I_star, info, scene
     return system
 

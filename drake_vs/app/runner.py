@@ -253,7 +253,7 @@ def _goal_columns(scenario: Scenario, header: list[str], rows: np.ndarray, poses
 def _frame_recording(scenario: Scenario, video: bool, meshcat: bool):
     """What the robot's frame recorder keeps: every frame for a video, the first and the last
     for Meshcat's images, else no recorder."""
-    if not scenario.is_robot or not (video or meshcat):
+    if not scenario.is_robot or not (video or meshcat) or photometric_setup.is_photometric(scenario):
         return None
     from drake_vs.systems.frame_recorder import FrameRecording
     return FrameRecording(keep="all" if video else "ends")

@@ -681,7 +681,8 @@ def _validate_robot(sc: Scenario) -> None:
              f"got {r.plant_period}")
     _require(r.command_timeout > 1.5 / s.fps,
              f"platform.command_timeout: must exceed 1.5 frame periods ({1.5 / s.fps:.3g} s)")
-    _require(sc.target.tag is not None, "target.tag: the robot diagram detects an AprilTag; give target.tag")
+    _require(sc.target.tag is not None or isinstance(sc.servo.scheme, Photometric),
+             "target.tag: the robot diagram detects an AprilTag; give target.tag")
     from drake_vs.app import builders
     try:
         lower, upper = builders.robot_joint_limits(sc)     # loads the model once

@@ -308,11 +308,15 @@ class Pca:
     images rendered by the scenario's camera around the goal -- each from the goal position
     moved by a uniform offset in a box of +/- ``position_noise`` m, looking at the panel point
     the goal looks at, rolled by a uniform +/- ``roll_deg`` about its optical axis; seeded by
-    ``seed``.  The basis is cached on disk (``.drake-vs-cache`` beside the run folder)."""
+    ``seed``.  Small displacements train the basis that servos: with +/- 1 cm and 2 deg the
+    components span the image's motion directions and the reference start converges; with
+    +/- 5 cm and 10 deg they span content changes and the same start (and a 2 cm one)
+    diverges (README, "Direct visual servoing").  The basis is cached on disk
+    (``.drake-vs-cache`` beside the run folder)."""
     k: int = 32
     views: int = 120
-    position_noise: float = 0.05
-    roll_deg: float = 10.0
+    position_noise: float = 0.01
+    roll_deg: float = 2.0
     seed: int = 0
 
 

@@ -9,10 +9,10 @@ desired image, the current one or their mean (the pseudo-inverse), or Levenberg-
 (``inverse = LevenbergMarquardt(mu)``: v = -lambda (H + mu diag H)^-1 L^T e).
 
 Depth: a constant Z (m, every pixel; the reference example's choice) or, with
-``depth = None``, the depth image given with each image (``depth_image``, m, (H, W)) and
-with the desired one.  ``details`` of each step: ``image_error_rms`` (grey levels, the RMS
-of I - I* over the region, whatever the subspace) and ``rank`` (of the inverted L, by the
-law's rcond of 1e-6).
+``depth = None``, the depth image given with each image (``depth_image``, m, (H, W); inf where nothing is seen) and with the
+desired one.  ``details`` of each step: ``image_error_rms`` (grey levels, the RMS of I - I*
+over the region, whatever the subspace) and, given the depth image, ``panel_coverage``
+(the share of the region's pixels with a depth return: 0 when the scene left the view).
 """
 from __future__ import annotations
 
@@ -23,8 +23,6 @@ import numpy as np
 from drake_vs.core.features.luminance import Luminance
 from drake_vs.core.task import ServoLaw, Task, TaskTerms
 
-#: singular values below this times the largest do not count in the reported rank
-RANK_RCOND = 1e-6
 
 
 class PhotometricTask(Task):
@@ -32,8 +30,8 @@ class PhotometricTask(Task):
     module docstring.  ``depth``: constant Z (m), or None for per-pixel depth images
     (``desired_depth`` then, and ``depth_image`` at every step)."""
 
-    inputs = ("image",)
-    extra_diagnostics = ("image_error_rms",)
+    inputs = ("image", "depth_image")
+    extra_diagnostics = ("image_error_rms", "panel_coverage")
 
     def __init__(self, feature: Luminance, desired_image: np.ndarray, law: ServoLaw, *,
                  depth: float | None = 1.0, desired_depth: np.ndarray | None = None, basis=None):
@@ -41,7 +39,6 @@ class PhotometricTask(Task):
         if depth is None:
             if desired_depth is None:
                 raise ValueError("per-pixel depth needs the desired depth image")
-            self.inputs = ("image", "depth_image")
         elif not (math.isfinite(depth) and depth > 0):
             raise ValueError(f"the photometric depth must be a positive number of metres, got {depth}")
         self.depth = depth
@@ -64,6 +61,8 @@ class PhotometricTask(Task):
         region = self.feature.value(image)
         d = region - self._region_star
         details = {"image_error_rms": math.sqrt(float(d @ d) / d.size)}
+        if depth_image is not None:         # the share of the region with a depth return
+            details["panel_coverage"] = float(np.isfinite(self.feature.crop(depth_image)).mean())
         L = None
         if self.law.needs_current:
             Z = self.depth if self.depth is not None else depth_image

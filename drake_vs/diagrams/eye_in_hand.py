@@ -132,7 +132,6 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
     ``record_frames``: add a :class:`FrameRecorder` keeping the camera's frames and the detected
     corners at the servo times (off by default; it does not change the simulation).
     """
-    r = world.robot
     sensor = world.sensor
     T = 1.0 / sensor.fps
     offset = servo_offset(sensor)
@@ -187,38 +186,12 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
     # the command is sampled at the servo times (processing_delay after each frame)
     # by the safety layer, which holds it and lets it decay without fresh detections
     k = servo_sys.GetOutputPort("diagnostics").size()
-    safety = builder.AddNamedSystem("command_timeout", CommandTimeout(
-        timeout=r.command_timeout, hold=1.5 * T, period=T, offset=offset))
-    builder.Connect(servo_sys.GetOutputPort("twist"), safety.GetInputPort("twist"))
-    builder.Connect(servo_sys.GetOutputPort("valid"), safety.GetInputPort("valid"))
-    builder.Connect(detector.GetOutputPort("capture_time"), safety.GetInputPort("capture_time"))
-    hand_eye = builder.AddNamedSystem("hand_eye", HandEyeTransform(world.X_EC_estimate))
-    builder.Connect(safety.GetOutputPort("twist"), hand_eye.get_input_port())
+    safety, integrator, monitor = AddArmLoop(builder, world, station, servo_sys.GetOutputPort("twist"),
+                                             servo_sys.GetOutputPort("valid"),
+                                             detector.GetOutputPort("capture_time"), T, offset)
     if filt is not None:      # the command the arm tracks (held, or decaying without detections)
         builder.Connect(safety.GetOutputPort("twist"), filt.GetInputPort("twist"))
-    resolver = builder.AddNamedSystem("joint_velocity_resolver", JointVelocityResolver(
-        control_plant, station.flange_frame, method=r.resolution, damping=r.damping,
-        time_step=world.robot_config.plant_period, acceleration_limit=r.acceleration_limit,
-        centering_gain=r.centering_gain, nominal_q=station.nominal_q))
-    builder.Connect(hand_eye.get_output_port(), resolver.GetInputPort("flange_twist"))
-    builder.Connect(plant.get_state_output_port(arm), resolver.GetInputPort("state"))
-    tick = world.robot_config.plant_period
-    a_max = world.robot_config.joint_acceleration_limit
-    # the desired state's acceleration keeps headroom under the limit: the joint loop
-    # (kd s + kp) / (s^2 + kd s + kp) overshoots a step of its desired acceleration by 13.5 %,
-    # a reversal (a step of twice the limit) by 27 % of the limit
-    integrator = builder.AddNamedSystem("joint_velocity_integrator", JointVelocityIntegrator(
-        q0, control_plant.GetPositionLowerLimits(), control_plant.GetPositionUpperLimits(),
-        control_plant.GetVelocityUpperLimits(), period=tick,
-        acceleration_limit=DESIRED_ACCELERATION_SHARE * a_max))
-    builder.Connect(resolver.get_output_port(), integrator.get_input_port())
-    builder.Connect(integrator.GetOutputPort("desired_state"), station.GetInputPort("desired_state"))
-    limits = station.limits
-    monitor = builder.AddNamedSystem("joint_limit_monitor", JointLimitMonitor(
-        limits.position_lower, limits.position_upper, limits.velocity_upper, a_max, limits.effort_upper,
-        tick))
-    builder.Connect(station.GetOutputPort("arm_state"), monitor.GetInputPort("state"))
-    builder.Connect(station.GetOutputPort("torque"), monitor.GetInputPort("torque"))
+    control_plant = station.control_plant
 
     # logging, once per servo step
     nq = control_plant.num_positions()
@@ -267,6 +240,49 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
                             meshcat=meshcat, visualizer=visualizer, probe=probe, station=station,
                             limit_monitor=monitor, frame_recorder=recorder,
                             feature_detector=feature_detector)
+
+
+def AddArmLoop(builder, world: EyeInHandSetup, station: Station, twist, valid, capture_time, T: float,
+               offset: float):
+    """The arm side of every eye-in-hand diagram: the safety layer (samples the servo's
+    ``twist`` / ``valid`` at the servo times, holds the command and lets it decay without
+    fresh images; ``capture_time`` of the image the command came from), the hand-eye
+    transform (the estimated X_EC), joint velocities by the resolver, their integration
+    into the desired state within the limits, and the 1 kHz limit monitor.  Returns
+    (safety, integrator, monitor)."""
+    r = world.robot
+    plant, control_plant, arm = station.plant, station.control_plant, station.arm
+    safety = builder.AddNamedSystem("command_timeout", CommandTimeout(
+        timeout=r.command_timeout, hold=1.5 * T, period=T, offset=offset))
+    builder.Connect(twist, safety.GetInputPort("twist"))
+    builder.Connect(valid, safety.GetInputPort("valid"))
+    builder.Connect(capture_time, safety.GetInputPort("capture_time"))
+    hand_eye = builder.AddNamedSystem("hand_eye", HandEyeTransform(world.X_EC_estimate))
+    builder.Connect(safety.GetOutputPort("twist"), hand_eye.get_input_port())
+    resolver = builder.AddNamedSystem("joint_velocity_resolver", JointVelocityResolver(
+        control_plant, station.flange_frame, method=r.resolution, damping=r.damping,
+        time_step=world.robot_config.plant_period, acceleration_limit=r.acceleration_limit,
+        centering_gain=r.centering_gain, nominal_q=station.nominal_q))
+    builder.Connect(hand_eye.get_output_port(), resolver.GetInputPort("flange_twist"))
+    builder.Connect(plant.get_state_output_port(arm), resolver.GetInputPort("state"))
+    tick = world.robot_config.plant_period
+    a_max = world.robot_config.joint_acceleration_limit
+    # the desired state's acceleration keeps headroom under the limit: the joint loop
+    # (kd s + kp) / (s^2 + kd s + kp) overshoots a step of its desired acceleration by 13.5 %,
+    # a reversal (a step of twice the limit) by 27 % of the limit
+    integrator = builder.AddNamedSystem("joint_velocity_integrator", JointVelocityIntegrator(
+        station.q0, control_plant.GetPositionLowerLimits(), control_plant.GetPositionUpperLimits(),
+        control_plant.GetVelocityUpperLimits(), period=tick,
+        acceleration_limit=DESIRED_ACCELERATION_SHARE * a_max))
+    builder.Connect(resolver.get_output_port(), integrator.get_input_port())
+    builder.Connect(integrator.GetOutputPort("desired_state"), station.GetInputPort("desired_state"))
+    limits = station.limits
+    monitor = builder.AddNamedSystem("joint_limit_monitor", JointLimitMonitor(
+        limits.position_lower, limits.position_upper, limits.velocity_upper, a_max, limits.effort_upper,
+        tick))
+    builder.Connect(station.GetOutputPort("arm_state"), monitor.GetInputPort("state"))
+    builder.Connect(station.GetOutputPort("torque"), monitor.GetInputPort("torque"))
+    return safety, integrator, monitor
 
 
 def MeasureDesiredFeatures(world: EyeInHandSetup, servo: ServoSpec, q_goal) -> np.ndarray:

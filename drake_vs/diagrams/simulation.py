@@ -40,9 +40,9 @@ def simulate(system, stop: StopRule, *, realtime_rate: float = 0.0, on_progress=
     logger_context = logger.GetMyContextFromRoot(context)
     names = system.controller.diagnostic_names()
     error_norm = names.index("error_norm")
-    image_error = names.index("image_error_rms") if "image_error_rms" in names else None
+    photometric = [names.index(k) if k in names else None for k in ("image_error_rms", "panel_coverage")]
     t_end = system.servo_offset + (stop.max_steps + 1) * system.period
-    check = _stop_check(stop, logger.columns, error_norm, system.intrinsics, system.desired_xy, image_error)
+    check = _stop_check(stop, logger.columns, error_norm, system.intrinsics, system.desired_xy, *photometric)
     if on_progress is not None:
         last_row = system.servo_offset + (stop.max_steps - 1) * system.period
 
@@ -60,15 +60,18 @@ def simulate(system, stop: StopRule, *, realtime_rate: float = 0.0, on_progress=
 
 
 def _stop_check(stop: StopRule, columns: dict[str, slice], error_norm: int, camera, desired_xy,
-                image_error: int | None = None):
+                image_error: int | None = None, coverage: int | None = None):
     """The logger's per-row callback: account for the row in ``stop``; the message when it
     ends the run, else None.  Rows already counted by ``stop`` (``stop.steps``) are skipped.
     ``error_norm``: the entry of the servo's diagnostics record that holds ||e||;
-    ``image_error``: the one that holds the RMS grey-level error (photometric), or None.
+    ``image_error``: the one that holds the RMS grey-level error (photometric), or None;
+    ``coverage``: the one that holds the share of the region that sees the panel (0: the
+    panel left the view, the photometric run's "feature left the image"), or None.
     A diagram without points (photometric) has no pixel error (NaN: never at a pixel
     threshold) and no depths to limit."""
     diag0 = columns["diagnostics"].start + error_norm
     image0 = None if image_error is None else columns["diagnostics"].start + image_error
+    cover0 = None if coverage is None else columns["diagnostics"].start + coverage
     depths, visible = columns["depths"], columns["visible"]
     # the pixel threshold is judged on the true image where the diagram logs it (robot:
     # the analytic projection of the tag from the true camera pose), else on the features
@@ -93,7 +96,8 @@ def _stop_check(stop: StopRule, columns: dict[str, slice], error_norm: int, came
                       image_error=math.nan if image0 is None else float(row[image0]),
                       # visible.min() > 0.5 and np.all(~(depths <= 0)) in Python floats (the
                       # same comparisons; NaN compares False: unseen, and not "behind")
-                      all_visible=all(v > 0.5 for v in row[visible].tolist()),
+                      all_visible=(all(v > 0.5 for v in row[visible].tolist())
+                                   and (cover0 is None or not row[cover0] <= 0.0)),
                       all_in_front=not any(d <= 0 for d in row[depths].tolist()),
                       max_depth=float(row[true_depths].max()) if use_depth else math.nan)
         return None if status is running else stop.message

@@ -318,7 +318,7 @@ def _add_joint_controller(builder, robot: RobotConfig, plant, control_plant, arm
 def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsics] = None,
                 sensor=None, *, tag=None, X_WO: Optional[RigidTransform] = None,
                 target_motion=None, floor_table: bool = True, add_camera=None,
-                occluders=(), plate: Optional[PlateConfig] = None) -> Station:
+                occluders=(), plate: Optional[PlateConfig] = None, panel=None) -> Station:
     """Add the station to ``builder``: a discrete MultibodyPlant (``robot.plant_period``)
     and SceneGraph with the arm (default positions ``q0``), floor and table, the tag;
     the joint controller; the flange camera; the true camera pose.
@@ -340,7 +340,8 @@ def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsi
     world, (size (3,) m, X_WB, rgba (4,)) each, seen by the camera (visual geometry, no
     collision): a fault that hides part of the tag.  ``plate``: a :class:`PlateConfig`
     printed with dark shapes, welded to the world at ``X_WO`` (the tag's frame; a fixed
-    target only), or None.
+    target only), or None.  ``panel``: a textured panel's
+    :class:`~drake_vs.perception.texture.PanelFiles` (photometric VS), welded at ``X_WO``, or None.
     """
     from drake_vs.perception.tag import add_tag
     from drake_vs.systems.target_motion import add_moving_tag
@@ -366,6 +367,11 @@ def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsi
             raise ValueError("a plate on a moving target is not supported")
         from drake_vs.perception.plate import add_plate, write_plate_model
         add_plate(plant, X_WO, write_plate_model(plate.size, plate.center, plate.polygons, plate.discs))
+    if panel is not None:
+        if target_motion is not None:
+            raise ValueError("a textured panel on a moving target is not supported")
+        from drake_vs.perception.texture import panel_geometry
+        plant.RegisterVisualGeometry(plant.world_body(), panel_geometry(panel, X_WO))
     plant.Finalize()
     if isinstance(robot.controller, PdGains):
         _set_pd_gains(plant, arm, robot)

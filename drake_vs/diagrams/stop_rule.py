@@ -112,7 +112,8 @@ class StopRule:
                                  f"the camera ran away: the target is {max_depth:.3g} m deep at step {k}, "
                                  f"over {self.depth_limit_factor:g}x {self.depth_reference:.3g} m")
         if not all_visible:
-            return self._end(Status.FEATURE_LEFT_IMAGE, f"a feature left the image at step {k}")
+            return self._end(Status.FEATURE_LEFT_IMAGE, f"a feature left the image at step {k}"
+                             if math.isnan(image_error) else f"the textured panel left the view at step {k}")
         if not math.isfinite(error_norm) or error_norm > self.divergence_factor * self.initial_error:
             return self._end(Status.ERROR_DIVERGED,
                              f"the error norm grew to {error_norm:.3g}, over "
@@ -126,11 +127,11 @@ class StopRule:
             return self._end(Status.CONVERGED, f"at the threshold at step {k}" + (
                 f" (below the threshold for {self.settled} steps)" if self.settle_steps > 1 else ""))
         if self.steps >= self.max_steps:
-            return self._end_of_run(k, settled, error_norm, pixel_error_norm)
+            return self._end_of_run(k, settled, error_norm, pixel_error_norm, image_error)
         return Status.RUNNING
 
     def _end_of_run(self, k: int, at_threshold: bool, error_norm: float = math.nan,
-                    pixel_error_norm: float = math.nan) -> Status:
+                    pixel_error_norm: float = math.nan, image_error: float = math.nan) -> Status:
         if self.lost_timeout is not None and not at_threshold and self.settled >= self.settle_steps:
             at_threshold = True          # the last samples had no features: judge the ones before
         if at_threshold:
@@ -140,7 +141,9 @@ class StopRule:
             return self._end(Status.TARGET_NOT_DETECTED, "target never detected")
         return self._end(Status.NOT_CONVERGED,
                          f"ran all {self.max_steps} steps without settling at the threshold "
-                         f"(last error norm {error_norm:.3g}, pixel error {pixel_error_norm:.3g} px)")
+                         f"(last error norm {error_norm:.3g}, " + (
+                             f"image error {image_error:.3g} grey levels RMS)" if math.isfinite(image_error)
+                             else f"pixel error {pixel_error_norm:.3g} px)"))
 
     def _end(self, status: Status, message: str) -> Status:
         self.status = status
