@@ -191,16 +191,17 @@ def _write_plots(scenario: Scenario, system, log: dict, summary: dict, X_goal, o
         poses = [se3.pose([log[f"X_WC_{c}"][k] for c in "xyz"], [log[f"X_WC_r{c}"][k] for c in "xyz"])
                  for k in (0, -1)]
         images = (system.scene.render(poses[0])[0], system.desired_image, system.scene.render(poses[1])[0])
-        return photometric_plots.write_plots(out_dir, log, images, photometric_setup.panel_corners_W(scenario),
-                                             None if X_goal is None else X_goal.translation(),
-                                             image_threshold=scenario.stop.image_error_threshold)
-    camera = system.intrinsics
-    files = plots.write_plots(out_dir, log, camera, camera.unnormalize(system.desired_xy),
-                              setup.target_points_W(scenario),
-                              None if X_goal is None else X_goal.translation(),
-                              threshold_px=scenario.stop.pixel_error_threshold,
-                              error_threshold=scenario.stop.error_threshold,
-                              time_to_threshold=summary["time_to_threshold"])
+        files = photometric_plots.write_plots(out_dir, log, images, photometric_setup.panel_corners_W(scenario),
+                                              None if X_goal is None else X_goal.translation(),
+                                              image_threshold=scenario.stop.image_error_threshold)
+    else:
+        camera = system.intrinsics
+        files = plots.write_plots(out_dir, log, camera, camera.unnormalize(system.desired_xy),
+                                  setup.target_points_W(scenario),
+                                  None if X_goal is None else X_goal.translation(),
+                                  threshold_px=scenario.stop.pixel_error_threshold,
+                                  error_threshold=scenario.stop.error_threshold,
+                                  time_to_threshold=summary["time_to_threshold"])
     if "q0" in log:
         files.append(plots.plot_joints(log, os.path.join(out_dir, "joints.png"),
                                        limits=system.station.limits))
