@@ -447,8 +447,11 @@ def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: 
         from drake_vs.app import photometric_setup
         if latency_probe or record_frames is not None:
             raise ValueError("the latency probe and the frame recorder are not for photometric VS")
-        return photometric_setup.make_diagram(sc, cache_dir=cache_dir or photometric_setup.DEFAULT_CACHE_DIR,
-                                              controller=controller, meshcat=meshcat)
+        return photometric_setup.make_diagram(
+            sc, cache_dir=cache_dir or photometric_setup.DEFAULT_CACHE_DIR, camera=make_camera(sc),
+            law=make_law(sc), X_goal=desired_X_WC(sc), X_WC0=None if sc.is_robot else initial_X_WC(sc),
+            robot_world=make_eye_in_hand_setup(sc) if sc.is_robot else None, controller=controller,
+            meshcat=meshcat)
     if sc.is_robot:
         from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
         setup, spec = make_eye_in_hand_setup(sc), make_servo_spec(sc)

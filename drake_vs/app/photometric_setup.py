@@ -1,7 +1,8 @@
 """A photometric scenario (``servo.scheme: !Photometric``) to the objects its diagram uses:
 the load-time checks, the panel model, the desired image, the subspace basis (trained on
-rendered views and cached on disk) and the task.  The point-target builders are
-:mod:`drake_vs.app.builders`; this module reads the photometric blocks only."""
+rendered views and cached on disk) and the task.  This module reads the photometric blocks
+only; :mod:`drake_vs.app.builders` reads the rest (the camera, the poses, the law, the arm)
+and hands them in (so this module does not import it)."""
 from __future__ import annotations
 
 import hashlib
@@ -43,24 +44,8 @@ def texture_path(sc: S.Scenario) -> str:
     return shipped if os.path.exists(shipped) else os.path.abspath(name)
 
 
-def _camera(sc):
-    from drake_vs.app.builders import make_camera
-    return make_camera(sc)
-
-
 def _pose(p) -> RigidTransform:
     return p.transform()
-
-
-def initial_X_WC(sc) -> RigidTransform:
-    from drake_vs.app.builders import initial_X_WC as initial
-    return initial(sc)
-
-
-def desired_X_WC(sc) -> RigidTransform:
-    """The goal camera pose: from the goal pose in the panel frame, or the arm's goal.q."""
-    from drake_vs.app.builders import desired_X_WC as desired
-    return desired(sc)
 
 
 def panel_corners_W(sc) -> np.ndarray:
@@ -71,10 +56,9 @@ def panel_corners_W(sc) -> np.ndarray:
     return P @ X.rotation().matrix().T + X.translation()
 
 
-def _region_rays_on_panel(sc, X_WC: RigidTransform, pixels) -> np.ndarray:
-    """For pixels (n, 2): True where the pixel's ray meets the panel's textured face in front
-    of the camera."""
-    cam = _camera(sc)
+def _region_rays_on_panel(sc, cam, X_WC: RigidTransform, pixels) -> np.ndarray:
+    """For pixels (n, 2) of camera ``cam`` at X_WC: True where the pixel's ray meets the
+    panel's textured face in front of the camera."""
     X_OC = _pose(sc.target.X_WO).inverse() @ X_WC
     R, p = X_OC.rotation().matrix(), X_OC.translation()
     uv = np.asarray(pixels, dtype=float)
@@ -87,8 +71,10 @@ def _region_rays_on_panel(sc, X_WC: RigidTransform, pixels) -> np.ndarray:
     return (p[2] < 0) & (s > 0) & (np.abs(P[:, 0]) <= w / 2) & (np.abs(P[:, 1]) <= h / 2)
 
 
-def check(sc: S.Scenario) -> None:
-    """The photometric scenario's load-time checks (ScenarioError naming the key)."""
+def check(sc: S.Scenario, cam, X_WC0: RigidTransform | None, X_goal: RigidTransform) -> None:
+    """The photometric scenario's load-time checks (ScenarioError naming the key); ``cam``
+    the camera's intrinsics, ``X_WC0`` the free-flying start (None: a robot) and ``X_goal``
+    the goal camera pose."""
     from drake_vs.core.features.luminance import KERNEL_RADIUS
     from drake_vs.perception.texture import load_texture
     t, sv, scheme = sc.target, sc.servo, sc.servo.scheme
@@ -156,14 +142,13 @@ def check(sc: S.Scenario) -> None:
         _require(p.feature_noise_px == 0 and p.outlier_point is None,
                  "platform: feature_noise_px / outlier_point are point faults, not photometric VS's")
     # the scene: the panel fills the region at the goal, and is seen at the start
-    cam = _camera(sc)
     corners = np.array([[b, b], [cam.width - 1 - b, b], [b, cam.height - 1 - b],
                         [cam.width - 1 - b, cam.height - 1 - b], [cam.cx, cam.cy]], dtype=float)
-    _require(bool(np.all(_region_rays_on_panel(sc, desired_X_WC(sc), corners))),
+    _require(bool(np.all(_region_rays_on_panel(sc, cam, X_goal, corners))),
              "goal: the panel does not fill the image region at the goal pose (the desired image "
              "would show the background): move the goal closer or enlarge target.texture.size")
-    if not sc.is_robot:
-        _require(bool(np.any(_region_rays_on_panel(sc, initial_X_WC(sc), corners))),
+    if X_WC0 is not None:
+        _require(bool(np.any(_region_rays_on_panel(sc, cam, X_WC0, corners))),
                  "initial: the panel is not in view at the start")
 
 
@@ -188,11 +173,10 @@ def look_at(position, target, up_hint) -> RigidTransform:
     return RigidTransform(RotationMatrix(np.column_stack([x, y, z])), np.asarray(position, float))
 
 
-def training_views(sc, pca: S.Pca) -> list[RigidTransform]:
+def training_views(sc, pca: S.Pca, X_goal: RigidTransform) -> list[RigidTransform]:
     """The PCA's training camera poses: look-at views of the goal's fixation point (where
     the goal's optical axis meets the panel), from the goal position moved uniformly in
     +/- position_noise m, rolled uniformly by +/- roll_deg; seeded."""
-    X_goal = desired_X_WC(sc)
     X_WO = _pose(sc.target.X_WO)
     p, R = X_goal.translation(), X_goal.rotation().matrix()
     n, o = X_WO.rotation().matrix()[:, 2], X_WO.translation()
@@ -219,7 +203,7 @@ def _basis_key(sc, texture_bytes: bytes) -> str:
     return hashlib.sha1(b"".join(parts)).hexdigest()[:16]
 
 
-def make_basis(sc, scene, feature, cache_dir: str):
+def make_basis(sc, scene, feature, cache_dir: str, X_goal: RigidTransform):
     """The scheme's subspace basis (None without one): a DCT, or the PCA of the training
     views, read from the cache when this scenario's was trained before.  Returns
     (basis, info) with info the summary's ``subspace`` record."""
@@ -240,7 +224,7 @@ def make_basis(sc, scene, feature, cache_dir: str):
                 return basis, dict(info, from_cache=True)
         except (OSError, ValueError, KeyError):
             pass                            # a damaged cache file: train again
-    regions = np.array([feature.value(scene.render(X)[0]) for X in training_views(sc, sub)])
+    regions = np.array([feature.value(scene.render(X)[0]) for X in training_views(sc, sub, X_goal)])
     try:
         basis = PcaBasis.fit(regions, sub.k, feature.shape)
     except ValueError as ex:
@@ -252,41 +236,43 @@ def make_basis(sc, scene, feature, cache_dir: str):
     return basis, dict(info, from_cache=False)
 
 
-def make_task(sc, scene, cache_dir: str):
-    """(PhotometricTask, its desired image, the summary's ``subspace`` record or None)."""
-    from drake_vs.app.builders import make_law
+def make_task(sc, scene, cache_dir: str, *, law, camera, X_goal: RigidTransform):
+    """(PhotometricTask of ``law``, its desired image (rendered at X_goal), the summary's
+    ``subspace`` record or None)."""
     from drake_vs.core.features.luminance import Luminance
     from drake_vs.core.photometric import PhotometricTask
     scheme = sc.servo.scheme
-    feature = Luminance(_camera(sc), scheme.border)
-    I_star, Z_star = scene.render(desired_X_WC(sc))
-    basis, info = make_basis(sc, scene, feature, cache_dir)
+    feature = Luminance(camera, scheme.border)
+    I_star, Z_star = scene.render(X_goal)
+    basis, info = make_basis(sc, scene, feature, cache_dir, X_goal)
     try:
-        task = PhotometricTask(feature, I_star, make_law(sc), depth=scheme.depth, desired_depth=Z_star,
+        task = PhotometricTask(feature, I_star, law, depth=scheme.depth, desired_depth=Z_star,
                                basis=basis)
     except ValueError as ex:
         raise ScenarioError(f"target.texture: {ex}") from None
     return task, I_star, info
 
 
-def make_diagram(sc, *, cache_dir: str, controller=None, meshcat=None):
-    """The photometric diagram of ``sc``, free-flying or eye-in-hand (its ``desired_image``,
-    ``subspace`` record and ``scene`` set on it).  The desired image (and a PCA's training
-    views) are rendered from the panel alone (:class:`TexturedScene`): the load-time check
-    makes sure the panel fills the region at the goal, so nothing else would be seen there."""
+def make_diagram(sc, *, cache_dir: str, camera, law, X_goal: RigidTransform, X_WC0: RigidTransform | None = None,
+                 robot_world=None, controller=None, meshcat=None):
+    """The photometric diagram of ``sc`` (its ``desired_image``, ``subspace`` record and
+    ``scene`` set on it): free-flying from ``X_WC0``, or eye-in-hand with ``robot_world``
+    (an :class:`~drake_vs.diagrams.eye_in_hand.EyeInHandSetup`); ``law`` the servo law,
+    ``X_goal`` the goal camera pose.  The desired image (and a PCA's training views) are
+    rendered from the panel alone (:class:`TexturedScene`): the load-time check makes sure
+    the panel fills the region at the goal, so nothing else would be seen there."""
     from drake_vs.diagrams.photometric import MakePhotometricDiagram, PhotometricSetup, TexturedScene
     from drake_vs.systems.servo_controller import ServoController
-    cam = _camera(sc)
+    cam = camera
     panel = panel_files(sc, cache_dir)
     X_WO = _pose(sc.target.X_WO)
     scene = TexturedScene(cam, panel, X_WO)
-    task, I_star, info = make_task(sc, scene, cache_dir)
+    task, I_star, info = make_task(sc, scene, cache_dir, law=law, camera=cam, X_goal=X_goal)
     light = tuple(tuple(c) for c in sc.target.texture.light_changes)
-    if sc.is_robot:
-        from drake_vs.app.builders import make_eye_in_hand_setup
+    if robot_world is not None:
         from drake_vs.diagrams.eye_in_hand import servo_offset
         from drake_vs.diagrams.eye_in_hand_photometric import MakeEyeInHandPhotometricDiagram
-        world = make_eye_in_hand_setup(sc)
+        world = robot_world
         servo = controller or ServoController([task], 1.0 / world.sensor.fps, desired_xy=np.zeros((0, 2)),
                                               error_size=0, offset=servo_offset(world.sensor))
         system = MakeEyeInHandPhotometricDiagram(world, panel, servo, light_changes=light, meshcat=meshcat)
@@ -295,7 +281,7 @@ def make_diagram(sc, *, cache_dir: str, controller=None, meshcat=None):
             raise ValueError("meshcat is for the robot diagram")
         servo = controller or ServoController([task], sc.platform.period, desired_xy=np.zeros((0, 2)),
                                               error_size=0)
-        system = MakePhotometricDiagram(PhotometricSetup(cam, initial_X_WC(sc), panel, X_WO, sc.platform.period,
+        system = MakePhotometricDiagram(PhotometricSetup(cam, X_WC0, panel, X_WO, sc.platform.period,
                                                          light), servo)
     system.desired_image, system.subspace, system.scene = I_star, info, scene
     return system

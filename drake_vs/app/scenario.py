@@ -346,7 +346,13 @@ def validate(sc: Scenario) -> None:
         _check_pose(sc.target.X_WO, "target.X_WO")
         _require(not isinstance(sc.initial, Joints) or sc.is_robot,
                  "initial: joint positions (!Joints) need a robot platform")
-        photometric_setup.check(sc)
+        from drake_vs.app import builders
+        try:
+            camera = builders.make_camera(sc)
+        except ValueError as ex:
+            raise ScenarioError(f"camera: {ex}") from None
+        photometric_setup.check(sc, camera, None if sc.is_robot else builders.initial_X_WC(sc),
+                                builders.desired_X_WC(sc))
         return
     n_points = _validate_target(sc)
     if not sc.is_robot:

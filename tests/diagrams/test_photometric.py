@@ -90,7 +90,7 @@ def test_the_robot_sees_at_the_goal_what_the_desired_image_shows(tmp_path):
     color = port.Eval(port.get_system().GetMyContextFromRoot(context)).data
     seen = cv2.cvtColor(np.ascontiguousarray(color), cv2.COLOR_RGBA2GRAY).astype(float)
     scene = TexturedScene(world.camera, panel, world.X_WO)
-    desired, _ = scene.render(photometric_setup.desired_X_WC(sc))
+    desired, _ = scene.render(builders.desired_X_WC(sc))
     region = Luminance(world.camera, sc.servo.scheme.border)
     assert np.sqrt(np.mean((region.value(seen) - region.value(desired)) ** 2)) < 1.0
 
