@@ -308,13 +308,14 @@ class Pca:
     images rendered by the scenario's camera around the goal -- each from the goal position
     moved by a uniform offset in a box of +/- ``position_noise`` m, looking at the panel point
     the goal looks at, rolled by a uniform +/- ``roll_deg`` about its optical axis; seeded by
-    ``seed``.  Small displacements train the basis that servos: with +/- 1 cm and 2 deg the
-    components span the image's motion directions and the reference start converges; with
-    +/- 5 cm and 10 deg they span content changes and the same start (and a 2 cm one)
-    diverges (README, "Direct visual servoing").  The basis is cached on disk
-    (``.drake-vs-cache`` beside the run folder)."""
+    ``seed``.  Small displacements train the basis that servos: with +/- 5 cm and 10 deg the
+    components span content changes and the reference start (and a 2 cm one) diverges; with
+    +/- 1 cm and 2 deg they span the image's motion directions and the reference start
+    converges for some training sets, not all (200 views: seeds 0 and 2, not 1; README,
+    "Direct visual servoing").  The basis is cached on disk (``.drake-vs-cache`` beside the
+    run folder)."""
     k: int = 32
-    views: int = 120
+    views: int = 200
     position_noise: float = 0.01
     roll_deg: float = 2.0
     seed: int = 0
