@@ -77,6 +77,10 @@ def compare(sc: Scenario, schemes: list[str], out_dir: str | None = None,
     """Run ``sc`` under each scheme, each judged by one pixel threshold
     (:func:`pixel_threshold`); write the table and plots into ``out_dir`` (written whole
     at the end, :mod:`drake_vs.app.output`)."""
+    if scheme_name(sc.servo.scheme) == "photometric" or "photometric" in schemes:
+        raise ScenarioError("--schemes: compare judges schemes on the target's points in the image; "
+                            "photometric VS has none (compare its variants by running them: README, "
+                            "\"Direct visual servoing\")")
     threshold, source = pixel_threshold(sc, pixel_threshold_px)
     how = criterion(sc, threshold, source)
     sc = copy.deepcopy(sc)

@@ -95,3 +95,14 @@ def test_reference_example_converges_to_the_goal(tmp_path):
     again = runner.run(scenario=str(out / "scenario.yaml"), make_plots=False)
     for key in ("X_WC_x", "X_WC_rz", "image_error_rms", "vx"):
         assert np.allclose(again.log[key], log[key], rtol=0, atol=1e-12), key
+
+
+def test_analyze_compare_and_video_refuse_photometric_runs_with_a_reason(tmp_path, capsys):
+    for argv, words in ((["analyze", PLANE], "not modelled"),
+                        (["compare", PLANE], "photometric VS has none"),
+                        (["compare", scenario_path("ibvs_four_points.yaml"), "--schemes", "ibvs,photometric"],
+                         "photometric VS has none"),
+                        (["run", PLANE, "--video"], "--video")):
+        assert cli.main(argv + ["--out", str(tmp_path / "o")]) == runner.EXIT_BAD_SCENARIO, argv
+        err = capsys.readouterr().err
+        assert words in err and "Traceback" not in err, err
