@@ -2,7 +2,10 @@
 from __future__ import annotations
 
 import importlib.metadata
+import math
+import os
 import subprocess
+import time
 from pathlib import Path
 
 
@@ -42,3 +45,28 @@ def write_section(text: str, begin: str, end: str, path: Path) -> None:
     else:
         new = old.rstrip("\n") + "\n\n" + text
     path.write_text(new, encoding="utf-8")
+
+
+def system_busy_s() -> float:
+    """CPU seconds all processes of the machine have been busy (``/proc/stat``), NaN if unknown."""
+    try:
+        with open("/proc/stat", encoding="ascii") as f:
+            fields = [float(x) for x in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return math.nan
+    idle = fields[3] + (fields[4] if len(fields) > 4 else 0.0)        # idle + iowait
+    return (sum(fields[:8]) - idle) / os.sysconf("SC_CLK_TCK")     # user .. steal
+
+
+class OtherLoad:
+    """Cores kept busy by other processes while the ``with`` block ran: ``.cores``."""
+
+    def __enter__(self):
+        self._busy, self._cpu, self._wall = system_busy_s(), time.process_time(), time.perf_counter()
+        return self
+
+    def __exit__(self, *exc):
+        wall = time.perf_counter() - self._wall
+        mine = time.process_time() - self._cpu
+        self.cores = max(0.0, (system_busy_s() - self._busy) - mine) / wall
+        return False

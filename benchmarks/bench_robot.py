@@ -116,31 +116,6 @@ def busy(ms: float) -> None:
         x += sum(range(200))
 
 
-def system_busy_s() -> float:
-    """CPU seconds all processes of the machine have been busy (``/proc/stat``), NaN if unknown."""
-    try:
-        with open("/proc/stat", encoding="ascii") as f:
-            fields = [float(x) for x in f.readline().split()[1:]]
-    except (OSError, ValueError):
-        return math.nan
-    idle = fields[3] + (fields[4] if len(fields) > 4 else 0.0)        # idle + iowait
-    return (sum(fields[:8]) - idle) / os.sysconf("SC_CLK_TCK")     # user .. steal
-
-
-class OtherLoad:
-    """Cores kept busy by other processes while the ``with`` block ran: ``.cores``."""
-
-    def __enter__(self):
-        self._busy, self._cpu, self._wall = system_busy_s(), time.process_time(), time.perf_counter()
-        return self
-
-    def __exit__(self, *exc):
-        wall = time.perf_counter() - self._wall
-        mine = time.process_time() - self._cpu
-        self.cores = max(0.0, (system_busy_s() - self._busy) - mine) / wall
-        return False
-
-
 def _nudged(q, i: int) -> np.ndarray:
     """q moved by a distinct sub-microradian amount: invalidates caches, keeps the view."""
     return q + 1e-7 * ((i % 97) + 1)
@@ -155,7 +130,7 @@ def run_once(sc) -> dict:
     system = make_diagram(sc)
     t1 = time.perf_counter()
     c1 = time.process_time()
-    with OtherLoad() as others:
+    with _report.OtherLoad() as others:
         sim = simulate(system, make_stop_rule(sc))
     t2 = time.perf_counter()
     c2 = time.process_time()
@@ -650,7 +625,7 @@ def main(argv=None) -> int:
     sc = load()
     full = bench_runs(sc, args.repeat)
     low = bench_runs(low_rate(load()), args.repeat)
-    with OtherLoad() as others:
+    with _report.OtherLoad() as others:
         render = bench_render(sc)
     comp["render"] = render
     comp["others_render"] = others.cores

@@ -50,6 +50,9 @@ class PhotometricTask(Task):
             raise ValueError("the desired image has no texture: its interaction matrix is zero")
         self.s_star = self._reduce(self._region_star)
         self.L_star = basis.project(L_I_star) if basis is not None else L_I_star
+        # read-only: fixed for the run (the law keeps its H = L*^T L* between steps)
+        for a in (self.s_star, self.L_star, self._region_star):
+            a.setflags(write=False)
         self.size = self.s_star.size
 
     def _reduce(self, region: np.ndarray) -> np.ndarray:

@@ -139,6 +139,7 @@ class ServoLaw:
             "_neg_constant_gain": (np.array(-self.gain.value) if type(self.gain) is ConstantGain
                                    else None),
         }
+        fixed["_gram"] = {}          # (L, H, eigen-decomposition) of the last read-only tall L
         fixed["_fast"] = (mode, fixed["_backsubst_rcond"], fixed["_neg_constant_gain"],
                           self.continuity_mu, self.saturation)
         for k, v in fixed.items():
@@ -240,10 +241,17 @@ class ServoLaw:
         Levenberg-Marquardt: (H + mu diag(H))^-1 L^T r.  Returns (e1, the singular values
         of L (descending, from H's eigenvalues), r -> L^+ r).  A singular H (no texture)
         gives zero in its null directions and an infinite condition number, never a
-        solve of a singular system."""
-        H = L_hat.T @ L_hat
-        w, V = np.linalg.eigh(H)
-        w, V = np.maximum(w[::-1], 0.0), V[:, ::-1]
+        solve of a singular system.  H of a read-only L (a photometric task's L at the desired
+        image) is kept for the next step while that same array comes back."""
+        cached = self._gram.get("L")
+        if cached is not None and cached[0] is L_hat:
+            H, w, V = cached[1:]            # the same read-only L as last step (L at s*)
+        else:
+            H = L_hat.T @ L_hat
+            w, V = np.linalg.eigh(H)
+            w, V = np.maximum(w[::-1], 0.0), V[:, ::-1]
+            if not L_hat.flags.writeable:
+                self._gram["L"] = (L_hat, H, w, V)
         S = np.sqrt(w)
         Sl = S.tolist()
         if self._lm:

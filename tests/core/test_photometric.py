@@ -162,3 +162,19 @@ def test_pca_recovers_a_low_rank_training_set(tmp_path):
     basis.save(str(tmp_path / "p.npz"))
     again = load_basis(str(tmp_path / "p.npz"))
     assert np.array_equal(again.U, basis.U) and np.array_equal(again.mean, basis.mean)
+
+
+def test_the_law_reuses_H_of_a_read_only_L_and_only_then():
+    rng = np.random.default_rng(5)
+    L = rng.normal(size=(3000, 6))
+    e = rng.normal(size=3000)
+    law = ServoLaw(interaction="desired", inverse=LevenbergMarquardt(0.01), gain=ConstantGain(3.0))
+    fresh = law.compute(e, 0 * e, None, L.copy()).twist
+    L.setflags(write=False)
+    first = law.compute(e, 0 * e, None, L).twist
+    assert law._gram["L"][0] is L
+    second = law.compute(2 * e, 0 * e, None, L).twist
+    assert np.array_equal(first, fresh) and np.allclose(second, 2 * first, rtol=1e-12)
+    writable = L.copy()
+    law.compute(e, 0 * e, None, writable)
+    assert law._gram["L"][0] is L            # a writable L is never kept

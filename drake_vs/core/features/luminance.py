@@ -81,8 +81,13 @@ class Luminance:
                              f"{c.width}x{c.height} image")
         b = self.border
         u, v = np.meshgrid(np.arange(b, b + w, dtype=float), np.arange(b, b + h, dtype=float))
-        object.__setattr__(self, "_x", ((u - c.cx) / c.fx).ravel())
-        object.__setattr__(self, "_y", ((v - c.cy) / c.fy).ravel())
+        x, y = ((u - c.cx) / c.fx).ravel(), ((v - c.cy) / c.fy).ravel()
+        object.__setattr__(self, "_x", x)
+        object.__setattr__(self, "_y", y)
+        # the per-pixel constants of L_I's rotation columns, computed once
+        object.__setattr__(self, "_xy", x * y)
+        object.__setattr__(self, "_1px2", 1.0 + x * x)
+        object.__setattr__(self, "_1py2", 1.0 + y * y)
         object.__setattr__(self, "_slice", (slice(b, b + h), slice(b, b + w)))
 
     @property
@@ -135,16 +140,25 @@ class Luminance:
             Z = self.crop(Z.reshape(self.camera.height, self.camera.width)).ravel()
         if not (np.all(np.isfinite(Z)) and np.all(Z > 0)):
             raise ValueError("the luminance interaction matrix needs finite positive depths")
+        # built as the rows of Lt = L^T (6, n), each row written in place (one temporary),
+        # and returned as its transpose: contiguous rows make H = L^T L and L^T e fast
         iz = 1.0 / Z
-        L = np.empty((x.size, 6))
-        L[:, 0] = Ix * iz
-        L[:, 1] = Iy * iz
-        L[:, 2] = -(x * Ix + y * Iy) * iz
-        xy_ = x * y
-        L[:, 3] = -xy_ * Ix - (1.0 + y * y) * Iy
-        L[:, 4] = (1.0 + x * x) * Ix + xy_ * Iy
-        L[:, 5] = x * Iy - y * Ix
-        return L
+        Lt = np.empty((6, x.size))
+        tmp = np.empty(x.size)
+        np.multiply(Ix, iz, out=Lt[0])
+        np.multiply(Iy, iz, out=Lt[1])
+        np.multiply(x, Ix, out=Lt[2])
+        Lt[2] += np.multiply(y, Iy, out=tmp)
+        Lt[2] *= iz
+        np.negative(Lt[2], out=Lt[2])
+        np.multiply(self._xy, Ix, out=Lt[3])
+        Lt[3] += np.multiply(self._1py2, Iy, out=tmp)
+        np.negative(Lt[3], out=Lt[3])
+        np.multiply(self._1px2, Ix, out=Lt[4])
+        Lt[4] += np.multiply(self._xy, Iy, out=tmp)
+        np.multiply(x, Iy, out=Lt[5])
+        Lt[5] -= np.multiply(y, Ix, out=tmp)
+        return Lt.T
 
 
 __all__ = ["DERIVATIVE_KERNEL", "KERNEL_RADIUS", "GRADIENT_FLOOR", "grey", "image_gradient", "Luminance"]

@@ -40,6 +40,12 @@ class PcaBasis:
     shape: tuple[int, int]
     kind = "pca"
 
+    def __post_init__(self):
+        # U^T as contiguous rows and U^T mean, once: the projections are (k, m) @ (m,)
+        Ut = np.ascontiguousarray(np.asarray(self.U, dtype=float).T)
+        object.__setattr__(self, "_Ut", Ut)
+        object.__setattr__(self, "_Ut_mean", Ut @ np.asarray(self.mean, dtype=float))
+
     @property
     def k(self) -> int:
         return self.U.shape[1]
@@ -60,10 +66,10 @@ class PcaBasis:
         return PcaBasis(mean=mean, U=np.ascontiguousarray(Vt[:k].T), shape=tuple(shape))
 
     def project(self, v: np.ndarray) -> np.ndarray:
-        return self.U.T @ v
+        return self._Ut @ v
 
     def value(self, region: np.ndarray) -> np.ndarray:
-        return self.U.T @ (region - self.mean)
+        return self._Ut @ region - self._Ut_mean
 
     def save(self, path: str) -> None:
         np.savez(path, kind="pca", mean=self.mean, U=self.U, shape=np.array(self.shape))
