@@ -25,6 +25,10 @@ only the remaining rows and columns with that flow removed, using the current L
 for the flow (the flow at the points where they are):
 e1[rest] = L_hat[rows, rest]^+ (e[rows] - L[rows, c] e1[c]).  The condition number
 is then that of L_hat[rows, rest].
+
+Photometric VS (:mod:`drake_vs.core.photometric`) supplies one row per pixel: above 512 rows,
+and always with the Levenberg-Marquardt inverse, step 2 works on the 6x6 H = L_hat^T L_hat
+(the same pseudo-inverse from H's eigen-decomposition; LM: (H + mu diag H)^-1 L_hat^T e).
 """
 from __future__ import annotations
 
@@ -104,8 +108,10 @@ class ServoOutput:
 
 @dataclasses.dataclass(frozen=True)
 class ServoLaw:
-    """Stateless control law; the caller keeps t0 and e1(t0) when continuity is on
-    (``e1_initial=None`` marks the first step)."""
+    """The control law, stateless but for a cache: the caller keeps t0 and e1(t0) when
+    continuity is on (``e1_initial=None`` marks the first step); the law keeps H = L^T L of
+    the last read-only tall L it inverted (a photometric task's fixed L*), which changes no
+    result."""
 
     interaction: InteractionChoice = InteractionChoice.CURRENT
     inverse: Inverse = PseudoInverse()
