@@ -15,6 +15,10 @@ from pydrake.math import RigidTransform, RotationMatrix
 from drake_vs.app import scenario_schema as S
 from drake_vs.app.errors import ScenarioError
 
+#: the most texels a texture may have (a 20000^2 image took a minute to load and render)
+MAX_TEXELS = 16 * 10**6
+#: the most memory the PCA's training images may take (views x region pixels x 8 bytes)
+MAX_TRAINING_BYTES = 2 * 2**30
 #: where bases and panel models go when a run has no output folder
 DEFAULT_CACHE_DIR = os.path.join(os.path.expanduser("~"), ".cache", "drake-vs")
 
@@ -88,10 +92,16 @@ def check(sc: S.Scenario, cam, X_WC0: RigidTransform | None, X_goal: RigidTransf
     for i, change in enumerate(tex.light_changes):
         _require(len(change) == 2 and 0 <= change[1] < 100,
                  f"target.texture.light_changes[{i}]: [t (s), scale in [0, 100)], got {change}")
+    times = [c[0] for c in tex.light_changes]
+    _require(all(a < b for a, b in zip(times, times[1:])),
+             f"target.texture.light_changes: times must increase, got {times}")
     try:
-        load_texture(texture_path(sc))
+        texels = load_texture(texture_path(sc)).shape
     except ValueError as ex:
         raise ScenarioError(f"target.texture.image: {ex}") from None
+    _require(texels[0] * texels[1] <= MAX_TEXELS,
+             f"target.texture.image: {texels[1]}x{texels[0]} texels, more than the "
+             f"{MAX_TEXELS // 10**6} million the renderer is given (downsample it)")
     _require(isinstance(sc.goal, S.ObjectInCamera) or (sc.is_robot and isinstance(sc.goal, S.Joints)),
              "goal: photometric VS needs the goal pose (!ObjectInCamera, or a robot's !Joints): the "
              "desired image is rendered there")
@@ -118,6 +128,9 @@ def check(sc: S.Scenario, cam, X_WC0: RigidTransform | None, X_goal: RigidTransf
     if isinstance(sub, S.Pca):
         _require(6 <= sub.k <= min(sub.views, m),
                  f"servo.scheme.subspace.k: in [6, views = {sub.views}], got {sub.k}")
+        _require(sub.views * m * 8 <= MAX_TRAINING_BYTES,
+                 f"servo.scheme.subspace.views: {sub.views} training images of {m} pixels need "
+                 f"{sub.views * m * 8 / 2**30:.1f} GiB; at most {MAX_TRAINING_BYTES // 2**30} GiB")
     # what the photometric task cannot honour: refused, not ignored
     _require(type(sv.depth).__name__ == "MeasuredDepth",
              "servo.depth: photometric VS sets its depth with servo.scheme.depth; remove servo.depth")
@@ -147,9 +160,23 @@ def check(sc: S.Scenario, cam, X_WC0: RigidTransform | None, X_goal: RigidTransf
     _require(bool(np.all(_region_rays_on_panel(sc, cam, X_goal, corners))),
              "goal: the panel does not fill the image region at the goal pose (the desired image "
              "would show the background): move the goal closer or enlarge target.texture.size")
+    if scheme.depth is not None:    # the constant depth: the panel's depth at the goal's centre
+        Z_goal = _depth_on_axis(sc, X_goal)
+        _require(Z_goal / 3 <= scheme.depth <= 3 * Z_goal,
+                 f"servo.scheme.depth: {scheme.depth:g} m, but the goal view sees the panel at "
+                 f"{Z_goal:.3g} m (more than 3x off: the law's translation gain would be that far "
+                 "off); give about the goal's depth, or null (per pixel, from the depth image)")
     if X_WC0 is not None:
         _require(bool(np.any(_region_rays_on_panel(sc, cam, X_WC0, corners))),
                  "initial: the panel is not in view at the start")
+
+
+def _depth_on_axis(sc, X_WC: RigidTransform) -> float:
+    """The depth (m) at which the optical axis of a camera at X_WC meets the panel's plane."""
+    X_OC = _pose(sc.target.X_WO).inverse() @ X_WC
+    z = X_OC.rotation().matrix()[:, 2]
+    p = X_OC.translation()
+    return float(-p[2] / z[2]) if z[2] > 0 else float("inf")
 
 
 def _require(ok: bool, message: str) -> None:
@@ -193,12 +220,15 @@ def training_views(sc, pca: S.Pca, X_goal: RigidTransform) -> list[RigidTransfor
     return views
 
 
-def _basis_key(sc, texture_bytes: bytes) -> str:
+def _basis_key(sc, texture_bytes: bytes, X_goal: RigidTransform) -> str:
+    """The cache key of a PCA basis: the texture, the camera, the panel and its pose, the goal
+    camera pose (a pose goal or a robot's joints: the pose is what the training views use)
+    and the sampling."""
     c, tex, scheme = sc.camera, sc.target.texture, sc.servo.scheme
     sub = scheme.subspace
+    goal = np.round(X_goal.GetAsMatrix34(), 9).tolist()
     parts = (texture_bytes, repr((c.width, c.height, c.fx, c.fy, c.cx, c.cy, scheme.border, list(tex.size),
-                                  sc.target.X_WO.translation, sc.target.X_WO.theta_u_deg,
-                                  sc.goal.translation, sc.goal.theta_u_deg,
+                                  sc.target.X_WO.translation, sc.target.X_WO.theta_u_deg, goal,
                                   sub.k, sub.views, sub.position_noise, sub.roll_deg, sub.seed)).encode())
     return hashlib.sha1(b"".join(parts)).hexdigest()[:16]
 
@@ -214,7 +244,7 @@ def make_basis(sc, scene, feature, cache_dir: str, X_goal: RigidTransform):
         return None, None
     if isinstance(sub, S.Dct):
         return DctBasis(sub.k, feature.shape), {"kind": "dct", "k": sub.k}
-    key = _basis_key(sc, load_texture(texture_path(sc)).tobytes())
+    key = _basis_key(sc, load_texture(texture_path(sc)).tobytes(), X_goal)
     path = os.path.join(cache_dir, "bases", f"pca_{key}.npz")
     info = {"kind": "pca", "k": sub.k, "views": sub.views, "cache": path}
     if os.path.exists(path):

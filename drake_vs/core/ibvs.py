@@ -19,7 +19,7 @@ from drake_vs.core.task import InteractionChoice, ServoLaw, Task, TaskTerms
 
 
 _FLOAT = np.dtype(float)
-_new_terms = tuple.__new__   # TaskTerms(s, s*, L, L*) without the NamedTuple's keyword handling
+_new_terms = tuple.__new__   # TaskTerms(s, s*, L, L*) (every field given) without the NamedTuple's keyword handling
 
 
 class FeatureUnits(str, enum.Enum):
@@ -111,7 +111,7 @@ class PointIbvs(Task):
         L = point_interaction_matrix(xy, Z, self._fx, self._fy) if self.law._needs_current else None
         if self.robust is not None:
             return self._weighted(s, L)
-        return _new_terms(TaskTerms, (s, self.s_star, L, self.L_star, None, None))
+        return _new_terms(TaskTerms, (s, self.s_star, L, self.L_star, None, None, None))
 
     def _weighted(self, s, L) -> TaskTerms:
         """The terms with every row scaled by its robust weight (``details['weights']``)."""

@@ -25,12 +25,29 @@ from drake_vs.core.task import ServoLaw, Task, TaskTerms
 
 
 
+#: below this share of the region seeing the panel (depth returns) a step gives no command
+MIN_COVERAGE = 0.5
+#: an image whose region varies less than this (grey-level std) gives no command (dark, blank)
+MIN_SPREAD = 2.0
+
+
+class InvalidMeasurement(ValueError):
+    """The image cannot drive the law this step (the servo system commands zero and marks
+    the step invalid); ``details`` holds what was measured (logged all the same)."""
+
+    def __init__(self, message: str, details: dict):
+        super().__init__(message)
+        self.details = details
+
+
 class PhotometricTask(Task):
     """The photometric task of ``feature`` toward ``desired_image`` (grey, (H, W)); see the
     module docstring.  ``depth``: constant Z (m), or None for per-pixel depth images
     (``desired_depth`` then, and ``depth_image`` at every step)."""
 
-    inputs = ("image", "depth_image")
+    inputs = ("image",)
+    #: read when given (the servo system passes a connected depth image): panel_coverage
+    optional_inputs = ("depth_image",)
     extra_diagnostics = ("image_error_rms", "panel_coverage")
 
     def __init__(self, feature: Luminance, desired_image: np.ndarray, law: ServoLaw, *,
@@ -39,6 +56,7 @@ class PhotometricTask(Task):
         if depth is None:
             if desired_depth is None:
                 raise ValueError("per-pixel depth needs the desired depth image")
+            self.inputs = ("image", "depth_image")
         elif not (math.isfinite(depth) and depth > 0):
             raise ValueError(f"the photometric depth must be a positive number of metres, got {depth}")
         self.depth = depth
@@ -49,8 +67,10 @@ class PhotometricTask(Task):
         if not np.any(L_I_star):
             raise ValueError("the desired image has no texture: its interaction matrix is zero")
         self.s_star = self._reduce(self._region_star)
-        self.L_star = basis.project(L_I_star) if basis is not None else L_I_star
-        # read-only: fixed for the run (the law keeps its H = L*^T L* between steps)
+        self.L_star = np.array(basis.project(L_I_star) if basis is not None else L_I_star, order="C")
+        # fixed for the run: read-only, and H* = L*^T L* with its eigen-decomposition computed
+        # once here and handed to the law with L* (TaskTerms.gram)
+        self.gram_star = self.law.gram(self.L_star)
         for a in (self.s_star, self.L_star, self._region_star):
             a.setflags(write=False)
         self.size = self.s_star.size
@@ -65,7 +85,13 @@ class PhotometricTask(Task):
         d = region - self._region_star
         details = {"image_error_rms": math.sqrt(float(d @ d) / d.size)}
         if depth_image is not None:         # the share of the region with a depth return
-            details["panel_coverage"] = float(np.isfinite(self.feature.crop(depth_image)).mean())
+            details["panel_coverage"] = coverage = float(np.isfinite(self.feature.crop(depth_image)).mean())
+            if coverage < MIN_COVERAGE:
+                raise InvalidMeasurement(f"the panel covers {100 * coverage:.0f} % of the region "
+                                         f"(< {100 * MIN_COVERAGE:.0f} %)", details)
+        spread = float(region.std())
+        if spread < MIN_SPREAD:
+            raise InvalidMeasurement(f"the image is flat (grey-level std {spread:.2f})", details)
         L = None
         if self.law.needs_current:
             Z = self.depth if self.depth is not None else depth_image
@@ -75,7 +101,8 @@ class PhotometricTask(Task):
             if self.basis is not None:
                 L = self.basis.project(L)
         return TaskTerms(self._reduce(region), self.s_star, L,
-                         self.L_star if self.law.needs_desired else None, details=details)
+                         self.L_star if self.law.needs_desired else None, details=details,
+                         gram=self.gram_star if self.law.needs_desired else None)
 
 
 __all__ = ["PhotometricTask"]

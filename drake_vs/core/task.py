@@ -145,7 +145,6 @@ class ServoLaw:
             "_neg_constant_gain": (np.array(-self.gain.value) if type(self.gain) is ConstantGain
                                    else None),
         }
-        fixed["_gram"] = {}          # (L, H, eigen-decomposition) of the last read-only tall L
         fixed["_fast"] = (mode, fixed["_backsubst_rcond"], fixed["_neg_constant_gain"],
                           self.continuity_mu, self.saturation)
         for k, v in fixed.items():
@@ -171,7 +170,7 @@ class ServoLaw:
                 decoupling: Decoupling | None = None) -> ServoOutput:
         """One servo step.  ``L`` is needed for current/mean (and with a decoupling),
         ``L_star`` for desired/mean."""
-        return self._step(s, s_star, L, L_star, decoupling, None, t, t0, e1_initial, de_dt)
+        return self._step(s, s_star, L, L_star, decoupling, None, None, t, t0, e1_initial, de_dt)
 
     def _factors(self, S: np.ndarray, Sl: list) -> np.ndarray:
         """linalg.inverse_factors(S, self.inverse), with S also as a list ``Sl``."""
@@ -181,7 +180,15 @@ class ServoLaw:
             return 1.0 / S
         return linalg.truncated_inverse(S, self._rcond)
 
-    def _step(self, s, s_star, L, L_star, decoupling, details, t, t0, e1_initial, de_dt):
+    def gram(self, L: np.ndarray):
+        """(H = L^T L, its eigenvalues descending (clipped at 0), their eigenvectors) of a tall
+        L: what the normal-equations path needs of L, for a task to compute once for a fixed
+        L* and hand back in :class:`TaskTerms` ``gram``."""
+        H = L.T @ L
+        w, V = np.linalg.eigh(H)
+        return H, np.maximum(w[::-1], 0.0), V[:, ::-1]
+
+    def _step(self, s, s_star, L, L_star, decoupling, details, gram, t, t0, e1_initial, de_dt):
         """:meth:`compute` with positional arguments (a :class:`TaskTerms`, then the step's
         time arguments) and the output's ``details``."""
         mode, backsubst_rcond, neg_gain, mu, saturation = self._fast
@@ -190,7 +197,9 @@ class ServoLaw:
         f = None
         apply_inverse = None            # r -> L_hat^+ r on the normal-equations path
         if decoupling is None and (self._lm or L_hat.shape[0] > _NORMAL_ROWS):
-            e1, Sl, apply_inverse = self._normal_e1(L_hat, e, t)
+            # the time since the servo's first valid step (the mu schedule's clock)
+            elapsed = t - t0 if e1_initial is not None else 0.0
+            e1, Sl, apply_inverse = self._normal_e1(L_hat, e, elapsed, gram if mode == 1 else None)
             ncols = L_hat.shape[1]
         elif decoupling is None:
             S, U, Vt = cv2.SVDecomp(L_hat)
@@ -240,36 +249,35 @@ class ServoLaw:
                 v /= scale
         return ServoOutput(v, e, e1, lam, cond, scale, details)
 
-    def _normal_e1(self, L_hat, e, t):
+    def _normal_e1(self, L_hat, e, elapsed, gram=None):
         """e1 from H = L^T L (6x6) for a tall L (photometric: a row per pixel) or the
         Levenberg-Marquardt inverse: L = U S V^T gives L^T L = V S^2 V^T, so
         L^+ r = V diag(f(S) / S) V^T L^T r with the SVD path's factors f;
         Levenberg-Marquardt: (H + mu diag(H))^-1 L^T r.  Returns (e1, the singular values
         of L (descending, from H's eigenvalues), r -> L^+ r).  A singular H (no texture)
         gives zero in its null directions and an infinite condition number, never a
-        solve of a singular system.  H of a read-only L (a photometric task's L at the desired
-        image) is kept for the next step while that same array comes back."""
-        cached = self._gram.get("L")
-        if cached is not None and cached[0] is L_hat:
-            H, w, V = cached[1:]            # the same read-only L as last step (L at s*)
-        else:
-            H = L_hat.T @ L_hat
-            w, V = np.linalg.eigh(H)
-            w, V = np.maximum(w[::-1], 0.0), V[:, ::-1]
-            if not L_hat.flags.writeable:
-                self._gram["L"] = (L_hat, H, w, V)
+        solve of a singular system.  ``gram``: :meth:`gram` of L_hat when the task has it
+        (a fixed L*), else computed here.  H squares the condition number: singular values
+        below :data:`_NORMAL_RCOND` sigma_max are not resolved from it, so they are dropped
+        (whatever rcond says) and the condition number is then reported infinite.
+        ``elapsed``: s since the servo's first valid step, the mu schedule's clock."""
+        H, w, V = gram if gram is not None else self.gram(L_hat)
         S = np.sqrt(w)
+        if S[0] > 0.0 and S[-1] <= _NORMAL_RCOND * S[0]:
+            S = np.where(S > _NORMAL_RCOND * S[0], S, 0.0)      # unresolved: null directions
         Sl = S.tolist()
         if self._lm:
-            mu = self.inverse.mu_at(t)
+            mu = self.inverse.mu_at(elapsed)
             A = H + mu * np.diag(np.diag(H))
             wa, Va = np.linalg.eigh(A)
             keep = wa > _LM_RCOND * max(float(wa[-1]), 0.0)
             fa = np.zeros_like(wa)
             np.divide(1.0, wa, out=fa, where=keep)
+            null = V[:, S == 0.0]     # H's unresolved directions stay null under the damping too
 
             def apply_inverse(r):
-                return Va @ (fa * (Va.T @ (L_hat.T @ r)))
+                x = Va @ (fa * (Va.T @ (L_hat.T @ r)))
+                return x - null @ (null.T @ x) if null.shape[1] else x
         else:
             f = self._factors(S, Sl) if Sl[0] > 0.0 else np.zeros_like(S)
             fs = np.zeros_like(S)
@@ -306,6 +314,9 @@ _BACKSUBST_MAX = 64
 _NORMAL_ROWS = 512
 # Levenberg-Marquardt: eigenvalues of H + mu diag(H) below this times the largest are null
 _LM_RCOND = 1e-12
+# the normal path resolves singular values of L down to about sqrt(eps) sigma_max; below this
+# ratio they are dropped and the condition number reported infinite
+_NORMAL_RCOND = 1e-7
 
 
 def _abs_max(x: np.ndarray) -> float:
@@ -325,6 +336,7 @@ class TaskTerms(typing.NamedTuple):
     L_star: np.ndarray | None           # (m, 6) at the desired features
     decoupling: Decoupling | None = None
     details: dict | None = None
+    gram: tuple | None = None           # ServoLaw.gram(L_star) when the task keeps it (fixed L*)
 
 
 class Task:

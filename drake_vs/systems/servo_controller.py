@@ -32,7 +32,7 @@ class ServoController(LeafSystem):
         - error_rate    # 2n, feed-forward de/dt from target motion (unconnected: zero)
         - task_features # m, the measured features of a measured FeatureTask (NaN: unseen)
         - image         # abstract numpy float32 (H, W), grey levels (a photometric task)
-        - depth_image   # abstract numpy float32 (H, W), m (a photometric task with per-pixel depth)
+        - depth_image   # abstract numpy float32 (H, W), m (photometric: per-pixel depth, and the panel's coverage)
         output_ports:
         - twist         # 6, camera twist in the camera frame, m/s and rad/s
         - valid         # 1, 1.0 when the law had every input it needs
@@ -46,7 +46,8 @@ class ServoController(LeafSystem):
     ``task_features`` (its first ``task.size`` entries; the port has ``error_size``
     entries); a NaN entry, or the port unconnected, is an invalid sample like an unseen
     point.  A task whose ``inputs`` hold "image" (photometric) reads the ``image`` port
-    (and ``depth_image`` when it names it); such a task has no points (``desired_xy``
+    (and ``depth_image``: required when the task's ``inputs`` name it, else passed when
+    connected, for its ``optional_inputs``); such a task has no points (``desired_xy``
     empty), and the ``diagnostics`` record ends with the entries its
     ``extra_diagnostics`` names.  With two tasks (``far``, ``near``)
     it switches to near when the point error ||xy - xy*|| (normalised) falls below
@@ -85,6 +86,8 @@ class ServoController(LeafSystem):
         self._uses_s = [("s" in t.inputs) for t in self._tasks]
         self._uses_image = [("image" in t.inputs) for t in self._tasks]
         self._uses_depth_image = [("depth_image" in t.inputs) for t in self._tasks]
+        self._reads_depth_image = [("depth_image" in t.inputs + tuple(getattr(t, "optional_inputs", ())))
+                                   for t in self._tasks]
         self._extra = tuple(self._tasks[0].extra_diagnostics)
         self._features = self.DeclareVectorInputPort("features", 2 * n)
         self._depths = self.DeclareVectorInputPort("depths", n)
@@ -163,15 +166,17 @@ class ServoController(LeafSystem):
                 valid = False
         measured = {} if s is None else {"s": s}
         if self._uses_image[index]:
-            ports = [("image", self._image)] + ([("depth_image", self._depth_image)]
-                                                 if self._uses_depth_image[index] else [])
-            for name, port in ports:
+            ports = [("image", self._image, True)] + (
+                [("depth_image", self._depth_image, self._uses_depth_image[index])]
+                if self._reads_depth_image[index] else [])
+            for name, port, required in ports:
                 if port.HasValue(context):
                     measured[name] = port.Eval(context)
                     valid = valid and measured[name].size > 0
-                else:
+                elif required:
                     valid = False
         out = None
+        details = None
         if valid:
             start = context.get_discrete_state(self._start).get_value()
             de_dt = self._error_rate.Eval(context) if self._error_rate.HasValue(context) else None
@@ -179,15 +184,16 @@ class ServoController(LeafSystem):
                 out = task.compute(xy, Z, X_CO, t=context.get_time(), t0=start[1],
                                    e1_initial=start[2:8] if start[0] > 0.5 else None, de_dt=de_dt,
                                    **measured)
-            except ValueError:
+            except ValueError as ex:
                 out = None          # e.g. a degenerate homography: no command this step
+                details = getattr(ex, "details", None)   # what an InvalidMeasurement measured
         if out is None:
             valid = False
             error = np.full(self._m, np.nan)
             if hasattr(task, "features") and self._uses_depth[index] and not self._uses_pose[index]:
                 error[:2 * self._n] = task.features(xy) - task.s_star[:2 * self._n]
             out = ServoOutput(twist=np.zeros(6), error=error, e1=np.zeros(6), gain=0.0,
-                              condition_number=np.nan)
+                              condition_number=np.nan, details=details)
         value.set_value((out, Z, valid, index))
 
     def _CalcTwist(self, context, output):

@@ -106,3 +106,45 @@ def test_analyze_compare_and_video_refuse_photometric_runs_with_a_reason(tmp_pat
         assert cli.main(argv + ["--out", str(tmp_path / "o")]) == runner.EXIT_BAD_SCENARIO, argv
         err = capsys.readouterr().err
         assert words in err and "Traceback" not in err, err
+
+
+def test_more_load_time_checks(tmp_path):
+    assert "times must increase" in _refused("target.texture.light_changes=[[2.0, 0.5], [1.0, 0.7]]")
+    message = _refused("servo.scheme.depth=0.2")           # the goal sees the panel at 1.0 m
+    assert "servo.scheme.depth" in message and "1 m" in message
+    assert "GiB" in _refused("servo.scheme.subspace=!Pca {k: 32, views: 5000}")
+    big = tmp_path / "big.png"
+    cv2.imwrite(str(big), np.tile((np.arange(4100) % 256).astype(np.uint8), (4000, 1)))
+    assert "million" in _refused(f"target.texture.image={big}")
+
+
+def test_the_pca_cache_key_of_a_robot_goal():
+    # a robot's goal is its joints: the key uses the goal camera pose they give
+    from drake_vs.app import builders, photometric_setup
+    sc = load_scenario(scenario_path("photometric_robot.yaml"), ["servo.scheme.subspace=!Pca {k: 8, views: 10}"])
+    X_goal = builders.desired_X_WC(sc)
+    key = photometric_setup._basis_key(sc, b"texture", X_goal)
+    moved = X_goal @ __import__("drake_vs.core.se3", fromlist=["pose"]).pose([0.001, 0, 0])
+    assert key != photometric_setup._basis_key(sc, b"texture", moved)
+
+
+@pytest.mark.slow
+def test_per_pixel_depth_with_the_current_image_moves_the_camera():
+    # the start view shows a sliver of background (no depth return: points at infinity)
+    sc = load_scenario(PLANE, ["servo.scheme.depth=null", "servo.interaction=current",
+                               "servo.inverse=!PseudoInverse {}", "servo.gain.value=10", "stop.max_steps=60"])
+    r = runner.run(scenario=sc, make_plots=False)
+    assert np.all(r.log["valid"] == 1) and r.log["panel_coverage"].min() < 1.0
+    # from this far start Gauss-Newton at the current image is slow: 0.36 -> 0.30 m in 60 steps
+    assert r.log["goal_position_error"][-1] < 0.9 * r.log["goal_position_error"][0]
+
+
+@pytest.mark.slow
+def test_blank_frames_give_no_command_on_the_robot():
+    sc = load_scenario(scenario_path("photometric_robot.yaml"),
+                       ["platform.sensor.dropouts=[[0.2, 0.4]]", "stop.max_steps=30", "platform.meshcat=false"])
+    r = runner.run(scenario=sc, make_plots=False)
+    blank = (r.log["capture_time"] >= 0.2) & (r.log["capture_time"] < 0.4)
+    assert blank.any() and np.all(r.log["valid"][blank] == 0) and np.all(r.log["panel_coverage"][blank] == 0)
+    assert np.all(r.log[["vx", "vy", "vz"][0]][blank] == 0)
+    assert np.all(r.log["valid"][~blank] == 1)

@@ -11,7 +11,7 @@ from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.core.features.luminance import Luminance
 from drake_vs.core.features.subspace import DctBasis, PcaBasis, load_basis, zigzag_indices
 from drake_vs.core.linalg import DampedLeastSquares, LevenbergMarquardt, PseudoInverse
-from drake_vs.core.photometric import PhotometricTask
+from drake_vs.core.photometric import InvalidMeasurement, PhotometricTask
 from drake_vs.core.task import ServoLaw
 from drake_vs.core.gain import ConstantGain
 from scenes import plane_image
@@ -43,9 +43,15 @@ def test_levenberg_marquardt_is_its_closed_form_with_the_mu_schedule():
     lm = LevenbergMarquardt(mu=0.01, schedule=((3.6, 1e-4),))
     law = ServoLaw(inverse=lm, gain=ConstantGain(30.0), interaction="desired")
     H = L.T @ L
-    for t, mu in ((0.0, 0.01), (3.56, 0.01), (3.6, 1e-4), (10.0, 1e-4)):
-        v = law.compute(e, np.zeros_like(e), None, L, t=t).twist
-        assert np.allclose(v, -30.0 * np.linalg.solve(H + mu * np.diag(np.diag(H)), L.T @ e), rtol=1e-9)
+    def expected(mu):
+        return -30.0 * np.linalg.solve(H + mu * np.diag(np.diag(H)), L.T @ e)
+    # the schedule's clock is the time since the servo's first valid step, t0 (a robot's
+    # first sample is at an offset): t - t0
+    for t, mu in ((0.5, 0.01), (4.06, 0.01), (4.1, 1e-4), (10.0, 1e-4)):
+        v = law.compute(e, np.zeros_like(e), None, L, t=t, t0=0.5, e1_initial=np.zeros(6)).twist
+        assert np.allclose(v, expected(mu), rtol=1e-9), t
+    # the first valid step (e1_initial None: it defines t0) is at elapsed time 0
+    assert np.allclose(law.compute(e, 0 * e, None, L, t=10.0).twist, expected(0.01), rtol=1e-9)
     # mu = 0 is Gauss-Newton: the pseudo-inverse
     v = ServoLaw(inverse=LevenbergMarquardt(0.0)).compute(e, 0 * e, L).twist
     assert np.allclose(v, -0.5 * np.linalg.pinv(L) @ e, rtol=1e-9)
@@ -61,12 +67,30 @@ def test_textureless_image_is_a_singular_H_and_no_command(inverse):
     flat = np.full((CAMERA.height, CAMERA.width), 100.0, np.float32)
     with pytest.raises(ValueError, match="no texture"):
         PhotometricTask(feature, flat, ServoLaw(inverse=inverse))
-    # a textured goal, a textureless current image (the light went out): L at current is 0
+    # a textured goal, a textureless current image (the light went out): the task gives no
+    # command (the servo system marks the step invalid), with what it measured
     goal, _ = plane_image(CAMERA, GOAL)
     task = PhotometricTask(feature, goal.astype(np.float32), ServoLaw(inverse=inverse))
-    out = task.compute(image=flat)
+    with pytest.raises(InvalidMeasurement, match="flat") as info:
+        task.compute(image=flat)
+    assert info.value.details["image_error_rms"] > 10
+    # and the law itself, given the zero L of a flat image: a singular H, no command
+    out = ServoLaw(inverse=inverse).compute(np.ones(feature.size), np.zeros(feature.size),
+                                            feature.interaction_matrix(flat, 1.0))
     assert math.isinf(out.condition_number)
     assert np.array_equal(out.twist, np.zeros(6))
+
+
+def test_a_step_with_too_little_of_the_panel_gives_no_command():
+    feature = Luminance(CAMERA, border=5)
+    goal, Z = plane_image(CAMERA, GOAL)
+    task = PhotometricTask(feature, goal.astype(np.float32), ServoLaw(interaction="desired"), depth=0.6)
+    depth = Z.copy()
+    depth[:, : CAMERA.width * 2 // 3] = np.inf           # two thirds of the view see nothing
+    with pytest.raises(InvalidMeasurement, match="covers") as info:
+        task.compute(image=goal.astype(np.float32), depth_image=depth)
+    assert info.value.details["panel_coverage"] < 0.5
+    assert task.compute(image=goal.astype(np.float32), depth_image=Z).details["panel_coverage"] == 1.0
 
 
 def servo(task, X_CO, T=0.04, steps=200):
@@ -164,17 +188,37 @@ def test_pca_recovers_a_low_rank_training_set(tmp_path):
     assert np.array_equal(again.U, basis.U) and np.array_equal(again.mean, basis.mean)
 
 
-def test_the_law_reuses_H_of_a_read_only_L_and_only_then():
-    rng = np.random.default_rng(5)
-    L = rng.normal(size=(3000, 6))
-    e = rng.normal(size=3000)
+def test_the_task_hands_the_law_H_of_its_fixed_L_star():
+    feature = Luminance(CAMERA, border=5)
+    goal, _ = plane_image(CAMERA, GOAL)
     law = ServoLaw(interaction="desired", inverse=LevenbergMarquardt(0.01), gain=ConstantGain(3.0))
-    fresh = law.compute(e, 0 * e, None, L.copy()).twist
-    L.setflags(write=False)
-    first = law.compute(e, 0 * e, None, L).twist
-    assert law._gram["L"][0] is L
-    second = law.compute(2 * e, 0 * e, None, L).twist
-    assert np.array_equal(first, fresh) and np.allclose(second, 2 * first, rtol=1e-12)
-    writable = L.copy()
-    law.compute(e, 0 * e, None, writable)
-    assert law._gram["L"][0] is L            # a writable L is never kept
+    task = PhotometricTask(feature, goal.astype(np.float32), law, depth=0.6)
+    H = task.L_star.T @ task.L_star
+    assert np.allclose(task.gram_star[0], H, rtol=1e-12)
+    assert not task.L_star.flags.writeable and task.L_star.base is None
+    I, _ = plane_image(CAMERA, START)
+    terms = task.terms(image=I.astype(np.float32))
+    assert terms.gram is task.gram_star
+    with_gram = task.compute(image=I.astype(np.float32)).twist
+    without = law.compute(terms.s, terms.s_star, None, task.L_star).twist     # H computed afresh
+    assert np.allclose(with_gram, without, rtol=1e-10, atol=1e-14)
+
+
+@pytest.mark.parametrize("true_cond,resolved", [(1e5, True), (1e9, False)])
+def test_the_normal_path_resolves_up_to_its_limit_and_says_so(true_cond, resolved):
+    # H squares the condition number: up to about 1e7 the normal path is the pseudo-inverse
+    # of L; beyond, the unresolved direction is dropped and cond reported infinite
+    rng = np.random.default_rng(7)
+    U, _ = np.linalg.qr(rng.normal(size=(5000, 6)))
+    V, _ = np.linalg.qr(rng.normal(size=(6, 6)))
+    S = np.array([1.0, 0.7, 0.5, 0.3, 0.2, 1.0 / true_cond])
+    L = (U * S) @ V.T
+    e = rng.normal(size=5000)
+    out = ServoLaw(inverse=PseudoInverse(1e-12), gain=ConstantGain(1.0)).compute(e, 0 * e, L)
+    if resolved:
+        assert out.condition_number == pytest.approx(true_cond, rel=1e-3)
+        assert np.allclose(out.e1, np.linalg.pinv(L, rcond=1e-12) @ e, rtol=1e-6)
+    else:
+        assert math.isinf(out.condition_number)
+        keep = (U[:, :5] * S[:5]) @ V[:, :5].T          # L without its unresolved direction
+        assert np.allclose(out.e1, np.linalg.pinv(keep) @ e, rtol=1e-6, atol=1e-9)

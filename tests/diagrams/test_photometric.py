@@ -137,3 +137,20 @@ def test_a_light_change_is_reported_not_hidden():
     e = r.log["image_error_rms"]
     t = r.log["t"]
     assert e[(t > 7.5) & (t < 8.0)].max() < 0.5 < 10.0 < e[-1]
+
+
+def test_the_default_headlight_darkens_a_tilted_panel(tmp_path):
+    # the renderer's default light is a headlight: Lambertian shading by the angle between the
+    # panel's normal and the view axis; L_I assumes constant brightness (README)
+    path = str(tmp_path / "grey.png")
+    rng = np.random.default_rng(0)
+    cv2.imwrite(path, np.clip(200 + rng.normal(0, 3, (64, 64)), 0, 255).astype(np.uint8))
+    scene = TexturedScene(CAMERA, write_panel_model(path, (2.0, 2.0), str(tmp_path)), se3.pose([0, 0, 0]))
+    means = []
+    for tilt in (0, 15, 30, 45):
+        X_CO = se3.pose([0, 0, 1.0]) @ se3.pose([0, 0, 0], np.radians([tilt, 0, 0]))
+        I, _ = scene.render(X_CO.inverse())
+        means.append(float(I[50:70, 70:90].mean()))
+    ratios = np.array(means) / means[0]
+    assert np.all(np.diff(ratios) < 0)
+    assert np.allclose(ratios, [1.0, 0.97, 0.87, 0.71], atol=0.02), ratios

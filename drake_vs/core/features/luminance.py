@@ -128,7 +128,8 @@ class Luminance:
 
     def interaction_matrix(self, I: np.ndarray, Z) -> np.ndarray:
         """L_I (size, 6) of grey image ``I`` (H, W), with depth ``Z`` (m): a scalar, or a
-        full (H, W) depth image (its region is used)."""
+        full (H, W) depth image (its region is used; inf where nothing returned: the pixel
+        is taken as a point at infinity, whose translation rows are zero)."""
         Ix, Iy = self.gradient(I)
         return self.interaction_from_gradient(Ix, Iy, Z)
 
@@ -138,8 +139,9 @@ class Luminance:
         Z = np.asarray(Z, dtype=float)
         if Z.ndim >= 2:
             Z = self.crop(Z.reshape(self.camera.height, self.camera.width)).ravel()
-        if not (np.all(np.isfinite(Z)) and np.all(Z > 0)):
-            raise ValueError("the luminance interaction matrix needs finite positive depths")
+        if not np.all(Z > 0):           # (NaN compares False: refused too)
+            raise ValueError("the luminance interaction matrix needs positive depths")
+        # a pixel without a depth return (inf) is a point at infinity: 1/Z = 0
         # built as the rows of Lt = L^T (6, n), each row written in place (one temporary),
         # and returned as its transpose: contiguous rows make H = L^T L and L^T e fast
         iz = 1.0 / Z

@@ -91,6 +91,10 @@ def test_region_value_and_bad_input():
         feature.value(np.zeros((10, 10)))
     with pytest.raises(ValueError, match="positive depths"):
         feature.interaction_matrix(I, 0.0)
+    with pytest.raises(ValueError, match="positive depths"):
+        feature.interaction_matrix(I, np.full(I.shape, np.nan))
+    L = feature.interaction_matrix(I, np.full(I.shape, np.inf))      # points at infinity
+    assert np.all(L[:, :3] == 0) and np.any(L[:, 3:])
 
 
 def test_grey_conversion():
