@@ -108,10 +108,8 @@ class ServoOutput:
 
 @dataclasses.dataclass(frozen=True)
 class ServoLaw:
-    """The control law, stateless but for a cache: the caller keeps t0 and e1(t0) when
-    continuity is on (``e1_initial=None`` marks the first step); the law keeps H = L^T L of
-    the last read-only tall L it inverted (a photometric task's fixed L*), which changes no
-    result."""
+    """Stateless control law; the caller keeps t0 and e1(t0) (``e1_initial=None`` marks the
+    first step): the continuity term and the Levenberg-Marquardt mu schedule run on t - t0."""
 
     interaction: InteractionChoice = InteractionChoice.CURRENT
     inverse: Inverse = PseudoInverse()

@@ -1,7 +1,6 @@
 """Photometric scenarios through the loader and the CLI: every bad input refused at load
 time with its key named, and the reference example run to the goal (slow)."""
 import json
-import os
 
 import cv2
 import numpy as np
@@ -9,7 +8,7 @@ import pytest
 
 from drake_vs.app import cli, runner
 from drake_vs.app.results import read_log_csv
-from drake_vs.app.scenario import ScenarioError, load_scenario, parse_scenario
+from drake_vs.app.scenario import ScenarioError, load_scenario
 
 from support import scenario_path
 
