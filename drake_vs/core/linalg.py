@@ -14,6 +14,8 @@ import dataclasses
 import cv2
 import numpy as np
 
+from drake_vs.core.schedule import value_at
+
 
 @dataclasses.dataclass(frozen=True)
 class PseudoInverse:
@@ -58,11 +60,7 @@ class LevenbergMarquardt:
             raise ValueError(f"the mu schedule needs finite times >= 0 in ascending order, got {times}")
 
     def mu_at(self, t: float) -> float:
-        mu = self.mu
-        for ti, mi in self.schedule:
-            if t + 1e-9 >= ti:
-                mu = mi
-        return mu
+        return value_at(t, self.mu, self.schedule)
 
 
 Inverse = PseudoInverse | DampedLeastSquares | LevenbergMarquardt

@@ -360,5 +360,8 @@ class Task:
         # ServoLaw.compute on (s, s*, L, L*, decoupling), with the terms' details in the output;
         # ``measured``: what a task's ``inputs`` name beyond xy / Z / X_CO -- ``s``, the measured
         # features of a measured FeatureTask; ``image`` / ``depth_image``, a photometric task's
-        terms = self.terms(xy=xy, Z=Z, X_CO=X_CO, **{k: v for k, v in measured.items() if v is not None})
+        if measured:
+            terms = self.terms(xy=xy, Z=Z, X_CO=X_CO, **{k: v for k, v in measured.items() if v is not None})
+        else:                           # (the point tasks' step: no dict to build)
+            terms = self.terms(xy=xy, Z=Z, X_CO=X_CO)
         return self.law._step(*terms, t, t0, e1_initial, de_dt)

@@ -191,7 +191,6 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
                                              detector.GetOutputPort("capture_time"), T, offset)
     if filt is not None:      # the command the arm tracks (held, or decaying without detections)
         builder.Connect(safety.GetOutputPort("twist"), filt.GetInputPort("twist"))
-    control_plant = station.control_plant
 
     # logging, once per servo step
     nq = control_plant.num_positions()

@@ -7,6 +7,7 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from drake_vs.core.features.luminance import grey
+from drake_vs.core.schedule import value_at
 
 
 class GreyImage(LeafSystem):
@@ -40,17 +41,15 @@ class GreyImage(LeafSystem):
         self._color = self.DeclareAbstractInputPort("color_image", AbstractValue.Make(ImageRgba8U(width, height)))
         self._depth = self.DeclareAbstractInputPort("depth_image", AbstractValue.Make(ImageDepth32F(width, height)))
         blank = np.zeros((height, width), np.float32)
+        # the grey image depends on time only through a light change
+        image_ticket = {self._color.ticket()} | ({self.time_ticket()} if self._changes else set())
         self.DeclareAbstractOutputPort("image", lambda: AbstractValue.Make(blank.copy()), self._CalcImage,
-                                       {self._color.ticket(), self.time_ticket()})
+                                       image_ticket)
         self.DeclareAbstractOutputPort("depth", lambda: AbstractValue.Make(blank.copy()), self._CalcDepth,
                                        {self._depth.ticket()})
 
     def light_scale(self, t: float) -> float:
-        scale = 1.0
-        for ti, si in self._changes:
-            if t + 1e-9 >= ti:
-                scale = si
-        return scale
+        return value_at(t, 1.0, self._changes)
 
     def _CalcImage(self, context, output):
         I = grey(self._color.Eval(context).data)
