@@ -12,12 +12,20 @@ principal point is 0.5 px larger in both axes (see
 ``../shared/reference/drake-notes.md``: a square centred on ``CameraInfo``'s
 (cx, cy) renders 0.5 px up-left).  :meth:`CameraIntrinsics.from_camera_info` and
 :meth:`CameraIntrinsics.to_camera_info` apply that half-pixel shift.
+
+Lens distortion: OpenCV's model with coefficients (k1, k2, p1, p2, k3) acting on the
+normalised coordinates; pixels are then u = fx*xd + cx.  With a non-zero ``distortion``
+:meth:`CameraIntrinsics.unnormalize` distorts (``cv2.projectPoints``) and
+:meth:`CameraIntrinsics.normalize` undistorts (``cv2.undistortPointsIter``); with
+zero coefficients both are the pinhole maps above.  Drake renders pinhole images only: a
+distorted true camera is made by warping the render (:mod:`drake_vs.systems.lens_distortion`).
 """
 from __future__ import annotations
 
 import dataclasses
 import math
 
+import cv2
 import numpy as np
 
 #: Offset added to an OpenCV-convention principal point to get Drake's.
@@ -26,7 +34,8 @@ DRAKE_HALF_PIXEL = 0.5
 
 @dataclasses.dataclass(frozen=True)
 class CameraIntrinsics:
-    """Image size (px) and pinhole intrinsics (px), OpenCV pixel convention."""
+    """Image size (px), pinhole intrinsics (px), OpenCV pixel convention, and the lens
+    ``distortion`` (k1, k2, p1, p2, k3), zero by default."""
 
     width: int
     height: int
@@ -34,6 +43,7 @@ class CameraIntrinsics:
     fy: float
     cx: float
     cy: float
+    distortion: tuple = (0.0, 0.0, 0.0, 0.0, 0.0)
 
     def __post_init__(self):
         if int(self.width) != self.width or int(self.height) != self.height:
@@ -45,6 +55,19 @@ class CameraIntrinsics:
             raise ValueError(f"camera focal lengths must be positive, got fx={self.fx}, fy={self.fy}")
         if not (math.isfinite(self.cx) and math.isfinite(self.cy)):
             raise ValueError("camera principal point must be finite")
+        d = tuple(float(c) for c in self.distortion)
+        if len(d) != 5 or not all(math.isfinite(c) for c in d):
+            raise ValueError(f"camera distortion must be 5 finite numbers (k1, k2, p1, p2, k3), got {self.distortion}")
+        object.__setattr__(self, "distortion", d)
+
+    @property
+    def distorted(self) -> bool:
+        """True when any distortion coefficient is non-zero."""
+        return any(self.distortion)
+
+    def pinhole(self) -> "CameraIntrinsics":
+        """The same intrinsics without distortion."""
+        return dataclasses.replace(self, distortion=(0.0,) * 5)
 
     # --- construction -----------------------------------------------------
     @staticmethod
@@ -61,7 +84,8 @@ class CameraIntrinsics:
             info.center_x() - DRAKE_HALF_PIXEL, info.center_y() - DRAKE_HALF_PIXEL)
 
     def to_camera_info(self):
-        """To a ``pydrake.systems.sensors.CameraInfo`` (half-pixel shift applied)."""
+        """To a ``pydrake.systems.sensors.CameraInfo`` (half-pixel shift applied); the
+        render is pinhole, so the distortion is not part of it."""
         from pydrake.systems.sensors import CameraInfo
         return CameraInfo(self.width, self.height, self.fx, self.fy,
                           self.cx + DRAKE_HALF_PIXEL, self.cy + DRAKE_HALF_PIXEL)
@@ -73,12 +97,32 @@ class CameraIntrinsics:
 
     # --- conversions ------------------------------------------------------
     def normalize(self, uv) -> np.ndarray:
-        """Pixels (..., 2) -> normalised coordinates (..., 2)."""
-        return (np.asarray(uv, dtype=float) - (self.cx, self.cy)) / (self.fx, self.fy)
+        """Pixels (..., 2) -> normalised (undistorted) coordinates (..., 2)."""
+        uv = np.asarray(uv, dtype=float)
+        if not self.distorted:
+            return (uv - (self.cx, self.cy)) / (self.fx, self.fy)
+        flat = uv.reshape(-1, 1, 2)
+        out = np.full(flat.shape, np.nan)
+        ok = np.isfinite(flat).all(axis=-1)[:, 0]
+        if ok.any():
+            out[ok] = cv2.undistortPointsIter(
+                np.ascontiguousarray(flat[ok]), self.K, np.array(self.distortion), None, None,
+                (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14))
+        return out.reshape(uv.shape)
 
     def unnormalize(self, xy) -> np.ndarray:
-        """Normalised coordinates (..., 2) -> pixels (..., 2)."""
-        return np.asarray(xy, dtype=float) * (self.fx, self.fy) + (self.cx, self.cy)
+        """Normalised coordinates (..., 2) -> pixels (..., 2), distorted by the lens."""
+        xy = np.asarray(xy, dtype=float)
+        if not self.distorted:
+            return xy * (self.fx, self.fy) + (self.cx, self.cy)
+        flat = xy.reshape(-1, 2)
+        out = np.full(flat.shape, np.nan)
+        ok = np.isfinite(flat).all(axis=-1)
+        if ok.any():
+            p = np.column_stack([flat[ok], np.ones(ok.sum())])
+            uv, _ = cv2.projectPoints(p, np.zeros(3), np.zeros(3), self.K, np.array(self.distortion))
+            out[ok] = uv.reshape(-1, 2)
+        return out.reshape(xy.shape)
 
     def in_image(self, uv, margin: float = 0.0) -> np.ndarray:
         """True where pixel (..., 2) lies inside the image, at least ``margin`` px from its border."""
