@@ -26,8 +26,27 @@ def make_pose(p: S.Pose) -> RigidTransform:
 
 
 def make_camera(sc: Scenario) -> CameraIntrinsics:
+    """The true camera (renders, ground truth, the true errors)."""
     c = sc.camera
-    return CameraIntrinsics(c.width, c.height, c.fx, c.fy, c.cx, c.cy)
+    return CameraIntrinsics(c.width, c.height, c.fx, c.fy, c.cx, c.cy, distortion=tuple(c.distortion))
+
+
+def make_law_camera(sc: Scenario) -> CameraIntrinsics:
+    """The camera the law believes in: ``servo.camera_model`` over the true camera (each
+    null field the true one's), or the true camera."""
+    true = make_camera(sc)
+    m = sc.servo.camera_model
+    if m is None:
+        return true
+    pick = lambda v, default: default if v is None else v
+    return CameraIntrinsics(true.width, true.height, pick(m.fx, true.fx), pick(m.fy, true.fy),
+                            pick(m.cx, true.cx), pick(m.cy, true.cy),
+                            tuple(pick(m.distortion, true.distortion)))
+
+
+def law_camera_differs(sc: Scenario) -> bool:
+    """True when the law's camera model is not the true camera."""
+    return make_law_camera(sc) != make_camera(sc)
 
 
 def target_points_O(sc: Scenario) -> np.ndarray:
@@ -53,7 +72,10 @@ def initial_X_WC(sc: Scenario) -> RigidTransform:
 
 
 def desired_X_WC(sc: Scenario) -> RigidTransform | None:
-    """The goal camera pose in the world, when the goal is a pose or joints (else None)."""
+    """The goal camera pose in the world, when the goal is a pose or joints (else None).
+    Eye-to-hand: in the tag frame (see :func:`eye_to_hand_camera_in_tag`)."""
+    if is_eye_to_hand(sc) and isinstance(sc.goal, S.Joints):   # the law's goal, through its X_WC estimate
+        return eye_to_hand_camera_in_tag(sc, sc.goal.q, estimate=True)
     if isinstance(sc.goal, S.Joints):
         return camera_pose_at(sc, sc.goal.q)
     if isinstance(sc.goal, S.Pixels):
@@ -67,6 +89,9 @@ def robot_config(sc: Scenario):
     r = sc.platform
     res = r.resolution
     mount = {} if r.camera_mount is None else dict(camera_mount=r.camera_mount)
+    if getattr(r, "eye_to_hand", None) is not None:       # h3: the camera in the world, the tag on the flange
+        mount["eye_to_hand"] = station.EyeToHandConfig(camera_pose=r.eye_to_hand.camera_pose,
+                                                       tag_mount=r.eye_to_hand.tag_mount)
     return station.RobotConfig(model=r.model, flange_frame=r.flange_frame, base_pose=r.base_pose,
                                controller=r.controller, plant_period=r.plant_period,
                                joint_acceleration_limit=r.joint_acceleration_limit,
@@ -93,13 +118,29 @@ def project_from(sc: Scenario, X_WC: RigidTransform):
 
 
 def desired_features(sc: Scenario) -> tuple[np.ndarray, np.ndarray | None]:
-    """(xy* (n, 2) normalised, Z* (n,) or None)."""
+    """The law's goal: (xy* (n, 2) normalised through the law's camera model, Z* (n,) or
+    None).  A goal pose's features are the true view there, read through the model
+    (``servo.camera_model.desired: taught``) or its projection through the model
+    (``computed``: the normalised coordinates of the pose, which no intrinsics change);
+    a goal in pixels is read through the model."""
+    law = make_law_camera(sc)
     if not isinstance(sc.goal, S.Pixels):
         proj = project_from(sc, desired_X_WC(sc))
-        return proj.xy, proj.depth
-    xy = make_camera(sc).normalize(np.asarray(sc.goal.pixels, dtype=float))
+        m = sc.servo.camera_model
+        if m is None or m.desired == "computed" or law == make_camera(sc):
+            return proj.xy, proj.depth
+        return law.normalize(proj.uv), proj.depth
+    xy = law.normalize(np.asarray(sc.goal.pixels, dtype=float))
     Z = None if sc.goal.depth is None else np.full(len(xy), float(sc.goal.depth))
     return xy, Z
+
+
+def goal_pixels(sc: Scenario) -> np.ndarray:
+    """(n, 2) px: where the target's points are in the true image at the goal (the goal
+    pixels of a pixel goal).  The true errors in the log and summary are measured to these."""
+    if isinstance(sc.goal, S.Pixels):
+        return np.asarray(sc.goal.pixels, dtype=float).reshape(-1, 2)
+    return project_from(sc, desired_X_WC(sc)).uv
 
 
 def make_law(sc: Scenario) -> ServoLaw:
@@ -129,7 +170,7 @@ def make_task(sc: Scenario) -> PointIbvs:
         depth = DepthPolicy(mode="estimated", window=d.window, initial=d.initial)
     else:
         depth = DepthPolicy(mode="true")
-    return PointIbvs(camera=make_camera(sc), desired_xy=xy_star, desired_depth=Z_star,
+    return PointIbvs(camera=make_law_camera(sc), desired_xy=xy_star, desired_depth=Z_star,
                      law=make_law(sc), depth=depth, units=sc.servo.units,
                      robust=make_robust(sc) if isinstance(sc.servo.scheme, S.Ibvs) else None)
 
@@ -186,6 +227,8 @@ def check_geometry(sc: Scenario) -> None:
         if not np.all(inside):
             raise ScenarioError(f"goal.pixels: points {np.flatnonzero(~inside).tolist()} are "
                                 "outside the image")
+    if is_eye_to_hand(sc):
+        check_eye_to_hand_geometry(sc)
     check_target_shape(sc)
     try:
         task = make_task(sc)
@@ -305,6 +348,8 @@ def make_scheme(sc: Scenario, scheme=None):
                                        desired_depth=Z_star)
     if isinstance(scheme, S.Features):
         return make_feature_task(sc, scheme, law)
+    if type(scheme).__name__ == "Broyden":     # its law is make_broyden_servo's; the point task
+        return make_task(sc)                   # gives the spec the error's shape (h4)
     raise ScenarioError(f"servo.scheme: cannot build {type(scheme).__name__} as a task")
 
 
@@ -404,7 +449,16 @@ def make_free_flying_setup(sc: Scenario):
     from drake_vs.diagrams.free_flying import FreeFlyingSetup
     return FreeFlyingSetup(camera=make_camera(sc), X_WC0=initial_X_WC(sc), object_points=target_points_O(sc),
                            X_WO=make_pose(sc.target.X_WO), period=sc.platform.period,
-                           motion=sc.target.motion, faults=_free_flying_faults(sc.platform))
+                           motion=sc.target.motion, faults=_free_flying_faults(sc.platform),
+                           **_model_and_goal(sc))
+
+
+def _model_and_goal(sc: Scenario) -> dict:
+    """A setup's ``law_camera`` (when the law's model is not the true camera) and its true
+    goal pixels ``goal_uv``."""
+    if not law_camera_differs(sc):
+        return {}
+    return dict(law_camera=make_law_camera(sc), goal_uv=goal_pixels(sc))
 
 
 def _free_flying_faults(p) -> dict | None:
@@ -429,11 +483,40 @@ def make_eye_in_hand_setup(sc: Scenario):
                           tag_id=None if sc.target.tag is None else sc.target.tag.id,
                           tag_size=None if sc.target.tag is None else sc.target.tag.size,
                           X_WO=make_pose(sc.target.X_WO),
-                          X_EC_estimate=config.camera_mount.transform() @ make_pose(r.hand_eye_error),
+                          X_EC_estimate=hand_eye_estimate(sc),
                           motion=sc.target.motion,
                           occluders=tuple((list(o.size), make_pose(o.pose), list(o.color))
                                           for o in r.occluders),
-                          plate=make_plate(sc))
+                          plate=make_plate(sc), **_model_and_goal(sc))
+
+
+def hand_eye_estimate(sc: Scenario) -> RigidTransform:
+    """X_FC the law uses: ``platform.hand_eye_estimate``, or the true mount times
+    ``platform.hand_eye_error``."""
+    r = sc.platform
+    if r.hand_eye_estimate is not None:
+        return make_pose(r.hand_eye_estimate)
+    return robot_config(sc).camera_mount.transform() @ make_pose(r.hand_eye_error)
+
+
+def model_report(sc: Scenario) -> dict | None:
+    """The summary's ``law_model``: where the law's model differs from the truth (its
+    camera against the true one; the hand-eye estimate's error against the true mount),
+    or None when the law knows the truth."""
+    report = {}
+    if law_camera_differs(sc):
+        true, law = make_camera(sc), make_law_camera(sc)
+        fields = ("fx", "fy", "cx", "cy")
+        report["camera"] = {f: getattr(law, f) for f in fields} | {"distortion": list(law.distortion)}
+        report["true_camera"] = {f: getattr(true, f) for f in fields} | {"distortion": list(true.distortion)}
+        report["desired"] = sc.servo.camera_model.desired
+    r = sc.platform
+    if sc.is_robot and (r.hand_eye_estimate is not None or r.hand_eye_error != type(r.hand_eye_error)()):
+        X_err = robot_config(sc).camera_mount.transform().inverse() @ hand_eye_estimate(sc)
+        angle = float(np.degrees(X_err.rotation().ToAngleAxis().angle()))
+        report["hand_eye_rotation_error_deg"] = angle
+        report["hand_eye_translation_error_mm"] = float(1e3 * np.linalg.norm(X_err.translation()))
+    return report or None
 
 
 def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: bool = False,
@@ -452,6 +535,17 @@ def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: 
             law=make_law(sc), X_goal=desired_X_WC(sc), X_WC0=None if sc.is_robot else initial_X_WC(sc),
             robot_world=make_eye_in_hand_setup(sc) if sc.is_robot else None, controller=controller,
             meshcat=meshcat)
+    if type(sc.servo.scheme).__name__ == "Broyden":       # uncalibrated VS (h4): its own law
+        if controller is not None:
+            raise ValueError("--controller replaces the servo law; servo.scheme: !Broyden is one already")
+        if is_eye_to_hand(sc):
+            raise ScenarioError("servo.scheme: !Broyden runs eye-in-hand or free-flying, not eye-to-hand")
+        controller = make_broyden_servo(sc)
+    if is_eye_to_hand(sc):
+        from drake_vs.diagrams.eye_to_hand import MakeEyeToHandDiagram
+        return MakeEyeToHandDiagram(make_eye_to_hand_setup(sc), make_servo_spec(sc), meshcat=meshcat,
+                                    controller=controller, latency_probe=latency_probe,
+                                    record_frames=record_frames)
     if sc.is_robot:
         from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
         setup, spec = make_eye_in_hand_setup(sc), make_servo_spec(sc)
@@ -504,3 +598,135 @@ def _error_size(sc: Scenario, scheme) -> int:
         return int(np.asarray(s).size)
     except ValueError:
         return 6
+
+
+# --- eye-to-hand (h3): the camera fixed in the world, target.tag on the flange -----------------
+# The scenario's geometry functions above (target_points_W, project_from, desired_X_WC) then
+# work in the tag frame T: target.X_WO is the identity, and their "X_WC" is X_TC, the fixed
+# camera seen from the tag -- the relative pose the image depends on.
+
+def is_eye_to_hand(sc: Scenario) -> bool:
+    """A robot scenario with ``platform.eye_to_hand`` set."""
+    return sc.is_robot and getattr(sc.platform, "eye_to_hand", None) is not None
+
+
+def eye_to_hand_camera_pose(sc: Scenario, estimate: bool = False) -> RigidTransform:
+    """X_WC of the fixed camera: the true one, or (``estimate``) the one the law uses
+    (camera_pose_estimate, else camera_pose * camera_pose_error)."""
+    e = sc.platform.eye_to_hand
+    if not estimate:
+        return make_pose(e.camera_pose)
+    if e.camera_pose_estimate is not None:
+        return make_pose(e.camera_pose_estimate)
+    return make_pose(e.camera_pose) @ make_pose(e.camera_pose_error)
+
+
+def eye_to_hand_tag_pose_at(sc: Scenario, q) -> RigidTransform:
+    """True X_WT of the tag on the flange at joint positions ``q``."""
+    from drake_vs.diagrams import station
+    return station.tag_pose_at(robot_config(sc), q)
+
+
+def eye_to_hand_camera_in_tag(sc: Scenario, q, estimate: bool = False) -> RigidTransform:
+    """X_TC = X_WT(q)^-1 X_WC: the fixed camera (true, or the law's ``estimate``) seen from
+    the tag at joint positions ``q``."""
+    return eye_to_hand_tag_pose_at(sc, q).inverse() @ eye_to_hand_camera_pose(sc, estimate)
+
+
+def eye_to_hand_true_goal(sc: Scenario) -> RigidTransform | None:
+    """The goal tag pose in the true camera, X_CdT: cdMo (!ObjectInCamera) or where the arm
+    puts the tag at goal.q (!Joints), X_WC^-1 X_WT(q_goal); None for a pixel goal.  The
+    summary's goal errors are against it (the law's goal differs by the X_WC estimate's error
+    for a !Joints goal)."""
+    if isinstance(sc.goal, S.Pixels):
+        return None
+    if isinstance(sc.goal, S.Joints):
+        return eye_to_hand_camera_pose(sc).inverse() @ eye_to_hand_tag_pose_at(sc, sc.goal.q)
+    return make_pose(sc.goal)
+
+
+def check_eye_to_hand_geometry(sc: Scenario) -> None:
+    """The tag must face the fixed camera, in front of it and inside its image, at the
+    start (initial.q) and at the goal (the law's goal view; a pixel goal: not checked here)."""
+    views = [("initial.q", eye_to_hand_camera_in_tag(sc, sc.initial.q))]
+    if not isinstance(sc.goal, S.Pixels):
+        views.append(("goal.q" if isinstance(sc.goal, S.Joints) else "goal", desired_X_WC(sc)))
+    for key, X_TC in views:
+        where = "at the start" if key == "initial.q" else "at the goal"
+        view = project_from(sc, X_TC)
+        if not np.all(view.in_front):
+            raise ScenarioError(f"{key}: the tag on the flange is behind the fixed camera {where} "
+                                f"(corner depths {np.round(view.depth, 3).tolist()} m)")
+        if not np.all(view.visible):
+            raise ScenarioError(f"{key}: the tag on the flange is outside the fixed camera's image "
+                                f"{where} (corner pixels {np.round(view.uv, 1).tolist()})")
+        if not X_TC.translation()[2] > 0:
+            raise ScenarioError(f"{key}: the tag on the flange shows its back to the fixed camera "
+                                f"{where} (the camera is on the tag's -z side); check "
+                                "platform.eye_to_hand.tag_mount and camera_pose")
+
+
+def make_eye_to_hand_setup(sc: Scenario):
+    """The :class:`~drake_vs.diagrams.eye_to_hand.EyeToHandSetup` of an eye-to-hand scenario."""
+    from drake_vs.diagrams.eye_to_hand import EyeToHandSetup
+    eye = make_eye_in_hand_setup(sc)          # the arm loop, sensor, q0, tag and occluders alike
+    return EyeToHandSetup(camera=eye.camera, sensor=eye.sensor, robot=eye.robot,
+                          robot_config=eye.robot_config, q0=eye.q0, tag_id=eye.tag_id,
+                          tag_size=eye.tag_size, X_WC_estimate=eye_to_hand_camera_pose(sc, estimate=True),
+                          occluders=eye.occluders)
+# --- end eye-to-hand ------------------------------------------------------------------------
+
+
+# --- uncalibrated VS (h4): servo.scheme: !Broyden ---------------------------------------------
+
+def make_broyden_servo(sc: Scenario):
+    """The :class:`~drake_vs.systems.broyden_servo.BroydenServo` of a ``!Broyden`` scheme: the
+    scenario's gain and inverse, the true goal pixels, camera-twist inputs (free-flying) or
+    joint velocities (robot), J from exploration or ``model_scale`` times
+    :func:`broyden_model_jacobian`."""
+    from drake_vs.systems.broyden_servo import BroydenConfig, BroydenServo
+    b = sc.servo.scheme
+    settle = b.explore_settle if b.explore_settle is not None else (2 if sc.is_robot else 0)
+    J0 = b.model_scale * broyden_model_jacobian(sc) if b.init == "model" else None
+    config = BroydenConfig(beta=b.beta, min_motion=b.min_motion, forgetting=b.forgetting,
+                           dynamic=b.dynamic, initial_jacobian=J0, explore_step=b.explore_step,
+                           explore_settle=settle)
+    if sc.is_robot:
+        offset = sc.platform.sensor.capture_offset + sc.platform.sensor.output_delay \
+            + sc.platform.sensor.processing_delay
+        nu = len(robot_joint_limits(sc)[0])
+    else:
+        offset, nu = 0.0, 6
+    return BroydenServo(make_law(sc), config, period=sc.servo_period, offset=offset,
+                        desired_uv=goal_pixels(sc), pixel_camera=make_law_camera(sc), num_inputs=nu,
+                        truth_camera=None if sc.is_robot else make_camera(sc), joint_space=sc.is_robot)
+
+
+def broyden_model_jacobian(sc: Scenario) -> np.ndarray:
+    """The model image Jacobian at the start (px per input unit), from which ``init: model``
+    scales: free-flying, the true pixel interaction matrix diag(fx, fy) L(x, Z) of the start
+    view; robot, what the calibrated law would believe at initial.q -- L of the start's pixels
+    read through the law's camera model (servo.camera_model), at the start's depths, times
+    the twist transform of the hand-eye estimate and the arm's flange Jacobian."""
+    from drake_vs.core.features.point import point_interaction_matrix
+    if not sc.is_robot:
+        view = project_from(sc, initial_X_WC(sc))
+        true = make_camera(sc)
+        return point_interaction_matrix(view.xy, view.depth, true.fx, true.fy)
+    from pydrake.multibody.tree import JacobianWrtVariable
+    from drake_vs.core.hand_eye import camera_to_flange_twist
+    from drake_vs.diagrams import station
+    q0 = np.asarray(sc.initial.q, dtype=float)
+    view = project_from(sc, camera_pose_at(sc, q0))
+    law = make_law_camera(sc)
+    L = point_interaction_matrix(law.normalize(view.uv), view.depth, law.fx, law.fy)
+    Ad = np.column_stack([camera_to_flange_twist(hand_eye_estimate(sc), e) for e in np.eye(6)])
+    config = robot_config(sc)
+    plant = station.make_control_plant(config)
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q0)
+    E = plant.GetFrameByName(config.flange_frame)
+    J_E = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, E, np.zeros(3),
+                                            plant.world_frame(), E)     # rows (w, v), in E
+    return L @ np.linalg.solve(Ad, np.vstack([J_E[3:], J_E[:3]]))
+

@@ -1,4 +1,5 @@
-"""Command line: ``drake-vs run SCENARIO --out DIR [--meshcat]``.
+"""Command line: ``drake-vs run SCENARIO --out DIR [--meshcat]``, ``compare``, ``analyze``,
+``calibrate camera`` and ``calibrate hand-eye``.
 
 Exit codes: 0 converged, 1 not converged (compare: a scheme did not converge), 2 bad
 scenario, command line or --out folder, 3 diverged / target lost, 4 target not detected,
@@ -230,6 +231,29 @@ def main(argv: list[str] | None = None) -> int:
                    help="free-flying: simulate over a gain range and report where it stops converging")
     a.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for run")
     a.set_defaults(func=_cmd_analyze)
+    cal = sub.add_parser("calibrate", help="calibrate the camera (ChArUco) or the hand-eye transform "
+                                           "in simulation; the result in scenario form")
+    cal_sub = cal.add_subparsers(dest="target", required=True)
+    from drake_vs.app import calibrate_camera
+    calibrate_camera.add_parser(cal_sub)
+    h = cal_sub.add_parser(
+        "hand-eye", help="hand-eye calibration from rendered tag views (eye-in-hand or eye-to-hand)",
+        description="Visit N poses chosen for rotational diversity, detect the tag, PnP, and solve with "
+                    "the five cv2.calibrateHandEye methods and the two cv2.calibrateRobotWorldHandEye "
+                    "methods; write hand_eye.json, poses.csv and hand_eye.yaml (the chosen estimate in "
+                    "scenario form).  Exit 0 written, 2 bad input or a degenerate pose set, 4 the tag "
+                    "seen in fewer than 3 poses.")
+    h.add_argument("scenario", help="robot scenario YAML file (platform.eye_to_hand: eye-to-hand)")
+    h.add_argument("--out", help="output folder (created if missing)")
+    h.add_argument("--poses", type=int, default=12, metavar="N", help="poses with a detection (default 12)")
+    h.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the pose plan (default 0)")
+    h.add_argument("--method", default="auto",
+                   help="estimate written: auto (the most self-consistent), tsai, park, horaud, andreff, "
+                        "daniilidis, shah, li")
+    h.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for run")
+    h.add_argument("--quiet", action="store_true", help="no progress line")
+    from drake_vs.app import calibrate_hand_eye
+    h.set_defaults(func=calibrate_hand_eye.command)
     for command in (p, c, a):
         command.add_argument("--quiet", action="store_true",
                              help="no progress line (it is only drawn on a terminal anyway)")

@@ -120,7 +120,7 @@ def _compare(sc: Scenario, schemes: list[str], out_dir: str | None, how: str,
         _write_table(out_dir, rows, how)
         from drake_vs.app import plots
         plots.plot_comparison(out_dir, runs, setup.make_camera(sc), setup.target_points_W(sc),
-                              setup.make_camera(sc).unnormalize(setup.desired_features(sc)[0]),
+                              setup.goal_pixels(sc),
                               threshold_px=sc.stop.pixel_error_threshold)
     return rows
 

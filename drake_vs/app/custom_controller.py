@@ -55,7 +55,8 @@ class ControllerRequest:
     """What a controller factory is called with: the scenario, its
     :class:`~drake_vs.diagrams.servo.ServoSpec` (``tasks``: the scheme's task(s), to wrap
     or ignore; ``desired_xy`` (n, 2) normalised; ``error_size``), the servo ``period``
-    and first sample time ``offset`` (s), and the ``camera`` intrinsics."""
+    and first sample time ``offset`` (s), and the ``camera`` intrinsics the law believes in
+    (``servo.camera_model`` when set, else the true camera)."""
     scenario: Scenario
     spec: object
     period: float
@@ -101,7 +102,7 @@ def request_for(sc: Scenario) -> ControllerRequest:
     spec = builders.make_servo_spec(sc)
     if sc.is_robot:         # a measured feature task's s* taught on the goal view, as the built-in law's
         builders.teach_desired_features(sc, builders.make_eye_in_hand_setup(sc), spec)
-    return ControllerRequest(sc, spec, sc.servo_period, offset, builders.make_camera(sc))
+    return ControllerRequest(sc, spec, sc.servo_period, offset, builders.make_law_camera(sc))
 
 
 def make_controller(factory: Callable, sc: Scenario):

@@ -55,6 +55,10 @@ POSE = {"translation": _sym(1e3), "theta_u_deg": _sym(360.0)}
 RULES: dict[str, Range] = {
     "camera.width": Range(2, 20000), "camera.height": Range(2, 20000),
     "camera.fx": _pos(1e6), "camera.fy": _pos(1e6),
+    "camera.distortion": _sym(2.0),              # |p1|, |p2| <= 0.1 and one-to-one: scenario.py
+    "servo.camera_model.fx": _pos(1e6), "servo.camera_model.fy": _pos(1e6),
+    "servo.camera_model.cx": _sym(1e6), "servo.camera_model.cy": _sym(1e6),
+    "servo.camera_model.distortion": _sym(2.0),
     "target.points": _sym(1e3),
     "target.tag.id": Range(0, 586),              # tag36h11 has 587 codes
     "target.tag.size": _pos(10.0),
@@ -114,10 +118,22 @@ RULES: dict[str, Range] = {
     "platform.sensor.noise_seed": Range(0, 2**32 - 1), "platform.sensor.dropouts": Range(0.0, 1e6),
     "platform.sensor.roi_margin": Range(0.0, 1e4),
     "platform.occluders.size": _pos(10.0), "platform.occluders.color": Range(0.0, 1.0),
+    # eye-to-hand (h3): the fixed camera's pose, its error, the tag on the flange
+    "platform.eye_to_hand.camera_pose.translation": _sym(100.0),
+    "platform.eye_to_hand.camera_pose_estimate.translation": _sym(100.0),
+    "platform.eye_to_hand.camera_pose_error.translation": _sym(1.0),
+    "platform.eye_to_hand.camera_pose_error.theta_u_deg": _sym(180.0),
+    "platform.eye_to_hand.tag_mount.translation": _sym(1.0),
+    # uncalibrated VS (h4): servo.scheme: !Broyden
+    "servo.scheme.beta": Range(0.0, 2.0, low_open=True, high_open=True),
+    "servo.scheme.min_motion": Range(0.0, 1.0), "servo.scheme.explore_step": _pos(1.0),
+    "servo.scheme.explore_settle": Range(0, 1000), "servo.scheme.model_scale": _pos(100.0),
+    "servo.scheme.forgetting": Range(0.0, 1.0, low_open=True),
 }
 #: pose blocks: their translation (m) and theta_u_deg (deg) components
 POSE_BLOCKS = ("target.X_WO", "initial", "goal", "platform.camera_mount", "platform.base_pose",
-               "platform.occluders.pose")
+               "platform.occluders.pose", "platform.eye_to_hand.camera_pose",
+               "platform.eye_to_hand.camera_pose_estimate", "platform.eye_to_hand.tag_mount")
 
 
 def rule(path: str) -> Range | None:

@@ -12,8 +12,17 @@ from drake_vs.core.camera import CameraIntrinsics
 
 
 def log_table(records: dict[str, np.ndarray], camera: CameraIntrinsics, desired_xy: np.ndarray,
-              diagnostic_names: list[str]) -> tuple[list[str], np.ndarray]:
-    """(column names, rows) of ``log.csv``: one row per servo step."""
+              diagnostic_names: list[str], *, feature_camera: CameraIntrinsics | None = None,
+              law_camera: CameraIntrinsics | None = None,
+              goal_uv: np.ndarray | None = None) -> tuple[list[str], np.ndarray]:
+    """(column names, rows) of ``log.csv``: one row per servo step.
+
+    ``camera``: the true camera (``true_features`` -> pixels); ``feature_camera``: the one
+    that turns the logged ``features`` into the measured pixels (default ``camera``);
+    ``desired_xy``: the law's goal features; ``goal_uv``: the true goal pixels (default the
+    law's goal through ``camera``).  With ``law_camera`` (the law's model, when it is not
+    the true camera) the column ``law_pixel_error_norm`` is the error the law sees: the
+    measured pixels against its goal through its model."""
     t = records["t"]
     N = len(t)
     n = records["depths"].shape[1]
@@ -23,12 +32,14 @@ def log_table(records: dict[str, np.ndarray], camera: CameraIntrinsics, desired_
     rotvec = np.array([se3.theta_u(x.rotation()) for x in X]).reshape(N, 3)
     diag = records["diagnostics"]
     names = diagnostic_names
-    uv = camera.unnormalize(records["features"].reshape(N, n, 2)).reshape(N, 2 * n)
-    uv_star = camera.unnormalize(desired_xy).reshape(-1)
+    uv = (feature_camera or camera).unnormalize(records["features"].reshape(N, n, 2)).reshape(N, 2 * n)
+    uv_star = (camera.unnormalize(desired_xy) if goal_uv is None else np.asarray(goal_uv, float)).reshape(-1)
     pixel_error = np.linalg.norm(uv - uv_star, axis=1)
     cols = {"t": t, "step": np.arange(N), "error_norm": diag[:, names.index("error_norm")]}
     if n:                       # a task with points (not photometric)
         cols["pixel_error_norm"] = pixel_error
+    if n and law_camera is not None:
+        cols["law_pixel_error_norm"] = np.linalg.norm(uv - law_camera.unnormalize(desired_xy).reshape(-1), axis=1)
     for name in _task_diagnostics(names):   # e.g. image_error_rms (photometric)
         cols[name] = diag[:, names.index(name)]
     if "true_features" in records:
@@ -169,6 +180,9 @@ def summarize(header: list[str], rows: np.ndarray, *, status: str, message: str,
     if n:
         summary.update(final_pixel_error_norm=_last_finite(col["pixel_error_norm"]),
                        final_pixel_error_rms=_last_finite(col["pixel_error_norm"] / math.sqrt(n)))
+    if "law_pixel_error_norm" in col:   # the law's model is not the true camera: its own view
+        summary.update(final_law_pixel_error_norm=_last_finite(col["law_pixel_error_norm"]),
+                       final_law_pixel_error_rms=_last_finite(col["law_pixel_error_norm"] / math.sqrt(n)))
     if "image_error_rms" in col:    # photometric: the RMS grey-level error I - I* over the region
         summary.update(initial_image_error_rms=_num(col["image_error_rms"][0]) if len(rows) else None,
                        final_image_error_rms=_last_finite(col["image_error_rms"]))

@@ -129,10 +129,19 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
     sim = simulate(system, setup.make_stop_rule(scenario), realtime_rate=realtime_rate,
                    on_progress=progress)
     header, rows = results.log_table(sim.records, system.intrinsics, system.desired_xy,
-                                     system.controller.diagnostic_names())
+                                     system.controller.diagnostic_names(),
+                                     feature_camera=getattr(system, "feature_camera", None),
+                                     law_camera=getattr(system, "law_camera", None),
+                                     goal_uv=getattr(system, "goal_uv", None))
     extra = {"scenario": scenario.name}
+    model = setup.model_report(scenario)
+    if model is not None:
+        extra["law_model"] = model
     X_goal = setup.desired_X_WC(scenario)
-    header, rows, tracked = _goal_columns(scenario, header, rows, sim.records["pose"], X_goal)
+    poses, X_pose_goal = sim.records["pose"], X_goal
+    if setup.is_eye_to_hand(scenario):      # h3: the tag pose in the fixed camera against the true goal
+        poses, X_pose_goal = _eye_to_hand_goal(scenario, poses)
+    header, rows, tracked = _goal_columns(scenario, header, rows, poses, X_pose_goal)
     log = {h: rows[:, i] for i, h in enumerate(header)}
     if X_goal is not None and len(rows):
         # against the goal where the target is now (a moving target carries the goal along)
@@ -196,7 +205,7 @@ def _write_plots(scenario: Scenario, system, log: dict, summary: dict, X_goal, o
                                               image_threshold=scenario.stop.image_error_threshold)
     else:
         camera = system.intrinsics
-        files = plots.write_plots(out_dir, log, camera, camera.unnormalize(system.desired_xy),
+        files = plots.write_plots(out_dir, log, camera, _goal_uv(system),
                                   setup.target_points_W(scenario),
                                   None if X_goal is None else X_goal.translation(),
                                   threshold_px=scenario.stop.pixel_error_threshold,
@@ -251,6 +260,21 @@ def _goal_columns(scenario: Scenario, header: list[str], rows: np.ndarray, poses
     return header, rows, figures
 
 
+def _eye_to_hand_goal(scenario: Scenario, poses: np.ndarray):
+    """Eye-to-hand: (the tag's poses in the fixed camera, X_CT = X_TC^-1 of each logged
+    pose, as pose vectors; the true goal X_CdT or None), so that the goal columns give the
+    tag's position (m; in the camera, hence in the world) and rotation error at the goal."""
+    X_CT = [se3.pose_to_vector(se3.pose_from_vector(p).inverse()) for p in poses]
+    return np.array(X_CT).reshape(-1, 7), setup.eye_to_hand_true_goal(scenario)
+
+
+def _goal_uv(system) -> np.ndarray:
+    """The true goal pixels (n, 2): the diagram's ``goal_uv`` when the law's model is not the
+    true camera, else the law's goal through the camera."""
+    goal_uv = getattr(system, "goal_uv", None)
+    return system.intrinsics.unnormalize(system.desired_xy) if goal_uv is None else goal_uv
+
+
 def _frame_recording(scenario: Scenario, video: bool, meshcat: bool):
     """What the robot's frame recorder keeps: every frame for a video, the first and the last
     for Meshcat's images, else no recorder."""
@@ -267,7 +291,7 @@ def _recorded_frames(system, root_context):
 
 def _write_video(scenario: Scenario, system, log, frames, out_dir: str) -> list[str]:
     from drake_vs.app import video
-    goal_uv = system.intrinsics.unnormalize(system.desired_xy)
+    goal_uv = _goal_uv(system)
     if scenario.is_robot:
         path = video.write_robot_video(out_dir, frames, goal_uv, 1.0 / system.period)
     else:
@@ -281,7 +305,7 @@ def _finish_meshcat(system, log, frames, view) -> None:
     from drake_vs.app import meshcat_drawing, video
     system.visualizer.StopRecording()
     meshcat_drawing.draw_camera_path(system.meshcat, log, system.intrinsics)
-    images = video.end_images(frames, system.intrinsics.unnormalize(system.desired_xy), log)
+    images = video.end_images(frames, _goal_uv(system), log)
     if images:
         meshcat_drawing.show_images(system.meshcat, images, *view)
     system.visualizer.PublishRecording()

@@ -283,6 +283,42 @@ def _choice(value: str, key: str, choices) -> None:
     _require(value in choices, f"{key}: '{value}' is not one of {', '.join(choices)}")
 
 
+def _validate_camera_model(sc) -> None:
+    """``servo.camera_model``: a choice for ``desired``, 5 distortion coefficients, and a
+    model that the builders can make (its distortion invertible over the image)."""
+    m = sc.servo.camera_model
+    if m is None:
+        return
+    _choice(m.desired, "servo.camera_model.desired", ("taught", "computed"))
+    _require(m.distortion is None or len(m.distortion) == 5,
+             "servo.camera_model.distortion: 5 coefficients (k1, k2, p1, p2, k3)")
+    _require(not isinstance(sc.servo.scheme, Photometric),
+             "servo.camera_model: not for photometric VS yet (its luminance interaction matrix "
+             "uses the true camera); remove the key")
+    from drake_vs.app import builders
+    try:
+        builders.make_law_camera(sc)
+    except ValueError as ex:
+        raise ScenarioError(f"servo.camera_model: {ex}") from None
+
+
+def _check_camera_distortion(c, key: str = "camera.distortion") -> None:
+    """The true lens: 5 coefficients [k1, k2, p1, p2, k3], |p| <= 0.1 (|k| <= 2: ranges.py),
+    one-to-one over the image (drake_vs.perception.lens.check_invertible)."""
+    d = list(c.distortion)
+    _require(len(d) == 5, f"{key}: expected 5 numbers [k1, k2, p1, p2, k3], got {len(d)}")
+    _require(all(math.isfinite(v) for v in d), f"{key}: values must be finite, got {d}")
+    for name, v in (("p1", d[2]), ("p2", d[3])):
+        _require(abs(v) <= 0.1, f"{key}: |{name}| must be at most 0.1, got {v:g}")
+    if any(d):
+        from drake_vs.core.camera import CameraIntrinsics
+        from drake_vs.perception.lens import check_invertible
+        try:
+            check_invertible(CameraIntrinsics(c.width, c.height, c.fx, c.fy, c.cx, c.cy, tuple(d)))
+        except ValueError as ex:
+            raise ScenarioError(f"{key}: {ex}") from None
+
+
 def _check_pose(pose: Pose, key: str) -> None:
     _require(len(pose.translation) == 3, f"{key}.translation: expected 3 numbers, got {len(pose.translation)}")
     _require(len(pose.theta_u_deg) == 3, f"{key}.theta_u_deg: expected 3 numbers, got {len(pose.theta_u_deg)}")
@@ -306,6 +342,7 @@ def validate(sc: Scenario) -> None:
     check_ranges(sc)
     _choice(sc.servo.interaction, "servo.interaction", ("current", "desired", "mean"))
     _choice(sc.servo.units, "servo.units", ("normalized", "pixels"))
+    _validate_camera_model(sc)
     if sc.is_robot:
         _validate_robot(sc)
     else:
@@ -337,6 +374,7 @@ def validate(sc: Scenario) -> None:
     for key, v, size in (("cx", c.cx, c.width), ("cy", c.cy, c.height)):
         _require(-0.5 <= v <= size - 0.5,
                  f"camera.{key}: the principal point must lie in the image, [-0.5, {size - 0.5:g}] px, got {v:g}")
+    _check_camera_distortion(c)
     if photometric:                     # its own checks: a panel, not points
         from drake_vs.app import photometric_setup
         if not isinstance(sc.initial, Joints):
@@ -576,6 +614,8 @@ def _validate_servo(sc: Scenario, n_points: int) -> None:
                 _positive(f.radius, f"servo.scheme.features[{i}].radius")
     if isinstance(scheme, Features):
         _validate_measured_features(sc, scheme)
+    if type(scheme).__name__ == "Broyden":           # uncalibrated VS (h4)
+        _validate_broyden(sc, scheme)
     if isinstance(scheme, Partitioned):
         for key in ("gain_z", "gain_wz"):
             _positive(getattr(scheme, key), f"servo.scheme.{key}", allow_none=True)
@@ -655,7 +695,14 @@ def _validate_robot(sc: Scenario) -> None:
     _positive(r.command_timeout, "platform.command_timeout")
     _positive(r.lost_timeout, "platform.lost_timeout")
     _check_pose(r.hand_eye_error, "platform.hand_eye_error")
+    if r.hand_eye_estimate is not None:
+        _check_pose(r.hand_eye_estimate, "platform.hand_eye_estimate")
+        _require(r.hand_eye_error == type(r.hand_eye_error)(),
+                 "platform.hand_eye_estimate: give the law's X_FC or an error of the true mount "
+                 "(platform.hand_eye_error), not both")
     _check_pose(r.base_pose, "platform.base_pose")
+    if r.eye_to_hand is not None:
+        _validate_eye_to_hand(sc)
     if r.camera_mount is not None:
         _check_pose(r.camera_mount, "platform.camera_mount")
     s = r.sensor
@@ -706,6 +753,73 @@ def _validate_robot(sc: Scenario) -> None:
     if not isinstance(res, DiffIk):
         _require(res.nominal_q is None or len(res.nominal_q) == nq,
                  f"platform.resolution.nominal_q: expected {nq} joint positions, got {len(res.nominal_q or [])}")
+
+
+def _validate_eye_to_hand(sc: Scenario) -> None:
+    """platform.eye_to_hand (h3): the camera in the world, the tag on the flange; the keys
+    of the flange camera and of a target in the world do not apply."""
+    r, e = sc.platform, sc.platform.eye_to_hand
+    for key in ("camera_pose", "camera_pose_error", "tag_mount"):
+        _check_pose(getattr(e, key), f"platform.eye_to_hand.{key}")
+    if e.camera_pose_estimate is not None:
+        _check_pose(e.camera_pose_estimate, "platform.eye_to_hand.camera_pose_estimate")
+        _require(e.camera_pose_error == Pose(),
+                 "platform.eye_to_hand.camera_pose_estimate: give the law's X_WC or an error of the "
+                 "true camera pose (camera_pose_error), not both")
+    _require(sc.target.X_WO == Pose(),
+             "target.X_WO: with platform.eye_to_hand the tag is on the flange "
+             "(platform.eye_to_hand.tag_mount); leave target.X_WO out")
+    _require(r.camera_mount is None, "platform.camera_mount: the flange camera's mount; with "
+             "platform.eye_to_hand the camera is fixed at platform.eye_to_hand.camera_pose")
+    _require(r.hand_eye_error == Pose() and getattr(r, "hand_eye_estimate", None) is None,
+             "platform.hand_eye_error / hand_eye_estimate: the flange camera's; with "
+             "platform.eye_to_hand use platform.eye_to_hand.camera_pose_error (or camera_pose_estimate)")
+    _require(sc.target.tag is not None, "target.tag: eye-to-hand servos on the tag on the flange; give target.tag")
+    for key, value in (("target.motion", sc.target.motion), ("target.plate", sc.target.plate),
+                       ("target.texture", sc.target.texture),
+                       ("servo.camera_model", getattr(sc.servo, "camera_model", None)),
+                       ("servo.feedforward", sc.servo.feedforward)):
+        _require(value is None, f"{key}: not supported with platform.eye_to_hand (yet); leave it out")
+    _require(not any(getattr(sc.camera, "distortion", None) or []),
+             "camera.distortion: not supported with platform.eye_to_hand (yet); leave it zero")
+    _require(not isinstance(sc.servo.scheme, Photometric),
+             "servo.scheme: photometric VS is not built for platform.eye_to_hand; use the tag's points")
+    schemes = [sc.servo.scheme] + ([sc.servo.scheme.far] if isinstance(sc.servo.scheme, Switching) else [])
+    _require(not any(isinstance(v, Features) and v.measure == "image" for v in schemes),
+             "servo.scheme: features measured on the image (measure: image) are not built for "
+             "platform.eye_to_hand; use measure: pose")
+
+
+# --- uncalibrated VS (h4) ---------------------------------------------------------------------
+
+def _validate_broyden(sc: Scenario, scheme) -> None:
+    """servo.scheme: !Broyden -- its own keys, and the servo options it cannot honour (the law
+    sees pixels and its own Jacobian estimate: no depth, no feed-forward, no filtering)."""
+    sv = sc.servo
+    _choice(scheme.init, "servo.scheme.init", ("explore", "model"))
+    _require(0 < scheme.beta < 2, f"servo.scheme.beta: must be in (0, 2), got {scheme.beta}")
+    _require(scheme.min_motion >= 0, f"servo.scheme.min_motion: must be >= 0, got {scheme.min_motion}")
+    _positive(scheme.explore_step, "servo.scheme.explore_step")
+    _positive(scheme.model_scale, "servo.scheme.model_scale")
+    _require(scheme.explore_settle is None or scheme.explore_settle >= 0,
+             f"servo.scheme.explore_settle: must be >= 0, got {scheme.explore_settle}")
+    _require(scheme.forgetting is None or 0 < scheme.forgetting <= 1,
+             f"servo.scheme.forgetting: must be in (0, 1] or null, got {scheme.forgetting}")
+    _require(type(sv.depth).__name__ == "MeasuredDepth",
+             "servo.depth: the broyden law uses no depth; remove servo.depth")
+    for key, on in (("servo.continuity_mu", sv.continuity_mu is not None),
+                    ("servo.robust", sv.robust is not None),
+                    ("servo.outlier_rejection", sv.outlier_rejection is not None),
+                    ("servo.feature_filter", sv.feature_filter is not None)):
+        _require(not on, f"{key}: not with servo.scheme: !Broyden (its law takes gain, inverse"
+                 + (" and saturation" if not sc.is_robot else "") + "); remove it")
+    if sc.is_robot:
+        _require(sv.saturation is None, "servo.saturation: limits a camera twist; the broyden robot law "
+                 "commands joint velocities (the joint velocity limits apply); remove it")
+    else:
+        _require(sc.platform.delay_steps == 0 and not sc.platform.predictor,
+                 "platform.delay_steps / platform.predictor: the broyden law pairs each image change "
+                 "with the command of the previous period; use no delay and no predictor")
 
 
 __all__ = ["ScenarioError", "load_scenario", "parse_scenario", "apply_override", "validate", "read_tree",

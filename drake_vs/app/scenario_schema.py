@@ -33,6 +33,9 @@ class Camera:
     cx: float = 319.5
     cy: float = 239.5
     """principal point, px"""
+    distortion: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0, 0.0])
+    """the true lens's OpenCV distortion [k1, k2, p1, p2, k3] (the pinhole render is warped
+    with cv2.remap, drake_vs/perception/lens.py); |k| <= 2, |p| <= 0.1, one-to-one over the image"""
 
 
 @dataclasses.dataclass
@@ -341,10 +344,37 @@ class Photometric:
     subspace: typing.Optional[typing.Union[Pca, Dct]] = None
 
 
-Scheme = typing.Union[Ibvs, Pbvs, Hybrid25d, Partitioned, Switching, Features, Photometric]
+# --- uncalibrated VS (h4) ---------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class Broyden:
+    """Uncalibrated IBVS (:mod:`drake_vs.core.broyden`): u = -lambda J^+ (s - s*) on the pixels,
+    J estimated online -- camera twist inputs for the free-flying camera, joint velocities
+    for the robot (no intrinsics, hand-eye transform or depth in the law).  J is updated
+    J <- J + beta (ds - J dq) dq^T / |dq|^2 (``forgetting`` rho: recursive least squares with
+    forgetting instead; null: plain Broyden), skipped while |dq| <= ``min_motion`` (m / rad
+    of the input); ``dynamic``: estimate the target's image drift as one more column and
+    compensate it.  ``init``: ``explore`` (central differences, +/- ``explore_step`` per
+    input, ``explore_settle`` still samples after each move; null: 0 free-flying, 2 robot)
+    or ``model``: ``model_scale`` times the model Jacobian (free-flying: the true pixel
+    interaction matrix at the start; robot: the law's model -- servo.camera_model,
+    the hand-eye estimate, the start's depths and the arm's Jacobian)."""
+    beta: float = 1.0
+    min_motion: float = 1e-6
+    init: str = "explore"
+    explore_step: float = 0.01
+    explore_settle: typing.Optional[int] = None
+    model_scale: float = 1.0
+    forgetting: typing.Optional[float] = None
+    dynamic: bool = False
+
+
+Scheme = typing.Union[Ibvs, Pbvs, Hybrid25d, Partitioned, Switching, Features, Photometric, Broyden]
 #: the scheme names of ``drake-vs compare --schemes`` and their variants
 SCHEMES = {"ibvs": Ibvs, "pbvs": Pbvs, "hybrid25d": Hybrid25d, "partitioned": Partitioned,
-           "switching": Switching, "features": Features, "photometric": Photometric}
+           "switching": Switching, "features": Features, "photometric": Photometric,
+           "broyden": Broyden}
 
 
 def scheme_name(scheme) -> str:
@@ -431,6 +461,28 @@ class KalmanFeedforward:
 
 
 @dataclasses.dataclass
+class CameraModel:
+    """The law's model of the camera, when it differs from the true ``camera`` (a
+    calibration's estimate, or an error to study): each null field is the true camera's.
+    The law turns pixels into normalised coordinates (and back) with this model; renders,
+    ground truth and the true errors in the summary use the true camera.  ``desired``: how
+    the law's goal features s* are formed for a goal pose -- ``taught``: the true camera's
+    image at the goal read through the model (teach by showing: s* is what the camera saw
+    there), ``computed``: projected from the goal pose through the model (an error in the
+    model moves the place where the law converges).  A goal in pixels is read through the
+    model either way."""
+    fx: typing.Optional[float] = None
+    fy: typing.Optional[float] = None
+    # focal lengths, px (null: the true camera's)
+    cx: typing.Optional[float] = None
+    cy: typing.Optional[float] = None
+    # principal point, px, OpenCV convention (null: the true camera's)
+    distortion: typing.Optional[list[float]] = None
+    # (k1, k2, p1, p2, k3) (null: the true camera's)
+    desired: str = "taught"               # taught | computed
+
+
+@dataclasses.dataclass
 class Servo:
     """The one servo law and the scheme whose task it runs; ``robust``: M-estimator weights
     of the error rows (ibvs and features schemes); ``feature_filter``: the point features
@@ -450,6 +502,7 @@ class Servo:
     robust: typing.Optional[MEstimator] = None
     outlier_rejection: typing.Optional[Ransac] = None
     feature_filter: typing.Optional[typing.Union[Kalman, LowPass]] = None
+    camera_model: typing.Optional[CameraModel] = None     # null: the law uses the true camera
 
 
 @dataclasses.dataclass
@@ -529,6 +582,27 @@ class DiffIk:
     acceleration_limit: typing.Optional[float] = None
 
 
+def _default_tag_mount() -> Pose:
+    return Pose(translation=[0.0, 0.0, 0.06])
+
+
+@dataclasses.dataclass
+class EyeToHand:
+    """Eye-to-hand (h3): the camera fixed in the world, target.tag on the flange.
+    ``camera_pose``: X_WC of the fixed camera (optical frame: X right, Y down, Z forward);
+    ``camera_pose_estimate``: the X_WC the law uses (null: camera_pose times
+    ``camera_pose_error``, X_WC_estimate = X_WC * error); ``tag_mount``: X_FT, the tag frame
+    in the flange frame (default 6 cm out along the flange's z, printed face away from the
+    flange).  target.X_WO, platform.camera_mount and the hand-eye keys do not apply.  The
+    goal is the tag pose in the camera (``goal: !ObjectInCamera``, cdMo) or ``!Joints`` (the
+    tag where the arm puts it at goal.q, in the world; the law's desired image is where its
+    estimate X_WC_estimate sees it there, so a wrong estimate ends off that pose)."""
+    camera_pose: Pose = dataclasses.field(default_factory=Pose)
+    camera_pose_estimate: typing.Optional[Pose] = None
+    camera_pose_error: Pose = dataclasses.field(default_factory=Pose)
+    tag_mount: Pose = dataclasses.field(default_factory=_default_tag_mount)
+
+
 @dataclasses.dataclass
 class Robot:
     """An arm with a camera on its flange, joint control at ``plant_period`` (s).
@@ -539,7 +613,9 @@ class Robot:
     ``controller``: Drake's inverse dynamics (accelerations kp 1e5 1/s^2, kd 632 1/s:
     316 rad/s, critically damped, fast enough that the latency model holds) or the
     plant's PD with gravity compensation (null gains: the model file's).
-    ``hand_eye_error``: the law's X_FC estimate is the true mount times this.
+    ``hand_eye_error``: the law's X_FC estimate is the true mount times this;
+    ``hand_eye_estimate``: the law's X_FC itself (e.g. ``drake-vs calibrate hand-eye``'s
+    result; null: the true mount times ``hand_eye_error``; not both).
     Limits are enforced where a real controller has them: the desired joint velocity is
     clipped to the model's velocity limits and its rate to ``joint_acceleration_limit``
     (rad/s^2), the inverse-dynamics torques to the model's effort limits; a run whose arm
@@ -557,12 +633,14 @@ class Robot:
         default_factory=InverseDynamicsGains)
     resolution: typing.Union[JacobianDls, DiffIk] = dataclasses.field(default_factory=JacobianDls)
     hand_eye_error: Pose = dataclasses.field(default_factory=Pose)
+    hand_eye_estimate: typing.Optional[Pose] = None
     joint_acceleration_limit: float = 50.0
     command_timeout: float = 0.2
     lost_timeout: float = 1.0
     sensor: Sensor = dataclasses.field(default_factory=Sensor)
     occluders: list[Occluder] = dataclasses.field(default_factory=list)
     meshcat: bool = True
+    eye_to_hand: typing.Optional[EyeToHand] = None      # h3: the camera in the world, the tag on the flange
 
 
 Platform = typing.Union[FreeFlying, Robot]

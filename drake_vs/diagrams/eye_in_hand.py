@@ -85,6 +85,8 @@ class EyeInHandSetup:
     add_camera: object = None         # a replacement camera (see MakeStation), or None
     occluders: tuple = ()             # boxes hiding part of the scene (see MakeStation)
     plate: object = None              # a station.PlateConfig printed beside the tag, or None
+    law_camera: CameraIntrinsics = None   # the law's camera model when not ``camera`` (the true one)
+    goal_uv: np.ndarray = None        # the tag corners in the true image at the goal (4, 2) px, or None
 
 
 @dataclasses.dataclass
@@ -113,6 +115,14 @@ class EyeInHandDiagram:
     probe: object = None              # LatencyProbe: measured capture -> arm latency
     frame_recorder: FrameRecorder = None   # the camera's frames and corners (record_frames), or None
     feature_detector: object = None   # FeatureDetector of a measured feature task, or None
+    law_camera: CameraIntrinsics = None   # the law's camera model (the logged features' camera), or None
+    goal_uv: np.ndarray = None        # true goal pixels (n, 2), or None
+
+    @property
+    def feature_camera(self) -> CameraIntrinsics:
+        """The camera that turns the logged ``features`` (the detections as the law reads
+        them) back into pixels: the law's model."""
+        return self.law_camera or self.intrinsics
 
 
 def servo_offset(sensor) -> float:
@@ -156,7 +166,8 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
         builder.Connect(station.GetOutputPort(name), detector.GetInputPort(name))
     if "roi_hint" in station.ports:       # (a replacement camera may have no window)
         builder.Connect(detector.GetOutputPort("corners"), station.GetInputPort("roi_hint"))
-    adapter = builder.AddNamedSystem("pixels_to_features", PixelsToFeatures(camera, n))
+    law_camera = world.law_camera or camera        # the law reads the pixels through its model
+    adapter = builder.AddNamedSystem("pixels_to_features", PixelsToFeatures(law_camera, n))
     for name in ("corners", "corner_valid", "corner_depths"):
         builder.Connect(detector.GetOutputPort(name), adapter.GetInputPort(name))
     # ground truth: the true image of the corners from the camera pose of the arm state
@@ -172,12 +183,12 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
                             visible=adapter.GetOutputPort("visible"), depths=adapter.GetOutputPort("depths"))
     if filt is not None:
         features = filt.GetOutputPort("features")
-    parts = AddServo(builder, servo, period=T, offset=offset, camera=camera,
+    parts = AddServo(builder, servo, period=T, offset=offset, camera=law_camera,
                      object_points=tag_corners_O(world.tag_size), features=features,
                      depths=adapter.GetOutputPort("depths"), visible=adapter.GetOutputPort("visible"),
                      target_rate=truth.GetOutputPort("target_rate"), controller=controller)
     servo_sys = parts.controller
-    feature_detector = AddFeatureDetector(builder, servo, parts, station, camera,
+    feature_detector = AddFeatureDetector(builder, servo, parts, station, law_camera,
                                           tag_corners_O(world.tag_size), features,
                                           adapter.GetOutputPort("visible"))
     if servo.feedforward == "kalman":
@@ -186,9 +197,16 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
     # the command is sampled at the servo times (processing_delay after each frame)
     # by the safety layer, which holds it and lets it decay without fresh detections
     k = servo_sys.GetOutputPort("diagnostics").size()
+    # a law commanding joint velocities (the uncalibrated Broyden law) bypasses the hand-eye
+    # transform and the resolver, and reads the joint positions at each image's capture time
+    joint_space = bool(getattr(servo_sys, "joint_space", False))
     safety, integrator, monitor = AddArmLoop(builder, world, station, servo_sys.GetOutputPort("twist"),
                                              servo_sys.GetOutputPort("valid"),
-                                             detector.GetOutputPort("capture_time"), T, offset)
+                                             detector.GetOutputPort("capture_time"), T, offset,
+                                             joint_space=joint_space)
+    if joint_space:
+        AddCapturedJointPositions(builder, station, servo_sys.GetInputPort("position"), T,
+                                  sensor.capture_offset)
     if filt is not None:      # the command the arm tracks (held, or decaying without detections)
         builder.Connect(safety.GetOutputPort("twist"), filt.GetInputPort("twist"))
 
@@ -198,9 +216,15 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
         "pose": 7, "twist": 6, "features": 2 * n, "depths": n, "visible": n, "diagnostics": k,
         "true_features": 2 * n, "true_depths": n, "q": 2 * nq, "capture_time": 1, "command": 6},
         offset=offset))
-    builder.Connect(safety.GetOutputPort("twist"), logger.GetInputPort("command"))
+    if joint_space:           # no camera twist is commanded: the log's twist columns are empty
+        from pydrake.systems.primitives import ConstantVectorSource
+        none = builder.AddNamedSystem("no_camera_twist", ConstantVectorSource(np.full(6, np.nan)))
+        builder.Connect(none.get_output_port(), logger.GetInputPort("command"))
+        builder.Connect(none.get_output_port(), logger.GetInputPort("twist"))
+    else:
+        builder.Connect(safety.GetOutputPort("twist"), logger.GetInputPort("command"))
+        builder.Connect(servo_sys.GetOutputPort("twist"), logger.GetInputPort("twist"))
     builder.Connect(camera_pose.GetOutputPort("pose"), logger.GetInputPort("pose"))
-    builder.Connect(servo_sys.GetOutputPort("twist"), logger.GetInputPort("twist"))
     builder.Connect(servo_sys.GetOutputPort("diagnostics"), logger.GetInputPort("diagnostics"))
     for name in ("features", "depths", "visible"):
         builder.Connect(adapter.GetOutputPort(name), logger.GetInputPort(name))
@@ -238,32 +262,49 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
                             intrinsics=camera, desired_xy=servo.desired_xy, period=T, servo_offset=offset, q0=q0, X_WO=X_WO,
                             meshcat=meshcat, visualizer=visualizer, probe=probe, station=station,
                             limit_monitor=monitor, frame_recorder=recorder,
-                            feature_detector=feature_detector)
+                            feature_detector=feature_detector, law_camera=world.law_camera,
+                            goal_uv=world.goal_uv)
 
 
 def AddArmLoop(builder, world: EyeInHandSetup, station: Station, twist, valid, capture_time, T: float,
-               offset: float):
+               offset: float, twist_transform=None, joint_space: bool = False):
     """The arm side of every eye-in-hand diagram: the safety layer (samples the servo's
     ``twist`` / ``valid`` at the servo times, holds the command and lets it decay without
     fresh images; ``capture_time`` of the image the command came from), the hand-eye
     transform (the estimated X_EC), joint velocities by the resolver, their integration
     into the desired state within the limits, and the 1 kHz limit monitor.  Returns
-    (safety, integrator, monitor)."""
+    (safety, integrator, monitor).  ``twist_transform``: a system replacing the hand-eye
+    transform (ports ``camera_twist`` -> ``flange_twist``, and ``state``, the arm's, if it
+    has one; e.g. the eye-to-hand diagram's), added as ``hand_eye``.  ``joint_space``: the
+    servo's command is joint velocities (nq): no hand-eye transform and no resolver, the
+    held command goes straight to the integrator."""
     r = world.robot
     plant, control_plant, arm = station.plant, station.control_plant, station.arm
     safety = builder.AddNamedSystem("command_timeout", CommandTimeout(
-        timeout=r.command_timeout, hold=1.5 * T, period=T, offset=offset))
+        timeout=r.command_timeout, hold=1.5 * T, period=T, offset=offset,
+        size=control_plant.num_velocities() if joint_space else 6))
     builder.Connect(twist, safety.GetInputPort("twist"))
     builder.Connect(valid, safety.GetInputPort("valid"))
     builder.Connect(capture_time, safety.GetInputPort("capture_time"))
-    hand_eye = builder.AddNamedSystem("hand_eye", HandEyeTransform(world.X_EC_estimate))
-    builder.Connect(safety.GetOutputPort("twist"), hand_eye.get_input_port())
+    if joint_space:
+        return _AddJointIntegration(builder, world, station, safety.GetOutputPort("twist"), safety)
+    hand_eye = builder.AddNamedSystem("hand_eye", twist_transform or HandEyeTransform(world.X_EC_estimate))
+    builder.Connect(safety.GetOutputPort("twist"), hand_eye.GetInputPort("camera_twist"))
+    if hand_eye.HasInputPort("state"):
+        builder.Connect(plant.get_state_output_port(arm), hand_eye.GetInputPort("state"))
     resolver = builder.AddNamedSystem("joint_velocity_resolver", JointVelocityResolver(
         control_plant, station.flange_frame, method=r.resolution, damping=r.damping,
         time_step=world.robot_config.plant_period, acceleration_limit=r.acceleration_limit,
         centering_gain=r.centering_gain, nominal_q=station.nominal_q))
-    builder.Connect(hand_eye.get_output_port(), resolver.GetInputPort("flange_twist"))
+    builder.Connect(hand_eye.GetOutputPort("flange_twist"), resolver.GetInputPort("flange_twist"))
     builder.Connect(plant.get_state_output_port(arm), resolver.GetInputPort("state"))
+    return _AddJointIntegration(builder, world, station, resolver.get_output_port(), safety)
+
+
+def _AddJointIntegration(builder, world: EyeInHandSetup, station: Station, qdot, safety):
+    """AddArmLoop's end: the joint velocities ``qdot`` integrated into the desired state, and
+    the limit monitor.  Returns (safety, integrator, monitor)."""
+    control_plant = station.control_plant
     tick = world.robot_config.plant_period
     a_max = world.robot_config.joint_acceleration_limit
     # the desired state's acceleration keeps headroom under the limit: the joint loop
@@ -273,7 +314,7 @@ def AddArmLoop(builder, world: EyeInHandSetup, station: Station, twist, valid, c
         station.q0, control_plant.GetPositionLowerLimits(), control_plant.GetPositionUpperLimits(),
         control_plant.GetVelocityUpperLimits(), period=tick,
         acceleration_limit=DESIRED_ACCELERATION_SHARE * a_max))
-    builder.Connect(resolver.get_output_port(), integrator.get_input_port())
+    builder.Connect(qdot, integrator.get_input_port())
     builder.Connect(integrator.GetOutputPort("desired_state"), station.GetInputPort("desired_state"))
     limits = station.limits
     monitor = builder.AddNamedSystem("joint_limit_monitor", JointLimitMonitor(
@@ -282,6 +323,21 @@ def AddArmLoop(builder, world: EyeInHandSetup, station: Station, twist, valid, c
     builder.Connect(station.GetOutputPort("arm_state"), monitor.GetInputPort("state"))
     builder.Connect(station.GetOutputPort("torque"), monitor.GetInputPort("torque"))
     return safety, integrator, monitor
+
+
+def AddCapturedJointPositions(builder, station: Station, port, T: float, capture_offset: float):
+    """Feed ``port`` the arm's joint positions sampled at the camera's capture times
+    (capture_offset + k T, a Drake ``ZeroOrderHold``): the input positions that go with each
+    image, for a law that measures its own input motion (the Broyden law)."""
+    from pydrake.systems.primitives import Demultiplexer, ZeroOrderHold
+    nq = station.control_plant.num_positions()
+    split = builder.AddNamedSystem("arm_state_split", Demultiplexer(
+        [nq, station.control_plant.num_velocities()]))
+    builder.Connect(station.GetOutputPort("arm_state"), split.get_input_port())
+    hold = builder.AddNamedSystem("captured_joint_positions", ZeroOrderHold(T, nq, capture_offset))
+    builder.Connect(split.get_output_port(0), hold.get_input_port())
+    builder.Connect(hold.get_output_port(), port)
+    return hold
 
 
 def MeasureDesiredFeatures(world: EyeInHandSetup, servo: ServoSpec, q_goal) -> np.ndarray:

@@ -35,7 +35,10 @@ class FreeFlyingSetup:
     in its frame O (n, 3, m), its pose X_WO and its motion (or None), the servo period T (s);
     ``faults``: keyword arguments of a :class:`~drake_vs.systems.feature_faults.FeatureFaults`
     the measured features go through (noise_px, outlier_point, outlier_px, seed), or None
-    (the log keeps the true features)."""
+    (the log keeps the true features).  ``law_camera``: the law's camera model when it is
+    not the true ``camera`` (the measured features are the true pixels read through it), or
+    None; ``goal_uv``: the target's points in the true image at the goal (n, 2) px, or None
+    (the law's goal through the true camera)."""
     camera: CameraIntrinsics
     X_WC0: RigidTransform
     object_points: np.ndarray
@@ -43,6 +46,8 @@ class FreeFlyingSetup:
     period: float
     motion: object = None
     faults: dict | None = None
+    law_camera: CameraIntrinsics | None = None
+    goal_uv: np.ndarray | None = None
 
     @property
     def points_W(self) -> np.ndarray:
@@ -61,6 +66,13 @@ class FreeFlyingDiagram:
     desired_xy: np.ndarray
     period: float
     servo_offset: float = 0.0
+    law_camera: CameraIntrinsics | None = None    # the law's model, when not the true camera
+    goal_uv: np.ndarray | None = None             # true goal pixels (n, 2), when given
+
+    @property
+    def feature_camera(self) -> CameraIntrinsics:
+        """The camera of the logged ``features`` (the projector's true view): the true one."""
+        return self.intrinsics
 
 
 def MakeFreeFlyingDiagram(world: FreeFlyingSetup, servo: ServoSpec, *,
@@ -80,6 +92,12 @@ def MakeFreeFlyingDiagram(world: FreeFlyingSetup, servo: ServoSpec, *,
         faults = builder.AddNamedSystem("feature_faults", FeatureFaults(world.camera, n, **world.faults))
         builder.Connect(features, faults.get_input_port())
         features = faults.get_output_port()
+    law_camera = world.law_camera or world.camera
+    if world.law_camera is not None:
+        from drake_vs.systems.feature_adapter import ModelFeatures
+        model = builder.AddNamedSystem("model_features", ModelFeatures(world.camera, world.law_camera, n))
+        builder.Connect(features, model.get_input_port())
+        features = model.get_output_port()
     rejection = AddOutlierRejection(builder, servo, world.object_points, features)
     if rejection is not None:
         features = rejection.GetOutputPort("features")
@@ -95,7 +113,7 @@ def MakeFreeFlyingDiagram(world: FreeFlyingSetup, servo: ServoSpec, *,
         builder.Connect(features, predictor.GetInputPort("features"))
         builder.Connect(projector.GetOutputPort("depths"), predictor.GetInputPort("depths"))
         features = predictor.GetOutputPort("features")
-    parts = AddServo(builder, servo, period=T, offset=0.0, camera=world.camera,
+    parts = AddServo(builder, servo, period=T, offset=0.0, camera=law_camera,
                      object_points=world.object_points, features=features,
                      depths=projector.GetOutputPort("depths"), visible=projector.GetOutputPort("visible"),
                      X_WC=camera.GetOutputPort("X_WC"), X_WO=world.X_WO,
@@ -137,7 +155,7 @@ def MakeFreeFlyingDiagram(world: FreeFlyingSetup, servo: ServoSpec, *,
     diagram = builder.Build()
     diagram.set_name("free_flying_ibvs")
     return FreeFlyingDiagram(diagram, camera, projector, controller, logger, world.camera,
-                             servo.desired_xy, T)
+                             servo.desired_xy, T, law_camera=world.law_camera, goal_uv=world.goal_uv)
 
 
 __all__ = ["FreeFlyingSetup", "FreeFlyingDiagram", "MakeFreeFlyingDiagram"]

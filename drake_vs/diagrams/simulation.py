@@ -42,7 +42,9 @@ def simulate(system, stop: StopRule, *, realtime_rate: float = 0.0, on_progress=
     error_norm = names.index("error_norm")
     photometric = [names.index(k) if k in names else None for k in ("image_error_rms", "panel_coverage")]
     t_end = system.servo_offset + (stop.max_steps + 1) * system.period
-    check = _stop_check(stop, logger.columns, error_norm, system.intrinsics, system.desired_xy, *photometric)
+    goal_uv = getattr(system, "goal_uv", None)     # the true goal pixels, when the law's goal is not
+    goal_xy = system.desired_xy if goal_uv is None else system.intrinsics.normalize(goal_uv)
+    check = _stop_check(stop, logger.columns, error_norm, system.intrinsics, goal_xy, *photometric)
     if on_progress is not None:
         last_row = system.servo_offset + (stop.max_steps - 1) * system.period
 

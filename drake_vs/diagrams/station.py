@@ -77,6 +77,28 @@ def _default_camera_mount() -> Pose:
                 theta_u_deg=[float(np.degrees(robot_model.CAMERA_MOUNT_RPY[0])), 0.0, 0.0])
 
 
+# --- eye-to-hand (h3): the camera fixed in the world, the tag on the flange ---------------------
+#: Name of the tag frame an eye-to-hand station adds (a FixedOffsetFrame on the flange frame).
+TAG_FRAME = "tag"
+
+
+def _default_tag_mount() -> Pose:
+    return Pose(translation=[0.0, 0.0, 0.06])
+
+
+@dataclasses.dataclass
+class EyeToHandConfig:
+    """An eye-to-hand station: the camera fixed in the world at ``camera_pose`` (X_WC, its
+    optical frame C: X right, Y down, Z forward) and the tag on the flange at ``tag_mount``
+    (X_FT, the tag frame T in the flange frame F; default 6 cm out along the flange's z,
+    printed face away from the flange, clear of the UR5e-class camera bracket).  The
+    station's :data:`CAMERA_FRAME` is then a frame of the world (X_WC constant) and
+    :data:`TAG_FRAME` one of the flange."""
+    camera_pose: Pose = dataclasses.field(default_factory=Pose)
+    tag_mount: Pose = dataclasses.field(default_factory=_default_tag_mount)
+# --- end eye-to-hand ------------------------------------------------------------------------
+
+
 @dataclasses.dataclass
 class RobotConfig:
     """The arm of a station.
@@ -100,6 +122,7 @@ class RobotConfig:
     plant_period: float = 0.001
     nominal_q: Optional[list[float]] = None
     joint_acceleration_limit: float = 50.0      # rad/s^2, every joint (the models give none)
+    eye_to_hand: Optional[EyeToHandConfig] = None   # the camera in the world, the tag on the flange
 
 
 @dataclasses.dataclass
@@ -211,6 +234,8 @@ def _add_robot(plant: MultibodyPlant, robot: RobotConfig, *, visual: bool):
     if plant.HasFrameNamed(CAMERA_FRAME, arm):
         raise ValueError(f"robot model {path.name} already has a frame named '{CAMERA_FRAME}'")
     flange = plant.GetFrameByName(robot.flange_frame, arm)
+    if robot.eye_to_hand is not None:          # the camera in the world, the tag on the flange
+        return _add_eye_to_hand_frames(plant, arm, flange, robot.eye_to_hand, visual=visual)
     X_EC = robot.camera_mount.transform()
     plant.AddFrame(FixedOffsetFrame(CAMERA_FRAME, flange, X_EC))
     # a small camera body behind the optical centre, unless the model brings its own camera
@@ -358,7 +383,9 @@ def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsi
                                      f"occluder_{k}", np.asarray(rgba, dtype=float))
     added_tag = None
     if tag is not None:
-        if target_motion is None:
+        if robot.eye_to_hand is not None:       # welded to the flange at X_FT
+            added_tag = _add_flange_tag(plant, arm, robot, tag)
+        elif target_motion is None:
             added_tag = add_tag(plant, None, X_WO, tag.size, tag.id, name="tag")
         else:                               # the tag moves on its own SceneGraph frame
             added_tag = add_moving_tag(builder, scene_graph, X_WO, tag.size, tag.id, target_motion)
@@ -403,6 +430,10 @@ def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsi
     builder.Connect(plant.get_state_output_port(arm), camera_pose.get_input_port())
     ports["X_WC"] = camera_pose.GetOutputPort("X_WF")
     ports["camera_pose"] = camera_pose.GetOutputPort("pose")
+    if robot.eye_to_hand is not None:           # the true tag pose follows the arm
+        tag_pose = builder.AddNamedSystem("tag_pose", FramePose(control_plant, TAG_FRAME))
+        builder.Connect(plant.get_state_output_port(arm), tag_pose.get_input_port())
+        ports["X_WT"], ports["tag_pose"] = tag_pose.GetOutputPort("X_WF"), tag_pose.GetOutputPort("pose")
     return Station(plant=plant, scene_graph=scene_graph, control_plant=control_plant, arm=arm,
                    camera_frame=CAMERA_FRAME, flange_frame=robot.flange_frame, q0=q0,
                    nominal_q=nominal, limits=limits, capture=capture, camera_pose=camera_pose,
@@ -425,6 +456,49 @@ def _add_camera(builder, scene_graph, plant, arm, camera: CameraIntrinsics, sens
         dropouts=sensor.dropouts))
     builder.Connect(scene_graph.get_query_output_port(), capture.GetInputPort("query"))
     return capture
+
+
+# --- eye-to-hand (h3) -------------------------------------------------------------------------
+
+def _add_eye_to_hand_frames(plant, arm, flange, config: EyeToHandConfig, *, visual: bool):
+    """:data:`CAMERA_FRAME` on the world frame at X_WC and :data:`TAG_FRAME` on the flange at
+    X_FT (both in the arm's model instance); with ``visual``, a small camera body behind the
+    fixed camera's optical centre.  Returns ``arm``."""
+    X_WC = config.camera_pose.transform()
+    plant.AddFrame(FixedOffsetFrame(CAMERA_FRAME, plant.world_frame(), X_WC, arm))
+    plant.AddFrame(FixedOffsetFrame(TAG_FRAME, flange, config.tag_mount.transform(), arm))
+    if visual and plant.geometry_source_is_registered():
+        from pydrake.geometry import Box
+        plant.RegisterVisualGeometry(plant.world_body(), X_WC @ RigidTransform([0.0, 0.0, -0.03]),
+                                     Box(0.09, 0.03, 0.05), "fixed_camera_body",
+                                     np.array([0.1, 0.1, 0.12, 1.0]))
+    return arm
+
+
+def _add_flange_tag(plant, arm, robot: RobotConfig, tag):
+    """The tag's visual welded to the flange's body at X_FT (its face along T's +z)."""
+    from drake_vs.perception.tag import add_tag
+    flange = plant.GetFrameByName(robot.flange_frame, arm)
+    X_BT = flange.GetFixedPoseInBodyFrame() @ robot.eye_to_hand.tag_mount.transform()
+    return add_tag(plant, None, X_BT, tag.size, tag.id, name="tag", body=flange.body())
+
+
+def tag_pose_at(robot: RobotConfig, q) -> RigidTransform:
+    """True X_WT of an eye-to-hand ``robot``'s tag at joint positions ``q`` (forward
+    kinematics of the control plant)."""
+    if robot.eye_to_hand is None:
+        raise ValueError("tag_pose_at: the robot has no eye_to_hand config (the tag is not on the flange)")
+    key = repr(robot)
+    fk = _TAG_FK_CACHE.get(key)
+    if fk is None:
+        if len(_TAG_FK_CACHE) >= 16:
+            _TAG_FK_CACHE.clear()
+        fk = _TAG_FK_CACHE[key] = FramePose(make_control_plant(robot), TAG_FRAME)
+    return fk.pose_at(q)
+
+
+_TAG_FK_CACHE: dict = {}
+# --- end eye-to-hand ------------------------------------------------------------------------
 
 
 __all__ = ["InverseDynamicsGains", "PdGains", "PlateConfig", "RobotConfig", "SensorConfig", "TagConfig",

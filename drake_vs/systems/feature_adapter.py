@@ -1,4 +1,5 @@
-"""Detected corner pixels -> the point features the IBVS controller takes."""
+"""Detected corner pixels -> the point features the IBVS controller takes; the true
+camera's features as the law's camera model reads them."""
 from __future__ import annotations
 
 import numpy as np
@@ -38,3 +39,29 @@ class PixelsToFeatures(LeafSystem):
         uv = self._corners.Eval(context).reshape(-1, 2)
         ok = (self._valid.Eval(context) > 0.5) & np.isfinite(uv).all(axis=1)
         output.SetFromVector(ok.astype(float))
+
+
+class ModelFeatures(LeafSystem):
+    """The law's reading of the true image: normalised features of the true camera ->
+    its pixels (with its distortion) -> normalised coordinates through the law's model
+    ``model`` (``servo.camera_model``).  With model == camera the output is the input.
+
+    .. code-block:: yaml
+
+        name: model_features
+        input_ports:
+        - features      # 2n, normalised coordinates in the true camera (NaN: unseen)
+        output_ports:
+        - features      # 2n, normalised coordinates through the model (NaN: unseen)
+    """
+
+    def __init__(self, camera: CameraIntrinsics, model: CameraIntrinsics, num_points: int):
+        super().__init__()
+        self._camera, self._model = camera, model
+        self._in = self.DeclareVectorInputPort("features", 2 * num_points)
+        self.DeclareVectorOutputPort("features", 2 * num_points, self._CalcFeatures,
+                                     {self._in.ticket()})
+
+    def _CalcFeatures(self, context, output):
+        xy = self._in.Eval(context).reshape(-1, 2)
+        output.SetFromVector(self._model.normalize(self._camera.unnormalize(xy)).reshape(-1))

@@ -63,18 +63,27 @@ class RoiRenderer:
     the frame blank (grey, no depth return); without a hint it renders the full frame.
     A crop renders the same pixels as the full image (checked in tests/systems/test_frame_capture.py)
     at a cost that scales with its area.
+
+    A ``camera`` with lens distortion renders a pinhole image large enough to hold every ray
+    of the distorted image and warps it (:class:`drake_vs.perception.lens.LensWarp`: colour
+    bilinear, depth nearest); it always renders the full frame (no region of interest: a
+    window of the distorted image is not a window of the pinhole render).
     """
 
     def __init__(self, camera, parent_id, X_PC, renderer: str = "vtk", roi_margin: float | None = 60.0,
                  clipping=(0.01, 10.0)):
         self.camera, self.parent_id, self.X_PC = camera, parent_id, X_PC
         self.renderer, self.roi_margin, self.clipping = renderer, roi_margin, clipping
+        self._lens = None
+        if camera.distorted:
+            from drake_vs.perception.lens import LensWarp
+            self._lens = LensWarp.of(camera)
 
     def roi(self, hint) -> tuple[int, int, int, int]:
         """(x0, y0, w, h) in pixels: the window to render for corner hint (n, 2) or None."""
         cam = self.camera
         full = (0, 0, cam.width, cam.height)
-        if self.roi_margin is None or hint is None:
+        if self.roi_margin is None or hint is None or self._lens is not None:
             return full
         uv = np.asarray(hint, dtype=float).reshape(-1, 2)
         if uv.size == 0 or not np.isfinite(uv).all():
@@ -87,12 +96,12 @@ class RoiRenderer:
         x1, y1 = int(min(cam.width, np.ceil(hi[0]) + 1)), int(min(cam.height, np.ceil(hi[1]) + 1))
         return x0, y0, x1 - x0, y1 - y0
 
-    def _cameras(self, x0: int, y0: int, w: int, h: int):
+    def _cameras(self, x0: int, y0: int, w: int, h: int, c=None):
         from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera,
                                       RenderCameraCore)
         from pydrake.math import RigidTransform
         from pydrake.systems.sensors import CameraInfo
-        c = self.camera
+        c = self.camera if c is None else c
         info = CameraInfo(w, h, c.fx, c.fy, c.cx + 0.5 - x0, c.cy + 0.5 - y0)   # Drake's half pixel
         core = RenderCameraCore(self.renderer, info, ClippingRange(*self.clipping), RigidTransform())
         return ColorRenderCamera(core, False), DepthRenderCamera(core, DepthRange(*self.clipping))
@@ -103,6 +112,12 @@ class RoiRenderer:
 
     def render_at(self, query, X_WC, hint=None):
         """:meth:`render` from the camera pose X_WC (a camera on no frame: free-flying)."""
+        if self._lens is not None:                 # pinhole render, then the lens
+            pin = self._lens.render
+            color_cam, depth_cam = self._cameras(0, 0, pin.width, pin.height, pin)
+            world = query.inspector().world_frame_id()
+            return self._lens.apply(query.RenderColorImage(color_cam, world, X_WC).data,
+                                    query.RenderDepthImage(depth_cam, world, X_WC).data)
         x0, y0, w, h = self.roi(hint)
         color_cam, depth_cam = self._cameras(x0, y0, w, h)
         world = query.inspector().world_frame_id()

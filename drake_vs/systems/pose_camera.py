@@ -27,7 +27,9 @@ class PoseCamera(LeafSystem):
         - depth_image   # ImageDepth32F, m (inf: no return)
 
     ``renderer``: a :class:`~drake_vs.systems.frame_capture.RoiRenderer` (its intrinsics,
-    render engine name and clipping range; the full frame is rendered)."""
+    render engine name and clipping range; the full frame is rendered; a camera with lens
+    distortion gets the pinhole render warped by its lens, see
+    :class:`~drake_vs.perception.lens.LensWarp`)."""
 
     def __init__(self, renderer: RoiRenderer):
         super().__init__()

@@ -31,29 +31,31 @@ class CommandTimeout(LeafSystem):
     zero at ``timeout`` seconds; zero before any fresh command.  Output ``age``
     (1): seconds since the last fresh command (inf before the first);
     ``command_capture_time`` (1): capture time of the image that command came from
-    (-inf before the first), the time stamp carried down the loop.
+    (-inf before the first), the time stamp carried down the loop.  ``size``: the
+    command's length (6, a twist; or a joint-velocity command, e.g. the uncalibrated law's).
     """
 
-    def __init__(self, *, timeout: float, hold: float, period: float, offset: float = 0.0):
+    def __init__(self, *, timeout: float, hold: float, period: float, offset: float = 0.0,
+                 size: int = 6):
         super().__init__()
         if not (timeout > 0 and 0 <= hold < timeout):
             raise ValueError(f"need 0 <= hold < timeout, got hold={hold}, timeout={timeout}")
         if not (period > 0 and offset >= 0):
             raise ValueError(f"need period > 0 and offset >= 0, got {period}, {offset}")
         self._timeout, self._hold = float(timeout), float(hold)
-        self._twist = self.DeclareVectorInputPort("twist", 6)
+        self._twist = self.DeclareVectorInputPort("twist", size)
         self._valid = self.DeclareVectorInputPort("valid", 1)
         self._capture = self.DeclareVectorInputPort("capture_time", 1)
-        # [twist (6), arrival time, capture time]
-        self._state = self.DeclareDiscreteState(np.concatenate([np.zeros(6), [-math.inf, -math.inf]]))
+        # [twist (size), arrival time, capture time]
+        self._state = self.DeclareDiscreteState(np.concatenate([np.zeros(size), [-math.inf, -math.inf]]))
         self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._Update)
-        self.DeclareVectorOutputPort("twist", 6, self._CalcTwist,
+        self.DeclareVectorOutputPort("twist", size, self._CalcTwist,
                                      {self.time_ticket(), self.xd_ticket()})
         self.DeclareVectorOutputPort("age", 1, self._CalcAge, {self.time_ticket(), self.xd_ticket()})
         self.DeclareVectorOutputPort("command_capture_time", 1, self._CalcCapture, {self.xd_ticket()})
 
     def _CalcCapture(self, context, output):
-        output.SetFromVector([context.get_discrete_state(self._state).value()[7]])
+        output.SetFromVector([context.get_discrete_state(self._state).value()[-1]])
 
     def scale(self, age: float) -> float:
         if age <= self._hold:
@@ -63,17 +65,17 @@ class CommandTimeout(LeafSystem):
     def _Update(self, context, discrete_state):
         x = context.get_discrete_state(self._state).value()
         capture = float(self._capture.Eval(context)[0])
-        if self._valid.Eval(context)[0] > 0.5 and math.isfinite(capture) and capture > x[7]:
+        if self._valid.Eval(context)[0] > 0.5 and math.isfinite(capture) and capture > x[-1]:
             discrete_state.set_value(self._state, np.concatenate(
                 [self._twist.Eval(context), [context.get_time(), capture]]))
 
     def _CalcTwist(self, context, output):
         x = context.get_discrete_state(self._state).value()
-        output.SetFromVector(x[:6] * self.scale(context.get_time() - x[6]))
+        output.SetFromVector(x[:-2] * self.scale(context.get_time() - x[-2]))
 
     def _CalcAge(self, context, output):
         x = context.get_discrete_state(self._state).value()
-        output.SetFromVector([context.get_time() - x[6]])
+        output.SetFromVector([context.get_time() - x[-2]])
 
 
 class HandEyeTransform(LeafSystem):

@@ -1,0 +1,467 @@
+"""``drake-vs calibrate hand-eye SCENARIO --out DIR [--poses N] [--seed S] [--method M]``:
+hand-eye calibration of a robot scenario from rendered tag images -- eye-in-hand (the
+flange camera's X_FC) or, with ``platform.eye_to_hand``, eye-to-hand (the fixed camera's
+X_WC; the tag on the flange).
+
+Pose plan (seeded, uses no ground truth): candidate views X_TC (the camera seen from the
+tag) look at the tag's face -- the nominal view on the tag's normal at the initial
+camera-tag distance with the initial camera's image "up", tilted up to ``MAX_TILT_DEG`` in
+any direction, rolled up to ``MAX_ROLL_DEG`` about the optical axis, 0.8-1.25 times as far,
+aimed at points up to half a tag side off its centre (a constant distance and aim point
+would make Andreff's and Li's linear systems degenerate, see
+:mod:`drake_vs.core.hand_eye_calibration`).  Each is solved for joint positions by Drake's
+``InverseKinematics`` on the control plant, started from the scenario's initial joints:
+eye-in-hand it places the camera frame at the view, the camera mounted where the law
+believes (``platform.hand_eye_estimate``, or the mount times ``hand_eye_error``);
+eye-to-hand it places the tag frame (``eye_to_hand.tag_mount``) so that the law's camera
+pose (``camera_pose_estimate``, or the pose times ``camera_pose_error``) sees it so.  A
+candidate whose IK fails or whose predicted tag corners leave the image (an
+``IMAGE_MARGIN_PX`` margin) is dropped; the rest are ordered greedily for rotational
+diversity of the flange (max-min relative rotation angle,
+:func:`~drake_vs.core.hand_eye_calibration.select_diverse`), starting with the nominal
+view, and visited in that order until ``--poses`` of them gave a detection.
+
+At each visited pose the station (:func:`drake_vs.diagrams.station.MakeStation`) renders
+the true camera (lens distortion included; no image noise), the tag's corners are detected
+(:func:`drake_vs.perception.detection.detect_tag_corners`) and ``pose_from_points`` gives
+X_CT with the law's camera model; the robot's forward kinematics gives X_BF (B the robot
+base, F the flange frame).  All seven OpenCV methods are solved; each is compared with the
+truth (X_FC: the mount; X_BC: the fixed camera) and its target pose with the true tag pose;
+the written estimate is the most self-consistent one
+(:func:`~drake_vs.core.hand_eye_calibration.choose`, no truth used) unless ``--method``
+names one.  A pose set whose relative rotation axes span less than
+``MIN_AXIS_SPREAD_DEG`` is refused (exit 2): its estimate is not determined.
+
+Files: ``hand_eye.json`` (per-method estimates and errors, the rotation spread, the PnP
+error, the pose plan), ``poses.csv`` (one row per used pose: joints, X_BF, X_CT, its PnP
+error against the true X_CT) and ``hand_eye.yaml`` (the chosen estimate in scenario form,
+``platform.hand_eye_estimate`` or ``platform.eye_to_hand.camera_pose_estimate``).
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import os
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+
+from drake_vs.app import builders
+from drake_vs.app.errors import ScenarioError
+from drake_vs.core import hand_eye_calibration as H
+from drake_vs.core.se3 import Pose
+
+#: deg: largest tilt of a candidate view from the tag's normal
+MAX_TILT_DEG = 30.0
+#: deg: largest roll of a candidate view about its optical axis
+MAX_ROLL_DEG = 40.0
+#: candidate views generated per requested pose
+CANDIDATES_PER_POSE = 5
+#: px: a candidate's predicted tag corners must be this far inside the image
+IMAGE_MARGIN_PX = 30.0
+#: bounds of --poses
+MIN_POSES, MAX_POSES = 3, 60
+#: deg: a pose set whose relative rotation axes span less than this is refused (degenerate)
+MIN_AXIS_SPREAD_DEG = 5.0
+
+EXIT_OK, EXIT_BAD_INPUT, EXIT_NOT_DETECTED = 0, 2, 4
+
+
+@dataclasses.dataclass
+class HandEyeCalibration:
+    """The result: ``report`` (what hand_eye.json holds), ``chosen`` (method name),
+    ``estimate`` (its X_FC), ``files`` written, ``exit_code``."""
+    report: dict
+    chosen: str | None
+    estimate: RigidTransform | None
+    files: list
+    exit_code: int
+
+
+def _check(sc, poses: int, seed: int, method: str) -> None:
+    if not sc.is_robot:
+        raise ScenarioError("calibrate hand-eye needs a robot scenario (platform: !Robot); "
+                            "a free-flying camera has no hand-eye transform")
+    if sc.target.tag is None:
+        raise ScenarioError("calibrate hand-eye needs a tag target (target.tag): its corners give the PnP pose")
+    if isinstance(poses, bool) or int(poses) != poses or not MIN_POSES <= poses <= MAX_POSES:
+        raise ScenarioError(f"--poses: must be an integer in [{MIN_POSES}, {MAX_POSES}], got {poses}")
+    if isinstance(seed, bool) or int(seed) != seed or not 0 <= seed < 2 ** 32:
+        raise ScenarioError(f"--seed: must be an integer in [0, 2^32), got {seed}")
+    if method != "auto" and method not in H.METHODS:
+        raise ScenarioError(f"--method: must be 'auto' or one of {', '.join(H.METHODS)}, got {method!r}")
+
+
+def _nominal_view(X_WO: RigidTransform, X_WC0: RigidTransform) -> tuple[RotationMatrix, float]:
+    """R_OC of a camera on the tag's normal looking at its face with the initial camera's
+    image x axis (projected), and the initial camera-tag distance."""
+    R_OC0 = (X_WO.inverse() @ X_WC0).rotation().matrix()
+    z = np.array([0.0, 0.0, -1.0])
+    x = R_OC0[:, 0] - (R_OC0[:, 0] @ z) * z
+    if np.linalg.norm(x) < 1e-6:
+        x = np.array([1.0, 0.0, 0.0])
+    x /= np.linalg.norm(x)
+    R = RotationMatrix(np.column_stack([x, np.cross(z, x), z]))
+    d0 = float(np.linalg.norm((X_WO.inverse() @ X_WC0).translation()))
+    return R, d0
+
+
+def candidate_views(X_WO: RigidTransform, X_WC0: RigidTransform, tag_size: float, n: int,
+                    rng) -> list[RigidTransform]:
+    """``n`` camera poses X_WC looking at the tag (see the module docstring); the first is
+    the nominal view."""
+    R_nom, d0 = _nominal_view(X_WO, X_WC0)
+    out = []
+    for k in range(n):
+        if k == 0:
+            az = el = roll = 0.0
+            d, look = d0, np.zeros(3)
+        else:
+            az = rng.uniform(0.0, 2 * math.pi)
+            el = math.radians(MAX_TILT_DEG) * math.sqrt(rng.uniform(0.05, 1.0))
+            roll = math.radians(MAX_ROLL_DEG) * rng.uniform(-1.0, 1.0)
+            d = d0 * rng.uniform(0.8, 1.25)
+            look = np.r_[rng.uniform(-0.5, 0.5, 2) * tag_size, 0.0]
+        R = (RotationMatrix.MakeZRotation(az) @ RotationMatrix.MakeYRotation(el)
+             @ RotationMatrix.MakeZRotation(-az) @ R_nom @ RotationMatrix.MakeZRotation(roll))
+        out.append(X_WO @ RigidTransform(R, look - d * R.matrix()[:, 2]))
+    return out
+
+
+def _ik(plant, camera_frame, X_WC: RigidTransform, q_guess):
+    """Joint positions putting ``camera_frame`` at X_WC (1 mm, 0.2 deg), or None."""
+    from pydrake.multibody.inverse_kinematics import InverseKinematics
+    from pydrake.solvers import Solve
+    ik = InverseKinematics(plant)
+    tol = 1e-3
+    p = X_WC.translation()
+    ik.AddPositionConstraint(camera_frame, np.zeros(3), plant.world_frame(), p - tol, p + tol)
+    ik.AddOrientationConstraint(plant.world_frame(), X_WC.rotation(), camera_frame, RotationMatrix(),
+                                math.radians(0.2))
+    q = ik.q()
+    ik.prog().AddQuadraticErrorCost(np.eye(len(q_guess)), q_guess, q)
+    result = Solve(ik.prog(), q_guess)
+    return result.GetSolution(q) if result.is_success() else None
+
+
+@dataclasses.dataclass
+class _Geometry:
+    """What differs between the setups: the IK frame (the camera on the flange, or the tag on
+    the flange), the nominal (law's) camera pose, the truth to compare with."""
+    setup: str
+    plant: object                  # control plant for IK and the pose plan (law's mount eye-in-hand)
+    ik_frame: object               # its frame placed by IK
+    flange: object
+    X_WB: RigidTransform
+    X_WO: RigidTransform           # eye-in-hand: the tag in the world
+    X_WC_law: RigidTransform       # eye-to-hand: the fixed camera the law believes in
+    X_true: RigidTransform         # X_FC (eye-in-hand) or X_BC (eye-to-hand)
+    X_target_true: RigidTransform  # X_BT (eye-in-hand) or X_FT (eye-to-hand)
+
+    def view_of(self, ctx) -> RigidTransform:
+        """X_TC, the camera seen from the tag, as planned (law's model) at the plant context."""
+        X_W = self.ik_frame.CalcPoseInWorld(ctx)
+        return (self.X_WO.inverse() @ X_W if self.setup == "eye_in_hand"
+                else X_W.inverse() @ self.X_WC_law)
+
+    def ik_target(self, X_TC: RigidTransform) -> RigidTransform:
+        """World pose of the IK frame that realises view X_TC."""
+        return self.X_WO @ X_TC if self.setup == "eye_in_hand" else self.X_WC_law @ X_TC.inverse()
+
+
+def _geometry(sc) -> _Geometry:
+    from drake_vs.diagrams import station
+    config = builders.robot_config(sc)
+    X_WB = config.base_pose.transform()
+    if builders.is_eye_to_hand(sc):
+        plant = station.make_control_plant(config)      # its camera frame is not used here
+        X_WC_true = builders.eye_to_hand_camera_pose(sc)
+        return _Geometry("eye_to_hand", plant, plant.GetFrameByName(station.TAG_FRAME),
+                         plant.GetFrameByName(config.flange_frame), X_WB, RigidTransform(),
+                         builders.eye_to_hand_camera_pose(sc, estimate=True),
+                         X_WB.inverse() @ X_WC_true, sc.platform.eye_to_hand.tag_mount.transform())
+    law = dataclasses.replace(config, camera_mount=Pose.from_transform(builders.hand_eye_estimate(sc)))
+    plant = station.make_control_plant(law)
+    X_WO = builders.make_pose(sc.target.X_WO)
+    return _Geometry("eye_in_hand", plant, plant.GetFrameByName(station.CAMERA_FRAME),
+                     plant.GetFrameByName(config.flange_frame), X_WB, X_WO, RigidTransform(),
+                     config.camera_mount.transform(), X_WB.inverse() @ X_WO)
+
+
+def plan_poses(sc, n: int, seed: int):
+    """(candidate joint positions in visiting order, the plan's summary) -- see the module
+    docstring.  Uses the law's hand-eye estimate (eye-in-hand) or camera pose estimate
+    (eye-to-hand), never the true one."""
+    from drake_vs.perception.tag import tag_corners_O
+    g = _geometry(sc)
+    plant = g.plant
+    ctx = plant.CreateDefaultContext()
+    q0 = np.asarray(sc.initial.q, dtype=float)
+    plant.SetPositions(ctx, q0)
+    rng = np.random.default_rng(seed)
+    views = candidate_views(RigidTransform(), g.view_of(ctx), sc.target.tag.size, CANDIDATES_PER_POSE * n, rng)
+    cam = builders.make_law_camera(sc)
+    corners_T = tag_corners_O(sc.target.tag.size)
+    qs, R_BF, dropped_ik, dropped_view = [], [], 0, 0
+    for X_TC in views:
+        q = _ik(plant, g.ik_frame, g.ik_target(X_TC), q0)
+        if q is None:
+            dropped_ik += 1
+            continue
+        plant.SetPositions(ctx, q)
+        X_CT = g.view_of(ctx).inverse()
+        p_C = corners_T @ X_CT.rotation().matrix().T + X_CT.translation()
+        if np.any(p_C[:, 2] <= 0.05):
+            dropped_view += 1
+            continue
+        uv = cam.unnormalize(p_C[:, :2] / p_C[:, 2:3])
+        m = IMAGE_MARGIN_PX
+        if not (np.all(uv[:, 0] >= m) and np.all(uv[:, 0] <= cam.width - 1 - m)
+                and np.all(uv[:, 1] >= m) and np.all(uv[:, 1] <= cam.height - 1 - m)):
+            dropped_view += 1
+            continue
+        qs.append(q)
+        R_BF.append(g.flange.CalcPoseInWorld(ctx).rotation())
+    report = dict(candidates=len(views), ik_failed=dropped_ik, out_of_view=dropped_view, usable=len(qs))
+    if not qs:
+        return [], report
+    order = H.select_diverse(R_BF, len(R_BF), first=0)
+    return [qs[i] for i in order], report
+
+
+class _Renderer:
+    """The scenario's station (arm, workcell, tag) and its true camera, rendered at given joints."""
+
+    def __init__(self, sc):
+        from pydrake.systems.framework import DiagramBuilder
+
+        from drake_vs.diagrams import station
+        from drake_vs.systems.frame_capture import RoiRenderer
+        config = builders.robot_config(sc)
+        builder = DiagramBuilder()
+        self.camera = builders.make_camera(sc)
+        st = station.MakeStation(builder, config, np.asarray(sc.initial.q, dtype=float), self.camera,
+                                 sc.platform.sensor, tag=sc.target.tag, X_WO=builders.make_pose(sc.target.X_WO),
+                                 occluders=tuple((list(o.size), builders.make_pose(o.pose), list(o.color))
+                                                 for o in sc.platform.occluders),
+                                 plate=builders.make_plate(sc))
+        self.plant, self.scene_graph, self.arm = st.plant, st.scene_graph, st.arm
+        self.diagram = builder.Build()
+        self.context = self.diagram.CreateDefaultContext()
+        frame = self.plant.GetFrameByName(station.CAMERA_FRAME, self.arm)
+        self.renderer = RoiRenderer(self.camera, self.plant.GetBodyFrameIdOrThrow(frame.body().index()),
+                                    frame.GetFixedPoseInBodyFrame(), station.RENDERER, roi_margin=None)
+
+    def render(self, q):
+        plant_ctx = self.plant.GetMyMutableContextFromRoot(self.context)
+        self.plant.SetPositions(plant_ctx, self.arm, q)
+        sg_ctx = self.scene_graph.GetMyContextFromRoot(self.context)
+        return self.renderer.render(self.scene_graph.get_query_output_port().Eval(sg_ctx))[0]
+
+
+def _pose_dict(X: RigidTransform) -> dict:
+    p = Pose.from_transform(X)
+    return dict(translation=p.translation, theta_u_deg=p.theta_u_deg)
+
+
+def calibrate(sc, out_dir: str | None, *, poses: int = 12, seed: int = 0, method: str = "auto",
+              progress=None) -> HandEyeCalibration:
+    """Run the calibration (see the module docstring); writes the files into ``out_dir``
+    (None: nothing written).  ScenarioError for a scenario or option it cannot calibrate."""
+    from drake_vs.diagrams import station
+    from drake_vs.perception.detection import detect_tag_corners
+    from drake_vs.perception.pnp import pose_from_points
+    from drake_vs.perception.tag import tag_corners_O
+    _check(sc, poses, seed, method)
+    if out_dir:
+        from drake_vs.app import output
+        output.check_out_dir(out_dir)
+    plan, plan_report = plan_poses(sc, poses, seed)
+    g = _geometry(sc)
+    config = builders.robot_config(sc)
+    fk_plant = station.make_control_plant(config)
+    fk_ctx = fk_plant.CreateDefaultContext()
+    flange = fk_plant.GetFrameByName(config.flange_frame)
+    law_cam = builders.make_law_camera(sc)
+    corners_O = tag_corners_O(sc.target.tag.size)
+    renderer = _Renderer(sc) if plan else None
+    rows, X_BF, X_CT, missed = [], [], [], 0
+    for q in plan:
+        if len(rows) == poses:
+            break
+        det = detect_tag_corners(renderer.render(q), sc.target.tag.id)
+        if not det.found or not det.valid.all():
+            missed += 1
+            continue
+        X_ct = pose_from_points(law_cam, det.corners, corners_O, dist_coeffs=np.asarray(law_cam.distortion))
+        fk_plant.SetPositions(fk_ctx, q)
+        X_bf = g.X_WB.inverse() @ flange.CalcPoseInWorld(fk_ctx)
+        X_ct_true = (g.X_true.inverse() @ X_bf.inverse() @ g.X_target_true if g.setup == "eye_in_hand"
+                     else g.X_true.inverse() @ X_bf @ g.X_target_true)
+        rot, tr = H.pose_error(X_ct, X_ct_true)
+        X_BF.append(X_bf)
+        X_CT.append(X_ct)
+        rows.append(dict(q=[float(v) for v in q], X_BF=X_bf, X_CT=X_ct, pnp_rotation_error_deg=rot,
+                         pnp_translation_error_mm=1e3 * tr))
+        if progress is not None:
+            progress(len(rows), poses)
+    plan_report.update(visited=len(rows) + missed, not_detected=missed)
+    eye_in_hand = g.setup == "eye_in_hand"
+    report = dict(setup=g.setup, scenario=sc.name, poses_requested=int(poses), seed=int(seed),
+                  poses_used=len(rows), plan=plan_report,
+                  frames=("X_BF: flange in the robot base; X_CT: tag in the camera (PnP, the law's camera "
+                          "model); " + ("estimate X_FC: camera in the flange; target X_BT: tag in the base"
+                                        if eye_in_hand else "estimate X_BC: camera in the base (written as "
+                                        "X_WC = X_WB X_BC); target X_FT: tag on the flange")),
+                  true_hand_eye=_pose_dict(g.X_true), true_target=_pose_dict(g.X_target_true))
+    if len(rows) < 3:
+        report["status"] = f"only {len(rows)} poses with the tag detected (need 3)"
+        files = _write(out_dir, report, rows, None) if out_dir else []
+        return HandEyeCalibration(report, None, None, files, EXIT_NOT_DETECTED)
+    spread = H.rotation_spread(X_BF)
+    spread["target_position_spread_m"] = H.target_position_spread(X_CT)
+    report["rotation_spread"] = spread
+    report["pnp_error"] = dict(
+        rotation_deg_rms=float(np.sqrt(np.mean([r["pnp_rotation_error_deg"] ** 2 for r in rows]))),
+        translation_mm_rms=float(np.sqrt(np.mean([r["pnp_translation_error_mm"] ** 2 for r in rows]))))
+    solutions = H.solve_all(X_BF, X_CT, g.setup)
+    methods = {}
+    for m, s in solutions.items():
+        if isinstance(s, str):
+            methods[m] = dict(error=s)
+            continue
+        rot, tr = H.pose_error(s.X, g.X_true)
+        trot, ttr = H.pose_error(s.X_target, g.X_target_true)
+        methods[m] = dict(estimate=_pose_dict(s.X), rotation_error_deg=rot, translation_error_mm=1e3 * tr,
+                          target_rotation_error_deg=trot, target_translation_error_mm=1e3 * ttr,
+                          scatter_rotation_deg=s.scatter_rotation_deg,
+                          scatter_translation_mm=1e3 * s.scatter_translation_m)
+    report["methods"] = methods
+    if spread["axis_spread_deg"] < MIN_AXIS_SPREAD_DEG:
+        report["status"] = (f"degenerate pose set: the relative rotation axes span "
+                            f"{spread['axis_spread_deg']:.2g} deg (< {MIN_AXIS_SPREAD_DEG} deg)")
+        files = _write(out_dir, report, rows, None) if out_dir else []
+        return HandEyeCalibration(report, None, None, files, EXIT_BAD_INPUT)
+    lever = float(np.median([np.linalg.norm(X.translation()) for X in X_CT]))
+    if method == "auto":
+        chosen = H.choose(solutions, lever_arm=lever)
+        how = ("most self-consistent: smallest target scatter, rotation weighted by the median "
+               f"tag distance {lever:.3f} m (no ground truth used)")
+    else:
+        chosen, how = method, "--method"
+        if isinstance(solutions[chosen], str):
+            report["status"] = f"--method {chosen} failed: {solutions[chosen]}"
+            files = _write(out_dir, report, rows, None) if out_dir else []
+            return HandEyeCalibration(report, None, None, files, EXIT_BAD_INPUT)
+    estimate = solutions[chosen].X
+    written = estimate if eye_in_hand else g.X_WB @ estimate
+    report.update(status="ok", chosen=chosen, chosen_by=how, estimate=_pose_dict(estimate),
+                  scenario_key="platform.hand_eye_estimate" if eye_in_hand
+                  else "platform.eye_to_hand.camera_pose_estimate",
+                  scenario_value=_pose_dict(written))
+    files = _write(out_dir, report, rows, written) if out_dir else []
+    return HandEyeCalibration(report, chosen, written, files, EXIT_OK)
+
+
+def scenario_yaml(estimate: RigidTransform, setup: str = "eye_in_hand", header: str = "") -> str:
+    """The estimate in scenario form: ``platform: hand_eye_estimate: {translation,
+    theta_u_deg}`` (eye-in-hand, X_FC) or ``platform: eye_to_hand: camera_pose_estimate:
+    {...}`` (eye-to-hand, X_WC), as YAML text."""
+    p = Pose.from_transform(estimate)
+    fmt = lambda v: "[" + ", ".join(f"{x:.9g}" for x in v) + "]"    # noqa: E731
+    body = f"translation: {fmt(p.translation)}\n{{i}}theta_u_deg: {fmt(p.theta_u_deg)}\n"
+    if setup == "eye_in_hand":
+        return header + "platform:\n  hand_eye_estimate:\n    " + body.format(i="    ")
+    return header + "platform:\n  eye_to_hand:\n    camera_pose_estimate:\n      " + body.format(i="      ")
+
+
+def _write(out_dir, report, rows, estimate) -> list:
+    from drake_vs.app import output, results
+    names = []
+    with output.staged(out_dir) as stage:
+        path = os.path.join(stage, "hand_eye.json")
+        with open(path, "w", encoding="utf-8") as f:
+            json.dump(results.strict(report), f, indent=2, allow_nan=False)
+            f.write("\n")
+        names.append("hand_eye.json")
+        with open(os.path.join(stage, "poses.csv"), "w", newline="", encoding="utf-8") as f:
+            w = csv.writer(f)
+            n = len(rows[0]["q"]) if rows else 0
+            w.writerow(["pose"] + [f"q{j}" for j in range(n)]
+                       + [f"X_BF_{k}" for k in ("x", "y", "z", "tux_deg", "tuy_deg", "tuz_deg")]
+                       + [f"X_CT_{k}" for k in ("x", "y", "z", "tux_deg", "tuy_deg", "tuz_deg")]
+                       + ["pnp_rotation_error_deg", "pnp_translation_error_mm"])
+            for i, r in enumerate(rows):
+                a, c = Pose.from_transform(r["X_BF"]), Pose.from_transform(r["X_CT"])
+                w.writerow([i] + [f"{v:.9g}" for v in r["q"]]
+                           + [f"{v:.9g}" for v in a.translation + a.theta_u_deg]
+                           + [f"{v:.9g}" for v in c.translation + c.theta_u_deg]
+                           + [f"{r['pnp_rotation_error_deg']:.6g}", f"{r['pnp_translation_error_mm']:.6g}"])
+        names.append("poses.csv")
+        if estimate is not None:
+            what = ("X_FC, the camera in the flange" if report["setup"] == "eye_in_hand"
+                    else "X_WC, the fixed camera in the world")
+            header = (f"# drake-vs calibrate hand-eye: {report['chosen']} on {report['poses_used']} "
+                      f"rendered poses ({what})\n")
+            with open(os.path.join(stage, "hand_eye.yaml"), "w", encoding="utf-8") as f:
+                f.write(scenario_yaml(estimate, report["setup"], header))
+            names.append("hand_eye.yaml")
+    return [os.path.join(out_dir, n) for n in names]
+
+
+def format_table(report: dict) -> str:
+    """The per-method errors as a text table."""
+    lines = [f"{'method':<11} {'rot err deg':>11} {'trans err mm':>12} {'scatter mm':>10}"]
+    for m, r in report.get("methods", {}).items():
+        if "error" in r:
+            lines.append(f"{m:<11} failed: {r['error'][:60]}")
+        else:
+            lines.append(f"{m:<11} {r['rotation_error_deg']:>11.4f} {r['translation_error_mm']:>12.3f} "
+                         f"{r['scatter_translation_mm']:>10.3f}")
+    return "\n".join(lines)
+
+
+def command(args) -> int:
+    """``drake-vs calibrate hand-eye`` (argparse namespace: scenario, out, poses, seed, method,
+    set, quiet); prints the per-method table; returns the exit code (0 written, 2 bad input
+    or a degenerate pose set, 4 the tag seen in fewer than 3 poses)."""
+    import sys
+
+    from drake_vs.app.scenario import load_scenario
+    try:
+        sc = load_scenario(args.scenario, overrides=args.set)
+        _check(sc, args.poses, args.seed, args.method)
+    except ScenarioError as ex:
+        print(f"drake-vs: bad scenario: {ex}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    show = (lambda i, n: print(f"\rpose {i}/{n}", end="", file=sys.stderr, flush=True)) \
+        if not args.quiet and sys.stderr.isatty() else None
+    result = calibrate(sc, args.out, poses=args.poses, seed=args.seed, method=args.method, progress=show)
+    if show is not None:
+        print(file=sys.stderr)
+    r = result.report
+    print(f"scenario       {args.scenario} ({r['setup'].replace('_', '-')})")
+    p = r["plan"]
+    print(f"poses          {r['poses_used']} used of {p['visited']} visited ({p['candidates']} candidates, "
+          f"{p['ik_failed']} without IK solution, {p['out_of_view']} out of view, {p['not_detected']} not detected)")
+    if "rotation_spread" in r:
+        sp = r["rotation_spread"]
+        print(f"rotation spread relative rotations {sp['min_angle_deg']:.1f}..{sp['max_angle_deg']:.1f} deg "
+              f"(median {sp['median_angle_deg']:.1f}), axes span {sp['axis_spread_deg']:.1f} deg, "
+              f"tag positions spread {1e3 * sp['target_position_spread_m']:.0f} mm")
+        e = r["pnp_error"]
+        print(f"PnP error      {e['rotation_deg_rms']:.3f} deg, {e['translation_mm_rms']:.3f} mm RMS vs the true tag pose")
+        print(format_table(r))
+    if result.exit_code != EXIT_OK:
+        print(f"drake-vs: {r['status']}", file=sys.stderr)
+    else:
+        print(f"chosen         {result.chosen} ({r['chosen_by']}) -> {r['scenario_key']}")
+    if args.out:
+        print(f"results in     {args.out}/ ({', '.join(os.path.basename(f) for f in result.files)})")
+    return result.exit_code
+
+
+__all__ = ["HandEyeCalibration", "calibrate", "plan_poses", "candidate_views", "scenario_yaml",
+           "format_table", "command", "MAX_TILT_DEG", "MAX_ROLL_DEG"]
