@@ -70,6 +70,14 @@ def _cmd_run(args) -> int:
     else:
         print(f"final error    {fmt(s['final_error_norm'], '.3g')} (task units), "
               f"{fmt(s.get('final_pixel_error_norm'), '.3g')} px")
+    if "law_model" in s:                     # the law's model differs from the true camera / mount
+        m = s["law_model"]
+        if "camera" in m:
+            print(f"law's view     {fmt(s.get('final_law_pixel_error_norm'), '.3g')} px in its own camera "
+                  f"model (desired {m['desired']}); the px above are the true camera's")
+        if "hand_eye_rotation_error_deg" in m:
+            print(f"law's hand-eye {m['hand_eye_rotation_error_deg']:.3f} deg, "
+                  f"{m['hand_eye_translation_error_mm']:.3f} mm off the true mount")
     print(f"to threshold   {s['steps_to_threshold'] if s['steps_to_threshold'] is not None else 'never'}")
     print(f"max cond(L)    {fmt(s['max_condition_number'], '.3g')}")
     if s["min_depth"] is not None:

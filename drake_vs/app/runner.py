@@ -159,6 +159,11 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
     summary = results.summarize(header, rows, status=sim.status.value, message=sim.stop.message,
                                 steps_to_threshold=sim.stop.steps_to_threshold,
                                 period=scenario.servo_period, extra=extra)
+    if model is not None and summary.get("final_law_pixel_error_norm") is not None:
+        # the verdict is the law's (its error, its model); say where the true image ended
+        summary["message"] += (f"; the law's model differs from the true camera: the true image ends "
+                               f"{summary.get('final_true_pixel_error_norm', summary['final_pixel_error_norm']):.3g} px "
+                               f"from the goal")
     frames = _recorded_frames(system, sim.simulator.get_context())
     if recording:
         _finish_meshcat(system, log, frames, view)

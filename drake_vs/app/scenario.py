@@ -290,8 +290,14 @@ def _validate_camera_model(sc) -> None:
     if m is None:
         return
     _choice(m.desired, "servo.camera_model.desired", ("taught", "computed"))
-    _require(m.distortion is None or len(m.distortion) == 5,
-             "servo.camera_model.distortion: 5 coefficients (k1, k2, p1, p2, k3)")
+    if m.distortion is not None:
+        import types
+        c = sc.camera
+        pick = lambda v, true: true if v is None else v  # noqa: E731 - null: the true camera's value
+        _check_camera_distortion(types.SimpleNamespace(
+            width=c.width, height=c.height, fx=pick(m.fx, c.fx), fy=pick(m.fy, c.fy),
+            cx=pick(m.cx, c.cx), cy=pick(m.cy, c.cy), distortion=m.distortion),
+            "servo.camera_model.distortion")
     _require(not isinstance(sc.servo.scheme, Photometric),
              "servo.camera_model: not for photometric VS yet (its luminance interaction matrix "
              "uses the true camera); remove the key")

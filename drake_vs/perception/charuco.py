@@ -150,23 +150,51 @@ def _detector(spec: BoardSpec):
     return det
 
 
-#: cornerSubPix half-window: this fraction of the corner's distance to its nearest neighbour
-#: (about a square, foreshortened), clamped to [MIN_WINDOW, MAX_WINDOW] px -- the window must
-#: stay clear of the markers' edges inside the white squares
-WINDOW_FRACTION, MIN_WINDOW, MAX_WINDOW = 0.15, 2, 5
+#: cornerSubPix half-window (px): the corner's clearance minus :data:`WINDOW_CLEARANCE`,
+#: clamped to [MIN_WINDOW, MAX_WINDOW].  The clearance is the Chebyshev (max-coordinate)
+#: distance from the corner to the nearest other thing with an edge: another chessboard
+#: corner, or a point of a detected marker's outline.  The window is a square of half-side
+#: w, so it then holds only the two edges that cross at the corner; any other edge inside it
+#: pulls cornerSubPix off (on a tilted, sheared board a marker corner can be 4-5 px away
+#: while the squares are 25 px wide: a window from the corner spacing alone put a corner
+#: 1.9 px off at 54 deg tilt).
+WINDOW_CLEARANCE, MIN_WINDOW, MAX_WINDOW = 1.5, 2, 5
 
 
-def refine_corners(grey: np.ndarray, corners) -> np.ndarray:
+def _outline_points(marker_corners, per_edge: int = 16) -> np.ndarray:
+    """(m, 2) points along the outlines of the detected markers ((k, 1, 4, 2) corners)."""
+    if marker_corners is None or len(marker_corners) == 0:
+        return np.zeros((0, 2))
+    quads = np.asarray(marker_corners, float).reshape(-1, 4, 2)
+    t = np.linspace(0.0, 1.0, per_edge, endpoint=False)[None, None, :, None]
+    a, b = quads[:, :, None, :], np.roll(quads, -1, axis=1)[:, :, None, :]
+    return (a + t * (b - a)).reshape(-1, 2)
+
+
+def window_half_sizes(corners, marker_corners=None) -> np.ndarray:
+    """(n,) int cornerSubPix half-window of each chessboard corner (n, 2): its Chebyshev
+    clearance to the other corners and the marker outlines, minus :data:`WINDOW_CLEARANCE`,
+    clamped to [:data:`MIN_WINDOW`, :data:`MAX_WINDOW`]."""
+    c = np.asarray(corners, float).reshape(-1, 2)
+    d = np.abs(c[:, None, :] - c[None, :, :]).max(axis=-1)
+    np.fill_diagonal(d, np.inf)
+    clearance = d.min(axis=1) if len(c) > 1 else np.full(len(c), np.inf)
+    outline = _outline_points(marker_corners)
+    if len(outline):
+        clearance = np.minimum(clearance, np.abs(c[:, None, :] - outline[None, :, :]).max(axis=-1).min(axis=1))
+    half = np.floor(clearance - WINDOW_CLEARANCE)
+    return np.clip(np.nan_to_num(half, posinf=MAX_WINDOW), MIN_WINDOW, MAX_WINDOW).astype(int)
+
+
+def refine_corners(grey: np.ndarray, corners, marker_corners=None) -> np.ndarray:
     """(n, 1, 2) float32 chessboard corners re-refined with ``cv2.cornerSubPix`` to 1e-5 px, a
-    window per corner from the corner spacing (see :data:`WINDOW_FRACTION`).
+    window per corner from its clearance (:func:`window_half_sizes`).
 
     ``CharucoDetector``'s own refinement left 0.4-0.5 px RMS errors on near (magnified) boards
     in our renders (its window grows with the square; against the analytic projection); this
-    pass gives 0.03-0.04 px on the same images."""
+    pass gives about 0.04 px on the same images (tests/perception/test_charuco.py)."""
     c = np.asarray(corners, np.float32).reshape(-1, 2)
-    d = np.linalg.norm(c[:, None, :] - c[None, :, :], axis=-1)
-    np.fill_diagonal(d, np.inf)
-    half = np.clip(np.floor(WINDOW_FRACTION * d.min(axis=1)), MIN_WINDOW, MAX_WINDOW).astype(int)
+    half = window_half_sizes(c, marker_corners)
     out = c.copy()
     criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 200, 1e-5)
     for w in np.unique(half):
@@ -184,15 +212,15 @@ def detect_board(image, spec: BoardSpec = DEFAULT_BOARD, refine: bool = True) ->
     if img.ndim == 3:
         img = cv2.cvtColor(img, cv2.COLOR_RGBA2GRAY if img.shape[2] == 4 else cv2.COLOR_RGB2GRAY)
     img = np.ascontiguousarray(img)
-    corners, ids, _, _ = _detector(spec).detectBoard(img)
+    corners, ids, marker_corners, _ = _detector(spec).detectBoard(img)
     if ids is None or len(ids) == 0:
         return BoardDetection(np.zeros(0, int), np.zeros((0, 2)), np.zeros((0, 3)))
-    if refine and len(ids) > 1:
-        corners = refine_corners(img, corners)
+    if refine:
+        corners = refine_corners(img, corners, marker_corners)
     obj, pts = make_board(spec).matchImagePoints(corners, ids)
     return BoardDetection(ids.reshape(-1).astype(int), np.asarray(pts, float).reshape(-1, 2),
                           np.asarray(obj, float).reshape(-1, 3) + B_to_O(spec))
 
 
 __all__ = ["BoardSpec", "DEFAULT_BOARD", "make_board", "board_image", "B_to_O", "corners_O",
-           "write_board_panel", "BoardDetection", "detect_board", "refine_corners"]
+           "write_board_panel", "BoardDetection", "detect_board", "refine_corners", "window_half_sizes"]

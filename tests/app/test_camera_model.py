@@ -40,6 +40,8 @@ def test_taught_goal_is_the_true_image_read_through_the_model():
     ("servo.camera_model={desired: guessed}", "servo.camera_model.desired"),
     ("servo.camera_model={distortion: [0.1, 0]}", "servo.camera_model.distortion"),
     ("servo.camera_model={distortion: [5, 0, 0, 0, 0]}", "servo.camera_model.distortion"),
+    ("servo.camera_model={distortion: [0.1, 0, 0.5, 0, 0]}", "servo.camera_model.distortion"),
+    ("servo.camera_model={distortion: [-1.5, 0, 0, 0, 0]}", "servo.camera_model.distortion"),  # folds
 ])
 def test_bad_model_refused_with_its_key(override, key):
     with pytest.raises(ScenarioError, match=key.replace(".", r"\.")):
@@ -91,6 +93,7 @@ def test_computed_goal_with_wrong_focal_converges_off_goal_in_closed_form():
     # summary puts the true errors beside it
     assert s["status"] == "converged" and s["final_error_norm"] < 0.002
     assert s["law_model"]["camera"]["fx"] == 960.0 and s["law_model"]["true_camera"]["fx"] == 800.0
+    assert f"true image ends {s['final_pixel_error_norm']:.3g} px from the goal" in s["message"]
 
 
 @pytest.mark.slow
