@@ -15,6 +15,7 @@ The schema is :mod:`drake_vs.app.scenario_schema` (re-exported here).  Loading:
 """
 import dataclasses
 import math
+import re
 import typing
 
 import yaml
@@ -152,6 +153,17 @@ def apply_override(tree: dict, item: str) -> dict:
             raise ScenarioError(f"--set {key}: '{'.'.join(parts[:i + 1])}' is not a mapping")
         node = child
     last = parts[-1]
+    index = re.fullmatch(r"([A-Za-z_][A-Za-z0-9_]*)\[(\d+)\]", last)
+    if index:                               # one element of a list: initial.theta_u_deg[2]=170
+        name, k = index.group(1), int(index.group(2))
+        old = node.get(name)
+        old = old.value if isinstance(old, Tagged) else old
+        if not isinstance(old, list) or k >= len(old):
+            raise ScenarioError(f"--set {key}: '{'.'.join(parts[:-1] + [name])}' is "
+                                + (f"a list of {len(old)}" if isinstance(old, list) else "not a list in the file")
+                                + f"; element {k} cannot be set")
+        old[k] = value
+        return tree
     old = node.get(last)
     old_map = old.value if isinstance(old, Tagged) else old
     if isinstance(value, dict) and isinstance(old_map, dict):

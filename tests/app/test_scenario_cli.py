@@ -31,6 +31,16 @@ def test_good_scenario_loads():
     assert isinstance(sc.servo.gain, ConstantGain) and sc.servo.gain.value == 0.5
 
 
+def test_set_one_element_of_a_list():
+    sc = parse_scenario(GOOD, overrides=["initial.theta_u_deg[2]=170", "target.points[1]=[0.2, -0.1, 0.0]"])
+    assert sc.initial.theta_u_deg == [10.0, -10.0, 170.0]
+    assert sc.target.points[1] == [0.2, -0.1, 0.0] and sc.target.points[0] == [-0.1, -0.1, 0.0]
+    with pytest.raises(ScenarioError, match=r"'initial.theta_u_deg' is a list of 3; element 3"):
+        parse_scenario(GOOD, overrides=["initial.theta_u_deg[3]=1"])
+    with pytest.raises(ScenarioError, match=r"'goal.theta_u_deg' is not a list in the file"):
+        parse_scenario(GOOD, overrides=["goal.theta_u_deg[0]=1"])
+
+
 def test_typo_in_key_is_named():
     _bad(GOOD.replace("max_steps:", "max_step:"), "stop.max_step", "unknown key", "max_steps")
     _bad(GOOD.replace("interaction: current", "interation: current"), "servo.interation")

@@ -1,0 +1,321 @@
+"""``drake-vs campaign CAMPAIGN --out DIR [--workers N] [--scheduler ADDRESS] [--resume]``:
+Monte Carlo runs of one scenario on ``dask.distributed``.
+
+The client splits the runs into batches of ``batch_size`` consecutive run indices and
+sends each batch to a worker as plain data (the scenario's text and each run's ``--set``
+items); the worker parses the scenario, builds its own diagram, runs it and returns one row
+of plain numbers per run (nothing pydrake crosses a process boundary).  A
+``LocalCluster`` of worker processes by default; an existing cluster with ``--scheduler``
+(the same code path).  Dask reschedules a batch whose worker died; the client keeps the
+first result of each batch, so every run appears exactly once.
+
+Files in ``--out``: ``campaign.yaml`` (the campaign as run), ``parts/runs-FIRST-COUNT.parquet``
+(one per finished batch, written atomically as it arrives: an interrupted campaign resumes
+with ``--resume``), ``results.parquet`` (all rows, by run index) and ``summary.json``
+(success rate with a 95 % Clopper-Pearson interval per grid cell).
+
+A run that fails (its sampled values refused by the scenario, or an internal error) is a
+row with ``status`` ``bad_parameters`` or ``error`` and its ``message``; it never stops the
+campaign.  ``wall_time_s`` is the only column that differs between repetitions of a
+campaign.
+"""
+from __future__ import annotations
+
+import glob
+import json
+import math
+import os
+import time
+
+import numpy as np
+
+from drake_vs.app.campaign_schema import Campaign
+from drake_vs.app.errors import ScenarioError
+
+EXIT_OK, EXIT_BAD_INPUT = 0, 2
+#: s: how long to wait for ``--scheduler`` before refusing it
+CONNECT_TIMEOUT = 10.0
+
+
+class CampaignError(RuntimeError):
+    """A campaign that cannot start (its --out, its scheduler)."""
+
+
+# --- one run, on a worker ---------------------------------------------------------------------
+
+def _row_metrics(summary: dict, log: dict, camera, metrics: tuple) -> dict:
+    row = {}
+    depth_cols = sorted(k for k in log if k.startswith("depth") and k[5:].isdigit())
+    for m in metrics:
+        if m == "max_retreat":
+            if depth_cols:
+                mean_depth = np.nanmean(np.column_stack([log[k] for k in depth_cols]), axis=1)
+                row[m] = float(max(0.0, np.nanmax(mean_depth) - mean_depth[0]))
+            else:
+                row[m] = math.nan
+        elif m == "min_border_distance_px":
+            us = [log[k] for k in log if k[:1] == "u" and k[1:].isdigit()]
+            vs = [log[k] for k in log if k[:1] == "v" and k[1:].isdigit()]
+            if us:
+                u, v = np.column_stack(us), np.column_stack(vs)
+                d = np.minimum.reduce([u, camera.width - 1 - u, v, camera.height - 1 - v])
+                row[m] = float(np.nanmin(d)) if np.isfinite(d).any() else math.nan
+            else:
+                row[m] = math.nan
+        elif m.startswith("peak_"):
+            row[m] = float(summary.get("limits", {}).get(m, math.nan))
+        elif m == "wall_time_s":
+            continue                                    # set by the caller
+        else:
+            v = summary.get(m)
+            row[m] = math.nan if v is None and m not in ("status", "message") else v
+    return row
+
+
+def run_one(scenario_text: str, source: str, overrides: list[str], metrics: tuple) -> dict:
+    """One run: parse the scenario with ``overrides``, simulate, and return its metrics."""
+    from drake_vs.app import builders, runner
+    from drake_vs.app.scenario import parse_scenario
+    t0 = time.perf_counter()
+    try:
+        sc = parse_scenario(scenario_text, source=source, overrides=overrides)
+    except ScenarioError as ex:
+        row = {m: math.nan for m in metrics}
+        row.update(status="bad_parameters", message=str(ex))
+    else:
+        try:
+            result = runner.run(scenario=sc, out_dir=None, make_plots=False)
+            row = _row_metrics(result.summary, result.log, builders.make_camera(sc), metrics)
+        except Exception as ex:  # noqa: BLE001 - a run's failure is a row, not the campaign's end
+            row = {m: math.nan for m in metrics}
+            row.update(status="error", message=f"{type(ex).__name__}: {ex}")
+    row["wall_time_s"] = time.perf_counter() - t0
+    return {k: row.get(k) for k in (*metrics, "wall_time_s") if k in row}
+
+
+def run_batch(campaign_text: str, base_dir: str, source: str, indices: list[int]) -> list[dict]:
+    """The rows of runs ``indices`` (executed on a worker; plain data in and out)."""
+    from drake_vs.app.campaign_schema import parse_campaign
+    c = parse_campaign(campaign_text, base_dir, source=source, try_values=False)
+    rows = []
+    for i in indices:
+        cell, values, seed = c.run_parameters(i)
+        row = {"run": i, "cell": cell, "seed": seed}
+        row.update({f"param:{k}": _plain(v) for k, v in values.items()})
+        row.update(run_one(c.scenario_text, c.scenario_path, c.overrides(values, seed), c.metrics))
+        rows.append(row)
+    return rows
+
+
+def _plain(v):
+    return v if isinstance(v, (int, float)) else str(v)
+
+
+# --- the client --------------------------------------------------------------------------------
+
+def batches(c: Campaign, done: set[int]) -> list[list[int]]:
+    """Consecutive run indices in batches of ``c.batch_size``, skipping the ``done`` ones
+    (batch k holds runs [k B, (k + 1) B))."""
+    out = []
+    for start in range(0, c.n_runs, c.batch_size):
+        todo = [i for i in range(start, min(start + c.batch_size, c.n_runs)) if i not in done]
+        if todo:
+            out.append(todo)
+    return out
+
+
+def _parts_dir(out_dir: str) -> str:
+    return os.path.join(out_dir, "parts")
+
+
+def read_rows(out_dir: str):
+    """All rows written so far (a pandas DataFrame, by run index; empty without parts)."""
+    import pandas as pd
+    files = sorted(glob.glob(os.path.join(_parts_dir(out_dir), "*.parquet")))
+    if not files:
+        return pd.DataFrame()
+    df = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
+    return df.drop_duplicates("run").sort_values("run").reset_index(drop=True)
+
+
+def _write_part(out_dir: str, rows: list[dict]) -> str:
+    import pandas as pd
+    first = min(r["run"] for r in rows)
+    path = os.path.join(_parts_dir(out_dir), f"runs-{first:09d}-{len(rows)}.parquet")
+    tmp = path + ".tmp"
+    pd.DataFrame(rows).to_parquet(tmp, index=False)
+    os.replace(tmp, path)                   # atomic: a part is whole or absent
+    return path
+
+
+def prepare_out(c: Campaign, out_dir: str, resume: bool) -> set[int]:
+    """Create ``out_dir`` (or, ``resume``, check it holds this campaign); the runs done."""
+    saved = os.path.join(out_dir, "campaign.yaml")
+    has_parts = bool(glob.glob(os.path.join(_parts_dir(out_dir), "*.parquet")))
+    if os.path.exists(saved) or has_parts:
+        if not resume:
+            raise CampaignError(f"--out {out_dir}: holds a campaign's results; --resume continues it "
+                                "(or choose another folder)")
+        with open(saved, encoding="utf-8") as f:
+            if f.read() != c.text:
+                raise CampaignError(f"--resume: {saved} is a different campaign file; a resumed "
+                                    "campaign must be the same")
+    elif os.path.exists(out_dir) and not os.path.isdir(out_dir):
+        raise CampaignError(f"--out {out_dir}: not a folder")
+    os.makedirs(_parts_dir(out_dir), exist_ok=True)
+    with open(saved, "w", encoding="utf-8") as f:
+        f.write(c.text)
+    done = read_rows(out_dir)
+    return set() if done.empty else set(int(i) for i in done["run"])
+
+
+def connect(workers: int | None, scheduler: str | None):
+    """A dask Client: on ``scheduler`` (refused with a message if it does not answer
+    within :data:`CONNECT_TIMEOUT`) or on a new LocalCluster of ``workers`` processes."""
+    from distributed import Client, LocalCluster
+    if scheduler:
+        try:
+            return Client(scheduler, timeout=CONNECT_TIMEOUT), None
+        except (OSError, TimeoutError, ValueError) as ex:
+            raise CampaignError(f"--scheduler {scheduler}: cannot connect ({type(ex).__name__}: {ex})") from None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
+    return Client(cluster), cluster
+
+
+def run_campaign(c: Campaign, out_dir: str, *, client, campaign_dir: str, source: str,
+                 resume: bool = False, progress=None) -> dict:
+    """Run the runs not yet in ``out_dir`` on ``client`` (``resume``: ``out_dir`` may hold
+    this campaign's earlier rows); write parts as they arrive, then ``results.parquet`` and
+    ``summary.json``; return the summary."""
+    from distributed import as_completed
+    done = prepare_out(c, out_dir, resume)
+    todo = batches(c, done)
+    futures = [client.submit(run_batch, c.text, campaign_dir, source, b, pure=False, key=f"batch-{b[0]}")
+               for b in todo]
+    finished, failed = len(done), 0
+    if progress is not None:
+        progress(finished, c.n_runs, failed)
+    for fut in as_completed(futures):
+        rows = fut.result()
+        _write_part(out_dir, rows)
+        finished += len(rows)
+        failed += sum(r.get("status") not in ("converged",) for r in rows)
+        if progress is not None:
+            progress(finished, c.n_runs, failed)
+    df = read_rows(out_dir)
+    df.to_parquet(os.path.join(out_dir, "results.parquet"), index=False)
+    summary = summarize(c, df)
+    with open(os.path.join(out_dir, "summary.json"), "w", encoding="utf-8") as f:
+        json.dump(summary, f, indent=2, allow_nan=False, default=_json_default)
+    return summary
+
+
+def _json_default(v):
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (np.floating,)):
+        return float(v)
+    raise TypeError(type(v).__name__)
+
+
+def success_interval(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Clopper-Pearson interval of a success rate k / n (SciPy's binomtest)."""
+    from scipy.stats import binomtest
+    ci = binomtest(k, n).proportion_ci(confidence_level=level, method="exact")
+    return float(ci.low), float(ci.high)
+
+
+def summarize(c: Campaign, df) -> dict:
+    """Success rate (status ``converged``) overall and per grid cell, with 95 % intervals."""
+    def rate(rows) -> dict:
+        n = len(rows)
+        k = int((rows["status"] == "converged").sum()) if n else 0
+        lo, hi = success_interval(k, n) if n else (0.0, 1.0)
+        return {"runs": n, "converged": k, "success_rate": k / n if n else None, "ci95": [lo, hi]}
+    grid_keys = [f"param:{k}" for k, _ in c.grids]
+    cells = []
+    if len(df) and grid_keys:
+        for cell, rows in df.groupby("cell", sort=True):
+            entry = {k.removeprefix("param:"): _plain(rows[k].iloc[0]) for k in grid_keys}
+            entry.update(rate(rows))
+            cells.append(entry)
+    statuses = {str(k): int(v) for k, v in df["status"].value_counts().items()} if len(df) else {}
+    return {"campaign": c.name, "runs": c.n_runs, "rows": int(len(df)), "statuses": statuses,
+            "overall": rate(df) if len(df) else None, "cells": cells}
+
+
+# --- command line ------------------------------------------------------------------------------
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("campaign", help="Monte Carlo runs of a scenario on dask (a LocalCluster or --scheduler)",
+                       description="Run a campaign file's runs on dask.distributed; write parquet rows "
+                                   "incrementally, results.parquet and summary.json.  Exit 0 all runs "
+                                   "done, 2 bad campaign / --out / scheduler.")
+    p.add_argument("campaign", help="campaign YAML file (see diagrams/campaign_*.yaml)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="worker processes of the local cluster (default: the CPU count)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--resume", action="store_true", help="continue the campaign already in --out")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd)
+
+
+def cmd(args) -> int:
+    import sys
+
+    from drake_vs.app.campaign_schema import load_campaign
+    if args.workers is not None and not 1 <= args.workers <= 256:
+        print(f"drake-vs: --workers must be in [1, 256], got {args.workers}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.workers is not None and args.scheduler:
+        print("drake-vs: --workers is for the local cluster; --scheduler uses the cluster's own workers",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    import importlib.util
+    missing = [m for m in ("distributed", "pandas", "pyarrow") if importlib.util.find_spec(m) is None]
+    if missing:
+        print(f"drake-vs: campaign needs the 'campaign' extra ({', '.join(missing)} missing): "
+              "pip install 'drake-vs[campaign]'", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        c = load_campaign(args.campaign)
+        prepare_out(c, args.out, args.resume)
+        client, cluster = connect(args.workers, args.scheduler)
+    except (ScenarioError, CampaignError) as ex:
+        print(f"drake-vs: bad input: {ex}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    from drake_vs.app.progress import Progress
+    bar = Progress(quiet=args.quiet)
+    start = time.perf_counter()
+
+    def progress(done, total, failed, first=[None]):
+        if first[0] is None:
+            first[0] = done                  # runs already in --out (resume) are not timed
+        wall = time.perf_counter() - start
+        rate = (done - first[0]) / wall if wall > 0 else 0.0
+        eta = f"{(total - done) / rate:.0f} s" if rate > 0 else "n/a"
+        bar.show(f"runs {done} / {total}  not converged {failed}  wall {wall:.0f} s  ETA {eta}",
+                 final=done == total)
+    try:
+        print(f"campaign       {c.name}: {c.n_runs} runs ({c.n_cells} cells x {c.repeats}), "
+              f"batches of {c.batch_size}")
+        print(f"dashboard      {client.dashboard_link}")
+        summary = run_campaign(c, args.out, client=client, campaign_dir=os.path.dirname(
+            os.path.abspath(args.campaign)), source=args.campaign, resume=True,
+            progress=progress if bar.enabled else None)
+    finally:
+        bar.close()
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    o = summary["overall"]
+    print(f"converged      {o['converged']} of {o['runs']} ({100 * o['success_rate']:.1f} %, 95 % CI "
+          f"{100 * o['ci95'][0]:.1f}..{100 * o['ci95'][1]:.1f} %); statuses {summary['statuses']}")
+    print(f"results in     {args.out}/ (results.parquet, summary.json, parts/)")
+    return EXIT_OK
+
+
+__all__ = ["run_one", "run_batch", "batches", "run_campaign", "summarize", "success_interval",
+           "read_rows", "prepare_out", "connect", "add_parser", "cmd", "CampaignError"]

@@ -1,0 +1,331 @@
+"""Campaign files: a base scenario, the parameters to vary by key path, and a master seed.
+
+A campaign is a YAML mapping::
+
+    name: convergence_domain
+    scenario: ibvs_four_points.yaml          # relative to the campaign file
+    set: [stop.pixel_error_threshold=0.5]    # --set items for every run (before the parameters)
+    master_seed: 1
+    repeats: 1                               # runs per grid cell
+    parameters:                              # scenario key path -> distribution
+      initial.theta_u_deg[2]: !Grid {start: 0, stop: 180, num: 7}
+      servo.scheme: !Grid {values: ["!Ibvs {}", "!Pbvs {}"]}
+      servo.gain.value: !Uniform {low: 0.5, high: 2.0}
+      platform.feature_noise_px: !Normal {mean: 0.5, std: 0.1, low: 0.0}
+    seed_keys: [platform.noise_seed]         # set to each run's own seed
+    metrics: [status, steps_to_threshold, final_pixel_error_norm]   # default: all
+    batch_size: 8                            # runs per task sent to a worker
+
+Key paths are those of ``drake-vs run --set`` (``a.b.c``, ``a.b[i]`` for one element of a
+list the scenario file writes out).  A ``!Grid`` is ``{start, stop, num}`` (``num`` evenly
+spaced numbers, both ends included) or ``{values: [...]}``; a string value is YAML text
+(``"!Pbvs {}"`` switches the scheme).  The runs are the Cartesian product of the grids, in
+file order, each cell ``repeats`` times; ``!Uniform``, ``!Normal`` (optionally clipped to
+``[low, high]``) and ``!Choice {values}`` are drawn per run.
+
+Seeds: run i draws its random parameters, and its ``seed_keys`` value, from
+``numpy.random.SeedSequence(master_seed, spawn_key=(i,))``, so a run's parameters depend on
+its index only, never on which worker ran it or in which order.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import typing
+
+import numpy as np
+import yaml
+
+from drake_vs.app.errors import ScenarioError
+
+#: the per-run numbers a campaign can keep (``metrics:``); ``run``, ``cell``, the varied
+#: parameters and ``seed`` are always kept
+METRICS = ("status", "converged", "steps", "steps_to_threshold", "final_error_norm",
+           "final_pixel_error_norm", "final_position_error", "final_rotation_error_deg",
+           "max_retreat", "min_border_distance_px", "max_condition_number",
+           "peak_velocity_ratio", "peak_acceleration_ratio", "peak_torque_ratio",
+           "message", "wall_time_s")
+MAX_RUNS = 10_000_000
+MAX_BATCH = 100_000
+MAX_GRID_POINTS = 100_000
+
+
+@dataclasses.dataclass(frozen=True)
+class Grid:
+    """Grid points: ``values`` (numbers, or YAML text for any other value)."""
+    values: tuple
+
+
+@dataclasses.dataclass(frozen=True)
+class Uniform:
+    low: float
+    high: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Normal:
+    mean: float
+    std: float
+    low: float = -math.inf
+    high: float = math.inf
+
+
+@dataclasses.dataclass(frozen=True)
+class Choice:
+    values: tuple
+
+
+Distribution = typing.Union[Grid, Uniform, Normal, Choice]
+
+
+@dataclasses.dataclass(frozen=True)
+class Campaign:
+    name: str
+    scenario_path: str                     # absolute
+    scenario_text: str
+    master_seed: int
+    repeats: int
+    parameters: dict                       # key path -> Distribution, in file order
+    seed_keys: tuple
+    metrics: tuple
+    fixed: tuple                           # the ``set:`` items, applied first
+    batch_size: int
+    text: str                              # the campaign file, as read (resume checks it)
+
+    @property
+    def grids(self) -> list[tuple[str, Grid]]:
+        return [(k, d) for k, d in self.parameters.items() if isinstance(d, Grid)]
+
+    @property
+    def n_cells(self) -> int:
+        return math.prod(len(d.values) for _, d in self.grids)
+
+    @property
+    def n_runs(self) -> int:
+        return self.n_cells * self.repeats
+
+    def run_seed_sequence(self, i: int) -> np.random.SeedSequence:
+        return np.random.SeedSequence(self.master_seed, spawn_key=(i,))
+
+    def run_parameters(self, i: int) -> tuple[int, dict, int]:
+        """Run ``i``'s grid cell, its parameter values (key path -> value) and its seed."""
+        if not 0 <= i < self.n_runs:
+            raise IndexError(f"run {i} of {self.n_runs}")
+        cell = i // self.repeats
+        values: dict = {}
+        rest = cell
+        grids = self.grids
+        for key, grid in reversed(grids):           # the last grid varies fastest
+            rest, j = divmod(rest, len(grid.values))
+            values[key] = grid.values[j]
+        rng = np.random.default_rng(self.run_seed_sequence(i))
+        seed = int(self.run_seed_sequence(i).generate_state(1)[0])
+        out = {}
+        for key, d in self.parameters.items():      # drawn in file order: stable per run
+            if isinstance(d, Grid):
+                out[key] = values[key]
+            elif isinstance(d, Uniform):
+                out[key] = float(rng.uniform(d.low, d.high))
+            elif isinstance(d, Normal):
+                out[key] = float(np.clip(rng.normal(d.mean, d.std), d.low, d.high))
+            else:
+                out[key] = d.values[int(rng.integers(len(d.values)))]
+        return cell, out, seed
+
+    def overrides(self, values: dict, seed: int) -> list[str]:
+        """The ``--set`` items of one run."""
+        items = list(self.fixed) + [f"{k}={_yaml_text(v)}" for k, v in values.items()]
+        items += [f"{k}={seed}" for k in self.seed_keys]
+        return items
+
+
+def _yaml_text(v) -> str:
+    if isinstance(v, str):
+        return v                                     # YAML text, e.g. "!Pbvs {}"
+    return yaml.safe_dump(v, default_flow_style=True).strip().removesuffix("...").strip()
+
+
+# --- loading ----------------------------------------------------------------------------------
+
+_KEYS = ("name", "description", "scenario", "set", "master_seed", "repeats", "parameters", "seed_keys",
+         "metrics", "batch_size")
+
+
+def load_campaign(path: str) -> Campaign:
+    """Read and check a campaign file; raises :class:`ScenarioError` naming the key.  Every
+    key path is tried on the base scenario (the grid's ends, a draw of each distribution),
+    so an unknown path or a value the scenario refuses stops the campaign before it runs."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+    except (OSError, UnicodeDecodeError) as ex:
+        raise ScenarioError(f"cannot read campaign '{path}': {ex}") from None
+    return parse_campaign(text, os.path.dirname(os.path.abspath(path)), source=path)
+
+
+def parse_campaign(text: str, base_dir: str, source: str = "<string>", try_values: bool = True) -> Campaign:
+    """Parse a campaign's text (paths relative to ``base_dir``); ``try_values``: load the
+    scenario with each parameter's extremes (see :func:`load_campaign`)."""
+    from drake_vs.app.scenario import Tagged, read_tree
+    tree = read_tree(text, source)
+    if not isinstance(tree, dict):
+        raise ScenarioError(f"{source}: a campaign is a mapping of keys")
+    for key in tree:
+        if key not in _KEYS:
+            raise ScenarioError(f"{source}: {key}: unknown key; a campaign accepts {', '.join(_KEYS)}")
+    where = lambda key: f"{source}: {key}"  # noqa: E731
+    name = tree.get("name") or os.path.splitext(os.path.basename(source))[0]
+    if not isinstance(name, str):
+        raise ScenarioError(f"{where('name')}: expected a string")
+    scen = tree.get("scenario")
+    if not isinstance(scen, str):
+        raise ScenarioError(f"{where('scenario')}: required, the base scenario file (relative to the campaign)")
+    scen_path = scen if os.path.isabs(scen) else os.path.join(base_dir, scen)
+    try:
+        with open(scen_path, encoding="utf-8") as f:
+            scen_text = f.read()
+    except (OSError, UnicodeDecodeError) as ex:
+        raise ScenarioError(f"{where('scenario')}: cannot read '{scen_path}': {ex}") from None
+    master_seed = _int(tree.get("master_seed", 0), where("master_seed"), 0, 2**63 - 1)
+    repeats = _int(tree.get("repeats", 1), where("repeats"), 1, MAX_RUNS)
+    batch = _int(tree.get("batch_size", 8), where("batch_size"), 1, MAX_BATCH)
+    params = tree.get("parameters") or {}
+    if not isinstance(params, dict):
+        raise ScenarioError(f"{where('parameters')}: a mapping of scenario key paths to distributions")
+    parameters = {}
+    for key, node in params.items():
+        k = f"parameters.{key}"
+        if not isinstance(node, Tagged):
+            raise ScenarioError(f"{where(k)}: a distribution: !Grid, !Uniform, !Normal or !Choice")
+        parameters[key] = _distribution(node, where(k))
+    fixed = tree.get("set") or []
+    if not (isinstance(fixed, list) and all(isinstance(s, str) and "=" in s for s in fixed)):
+        raise ScenarioError(f"{where('set')}: a list of KEY=VALUE items (as drake-vs run --set)")
+    seed_keys = tree.get("seed_keys") or []
+    if not (isinstance(seed_keys, list) and all(isinstance(s, str) for s in seed_keys)):
+        raise ScenarioError(f"{where('seed_keys')}: a list of scenario key paths")
+    metrics = tree.get("metrics") or list(METRICS)
+    if not (isinstance(metrics, list) and metrics):
+        raise ScenarioError(f"{where('metrics')}: a non-empty list, from {', '.join(METRICS)}")
+    for m in metrics:
+        if m not in METRICS:
+            raise ScenarioError(f"{where('metrics')}: unknown metric {m!r}; one of {', '.join(METRICS)}")
+    c = Campaign(name=name, scenario_path=os.path.abspath(scen_path), scenario_text=scen_text,
+                 master_seed=master_seed, repeats=repeats, parameters=parameters,
+                 seed_keys=tuple(seed_keys), metrics=tuple(dict.fromkeys(metrics)), fixed=tuple(fixed), batch_size=batch,
+                 text=text)
+    if c.n_runs > MAX_RUNS:
+        raise ScenarioError(f"{source}: {c.n_runs} runs; at most {MAX_RUNS}")
+    if try_values:
+        _try_on_scenario(c, source)
+    return c
+
+
+def _int(v, where: str, lo: int, hi: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+        raise ScenarioError(f"{where}: a whole number in [{lo}, {hi}], got {v!r}")
+    return v
+
+
+def _number(v, where: str) -> float:
+    if isinstance(v, str):
+        try:
+            v = float(v)
+        except ValueError:
+            pass
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ScenarioError(f"{where}: a finite number, got {v!r}")
+    return float(v)
+
+
+def _fields(node, where: str, allowed: tuple, required: tuple) -> dict:
+    value = node.value if node.value != "" else {}
+    if not isinstance(value, dict):
+        raise ScenarioError(f"{where}: !{node.tag} takes a mapping {{{', '.join(allowed)}}}")
+    for k in value:
+        if k not in allowed:
+            raise ScenarioError(f"{where}.{k}: unknown key; !{node.tag} accepts {', '.join(allowed)}")
+    for k in required:
+        if k not in value:
+            raise ScenarioError(f"{where}.{k}: required by !{node.tag}")
+    return value
+
+
+def _values(v, where: str) -> tuple:
+    if not isinstance(v, list) or not v:
+        raise ScenarioError(f"{where}: a non-empty list (a grid with zero points cannot run)")
+    if len(v) > MAX_GRID_POINTS:
+        raise ScenarioError(f"{where}: at most {MAX_GRID_POINTS} values")
+    out = []
+    for x in v:
+        if isinstance(x, float) and not math.isfinite(x):
+            raise ScenarioError(f"{where}: values must be finite, got {x}")
+        if not isinstance(x, (int, float, str, list)) or isinstance(x, bool):
+            raise ScenarioError(f"{where}: numbers, lists or YAML text, got {x!r}")
+        out.append(x)
+    return tuple(out)
+
+
+def _distribution(node, where: str):
+    if node.tag == "Grid":
+        v = node.value if node.value != "" else {}
+        if isinstance(v, dict) and "values" in v:
+            _fields(node, where, ("values",), ("values",))
+            return Grid(_values(v["values"], f"{where}.values"))
+        v = _fields(node, where, ("start", "stop", "num", "values"), ("start", "stop", "num"))
+        start, stop = _number(v["start"], f"{where}.start"), _number(v["stop"], f"{where}.stop")
+        num = v["num"]
+        if isinstance(num, bool) or not isinstance(num, int) or not 1 <= num <= MAX_GRID_POINTS:
+            raise ScenarioError(f"{where}.num: a whole number of points in [1, {MAX_GRID_POINTS}] "
+                                f"(a grid with zero points cannot run), got {num!r}")
+        return Grid(tuple(float(x) for x in np.linspace(start, stop, num)))
+    if node.tag == "Uniform":
+        v = _fields(node, where, ("low", "high"), ("low", "high"))
+        lo, hi = _number(v["low"], f"{where}.low"), _number(v["high"], f"{where}.high")
+        if not lo < hi:
+            raise ScenarioError(f"{where}: low must be below high, got [{lo:g}, {hi:g}]")
+        return Uniform(lo, hi)
+    if node.tag == "Normal":
+        v = _fields(node, where, ("mean", "std", "low", "high"), ("mean", "std"))
+        mean, std = _number(v["mean"], f"{where}.mean"), _number(v["std"], f"{where}.std")
+        if not std > 0:
+            raise ScenarioError(f"{where}.std: must be positive, got {std:g}")
+        lo = _number(v["low"], f"{where}.low") if "low" in v else -math.inf
+        hi = _number(v["high"], f"{where}.high") if "high" in v else math.inf
+        if not lo < hi:
+            raise ScenarioError(f"{where}: low must be below high, got [{lo:g}, {hi:g}]")
+        return Normal(mean, std, lo, hi)
+    if node.tag == "Choice":
+        v = _fields(node, where, ("values",), ("values",))
+        return Choice(_values(v["values"], f"{where}.values"))
+    raise ScenarioError(f"{where}: unknown distribution !{node.tag}; one of !Grid, !Uniform, !Normal, !Choice")
+
+
+def _try_on_scenario(c: Campaign, source: str) -> None:
+    """Load the base scenario with each parameter at its extremes (grid ends, distribution
+    bounds or a draw, each choice), one parameter at a time over the first run's values,
+    so that a bad key path or value is refused with its key before any work starts."""
+    from drake_vs.app.scenario import parse_scenario
+    _, first, seed = c.run_parameters(0)
+    for key, d in c.parameters.items():
+        if isinstance(d, (Grid, Choice)):
+            probes = list(dict.fromkeys(_yaml_text(v) for v in (d.values[0], d.values[-1])))
+            if isinstance(d, Choice) or len(d.values) <= 8:
+                probes = list(dict.fromkeys(_yaml_text(v) for v in d.values))
+        elif isinstance(d, Uniform):
+            probes = [_yaml_text(d.low), _yaml_text(d.high)]
+        else:
+            probes = [_yaml_text(x) for x in (d.low, d.high) if math.isfinite(x)] or [_yaml_text(d.mean)]
+        for text in probes:
+            values = dict(first)
+            overrides = list(c.fixed) + [f"{k}={_yaml_text(v)}" for k, v in values.items() if k != key]
+            overrides.append(f"{key}={text}")
+            overrides += [f"{k}={seed}" for k in c.seed_keys]
+            try:
+                parse_scenario(c.scenario_text, source=c.scenario_path, overrides=overrides)
+            except ScenarioError as ex:
+                raise ScenarioError(f"{source}: parameters.{key} = {text}: the scenario refuses it: {ex}") from None
+
+
+__all__ = ["Campaign", "Grid", "Uniform", "Normal", "Choice", "load_campaign", "parse_campaign", "METRICS"]
