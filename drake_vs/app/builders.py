@@ -198,13 +198,14 @@ def make_feature_filter(sc: Scenario):
     return feature_filter.FeatureLowPass(T, f.time_constant, f.use_camera_motion)
 
 
-def check_geometry(sc: Scenario) -> None:
-    """Reject a target behind or outside the camera at the start, or at a pose goal."""
+def check_geometry(sc: Scenario, check_start: bool = True) -> None:
+    """Reject a target behind or outside the camera at the start (``check_start``), or at
+    a pose goal."""
     try:
         make_camera(sc)
     except ValueError as ex:
         raise ScenarioError(f"camera: {ex}") from None
-    if not sc.is_robot:      # with a robot an unseen start is a run outcome, not a bad file
+    if not sc.is_robot and check_start:   # robot: an unseen start is a run outcome, not a bad file
         where = "initial"
         start = project_from(sc, initial_X_WC(sc))
         behind = np.flatnonzero(~start.in_front)

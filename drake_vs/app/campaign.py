@@ -57,8 +57,7 @@ def _row_metrics(summary: dict, log: dict, camera, metrics: tuple) -> dict:
             us = [log[k] for k in log if k[:1] == "u" and k[1:].isdigit()]
             vs = [log[k] for k in log if k[:1] == "v" and k[1:].isdigit()]
             if us:
-                u, v = np.column_stack(us), np.column_stack(vs)
-                d = np.minimum.reduce([u, camera.width - 1 - u, v, camera.height - 1 - v])
+                d = camera.border_distance(np.stack([np.column_stack(us), np.column_stack(vs)], axis=-1))
                 row[m] = float(np.nanmin(d)) if np.isfinite(d).any() else math.nan
             else:
                 row[m] = math.nan
@@ -97,6 +96,10 @@ def run_batch(campaign_text: str, base_dir: str, source: str, indices: list[int]
     """The rows of runs ``indices`` (executed on a worker; plain data in and out)."""
     from drake_vs.app.campaign_schema import parse_campaign
     c = parse_campaign(campaign_text, base_dir, source=source, try_values=False)
+    fast = fast_path_base(c) if c.fast_path else None
+    if fast is not None:
+        from drake_vs.app.campaign_fast import run_batch_fast
+        return run_batch_fast(fast, [(i, *c.run_parameters(i)) for i in indices], c.metrics)
     rows = []
     for i in indices:
         cell, values, seed = c.run_parameters(i)
@@ -107,18 +110,32 @@ def run_batch(campaign_text: str, base_dir: str, source: str, indices: list[int]
     return rows
 
 
+def fast_path_base(c: Campaign):
+    """The base scenario (with the campaign's ``set:`` items) when the batched stepper
+    reproduces its runs (:func:`drake_vs.app.campaign_fast.eligible`), else None."""
+    from drake_vs.app.campaign_fast import eligible
+    from drake_vs.app.scenario import parse_scenario
+    sc = parse_scenario(c.scenario_text, source=c.scenario_path, overrides=list(c.fixed))
+    return sc if eligible(sc, list(c.parameters), c.metrics) is None else None
+
+
 def _plain(v):
     return v if isinstance(v, (int, float)) else str(v)
 
 
 # --- the client --------------------------------------------------------------------------------
 
-def batches(c: Campaign, done: set[int]) -> list[list[int]]:
-    """Consecutive run indices in batches of ``c.batch_size``, skipping the ``done`` ones
-    (batch k holds runs [k B, (k + 1) B))."""
+def batch_size(c: Campaign, fast: bool) -> int:
+    from drake_vs.app.campaign_schema import DIAGRAM_BATCH, FAST_BATCH
+    return c.batch_size or (FAST_BATCH if fast else DIAGRAM_BATCH)
+
+
+def batches(c: Campaign, done: set[int], size: int) -> list[list[int]]:
+    """Consecutive run indices in batches of ``size``, skipping the ``done`` ones
+    (batch k holds runs [k size, (k + 1) size))."""
     out = []
-    for start in range(0, c.n_runs, c.batch_size):
-        todo = [i for i in range(start, min(start + c.batch_size, c.n_runs)) if i not in done]
+    for start in range(0, c.n_runs, size):
+        todo = [i for i in range(start, min(start + size, c.n_runs)) if i not in done]
         if todo:
             out.append(todo)
     return out
@@ -190,7 +207,8 @@ def run_campaign(c: Campaign, out_dir: str, *, client, campaign_dir: str, source
     ``summary.json``; return the summary."""
     from distributed import as_completed
     done = prepare_out(c, out_dir, resume)
-    todo = batches(c, done)
+    fast = c.fast_path and fast_path_base(c) is not None
+    todo = batches(c, done, batch_size(c, fast))
     futures = [client.submit(run_batch, c.text, campaign_dir, source, b, pure=False, key=f"batch-{b[0]}")
                for b in todo]
     finished, failed = len(done), 0
@@ -299,8 +317,13 @@ def cmd(args) -> int:
         bar.show(f"runs {done} / {total}  not converged {failed}  wall {wall:.0f} s  ETA {eta}",
                  final=done == total)
     try:
-        print(f"campaign       {c.name}: {c.n_runs} runs ({c.n_cells} cells x {c.repeats}), "
-              f"batches of {c.batch_size}")
+        from drake_vs.app.campaign_fast import eligible
+        from drake_vs.app.scenario import parse_scenario
+        why = eligible(parse_scenario(c.scenario_text, source=c.scenario_path, overrides=list(c.fixed)),
+                       list(c.parameters), c.metrics) if c.fast_path else "fast_path: false"
+        print(f"campaign       {c.name}: {c.n_runs} runs ({c.n_cells} cells x {c.repeats}), batches of "
+              f"{batch_size(c, why is None)}, " + ("the fast path (batched stepper)" if why is None
+                                                  else f"full diagrams ({why})"))
         print(f"dashboard      {client.dashboard_link}")
         summary = run_campaign(c, args.out, client=client, campaign_dir=os.path.dirname(
             os.path.abspath(args.campaign)), source=args.campaign, resume=True,

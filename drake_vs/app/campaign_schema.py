@@ -14,7 +14,10 @@ A campaign is a YAML mapping::
       platform.feature_noise_px: !Normal {mean: 0.5, std: 0.1, low: 0.0}
     seed_keys: [platform.noise_seed]         # set to each run's own seed
     metrics: [status, steps_to_threshold, final_pixel_error_norm]   # default: all
-    batch_size: 8                            # runs per task sent to a worker
+    batch_size: 8                            # runs per task sent to a worker (null: 8, or
+                                             # 10 000 on the fast path)
+    fast_path: true                          # free-flying IBVS: the batched stepper (see
+                                             # drake_vs.app.campaign_fast); false: the diagram
 
 Key paths are those of ``drake-vs run --set`` (``a.b.c``, ``a.b[i]`` for one element of a
 list the scenario file writes out).  A ``!Grid`` is ``{start, stop, num}`` (``num`` evenly
@@ -49,6 +52,8 @@ METRICS = ("status", "converged", "steps", "steps_to_threshold", "final_error_no
 MAX_RUNS = 10_000_000
 MAX_BATCH = 100_000
 MAX_GRID_POINTS = 100_000
+#: runs per task when ``batch_size`` is null: the diagram path, the fast path
+DIAGRAM_BATCH, FAST_BATCH = 8, 10_000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,7 +95,8 @@ class Campaign:
     seed_keys: tuple
     metrics: tuple
     fixed: tuple                           # the ``set:`` items, applied first
-    batch_size: int
+    batch_size: int | None                 # None: by the path (DIAGRAM_BATCH, FAST_BATCH)
+    fast_path: bool
     text: str                              # the campaign file, as read (resume checks it)
 
     @property
@@ -149,7 +155,7 @@ def _yaml_text(v) -> str:
 # --- loading ----------------------------------------------------------------------------------
 
 _KEYS = ("name", "description", "scenario", "set", "master_seed", "repeats", "parameters", "seed_keys",
-         "metrics", "batch_size")
+         "metrics", "batch_size", "fast_path")
 
 
 def load_campaign(path: str) -> Campaign:
@@ -189,7 +195,11 @@ def parse_campaign(text: str, base_dir: str, source: str = "<string>", try_value
         raise ScenarioError(f"{where('scenario')}: cannot read '{scen_path}': {ex}") from None
     master_seed = _int(tree.get("master_seed", 0), where("master_seed"), 0, 2**63 - 1)
     repeats = _int(tree.get("repeats", 1), where("repeats"), 1, MAX_RUNS)
-    batch = _int(tree.get("batch_size", 8), where("batch_size"), 1, MAX_BATCH)
+    batch = tree.get("batch_size")
+    batch = None if batch is None else _int(batch, where("batch_size"), 1, MAX_BATCH)
+    fast = tree.get("fast_path", True)
+    if not isinstance(fast, bool):
+        raise ScenarioError(f"{where('fast_path')}: true or false, got {fast!r}")
     params = tree.get("parameters") or {}
     if not isinstance(params, dict):
         raise ScenarioError(f"{where('parameters')}: a mapping of scenario key paths to distributions")
@@ -213,7 +223,7 @@ def parse_campaign(text: str, base_dir: str, source: str = "<string>", try_value
             raise ScenarioError(f"{where('metrics')}: unknown metric {m!r}; one of {', '.join(METRICS)}")
     c = Campaign(name=name, scenario_path=os.path.abspath(scen_path), scenario_text=scen_text,
                  master_seed=master_seed, repeats=repeats, parameters=parameters,
-                 seed_keys=tuple(seed_keys), metrics=tuple(dict.fromkeys(metrics)), fixed=tuple(fixed), batch_size=batch,
+                 seed_keys=tuple(seed_keys), metrics=tuple(dict.fromkeys(metrics)), fixed=tuple(fixed), batch_size=batch, fast_path=fast,
                  text=text)
     if c.n_runs > MAX_RUNS:
         raise ScenarioError(f"{source}: {c.n_runs} runs; at most {MAX_RUNS}")
@@ -305,7 +315,9 @@ def _distribution(node, where: str):
 def _try_on_scenario(c: Campaign, source: str) -> None:
     """Load the base scenario with each parameter at its extremes (grid ends, distribution
     bounds or a draw, each choice), one parameter at a time over the first run's values,
-    so that a bad key path or value is refused with its key before any work starts."""
+    so that a bad key path or value is refused with its key before any work starts (a
+    start where the target is out of view is not refused: that is one run's outcome,
+    ``bad_parameters``)."""
     from drake_vs.app.scenario import parse_scenario
     _, first, seed = c.run_parameters(0)
     for key, d in c.parameters.items():
@@ -323,7 +335,8 @@ def _try_on_scenario(c: Campaign, source: str) -> None:
             overrides.append(f"{key}={text}")
             overrides += [f"{k}={seed}" for k in c.seed_keys]
             try:
-                parse_scenario(c.scenario_text, source=c.scenario_path, overrides=overrides)
+                parse_scenario(c.scenario_text, source=c.scenario_path, overrides=overrides,
+                               check_start=False)       # an unseen start is one run's outcome
             except ScenarioError as ex:
                 raise ScenarioError(f"{source}: parameters.{key} = {text}: the scenario refuses it: {ex}") from None
 

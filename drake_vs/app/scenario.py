@@ -108,8 +108,10 @@ def load_scenario(path: str, overrides: list[str] | None = None) -> Scenario:
     return parse_scenario(text, source=path, overrides=overrides)
 
 
-def parse_scenario(text: str, source: str = "<string>", overrides: list[str] | None = None) -> Scenario:
-    """Parse, layer ``overrides`` onto, check and validate scenario YAML ``text``."""
+def parse_scenario(text: str, source: str = "<string>", overrides: list[str] | None = None,
+                   check_start: bool = True) -> Scenario:
+    """Parse, layer ``overrides`` onto, check and validate scenario YAML ``text``
+    (``check_start``: also refuse a start where the target is not in view)."""
     tree = read_tree(text, source)
     if tree is None:
         tree = {}
@@ -126,7 +128,7 @@ def parse_scenario(text: str, source: str = "<string>", overrides: list[str] | N
     except Exception as ex:  # noqa: BLE001 - our pass should have caught it; keep Drake's words
         raise ScenarioError(f"{source}: {ex}") from None
     try:
-        validate(scenario)
+        validate(scenario, check_start=check_start)
     except (ScenarioError, ValueError) as ex:
         raise ScenarioError(f"{source}: {ex}") from None
     return scenario
@@ -350,8 +352,9 @@ def _positive(value, key: str, allow_none: bool = False) -> None:
              f"{key}: must be a positive finite number, got {value}")
 
 
-def validate(sc: Scenario) -> None:
-    """Semantic checks: ranges, exclusive choices, what the scheme honours, the geometry."""
+def validate(sc: Scenario, check_start: bool = True) -> None:
+    """Semantic checks: ranges, exclusive choices, what the scheme honours, the geometry
+    (``check_start``: the target in view at the start too)."""
     from drake_vs.app.ranges import check_ranges
     _require(sc.initial is not None, "initial: required: " + (
         "!Joints {q: [...]}" if sc.is_robot else "!ObjectInCamera {...} (cMo) or !CameraInWorld {...}"))
@@ -420,7 +423,7 @@ def validate(sc: Scenario) -> None:
     # geometry: the target must be seen at the start (and at the goal, for a pose goal);
     # with a robot the start is checked by running (an unseen tag is a run outcome)
     from drake_vs.app import builders
-    builders.check_geometry(sc)
+    builders.check_geometry(sc, check_start=check_start)
 
 
 def _validate_target(sc: Scenario) -> int:

@@ -375,6 +375,12 @@ class BatchFreeFlyingIbvs:
         diagram logs as ``diagnostics[0]`` at the same step.  ``visible`` is True
         where every point has Z > 0.
         """
+        err, visible, _, _ = self.step_with_projection()
+        return err, visible
+
+    def step_with_projection(self):
+        """:meth:`step`, also returning what it saw before the update: the normalised
+        coordinates xy (2, n, R) and the depths Z (n, R) (run axis last)."""
         p_C = self._points_in_camera()
         visible = np.all(p_C[2] > 0.0, axis=0)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -395,4 +401,4 @@ class BatchFreeFlyingIbvs:
         self._p_WC += np.einsum("ikr,kr->ir", self._R_WC, p)
         self._R_WC = np.einsum("ikr,kjr->ijr", self._R_WC, Rot)
         self.steps += 1
-        return err, visible
+        return err, visible, xy, p_C[2]

@@ -1,0 +1,267 @@
+"""The campaign fast path: free-flying point-IBVS runs stepped together by
+:class:`drake_vs.core.batch.BatchFreeFlyingIbvs`, judged by a vectorised twin of
+:class:`drake_vs.diagrams.stop_rule.StopRule`.
+
+A campaign takes it when the base scenario (with the campaign's ``set:`` items) is one the
+batched stepper simulates exactly -- free-flying, ``!Ibvs`` in normalised units with a
+constant gain, the true depth, a pseudo-inverse or damped least squares, no delay, no
+measurement faults, no filter, saturation, feed-forward, continuity term or camera model,
+a still target, a pinhole camera -- and every varied key is one it can apply per run:
+``initial.*`` (the start pose) and ``servo.gain.value``.  Otherwise the campaign runs
+the diagram (:func:`drake_vs.app.campaign.run_one`).  The rows are the diagram path's
+(``tests/app/test_campaign_fast.py``: same statuses and steps, numbers within 1e-6)
+except ``message``, which says less, and ``wall_time_s``, the batch's time shared evenly.
+A start the scenario would refuse (a point behind the camera or outside the image) or a
+value outside its key's range is a ``bad_parameters`` row, as on the diagram path.
+``stop.wall_time_limit`` does not apply (a run's share of a batch is microseconds).
+"""
+from __future__ import annotations
+
+import copy
+import math
+import re
+import time
+
+import numpy as np
+
+from drake_vs.app import builders, ranges
+from drake_vs.app import scenario_schema as S
+from drake_vs.diagrams.stop_rule import Status
+
+#: the metrics the fast path computes (a campaign asking for another runs the diagram)
+METRICS = frozenset({"status", "converged", "steps", "steps_to_threshold", "final_error_norm",
+                     "final_pixel_error_norm", "final_position_error", "final_rotation_error_deg",
+                     "max_retreat", "min_border_distance_px", "message", "wall_time_s"})
+#: varied keys it applies per run (a regular expression of the key path)
+_KEYS = re.compile(r"initial\.(translation|theta_u_deg)(\[[0-2]\])?|servo\.gain\.value")
+_MIN_DEPTH = 1e-6            # as the diagram's feature projector: Z at or below is not in front
+
+
+def eligible(sc, varied_keys, metrics) -> str | None:
+    """None when the fast path reproduces the diagram for this campaign, else why not."""
+    sv, p = sc.servo, sc.platform
+    checks = [
+        (not sc.is_robot, "a robot scenario"),
+        (type(sv.scheme) is S.Ibvs, "the scheme is not !Ibvs"),
+        (sv.units == "normalized", "servo.units is not normalized"),
+        (isinstance(sv.gain, S.ConstantGain), "an adaptive gain"),
+        (isinstance(sv.inverse, (S.PseudoInverse, S.DampedLeastSquares)), "servo.inverse"),
+        (isinstance(sv.depth, S.MeasuredDepth), "servo.depth is not the true depth"),
+        (sv.continuity_mu is None and sv.saturation is None and sv.feedforward is None
+         and sv.robust is None and sv.outlier_rejection is None and sv.feature_filter is None
+         and sv.camera_model is None, "a servo option the batch stepper does not have"),
+        (not sc.is_robot and p.delay_steps == 0 and not p.predictor and p.feature_noise_px == 0
+         and p.outlier_point is None, "delay or measurement faults"),
+        (sc.target.motion is None, "a moving target"),
+        (not any(sc.camera.distortion), "lens distortion"),
+        (all(_KEYS.fullmatch(k) for k in varied_keys), "a varied key other than initial.* and servo.gain.value"),
+        (set(metrics) <= METRICS, "a metric only the diagram gives"),
+    ]
+    for ok, why in checks:
+        if not ok:
+            return why
+    return None
+
+
+def _apply(sc, key: str, value):
+    """``sc`` with one fast-path key set (a shallow copy; the edited block deep-copied)."""
+    sc = copy.copy(sc)
+    if key == "servo.gain.value":
+        sc.servo = copy.copy(sc.servo)
+        sc.servo.gain = S.ConstantGain(value=float(value))
+        return sc
+    m = _KEYS.fullmatch(key)
+    sc.initial = copy.deepcopy(sc.initial)
+    if m.group(2):
+        getattr(sc.initial, m.group(1))[int(m.group(2)[1:-1])] = float(value)
+    else:
+        setattr(sc.initial, m.group(1), [float(v) for v in value])
+    return sc
+
+
+def run_batch_fast(sc, runs: list[tuple[int, int, dict, int]], metrics: tuple) -> list[dict]:
+    """The rows of ``runs`` = [(run index, cell, {key: value}, seed)] on the base scenario
+    ``sc`` (parsed with the campaign's fixed items), all stepped at once."""
+    t0 = time.perf_counter()
+    camera = builders.make_camera(sc)
+    p_W = builders.target_points_W(sc)
+    xy_star, Z_star = builders.desired_features(sc)
+    X_goal = builders.desired_X_WC(sc)
+    X0, gains, bad = [], [], []
+    for _, _, values, _ in runs:
+        sc_i, why = sc, ""
+        for k, v in values.items():
+            r = ranges.rule(k)
+            if r is not None and not r.holds(float(v)):
+                why = why or f"{k}: must be in {r.text()}, got {v}"
+            sc_i = _apply(sc_i, k, v)
+        X0.append(builders.initial_X_WC(sc_i).GetAsMatrix4() if not why else np.eye(4))
+        gains.append(sc_i.servo.gain.value if not why else 1.0)
+        bad.append(why)
+    R = len(runs)
+    damping = sc.servo.inverse.damping if isinstance(sc.servo.inverse, S.DampedLeastSquares) else 0.0
+    stepper = _stepper(np.array(X0), p_W, xy_star, sc, np.array(gains), Z_star, damping)
+    rule = _BatchStop(sc, R, Z_star)
+    f = np.array([camera.fx, camera.fy])[:, None, None]
+    c = np.array([camera.cx, camera.cy])[:, None, None]
+    # the start: a point behind the camera or outside the image is refused, as validate() does
+    xy, Z = stepper.project()
+    uv0 = xy.transpose(2, 1, 0) * f + c
+    in_front0 = Z.T > _MIN_DEPTH
+    refused = ~np.all(in_front0 & _in_image(camera, uv0), axis=0)
+    for j, why in enumerate(bad):                               # a value out of its key's range
+        if why:
+            rule.end(np.arange(R) == j, "bad_parameters", why)
+    rule.end(refused, "bad_parameters", "initial: target points are behind the camera or outside the "
+             "image at the start")
+    depth0 = np.where(in_front0, Z.T, np.nan).mean(axis=0)
+    last = {k: np.full(R, np.nan) for k in ("error", "pixel", "position", "rotation")}
+    max_depth_mean = np.full(R, -np.inf)
+    min_border = np.full(R, np.inf)
+    xs = xy_star.T[:, :, None]                                  # (2, n, 1)
+    W, H = camera.width - 0.5, camera.height - 0.5
+    while rule.active.any():
+        active = rule.active.copy()
+        R_WC, p_WC = stepper._R_WC.copy(), stepper._p_WC.copy()    # the pose this step's row logs
+        err, _, xy, Z = stepper.step_with_projection()
+        in_front = Z > _MIN_DEPTH                               # (n, R)
+        all_front = in_front.all(axis=0)
+        if not all_front.all():
+            xy = np.where(in_front[None], xy, np.nan)
+        uv = xy * f + c
+        e_px = (xy - xs) * f
+        pixel = np.sqrt(np.einsum("knr,knr->r", e_px, e_px))
+        # per run: the extreme pixel coordinates over its points (NaN, behind: ignored)
+        u_lo, u_hi = np.fmin.reduce(uv[0], axis=0), np.fmax.reduce(uv[0], axis=0)
+        v_lo, v_hi = np.fmin.reduce(uv[1], axis=0), np.fmax.reduce(uv[1], axis=0)
+        with np.errstate(invalid="ignore"):
+            visible = all_front & (u_lo >= -0.5) & (u_hi <= W) & (v_lo >= -0.5) & (v_hi <= H)
+        rule.step(active, err, pixel, all_visible=visible, all_in_front=~np.any(Z <= 0, axis=0),
+                  max_depth=Z.max(axis=0))
+        # the logged row of this step, for the runs that were still running
+        for key, v in (("error", err), ("pixel", pixel)):
+            ok = active & np.isfinite(v)
+            last[key][ok] = v[ok]
+        ended = np.flatnonzero(active & ~rule.active)
+        if ended.size:                                          # the pose of each run's last row
+            X = np.zeros((ended.size, 4, 4))
+            X[:, :3, :3] = R_WC[:, :, ended].transpose(2, 0, 1)
+            X[:, :3, 3] = p_WC[:, ended].T
+            last["position"][ended], last["rotation"][ended] = _pose_errors(X, X_goal)
+        mean_depth = Z.mean(axis=0)
+        ok = active & np.isfinite(mean_depth)
+        max_depth_mean[ok] = np.maximum(max_depth_mean[ok], mean_depth[ok])
+        border = np.fmin.reduce([u_lo + 0.5, W - u_hi, v_lo + 0.5, H - v_hi])
+        ok = active & np.isfinite(border)
+        min_border[ok] = np.minimum(min_border[ok], border[ok])
+    wall = (time.perf_counter() - t0) / max(R, 1)
+    rows = []
+    for j, (i, cell, values, seed) in enumerate(runs):
+        row = {"run": i, "cell": cell, "seed": seed}
+        row.update({f"param:{k}": v if isinstance(v, (int, float)) else str(v) for k, v in values.items()})
+        status = rule.status[j]
+        if status == "bad_parameters":
+            out = {m: math.nan for m in metrics}
+            out.update(status=status, message=rule.message[j])
+        else:
+            out = dict(status=status, converged=status == Status.CONVERGED.value, steps=int(rule.steps[j]),
+                       steps_to_threshold=float(rule.steps_to_threshold[j]) if rule.steps_to_threshold[j] >= 0
+                       else math.nan,
+                       final_error_norm=last["error"][j], final_pixel_error_norm=last["pixel"][j],
+                       final_position_error=last["position"][j] if X_goal is not None else math.nan,
+                       final_rotation_error_deg=last["rotation"][j] if X_goal is not None else math.nan,
+                       max_retreat=float(max(0.0, max_depth_mean[j] - depth0[j])),
+                       min_border_distance_px=min_border[j] if np.isfinite(min_border[j]) else math.nan,
+                       message=f"{rule.message[j]} (fast path)")
+        out["wall_time_s"] = wall
+        row.update({k: out[k] for k in (*metrics, "wall_time_s") if k in out})
+        rows.append(row)
+    return rows
+
+
+def _stepper(X0, p_W, xy_star, sc, gains, Z_star, damping):
+    from drake_vs.core.batch import BatchFreeFlyingIbvs
+    return BatchFreeFlyingIbvs(X0, p_W, xy_star, sc.servo_period, gains, interaction=sc.servo.interaction,
+                               Z_star=Z_star, damping=damping)
+
+
+def _pose_errors(X, X_goal):
+    if X_goal is None:
+        return np.full(len(X), np.nan), np.full(len(X), np.nan)
+    G = X_goal.GetAsMatrix4()
+    pos = np.linalg.norm(X[:, :3, 3] - G[:3, 3], axis=1)
+    Rrel = np.einsum("ji,rjk->rik", G[:3, :3], X[:, :3, :3])
+    # the angle from sin and cos together (arccos alone loses precision near 0)
+    skew = np.stack([Rrel[:, 2, 1] - Rrel[:, 1, 2], Rrel[:, 0, 2] - Rrel[:, 2, 0], Rrel[:, 1, 0] - Rrel[:, 0, 1]], axis=1)
+    angle = np.arctan2(0.5 * np.linalg.norm(skew, axis=1), 0.5 * (np.trace(Rrel, axis1=1, axis2=2) - 1.0))
+    return pos, np.degrees(angle)
+
+
+def _in_image(camera, uv):
+    """``camera.in_image`` on (2, n, R) pixels (NaN: outside)."""
+    return ((uv[0] >= -0.5) & (uv[0] <= camera.width - 0.5)
+            & (uv[1] >= -0.5) & (uv[1] <= camera.height - 0.5))
+
+
+class _BatchStop:
+    """:class:`~drake_vs.diagrams.stop_rule.StopRule` for R runs at once (free-flying: no
+    lost timeout, no wall-clock limit, no image error); the same checks in the same order."""
+
+    def __init__(self, sc, R: int, Z_star):
+        s = sc.stop
+        self.max_steps, self.settle_steps = s.max_steps, s.settle_steps
+        self.error_threshold, self.pixel_threshold = s.error_threshold, s.pixel_error_threshold
+        self.stop_at_threshold, self.divergence_factor = s.stop_at_threshold, s.divergence_factor
+        self.depth_limit_factor = s.depth_limit_factor
+        self.depth_reference = np.full(R, float(np.max(Z_star)) if Z_star is not None else np.nan)
+        self.active = np.ones(R, bool)
+        self.status = np.array(["running"] * R, dtype=object)
+        self.message = np.array([""] * R, dtype=object)
+        self.steps = np.zeros(R, int)
+        self.steps_to_threshold = np.full(R, -1)
+        self.settled = np.zeros(R, int)
+        self.initial_error = np.full(R, np.nan)
+
+    def end(self, mask, status: str, message: str) -> None:
+        mask = mask & self.active
+        self.status[mask] = status
+        self.message[mask] = message
+        self.active &= ~mask
+
+    def step(self, active, err, pixel, *, all_visible, all_in_front, max_depth) -> None:
+        k = self.steps.copy()
+        self.steps[active] += 1
+        first = active & (k == 0)
+        self.initial_error[first] = err[first]
+        self.end(active & ~all_in_front, Status.BEHIND_CAMERA.value, "a target point went behind the camera")
+        if self.depth_limit_factor is not None:
+            finite = np.isfinite(max_depth)
+            ref = self.depth_reference
+            set0 = first & finite
+            ref[set0] = np.where(np.isfinite(ref[set0]), np.maximum(ref[set0], max_depth[set0]), max_depth[set0])
+            with np.errstate(invalid="ignore"):
+                away = finite & (max_depth > self.depth_limit_factor * ref)
+            self.end(self.active & active & away, Status.CAMERA_RAN_AWAY.value, "the camera ran away")
+        self.end(self.active & active & ~all_visible, Status.FEATURE_LEFT_IMAGE.value, "a feature left the image")
+        with np.errstate(invalid="ignore"):
+            diverged = ~np.isfinite(err) | (err > self.divergence_factor * self.initial_error)
+        self.end(self.active & active & diverged, Status.ERROR_DIVERGED.value, "the error norm diverged")
+        live = self.active & active
+        at = np.zeros_like(live)
+        with np.errstate(invalid="ignore"):
+            if self.error_threshold is not None:
+                at |= err <= self.error_threshold
+            if self.pixel_threshold is not None:
+                at |= pixel <= self.pixel_threshold
+        first_at = live & at & (self.steps_to_threshold < 0)
+        self.steps_to_threshold[first_at] = k[first_at]
+        self.settled[live] = np.where(at[live], self.settled[live] + 1, 0)
+        settled = self.settled >= self.settle_steps
+        if self.stop_at_threshold:
+            self.end(live & settled, Status.CONVERGED.value, "at the threshold")
+        done = self.active & active & (self.steps >= self.max_steps)
+        self.end(done & settled, Status.CONVERGED.value, f"ran all {self.max_steps} steps, at the threshold")
+        self.end(done, Status.NOT_CONVERGED.value, f"ran all {self.max_steps} steps without settling at the threshold")
+
+
+__all__ = ["eligible", "run_batch_fast", "METRICS"]
