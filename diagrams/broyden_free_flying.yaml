@@ -3,7 +3,8 @@
 # true pixel interaction matrix at the start (servo.scheme.model_scale) and correcting it
 # from every measured motion (beta 1).  The same 20 cm square and start as
 # ibvs_four_points.yaml, a smaller rotation; lambda T = 0.3 per step.  It reaches < 1 px in
-# 14 steps (log.csv: pixel_error_norm; jacobian_error: ||J - J_true|| / ||J_true||).
+# 15 steps (summary.json: steps_to_threshold; log.csv: pixel_error_norm, broyden_updates,
+# jacobian_error = ||J - J_true|| / ||J_true||, 0.30 at the start).
 #   drake-vs run diagrams/broyden_free_flying.yaml --out runs/broyden_free_flying
 name: broyden_free_flying
 description: Broyden-updated Jacobian from 0.7x the true one, pixels only, lambda T 0.3

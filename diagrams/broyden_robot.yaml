@@ -1,11 +1,14 @@
 # Uncalibrated (Broyden) IBVS on the UR5e-class arm of eye_in_hand_ibvs.yaml, with a
 # wrong model: the law's intrinsics 20 % off (fx = fy = 720 px, true 600) and the
 # hand-eye estimate 10 deg off.  The Broyden law uses neither: it explores each joint
-# (+/- 0.01 rad, central differences), then servos the tag's pixels with joint velocities
-# and a Jacobian updated from every measured motion.  The calibrated IBVS with the same
-# wrong model (the goal computed from the goal pose through the model) ends off the goal.
+# (+/- 0.01 rad, central differences), then servos the tag's pixels to the goal image with
+# joint velocities and a Jacobian updated from every measured motion: 0.056 px, 1.5 mm /
+# 0.21 deg from the true goal pose.  The calibrated IBVS with the same wrong model (its
+# goal computed from the goal pose through the model, desired: computed) converges in its
+# own view (0.04 px) but ends 42.6 px / 67 mm off the true goal.  (With desired: taught,
+# the goal image, that IBVS converges too: a wrong model alone does not stop IBVS here.)
+# compare writes one folder per scheme (broyden/, ibvs/: log.csv, summary.json):
 #   drake-vs compare diagrams/broyden_robot.yaml --schemes broyden,ibvs --failures-are-data --out runs/broyden_robot
-#   drake-vs run diagrams/broyden_robot.yaml --out runs/broyden_robot_only
 name: broyden_robot
 description: Broyden IBVS in joint space vs. calibrated IBVS, intrinsics 20 % and hand-eye 10 deg wrong
 camera: {width: 640, height: 480, fx: 600.0, fy: 600.0, cx: 319.5, cy: 239.5}

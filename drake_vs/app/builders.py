@@ -168,6 +168,8 @@ def make_task(sc: Scenario) -> PointIbvs:
         depth = DepthPolicy(mode="constant", value=d.value)
     elif isinstance(d, S.EstimatedDepth):
         depth = DepthPolicy(mode="estimated", window=d.window, initial=d.initial)
+    elif isinstance(d, S.ObservedDepth):        # the observer (h4): estimated, its own system
+        depth = DepthPolicy(mode="estimated", initial=d.initial)
     else:
         depth = DepthPolicy(mode="true")
     return PointIbvs(camera=make_law_camera(sc), desired_xy=xy_star, desired_depth=Z_star,
@@ -443,7 +445,8 @@ def make_servo_spec(sc: Scenario):
         predictor=free.predictor if free else False, delay_steps=free.delay_steps if free else 0,
         feature_filter=make_feature_filter(sc),
         outlier_threshold=(None if s.outlier_rejection is None
-                           else s.outlier_rejection.threshold_px / (0.5 * (sc.camera.fx + sc.camera.fy))))
+                           else s.outlier_rejection.threshold_px / (0.5 * (sc.camera.fx + sc.camera.fy))),
+        depth_observer=make_depth_observer(sc))
 
 
 def make_free_flying_setup(sc: Scenario):
@@ -510,13 +513,30 @@ def model_report(sc: Scenario) -> dict | None:
         fields = ("fx", "fy", "cx", "cy")
         report["camera"] = {f: getattr(law, f) for f in fields} | {"distortion": list(law.distortion)}
         report["true_camera"] = {f: getattr(true, f) for f in fields} | {"distortion": list(true.distortion)}
-        report["desired"] = sc.servo.camera_model.desired
+        report["desired"] = (_broyden_goal(sc) if type(sc.servo.scheme).__name__ == "Broyden"
+                             else sc).servo.camera_model.desired     # (Broyden: the goal image)
     r = sc.platform
     if sc.is_robot and (r.hand_eye_estimate is not None or r.hand_eye_error != type(r.hand_eye_error)()):
         X_err = robot_config(sc).camera_mount.transform().inverse() @ hand_eye_estimate(sc)
         angle = float(np.degrees(X_err.rotation().ToAngleAxis().angle()))
         report["hand_eye_rotation_error_deg"] = angle
         report["hand_eye_translation_error_mm"] = float(1e3 * np.linalg.norm(X_err.translation()))
+    e = sc.platform.eye_to_hand if is_eye_to_hand(sc) else None
+    if e is not None and (e.camera_pose_estimate is not None or e.camera_pose_error != type(e.camera_pose_error)()):
+        # h3: the law's fixed-camera pose X_WC against the true one, and (goal in joints) the
+        # tag pose offset it implies: the law's goal image X_WC_est^-1 X_WT(q_goal), read in the
+        # true camera, against the true goal X_WC^-1 X_WT(q_goal)
+        X_err = eye_to_hand_camera_pose(sc).inverse() @ eye_to_hand_camera_pose(sc, estimate=True)
+        report["camera_pose_rotation_error_deg"] = float(np.degrees(X_err.rotation().ToAngleAxis().angle()))
+        report["camera_pose_translation_error_mm"] = float(1e3 * np.linalg.norm(X_err.translation()))
+        if isinstance(sc.goal, S.Joints):
+            X_WT = eye_to_hand_tag_pose_at(sc, sc.goal.q)
+            law_goal = eye_to_hand_camera_pose(sc, estimate=True).inverse() @ X_WT
+            true_goal = eye_to_hand_true_goal(sc)
+            report["predicted_goal_offset_mm"] = float(1e3 * np.linalg.norm(
+                law_goal.translation() - true_goal.translation()))
+            report["predicted_goal_offset_deg"] = float(np.degrees(
+                (true_goal.rotation().inverse() @ law_goal.rotation()).ToAngleAxis().angle()))
     return report or None
 
 
@@ -541,6 +561,7 @@ def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: 
             raise ValueError("--controller replaces the servo law; servo.scheme: !Broyden is one already")
         if is_eye_to_hand(sc):
             raise ScenarioError("servo.scheme: !Broyden runs eye-in-hand or free-flying, not eye-to-hand")
+        sc = _broyden_goal(sc)                            # its goal is the goal image
         controller = make_broyden_servo(sc)
     if is_eye_to_hand(sc):
         from drake_vs.diagrams.eye_to_hand import MakeEyeToHandDiagram
@@ -703,6 +724,18 @@ def make_broyden_servo(sc: Scenario):
                         truth_camera=None if sc.is_robot else make_camera(sc), joint_space=sc.is_robot)
 
 
+def _broyden_goal(sc: Scenario) -> Scenario:
+    """The scenario as the Broyden law sees its goal: the goal image (the true camera's view
+    at the goal, :func:`goal_pixels`), whatever servo.camera_model.desired says -- so the
+    spec's s* (and the summary's law's view) is the goal the law servos to."""
+    import dataclasses
+    m = sc.servo.camera_model
+    if m is None or m.desired == "taught":
+        return sc
+    servo = dataclasses.replace(sc.servo, camera_model=dataclasses.replace(m, desired="taught"))
+    return dataclasses.replace(sc, servo=servo)
+
+
 def broyden_model_jacobian(sc: Scenario) -> np.ndarray:
     """The model image Jacobian at the start (px per input unit), from which ``init: model``
     scales: free-flying, the true pixel interaction matrix diag(fx, fy) L(x, Z) of the start
@@ -731,3 +764,31 @@ def broyden_model_jacobian(sc: Scenario) -> np.ndarray:
                                             plant.world_frame(), E)     # rows (w, v), in E
     return L @ np.linalg.solve(Ad, np.vstack([J_E[3:], J_E[:3]]))
 
+
+# --- the depth observer (h4): servo.depth: !ObservedDepth ------------------------------------
+
+def make_depth_observer(sc: Scenario):
+    """The :class:`~drake_vs.core.depth_observer.DepthObserver` of ``servo.depth:
+    !ObservedDepth``, or None (another depth source)."""
+    d = sc.servo.depth
+    if not isinstance(d, S.ObservedDepth):
+        return None
+    from drake_vs.core.depth_observer import DepthObserver
+    return DepthObserver(gain=d.gain, gamma=d.gamma, min_time_constants=d.min_time_constants)
+
+
+def depth_observer_report(system, context, log: dict) -> dict | None:
+    """The summary's ``depth_observer``: the observer's convergence condition at the end of
+    the run (:meth:`~drake_vs.systems.depth_observer.DepthObserverSystem.report`) and, per
+    point, the last logged estimate's relative error against the true depth
+    (``final_relative_error``, from the log's depth_used / depth columns), or None when the
+    diagram has no depth observer."""
+    diagram = getattr(system, "diagram", None)
+    if diagram is None or not diagram.HasSubsystemNamed("depth_observer"):
+        return None
+    report = diagram.GetSubsystemByName("depth_observer").report(context)
+    n = len(report["depth"])
+    if n and all(f"depth{i}" in log and len(log[f"depth{i}"]) for i in range(n)):
+        report["final_relative_error"] = [float(abs(log[f"depth_used{i}"][-1] / log[f"depth{i}"][-1] - 1.0))
+                                          for i in range(n)]
+    return report

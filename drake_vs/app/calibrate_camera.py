@@ -1,10 +1,10 @@
 """``drake-vs calibrate camera SCENARIO --out DIR``: the scenario's true camera calibrated on a
 rendered ChArUco board.
 
-The board (:mod:`drake_vs.perception.charuco`, 7 x 5 squares of 40 mm) is a textured panel at
-the world origin (world = board frame O).  A free-flying camera visits ``views`` poses
+The board (:mod:`drake_vs.perception.charuco`, 10 x 7 squares of 30 mm, 54 inner corners) is a
+textured panel at the world origin (world = board frame O).  A free-flying camera visits ``views`` poses
 (:func:`drake_vs.core.calibration_views.make_views`: seeded, the board's centre spread over
-the image, tilts stratified over 5-45 deg); each view is rendered by
+the image, tilts stratified over 5-55 deg); each view is rendered by
 :class:`~drake_vs.systems.pose_camera.PoseCamera` with the scenario's TRUE camera (its lens
 distortion applied to the pinhole render, :mod:`drake_vs.perception.lens`), the board is
 detected (``cv2.aruco.CharucoDetector``), optional Gaussian noise of ``corner_noise`` px is
@@ -18,7 +18,17 @@ estimate compares directly with the scenario's ``camera`` block.
 Supersampling: each view is rendered at ``supersample`` times the resolution (intrinsics
 scaled, the same distortion) and area-averaged down to the camera's pixels, as a sensor
 integrates light over each pixel; a point-sampled render aliases the board's edges (corner
-errors 0.09 px RMS at 1x, 0.045 px at 2x, measured against the analytic projection).
+errors 0.09 px RMS at 1x, 0.04 px at 2x, measured against the analytic projection).
+
+Figures (benchmarks/bench_calibrate_camera.py, benchmarks/RESULTS.md): noise-free pinhole, 50
+views: fx, fy within 0.02 %, cx, cy within 0.25 px, reprojection RMS 0.04 px.  The k2 of a
+real lens is weakly determined (k2 and k3 trade off): with k3 free its error is several of
+its std devs of 0.016; ``--fix-k3`` (a lens without k3) and 100 views bring k2's std dev to
+3 % of k2 = 0.05.
+
+Feeding the result to a scenario: ``calibration.yaml`` is a ``servo.camera_model`` fragment;
+the command also prints it as a ``--set 'servo.camera_model={...}'`` argument for ``drake-vs
+run`` (:func:`camera_model_override`).
 
 Files written into ``--out``: ``calibration.yaml`` (the estimate as a scenario's
 ``servo.camera_model``), ``calibration.json`` (estimate, std devs, the truth, errors,
@@ -50,6 +60,10 @@ EXIT_CALIBRATION_FAILED = 3
 MIN_CORNERS = 6
 #: the calibration needs at least this many such views
 MIN_VIEWS = 4
+#: views by default: the principal point's error (noise-free renders, corner errors 0.04 px
+#: RMS) is about 0.2 px at 25 views and up to 0.5 px for some seeds; 50 views keep it under
+#: 0.25 px (benchmarks/RESULTS.md, "Camera calibration (issue 13)")
+DEFAULT_VIEWS = 50
 #: flag ranges (checked before anything is rendered)
 VIEWS_RANGE = (MIN_VIEWS, 500)
 NOISE_RANGE = (0.0, 20.0)
@@ -174,7 +188,7 @@ def errors_vs_truth(true: CameraIntrinsics, cal: Calibration) -> dict:
     return out
 
 
-def run(camera: CameraIntrinsics, out_dir: str, *, n_views: int = 25, seed: int = 0, corner_noise: float = 0.0,
+def run(camera: CameraIntrinsics, out_dir: str, *, n_views: int = DEFAULT_VIEWS, seed: int = 0, corner_noise: float = 0.0,
         supersample: int = 2, fix_k3: bool = False, spec: BoardSpec = DEFAULT_BOARD,
         source: dict | None = None) -> dict:
     """Render, detect, calibrate, write the files into ``out_dir`` (staged: all or nothing);
@@ -212,6 +226,7 @@ def run(camera: CameraIntrinsics, out_dir: str, *, n_views: int = 25, seed: int 
         "board": spec.to_dict(),
         "views_from": "free camera poses (board at the world origin)",
         "source": source or {},
+        "set_argument": camera_model_override(cal.camera),
     }
     with output.staged(out_dir) as stage:
         _write_yaml(os.path.join(stage, "calibration.yaml"), cal.camera)
@@ -238,6 +253,13 @@ def calibration_yaml(c: CameraIntrinsics) -> str:
     return ("servo:\n  camera_model:\n"
             f"    fx: {_g(c.fx)}\n    fy: {_g(c.fy)}\n    cx: {_g(c.cx)}\n    cy: {_g(c.cy)}\n"
             f"    distortion: [{', '.join(_g(v) for v in c.distortion)}]\n")
+
+
+def camera_model_override(c: CameraIntrinsics) -> str:
+    """The estimate as a ``--set`` argument (``KEY=VALUE``) for ``drake-vs run``:
+    ``servo.camera_model={fx: ..., fy: ..., cx: ..., cy: ..., distortion: [...]}``."""
+    return ("servo.camera_model={" + f"fx: {_g(c.fx)}, fy: {_g(c.fy)}, cx: {_g(c.cx)}, cy: {_g(c.cy)}, "
+            f"distortion: [{', '.join(_g(v) for v in c.distortion)}]" + "}")
 
 
 def _write_yaml(path: str, c: CameraIntrinsics) -> None:
@@ -308,7 +330,8 @@ def add_parser(calibrate_sub) -> None:
                     "3 calibration failed.")
     p.add_argument("scenario", help="scenario YAML file (its camera block is the true camera)")
     p.add_argument("--out", required=True, help="output folder (created if missing)")
-    p.add_argument("--views", type=int, default=25, metavar="N", help="number of camera poses (default 25)")
+    p.add_argument("--views", type=int, default=DEFAULT_VIEWS, metavar="N",
+                   help=f"number of camera poses (default {DEFAULT_VIEWS})")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the poses and the noise (default 0)")
     p.add_argument("--corner-noise", type=float, default=0.0, metavar="PX",
                    help="Gaussian noise std (px) added to each detected corner coordinate (default 0)")
@@ -376,9 +399,10 @@ def cmd(args) -> int:
         f"over the image")
     print(f"calibrated     fx {est['fx']:.6g} fy {est['fy']:.6g} cx {est['cx']:.6g} cy {est['cy']:.6g}; "
           f"results in {args.out}/ ({', '.join(CALIBRATION_FILES)})")
+    say(f"use it         drake-vs run SCENARIO --set '{result['set_argument']}'")
     return EXIT_OK
 
 
 __all__ = ["BoardScene", "Calibration", "CalibrationFailed", "calibrate", "run", "errors_vs_truth",
-           "model_error_px", "calibration_yaml", "supersampled", "add_parser", "cmd", "EXIT_OK",
-           "EXIT_BAD_INPUT", "EXIT_CALIBRATION_FAILED", "MIN_CORNERS", "MIN_VIEWS", "CALIBRATION_FILES"]
+           "model_error_px", "calibration_yaml", "camera_model_override", "supersampled", "add_parser", "cmd", "EXIT_OK",
+           "EXIT_BAD_INPUT", "EXIT_CALIBRATION_FAILED", "MIN_CORNERS", "MIN_VIEWS", "DEFAULT_VIEWS", "CALIBRATION_FILES"]

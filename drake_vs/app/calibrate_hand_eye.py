@@ -46,6 +46,7 @@ import math
 import os
 
 import numpy as np
+import yaml
 from pydrake.math import RigidTransform, RotationMatrix
 
 from drake_vs.app import builders
@@ -366,15 +367,41 @@ def calibrate(sc, out_dir: str | None, *, poses: int = 12, seed: int = 0, method
 
 
 def scenario_yaml(estimate: RigidTransform, setup: str = "eye_in_hand", header: str = "") -> str:
-    """The estimate in scenario form: ``platform: hand_eye_estimate: {translation,
-    theta_u_deg}`` (eye-in-hand, X_FC) or ``platform: eye_to_hand: camera_pose_estimate:
-    {...}`` (eye-to-hand, X_WC), as YAML text."""
+    """The estimate in scenario form, as YAML text: ``platform: {hand_eye_estimate: {translation,
+    theta_u_deg}, hand_eye_error: zero}`` (eye-in-hand, X_FC) or ``platform: eye_to_hand:
+    {camera_pose_estimate: {...}, camera_pose_error: zero}`` (eye-to-hand, X_WC) -- the zero
+    error replaces the scenario's error model, which the loader refuses next to an estimate.
+    A comment line gives the one ``--set`` that layers it onto a scenario
+    (:func:`set_argument`)."""
+    key, value = scenario_value(estimate, setup)
+    pad = "  " * (key.count(".") + 1)
+    flow = lambda v: yaml.safe_dump(v, default_flow_style=True, width=10_000).strip()   # noqa: E731
+    body = "".join(f"{pad}{name}:\n" + "".join(f"{pad}  {k}: {flow(v)}\n" for k, v in pose.items())
+                   for name, pose in value.items())
+    nest = "platform:\n" + ("  eye_to_hand:\n" if setup == "eye_to_hand" else "")
+    return (header + f"# use: drake-vs run SCENARIO --set '{set_argument(estimate, setup)}'\n"
+            + nest + body)
+
+
+def scenario_value(estimate: RigidTransform, setup: str = "eye_in_hand") -> tuple[str, dict]:
+    """(the mapping's key, the mapping) that puts ``estimate`` into a scenario: ``platform``
+    with hand_eye_estimate and a zero hand_eye_error, or ``platform.eye_to_hand`` with
+    camera_pose_estimate and a zero camera_pose_error."""
+    if setup not in H.SETUPS:
+        raise ValueError(f"setup must be one of {H.SETUPS}, got {setup!r}")
     p = Pose.from_transform(estimate)
-    fmt = lambda v: "[" + ", ".join(f"{x:.9g}" for x in v) + "]"    # noqa: E731
-    body = f"translation: {fmt(p.translation)}\n{{i}}theta_u_deg: {fmt(p.theta_u_deg)}\n"
+    pose = dict(translation=[float(f"{x:.9g}") for x in p.translation],
+                theta_u_deg=[float(f"{x:.9g}") for x in p.theta_u_deg])
+    zero = dict(translation=[0.0, 0.0, 0.0], theta_u_deg=[0.0, 0.0, 0.0])
     if setup == "eye_in_hand":
-        return header + "platform:\n  hand_eye_estimate:\n    " + body.format(i="    ")
-    return header + "platform:\n  eye_to_hand:\n    camera_pose_estimate:\n      " + body.format(i="      ")
+        return "platform", dict(hand_eye_estimate=pose, hand_eye_error=zero)
+    return "platform.eye_to_hand", dict(camera_pose_estimate=pose, camera_pose_error=zero)
+
+
+def set_argument(estimate: RigidTransform, setup: str = "eye_in_hand") -> str:
+    """``KEY={...}``: the estimate as one ``--set`` (a mapping layered onto the scenario's)."""
+    key, value = scenario_value(estimate, setup)
+    return f"{key}=" + yaml.safe_dump(value, default_flow_style=True, sort_keys=False, width=10_000).strip()
 
 
 def _write(out_dir, report, rows, estimate) -> list:
@@ -458,10 +485,12 @@ def command(args) -> int:
         print(f"drake-vs: {r['status']}", file=sys.stderr)
     else:
         print(f"chosen         {result.chosen} ({r['chosen_by']}) -> {r['scenario_key']}")
+        print(f"use with       drake-vs run SCENARIO --set '{set_argument(result.estimate, r['setup'])}'")
     if args.out:
         print(f"results in     {args.out}/ ({', '.join(os.path.basename(f) for f in result.files)})")
     return result.exit_code
 
 
 __all__ = ["HandEyeCalibration", "calibrate", "plan_poses", "candidate_views", "scenario_yaml",
+           "scenario_value", "set_argument",
            "format_table", "command", "MAX_TILT_DEG", "MAX_ROLL_DEG"]

@@ -129,6 +129,9 @@ RULES: dict[str, Range] = {
     "servo.scheme.min_motion": Range(0.0, 1.0), "servo.scheme.explore_step": _pos(1.0),
     "servo.scheme.explore_settle": Range(0, 1000), "servo.scheme.model_scale": _pos(100.0),
     "servo.scheme.forgetting": Range(0.0, 1.0, low_open=True),
+    # the depth observer (h4): servo.depth: !ObservedDepth (initial: servo.depth.initial above)
+    "servo.depth.gain": Range(0.0, 1e4, low_open=True), "servo.depth.gamma": Range(0.0, 1e9, low_open=True),
+    "servo.depth.min_time_constants": Range(0.0, 1e3, low_open=True),
 }
 #: pose blocks: their translation (m) and theta_u_deg (deg) components
 POSE_BLOCKS = ("target.X_WO", "initial", "goal", "platform.camera_mount", "platform.base_pose",

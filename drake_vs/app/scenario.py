@@ -585,6 +585,10 @@ def _validate_servo(sc: Scenario, n_points: int) -> None:
     if isinstance(sv.depth, EstimatedDepth):
         _require(sv.depth.window >= 1, f"servo.depth.window: must be at least 1, got {sv.depth.window}")
         _positive(sv.depth.initial, "servo.depth.initial", allow_none=True)
+    if type(sv.depth).__name__ == "ObservedDepth":       # the depth observer (h4)
+        for key in ("gain", "gamma", "min_time_constants"):
+            _positive(getattr(sv.depth, key), f"servo.depth.{key}")
+        _positive(sv.depth.initial, "servo.depth.initial", allow_none=True)
     _positive(sv.continuity_mu, "servo.continuity_mu", allow_none=True)
     if sv.saturation is not None:
         _require(sv.saturation.max_linear > 0 and sv.saturation.max_angular > 0,

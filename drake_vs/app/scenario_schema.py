@@ -359,7 +359,9 @@ class Broyden:
     input, ``explore_settle`` still samples after each move; null: 0 free-flying, 2 robot)
     or ``model``: ``model_scale`` times the model Jacobian (free-flying: the true pixel
     interaction matrix at the start; robot: the law's model -- servo.camera_model,
-    the hand-eye estimate, the start's depths and the arm's Jacobian)."""
+    the hand-eye estimate, the start's depths and the arm's Jacobian).  Its goal is the
+    goal image (the true camera's view at the goal: teach by showing), whatever
+    servo.camera_model.desired says; the model serves ``init: model`` only."""
     beta: float = 1.0
     min_motion: float = 1e-6
     init: str = "explore"
@@ -436,6 +438,21 @@ class EstimatedDepth:
 
 
 @dataclasses.dataclass
+class ObservedDepth:
+    """The nonlinear inverse-depth observer (De Luca, Oriolo & Robuffo Giordano 2008,
+    :mod:`drake_vs.core.depth_observer`) instead of the window least squares, starting from
+    ``initial`` (m; null: Z*): ``gain`` alpha (1/s) on the image error, ``gamma`` the depth
+    correction's gain (the depth error decays at about gamma |a|^2 / alpha 1/s, |a| the
+    camera's translation across the point's ray); it converges only while the camera
+    translates, and not along the ray -- the run reports the motion's excitation and
+    claims a point's depth observed after ``min_time_constants`` error time constants."""
+    gain: float = 20.0
+    gamma: float = 1e5
+    initial: typing.Optional[float] = None
+    min_time_constants: float = 5.0
+
+
+@dataclasses.dataclass
 class Saturation:
     """Per-component twist limits (m/s, rad/s); the twist is scaled by one common factor."""
     max_linear: float = math.inf
@@ -493,7 +510,7 @@ class Servo:
     gain: typing.Union[ConstantGain, AdaptiveGain] = dataclasses.field(default_factory=ConstantGain)
     inverse: typing.Union[PseudoInverse, DampedLeastSquares, LevenbergMarquardt] = dataclasses.field(
         default_factory=PseudoInverse)
-    depth: typing.Union[MeasuredDepth, ConstantDepth, EstimatedDepth] = dataclasses.field(
+    depth: typing.Union[MeasuredDepth, ConstantDepth, EstimatedDepth, ObservedDepth] = dataclasses.field(
         default_factory=MeasuredDepth)
     continuity_mu: typing.Optional[float] = None     # 1/s; null: off
     saturation: typing.Optional[Saturation] = None

@@ -15,7 +15,9 @@ that N views spread evenly, the rest uniform):
   azimuth; R_OC = Rot(axis, tilt) Rz(roll), roll uniform in +-``roll_deg``;
 * ``target``: the pixel where the board's centre appears, one cell per view of a grid over
   the image (shuffled), uniform inside its cell -- boards near the border put corners in the
-  image's corners, where the distortion is largest;
+  image's corners, where the distortion is largest; a cell that gives no acceptable view in
+  half of ``max_tries`` draws (a corner cell of a fine grid: the board's centre there leaves
+  most of the board outside the image) is given up for a target anywhere in the image;
 * ``fill``: the board's apparent width as a fraction of the image width, uniform in
   ``fill_range``; the distance along the ray through ``target`` follows from it;
 * the view is kept when at least ``min_visible`` of the board's corners project into the image
@@ -107,9 +109,12 @@ def make_views(camera: CameraIntrinsics, board_points_O, board_width: float, n: 
     views = []
     for i in range(n):
         ci, ri = divmod(int(cells[i]), rows)
-        for _ in range(max_tries):
-            target = ((ci + rng.uniform()) / cols * camera.width - 0.5,
-                      (ri + rng.uniform()) / rows * camera.height - 0.5)
+        for attempt in range(max_tries):
+            if attempt < max_tries // 2:                       # inside the view's grid cell
+                target = ((ci + rng.uniform()) / cols * camera.width - 0.5,
+                          (ri + rng.uniform()) / rows * camera.height - 0.5)
+            else:                                              # the cell cannot hold the board: anywhere
+                target = (rng.uniform() * camera.width - 0.5, rng.uniform() * camera.height - 0.5)
             az, roll = rng.uniform(0.0, 2 * math.pi), math.radians(rng.uniform(-roll_deg, roll_deg))
             fill = rng.uniform(*fill_range)
             tilt = math.radians(tilts[i])

@@ -154,8 +154,7 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
                           tag=TagConfig(world.tag_id, world.tag_size), X_WO=X_WO,
                           target_motion=world.motion, add_camera=world.add_camera,
                           occluders=world.occluders, plate=world.plate)
-    plant, scene_graph, control_plant, arm = (station.plant, station.scene_graph,
-                                              station.control_plant, station.arm)
+    plant, control_plant, arm = station.plant, station.control_plant, station.arm
     q0 = station.q0
     rgbd = station.capture
     detector = builder.AddNamedSystem("tag_detector", TagDetector(
@@ -196,7 +195,6 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
 
     # the command is sampled at the servo times (processing_delay after each frame)
     # by the safety layer, which holds it and lets it decay without fresh detections
-    k = servo_sys.GetOutputPort("diagnostics").size()
     # a law commanding joint velocities (the uncalibrated Broyden law) bypasses the hand-eye
     # transform and the resolver, and reads the joint positions at each image's capture time
     joint_space = bool(getattr(servo_sys, "joint_space", False))
@@ -211,11 +209,12 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
         builder.Connect(safety.GetOutputPort("twist"), filt.GetInputPort("twist"))
 
     # logging, once per servo step
-    nq = control_plant.num_positions()
-    logger = builder.AddNamedSystem("logger", ServoLogger(T, {
-        "pose": 7, "twist": 6, "features": 2 * n, "depths": n, "visible": n, "diagnostics": k,
-        "true_features": 2 * n, "true_depths": n, "q": 2 * nq, "capture_time": 1, "command": 6},
-        offset=offset))
+    out = AddRobotOutputs(builder, station=station, period=T, offset=offset, n=n, adapter=adapter,
+                          truth=truth, detector=detector, servo_sys=servo_sys, safety=safety,
+                          integrator=integrator, pose=camera_pose.GetOutputPort("pose"),
+                          plant_period=world.robot_config.plant_period, camera=camera,
+                          latency_probe=latency_probe, record_frames=record_frames, meshcat=meshcat)
+    logger, probe, recorder, visualizer = out.logger, out.probe, out.recorder, out.visualizer
     if joint_space:           # no camera twist is commanded: the log's twist columns are empty
         from pydrake.systems.primitives import ConstantVectorSource
         none = builder.AddNamedSystem("no_camera_twist", ConstantVectorSource(np.full(6, np.nan)))
@@ -224,35 +223,6 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
     else:
         builder.Connect(safety.GetOutputPort("twist"), logger.GetInputPort("command"))
         builder.Connect(servo_sys.GetOutputPort("twist"), logger.GetInputPort("twist"))
-    builder.Connect(camera_pose.GetOutputPort("pose"), logger.GetInputPort("pose"))
-    builder.Connect(servo_sys.GetOutputPort("diagnostics"), logger.GetInputPort("diagnostics"))
-    for name in ("features", "depths", "visible"):
-        builder.Connect(adapter.GetOutputPort(name), logger.GetInputPort(name))
-    builder.Connect(truth.GetOutputPort("features"), logger.GetInputPort("true_features"))
-    builder.Connect(truth.GetOutputPort("depths"), logger.GetInputPort("true_depths"))
-    builder.Connect(plant.get_state_output_port(arm), logger.GetInputPort("q"))
-    builder.Connect(detector.GetOutputPort("capture_time"), logger.GetInputPort("capture_time"))
-
-    probe = None
-    if latency_probe:
-        probe = builder.AddNamedSystem("latency_probe", LatencyProbe(nq, world.robot_config.plant_period))
-        builder.Connect(safety.GetOutputPort("command_capture_time"), probe.GetInputPort("capture_time"))
-        builder.Connect(integrator.GetOutputPort("desired_state"), probe.GetInputPort("desired_state"))
-
-    recorder = None
-    if record_frames is not None:
-        recorder = builder.AddNamedSystem("frame_recorder", FrameRecorder(
-            camera.width, camera.height, 4, period=T, offset=offset, recording=record_frames))
-        for name in ("color_image", "image_time"):
-            builder.Connect(station.GetOutputPort(name), recorder.GetInputPort(name))
-        builder.Connect(detector.GetOutputPort("corners"), recorder.GetInputPort("corners"))
-
-    visualizer = None
-    if meshcat is not None:
-        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
-        params = MeshcatVisualizerParams()
-        params.publish_period = T
-        visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
 
     diagram = builder.Build()
     diagram.set_name("eye_in_hand_ibvs")
@@ -413,3 +383,61 @@ def AddFeatureDetector(builder, servo: ServoSpec, parts, station, camera, object
         raise ValueError(f"the controller's task_features has {port.size()} entries, the task {detector.size}")
     builder.Connect(detector.GetOutputPort("features"), port)
     return detector
+
+
+@dataclasses.dataclass
+class RobotOutputs:
+    """What :func:`AddRobotOutputs` added: the servo-rate logger and the optional latency
+    probe, frame recorder and Meshcat visualizer (None when not asked for)."""
+    logger: ServoLogger
+    probe: LatencyProbe | None
+    recorder: FrameRecorder | None
+    visualizer: object | None
+
+
+def AddRobotOutputs(builder: DiagramBuilder, *, station: Station, period: float, offset: float, n: int,
+                    adapter, truth, detector, servo_sys, safety, integrator, pose, plant_period: float,
+                    camera: CameraIntrinsics, latency_probe: bool, record_frames, meshcat,
+                    extra_channels: dict | None = None) -> RobotOutputs:
+    """The outputs shared by the robot diagrams (eye-in-hand and eye-to-hand): a
+    :class:`ServoLogger` at the servo times (``period``, ``offset``) of ``pose`` (the
+    camera's pose relative to the target, 7), the measured and true features, depths and
+    visibility of ``n`` points, the servo's diagnostics, the arm's state and the frame's
+    capture time -- its ``twist`` and ``command`` inputs (and any ``extra_channels``) are
+    left for the caller to connect; with ``latency_probe`` a :class:`LatencyProbe` on the
+    command's capture time and the integrator's desired state; with ``record_frames`` a
+    :class:`FrameRecorder` of the station's colour images and the detected corners; with
+    ``meshcat`` a MeshcatVisualizer publishing once per servo period."""
+    nq = station.control_plant.num_positions()
+    k = servo_sys.GetOutputPort("diagnostics").size()
+    logger = builder.AddNamedSystem("logger", ServoLogger(period, {
+        "pose": 7, "twist": 6, "features": 2 * n, "depths": n, "visible": n, "diagnostics": k,
+        "true_features": 2 * n, "true_depths": n, "q": 2 * nq, "capture_time": 1, "command": 6,
+        **(extra_channels or {})}, offset=offset))
+    builder.Connect(pose, logger.GetInputPort("pose"))
+    builder.Connect(servo_sys.GetOutputPort("diagnostics"), logger.GetInputPort("diagnostics"))
+    for name in ("features", "depths", "visible"):
+        builder.Connect(adapter.GetOutputPort(name), logger.GetInputPort(name))
+    builder.Connect(truth.GetOutputPort("features"), logger.GetInputPort("true_features"))
+    builder.Connect(truth.GetOutputPort("depths"), logger.GetInputPort("true_depths"))
+    builder.Connect(station.plant.get_state_output_port(station.arm), logger.GetInputPort("q"))
+    builder.Connect(detector.GetOutputPort("capture_time"), logger.GetInputPort("capture_time"))
+    probe = None
+    if latency_probe:
+        probe = builder.AddNamedSystem("latency_probe", LatencyProbe(nq, plant_period))
+        builder.Connect(safety.GetOutputPort("command_capture_time"), probe.GetInputPort("capture_time"))
+        builder.Connect(integrator.GetOutputPort("desired_state"), probe.GetInputPort("desired_state"))
+    recorder = None
+    if record_frames is not None:
+        recorder = builder.AddNamedSystem("frame_recorder", FrameRecorder(
+            camera.width, camera.height, 4, period=period, offset=offset, recording=record_frames))
+        for name in ("color_image", "image_time"):
+            builder.Connect(station.GetOutputPort(name), recorder.GetInputPort(name))
+        builder.Connect(detector.GetOutputPort("corners"), recorder.GetInputPort("corners"))
+    visualizer = None
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
+        params = MeshcatVisualizerParams()
+        params.publish_period = period
+        visualizer = MeshcatVisualizer.AddToBuilder(builder, station.scene_graph, meshcat, params)
+    return RobotOutputs(logger, probe, recorder, visualizer)

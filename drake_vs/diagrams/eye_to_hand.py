@@ -36,16 +36,15 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_vs.core.camera import CameraIntrinsics
-from drake_vs.diagrams.eye_in_hand import AddArmLoop, ArmLoop, EyeInHandDiagram, servo_offset
+from drake_vs.diagrams.eye_in_hand import AddArmLoop, AddRobotOutputs, ArmLoop, EyeInHandDiagram, servo_offset
 from drake_vs.diagrams.servo import AddFeatureFilter, AddFeedforward, AddOutlierRejection, AddServo, ServoSpec
 from drake_vs.diagrams.station import (CAMERA_FRAME, TAG_FRAME, MakeStation, RobotConfig, TagConfig,
                                        tag_pose_at)
 from drake_vs.perception.tag import tag_corners_O
-from drake_vs.systems import PointFeatureProjector, ServoLogger
+from drake_vs.systems import PointFeatureProjector
 from drake_vs.systems.eye_to_hand_transform import EyeToHandTransform
 from drake_vs.systems.feature_adapter import PixelsToFeatures
-from drake_vs.systems.frame_recorder import FrameRecorder, FrameRecording
-from drake_vs.systems.latency_probe import LatencyProbe
+from drake_vs.systems.frame_recorder import FrameRecording
 from drake_vs.systems.relative_pose import RelativePose
 from drake_vs.systems.tag_detector import TagDetector
 
@@ -99,8 +98,7 @@ def MakeEyeToHandDiagram(world: EyeToHandSetup, servo: ServoSpec, *, meshcat=Non
     station = MakeStation(builder, world.robot_config, world.q0, camera, sensor,
                           tag=TagConfig(world.tag_id, world.tag_size), add_camera=world.add_camera,
                           occluders=world.occluders)
-    plant, scene_graph, control_plant, arm = (station.plant, station.scene_graph,
-                                              station.control_plant, station.arm)
+    plant, control_plant, arm = station.plant, station.control_plant, station.arm
     detector = builder.AddNamedSystem("tag_detector", TagDetector(
         world.tag_id, camera.width, camera.height,
         corner_noise=sensor.corner_noise, seed=sensor.noise_seed, dropout_rate=sensor.dropout_rate,
@@ -140,42 +138,16 @@ def MakeEyeToHandDiagram(world: EyeToHandSetup, servo: ServoSpec, *, meshcat=Non
     if filt is not None:
         builder.Connect(safety.GetOutputPort("twist"), filt.GetInputPort("twist"))
 
-    nq = control_plant.num_positions()
-    k = servo_sys.GetOutputPort("diagnostics").size()
-    logger = builder.AddNamedSystem("logger", ServoLogger(T, {
-        "pose": 7, "twist": 6, "features": 2 * n, "depths": n, "visible": n, "diagnostics": k,
-        "true_features": 2 * n, "true_depths": n, "q": 2 * nq, "capture_time": 1, "command": 6,
-        "tag_pose": 7}, offset=offset))
+    out = AddRobotOutputs(builder, station=station, period=T, offset=offset, n=n, adapter=adapter,
+                          truth=truth, detector=detector, servo_sys=servo_sys, safety=safety,
+                          integrator=integrator, pose=camera_in_tag.GetOutputPort("pose"),
+                          plant_period=world.robot_config.plant_period, camera=camera,
+                          latency_probe=latency_probe, record_frames=record_frames, meshcat=meshcat,
+                          extra_channels={"tag_pose": 7})
+    logger, probe, recorder, visualizer = out.logger, out.probe, out.recorder, out.visualizer
     builder.Connect(safety.GetOutputPort("twist"), logger.GetInputPort("command"))
-    builder.Connect(camera_in_tag.GetOutputPort("pose"), logger.GetInputPort("pose"))
-    builder.Connect(station.GetOutputPort("tag_pose"), logger.GetInputPort("tag_pose"))
     builder.Connect(servo_sys.GetOutputPort("twist"), logger.GetInputPort("twist"))
-    builder.Connect(servo_sys.GetOutputPort("diagnostics"), logger.GetInputPort("diagnostics"))
-    for name in ("features", "depths", "visible"):
-        builder.Connect(adapter.GetOutputPort(name), logger.GetInputPort(name))
-    builder.Connect(truth.GetOutputPort("features"), logger.GetInputPort("true_features"))
-    builder.Connect(truth.GetOutputPort("depths"), logger.GetInputPort("true_depths"))
-    builder.Connect(plant.get_state_output_port(arm), logger.GetInputPort("q"))
-    builder.Connect(detector.GetOutputPort("capture_time"), logger.GetInputPort("capture_time"))
-
-    probe = None
-    if latency_probe:
-        probe = builder.AddNamedSystem("latency_probe", LatencyProbe(nq, world.robot_config.plant_period))
-        builder.Connect(safety.GetOutputPort("command_capture_time"), probe.GetInputPort("capture_time"))
-        builder.Connect(integrator.GetOutputPort("desired_state"), probe.GetInputPort("desired_state"))
-    recorder = None
-    if record_frames is not None:
-        recorder = builder.AddNamedSystem("frame_recorder", FrameRecorder(
-            camera.width, camera.height, 4, period=T, offset=offset, recording=record_frames))
-        for name in ("color_image", "image_time"):
-            builder.Connect(station.GetOutputPort(name), recorder.GetInputPort(name))
-        builder.Connect(detector.GetOutputPort("corners"), recorder.GetInputPort("corners"))
-    visualizer = None
-    if meshcat is not None:
-        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
-        params = MeshcatVisualizerParams()
-        params.publish_period = T
-        visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
+    builder.Connect(station.GetOutputPort("tag_pose"), logger.GetInputPort("tag_pose"))
 
     diagram = builder.Build()
     diagram.set_name("eye_to_hand_ibvs")

@@ -56,6 +56,7 @@ class ServoSpec:
     delay_steps: int = 0
     feature_filter: object | None = None        # core.feature_filter filter, or None
     outlier_threshold: float | None = None      # RANSAC inlier threshold (normalised), or None
+    depth_observer: object | None = None        # estimated: a core DepthObserver instead of the window LS
 
     def __post_init__(self):
         self.desired_xy = np.asarray(self.desired_xy, dtype=float).reshape(-1, 2)
@@ -111,9 +112,14 @@ def AddServo(builder: DiagramBuilder, spec: ServoSpec, *, period: float, offset:
     elif spec.depth == "constant":
         source = builder.AddNamedSystem("constant_depths", ConstantVectorSource(spec.depth_values))
         builder.Connect(source.get_output_port(), servo.GetInputPort("depths"))
+    elif spec.depth_observer is not None:      # the inverse-depth observer (h4), same ports
+        from drake_vs.systems.depth_observer import DepthObserverSystem
+        estimator = builder.AddNamedSystem("depth_observer", DepthObserverSystem(
+            spec.depth_values, period, offset, spec.depth_observer))
     else:
         estimator = builder.AddNamedSystem("depth_estimator", DepthEstimator(
             spec.depth_values, spec.depth_window, period, offset, spec.depth_min_excitation))
+    if estimator is not None:
         builder.Connect(features, estimator.GetInputPort("features"))
         builder.Connect(visible, estimator.GetInputPort("visible"))
         builder.Connect(servo.GetOutputPort("twist"), estimator.GetInputPort("twist"))

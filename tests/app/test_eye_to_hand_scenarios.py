@@ -82,6 +82,7 @@ def test_eye_to_hand_ibvs_converges_onto_the_goal_pose(tmp_path):
     dp, dr = se3.pose_error(_final_tag_pose(log), builders.make_pose(load_scenario(IBVS).goal))
     assert dp < 2e-3 and np.degrees(dr) < 0.5
     assert abs(dp - s["final_position_error"]) < 1e-6
+    assert "law_model" not in s                  # the law knows the true camera pose here
 
 
 @pytest.mark.slow
@@ -97,6 +98,26 @@ def test_wrong_extrinsics_converge_in_the_image_but_off_the_goal_pose(tmp_path):
     assert 0.03 < dp_pred < 0.05 and abs(np.degrees(dr_pred) - 5.0) < 1e-6
     assert abs(s["final_position_error"] - dp_pred) < 2e-3
     assert abs(s["final_rotation_error_deg"] - np.degrees(dr_pred)) < 0.5
+    # the summary reports the law's camera-to-base error and the offset it predicts
+    m = s["law_model"]
+    assert abs(m["camera_pose_rotation_error_deg"] - 5.0) < 1e-9
+    assert abs(m["camera_pose_translation_error_mm"] - 10.0) < 1e-9
+    assert abs(m["predicted_goal_offset_mm"] - 1e3 * dp_pred) < 1e-6
+    assert abs(m["predicted_goal_offset_deg"] - np.degrees(dr_pred)) < 1e-6
     log = results.read_log_csv(str(tmp_path / "out" / "log.csv"))
     dp, dr = se3.pose_error(_final_tag_pose(log), predicted)
     assert dp < 2e-3 and np.degrees(dr) < 0.5
+
+
+@pytest.mark.slow
+def test_wrong_extrinsics_with_an_image_goal_leave_no_offset():
+    """eye_to_hand_ibvs.yaml (goal: the tag pose in the camera, i.e. an image goal) with the
+    same 5 deg / 1 cm camera_pose_error: the error bends the path only, the tag ends on the
+    goal (the offset of eye_to_hand_wrong_extrinsics.yaml comes from its robot-frame goal)."""
+    error = "platform.eye_to_hand.camera_pose_error={translation: [0.0, 0.006, 0.008], theta_u_deg: [3.0, 4.0, 0.0]}"
+    s = run(scenario=load_scenario(IBVS, [error]), out_dir=None, make_plots=False).summary
+    assert s["status"] == "converged"
+    assert s["final_true_pixel_error_rms"] < 1.0
+    assert s["final_position_error"] < 2e-3 and s["final_rotation_error_deg"] < 0.5
+    assert abs(s["law_model"]["camera_pose_rotation_error_deg"] - 5.0) < 1e-9
+    assert "predicted_goal_offset_mm" not in s["law_model"]

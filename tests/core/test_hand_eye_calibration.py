@@ -80,22 +80,32 @@ def test_noise_free_ten_poses_every_method_exact(setup, method):
 
 
 @pytest.mark.parametrize("setup", H.SETUPS)
-@pytest.mark.parametrize("seed", range(5))
-def test_noisy_twenty_poses_within_tolerance(setup, seed):
-    """0.1 deg / 1 mm on every robot pose and every target pose."""
-    rng = np.random.default_rng(100 + seed)
-    make = eye_in_hand_data if setup == "eye_in_hand" else eye_to_hand_data
-    X_BF, X_CT = make(rng, 20)
-    X_BF = [perturb(rng, X) for X in X_BF]
-    X_CT = [perturb(rng, X) for X in X_CT]
+def test_noisy_twenty_poses_within_tolerance(setup):
+    """0.1 deg / 1 mm on every robot pose and every target pose, 20 poses, 20 seeds: Tsai,
+    Park, Horaud and Daniilidis within 0.2 deg / 2 mm in at least 18 of the 20 trials (the
+    bound is a per-trial figure; over 100 seeds eye-to-hand Daniilidis exceeds 2 mm in 6,
+    the others in at most 1, see benchmarks/RESULTS.md), their median error within 0.6 of
+    the bound; the estimate ``choose`` picks without the truth within 0.2 deg / 4 mm in every
+    trial."""
     X_true = X_FC_TRUE if setup == "eye_in_hand" else X_BC_TRUE
-    solutions = H.solve_all(X_BF, X_CT, setup)
-    for method in STRICT:
-        rot_deg, tr = H.pose_error(solutions[method].X, X_true)
-        assert rot_deg < 0.2 and tr < 0.002, (method, rot_deg, tr)
-    chosen = H.choose(solutions)            # uses no truth; its estimate is a good one here
-    rot_deg, tr = H.pose_error(solutions[chosen].X, X_true)
-    assert rot_deg < 0.2 and tr < 0.004
+    make = eye_in_hand_data if setup == "eye_in_hand" else eye_to_hand_data
+    errors = {m: [] for m in STRICT}
+    for seed in range(20):
+        rng = np.random.default_rng(100 + seed)
+        X_BF, X_CT = make(rng, 20)
+        X_BF = [perturb(rng, X) for X in X_BF]
+        X_CT = [perturb(rng, X) for X in X_CT]
+        solutions = H.solve_all(X_BF, X_CT, setup)
+        for method in STRICT:
+            errors[method].append(H.pose_error(solutions[method].X, X_true))
+        chosen = H.choose(solutions)            # uses no truth
+        rot_deg, tr = H.pose_error(solutions[chosen].X, X_true)
+        assert rot_deg < 0.2 and tr < 0.004, (seed, chosen, rot_deg, tr)
+    for method, e in errors.items():
+        rot, tr = np.array(e).T
+        within = int(np.sum((rot < 0.2) & (tr < 0.002)))
+        assert within >= 18, (method, within, rot.max(), tr.max())
+        assert np.median(rot) < 0.12 and np.median(tr) < 0.0012, (method, np.median(rot), np.median(tr))
 
 
 def test_views_at_one_distance_break_the_simultaneous_linear_methods():
