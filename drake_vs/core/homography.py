@@ -112,6 +112,10 @@ def decompose_homography(H, desired_xy, current_xy, desired_normal=(0.0, 0.0, 1.
     _, Rs, ts, ns = cv2.decomposeHomographyMat(H, np.eye(3))
     sols = [(np.asarray(R), np.asarray(t).reshape(3), np.asarray(n).reshape(3))
             for R, t, n in zip(Rs, ts, ns)]
+    svd_fallback = not all(np.all(np.isfinite(R)) and np.all(np.isfinite(t)) and np.all(np.isfinite(n))
+                           for R, t, n in sols)
+    if svd_fallback:
+        sols = _decompose_svd(H)
     if len(sols) == 1 and not np.any(sols[0][2]):
         R = _rotation_fixing_plane(H, prior)
         return R, (H - R) @ prior, prior, dict(num_solutions=1, num_visible=0, normal_prior_angle=0.0,
@@ -123,7 +127,36 @@ def decompose_homography(H, desired_xy, current_xy, desired_normal=(0.0, 0.0, 1.
     R, t, n = sols[best]
     return R, t, n, dict(num_solutions=len(sols), num_visible=len(visible),
                          normal_prior_angle=float(math.acos(min(1.0, max(-1.0, float(n @ prior))))),
-                         near_pure_rotation=False)
+                         near_pure_rotation=False, svd_fallback=svd_fallback)
+
+
+def _decompose_svd(H) -> list:
+    """The four (R, t, n) of H = R + t n^T by the SVD method of Ma, Soatto, Kosecka & Sastry
+    (An Invitation to 3-D Vision, 2004, sec. 5.3.3).  Used only where OpenCV 4.x's
+    ``decomposeHomographyMat`` returns NaN (measured with 4.14: when t is nearly parallel
+    to n -- a fronto-parallel view rotated about the optical axis and approached along its
+    normal, 1e-7 m of lateral offset -- and in some generic views, e.g. 30 deg about the
+    axis, 0.1 m sideways, 0.2 rad of tilt; tests/core/test_homography.py); this method is
+    well defined there (where t is parallel to n its two solution pairs coincide)."""
+    H = np.asarray(H, dtype=float)
+    H = H / np.linalg.svd(H, compute_uv=False)[1]         # the middle singular value is 1
+    lam, V = np.linalg.eigh(H.T @ H)                      # ascending
+    lam, V = lam[::-1], V[:, ::-1]
+    if np.linalg.det(V) < 0:
+        V = -V
+    v1, v2, v3 = V.T
+    l1, l3 = lam[0], lam[2]
+    d = math.sqrt(max(l1 - l3, 1e-300))
+    a, b = math.sqrt(max(1.0 - l3, 0.0)), math.sqrt(max(l1 - 1.0, 0.0))
+    out = []
+    for u in ((a * v1 + b * v3) / d, (a * v1 - b * v3) / d):
+        U = np.column_stack([v2, u, np.cross(v2, u)])
+        W = np.column_stack([H @ v2, H @ u, np.cross(H @ v2, H @ u)])
+        R = W @ U.T
+        n = np.cross(v2, u)
+        t = (H - R) @ n
+        out += [(R, t, n), (R, -t, -n)]
+    return out
 
 
 def _rotation_fixing_plane(H, n) -> np.ndarray:

@@ -76,3 +76,61 @@ def test_homography_near_pure_rotation(t_over_d):
         R, *_ = decompose_homography(H, xd, xc, (0.0, 0.0, 1.0))          # a wrong prior
         delta = math.acos(n_true[2])
         assert _rot_err(R, X_CCd.rotation()) < 2 * t_over_d * max(delta, 1e-3)
+
+
+def _view(points, X_OC):
+    X_CO = X_OC.inverse()
+    p = np.array([X_CO.multiply(q) for q in points])
+    return p[:, :2] / p[:, 2:]
+
+
+def _camera(theta_deg, distance, dx=0.0, tilt=0.0):
+    """A camera looking down -z of the target plane z = 0, rotated about its optical axis."""
+    from pydrake.math import RigidTransform, RotationMatrix
+    R = RotationMatrix.MakeXRotation(np.pi + tilt) @ RotationMatrix.MakeZRotation(np.radians(theta_deg))
+    return RigidTransform(R, [dx, 0.0, distance])
+
+
+@pytest.mark.parametrize("dx, tilt", [(1e-7, 0.0), (0.0, 1e-8), (0.0, 0.0)])
+def test_decomposition_when_t_is_parallel_to_n(dx, tilt):
+    """A fronto-parallel view rotated about the optical axis and approached along the
+    normal (t nearly parallel to n): OpenCV 4.x's decomposeHomographyMat returns NaN there;
+    the result is still the true displacement (the SVD method), not NaN."""
+    P = np.array([[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]])
+    X_OCd, X_OC = _camera(0.0, 0.75), _camera(14.4, 0.97, dx, tilt)
+    desired, current = _view(P, X_OCd), _view(P, X_OC)
+    H = euclidean_homography(desired, current)
+    R, t, n, _ = decompose_homography(H, desired, current)
+    X_CCd = X_OC.inverse() @ X_OCd
+    np.testing.assert_allclose(R, X_CCd.rotation().matrix(), atol=1e-6)
+    np.testing.assert_allclose(t, X_CCd.translation() / 0.75, atol=1e-6)
+    np.testing.assert_allclose(n, [0.0, 0.0, 1.0], atol=1e-6)
+
+
+def test_svd_decomposition_equals_opencv_where_opencv_is_finite():
+    import cv2
+
+    from drake_vs.core.homography import _decompose_svd
+    P = np.array([[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]])
+    compared = 0
+    for theta, distance, dx, tilt in [(14.4, 0.97, 0.1, 0.2), (30.0, 1.0, 0.1, 0.2), (60.0, 0.9, -0.05, 0.3),
+                                      (120.0, 1.1, 0.2, -0.1)]:
+        X_OCd, X_OC = _camera(0.0, 0.75), _camera(theta, distance, dx, tilt)
+        desired, current = _view(P, X_OCd), _view(P, X_OC)
+        H = euclidean_homography(desired, current)
+        # whichever path decompose_homography takes, the true displacement
+        R, t, n, _ = decompose_homography(H, desired, current)
+        X_CCd = X_OC.inverse() @ X_OCd
+        np.testing.assert_allclose(R, X_CCd.rotation().matrix(), atol=1e-9)
+        np.testing.assert_allclose(t, X_CCd.translation() / 0.75, atol=1e-9)
+        _, Rs, ts, ns = cv2.decomposeHomographyMat(H, np.eye(3))
+        if not all(np.all(np.isfinite(R)) for R in Rs):
+            continue
+        compared += 1
+        ours = _decompose_svd(H)
+        for R, t, n in zip(Rs, ts, ns):
+            best = min(ours, key=lambda s: np.abs(s[0] - R).max() + np.abs(s[2] - n.ravel()).max())
+            np.testing.assert_allclose(best[0], R, atol=1e-9)
+            np.testing.assert_allclose(best[1], t.ravel(), atol=1e-9)
+            np.testing.assert_allclose(best[2], n.ravel(), atol=1e-9)
+    assert compared >= 1
