@@ -11,8 +11,10 @@ first result of each batch, so every run appears exactly once.
 
 Files in ``--out``: ``campaign.yaml`` (the campaign as run), ``parts/runs-FIRST-COUNT.parquet``
 (one per finished batch, written atomically as it arrives: an interrupted campaign resumes
-with ``--resume``), ``results.parquet`` (all rows, by run index) and ``summary.json``
-(success rate with a 95 % Clopper-Pearson interval per grid cell).
+with ``--resume``), ``results.parquet`` (all rows, by run index), ``summary.json``
+(success rate with a 95 % Clopper-Pearson interval per grid cell) and the plots of
+:mod:`drake_vs.app.campaign_plots` (``domain.png``, ``convergence_time.png``,
+``sensitivity.png``; ``--no-plots``: none).
 
 A run that fails (its sampled values refused by the scenario, or an internal error) is a
 row with ``status`` ``bad_parameters`` or ``error`` and its ``message``; it never stops the
@@ -48,9 +50,11 @@ def _row_metrics(summary: dict, log: dict, camera, metrics: tuple) -> dict:
     depth_cols = sorted(k for k in log if k.startswith("depth") and k[5:].isdigit())
     for m in metrics:
         if m == "max_retreat":
-            if depth_cols:
-                mean_depth = np.nanmean(np.column_stack([log[k] for k in depth_cols]), axis=1)
-                row[m] = float(max(0.0, np.nanmax(mean_depth) - mean_depth[0]))
+            D = np.column_stack([log[k] for k in depth_cols]) if depth_cols else np.empty((0, 0))
+            seen = np.isfinite(D).any(axis=1) if D.size else np.zeros(0, bool)
+            if seen.any():     # the mean depth of the steps where some depth is known
+                mean_depth = np.array([np.nanmean(r) for r in D[seen]])
+                row[m] = float(max(0.0, mean_depth.max() - mean_depth[0]))
             else:
                 row[m] = math.nan
         elif m == "min_border_distance_px":
@@ -99,12 +103,13 @@ def run_batch(campaign_text: str, base_dir: str, source: str, indices: list[int]
     fast = fast_path_base(c) if c.fast_path else None
     if fast is not None:
         from drake_vs.app.campaign_fast import run_batch_fast
-        return run_batch_fast(fast, [(i, *c.run_parameters(i)) for i in indices], c.metrics)
+        return run_batch_fast(fast, [(i, *c.run_parameters(i)) for i in indices], c.metrics,
+                              column_value=c.column_value)
     rows = []
     for i in indices:
         cell, values, seed = c.run_parameters(i)
         row = {"run": i, "cell": cell, "seed": seed}
-        row.update({f"param:{k}": _plain(v) for k, v in values.items()})
+        row.update({f"param:{k}": c.column_value(k, v) for k, v in values.items()})
         row.update(run_one(c.scenario_text, c.scenario_path, c.overrides(values, seed), c.metrics))
         rows.append(row)
     return rows
@@ -126,8 +131,16 @@ def _plain(v):
 # --- the client --------------------------------------------------------------------------------
 
 def batch_size(c: Campaign, fast: bool) -> int:
-    from drake_vs.app.campaign_schema import DIAGRAM_BATCH, FAST_BATCH
-    return c.batch_size or (FAST_BATCH if fast else DIAGRAM_BATCH)
+    """Runs per task: the campaign's ``batch_size``, else by the path (campaign_schema)."""
+    from drake_vs.app.campaign_schema import DIAGRAM_BATCH, FAST_BATCH, ROBOT_BATCH
+    if c.batch_size:
+        return c.batch_size
+    if fast:
+        return FAST_BATCH
+    from drake_vs.app.scenario import parse_scenario
+    robot = parse_scenario(c.scenario_text, source=c.scenario_path, overrides=list(c.fixed),
+                           check_start=False).is_robot
+    return ROBOT_BATCH if robot else DIAGRAM_BATCH
 
 
 def batches(c: Campaign, done: set[int], size: int) -> list[list[int]]:
@@ -201,10 +214,11 @@ def connect(workers: int | None, scheduler: str | None):
 
 
 def run_campaign(c: Campaign, out_dir: str, *, client, campaign_dir: str, source: str,
-                 resume: bool = False, progress=None) -> dict:
+                 resume: bool = False, progress=None, plots: bool = True) -> dict:
     """Run the runs not yet in ``out_dir`` on ``client`` (``resume``: ``out_dir`` may hold
-    this campaign's earlier rows); write parts as they arrive, then ``results.parquet`` and
-    ``summary.json``; return the summary."""
+    this campaign's earlier rows); write parts as they arrive, then ``results.parquet``,
+    ``summary.json`` and (``plots``) the figures of :mod:`drake_vs.app.campaign_plots`;
+    return the summary."""
     from distributed import as_completed
     done = prepare_out(c, out_dir, resume)
     fast = c.fast_path and fast_path_base(c) is not None
@@ -224,6 +238,12 @@ def run_campaign(c: Campaign, out_dir: str, *, client, campaign_dir: str, source
     df = read_rows(out_dir)
     df.to_parquet(os.path.join(out_dir, "results.parquet"), index=False)
     summary = summarize(c, df)
+    if plots and len(df):
+        from drake_vs.app.campaign_plots import write_plots
+        from drake_vs.app.scenario import parse_scenario
+        base = parse_scenario(c.scenario_text, source=c.scenario_path, overrides=list(c.fixed),
+                              check_start=False)
+        summary["plots"] = [os.path.basename(f) for f in write_plots(c, df, out_dir, base.servo_period)]
     with open(os.path.join(out_dir, "summary.json"), "w", encoding="utf-8") as f:
         json.dump(summary, f, indent=2, allow_nan=False, default=_json_default)
     return summary
@@ -277,6 +297,11 @@ def add_parser(sub) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing dask scheduler, e.g. tcp://host:8786")
     p.add_argument("--resume", action="store_true", help="continue the campaign already in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--dry-run", action="store_true",
+                   help="check the campaign file (every key path, every parameter's extremes) and "
+                        "print the plan; run nothing, write nothing")
+    p.add_argument("--no-plots", action="store_true",
+                   help="skip domain.png, convergence_time.png and sensitivity.png")
     p.set_defaults(func=cmd)
 
 
@@ -299,6 +324,18 @@ def cmd(args) -> int:
         return EXIT_BAD_INPUT
     try:
         c = load_campaign(args.campaign)
+        from drake_vs.app.campaign_fast import eligible
+        from drake_vs.app.scenario import parse_scenario
+        why = eligible(parse_scenario(c.scenario_text, source=c.scenario_path, overrides=list(c.fixed),
+                                      check_start=False),
+                       list(c.parameters), c.metrics) if c.fast_path else "fast_path: false"
+        plan = (f"campaign       {c.name}: {c.n_runs} runs ({c.n_cells} cells x {c.repeats}), batches of "
+                f"{batch_size(c, why is None)}, " + ("the fast path (batched stepper)" if why is None
+                                                    else f"full diagrams ({why})"))
+        if getattr(args, "dry_run", False):
+            print(plan)
+            print("dry run        the campaign file and every parameter's extremes were checked; nothing run")
+            return EXIT_OK
         prepare_out(c, args.out, args.resume)
         client, cluster = connect(args.workers, args.scheduler)
     except (ScenarioError, CampaignError) as ex:
@@ -317,17 +354,11 @@ def cmd(args) -> int:
         bar.show(f"runs {done} / {total}  not converged {failed}  wall {wall:.0f} s  ETA {eta}",
                  final=done == total)
     try:
-        from drake_vs.app.campaign_fast import eligible
-        from drake_vs.app.scenario import parse_scenario
-        why = eligible(parse_scenario(c.scenario_text, source=c.scenario_path, overrides=list(c.fixed)),
-                       list(c.parameters), c.metrics) if c.fast_path else "fast_path: false"
-        print(f"campaign       {c.name}: {c.n_runs} runs ({c.n_cells} cells x {c.repeats}), batches of "
-              f"{batch_size(c, why is None)}, " + ("the fast path (batched stepper)" if why is None
-                                                  else f"full diagrams ({why})"))
+        print(plan)
         print(f"dashboard      {client.dashboard_link}")
         summary = run_campaign(c, args.out, client=client, campaign_dir=os.path.dirname(
             os.path.abspath(args.campaign)), source=args.campaign, resume=True,
-            progress=progress if bar.enabled else None)
+            progress=progress if bar.enabled else None, plots=not args.no_plots)
     finally:
         bar.close()
         client.close()
@@ -336,7 +367,8 @@ def cmd(args) -> int:
     o = summary["overall"]
     print(f"converged      {o['converged']} of {o['runs']} ({100 * o['success_rate']:.1f} %, 95 % CI "
           f"{100 * o['ci95'][0]:.1f}..{100 * o['ci95'][1]:.1f} %); statuses {summary['statuses']}")
-    print(f"results in     {args.out}/ (results.parquet, summary.json, parts/)")
+    print(f"results in     {args.out}/ (results.parquet, summary.json, "
+          + "".join(f"{f}, " for f in summary.get("plots", [])) + "parts/)")
     return EXIT_OK
 
 

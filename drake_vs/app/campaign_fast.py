@@ -79,9 +79,10 @@ def _apply(sc, key: str, value):
     return sc
 
 
-def run_batch_fast(sc, runs: list[tuple[int, int, dict, int]], metrics: tuple) -> list[dict]:
+def run_batch_fast(sc, runs: list[tuple[int, int, dict, int]], metrics: tuple, column_value=None) -> list[dict]:
     """The rows of ``runs`` = [(run index, cell, {key: value}, seed)] on the base scenario
-    ``sc`` (parsed with the campaign's fixed items), all stepped at once."""
+    ``sc`` (parsed with the campaign's fixed items), all stepped at once; ``column_value(key,
+    value)``: what a row holds for a parameter (default: the value)."""
     t0 = time.perf_counter()
     camera = builders.make_camera(sc)
     p_W = builders.target_points_W(sc)
@@ -158,7 +159,7 @@ def run_batch_fast(sc, runs: list[tuple[int, int, dict, int]], metrics: tuple) -
     rows = []
     for j, (i, cell, values, seed) in enumerate(runs):
         row = {"run": i, "cell": cell, "seed": seed}
-        row.update({f"param:{k}": v if isinstance(v, (int, float)) else str(v) for k, v in values.items()})
+        row.update({f"param:{k}": column_value(k, v) if column_value else v for k, v in values.items()})
         status = rule.status[j]
         if status == "bad_parameters":
             out = {m: math.nan for m in metrics}

@@ -14,8 +14,8 @@ A campaign is a YAML mapping::
       platform.feature_noise_px: !Normal {mean: 0.5, std: 0.1, low: 0.0}
     seed_keys: [platform.noise_seed]         # set to each run's own seed
     metrics: [status, steps_to_threshold, final_pixel_error_norm]   # default: all
-    batch_size: 8                            # runs per task sent to a worker (null: 8, or
-                                             # 10 000 on the fast path)
+    batch_size: 8                            # runs per task sent to a worker (null: 8
+                                             # free-flying, 1 robot, 10 000 on the fast path)
     fast_path: true                          # free-flying IBVS: the batched stepper (see
                                              # drake_vs.app.campaign_fast); false: the diagram
 
@@ -45,21 +45,25 @@ from drake_vs.app.errors import ScenarioError
 #: the per-run numbers a campaign can keep (``metrics:``); ``run``, ``cell``, the varied
 #: parameters and ``seed`` are always kept
 METRICS = ("status", "converged", "steps", "steps_to_threshold", "final_error_norm",
-           "final_pixel_error_norm", "final_position_error", "final_rotation_error_deg",
-           "max_retreat", "min_border_distance_px", "max_condition_number",
+           "final_pixel_error_norm", "final_true_pixel_error_norm", "final_position_error",
+           "final_rotation_error_deg", "max_retreat", "min_border_distance_px", "max_condition_number",
            "peak_velocity_ratio", "peak_acceleration_ratio", "peak_torque_ratio",
            "message", "wall_time_s")
 MAX_RUNS = 10_000_000
 MAX_BATCH = 100_000
 MAX_GRID_POINTS = 100_000
-#: runs per task when ``batch_size`` is null: the diagram path, the fast path
-DIAGRAM_BATCH, FAST_BATCH = 8, 10_000
+#: runs per task when ``batch_size`` is null: free-flying diagrams (well under a second
+#: each), robot diagrams (seconds each: one per task keeps both workers busy to the end),
+#: the fast path
+DIAGRAM_BATCH, ROBOT_BATCH, FAST_BATCH = 8, 1, 10_000
 
 
 @dataclasses.dataclass(frozen=True)
 class Grid:
-    """Grid points: ``values`` (numbers, or YAML text for any other value)."""
+    """Grid points: ``values`` (numbers, or YAML text for any other value) and, optionally,
+    a ``labels`` entry per value (what the results, the summary and the plots show)."""
     values: tuple
+    labels: tuple | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -138,6 +142,14 @@ class Campaign:
             else:
                 out[key] = d.values[int(rng.integers(len(d.values)))]
         return cell, out, seed
+
+    def column_value(self, key: str, value):
+        """What a result row holds for parameter ``key`` at ``value``: the grid's label,
+        else the number, else the YAML text."""
+        d = self.parameters[key]
+        if isinstance(d, Grid) and d.labels is not None:
+            return d.labels[d.values.index(value)]
+        return value if isinstance(value, (int, float)) else str(value)
 
     def overrides(self, values: dict, seed: int) -> list[str]:
         """The ``--set`` items of one run."""
@@ -281,8 +293,15 @@ def _distribution(node, where: str):
     if node.tag == "Grid":
         v = node.value if node.value != "" else {}
         if isinstance(v, dict) and "values" in v:
-            _fields(node, where, ("values",), ("values",))
-            return Grid(_values(v["values"], f"{where}.values"))
+            _fields(node, where, ("values", "labels"), ("values",))
+            values = _values(v["values"], f"{where}.values")
+            labels = v.get("labels")
+            if labels is not None:
+                if not (isinstance(labels, list) and len(labels) == len(values)
+                        and all(isinstance(x, str) and x for x in labels) and len(set(labels)) == len(labels)):
+                    raise ScenarioError(f"{where}.labels: {len(values)} distinct non-empty strings, one per value")
+                labels = tuple(labels)
+            return Grid(values, labels)
         v = _fields(node, where, ("start", "stop", "num", "values"), ("start", "stop", "num"))
         start, stop = _number(v["start"], f"{where}.start"), _number(v["stop"], f"{where}.stop")
         num = v["num"]

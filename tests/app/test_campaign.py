@@ -94,7 +94,8 @@ def test_bad_campaigns_are_refused_naming_the_key(edit, words):
 
 
 def _args(path, out, **kw):
-    d = dict(campaign=str(path), out=str(out), workers=1, scheduler=None, resume=False, quiet=True)
+    d = dict(campaign=str(path), out=str(out), workers=1, scheduler=None, resume=False, quiet=True,
+             no_plots=False, dry_run=False)
     d.update(kw)
     return types.SimpleNamespace(**d)
 
@@ -122,6 +123,9 @@ def test_same_rows_with_one_and_two_workers_and_across_a_resume(tmp_path):
     assert campaign.cmd(_args(path, tmp_path / "two", workers=2)) == 0
     one, two = _rows(tmp_path / "one"), _rows(tmp_path / "two")
     assert len(one) == 8 and list(one["run"]) == list(range(8))
+    assert all((tmp_path / "one" / f).stat().st_size > 10_000
+               for f in ("convergence_time.png", "sensitivity.png"))
+    assert not (tmp_path / "one" / "domain.png").exists()       # one numeric grid only
     assert one.equals(two)
     # the runs are real: IBVS from 0 deg converges, statuses come from the simulation
     assert (one["status"][:2] == "converged").all()
@@ -163,3 +167,77 @@ def test_a_separate_scheduler_and_two_worker_processes(tmp_path):
             p.terminate()
         for p in procs:
             p.wait(timeout=30)
+
+
+@pytest.mark.slow
+def test_a_worker_killed_mid_campaign_every_run_exactly_once(tmp_path):
+    """SIGKILL one of two worker processes after the first batch arrives: dask reschedules
+    its batches (the nanny restarts it) and every run is in the results once."""
+    import signal
+
+    from drake_vs.app.campaign_schema import load_campaign
+    path = tmp_path / "small.yaml"
+    path.write_text(SMALL.replace("repeats: 2", "repeats: 4").replace("batch_size: 3", "batch_size: 1"))
+    c = load_campaign(str(path))
+    client, cluster = campaign.connect(2, None)
+    killed = []
+    try:
+        pids = client.run(os.getpid)                      # worker address -> its process id
+
+        def progress(done, total, failed):
+            if done >= 1 and not killed:
+                victim = sorted(pids.values())[0]
+                os.kill(victim, signal.SIGKILL)
+                killed.append(victim)
+        campaign.run_campaign(c, str(tmp_path / "out"), client=client, campaign_dir=str(tmp_path),
+                              source=str(path), progress=progress)
+        after = client.run(os.getpid)
+    finally:
+        client.close()
+        cluster.close()
+    assert killed and killed[0] not in after.values()     # the process really died
+    rows = campaign.read_rows(str(tmp_path / "out"))
+    assert sorted(rows["run"]) == list(range(c.n_runs))   # every run, once
+    import pandas as pd
+    whole = pd.read_parquet(tmp_path / "out" / "results.parquet")
+    assert len(whole) == c.n_runs and whole["run"].is_unique
+    parts = [pd.read_parquet(f) for f in (tmp_path / "out" / "parts").glob("*.parquet")]
+    assert sum(len(p) for p in parts) == c.n_runs         # no batch written twice
+
+
+def test_domain_rates_are_the_converged_share_per_cell_one_panel_per_other_grid(tmp_path):
+    import pandas as pd
+
+    from drake_vs.app import campaign_plots
+    text = SMALL.replace("servo.gain.value: !Uniform {low: 0.5, high: 2.0}",
+                         "initial.translation[0]: !Grid {start: -0.1, stop: 0.1, num: 3}")
+    c = _campaign(text)
+    rows = []
+    for i in range(c.n_runs):
+        cell, v, seed = c.run_parameters(i)
+        x = v["initial.translation[0]"]
+        # converged: the left column always, the right column only for the first repeat
+        status = "converged" if x < 0 or (x > 0 and i % 2 == 0) else "not_converged"
+        rows.append({"run": i, "cell": cell, "status": status, "steps_to_threshold": 10.0 + i,
+                     **{f"param:{k}": c.column_value(k, val) for k, val in v.items()}})
+    df = pd.DataFrame(rows)
+    xk, yk, xs, ys, panels = campaign_plots.domain_rates(c, df)
+    assert (xk, yk) == ("initial.theta_u_deg[2]", "initial.translation[0]")
+    assert list(xs) == [0.0, 90.0] and list(ys) == [-0.1, 0.0, 0.1]
+    assert [label for label, _ in panels] == ["!Ibvs {}", "!Partitioned {}"]
+    for _, rate in panels:
+        np.testing.assert_array_equal(rate, [[1, 1], [0, 0], [0.5, 0.5]])
+    files = campaign_plots.write_plots(c, df, str(tmp_path), period=0.04)
+    assert [os.path.basename(f) for f in files] == list(campaign_plots.PLOT_FILES)
+    assert all(os.path.getsize(f) > 10_000 for f in files)
+
+
+def test_dry_run_checks_the_file_and_writes_nothing(tmp_path, capsys):
+    path = tmp_path / "small.yaml"
+    path.write_text(SMALL)
+    assert campaign.cmd(_args(path, tmp_path / "out", dry_run=True)) == 0
+    assert "8 runs (4 cells x 2)" in capsys.readouterr().out
+    assert not (tmp_path / "out").exists()
+    path.write_text(SMALL.replace("num: 2", "num: 0"))           # still refused, exit 2
+    assert campaign.cmd(_args(path, tmp_path / "out", dry_run=True)) == 2
+    assert "zero points" in capsys.readouterr().err

@@ -37,6 +37,11 @@ def test_every_scenario_has_a_header_command():
 def test_header_command_runs_as_printed(path, tmp_path, monkeypatch):
     monkeypatch.chdir(ROOT)                      # the commands name diagrams/... from the root
     for argv in header_commands(path):
+        if argv[0] == "campaign":
+            # a campaign's hundreds of runs are a benchmark (README, benchmarks/RESULTS.md):
+            # here its file, every parameter's extremes and the command line are checked
+            assert cli.main(argv + ["--dry-run"]) == 0, argv
+            continue
         if "--out" in argv:
             argv[argv.index("--out") + 1] = str(tmp_path / "out")
         else:

@@ -3,7 +3,7 @@ distortion model (CameraIntrinsics.unnormalize, cv2.projectPoints) says it is.""
 import numpy as np
 import pytest
 
-from drake_vs.core.camera import CameraIntrinsics, project_points
+from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.perception.lens import (LensWarp, check_invertible, distort_image, distortion_maps,
                                       render_camera)
 

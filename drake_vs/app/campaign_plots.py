@@ -1,0 +1,165 @@
+"""A campaign's plots: the convergence domain, the convergence time and the sensitivity.
+
+* ``domain.png``: the success rate (status ``converged``) over the first two numeric grid
+  parameters, one panel per value of the other grid parameters (e.g. per scheme);
+* ``convergence_time.png``: histograms of the time to the threshold (steps x the servo
+  period, s) of the converged runs, one per panel group;
+* ``sensitivity.png``: the success rate against each numeric parameter (a grid's values,
+  or ten quantile bins of a drawn one), with 95 % Clopper-Pearson intervals, one line per
+  panel group.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from drake_vs.app.campaign_schema import Campaign, Grid
+
+PLOT_FILES = ("domain.png", "convergence_time.png", "sensitivity.png")
+
+
+def _numeric(df, key: str) -> bool:
+    import pandas as pd
+    return pd.api.types.is_numeric_dtype(df[f"param:{key}"])
+
+
+def _groups(c: Campaign, df, axes: list[str]):
+    """[(label, rows)] over the grid parameters that are not plot axes (one group: all)."""
+    others = [k for k, _ in c.grids if k not in axes]
+    if not others:
+        return [("all runs", df)]
+    cols = [f"param:{k}" for k in others]
+    out = []
+    for values, rows in df.groupby(cols, sort=False):
+        values = values if isinstance(values, tuple) else (values,)
+        out.append((", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in values), rows))
+    return out
+
+
+def domain_rates(c: Campaign, df):
+    """(x key, y key, xs, ys, [(panel label, rate[len(ys), len(xs)])]) over the first two
+    numeric grids, NaN where a cell has no row; None with fewer than two numeric grids."""
+    axes = [k for k, _ in c.grids if _numeric(df, k)][:2]
+    if len(axes) < 2:
+        return None
+    xk, yk = axes
+    xs = np.array(sorted(set(c.parameters[xk].values)), float)
+    ys = np.array(sorted(set(c.parameters[yk].values)), float)
+    panels = []
+    for label, rows in _groups(c, df, axes):
+        rate = np.full((len(ys), len(xs)), np.nan)
+        for (x, y), cell in rows.groupby([f"param:{xk}", f"param:{yk}"]):
+            rate[np.searchsorted(ys, y), np.searchsorted(xs, x)] = (cell["status"] == "converged").mean()
+        panels.append((label, rate))
+    return xk, yk, xs, ys, panels
+
+
+def plot_domain(c: Campaign, df, path: str) -> str | None:
+    """The success rate over the first two numeric grids (None: fewer than two)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    domain = domain_rates(c, df)
+    if domain is None:
+        return None
+    xk, yk, xs, ys, panels = domain
+    cols = min(3, len(panels))
+    rows_n = int(np.ceil(len(panels) / cols))
+    fig, ax = plt.subplots(rows_n, cols, figsize=(4.2 * cols, 3.6 * rows_n), squeeze=False,
+                           layout="constrained")
+    image = None
+    for a, (label, rate) in zip(ax.flat, panels):
+        dx = (xs[1] - xs[0]) / 2 if len(xs) > 1 else 0.5
+        dy = (ys[1] - ys[0]) / 2 if len(ys) > 1 else 0.5
+        image = a.imshow(rate, origin="lower", aspect="auto", vmin=0, vmax=1, cmap="RdYlGn",
+                         extent=(xs[0] - dx, xs[-1] + dx, ys[0] - dy, ys[-1] + dy))
+        a.set_title(label, fontsize=10)
+        a.set_xlabel(xk)
+        a.set_ylabel(yk)
+    for a in list(ax.flat)[len(panels):]:
+        a.axis("off")
+    fig.colorbar(image, ax=ax, shrink=0.8, label="success rate (converged)")
+    fig.suptitle(f"{c.name}: convergence domain ({len(df)} runs)")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_convergence_time(c: Campaign, df, path: str, period: float) -> str | None:
+    """Histograms of the converged runs' time to the threshold (None: the campaign keeps no
+    ``steps_to_threshold``)."""
+    if "steps_to_threshold" not in df:
+        return None
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    axes = [k for k, _ in c.grids if _numeric(df, k)][:2]
+    fig, a = plt.subplots(figsize=(7, 4))
+    done = df[df["status"] == "converged"]
+    t_all = done["steps_to_threshold"].to_numpy(float) * period
+    bins = np.linspace(0, np.nanmax(t_all), 30) if np.isfinite(t_all).any() and np.nanmax(t_all) > 0 else 10
+    for label, rows in _groups(c, df, axes):
+        t = rows.loc[rows["status"] == "converged", "steps_to_threshold"].to_numpy(float) * period
+        t = t[np.isfinite(t)]
+        if t.size:
+            a.hist(t, bins=bins, histtype="step", linewidth=1.5, label=f"{label} ({t.size})")
+    a.set_xlabel("time to the threshold (s)")
+    a.set_ylabel("runs")
+    a.set_title(f"{c.name}: convergence time of the converged runs")
+    if a.get_legend_handles_labels()[0]:
+        a.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_sensitivity(c: Campaign, df, path: str) -> str | None:
+    """Success rate against each numeric parameter (None: no numeric parameter)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from drake_vs.app.campaign import success_interval
+    keys = [k for k in c.parameters if _numeric(df, k)]
+    if not keys:
+        return None
+    axes = [k for k, _ in c.grids if _numeric(df, k)][:2]
+    fig, ax = plt.subplots(1, len(keys), figsize=(4.5 * len(keys), 3.6), squeeze=False)
+    for a, key in zip(ax.flat, keys):
+        col = f"param:{key}"
+        for label, rows in _groups(c, df, axes):
+            if isinstance(c.parameters[key], Grid):
+                bins = [(v, rows[rows[col] == v]) for v in sorted(set(rows[col]))]
+            else:
+                edges = np.unique(np.quantile(rows[col], np.linspace(0, 1, 11)))
+                idx = np.clip(np.searchsorted(edges, rows[col], side="right") - 1, 0, len(edges) - 2)
+                bins = [(0.5 * (edges[i] + edges[i + 1]), rows[idx == i]) for i in range(len(edges) - 1)]
+            x, y, lo, hi = [], [], [], []
+            for v, b in bins:
+                if len(b):
+                    k = int((b["status"] == "converged").sum())
+                    ci = success_interval(k, len(b))
+                    x.append(v), y.append(k / len(b)), lo.append(k / len(b) - ci[0]), hi.append(ci[1] - k / len(b))
+            a.errorbar(x, y, yerr=[lo, hi], marker="o", markersize=3, capsize=2, label=label)
+        a.set_xlabel(key)
+        a.set_ylabel("success rate")
+        a.set_ylim(-0.05, 1.05)
+        a.grid(alpha=0.3)
+    ax.flat[0].legend(fontsize=7)
+    fig.suptitle(f"{c.name}: sensitivity (95 % Clopper-Pearson intervals)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_plots(c: Campaign, df, out_dir: str, period: float) -> list[str]:
+    files = [plot_domain(c, df, os.path.join(out_dir, "domain.png")),
+             plot_convergence_time(c, df, os.path.join(out_dir, "convergence_time.png"), period),
+             plot_sensitivity(c, df, os.path.join(out_dir, "sensitivity.png"))]
+    return [f for f in files if f]
+
+
+__all__ = ["write_plots", "domain_rates", "plot_domain", "plot_convergence_time", "plot_sensitivity", "PLOT_FILES"]
