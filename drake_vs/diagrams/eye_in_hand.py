@@ -434,10 +434,15 @@ def AddRobotOutputs(builder: DiagramBuilder, *, station: Station, period: float,
         for name in ("color_image", "image_time"):
             builder.Connect(station.GetOutputPort(name), recorder.GetInputPort(name))
         builder.Connect(detector.GetOutputPort("corners"), recorder.GetInputPort("corners"))
-    visualizer = None
-    if meshcat is not None:
-        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
-        params = MeshcatVisualizerParams()
-        params.publish_period = period
-        visualizer = MeshcatVisualizer.AddToBuilder(builder, station.scene_graph, meshcat, params)
-    return RobotOutputs(logger, probe, recorder, visualizer)
+    return RobotOutputs(logger, probe, recorder, AddMeshcatVisualizer(builder, station, meshcat, period))
+
+
+def AddMeshcatVisualizer(builder: DiagramBuilder, station: Station, meshcat, period: float):
+    """A MeshcatVisualizer of the station's scene graph publishing every ``period`` s, or
+    None without ``meshcat``."""
+    if meshcat is None:
+        return None
+    from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
+    params = MeshcatVisualizerParams()
+    params.publish_period = period
+    return MeshcatVisualizer.AddToBuilder(builder, station.scene_graph, meshcat, params)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_vs.diagrams.eye_in_hand import AddArmLoop, EyeInHandDiagram, EyeInHandSetup, servo_offset
+from drake_vs.diagrams.eye_in_hand import AddArmLoop, AddMeshcatVisualizer, EyeInHandDiagram, EyeInHandSetup, servo_offset
 from drake_vs.diagrams.station import MakeStation
 from drake_vs.systems.grey_image import GreyImage
 from drake_vs.systems.servo_controller import ServoController
@@ -54,12 +54,7 @@ def MakeEyeInHandPhotometricDiagram(world: EyeInHandSetup, panel, controller: Se
     builder.Connect(servo.GetOutputPort("diagnostics"), logger.GetInputPort("diagnostics"))
     builder.Connect(station.plant.get_state_output_port(station.arm), logger.GetInputPort("q"))
     builder.Connect(station.GetOutputPort("image_time"), logger.GetInputPort("capture_time"))
-    visualizer = None
-    if meshcat is not None:
-        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
-        params = MeshcatVisualizerParams()
-        params.publish_period = T
-        visualizer = MeshcatVisualizer.AddToBuilder(builder, station.scene_graph, meshcat, params)
+    visualizer = AddMeshcatVisualizer(builder, station, meshcat, T)
     diagram = builder.Build()
     diagram.set_name("eye_in_hand_photometric")
     return EyeInHandDiagram(diagram=diagram, plant=station.plant, control_plant=station.control_plant,
