@@ -1,6 +1,7 @@
 """Pose of a known object from its image points: ``cv2.solvePnP`` with the solver chosen for
-the object (IPPE_SQUARE for a tag's 4 corners, IPPE for coplanar points, EPnP + LM otherwise)
-and fallbacks where OpenCV returns NaN."""
+the object (IPPE_SQUARE for a tag's 4 corners, IPPE for coplanar points, EPnP + LM otherwise),
+checked against SQPnP + LM and ITERATIVE by the reprojection error (OpenCV's IPPE fails near
+fronto-parallel views, see :func:`pose_from_points`)."""
 from __future__ import annotations
 
 import cv2
@@ -14,6 +15,11 @@ PNP_METHODS = ("auto", "ippe_square", "ippe", "epnp", "iterative", "sqpnp")
 _PNP_FLAGS = {"ippe_square": cv2.SOLVEPNP_IPPE_SQUARE, "ippe": cv2.SOLVEPNP_IPPE,
               "epnp": cv2.SOLVEPNP_EPNP, "iterative": cv2.SOLVEPNP_ITERATIVE,
               "sqpnp": cv2.SOLVEPNP_SQPNP}
+#: px RMS: a check solver's pose replaces the chosen solver's only when it reprojects the
+#: points better by more than this: a tie-break above rounding (an exact pose reprojects
+#: within ~3e-7 px) and far below pixel noise; at 1e-3 px IPPE's 1e-4 rad tilt errors near
+#: fronto-parallel views (which move the corners < 1e-3 px) would be kept
+RMS_TIE_PX = 1e-6
 
 
 def is_tag_square(object_points, rtol: float = 1e-9) -> bool:
@@ -46,6 +52,18 @@ def pose_from_points(camera: CameraIntrinsics, image_points_px, object_points,
     * ``"ippe_square"``, ``"ippe"`` (planar), ``"epnp"``, ``"iterative"``, ``"sqpnp"``:
       that solver (EPnP and SQPnP refined with LM when ``refine``).
 
+    The chosen solver's pose is checked: SQPnP (+ LM when ``refine``) and ITERATIVE also
+    solve, and the pose that reprojects the points best (RMS, px) is returned, the chosen
+    solver's (then SQPnP's) unless another is better by more than :data:`RMS_TIE_PX`.  The
+    check is for OpenCV's IPPE (seen with 4.14): it converts its rotation matrix to a rotation
+    vector with its own formula, ``acos((trace - 1) / 2)`` and ``(R - R^T) / (2 sin w)``, which
+    breaks down as the rotation angle w nears pi -- exactly the fronto-parallel views of a
+    tag (tag z toward the camera: R_CO is a half-turn about an axis in the image plane), the
+    goal of most servo tasks.  At w = pi the correct branch's vector is NaN or wrong and
+    IPPE returns the other branch of the planar ambiguity (a pose tilted twice the
+    line-of-sight angle, px off); at pi - 1e-5 rad the rotation is off by up to 0.3 deg.
+    SQPnP and ITERATIVE go through ``cv2.Rodrigues``, which is exact there.
+
     Needs n >= 4 (IPPE_SQUARE: exactly the 4 square corners).  Raises ValueError on bad
     input and RuntimeError if OpenCV finds no pose.
     """
@@ -67,13 +85,10 @@ def pose_from_points(camera: CameraIntrinsics, image_points_px, object_points,
                          "(s/2, -s/2, 0), (-s/2, -s/2, 0) in this order")
     K = camera.K
     dist = np.zeros(5) if dist_coeffs is None else np.asarray(dist_coeffs, dtype=np.float64)
-    # OpenCV's IPPE returns NaN on some exact fronto-parallel views (seen with 4 coplanar
-    # points rotated 80 deg about the optical axis): fall back to SQPnP, then ITERATIVE,
-    # and keep the first finite pose that reprojects within 1e-3 px RMS of the best.
-    best = None
+    # every solver's finite pose with its reprojection RMS, the chosen solver first (OpenCV's
+    # IPPE is wrong or NaN near fronto-parallel views: see the docstring)
+    found = []
     for m in dict.fromkeys([method, "sqpnp", "iterative"]):
-        if m == "ippe_square" and not is_tag_square(P):
-            continue
         try:
             ok, rvec, tvec = cv2.solvePnP(P, uv, K, dist, flags=_PNP_FLAGS[m])
         except cv2.error:
@@ -84,15 +99,14 @@ def pose_from_points(camera: CameraIntrinsics, image_points_px, object_points,
             rvec, tvec = cv2.solvePnPRefineLM(P, uv, K, dist, rvec, tvec)
         proj, _ = cv2.projectPoints(P, rvec, tvec, K, dist)
         rms = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - uv) ** 2, axis=1))))
-        if best is None or rms < best[0]:
-            best = (rms, rvec, tvec)
-        if m == method:
-            break                     # the chosen method succeeded: use it
-    if best is None:
+        if np.isfinite(rms):
+            found.append((rms, rvec, tvec))
+    if not found:
         raise RuntimeError(f"cv2.solvePnP ({method}, then sqpnp, iterative) found no pose")
-    _, rvec, tvec = best
+    best_rms = min(f[0] for f in found)
+    _, rvec, tvec = next(f for f in found if f[0] <= best_rms + RMS_TIE_PX)
     R, _ = cv2.Rodrigues(rvec)
     return RigidTransform(RotationMatrix(R), np.asarray(tvec, dtype=float).reshape(3))
 
 
-__all__ = ["PNP_METHODS", "is_tag_square", "pose_from_points"]
+__all__ = ["PNP_METHODS", "RMS_TIE_PX", "is_tag_square", "pose_from_points"]
