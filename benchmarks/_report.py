@@ -58,15 +58,24 @@ def system_busy_s() -> float:
     return (sum(fields[:8]) - idle) / os.sysconf("SC_CLK_TCK")     # user .. steal
 
 
+def _own_cpu_s() -> float:
+    """CPU seconds of this process and of its children that have ended (e.g. a campaign's
+    worker processes once their cluster closed)."""
+    import resource
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + children.ru_utime + children.ru_stime
+
+
 class OtherLoad:
-    """Cores kept busy by other processes while the ``with`` block ran: ``.cores``."""
+    """Cores kept busy by other processes (not this one nor its ended children) while the
+    ``with`` block ran: ``.cores``."""
 
     def __enter__(self):
-        self._busy, self._cpu, self._wall = system_busy_s(), time.process_time(), time.perf_counter()
+        self._busy, self._cpu, self._wall = system_busy_s(), _own_cpu_s(), time.perf_counter()
         return self
 
     def __exit__(self, *exc):
         wall = time.perf_counter() - self._wall
-        mine = time.process_time() - self._cpu
+        mine = _own_cpu_s() - self._cpu
         self.cores = max(0.0, (system_busy_s() - self._busy) - mine) / wall
         return False

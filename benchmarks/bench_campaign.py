@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import os
 import sys
 import tempfile
 import time
@@ -96,13 +97,17 @@ def main() -> int:
     text = "\n".join([
         BEGIN, "## Campaigns (issue 14)", "",
         f"- date: {now}, code {sh(['git', 'rev-parse', '--short', 'HEAD'])} + working tree; machine: "
-        f"{cpu_model()}, nproc {sh(['nproc'])}, other load {load.cores:.1f} cores",
+        f"{cpu_model()}, {os.cpu_count()} cores, other load {load.cores:.1f} cores",
         "- " + ", ".join(f"{k} {v}" for k, v in versions(["numpy", "drake", "dask", "distributed", "pandas",
                                                           "pyarrow"]).items()),
         "- command: `.venv/bin/python benchmarks/bench_campaign.py --write`; wall: the whole "
         "`drake-vs campaign` call (cluster start and stop, parts, summary; no plots)", "",
         "| campaign | wall (s) | throughput | | statuses |", "|---|---|---|---|---|", *lines, "",
-        f"Robot throughput, 2 workers / 1 worker: **{ratio:.2f}x**.", END])
+        f"Robot throughput, 2 workers / 1 worker: **{ratio:.2f}x**.", "",
+        "Before `drake_vs.app.campaign._tune_malloc` (b6ed3fe), the same fast-path campaign took "
+        "45.5 s: dask starts its workers with `MALLOC_TRIM_THRESHOLD_=65536`, which pins glibc's "
+        "mmap threshold at 128 KiB, and a 10 000-run batch then took 6-7 s in a worker against 2.1 s "
+        "in a plain process (the robot runs: 14.1 s each against 11.2 s).", END])
     print(text)
     if a.write:
         write_section(text, BEGIN, END, ROOT / "benchmarks" / "RESULTS.md")

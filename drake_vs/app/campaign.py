@@ -96,8 +96,34 @@ def run_one(scenario_text: str, source: str, overrides: list[str], metrics: tupl
     return {k: row.get(k) for k in (*metrics, "wall_time_s") if k in row}
 
 
+_MALLOC_TUNED = False
+
+
+def _tune_malloc() -> None:
+    """On a worker: undo dask's ``MALLOC_TRIM_THRESHOLD_=65536`` (distributed's
+    ``nanny.pre-spawn-environ``), which fixes glibc's mmap threshold at 128 KiB, so every
+    array of a batch above it is mmapped and page-faulted anew at each step: the fast path's
+    10 000-run batch took 6-7 s in a worker against 2.1 s in a plain process
+    (benchmarks/RESULTS.md, "Campaigns").  ``mallopt`` sets a 1 GiB trim threshold and the
+    largest mmap threshold (32 MiB) in the running process, whatever cluster started it;
+    a C library without ``mallopt`` is left alone."""
+    global _MALLOC_TUNED
+    if _MALLOC_TUNED:
+        return
+    _MALLOC_TUNED = True
+    try:
+        import ctypes
+        libc = ctypes.CDLL("libc.so.6")
+        M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
+        libc.mallopt(M_TRIM_THRESHOLD, 1 << 30)
+        libc.mallopt(M_MMAP_THRESHOLD, 32 << 20)
+    except (OSError, AttributeError):
+        pass
+
+
 def run_batch(campaign_text: str, base_dir: str, source: str, indices: list[int]) -> list[dict]:
     """The rows of runs ``indices`` (executed on a worker; plain data in and out)."""
+    _tune_malloc()
     from drake_vs.app.campaign_schema import parse_campaign
     c = parse_campaign(campaign_text, base_dir, source=source, try_values=False)
     fast = fast_path_base(c) if c.fast_path else None
