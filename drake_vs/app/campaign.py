@@ -121,11 +121,13 @@ def _tune_malloc() -> None:
         pass
 
 
-def run_batch(campaign_text: str, base_dir: str, source: str, indices: list[int]) -> list[dict]:
-    """The rows of runs ``indices`` (executed on a worker; plain data in and out)."""
+def run_batch(campaign_text: str, scenario_text: str, base_dir: str, source: str,
+              indices: list[int]) -> list[dict]:
+    """The rows of runs ``indices`` (executed on a worker; plain data in and out: the
+    campaign's and the base scenario's texts as the client read them)."""
     _tune_malloc()
     from drake_vs.app.campaign_schema import parse_campaign
-    c = parse_campaign(campaign_text, base_dir, source=source, try_values=False)
+    c = parse_campaign(campaign_text, base_dir, source=source, try_values=False, scenario_text=scenario_text)
     fast = fast_path_base(c) if c.fast_path else None
     if fast is not None:
         from drake_vs.app.campaign_fast import run_batch_fast
@@ -144,14 +146,27 @@ def run_batch(campaign_text: str, base_dir: str, source: str, indices: list[int]
 def fast_path_base(c: Campaign):
     """The base scenario (with the campaign's ``set:`` items) when the batched stepper
     reproduces its runs (:func:`drake_vs.app.campaign_fast.eligible`), else None."""
+    sc, why = _fast_path_plan(c)
+    return sc if why is None else None
+
+
+def _fast_path_plan(c: Campaign):
+    """(the base scenario with the ``set:`` items, None or why the fast path cannot run it).
+    The base start is not checked: every run sets its own (an unseen one is that run's
+    ``bad_parameters``)."""
     from drake_vs.app.campaign_fast import eligible
     from drake_vs.app.scenario import parse_scenario
-    sc = parse_scenario(c.scenario_text, source=c.scenario_path, overrides=list(c.fixed))
-    return sc if eligible(sc, list(c.parameters), c.metrics) is None else None
+    sc = parse_scenario(c.scenario_text, source=c.scenario_path, overrides=list(c.fixed), check_start=False)
+    if not c.fast_path:
+        return sc, "fast_path: false"
+    return sc, eligible(sc, list(c.parameters), c.metrics if c.metrics_explicit else ())
 
 
 def _plain(v):
-    return v if isinstance(v, (int, float)) else str(v)
+    """A JSON value of a grid cell's parameter (numpy scalars from Parquet as Python numbers)."""
+    if isinstance(v, np.generic):
+        v = v.item()
+    return v if isinstance(v, (int, float, str)) and not isinstance(v, bool) else str(v)
 
 
 # --- the client --------------------------------------------------------------------------------
@@ -204,23 +219,39 @@ def _write_part(out_dir: str, rows: list[dict]) -> str:
     return path
 
 
-def prepare_out(c: Campaign, out_dir: str, resume: bool) -> set[int]:
-    """Create ``out_dir`` (or, ``resume``, check it holds this campaign); the runs done."""
+def check_out(c: Campaign, out_dir: str, resume: bool) -> None:
+    """Refuse ``out_dir`` unless it is new, or (``resume``) holds this campaign: the same
+    campaign file and the same base scenario text.  Writes nothing."""
     saved = os.path.join(out_dir, "campaign.yaml")
+    saved_scenario = os.path.join(out_dir, "scenario.yaml")
     has_parts = bool(glob.glob(os.path.join(_parts_dir(out_dir), "*.parquet")))
-    if os.path.exists(saved) or has_parts:
-        if not resume:
-            raise CampaignError(f"--out {out_dir}: holds a campaign's results; --resume continues it "
-                                "(or choose another folder)")
-        with open(saved, encoding="utf-8") as f:
-            if f.read() != c.text:
-                raise CampaignError(f"--resume: {saved} is a different campaign file; a resumed "
-                                    "campaign must be the same")
-    elif os.path.exists(out_dir) and not os.path.isdir(out_dir):
+    if os.path.exists(out_dir) and not os.path.isdir(out_dir):
         raise CampaignError(f"--out {out_dir}: not a folder")
+    if not (os.path.exists(saved) or has_parts):
+        return
+    if not resume:
+        raise CampaignError(f"--out {out_dir}: holds a campaign's results; --resume continues it "
+                            "(or choose another folder)")
+    for path, text, what in ((saved, c.text, "campaign file"), (saved_scenario, c.scenario_text, "base scenario")):
+        try:
+            with open(path, encoding="utf-8") as f:
+                same = f.read() == text
+        except OSError:
+            raise CampaignError(f"--resume: {path} is missing: {out_dir} is not a campaign folder "
+                                "this version wrote; choose another --out") from None
+        if not same:
+            raise CampaignError(f"--resume: the {what} differs from {path}; a resumed campaign must "
+                                "be the same (or choose another --out)")
+
+
+def prepare_out(c: Campaign, out_dir: str, resume: bool) -> set[int]:
+    """:func:`check_out`, then create ``out_dir`` with the campaign file and the base
+    scenario as run (``campaign.yaml``, ``scenario.yaml``); the runs already done."""
+    check_out(c, out_dir, resume)
     os.makedirs(_parts_dir(out_dir), exist_ok=True)
-    with open(saved, "w", encoding="utf-8") as f:
-        f.write(c.text)
+    for name, text in (("campaign.yaml", c.text), ("scenario.yaml", c.scenario_text)):
+        with open(os.path.join(out_dir, name), "w", encoding="utf-8") as f:
+            f.write(text)
     done = read_rows(out_dir)
     return set() if done.empty else set(int(i) for i in done["run"])
 
@@ -249,7 +280,11 @@ def run_campaign(c: Campaign, out_dir: str, *, client, campaign_dir: str, source
     done = prepare_out(c, out_dir, resume)
     fast = c.fast_path and fast_path_base(c) is not None
     todo = batches(c, done, batch_size(c, fast))
-    futures = [client.submit(run_batch, c.text, campaign_dir, source, b, pure=False, key=f"batch-{b[0]}")
+    import hashlib
+    tag = hashlib.sha256((c.text + "\0" + c.scenario_text).encode()).hexdigest()[:12]
+    # keys unique to this campaign: another campaign on a shared scheduler never gets these rows
+    futures = [client.submit(run_batch, c.text, c.scenario_text, campaign_dir, source, b, pure=False,
+                             key=f"drake-vs-{tag}-batch-{b[0]}")
                for b in todo]
     finished, failed = len(done), 0
     if progress is not None:
@@ -350,11 +385,7 @@ def cmd(args) -> int:
         return EXIT_BAD_INPUT
     try:
         c = load_campaign(args.campaign)
-        from drake_vs.app.campaign_fast import eligible
-        from drake_vs.app.scenario import parse_scenario
-        why = eligible(parse_scenario(c.scenario_text, source=c.scenario_path, overrides=list(c.fixed),
-                                      check_start=False),
-                       list(c.parameters), c.metrics) if c.fast_path else "fast_path: false"
+        _, why = _fast_path_plan(c)
         plan = (f"campaign       {c.name}: {c.n_runs} runs ({c.n_cells} cells x {c.repeats}), batches of "
                 f"{batch_size(c, why is None)}, " + ("the fast path (batched stepper)" if why is None
                                                     else f"full diagrams ({why})"))
@@ -362,7 +393,7 @@ def cmd(args) -> int:
             print(plan)
             print("dry run        the campaign file and every parameter's extremes were checked; nothing run")
             return EXIT_OK
-        prepare_out(c, args.out, args.resume)
+        check_out(c, args.out, args.resume)          # nothing written before the cluster answers
         client, cluster = connect(args.workers, args.scheduler)
     except (ScenarioError, CampaignError) as ex:
         print(f"drake-vs: bad input: {ex}", file=sys.stderr)
@@ -383,8 +414,14 @@ def cmd(args) -> int:
         print(plan)
         print(f"dashboard      {client.dashboard_link}")
         summary = run_campaign(c, args.out, client=client, campaign_dir=os.path.dirname(
-            os.path.abspath(args.campaign)), source=args.campaign, resume=True,
+            os.path.abspath(args.campaign)), source=args.campaign, resume=args.resume,
             progress=progress if bar.enabled else None, plots=not args.no_plots)
+    except KeyboardInterrupt:
+        bar.close()
+        parts = len(glob.glob(os.path.join(_parts_dir(args.out), "*.parquet")))
+        print(f"drake-vs: interrupted; {parts} finished batch(es) kept in {args.out}/parts: "
+              "the same command with --resume continues", file=sys.stderr)
+        return 130
     finally:
         bar.close()
         client.close()
@@ -398,5 +435,5 @@ def cmd(args) -> int:
     return EXIT_OK
 
 
-__all__ = ["run_one", "run_batch", "batches", "run_campaign", "summarize", "success_interval",
+__all__ = ["run_one", "run_batch", "batches", "run_campaign", "summarize", "success_interval", "check_out",
            "read_rows", "prepare_out", "connect", "add_parser", "cmd", "CampaignError"]

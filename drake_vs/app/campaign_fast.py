@@ -38,7 +38,8 @@ _MIN_DEPTH = 1e-6            # as the diagram's feature projector: Z at or below
 
 
 def eligible(sc, varied_keys, metrics) -> str | None:
-    """None when the fast path reproduces the diagram for this campaign, else why not."""
+    """None when the fast path reproduces the diagram for this campaign, else why not
+    (``metrics``: the ones asked for explicitly; the others are NaN on the fast path)."""
     sv, p = sc.servo, sc.platform
     checks = [
         (not sc.is_robot, "a robot scenario"),
@@ -46,6 +47,8 @@ def eligible(sc, varied_keys, metrics) -> str | None:
         (sv.units == "normalized", "servo.units is not normalized"),
         (isinstance(sv.gain, S.ConstantGain), "an adaptive gain"),
         (isinstance(sv.inverse, (S.PseudoInverse, S.DampedLeastSquares)), "servo.inverse"),
+        (not isinstance(sv.inverse, S.PseudoInverse) or sv.inverse.rcond <= S.PseudoInverse.rcond,
+         "servo.inverse.rcond above its default (the batch stepper does not truncate)"),
         (isinstance(sv.depth, S.MeasuredDepth), "servo.depth is not the true depth"),
         (sv.continuity_mu is None and sv.saturation is None and sv.feedforward is None
          and sv.robust is None and sv.outlier_rejection is None and sv.feature_filter is None
@@ -175,7 +178,7 @@ def run_batch_fast(sc, runs: list[tuple[int, int, dict, int]], metrics: tuple, c
                        min_border_distance_px=min_border[j] if np.isfinite(min_border[j]) else math.nan,
                        message=f"{rule.message[j]} (fast path)")
         out["wall_time_s"] = wall
-        row.update({k: out[k] for k in (*metrics, "wall_time_s") if k in out})
+        row.update({k: out.get(k, math.nan) for k in (*metrics, "wall_time_s")})   # NaN: a diagram-only metric
         rows.append(row)
     return rows
 

@@ -69,11 +69,13 @@ def plot_domain(c: Campaign, df, path: str) -> str | None:
     fig, ax = plt.subplots(rows_n, cols, figsize=(4.2 * cols, 3.6 * rows_n), squeeze=False,
                            layout="constrained")
     image = None
+    def edges(v):          # cell edges halfway between grid values (uneven grids too)
+        if len(v) == 1:
+            return np.array([v[0] - 0.5, v[0] + 0.5])
+        mid = 0.5 * (v[1:] + v[:-1])
+        return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
     for a, (label, rate) in zip(ax.flat, panels):
-        dx = (xs[1] - xs[0]) / 2 if len(xs) > 1 else 0.5
-        dy = (ys[1] - ys[0]) / 2 if len(ys) > 1 else 0.5
-        image = a.imshow(rate, origin="lower", aspect="auto", vmin=0, vmax=1, cmap="RdYlGn",
-                         extent=(xs[0] - dx, xs[-1] + dx, ys[0] - dy, ys[-1] + dy))
+        image = a.pcolormesh(edges(xs), edges(ys), np.ma.masked_invalid(rate), vmin=0, vmax=1, cmap="RdYlGn")
         a.set_title(label, fontsize=10)
         a.set_xlabel(xk)
         a.set_ylabel(yk)

@@ -102,6 +102,7 @@ class Campaign:
     batch_size: int | None                 # None: by the path (DIAGRAM_BATCH, FAST_BATCH)
     fast_path: bool
     text: str                              # the campaign file, as read (resume checks it)
+    metrics_explicit: bool = True          # False: ``metrics:`` not given (all, NaN where a path has none)
 
     @property
     def grids(self) -> list[tuple[str, Grid]]:
@@ -149,13 +150,19 @@ class Campaign:
         d = self.parameters[key]
         if isinstance(d, Grid) and d.labels is not None:
             return d.labels[d.values.index(value)]
-        return value if isinstance(value, (int, float)) else str(value)
+        if isinstance(d, (Grid, Choice)) and not all(_is_number(v) for v in d.values):
+            return _yaml_text(value)             # one type per column: all text
+        return float(value) if _is_number(value) else str(value)
 
     def overrides(self, values: dict, seed: int) -> list[str]:
         """The ``--set`` items of one run."""
         items = list(self.fixed) + [f"{k}={_yaml_text(v)}" for k, v in values.items()]
         items += [f"{k}={seed}" for k in self.seed_keys]
         return items
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def _yaml_text(v) -> str:
@@ -182,9 +189,12 @@ def load_campaign(path: str) -> Campaign:
     return parse_campaign(text, os.path.dirname(os.path.abspath(path)), source=path)
 
 
-def parse_campaign(text: str, base_dir: str, source: str = "<string>", try_values: bool = True) -> Campaign:
+def parse_campaign(text: str, base_dir: str, source: str = "<string>", try_values: bool = True,
+                   scenario_text: str | None = None) -> Campaign:
     """Parse a campaign's text (paths relative to ``base_dir``); ``try_values``: load the
-    scenario with each parameter's extremes (see :func:`load_campaign`)."""
+    scenario with each parameter's extremes (see :func:`load_campaign`);
+    ``scenario_text``: the base scenario's text as read by the client (a worker does not
+    read it from its own disk), else read from the file."""
     from drake_vs.app.scenario import Tagged, read_tree
     tree = read_tree(text, source)
     if not isinstance(tree, dict):
@@ -200,11 +210,13 @@ def parse_campaign(text: str, base_dir: str, source: str = "<string>", try_value
     if not isinstance(scen, str):
         raise ScenarioError(f"{where('scenario')}: required, the base scenario file (relative to the campaign)")
     scen_path = scen if os.path.isabs(scen) else os.path.join(base_dir, scen)
-    try:
-        with open(scen_path, encoding="utf-8") as f:
-            scen_text = f.read()
-    except (OSError, UnicodeDecodeError) as ex:
-        raise ScenarioError(f"{where('scenario')}: cannot read '{scen_path}': {ex}") from None
+    scen_text = scenario_text
+    if scen_text is None:
+        try:
+            with open(scen_path, encoding="utf-8") as f:
+                scen_text = f.read()
+        except (OSError, UnicodeDecodeError) as ex:
+            raise ScenarioError(f"{where('scenario')}: cannot read '{scen_path}': {ex}") from None
     master_seed = _int(tree.get("master_seed", 0), where("master_seed"), 0, 2**63 - 1)
     repeats = _int(tree.get("repeats", 1), where("repeats"), 1, MAX_RUNS)
     batch = tree.get("batch_size")
@@ -227,16 +239,18 @@ def parse_campaign(text: str, base_dir: str, source: str = "<string>", try_value
     seed_keys = tree.get("seed_keys") or []
     if not (isinstance(seed_keys, list) and all(isinstance(s, str) for s in seed_keys)):
         raise ScenarioError(f"{where('seed_keys')}: a list of scenario key paths")
-    metrics = tree.get("metrics") or list(METRICS)
+    explicit = tree.get("metrics") is not None
+    metrics = tree.get("metrics") if explicit else list(METRICS)
     if not (isinstance(metrics, list) and metrics):
         raise ScenarioError(f"{where('metrics')}: a non-empty list, from {', '.join(METRICS)}")
     for m in metrics:
         if m not in METRICS:
             raise ScenarioError(f"{where('metrics')}: unknown metric {m!r}; one of {', '.join(METRICS)}")
+    metrics = ["status"] + list(metrics) + ["message"]      # every row says what happened
     c = Campaign(name=name, scenario_path=os.path.abspath(scen_path), scenario_text=scen_text,
                  master_seed=master_seed, repeats=repeats, parameters=parameters,
-                 seed_keys=tuple(seed_keys), metrics=tuple(dict.fromkeys(metrics)), fixed=tuple(fixed), batch_size=batch, fast_path=fast,
-                 text=text)
+                 seed_keys=tuple(seed_keys), metrics=tuple(dict.fromkeys(metrics)), fixed=tuple(fixed),
+                 batch_size=batch, fast_path=fast, text=text, metrics_explicit=explicit)
     if c.n_runs > MAX_RUNS:
         raise ScenarioError(f"{source}: {c.n_runs} runs; at most {MAX_RUNS}")
     if try_values:
@@ -341,13 +355,15 @@ def _try_on_scenario(c: Campaign, source: str) -> None:
     _, first, seed = c.run_parameters(0)
     for key, d in c.parameters.items():
         if isinstance(d, (Grid, Choice)):
-            probes = list(dict.fromkeys(_yaml_text(v) for v in (d.values[0], d.values[-1])))
-            if isinstance(d, Choice) or len(d.values) <= 8:
+            if all(_is_number(v) for v in d.values):      # a numeric grid: its ends
+                probes = list(dict.fromkeys(_yaml_text(v) for v in (min(d.values), max(d.values))))
+            else:                                          # text values: each distinct one
                 probes = list(dict.fromkeys(_yaml_text(v) for v in d.values))
         elif isinstance(d, Uniform):
             probes = [_yaml_text(d.low), _yaml_text(d.high)]
-        else:
-            probes = [_yaml_text(x) for x in (d.low, d.high) if math.isfinite(x)] or [_yaml_text(d.mean)]
+        else:            # the mean and mean -/+ 3 std, clipped to the bounds
+            probes = list(dict.fromkeys(_yaml_text(float(np.clip(x, d.low, d.high)))
+                                        for x in (d.mean - 3 * d.std, d.mean, d.mean + 3 * d.std)))
         for text in probes:
             values = dict(first)
             overrides = list(c.fixed) + [f"{k}={_yaml_text(v)}" for k, v in values.items() if k != key]
@@ -358,6 +374,11 @@ def _try_on_scenario(c: Campaign, source: str) -> None:
                                check_start=False)       # an unseen start is one run's outcome
             except ScenarioError as ex:
                 raise ScenarioError(f"{source}: parameters.{key} = {text}: the scenario refuses it: {ex}") from None
+    try:                 # run 0 as it will run: the fixed items, its values and seed keys
+        parse_scenario(c.scenario_text, source=c.scenario_path, overrides=c.overrides(first, seed),
+                       check_start=False)
+    except ScenarioError as ex:
+        raise ScenarioError(f"{source}: run 0 (set, parameters, seed_keys): the scenario refuses it: {ex}") from None
 
 
 __all__ = ["Campaign", "Grid", "Uniform", "Normal", "Choice", "load_campaign", "parse_campaign", "METRICS"]

@@ -1,6 +1,7 @@
 """Campaign files and ``drake-vs campaign``: run parameters derived from the master seed and
 the run index only; bad input refused before any work; identical rows with 1 and 2 workers,
 across a resume, and through a separate scheduler with two worker processes."""
+import dataclasses
 import os
 import shutil
 import subprocess
@@ -107,7 +108,7 @@ def test_unreachable_scheduler_is_refused_before_any_work(tmp_path, monkeypatch,
     code = campaign.cmd(_args(path, tmp_path / "out", workers=None, scheduler="tcp://127.0.0.1:9"))
     assert code == 2
     assert "--scheduler tcp://127.0.0.1:9: cannot connect" in capsys.readouterr().err
-    assert not any((tmp_path / "out" / "parts").glob("*.parquet"))
+    assert not (tmp_path / "out").exists()                # nothing written: a plain rerun works
 
 
 def _rows(out):
@@ -241,3 +242,70 @@ def test_dry_run_checks_the_file_and_writes_nothing(tmp_path, capsys):
     path.write_text(SMALL.replace("num: 2", "num: 0"))           # still refused, exit 2
     assert campaign.cmd(_args(path, tmp_path / "out", dry_run=True)) == 2
     assert "zero points" in capsys.readouterr().err
+
+
+FAST_ONLY = f"""
+name: fast
+scenario: {FOUR}
+set: ["stop.max_steps=400"]
+parameters:
+  initial.theta_u_deg[2]: !Grid {{values: [0.0, 30.0]}}
+"""
+
+
+def test_default_metrics_keep_the_fast_path_and_every_row_has_status_and_message():
+    c = _campaign(FAST_ONLY)
+    assert campaign._fast_path_plan(c)[1] is None          # no metrics: key: still the fast path
+    c = _campaign(FAST_ONLY + "metrics: [final_pixel_error_norm]\n")
+    rows = campaign.run_batch(c.text, c.scenario_text, ".", "fast.yaml", [0, 1])
+    assert all(r["status"] == "converged" and "fast path" in r["message"] for r in rows)
+    # asking for a metric only the diagram gives sends the campaign to the diagram
+    c = _campaign(FAST_ONLY + "metrics: [max_condition_number]\n")
+    assert campaign._fast_path_plan(c)[1] == "a metric only the diagram gives"
+
+
+def test_truncating_pseudo_inverse_is_not_the_fast_path():
+    c = _campaign(FAST_ONLY.replace('set: ["stop.max_steps=400"]', 'set: ["stop.max_steps=400", "servo.inverse.rcond=0.5"]'))
+    assert "rcond" in campaign._fast_path_plan(c)[1]
+
+
+def test_the_base_start_is_not_checked_for_the_fast_path():
+    text = FAST_ONLY.replace('set: ["stop.max_steps=400"]', 'set: ["initial.translation=[2.0, 0.0, 1.0]"]')
+    text = text.replace("initial.theta_u_deg[2]: !Grid {values: [0.0, 30.0]}",
+                        "initial.translation[0]: !Grid {values: [0.0, 0.05]}")
+    assert campaign._fast_path_plan(_campaign(text))[1] is None
+
+
+def test_a_grid_mixing_numbers_and_text_is_one_text_column():
+    c = _campaign(FAST_ONLY + "  servo.continuity_mu: !Grid {values: [0.5, \"null\"]}\n")
+    assert [c.column_value("servo.continuity_mu", v) for v in (0.5, "null")] == ["0.5", "null"]
+    assert c.column_value("initial.theta_u_deg[2]", 30.0) == 30.0
+
+
+def test_normal_draws_and_seed_keys_are_tried_at_load_time():
+    # the mean of a noise draw needs stop.error_threshold: null: refused before any run
+    with pytest.raises(ScenarioError, match="platform.feature_noise_px"):
+        _campaign(FAST_ONLY + "  platform.feature_noise_px: !Normal {mean: 0.5, std: 0.3, low: 0.0}\n")
+    no_parameters = FAST_ONLY.split("parameters:")[0] + "repeats: 3\n"
+    with pytest.raises(ScenarioError, match="run 0 .*noise_sed"):
+        _campaign(no_parameters + "seed_keys: [platform.noise_sed]\n")
+
+
+def test_resume_refuses_a_changed_base_scenario_and_a_folder_without_campaign_file(tmp_path):
+    c = _campaign(FAST_ONLY)
+    out = tmp_path / "out"
+    campaign.prepare_out(c, str(out), resume=False)
+    assert (out / "scenario.yaml").read_text() == c.scenario_text
+    campaign.check_out(c, str(out), resume=True)                  # the same: accepted
+    changed = dataclasses.replace(c, scenario_text=c.scenario_text + "\n# edited\n")
+    with pytest.raises(campaign.CampaignError, match="base scenario differs"):
+        campaign.check_out(changed, str(out), resume=True)
+    (out / "parts" / "runs-000000000-1.parquet").write_bytes(b"")
+    os.remove(out / "campaign.yaml")
+    with pytest.raises(campaign.CampaignError, match="campaign.yaml is missing"):
+        campaign.check_out(c, str(out), resume=True)
+
+
+def test_summary_cells_hold_numbers_not_text():
+    assert campaign._plain(np.int64(5)) == 5 and isinstance(campaign._plain(np.int64(5)), int)
+    assert campaign._plain(np.float64(0.5)) == 0.5 and campaign._plain("IBVS") == "IBVS"

@@ -53,7 +53,7 @@ OUTCOMES = {"four_points": {"converged", "not_converged", "camera_ran_away", "ba
 def _rows(text, fast: bool):
     text = text + f"fast_path: {'true' if fast else 'false'}\n"
     c = parse_campaign(text, ".", source="parity.yaml")
-    return pd.DataFrame(campaign.run_batch(text, ".", "parity.yaml", list(range(c.n_runs))))
+    return pd.DataFrame(campaign.run_batch(text, c.scenario_text, ".", "parity.yaml", list(range(c.n_runs))))
 
 
 @pytest.mark.slow
