@@ -123,7 +123,7 @@ def plot_sensitivity(c: Campaign, df, path: str) -> str | None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from drake_vs.app.campaign import success_interval
+    from drake_vs.app.campaign_summary import success_interval
     keys = [k for k in c.parameters if _numeric(df, k)]
     if not keys:
         return None

@@ -307,5 +307,6 @@ def test_resume_refuses_a_changed_base_scenario_and_a_folder_without_campaign_fi
 
 
 def test_summary_cells_hold_numbers_not_text():
-    assert campaign._plain(np.int64(5)) == 5 and isinstance(campaign._plain(np.int64(5)), int)
-    assert campaign._plain(np.float64(0.5)) == 0.5 and campaign._plain("IBVS") == "IBVS"
+    from drake_vs.app.campaign_summary import _plain
+    assert _plain(np.int64(5)) == 5 and isinstance(_plain(np.int64(5)), int)
+    assert _plain(np.float64(0.5)) == 0.5 and _plain("IBVS") == "IBVS"
