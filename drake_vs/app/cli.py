@@ -264,6 +264,8 @@ def main(argv: list[str] | None = None) -> int:
     h.set_defaults(func=calibrate_hand_eye.command)
     from drake_vs.app import campaign
     campaign.add_parser(sub)
+    from drake_vs.app import train
+    train.add_parser(sub)
     for command in (p, c, a):
         command.add_argument("--quiet", action="store_true",
                              help="no progress line (it is only drawn on a terminal anyway)")

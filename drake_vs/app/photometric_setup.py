@@ -131,6 +131,15 @@ def check(sc: S.Scenario, cam, X_WC0: RigidTransform | None, X_goal: RigidTransf
         _require(sub.views * m * 8 <= MAX_TRAINING_BYTES,
                  f"servo.scheme.subspace.views: {sub.views} training images of {m} pixels need "
                  f"{sub.views * m * 8 / 2**30:.1f} GiB; at most {MAX_TRAINING_BYTES // 2**30} GiB")
+    if isinstance(sub, S.Learned):
+        from drake_vs.perception.learned_model import ModelError, read_metadata
+        _require(bool(sub.model), "servo.scheme.subspace.model: the model folder (drake-vs train SCENARIO --out DIR)")
+        try:
+            spec, meta = read_metadata(sub.model, expect=learned_camera(sc))
+        except ModelError as ex:
+            raise ScenarioError(f"servo.scheme.subspace.model: {ex}") from None
+        _require(meta["kind"] == "embedding", f"servo.scheme.subspace.model: {sub.model} is a "
+                 f"{meta['kind']}, not an embedding")
     # what the photometric task cannot honour: refused, not ignored
     _require(type(sv.depth).__name__ == "MeasuredDepth",
              "servo.depth: photometric VS sets its depth with servo.scheme.depth; remove servo.depth")
@@ -182,6 +191,13 @@ def _depth_on_axis(sc, X_WC: RigidTransform) -> float:
 def _require(ok: bool, message: str) -> None:
     if not ok:
         raise ScenarioError(message)
+
+
+def learned_camera(sc) -> dict:
+    """The camera fields a learned model must have been trained for (its region: the border)."""
+    c = sc.camera
+    return {"width": c.width, "height": c.height, "fx": c.fx, "fy": c.fy, "cx": c.cx, "cy": c.cy,
+            "border": sc.servo.scheme.border}
 
 
 def panel_files(sc, cache_dir: str):
@@ -244,6 +260,12 @@ def make_basis(sc, scene, feature, cache_dir: str, X_goal: RigidTransform):
         return None, None
     if isinstance(sub, S.Dct):
         return DctBasis(sub.k, feature.shape), {"kind": "dct", "k": sub.k}
+    if isinstance(sub, S.Learned):
+        from drake_vs.perception.learned_embedding import LearnedEmbedding
+        from drake_vs.perception.learned_model import load
+        network, spec, meta = load(sub.model, expect=learned_camera(sc))
+        return LearnedEmbedding(network[:-2], spec), {"kind": "learned", "k": spec.k,
+                                                      "model": os.path.abspath(sub.model)}
     key = _basis_key(sc, load_texture(texture_path(sc)).tobytes(), X_goal)
     path = os.path.join(cache_dir, "bases", f"pca_{key}.npz")
     info = {"kind": "pca", "k": sub.k, "views": sub.views, "cache": path}

@@ -332,16 +332,24 @@ class Dct:
 
 
 @dataclasses.dataclass
+class Learned:
+    """A learned embedding f(I) (:mod:`drake_vs.perception.learned_embedding`) trained by
+    ``drake-vs train`` for this scenario's camera and scene: ``model`` the model folder
+    (absolute, or relative to the working folder); s = f(I), L = (df/dI) L_I."""
+    model: str = ""
+
+
+@dataclasses.dataclass
 class Photometric:
     """Direct (photometric) VS (Collewet & Marchand 2011) on target.texture: the error is the
     grey image minus the desired one over the image less ``border`` px per side; ``depth``:
     the constant Z (m) of every pixel in L_I (null: per pixel, from the depth image);
-    ``subspace``: null (the luminance itself), !Pca or !Dct.  servo.interaction picks L at
+    ``subspace``: null (the luminance itself), !Pca, !Dct or !Learned.  servo.interaction picks L at
     the desired image (the reference's), the current one or their mean; servo.inverse
     !LevenbergMarquardt is the reference law (!PseudoInverse: Gauss-Newton)."""
     border: int = 10
     depth: typing.Optional[float] = 1.0
-    subspace: typing.Optional[typing.Union[Pca, Dct]] = None
+    subspace: typing.Optional[typing.Union[Pca, Dct, Learned]] = None
 
 
 # --- uncalibrated VS (h4) ---------------------------------------------------------------

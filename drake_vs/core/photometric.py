@@ -3,7 +3,9 @@ its projection on a PCA / DCT subspace, against the desired image.
 
 ``PhotometricTask.terms(image=I)`` gives (s, s*, L, L*) of a grey image I (H, W), float
 grey levels: s = I(region) and L = L_I (:mod:`drake_vs.core.features.luminance`), or with a
-``basis`` s = U^T (I(region) - mean) and L = U^T L_I (:mod:`drake_vs.core.features.subspace`).
+``basis`` s = U^T (I(region) - mean) and L = U^T L_I (:mod:`drake_vs.core.features.subspace`),
+or a nonlinear embedding s = f(I(region)), L = (df/dI) L_I (a basis with ``jacobian``, e.g.
+:class:`drake_vs.perception.learned_embedding.LearnedEmbedding`).
 The law (:class:`~drake_vs.core.task.ServoLaw`) does the rest: Gauss-Newton with L at the
 desired image, the current one or their mean (the pseudo-inverse), or Levenberg-Marquardt
 (``inverse = LevenbergMarquardt(mu)``: v = -lambda (H + mu diag H)^-1 L^T e).
@@ -67,7 +69,7 @@ class PhotometricTask(Task):
         if not np.any(L_I_star):
             raise ValueError("the desired image has no texture: its interaction matrix is zero")
         self.s_star = self._reduce(self._region_star)
-        self.L_star = np.array(basis.project(L_I_star) if basis is not None else L_I_star, order="C")
+        self.L_star = np.array(self._project(L_I_star, self._region_star), order="C")
         # fixed for the run: read-only, and H* = L*^T L* with its eigen-decomposition computed
         # once here and handed to the law with L* (TaskTerms.gram)
         self.gram_star = self.law.gram(self.L_star)
@@ -77,6 +79,15 @@ class PhotometricTask(Task):
 
     def _reduce(self, region: np.ndarray) -> np.ndarray:
         return region if self.basis is None else self.basis.value(region)
+
+    def _project(self, L_I: np.ndarray, region: np.ndarray) -> np.ndarray:
+        """The feature's interaction matrix from L_I: itself, U^T L_I (a linear subspace), or
+        (ds/dI)(region) L_I (a nonlinear embedding: a basis with a ``jacobian``)."""
+        if self.basis is None:
+            return L_I
+        if hasattr(self.basis, "jacobian"):
+            return self.basis.project(L_I, region)
+        return self.basis.project(L_I)
 
     def terms(self, *, image=None, depth_image=None, **_) -> TaskTerms:
         if image is None:
@@ -97,9 +108,7 @@ class PhotometricTask(Task):
             Z = self.depth if self.depth is not None else depth_image
             if Z is None:
                 raise ValueError("per-pixel depth needs the depth image")
-            L = self.feature.interaction_matrix(image, Z)
-            if self.basis is not None:
-                L = self.basis.project(L)
+            L = self._project(self.feature.interaction_matrix(image, Z), region)
         return TaskTerms(self._reduce(region), self.s_star, L,
                          self.L_star if self.law.needs_desired else None, details=details,
                          gram=self.gram_star if self.law.needs_desired else None)

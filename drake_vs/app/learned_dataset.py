@@ -1,0 +1,138 @@
+"""The learned features' data set: a photometric scenario's textured panel rendered by its
+camera around the goal, with the augmentations a real camera needs, cached on disk.
+
+Views: X_WC = X_goal X_delta, X_delta from the pose ``theta u`` and translation drawn
+uniformly per component in +/- ``rotation_deg`` and +/- ``translation`` (m, in the goal
+camera's frame); seeded (``seed``).  Label of a view: the desired camera in the current one,
+X_C_Cd = X_delta^-1 as (t (m), theta u (rad)) -- what PBVS servoes to zero.
+
+Augmentations (:mod:`drake_vs.perception.augment`, one seeded draw per view): the light
+scaled by a factor in 1 +/- ``light`` with an offset in +/- ``light_offset`` grey levels, a
+horizontal light gradient of up to ``light`` (a light from the side), Gaussian sensor noise
+of ``noise`` grey levels, and with probability ``occluder_rate`` a dark or bright box over
+up to ``occluder_area`` of the image (drawn in the image, not rendered in the scene).
+
+Cache: ``DIR/dataset-KEY.npz`` with KEY a hash of the scene (texture, camera, panel pose,
+goal) and the sampling; a second call with the same inputs reads it.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import os
+
+import numpy as np
+from pydrake.math import RigidTransform
+
+from drake_vs.app import builders, photometric_setup
+from drake_vs.app.errors import ScenarioError
+from drake_vs.core import se3
+
+
+@dataclasses.dataclass(frozen=True)
+class Sampling:
+    """How the views and their augmentations are drawn (module docstring)."""
+    views: int = 400
+    translation: float = 0.05
+    rotation_deg: float = 5.0
+    light: float = 0.3
+    light_offset: float = 10.0
+    noise: float = 2.0
+    occluder_rate: float = 0.3
+    occluder_area: float = 0.2
+    seed: int = 0
+
+    def __post_init__(self):
+        checks = [("views", 2 <= self.views <= 100_000), ("translation", 0 <= self.translation <= 1.0),
+                  ("rotation_deg", 0 <= self.rotation_deg <= 45.0), ("light", 0 <= self.light < 1.0),
+                  ("light_offset", 0 <= self.light_offset <= 100.0), ("noise", 0 <= self.noise <= 50.0),
+                  ("occluder_rate", 0 <= self.occluder_rate <= 1.0), ("occluder_area", 0 <= self.occluder_area <= 0.5),
+                  ("seed", 0 <= self.seed < 2**63)]
+        for key, ok in checks:
+            if not ok:
+                raise ScenarioError(f"sampling.{key}: out of range, got {getattr(self, key)!r}")
+
+
+@dataclasses.dataclass
+class Dataset:
+    """Regions (n, H, W) float32 grey levels (the photometric feature's region), labels
+    (n, 6), the views X_WC (n, 4, 4), the desired region (H, W) and where it was cached."""
+    regions: np.ndarray
+    labels: np.ndarray
+    views: np.ndarray
+    desired: np.ndarray
+    path: str
+    from_cache: bool
+
+
+def view_offsets(sampling: Sampling) -> list[RigidTransform]:
+    """X_delta of each view (module docstring), seeded."""
+    rng = np.random.default_rng(np.random.SeedSequence(sampling.seed, spawn_key=(0,)))
+    out = []
+    for _ in range(sampling.views):
+        t = rng.uniform(-sampling.translation, sampling.translation, 3)
+        tu = rng.uniform(-sampling.rotation_deg, sampling.rotation_deg, 3)
+        out.append(se3.pose(t, np.radians(tu)))
+    return out
+
+
+def label(X_delta: RigidTransform) -> np.ndarray:
+    """(t, theta u) of X_C_Cd = X_delta^-1 (m, rad)."""
+    X = X_delta.inverse()
+    return np.concatenate([X.translation(), se3.theta_u(X.rotation())])
+
+
+def _key(sc, sampling: Sampling, X_goal: RigidTransform) -> str:
+    from drake_vs.perception.texture import load_texture
+    c, tex = sc.camera, sc.target.texture
+    parts = (load_texture(photometric_setup.texture_path(sc)).tobytes(),
+             repr((c.width, c.height, c.fx, c.fy, c.cx, c.cy, sc.servo.scheme.border, list(tex.size),
+                   sc.target.X_WO.translation, sc.target.X_WO.theta_u_deg,
+                   np.round(X_goal.GetAsMatrix34(), 9).tolist(), dataclasses.astuple(sampling))).encode())
+    return hashlib.sha1(b"".join(parts)).hexdigest()[:16]
+
+
+def make_dataset(sc, sampling: Sampling, cache_dir: str, *, progress=None) -> Dataset:
+    """Render (or read from ``cache_dir``) the data set of photometric scenario ``sc``;
+    ``progress(done, total)`` is called as views are rendered."""
+    if not photometric_setup.is_photometric(sc) or sc.is_robot:
+        raise ScenarioError("servo.scheme: the learned features are trained on a free-flying "
+                            "photometric scenario (servo.scheme: !Photometric, target.texture)")
+    from drake_vs.core.features.luminance import Luminance
+    from drake_vs.diagrams.photometric import TexturedScene
+    from drake_vs.perception.augment import augment
+    camera = builders.make_camera(sc)
+    X_goal = builders.desired_X_WC(sc)
+    os.makedirs(cache_dir, exist_ok=True)
+    path = os.path.join(cache_dir, f"dataset-{_key(sc, sampling, X_goal)}.npz")
+    feature = Luminance(camera, sc.servo.scheme.border)
+    if os.path.exists(path):
+        try:
+            with np.load(path) as z:
+                return Dataset(z["regions"], z["labels"], z["views"], z["desired"], path, True)
+        except (OSError, ValueError, KeyError):
+            pass                                  # a damaged cache file: render again
+    scene = TexturedScene(camera, photometric_setup.panel_files(sc, cache_dir), sc.target.X_WO.transform())
+    desired = feature.value(scene.render(X_goal)[0]).reshape(feature.shape).astype(np.float32)
+    rng = np.random.default_rng(np.random.SeedSequence(sampling.seed, spawn_key=(1,)))
+    regions, labels, views = [], [], []
+    offsets = view_offsets(sampling)
+    for i, X_delta in enumerate(offsets):
+        X_WC = X_goal @ X_delta
+        image = scene.render(X_WC)[0]
+        image = augment(image, rng, light=sampling.light, light_offset=sampling.light_offset,
+                        noise=sampling.noise, occluder_rate=sampling.occluder_rate,
+                        occluder_area=sampling.occluder_area)
+        regions.append(feature.value(image).reshape(feature.shape).astype(np.float32))
+        labels.append(label(X_delta))
+        views.append(X_WC.GetAsMatrix4())
+        if progress is not None:
+            progress(i + 1, len(offsets))
+    data = Dataset(np.array(regions), np.array(labels), np.array(views), desired, path, False)
+    tmp = path + f".{os.getpid()}.tmp.npz"
+    np.savez_compressed(tmp, regions=data.regions, labels=data.labels, views=data.views, desired=desired)
+    os.replace(tmp, path)
+    return data
+
+
+__all__ = ["Sampling", "Dataset", "make_dataset", "view_offsets", "label"]

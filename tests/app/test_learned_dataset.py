@@ -1,0 +1,69 @@
+"""The learned features' data set: views around the goal, labels, augmentations, the cache."""
+import numpy as np
+import pytest
+
+from drake_vs.app import builders
+from drake_vs.app.errors import ScenarioError
+from drake_vs.app.learned_dataset import Sampling, label, make_dataset, view_offsets
+from drake_vs.app.scenario import load_scenario
+from drake_vs.core import se3
+from drake_vs.perception.augment import augment
+
+from support import scenario_path
+
+
+def test_views_labels_and_cache(tmp_path):
+    sc = load_scenario(scenario_path("photometric_plane.yaml"))
+    sampling = Sampling(views=6, translation=0.04, rotation_deg=4.0, seed=3)
+    data = make_dataset(sc, sampling, str(tmp_path))
+    assert data.regions.shape == (6, 220, 300) and data.labels.shape == (6, 6) and not data.from_cache
+    X_goal = builders.desired_X_WC(sc)
+    for X_WC, y in zip(data.views, data.labels):
+        # the label is the goal camera seen from the view: X_C_Cd = X_WC^-1 X_goal
+        from pydrake.math import RigidTransform
+        X = RigidTransform(X_WC).inverse() @ X_goal
+        np.testing.assert_allclose(y[:3], X.translation(), atol=1e-12)
+        np.testing.assert_allclose(y[3:], se3.theta_u(X.rotation()), atol=1e-12)
+    assert np.abs(data.labels[:, :3]).max() <= 0.04 * np.sqrt(3) + 1e-9
+    again = make_dataset(sc, sampling, str(tmp_path))
+    assert again.from_cache and again.path == data.path
+    np.testing.assert_array_equal(again.regions, data.regions)
+    other = make_dataset(sc, Sampling(views=6, translation=0.04, rotation_deg=4.0, seed=4), str(tmp_path))
+    assert other.path != data.path and not np.array_equal(other.labels, data.labels)
+
+
+def test_offsets_are_seeded_and_within_their_ranges():
+    s = Sampling(views=50, translation=0.02, rotation_deg=3.0, seed=9)
+    a, b = view_offsets(s), view_offsets(s)
+    assert all(np.array_equal(x.GetAsMatrix4(), y.GetAsMatrix4()) for x, y in zip(a, b))
+    t = np.array([x.translation() for x in a])
+    assert np.abs(t).max() <= 0.02 and np.abs(t).max() > 0.015
+    np.testing.assert_allclose(label(a[0])[:3], a[0].inverse().translation())
+
+
+def test_augmentations_are_seeded_bounded_and_do_what_they_say():
+    I = np.full((60, 80), 100.0)
+    a = augment(I, np.random.default_rng(1), light=0.3, noise=0.0, light_offset=0.0, occluder_rate=0.0)
+    b = augment(I, np.random.default_rng(1), light=0.3, noise=0.0, light_offset=0.0, occluder_rate=0.0)
+    np.testing.assert_array_equal(a, b)
+    assert 100 * 0.7 * 0.85 <= a.min() and a.max() <= 100 * 1.3 * 1.15      # gain and side ramp
+    assert np.ptp(a[0]) > 0 and np.allclose(a[:, 0], a[0, 0])             # a horizontal ramp
+    occluded = augment(I, np.random.default_rng(2), light=0.0, noise=0.0, light_offset=0.0,
+                       occluder_rate=1.0, occluder_area=0.2)
+    share = np.mean(occluded != 100.0)
+    assert 0 < share <= 0.2 + 0.02
+    noisy = augment(I, np.random.default_rng(3), light=0.0, light_offset=0.0, noise=5.0, occluder_rate=0.0)
+    assert abs(np.std(noisy - I) - 5.0) < 0.3
+    assert augment(np.full((4, 4), 250.0), np.random.default_rng(0), light=0.0, noise=50.0).max() <= 255
+
+
+@pytest.mark.parametrize("kw, key", [(dict(views=1), "views"), (dict(rotation_deg=90.0), "rotation_deg"),
+                                     (dict(light=1.0), "light"), (dict(occluder_area=0.9), "occluder_area")])
+def test_bad_sampling_is_refused_with_its_key(kw, key):
+    with pytest.raises(ScenarioError, match=f"sampling.{key}"):
+        Sampling(**kw)
+
+
+def test_a_point_scenario_is_refused(tmp_path):
+    with pytest.raises(ScenarioError, match="photometric"):
+        make_dataset(load_scenario(scenario_path("ibvs_four_points.yaml")), Sampling(views=2), str(tmp_path))

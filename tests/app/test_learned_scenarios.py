@@ -1,0 +1,62 @@
+"""drake-vs train and the learned embedding in the photometric loop."""
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch", reason="the learned features need the 'learned' extra (torch)")
+
+from drake_vs.app import cli, photometric_setup  # noqa: E402
+from drake_vs.app.scenario import ScenarioError, load_scenario  # noqa: E402
+from drake_vs.perception import learned_model  # noqa: E402
+from drake_vs.perception.learned_embedding import EncoderSpec, build_network  # noqa: E402
+
+from support import scenario_path  # noqa: E402
+
+PLANE = scenario_path("photometric_plane.yaml")
+NEAR = ["initial={translation: [0.02, -0.01, 1.03], theta_u_deg: [2.0, -1.0, 3.0]}",
+        "stop={max_steps: 300, image_error_threshold: 0.5, stop_at_threshold: false}"]
+
+
+def _fake_model(folder, camera):
+    spec = EncoderSpec((220, 300), k=8, pool=4)
+    learned_model.save(str(folder), build_network(spec, 0, outputs=6), spec, kind="embedding", camera=camera,
+                       record={"scenario": "test"})
+
+
+def test_a_model_for_another_camera_is_refused_at_load_time(tmp_path):
+    sc = load_scenario(PLANE)
+    camera = photometric_setup.learned_camera(sc)
+    _fake_model(tmp_path / "ok", camera)
+    load_scenario(PLANE, overrides=[f"servo.scheme.subspace=!Learned {{model: {tmp_path / 'ok'}}}"])
+    _fake_model(tmp_path / "other", dict(camera, fx=800.0))
+    with pytest.raises(ScenarioError, match=r"servo.scheme.subspace.model: .*another camera: fx 800.0 \(this scenario: 870.0\)"):
+        load_scenario(PLANE, overrides=[f"servo.scheme.subspace=!Learned {{model: {tmp_path / 'other'}}}"])
+    with pytest.raises(ScenarioError, match="servo.scheme.subspace.model: .*not a learned-feature model folder"):
+        load_scenario(PLANE, overrides=[f"servo.scheme.subspace=!Learned {{model: {tmp_path / 'none'}}}"])
+
+
+def test_train_refuses_bad_input(tmp_path, capsys):
+    assert cli.main(["train", scenario_path("ibvs_four_points.yaml"), "--out", str(tmp_path / "m")]) == 2
+    assert "photometric" in capsys.readouterr().err
+    assert cli.main(["train", PLANE, "--out", str(tmp_path / "m"), "--views", "1"]) == 2
+    assert "sampling.views" in capsys.readouterr().err
+    assert cli.main(["train", PLANE, "--out", str(tmp_path / "m"), "--k", "3"]) == 2
+    assert not (tmp_path / "m").exists()
+
+
+@pytest.mark.slow
+def test_trained_embedding_servoes_to_the_goal(tmp_path):
+    model = tmp_path / "model"
+    assert cli.main(["train", PLANE, "--out", str(model), "--views", "300", "--epochs", "40", "--quiet"]) == 0
+    meta = json.loads((model / "model.json").read_text())
+    assert meta["camera"]["fx"] == 870.0 and meta["dataset"]["views"] == 300
+    assert (model / "training.png").stat().st_size > 10_000
+    out = tmp_path / "run"
+    code = cli.main(["run", PLANE, "--out", str(out), "--no-plots", "--quiet",
+                     "--set", f"servo.scheme.subspace=!Learned {{model: {model}}}", *sum((["--set", s] for s in NEAR), [])])
+    s = json.loads((out / "summary.json").read_text())
+    assert code in (0, 1), code
+    assert s["subspace"]["kind"] == "learned"
+    assert s["final_position_error"] < 0.002 and s["final_rotation_error_deg"] < 0.5, s["message"]
+    assert np.isfinite(s["final_error_norm"])
