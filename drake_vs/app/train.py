@@ -46,9 +46,8 @@ def add_parser(sub) -> None:
 
 
 def cmd(args) -> int:
-    try:
-        import torch  # noqa: F401  (only: is it installed)
-    except ImportError:
+    import importlib.util
+    if importlib.util.find_spec("torch") is None:
         print("drake-vs: train needs PyTorch: pip install 'drake-vs[learned]'", file=sys.stderr)
         return EXIT_NO_TORCH
     from drake_vs.app import photometric_setup

@@ -8,7 +8,6 @@ normalised x f, or m x f / Z* for (xn, yn, an)): the pentagon's (xn, yn, an) wit
 alpha 0.02 deg, r1, r2 0.25 %; the tag's corners 0.003 px, its edges' rho 0.02 px, the disc's
 centroid 0.002 px.
 """
-import copy
 import math
 
 import numpy as np
