@@ -361,9 +361,10 @@ def _try_on_scenario(c: Campaign, source: str) -> None:
                 probes = list(dict.fromkeys(_yaml_text(v) for v in d.values))
         elif isinstance(d, Uniform):
             probes = [_yaml_text(d.low), _yaml_text(d.high)]
-        else:            # the mean and mean -/+ 3 std, clipped to the bounds
-            probes = list(dict.fromkeys(_yaml_text(float(np.clip(x, d.low, d.high)))
-                                        for x in (d.mean - 3 * d.std, d.mean, d.mean + 3 * d.std)))
+        else:            # the mean (clipped to the bounds) and the finite bounds: a draw can
+            # land anywhere, and one the scenario refuses is that run's bad_parameters row
+            probes = list(dict.fromkeys(_yaml_text(float(x)) for x in
+                                        (np.clip(d.mean, d.low, d.high), d.low, d.high) if math.isfinite(x)))
         for text in probes:
             values = dict(first)
             overrides = list(c.fixed) + [f"{k}={_yaml_text(v)}" for k, v in values.items() if k != key]

@@ -66,11 +66,12 @@ def test_fast_path_rows_equal_the_diagrams(case):
     assert list(fast.columns) == list(diagram.columns)
     assert list(fast["status"]) == list(diagram["status"])
     for col in fast.columns:
-        if col in ("wall_time_s", "status"):
+        if col in ("wall_time_s", "status", "message"):     # message: the fast path says so
             continue
         a, b = fast[col].to_numpy(float), diagram[col].to_numpy(float)
         np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-7, err_msg=f"{case}: {col}")
     assert OUTCOMES[case] <= set(fast["status"]), set(fast["status"])
+    assert all(m.endswith("(fast path)") for m, st in zip(fast["message"], fast["status"]) if st != "bad_parameters")
 
 
 def test_what_the_fast_path_cannot_reproduce_runs_the_diagram():
