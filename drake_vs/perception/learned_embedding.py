@@ -95,11 +95,11 @@ def build_network(spec: EncoderSpec, seed: int, in_channels: int = 1, outputs: i
 class LearnedEmbedding:
     """f(I) of a trained encoder and its Jacobian, on numpy regions (float, grey levels).
     ``network``: the encoder to k outputs (the training head removed), ``spec`` its shape;
-    ``dtype``: the arithmetic of inference, float32 (default: 4.6 ms for f and 25 ms for
-    df/dI on a 220 x 300 region here, against 72 ms and 159 ms in float64, whose CPU
-    convolutions have no fast kernels) or float64 (the finite-difference tests)."""
+    ``dtype``: the arithmetic of inference, float64 (default) or float32 -- on an idle
+    machine here both take about 0.7 ms for f and 6-7 ms for df/dI on a 220 x 300 region
+    (benchmarks/bench_learned.py); with both cores busy elsewhere, ten times more."""
 
-    def __init__(self, network, spec: EncoderSpec, dtype: str = "float32"):
+    def __init__(self, network, spec: EncoderSpec, dtype: str = "float64"):
         self.torch = require_torch()
         if dtype not in ("float32", "float64"):
             raise ValueError(f"dtype must be float32 or float64, got {dtype!r}")

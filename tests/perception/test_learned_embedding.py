@@ -56,7 +56,7 @@ def test_embedding_interaction_matrix_predicts_the_change_of_f_under_image_motio
 def test_float32_inference_agrees_with_float64():
     spec = EncoderSpec(SHAPE, k=8, pool=2)
     f64 = LearnedEmbedding(build_network(spec, seed=3), spec, dtype="float64")
-    f32 = LearnedEmbedding(build_network(spec, seed=3), spec)
+    f32 = LearnedEmbedding(build_network(spec, seed=3), spec, dtype="float32")
     I = _image()
     np.testing.assert_allclose(f32.value(I), f64.value(I), rtol=1e-4, atol=1e-5)
     J64 = f64.jacobian(I)
