@@ -1,29 +1,19 @@
 """The learned embedding's interaction matrix L_f = (df/dI) L_I against finite differences of
 f over Drake renders under small camera twists (the chain the law uses)."""
-import cv2
 import numpy as np
 import pytest
 
 pytest.importorskip("torch", reason="the learned features need the 'learned' extra (torch)")
 
 from drake_vs.core import se3  # noqa: E402
-from drake_vs.core.camera import CameraIntrinsics  # noqa: E402
 from drake_vs.core.features.luminance import Luminance  # noqa: E402
 from drake_vs.core.photometric import PhotometricTask  # noqa: E402
 from drake_vs.core.task import ServoLaw  # noqa: E402
-from drake_vs.diagrams.photometric import TexturedScene  # noqa: E402
 from drake_vs.perception.learned_embedding import EncoderSpec, LearnedEmbedding, build_network  # noqa: E402
-from drake_vs.perception.texture import pink_noise, write_panel_model  # noqa: E402
 
-CAMERA = CameraIntrinsics(160, 120, 435.0, 435.0, 79.5, 59.5)
+from support import smooth_camera  # noqa: E402
 
-
-@pytest.fixture(scope="module")
-def smooth_scene(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("smooth")
-    path = str(folder / "smooth.png")
-    cv2.imwrite(path, pink_noise(600, 430, seed=3, finest_texels=32))
-    return TexturedScene(CAMERA, write_panel_model(path, (0.6, 0.43), str(folder)), se3.pose([0, 0, 0]))
+CAMERA = smooth_camera()
 
 
 def test_embedding_interaction_matrix_matches_finite_differences_of_renders(smooth_scene):

@@ -12,24 +12,14 @@ import pytest
 from drake_vs.app import cli, runner
 from drake_vs.app.scenario import load_scenario
 from drake_vs.core import se3
-from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.core.features.luminance import Luminance
 from drake_vs.diagrams.photometric import TexturedScene
-from drake_vs.perception.texture import pink_noise, write_panel_model
+from drake_vs.perception.texture import write_panel_model
 from drake_vs.systems.grey_image import GreyImage
 
-from support import scenario_path
+from support import scenario_path, smooth_camera
 
-CAMERA = CameraIntrinsics(160, 120, 435.0, 435.0, 79.5, 59.5)
-
-
-@pytest.fixture(scope="module")
-def smooth_scene(tmp_path_factory):
-    """A panel painted with a smooth 1/f texture (nothing finer than 32 texels: 14 px here)."""
-    folder = tmp_path_factory.mktemp("smooth")
-    path = str(folder / "smooth.png")
-    cv2.imwrite(path, pink_noise(600, 430, seed=3, finest_texels=32))
-    return TexturedScene(CAMERA, write_panel_model(path, (0.6, 0.43), str(folder)), se3.pose([0, 0, 0]))
+CAMERA = smooth_camera()
 
 
 def test_luminance_interaction_matrix_matches_finite_differences_of_renders(smooth_scene):
