@@ -23,6 +23,7 @@ campaign.
 """
 from __future__ import annotations
 
+import dataclasses
 import glob
 import json
 import math
@@ -129,10 +130,10 @@ def run_batch(campaign_text: str, scenario_text: str, base_dir: str, source: str
     _tune_malloc()
     from drake_vs.app.campaign_schema import parse_campaign
     c = parse_campaign(campaign_text, base_dir, source=source, try_values=False, scenario_text=scenario_text)
-    fast = fast_path_base(c) if c.fast_path else None
-    if fast is not None:
+    p = plan(c)
+    if p.fast:
         from drake_vs.app.campaign_fast import run_batch_fast
-        return run_batch_fast(fast, [(i, *c.run_parameters(i)) for i in indices], c.metrics,
+        return run_batch_fast(p.base, [(i, *c.run_parameters(i)) for i in indices], c.metrics,
                               column_value=c.column_value)
     rows = []
     for i in indices:
@@ -144,39 +145,34 @@ def run_batch(campaign_text: str, scenario_text: str, base_dir: str, source: str
     return rows
 
 
-def fast_path_base(c: Campaign):
-    """The base scenario (with the campaign's ``set:`` items) when the batched stepper
-    reproduces its runs (:func:`drake_vs.app.campaign_fast.eligible`), else None."""
-    sc, why = _fast_path_plan(c)
-    return sc if why is None else None
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """How a campaign runs, from its base scenario parsed once: ``base`` (the scenario with
+    the ``set:`` items; its start is not checked: every run sets its own, an unseen one is
+    that run's ``bad_parameters``), ``why`` (None: the fast path, else why not) and
+    ``batch`` (runs per task: the campaign's ``batch_size``, else by the path)."""
+    base: object
+    why: str | None
+    batch: int
+
+    @property
+    def fast(self) -> bool:
+        return self.why is None
 
 
-def _fast_path_plan(c: Campaign):
-    """(the base scenario with the ``set:`` items, None or why the fast path cannot run it).
-    The base start is not checked: every run sets its own (an unseen one is that run's
-    ``bad_parameters``)."""
+def plan(c: Campaign) -> Plan:
+    """The :class:`Plan` of ``c`` (:func:`drake_vs.app.campaign_fast.eligible`)."""
     from drake_vs.app.campaign_fast import eligible
+    from drake_vs.app.campaign_schema import DIAGRAM_BATCH, FAST_BATCH, ROBOT_BATCH
     from drake_vs.app.scenario import parse_scenario
     sc = parse_scenario(c.scenario_text, source=c.scenario_path, overrides=list(c.fixed), check_start=False)
-    if not c.fast_path:
-        return sc, "fast_path: false"
-    return sc, eligible(sc, list(c.parameters), c.metrics if c.metrics_explicit else ())
+    why = (eligible(sc, list(c.parameters), c.metrics if c.metrics_explicit else ()) if c.fast_path
+           else "fast_path: false")
+    batch = c.batch_size or (FAST_BATCH if why is None else ROBOT_BATCH if sc.is_robot else DIAGRAM_BATCH)
+    return Plan(sc, why, batch)
 
 
 # --- the client --------------------------------------------------------------------------------
-
-def batch_size(c: Campaign, fast: bool) -> int:
-    """Runs per task: the campaign's ``batch_size``, else by the path (campaign_schema)."""
-    from drake_vs.app.campaign_schema import DIAGRAM_BATCH, FAST_BATCH, ROBOT_BATCH
-    if c.batch_size:
-        return c.batch_size
-    if fast:
-        return FAST_BATCH
-    from drake_vs.app.scenario import parse_scenario
-    robot = parse_scenario(c.scenario_text, source=c.scenario_path, overrides=list(c.fixed),
-                           check_start=False).is_robot
-    return ROBOT_BATCH if robot else DIAGRAM_BATCH
-
 
 def batches(c: Campaign, done: set[int], size: int) -> list[list[int]]:
     """Consecutive run indices in batches of ``size``, skipping the ``done`` ones
@@ -265,15 +261,15 @@ def connect(workers: int | None, scheduler: str | None):
 
 
 def run_campaign(c: Campaign, out_dir: str, *, client, campaign_dir: str, source: str,
-                 resume: bool = False, progress=None, plots: bool = True) -> dict:
+                 resume: bool = False, progress=None, plots: bool = True, plan_: Plan | None = None) -> dict:
     """Run the runs not yet in ``out_dir`` on ``client`` (``resume``: ``out_dir`` may hold
     this campaign's earlier rows); write parts as they arrive, then ``results.parquet``,
     ``summary.json`` and (``plots``) the figures of :mod:`drake_vs.app.campaign_plots`;
-    return the summary."""
+    return the summary (``plan_``: the campaign's :func:`plan`, if the caller has it)."""
     from distributed import as_completed
+    p = plan_ or plan(c)
     done = prepare_out(c, out_dir, resume)
-    fast = c.fast_path and fast_path_base(c) is not None
-    todo = batches(c, done, batch_size(c, fast))
+    todo = batches(c, done, p.batch)
     import hashlib
     tag = hashlib.sha256((c.text + "\0" + c.scenario_text).encode()).hexdigest()[:12]
     # keys unique to this campaign: another campaign on a shared scheduler never gets these rows
@@ -295,10 +291,7 @@ def run_campaign(c: Campaign, out_dir: str, *, client, campaign_dir: str, source
     summary = summarize(c, df)
     if plots and len(df):
         from drake_vs.app.campaign_plots import write_plots
-        from drake_vs.app.scenario import parse_scenario
-        base = parse_scenario(c.scenario_text, source=c.scenario_path, overrides=list(c.fixed),
-                              check_start=False)
-        summary["plots"] = [os.path.basename(f) for f in write_plots(c, df, out_dir, base.servo_period)]
+        summary["plots"] = [os.path.basename(f) for f in write_plots(c, df, out_dir, p.base.servo_period)]
     with open(os.path.join(out_dir, "summary.json"), "w", encoding="utf-8") as f:
         json.dump(summary, f, indent=2, allow_nan=False, default=_json_default)
     return summary
@@ -353,12 +346,11 @@ def cmd(args) -> int:
         return EXIT_BAD_INPUT
     try:
         c = load_campaign(args.campaign)
-        _, why = _fast_path_plan(c)
-        plan = (f"campaign       {c.name}: {c.n_runs} runs ({c.n_cells} cells x {c.repeats}), batches of "
-                f"{batch_size(c, why is None)}, " + ("the fast path (batched stepper)" if why is None
-                                                    else f"full diagrams ({why})"))
+        p = plan(c)
+        line = (f"campaign       {c.name}: {c.n_runs} runs ({c.n_cells} cells x {c.repeats}), batches of "
+                f"{p.batch}, " + ("the fast path (batched stepper)" if p.fast else f"full diagrams ({p.why})"))
         if getattr(args, "dry_run", False):
-            print(plan)
+            print(line)
             print("dry run        the campaign file and every parameter's extremes were checked; nothing run")
             return EXIT_OK
         check_out(c, args.out, args.resume)          # nothing written before the cluster answers
@@ -379,11 +371,11 @@ def cmd(args) -> int:
         bar.show(f"runs {done} / {total}  not converged {failed}  wall {wall:.0f} s  ETA {eta}",
                  final=done == total)
     try:
-        print(plan)
+        print(line)
         print(f"dashboard      {client.dashboard_link}")
         summary = run_campaign(c, args.out, client=client, campaign_dir=os.path.dirname(
             os.path.abspath(args.campaign)), source=args.campaign, resume=args.resume,
-            progress=progress if bar.enabled else None, plots=not args.no_plots)
+            progress=progress if bar.enabled else None, plots=not args.no_plots, plan_=p)
     except KeyboardInterrupt:
         bar.close()
         parts = len(glob.glob(os.path.join(_parts_dir(args.out), "*.parquet")))
@@ -403,5 +395,5 @@ def cmd(args) -> int:
     return EXIT_OK
 
 
-__all__ = ["run_one", "run_batch", "batches", "run_campaign", "check_out",
+__all__ = ["run_one", "run_batch", "batches", "run_campaign", "check_out", "plan", "Plan",
            "read_rows", "prepare_out", "connect", "add_parser", "cmd", "CampaignError"]

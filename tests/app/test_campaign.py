@@ -255,25 +255,25 @@ parameters:
 
 def test_default_metrics_keep_the_fast_path_and_every_row_has_status_and_message():
     c = _campaign(FAST_ONLY)
-    assert campaign._fast_path_plan(c)[1] is None          # no metrics: key: still the fast path
+    assert campaign.plan(c).why is None          # no metrics: key: still the fast path
     c = _campaign(FAST_ONLY + "metrics: [final_pixel_error_norm]\n")
     rows = campaign.run_batch(c.text, c.scenario_text, ".", "fast.yaml", [0, 1])
     assert all(r["status"] == "converged" and "fast path" in r["message"] for r in rows)
     # asking for a metric only the diagram gives sends the campaign to the diagram
     c = _campaign(FAST_ONLY + "metrics: [max_condition_number]\n")
-    assert campaign._fast_path_plan(c)[1] == "a metric only the diagram gives"
+    assert campaign.plan(c).why == "a metric only the diagram gives"
 
 
 def test_truncating_pseudo_inverse_is_not_the_fast_path():
     c = _campaign(FAST_ONLY.replace('set: ["stop.max_steps=400"]', 'set: ["stop.max_steps=400", "servo.inverse.rcond=0.5"]'))
-    assert "rcond" in campaign._fast_path_plan(c)[1]
+    assert "rcond" in campaign.plan(c).why
 
 
 def test_the_base_start_is_not_checked_for_the_fast_path():
     text = FAST_ONLY.replace('set: ["stop.max_steps=400"]', 'set: ["initial.translation=[2.0, 0.0, 1.0]"]')
     text = text.replace("initial.theta_u_deg[2]: !Grid {values: [0.0, 30.0]}",
                         "initial.translation[0]: !Grid {values: [0.0, 0.05]}")
-    assert campaign._fast_path_plan(_campaign(text))[1] is None
+    assert campaign.plan(_campaign(text)).why is None
 
 
 def test_a_grid_mixing_numbers_and_text_is_one_text_column():

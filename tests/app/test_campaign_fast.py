@@ -61,7 +61,7 @@ def _rows(text, fast: bool):
 def test_fast_path_rows_equal_the_diagrams(case):
     text = CASES[case]
     c = parse_campaign(text, ".", source="parity.yaml")
-    assert campaign.fast_path_base(c) is not None          # the case does take the fast path
+    assert campaign.plan(c).fast          # the case does take the fast path
     fast, diagram = _rows(text, True), _rows(text, False)
     assert list(fast.columns) == list(diagram.columns)
     assert list(fast["status"]) == list(diagram["status"])
