@@ -18,7 +18,6 @@ goal) and the sampling; a second call with the same inputs reads it.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import os
 
 import numpy as np
@@ -84,12 +83,8 @@ def label(X_delta: RigidTransform) -> np.ndarray:
 
 def _key(sc, sampling: Sampling, X_goal: RigidTransform) -> str:
     from drake_vs.perception.texture import load_texture
-    c, tex = sc.camera, sc.target.texture
-    parts = (load_texture(photometric_setup.texture_path(sc)).tobytes(),
-             repr((c.width, c.height, c.fx, c.fy, c.cx, c.cy, sc.servo.scheme.border, list(tex.size),
-                   sc.target.X_WO.translation, sc.target.X_WO.theta_u_deg,
-                   np.round(X_goal.GetAsMatrix34(), 9).tolist(), dataclasses.astuple(sampling))).encode())
-    return hashlib.sha1(b"".join(parts)).hexdigest()[:16]
+    return photometric_setup.render_cache_key(sc, load_texture(photometric_setup.texture_path(sc)).tobytes(),
+                                              X_goal, (dataclasses.astuple(sampling),))
 
 
 def make_dataset(sc, sampling: Sampling, cache_dir: str, *, progress=None) -> Dataset:

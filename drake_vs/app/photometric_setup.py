@@ -236,17 +236,22 @@ def training_views(sc, pca: S.Pca, X_goal: RigidTransform) -> list[RigidTransfor
     return views
 
 
-def _basis_key(sc, texture_bytes: bytes, X_goal: RigidTransform) -> str:
-    """The cache key of a PCA basis: the texture, the camera, the panel and its pose, the goal
-    camera pose (a pose goal or a robot's joints: the pose is what the training views use)
-    and the sampling."""
-    c, tex, scheme = sc.camera, sc.target.texture, sc.servo.scheme
-    sub = scheme.subspace
+def render_cache_key(sc, texture_bytes: bytes, X_goal: RigidTransform, sampling: tuple) -> str:
+    """The cache key of what is rendered around the goal (a PCA basis, a learned-feature data
+    set): the texture, the camera, the region's border, the panel and its pose, the goal
+    camera pose (a pose goal or a robot's joints: the pose is what the views use) and the
+    ``sampling`` of the views (a tuple)."""
+    c, tex = sc.camera, sc.target.texture
     goal = np.round(X_goal.GetAsMatrix34(), 9).tolist()
-    parts = (texture_bytes, repr((c.width, c.height, c.fx, c.fy, c.cx, c.cy, scheme.border, list(tex.size),
-                                  sc.target.X_WO.translation, sc.target.X_WO.theta_u_deg, goal,
-                                  sub.k, sub.views, sub.position_noise, sub.roll_deg, sub.seed)).encode())
-    return hashlib.sha1(b"".join(parts)).hexdigest()[:16]
+    scene = (c.width, c.height, c.fx, c.fy, c.cx, c.cy, sc.servo.scheme.border, list(tex.size),
+             sc.target.X_WO.translation, sc.target.X_WO.theta_u_deg, goal)
+    return hashlib.sha1(texture_bytes + repr(scene + tuple(sampling)).encode()).hexdigest()[:16]
+
+
+def _basis_key(sc, texture_bytes: bytes, X_goal: RigidTransform) -> str:
+    """The cache key of a PCA basis (:func:`render_cache_key` with the PCA's sampling)."""
+    sub = sc.servo.scheme.subspace
+    return render_cache_key(sc, texture_bytes, X_goal, (sub.k, sub.views, sub.position_noise, sub.roll_deg, sub.seed))
 
 
 def make_basis(sc, scene, feature, cache_dir: str, X_goal: RigidTransform):
