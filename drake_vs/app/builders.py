@@ -547,7 +547,7 @@ def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: 
     ``record_frames`` (robot): a :class:`~drake_vs.systems.frame_recorder.FrameRecording`
     that keeps the camera's frames.  Photometric VS (:mod:`drake_vs.app.photometric_setup`)
     keeps its panel model and subspace basis in ``cache_dir`` (None: the user cache)."""
-    if isinstance(sc.servo.scheme, S.Photometric):
+    if isinstance(sc.servo.scheme, S.TEXTURED):
         from drake_vs.app import photometric_setup
         if latency_probe or record_frames is not None:
             raise ValueError("the latency probe and the frame recorder are not for photometric VS")
@@ -599,7 +599,7 @@ def make_stop_rule(sc: Scenario):
     from drake_vs.diagrams.stop_rule import StopRule
     s = sc.stop
     lost = sc.platform.lost_timeout if sc.is_robot else None
-    Z_star = None if isinstance(sc.servo.scheme, S.Photometric) else desired_features(sc)[1]
+    Z_star = None if isinstance(sc.servo.scheme, S.TEXTURED) else desired_features(sc)[1]
     return StopRule(max_steps=s.max_steps, error_threshold=s.error_threshold,
                     pixel_error_threshold=s.pixel_error_threshold,
                     image_error_threshold=s.image_error_threshold,

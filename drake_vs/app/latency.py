@@ -15,7 +15,7 @@ import math
 import numpy as np
 import scipy.optimize
 
-from drake_vs.app.scenario import (ConstantGain, Ibvs, InverseDynamicsGains, Joints, Photometric, Scenario,
+from drake_vs.app.scenario import (TEXTURED, ConstantGain, Ibvs, InverseDynamicsGains, Joints, Scenario,
                                    ScenarioError)
 
 
@@ -282,7 +282,7 @@ def modal_eigenvalues(sc: Scenario) -> np.ndarray:
 def analyze(sc: Scenario, *, sweep: bool = False, linearize: bool = True, progress=None) -> dict:
     """Budget, analytic stability and (free-flying) the empirical checks, as a dict."""
     from drake_vs.core import stability
-    if isinstance(sc.servo.scheme, Photometric):
+    if isinstance(sc.servo.scheme, TEXTURED):
         raise ScenarioError("servo.scheme: drake-vs analyze models a point task's loop (its modal "
                             "eigenvalues come from the point interaction matrix); photometric VS is not "
                             "modelled: run it and read error.png")

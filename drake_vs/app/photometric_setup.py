@@ -5,6 +5,8 @@ only; :mod:`drake_vs.app.builders` reads the rest (the camera, the poses, the la
 and hands them in (so this module does not import it)."""
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import hashlib
 import math
 import os
@@ -23,8 +25,24 @@ MAX_TRAINING_BYTES = 2 * 2**30
 DEFAULT_CACHE_DIR = os.path.join(os.path.expanduser("~"), ".cache", "drake-vs")
 
 
+#: set while ``drake-vs train`` loads its scenario: the model the scenario names is what it makes
+_TRAINING = contextvars.ContextVar("drake_vs_training", default=False)
+
+
+@contextlib.contextmanager
+def loading_for_training():
+    """Within: a scenario's learned model folder (servo.scheme.model, subspace.model) is not
+    checked (``drake-vs train`` writes it)."""
+    token = _TRAINING.set(True)
+    try:
+        yield
+    finally:
+        _TRAINING.reset(token)
+
+
 def is_photometric(sc: S.Scenario) -> bool:
-    return isinstance(sc.servo.scheme, S.Photometric)
+    """A scheme on target.texture's image (!Photometric, !LearnedPose)."""
+    return isinstance(sc.servo.scheme, S.TEXTURED)
 
 
 def cache_dir_for(out_dir: str | None) -> str:
@@ -92,6 +110,11 @@ def check(sc: S.Scenario, cam, X_WC0: RigidTransform | None, X_goal: RigidTransf
     for i, change in enumerate(tex.light_changes):
         _require(len(change) == 2 and 0 <= change[1] < 100,
                  f"target.texture.light_changes[{i}]: [t (s), scale in [0, 100)], got {change}")
+    if tex.occlusion is not None:
+        o = tex.occlusion
+        _require(math.isfinite(o.start) and o.start >= 0, f"target.texture.occlusion.start: >= 0 s, got {o.start}")
+        _require(0 < o.area < 1, f"target.texture.occlusion.area: a share in (0, 1), got {o.area}")
+        _require(0 <= o.grey <= 255, f"target.texture.occlusion.grey: a grey level in [0, 255], got {o.grey}")
     times = [c[0] for c in tex.light_changes]
     _require(all(a < b for a, b in zip(times, times[1:])),
              f"target.texture.light_changes: times must increase, got {times}")
@@ -118,7 +141,7 @@ def check(sc: S.Scenario, cam, X_WC0: RigidTransform | None, X_goal: RigidTransf
     _require(b >= KERNEL_RADIUS and c.width - 2 * b >= 8 and c.height - 2 * b >= 8,
              f"servo.scheme.border: {b} px must be >= {KERNEL_RADIUS} and leave a region of at least "
              f"8x8 px in the {c.width}x{c.height} image")
-    sub = scheme.subspace
+    sub = getattr(scheme, "subspace", None)
     m = (c.width - 2 * b) * (c.height - 2 * b)
     if isinstance(sub, S.Dct):
         _require((c.width - 2 * b) % 2 == 0 and (c.height - 2 * b) % 2 == 0,
@@ -132,14 +155,9 @@ def check(sc: S.Scenario, cam, X_WC0: RigidTransform | None, X_goal: RigidTransf
                  f"servo.scheme.subspace.views: {sub.views} training images of {m} pixels need "
                  f"{sub.views * m * 8 / 2**30:.1f} GiB; at most {MAX_TRAINING_BYTES // 2**30} GiB")
     if isinstance(sub, S.Learned):
-        from drake_vs.perception.learned_model import ModelError, read_metadata
-        _require(bool(sub.model), "servo.scheme.subspace.model: the model folder (drake-vs train SCENARIO --out DIR)")
-        try:
-            spec, meta = read_metadata(sub.model, expect=learned_camera(sc))
-        except ModelError as ex:
-            raise ScenarioError(f"servo.scheme.subspace.model: {ex}") from None
-        _require(meta["kind"] == "embedding", f"servo.scheme.subspace.model: {sub.model} is a "
-                 f"{meta['kind']}, not an embedding")
+        _check_model(sc, sub.model, "servo.scheme.subspace.model", "embedding")
+    if isinstance(scheme, S.LearnedPose):
+        _check_model(sc, scheme.model, "servo.scheme.model", "pose_regressor")
     # what the photometric task cannot honour: refused, not ignored
     _require(type(sv.depth).__name__ == "MeasuredDepth",
              "servo.depth: photometric VS sets its depth with servo.scheme.depth; remove servo.depth")
@@ -169,7 +187,7 @@ def check(sc: S.Scenario, cam, X_WC0: RigidTransform | None, X_goal: RigidTransf
     _require(bool(np.all(_region_rays_on_panel(sc, cam, X_goal, corners))),
              "goal: the panel does not fill the image region at the goal pose (the desired image "
              "would show the background): move the goal closer or enlarge target.texture.size")
-    if scheme.depth is not None:    # the constant depth: the panel's depth at the goal's centre
+    if getattr(scheme, "depth", None) is not None:    # the constant depth: the panel's depth at the goal's centre
         Z_goal = _depth_on_axis(sc, X_goal)
         _require(Z_goal / 3 <= scheme.depth <= 3 * Z_goal,
                  f"servo.scheme.depth: {scheme.depth:g} m, but the goal view sees the panel at "
@@ -178,6 +196,21 @@ def check(sc: S.Scenario, cam, X_WC0: RigidTransform | None, X_goal: RigidTransf
     if X_WC0 is not None:
         _require(bool(np.any(_region_rays_on_panel(sc, cam, X_WC0, corners))),
                  "initial: the panel is not in view at the start")
+
+
+def _check_model(sc, model: str, key: str, kind: str) -> None:
+    """A learned model folder for this scenario's camera, of ``kind`` (ScenarioError naming ``key``)."""
+    from drake_vs.perception.learned_model import ModelError, read_metadata
+    if _TRAINING.get():
+        return
+    flag = "pose" if kind == "pose_regressor" else "embedding"
+    _require(bool(model), f"{key}: the model folder (drake-vs train SCENARIO --kind {flag} --out DIR)")
+    try:
+        _, meta = read_metadata(model, expect=learned_camera(sc))
+    except ModelError as ex:
+        raise ScenarioError(f"{key}: {ex}") from None
+    _require(meta["kind"] == kind, f"{key}: {model} holds a {meta['kind']}, not a {kind} "
+             f"(drake-vs train --kind {flag})")
 
 
 def _depth_on_axis(sc, X_WC: RigidTransform) -> float:
@@ -301,6 +334,15 @@ def make_task(sc, scene, cache_dir: str, *, law, camera, X_goal: RigidTransform)
     scheme = sc.servo.scheme
     feature = Luminance(camera, scheme.border)
     I_star, Z_star = scene.render(X_goal)
+    if isinstance(scheme, S.LearnedPose):
+        from drake_vs.core.image_pose_task import ImagePoseTask
+        from drake_vs.perception.learned_model import load
+        from drake_vs.perception.learned_pose import LearnedPose
+        network, spec, meta = load(scheme.model, expect=learned_camera(sc))
+        estimator = LearnedPose(network, spec, feature.value(I_star).reshape(feature.shape),
+                                meta["training"]["label_scale"])
+        return (ImagePoseTask(feature, I_star, estimator, law), I_star,
+                {"kind": "learned_pose", "model": os.path.abspath(scheme.model)})
     basis, info = make_basis(sc, scene, feature, cache_dir, X_goal)
     try:
         task = PhotometricTask(feature, I_star, law, depth=scheme.depth, desired_depth=Z_star,
@@ -326,20 +368,23 @@ def make_diagram(sc, *, cache_dir: str, camera, law, X_goal: RigidTransform, X_W
     scene = TexturedScene(cam, panel, X_WO)
     task, I_star, info = make_task(sc, scene, cache_dir, law=law, camera=cam, X_goal=X_goal)
     light = tuple(tuple(c) for c in sc.target.texture.light_changes)
+    occ = sc.target.texture.occlusion
+    occlusion = None if occ is None else (occ.start, occ.area, occ.grey)
     if robot_world is not None:
         from drake_vs.diagrams.eye_in_hand import servo_offset
         from drake_vs.diagrams.eye_in_hand_photometric import MakeEyeInHandPhotometricDiagram
         world = robot_world
         servo = controller or ServoController([task], 1.0 / world.sensor.fps, desired_xy=np.zeros((0, 2)),
                                               error_size=0, offset=servo_offset(world.sensor))
-        system = MakeEyeInHandPhotometricDiagram(world, panel, servo, light_changes=light, meshcat=meshcat)
+        system = MakeEyeInHandPhotometricDiagram(world, panel, servo, light_changes=light, meshcat=meshcat,
+                                                 occlusion=occlusion)
     else:
         if meshcat is not None:
             raise ValueError("meshcat is for the robot diagram")
         servo = controller or ServoController([task], sc.platform.period, desired_xy=np.zeros((0, 2)),
                                               error_size=0)
         system = MakePhotometricDiagram(PhotometricSetup(cam, X_WC0, panel, X_WO, sc.platform.period,
-                                                         light), servo)
+                                                         light, occlusion), servo)
     system.desired_image, system.subspace, system.scene = I_star, info, scene
     return system
 

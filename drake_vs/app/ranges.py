@@ -92,6 +92,8 @@ RULES: dict[str, Range] = {
     "servo.scheme.features.polygon": _sym(100.0),
     "servo.scheme.switch_below": _pos(1e3), "servo.scheme.switch_above": _pos(1e3),
     "target.texture.size": _pos(100.0), "target.texture.light_changes": Range(0.0, 1e6),
+    "target.texture.occlusion.start": Range(0.0, 1e6), "target.texture.occlusion.area": Range(0.0, 1.0),
+    "target.texture.occlusion.grey": Range(0.0, 255.0),
     "servo.scheme.border": Range(3, 10000), "servo.scheme.depth": _pos(1e3),
     "servo.scheme.subspace.k": Range(1, 4096), "servo.scheme.subspace.views": Range(1, 5000),
     "servo.scheme.subspace.position_noise": Range(0.0, 10.0), "servo.scheme.subspace.roll_deg": Range(0.0, 180.0),

@@ -26,7 +26,8 @@ from drake_vs.app.scenario_schema import *  # noqa: F401,F403  (re-exported)
 from drake_vs.app.scenario_schema import (SCHEMES, AdaptiveGain, ConstantDepth, DampedLeastSquares,  # noqa: F401
                                           DiffIk, EstimatedDepth, EstimatedFeedforward, Hybrid25d, Ibvs,
                                           Features, Joints, LevenbergMarquardt, ObjectInCamera, Partitioned,
-                                          Pbvs, Photometric, Pixels, Pose, Scenario, Switching, scheme_name)
+                                          Pbvs, Photometric, Pixels, Pose, Scenario, Switching, TEXTURED,
+                                          scheme_name)
 from drake_vs.diagrams.station import InverseDynamicsGains
 
 
@@ -312,8 +313,8 @@ def _validate_camera_model(sc) -> None:
             width=c.width, height=c.height, fx=pick(m.fx, c.fx), fy=pick(m.fy, c.fy),
             cx=pick(m.cx, c.cx), cy=pick(m.cy, c.cy), distortion=m.distortion),
             "servo.camera_model.distortion")
-    _require(not isinstance(sc.servo.scheme, Photometric),
-             "servo.camera_model: not for photometric VS yet (its luminance interaction matrix "
+    _require(not isinstance(sc.servo.scheme, TEXTURED),
+             "servo.camera_model: not for photometric or learned VS yet (its luminance interaction matrix "
              "uses the true camera); remove the key")
     from drake_vs.app import builders
     try:
@@ -378,11 +379,12 @@ def validate(sc: Scenario, check_start: bool = True) -> None:
              f"stop.depth_limit_factor: must exceed 1, got {st.depth_limit_factor}")
     for key in ("error_threshold", "pixel_error_threshold", "image_error_threshold"):
         _positive(getattr(st, key), f"stop.{key}", allow_none=True)
-    photometric = isinstance(sc.servo.scheme, Photometric)
+    photometric = isinstance(sc.servo.scheme, TEXTURED)
     _require(photometric or st.image_error_threshold is None,
-             "stop.image_error_threshold: for photometric VS (servo.scheme: !Photometric)")
+             "stop.image_error_threshold: for photometric VS (servo.scheme: !Photometric or !LearnedPose)")
     _require(photometric or sc.target.texture is None,
-             "target.texture: a textured panel is for photometric VS (servo.scheme: !Photometric)")
+             "target.texture: a textured panel is for photometric VS (servo.scheme: !Photometric or "
+             "!LearnedPose)")
     _require(photometric or not isinstance(sc.servo.inverse, LevenbergMarquardt),
              "servo.inverse: !LevenbergMarquardt is for photometric VS; use !PseudoInverse or "
              "!DampedLeastSquares")
@@ -759,7 +761,7 @@ def _validate_robot(sc: Scenario) -> None:
              f"got {r.plant_period}")
     _require(r.command_timeout > 1.5 / s.fps,
              f"platform.command_timeout: must exceed 1.5 frame periods ({1.5 / s.fps:.3g} s)")
-    _require(sc.target.tag is not None or isinstance(sc.servo.scheme, Photometric),
+    _require(sc.target.tag is not None or isinstance(sc.servo.scheme, TEXTURED),
              "target.tag: the robot diagram detects an AprilTag; give target.tag")
     from drake_vs.app import builders
     try:
@@ -807,8 +809,8 @@ def _validate_eye_to_hand(sc: Scenario) -> None:
         _require(value is None, f"{key}: not supported with platform.eye_to_hand (yet); leave it out")
     _require(not any(getattr(sc.camera, "distortion", None) or []),
              "camera.distortion: not supported with platform.eye_to_hand (yet); leave it zero")
-    _require(not isinstance(sc.servo.scheme, Photometric),
-             "servo.scheme: photometric VS is not built for platform.eye_to_hand; use the tag's points")
+    _require(not isinstance(sc.servo.scheme, TEXTURED),
+             "servo.scheme: photometric and learned VS are not built for platform.eye_to_hand; use the tag's points")
     schemes = [sc.servo.scheme] + ([sc.servo.scheme.far] if isinstance(sc.servo.scheme, Switching) else [])
     _require(not any(isinstance(v, Features) and v.measure == "image" for v in schemes),
              "servo.scheme: features measured on the image (measure: image) are not built for "

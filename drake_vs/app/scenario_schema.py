@@ -68,10 +68,22 @@ class Texture:
     grey; its frame O is at the panel's centre, x right, y down, z into the panel (a camera at
 cMo = (0, 0, d), no rotation, sees it upright: the reference example's convention).
     ``light_changes``: [[t, scale], ...] -- from t (s) on the light is ``scale`` times the
-    renderer's default (brightness constancy broken on purpose)."""
+    renderer's default (brightness constancy broken on purpose); ``occlusion``: a box over
+    part of every image from a time on (:class:`Occlusion`)."""
     image: typing.Optional[str] = None
     size: list[float] = dataclasses.field(default_factory=lambda: [0.6, 0.43])
     light_changes: list[list[float]] = dataclasses.field(default_factory=list)
+    occlusion: typing.Optional["Occlusion"] = None
+
+
+@dataclasses.dataclass
+class Occlusion:
+    """From ``start`` (s) on, a box of grey level ``grey`` covers ``area`` (a share in (0, 1))
+    of every image at its bottom-right corner, with the image's aspect ratio: something that
+    moves with the camera (a gripper jaw in an eye-in-hand view), drawn in the image."""
+    start: float = 0.0
+    area: float = 0.2
+    grey: float = 0.0
 
 
 @dataclasses.dataclass
@@ -352,6 +364,18 @@ class Photometric:
     subspace: typing.Optional[typing.Union[Pca, Dct, Learned]] = None
 
 
+@dataclasses.dataclass
+class LearnedPose:
+    """Learned pose regression VS (Bateux et al. 2018) on target.texture: a network trained by
+    ``drake-vs train --kind pose`` for this scenario's camera and scene (``model``: its folder)
+    regresses, from the current and the desired grey region (the image less ``border`` px per
+    side, as !Photometric's), the pose of the desired camera in the current one; the PBVS law
+    (cd t c, theta u; servo.interaction, gain, inverse, saturation as for !Pbvs) servoes it
+    to zero."""
+    model: str = ""
+    border: int = 10
+
+
 # --- uncalibrated VS (h4) ---------------------------------------------------------------
 
 
@@ -380,11 +404,13 @@ class Broyden:
     dynamic: bool = False
 
 
-Scheme = typing.Union[Ibvs, Pbvs, Hybrid25d, Partitioned, Switching, Features, Photometric, Broyden]
+Scheme = typing.Union[Ibvs, Pbvs, Hybrid25d, Partitioned, Switching, Features, Photometric, LearnedPose, Broyden]
+#: the schemes that servo on target.texture's image (the panel, the desired image, the region)
+TEXTURED = (Photometric, LearnedPose)
 #: the scheme names of ``drake-vs compare --schemes`` and their variants
 SCHEMES = {"ibvs": Ibvs, "pbvs": Pbvs, "hybrid25d": Hybrid25d, "partitioned": Partitioned,
            "switching": Switching, "features": Features, "photometric": Photometric,
-           "broyden": Broyden}
+           "learned_pose": LearnedPose, "broyden": Broyden}
 
 
 def scheme_name(scheme) -> str:

@@ -1,12 +1,16 @@
-"""``drake-vs train SCENARIO --out MODEL_DIR``: a learned embedding for a photometric scenario.
+"""``drake-vs train SCENARIO --kind {embedding,pose} --out MODEL_DIR``: a learned model for a
+photometric scenario.
 
 Renders the data set (:mod:`drake_vs.app.learned_dataset`: views around the goal, the
-augmentations, cached in ``.drake-vs-cache`` beside ``MODEL_DIR``), trains the encoder with
-its pose head (:mod:`drake_vs.perception.learned_training`: seeded, deterministic, early
-stopping on a validation split) and writes into ``MODEL_DIR``: ``model.pt``, ``model.json``
-(the camera and region it is for, the sampling, the training record and timings) and
-``training.png`` (the loss curves).  Use it in the scenario with
-``--set 'servo.scheme.subspace=!Learned {model: MODEL_DIR}'``.
+augmentations, cached in ``.drake-vs-cache`` beside ``MODEL_DIR``), trains the network
+(:mod:`drake_vs.perception.learned_training`: seeded, deterministic, early stopping on a
+validation split) to regress each view's relative pose -- ``embedding``: the encoder of
+one grey region with a pose head (the encoder is the learned feature f(I)); ``pose``: the
+pose regressor on the stacked current and desired regions -- and writes into
+``MODEL_DIR``: ``model.pt``, ``model.json`` (the kind, the camera and region it is for,
+the sampling, the training record and timings) and ``training.png`` (the loss curves).
+Use it with ``--set 'servo.scheme.subspace=!Learned {model: MODEL_DIR}'`` (embedding) or
+``--set 'servo.scheme=!LearnedPose {model: MODEL_DIR}'`` (pose).
 
 Exit codes: 0 written, 2 bad input (the scenario, a flag out of range), 3 PyTorch missing.
 """
@@ -25,18 +29,22 @@ EXIT_OK, EXIT_BAD_INPUT, EXIT_NO_TORCH = 0, 2, 3
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("train", help="train a learned embedding for a photometric scenario (PyTorch)",
-                       description="Render a data set around the scenario's goal, train the embedding "
+    p = sub.add_parser("train", help="train a learned embedding or pose regressor for a photometric scenario "
+                                     "(PyTorch)",
+                       description="Render a data set around the scenario's goal, train the network "
                                    "(seeded), write model.pt, model.json and training.png.  Exit 0 written, "
                                    "2 bad input, 3 PyTorch missing (pip install 'drake-vs[learned]').")
     p.add_argument("scenario", help="a free-flying photometric scenario (servo.scheme: !Photometric)")
     p.add_argument("--out", required=True, help="model folder (created)")
+    p.add_argument("--kind", choices=("embedding", "pose"), default="embedding",
+                   help="embedding: f(I) for servo.scheme.subspace !Learned; pose: the relative-pose "
+                        "regressor for servo.scheme !LearnedPose (default embedding)")
     p.add_argument("--views", type=int, default=400, metavar="N", help="rendered views (default 400)")
     p.add_argument("--translation", type=float, default=0.05, metavar="M",
                    help="views within +/- M m of the goal per axis (default 0.05)")
     p.add_argument("--rotation", type=float, default=5.0, metavar="DEG",
                    help="views within +/- DEG of the goal per theta-u component (default 5)")
-    p.add_argument("--k", type=int, default=16, help="embedding size (default 16)")
+    p.add_argument("--k", type=int, default=16, help="embedding size (the pose regressor's hidden layer; default 16)")
     p.add_argument("--pool", type=int, default=4, help="average pooling of the region (default 4)")
     p.add_argument("--epochs", type=int, default=60, help="most epochs (default 60; early stopping)")
     p.add_argument("--seed", type=int, default=0, help="seed of the views, augmentations and weights")
@@ -58,7 +66,8 @@ def cmd(args) -> int:
     from drake_vs.perception.learned_embedding import EncoderSpec
     from drake_vs.perception.learned_training import TrainingConfig, train
     try:
-        sc = load_scenario(args.scenario, overrides=args.set)
+        with photometric_setup.loading_for_training():      # its model is what this makes
+            sc = load_scenario(args.scenario, overrides=args.set)
         sampling = Sampling(views=args.views, translation=args.translation, rotation_deg=args.rotation,
                             seed=args.seed)
         if not photometric_setup.is_photometric(sc):
@@ -66,6 +75,7 @@ def cmd(args) -> int:
         c = sc.camera
         b = sc.servo.scheme.border
         spec = EncoderSpec((c.height - 2 * b, c.width - 2 * b), k=args.k, pool=args.pool)
+        pose = args.kind == "pose"
         config = TrainingConfig(epochs=args.epochs, seed=args.seed)
         if os.path.exists(args.out) and not os.path.isdir(args.out):
             raise ScenarioError(f"--out {args.out}: not a folder")
@@ -85,7 +95,9 @@ def cmd(args) -> int:
     t_render = time.perf_counter() - t0
     bar.close()
     t1 = time.perf_counter()
-    result = train(data.regions, data.labels, spec, config)
+    images = (np.stack([data.regions, np.broadcast_to(data.desired, data.regions.shape)], axis=1) if pose
+              else data.regions)
+    result = train(images, data.labels, spec, config, in_channels=2 if pose else 1)
     t_train = time.perf_counter() - t1
     record = {"scenario": sc.name, "dataset": {"path": data.path, "from_cache": data.from_cache,
                                                "views": int(len(data.labels)), **vars_of(sampling)},
@@ -94,7 +106,7 @@ def cmd(args) -> int:
                            "n_train": result.n_train, "n_validation": result.n_validation,
                            "label_scale": result.label_scale.tolist()},
               "seconds": {"render": t_render, "train": t_train}}
-    files = learned_model.save(args.out, result.network, spec, kind="embedding",
+    files = learned_model.save(args.out, result.network, spec, kind="pose_regressor" if pose else "embedding",
                                camera=photometric_setup.learned_camera(sc), record=record)
     files.append(plot_training(os.path.join(args.out, "training.png"), result))
     best = result.validation_loss[result.best_epoch]
@@ -103,7 +115,9 @@ def cmd(args) -> int:
     print(f"trained        {len(result.train_loss)} epochs in {t_train:.1f} s, kept epoch {result.best_epoch} "
           f"(validation loss {best:.4g}, label-scaled MSE; {result.n_train} train / {result.n_validation} validation)")
     print(f"model in       {args.out}/ ({', '.join(files)})")
-    print(f"use it         drake-vs run {args.scenario} --set 'servo.scheme.subspace=!Learned {{model: {args.out}}}'")
+    use = (f"servo.scheme=!LearnedPose {{model: {args.out}, border: {b}}}" if pose
+           else f"servo.scheme.subspace=!Learned {{model: {args.out}}}")
+    print(f"use it         drake-vs run {args.scenario} --set '{use}'")
     return EXIT_OK
 
 

@@ -14,11 +14,13 @@ Depth: a constant Z (m, every pixel; the reference example's choice) or, with
 ``depth = None``, the depth image given with each image (``depth_image``, m, (H, W); inf where nothing is seen) and with the
 desired one.  ``details`` of each step: ``image_error_rms`` (grey levels, the RMS of I - I*
 over the region, whatever the subspace) and, given the depth image, ``panel_coverage``
-(the share of the region's pixels with a depth return: 0 when the scene left the view).
+(the share of the region's pixels with a depth return: 0 when the scene left the view);
+with a learned embedding, ``inference_ms`` (the wall time of s = f(I) and L, ms).
 """
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -62,6 +64,10 @@ class PhotometricTask(Task):
         elif not (math.isfinite(depth) and depth > 0):
             raise ValueError(f"the photometric depth must be a positive number of metres, got {depth}")
         self.depth = depth
+        # a learned embedding's step is timed: f(I) and L_f = (df/dI) L_I (the network's share)
+        self._timed = basis is not None and hasattr(basis, "jacobian")
+        if self._timed:
+            self.extra_diagnostics = (*PhotometricTask.extra_diagnostics, "inference_ms")
         if basis is not None and tuple(basis.shape) != feature.shape:
             raise ValueError(f"the basis is for a {basis.shape} region, the feature's is {feature.shape}")
         self._region_star = feature.value(desired_image)
@@ -90,28 +96,40 @@ class PhotometricTask(Task):
         return self.basis.project(L_I)
 
     def terms(self, *, image=None, depth_image=None, **_) -> TaskTerms:
-        if image is None:
-            raise ValueError("the photometric task needs the camera's grey image")
-        region = self.feature.value(image)
-        d = region - self._region_star
-        details = {"image_error_rms": math.sqrt(float(d @ d) / d.size)}
-        if depth_image is not None:         # the share of the region with a depth return
-            details["panel_coverage"] = coverage = float(np.isfinite(self.feature.crop(depth_image)).mean())
-            if coverage < MIN_COVERAGE:
-                raise InvalidMeasurement(f"the panel covers {100 * coverage:.0f} % of the region "
-                                         f"(< {100 * MIN_COVERAGE:.0f} %)", details)
-        spread = float(region.std())
-        if spread < MIN_SPREAD:
-            raise InvalidMeasurement(f"the image is flat (grey-level std {spread:.2f})", details)
+        region, details = measure_region(self.feature, self._region_star, image, depth_image)
+        t0 = time.perf_counter()
+        s = self._reduce(region)
         L = None
         if self.law.needs_current:
             Z = self.depth if self.depth is not None else depth_image
             if Z is None:
                 raise ValueError("per-pixel depth needs the depth image")
             L = self._project(self.feature.interaction_matrix(image, Z), region)
-        return TaskTerms(self._reduce(region), self.s_star, L,
-                         self.L_star if self.law.needs_desired else None, details=details,
+        if self._timed:
+            details["inference_ms"] = 1e3 * (time.perf_counter() - t0)
+        return TaskTerms(s, self.s_star, L, self.L_star if self.law.needs_desired else None, details=details,
                          gram=self.gram_star if self.law.needs_desired else None)
 
 
-__all__ = ["PhotometricTask"]
+def measure_region(feature: Luminance, region_star: np.ndarray, image, depth_image) -> tuple[np.ndarray, dict]:
+    """The grey region of ``image`` and the step's details (``image_error_rms`` against
+    ``region_star``, ``panel_coverage`` when a depth image is given), or
+    :class:`InvalidMeasurement` when the panel covers less than :data:`MIN_COVERAGE` of the
+    region or the region is flat (std below :data:`MIN_SPREAD`)."""
+    if image is None:
+        raise ValueError("the task needs the camera's grey image")
+    region = feature.value(image)
+    d = region - region_star
+    details = {"image_error_rms": math.sqrt(float(d @ d) / d.size)}
+    if depth_image is not None:         # the share of the region with a depth return
+        details["panel_coverage"] = coverage = float(np.isfinite(feature.crop(depth_image)).mean())
+        if coverage < MIN_COVERAGE:
+            raise InvalidMeasurement(f"the panel covers {100 * coverage:.0f} % of the region "
+                                     f"(< {100 * MIN_COVERAGE:.0f} %)", details)
+    spread = float(region.std())
+    if spread < MIN_SPREAD:
+        raise InvalidMeasurement(f"the image is flat (grey-level std {spread:.2f})", details)
+    return region, details
+
+
+__all__ = ["PhotometricTask", "InvalidMeasurement", "measure_region"]

@@ -24,7 +24,7 @@ from drake_vs.systems.servo_logger import ServoLogger
 
 
 def MakeEyeInHandPhotometricDiagram(world: EyeInHandSetup, panel, controller: ServoController, *,
-                                    light_changes=(), meshcat=None) -> EyeInHandDiagram:
+                                    light_changes=(), meshcat=None, occlusion=None) -> EyeInHandDiagram:
     """``world``: the eye-in-hand setup (its tag fields unused), ``panel``: the
     :class:`~drake_vs.perception.texture.PanelFiles` at ``world.X_WO``; ``controller``: a
     ServoController running a photometric task at the camera rate and offset."""
@@ -34,7 +34,7 @@ def MakeEyeInHandPhotometricDiagram(world: EyeInHandSetup, panel, controller: Se
     builder = DiagramBuilder()
     station = MakeStation(builder, world.robot_config, world.q0, camera, sensor, tag=None, X_WO=world.X_WO,
                           add_camera=world.add_camera, panel=panel)
-    grey = builder.AddNamedSystem("grey_image", GreyImage(camera.width, camera.height, light_changes))
+    grey = builder.AddNamedSystem("grey_image", GreyImage(camera.width, camera.height, light_changes, occlusion))
     builder.Connect(station.GetOutputPort("color_image"), grey.GetInputPort("color_image"))
     builder.Connect(station.GetOutputPort("depth_image"), grey.GetInputPort("depth_image"))
     servo = builder.AddNamedSystem("servo", controller)

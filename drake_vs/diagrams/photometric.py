@@ -61,13 +61,15 @@ class TexturedScene:
 @dataclasses.dataclass
 class PhotometricSetup:
     """The free-flying photometric world: intrinsics, the start pose X_WC0, the panel and its
-    pose X_WO, the servo period T (s) and the light changes [(t, scale), ...]."""
+    pose X_WO, the servo period T (s), the light changes [(t, scale), ...] and the occlusion
+    (start, area, grey) or None (:class:`~drake_vs.systems.grey_image.GreyImage`)."""
     camera: CameraIntrinsics
     X_WC0: RigidTransform
     panel: PanelFiles
     X_WO: RigidTransform
     period: float
     light_changes: tuple = ()
+    occlusion: tuple | None = None
 
 
 @dataclasses.dataclass
@@ -93,7 +95,7 @@ def MakePhotometricDiagram(world: PhotometricSetup, controller: ServoController)
     builder.Connect(camera.GetOutputPort("X_WC"), view.GetInputPort("X_WC"))
     builder.Connect(scene_graph.get_query_output_port(), view.GetInputPort("query"))
     grey = builder.AddNamedSystem("grey_image", GreyImage(world.camera.width, world.camera.height,
-                                                          world.light_changes))
+                                                          world.light_changes, world.occlusion))
     builder.Connect(view.GetOutputPort("color_image"), grey.GetInputPort("color_image"))
     builder.Connect(view.GetOutputPort("depth_image"), grey.GetInputPort("depth_image"))
     servo = builder.AddNamedSystem("servo", controller)

@@ -29,11 +29,22 @@ class GreyImage(LeafSystem):
     the grey levels are multiplied by it and clipped to 255, which is what a brighter or
     dimmer light does to a Lambertian surface lit by one light without ambient term (the
     renderer's default headlight).  Photometric VS assumes constant brightness; this is
-    the classic way to break it.
+    the classic way to break it.  ``occlusion``: (start (s), area share in (0, 1), grey
+    level) -- from ``start`` on, a box of that grey level over ``area`` of the image at its
+    bottom-right corner (sides sqrt(area) times the image's), after the light change.
     """
 
-    def __init__(self, width: int, height: int, light_changes=()):
+    def __init__(self, width: int, height: int, light_changes=(), occlusion=None):
         super().__init__()
+        self._occlusion = None
+        if occlusion is not None:
+            start, area, level = (float(v) for v in occlusion)
+            if not (start >= 0.0 and 0.0 < area < 1.0 and 0.0 <= level <= 255.0):
+                raise ValueError(f"an occlusion needs start >= 0, area in (0, 1) and a grey level in [0, 255], "
+                                 f"got {occlusion}")
+            side = np.sqrt(area)
+            self._occlusion = (start, height - int(round(side * height)), width - int(round(side * width)),
+                               np.float32(level))
         self._changes = sorted((float(t), float(s)) for t, s in light_changes)
         for t, s in self._changes:
             if not (0.0 <= s < 100.0) or not t >= 0.0:
@@ -42,7 +53,8 @@ class GreyImage(LeafSystem):
         self._depth = self.DeclareAbstractInputPort("depth_image", AbstractValue.Make(ImageDepth32F(width, height)))
         blank = np.zeros((height, width), np.float32)
         # the grey image depends on time only through a light change
-        image_ticket = {self._color.ticket()} | ({self.time_ticket()} if self._changes else set())
+        timed = bool(self._changes) or self._occlusion is not None
+        image_ticket = {self._color.ticket()} | ({self.time_ticket()} if timed else set())
         self.DeclareAbstractOutputPort("image", lambda: AbstractValue.Make(blank.copy()), self._CalcImage,
                                        image_ticket)
         self.DeclareAbstractOutputPort("depth", lambda: AbstractValue.Make(blank.copy()), self._CalcDepth,
@@ -56,6 +68,10 @@ class GreyImage(LeafSystem):
         scale = self.light_scale(context.get_time())
         if scale != 1.0:
             I = np.minimum(I * np.float32(scale), np.float32(255.0))
+        if self._occlusion is not None and context.get_time() >= self._occlusion[0]:
+            _, row, col, level = self._occlusion
+            I = I.copy() if scale == 1.0 else I
+            I[row:, col:] = level
         output.set_value(I)
 
     def _CalcDepth(self, context, output):
