@@ -5,14 +5,17 @@
 # +/- 5 deg of the goal, light, noise and occluder augmentations, seeded, cached), then run:
 #   drake-vs train diagrams/learned_pose_plane.yaml --kind pose --out runs/learned_pose_model
 #   drake-vs run diagrams/learned_pose_plane.yaml --out runs/learned_pose
+# exit code: 1 -- the regressor trained by that command does not converge (README, "Learned
+# features": it learns the image shift (rx, ry, part of tx) but not ty, tz or rz, and its
+# pose at the goal is 2 cm off; the PBVS law servoes to where it says zero).
 name: learned_pose_plane
-description: learned pose regressor + PBVS on the textured plane, 320x240, a start 4 cm / 5 deg off
+description: learned pose regressor + PBVS on the textured plane, 320x240, a start 3 cm / 5 deg off
 camera: {width: 320, height: 240, fx: 870.0, fy: 870.0, cx: 160.0, cy: 120.0}
 target:
   texture: {size: [0.6, 0.43]}
-initial: !ObjectInCamera
-  translation: [0.02, -0.015, 1.03]
-  theta_u_deg: [3.0, -2.0, 4.0]
+initial: !CameraInWorld
+  translation: [0.02, -0.015, -0.97]
+  theta_u_deg: [2.0, -3.0, 4.0]
 goal: !ObjectInCamera
   translation: [0.0, 0.0, 1.0]
 servo:

@@ -61,6 +61,16 @@ class Plate:
 
 
 @dataclasses.dataclass
+class Occlusion:
+    """From ``start`` (s) on, a box of grey level ``grey`` covers ``area`` (a share in (0, 1))
+    of every image at its bottom-right corner, with the image's aspect ratio: something that
+    moves with the camera (a gripper jaw in an eye-in-hand view), drawn in the image."""
+    start: float = 0.0
+    area: float = 0.2
+    grey: float = 0.0
+
+
+@dataclasses.dataclass
 class Texture:
     """A textured planar panel, the scene of photometric VS: ``image`` an image file OpenCV
     reads (absolute, relative to the working folder, or a file in drake_vs/models/textures;
@@ -73,17 +83,7 @@ cMo = (0, 0, d), no rotation, sees it upright: the reference example's conventio
     image: typing.Optional[str] = None
     size: list[float] = dataclasses.field(default_factory=lambda: [0.6, 0.43])
     light_changes: list[list[float]] = dataclasses.field(default_factory=list)
-    occlusion: typing.Optional["Occlusion"] = None
-
-
-@dataclasses.dataclass
-class Occlusion:
-    """From ``start`` (s) on, a box of grey level ``grey`` covers ``area`` (a share in (0, 1))
-    of every image at its bottom-right corner, with the image's aspect ratio: something that
-    moves with the camera (a gripper jaw in an eye-in-hand view), drawn in the image."""
-    start: float = 0.0
-    area: float = 0.2
-    grey: float = 0.0
+    occlusion: typing.Optional[Occlusion] = None
 
 
 @dataclasses.dataclass

@@ -39,7 +39,7 @@ def add_parser(sub) -> None:
     p.add_argument("--kind", choices=("embedding", "pose"), default="embedding",
                    help="embedding: f(I) for servo.scheme.subspace !Learned; pose: the relative-pose "
                         "regressor for servo.scheme !LearnedPose (default embedding)")
-    p.add_argument("--views", type=int, default=400, metavar="N", help="rendered views (default 400)")
+    p.add_argument("--views", type=int, default=1000, metavar="N", help="rendered views (default 1000)")
     p.add_argument("--translation", type=float, default=0.05, metavar="M",
                    help="views within +/- M m of the goal per axis (default 0.05)")
     p.add_argument("--rotation", type=float, default=5.0, metavar="DEG",

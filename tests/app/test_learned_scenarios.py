@@ -60,3 +60,67 @@ def test_trained_embedding_servoes_to_the_goal(tmp_path):
     assert s["subspace"]["kind"] == "learned"
     assert s["final_position_error"] < 0.002 and s["final_rotation_error_deg"] < 0.5, s["message"]
     assert np.isfinite(s["final_error_norm"])
+
+
+def _fake_pose_model(folder, camera):
+    spec = EncoderSpec((220, 300), k=8, pool=4)
+    learned_model.save(str(folder), build_network(spec, 0, in_channels=2, outputs=6), spec, kind="pose_regressor",
+                       camera=camera, record={"scenario": "test", "training": {"label_scale": [0.03] * 3 + [0.05] * 3}})
+
+
+def _pose_scheme(folder):
+    return f"servo.scheme=!LearnedPose {{model: {folder}, border: 10}}"
+
+
+def test_learned_pose_model_checked_at_load_time(tmp_path):
+    sc = load_scenario(PLANE)
+    camera = photometric_setup.learned_camera(sc)
+    _fake_pose_model(tmp_path / "pose", camera)
+    _fake_model(tmp_path / "embedding", camera)
+    assert type(load_scenario(PLANE, overrides=[_pose_scheme(tmp_path / "pose")]).servo.scheme).__name__ == "LearnedPose"
+    with pytest.raises(ScenarioError, match=r"servo.scheme.model: .* holds a embedding, not a pose_regressor"):
+        load_scenario(PLANE, overrides=[_pose_scheme(tmp_path / "embedding")])
+    with pytest.raises(ScenarioError, match=r"servo.scheme.subspace.model: .* holds a pose_regressor, not a embedding"):
+        load_scenario(PLANE, overrides=[f"servo.scheme.subspace=!Learned {{model: {tmp_path / 'pose'}}}"])
+    with pytest.raises(ScenarioError, match=r"servo.scheme.model: .*not a learned-feature model folder"):
+        load_scenario(PLANE, overrides=[_pose_scheme(tmp_path / "missing")])
+    with pytest.raises(ScenarioError, match=r"servo.scheme.model: .*another camera: border 10 \(this scenario: 12\)"):
+        load_scenario(PLANE, overrides=[_pose_scheme(tmp_path / "pose").replace("border: 10", "border: 12")])
+
+
+def test_occlusion_keys_are_checked():
+    for override, key in [("target.texture.occlusion={area: 1.0}", "target.texture.occlusion.area"),
+                          ("target.texture.occlusion={area: 0.0}", "target.texture.occlusion.area"),
+                          ("target.texture.occlusion={grey: 300}", "target.texture.occlusion.grey"),
+                          ("target.texture.occlusion={start: -1}", "target.texture.occlusion.start")]:
+        with pytest.raises(ScenarioError, match=key.replace(".", r"\.")):
+            load_scenario(PLANE, overrides=[override])
+
+
+def test_learned_pose_loop_runs_and_logs_inference_time(tmp_path):
+    """An untrained regressor in the loop: the PBVS law on its pose, every frame timed."""
+    sc = load_scenario(PLANE)
+    _fake_pose_model(tmp_path / "pose", photometric_setup.learned_camera(sc))
+    out = tmp_path / "run"
+    code = cli.main(["run", PLANE, "--out", str(out), "--no-plots", "--quiet", "--set", _pose_scheme(tmp_path / "pose"),
+                     "--set", "stop={max_steps: 5, image_error_threshold: 0.5}"])
+    assert code == 1                    # not converged: five steps of an untrained network
+    s = json.loads((out / "summary.json").read_text())
+    assert s["subspace"]["kind"] == "learned_pose" and s["steps"] == 5
+    header = (out / "log.csv").read_text().splitlines()[0].split(",")
+    rows = np.loadtxt(out / "log.csv", delimiter=",", skiprows=1, ndmin=2)
+    ms = rows[:, header.index("inference_ms")]
+    assert np.all(ms[:-1] > 0) and np.all(ms[:-1] < 1000)
+    assert np.all(np.isfinite(rows[:-1, header.index("vx")]))
+
+
+@pytest.mark.slow
+def test_train_pose_writes_a_pose_regressor(tmp_path, capsys):
+    model = tmp_path / "model"
+    assert cli.main(["train", PLANE, "--kind", "pose", "--out", str(model), "--views", "40", "--epochs", "2",
+                     "--quiet"]) == 0
+    meta = json.loads((model / "model.json").read_text())
+    assert meta["kind"] == "pose_regressor" and len(meta["training"]["label_scale"]) == 6
+    assert "servo.scheme=!LearnedPose" in capsys.readouterr().out
+    network, spec, _ = learned_model.load(str(model))
+    assert network[1].in_channels == 2

@@ -26,6 +26,18 @@ def header_commands(path: str) -> list[list[str]]:
     return out
 
 
+def header_exit_code(path: str) -> int:
+    """The exit code the header promises for its run (``# exit code: N``; default 0)."""
+    with open(path, encoding="utf-8") as f:
+        for line in f:
+            if not line.startswith("#"):
+                break
+            text = line.lstrip("#").strip()
+            if text.startswith("exit code:"):
+                return int(text.split(":")[1].split()[0])
+    return 0
+
+
 def test_every_scenario_has_a_header_command():
     assert SCENARIOS
     missing = [os.path.basename(p) for p in SCENARIOS if not header_commands(p)]
@@ -35,8 +47,24 @@ def test_every_scenario_has_a_header_command():
 @pytest.mark.slow
 @pytest.mark.parametrize("path", SCENARIOS, ids=os.path.basename)
 def test_header_command_runs_as_printed(path, tmp_path, monkeypatch):
+    commands = header_commands(path)
+    if any(argv[0] == "train" for argv in commands):
+        # a learned scenario: ``drake-vs train ... --out runs/MODEL`` then ``drake-vs run`` of a
+        # scenario naming runs/MODEL (relative to the working folder): run both as printed in
+        # a working folder of their own that sees diagrams/
+        os.symlink(os.path.join(ROOT, "diagrams"), tmp_path / "diagrams")
+        monkeypatch.chdir(tmp_path)
+        for argv in commands:
+            if argv[0] == "campaign":
+                assert cli.main(argv + ["--dry-run"]) == 0, argv
+                continue
+            expected = header_exit_code(path) if argv[0] == "run" else 0
+            assert cli.main(argv + ["--quiet"] if argv[0] == "train" else argv) == expected, argv
+            out = argv[argv.index("--out") + 1]
+            assert os.listdir(tmp_path / out), argv
+        return
     monkeypatch.chdir(ROOT)                      # the commands name diagrams/... from the root
-    for argv in header_commands(path):
+    for argv in commands:
         if argv[0] == "campaign":
             # a campaign's hundreds of runs are a benchmark (README, benchmarks/RESULTS.md):
             # here its file, every parameter's extremes and the command line are checked

@@ -144,3 +144,22 @@ def test_the_default_headlight_darkens_a_tilted_panel(tmp_path):
     ratios = np.array(means) / means[0]
     assert np.all(np.diff(ratios) < 0)
     assert np.allclose(ratios, [1.0, 0.97, 0.87, 0.71], atol=0.02), ratios
+
+
+def test_grey_image_occlusion_covers_its_share_from_its_start():
+    from drake_vs.systems.grey_image import GreyImage
+    from pydrake.systems.sensors import ImageRgba8U
+    system = GreyImage(320, 240, occlusion=(1.0, 0.2, 7.0))
+    context = system.CreateDefaultContext()
+    color = ImageRgba8U(320, 240)
+    color.mutable_data[:] = 200
+    system.GetInputPort("color_image").FixValue(context, color)
+    context.SetTime(0.5)
+    assert np.all(system.GetOutputPort("image").Eval(context) == 200)
+    context.SetTime(1.0)
+    I = system.GetOutputPort("image").Eval(context)
+    box = I == 7.0
+    assert box.mean() == pytest.approx(0.2, abs=0.005)
+    assert box[-1, -1] and not box[0, 0] and np.all(I[~box] == 200)
+    with pytest.raises(ValueError, match="area in"):
+        GreyImage(4, 3, occlusion=(0.0, 1.5, 0.0))
