@@ -1,10 +1,11 @@
-# The learned schemes against photometric VS and its PCA variant on the same scene
+# The learned schemes against photometric VS (L at the desired image, the reference's, and
+# the mean of L and L*) and its PCA variant on the same scene
 # (photometric_plane's textured plane, 320x240 camera, goal 1 m ahead) from the same 20
 # random starts within the training range: camera offsets uniform in +/- 4 cm per axis and
 # theta-u uniform in +/- 4 deg per component (numpy default_rng(15), written out below so
 # every scheme sees the same starts).  Judged on the true image: converged when the RMS
-# grey-level error over the region is below 1 (stop.image_error_threshold), in 300 steps
-# of 40 ms.  The two models come from the first two commands (the learned scenarios' own):
+# grey-level error over the region is below 1 (stop.image_error_threshold) at the end of
+# 300 steps of 40 ms (the final pose errors are those after the 300 steps).  The two models come from the first two commands (the learned scenarios' own):
 #   drake-vs train diagrams/learned_feature_plane.yaml --kind embedding --out runs/learned_feature_model
 #   drake-vs train diagrams/learned_pose_plane.yaml --kind pose --out runs/learned_pose_model
 #   drake-vs campaign diagrams/campaign_learned_domain.yaml --out runs/learned_domain
@@ -12,16 +13,17 @@ name: learned_domain
 description: photometric, PCA, learned embedding and learned pose from 20 random starts in the training range
 scenario: learned_feature_plane.yaml
 set:
-  - "stop={max_steps: 300, image_error_threshold: 1.0, stop_at_threshold: true}"
+  - "stop={max_steps: 300, image_error_threshold: 1.0, stop_at_threshold: false}"
 master_seed: 15
 parameters:
   servo: !Grid
     values:
       - "{scheme: !Photometric {border: 10, depth: 1.0}, interaction: desired, gain: !ConstantGain {value: 30.0}, inverse: !LevenbergMarquardt {mu: 0.01, schedule: [[3.6, 1.0e-04]]}}"
+      - "{scheme: !Photometric {border: 10, depth: 1.0}, interaction: mean, gain: !ConstantGain {value: 30.0}, inverse: !LevenbergMarquardt {mu: 0.01, schedule: [[3.6, 1.0e-04]]}}"
       - "{scheme: !Photometric {border: 10, depth: 1.0, subspace: !Pca {k: 32, views: 200, position_noise: 0.01, roll_deg: 2.0, seed: 0}}, interaction: desired, gain: !ConstantGain {value: 30.0}, inverse: !LevenbergMarquardt {mu: 0.01, schedule: [[3.6, 1.0e-04]]}}"
-      - "{scheme: !Photometric {border: 10, depth: 1.0, subspace: !Learned {model: runs/learned_feature_model}}, interaction: desired, gain: !ConstantGain {value: 30.0}, inverse: !LevenbergMarquardt {mu: 0.01, schedule: [[3.6, 1.0e-04]]}}"
+      - "{scheme: !Photometric {border: 10, depth: 1.0, subspace: !Learned {model: runs/learned_feature_model}}, interaction: mean, gain: !ConstantGain {value: 30.0}, inverse: !LevenbergMarquardt {mu: 0.01, schedule: [[3.6, 1.0e-04]]}}"
       - "{scheme: !LearnedPose {model: runs/learned_pose_model, border: 10}, interaction: current, gain: !ConstantGain {value: 1.0}, inverse: !PseudoInverse {}}"
-    labels: ["photometric", "PCA", "learned f(I)", "learned pose"]
+    labels: ["photometric", "photometric L mean", "PCA", "learned f(I)", "learned pose"]
   initial: !Grid
     values:
       - "!CameraInWorld {translation: [0.0154, 0.0253, -1.0124], theta_u_deg: [-3.64, 0.57, -2.83]}"

@@ -17,10 +17,11 @@ parameters:
   servo: !Grid
     values:
       - "{scheme: !Photometric {border: 10, depth: 1.0}, interaction: desired, gain: !ConstantGain {value: 30.0}, inverse: !LevenbergMarquardt {mu: 0.01, schedule: [[3.6, 1.0e-04]]}}"
+      - "{scheme: !Photometric {border: 10, depth: 1.0}, interaction: mean, gain: !ConstantGain {value: 30.0}, inverse: !LevenbergMarquardt {mu: 0.01, schedule: [[3.6, 1.0e-04]]}}"
       - "{scheme: !Photometric {border: 10, depth: 1.0, subspace: !Pca {k: 32, views: 200, position_noise: 0.01, roll_deg: 2.0, seed: 0}}, interaction: desired, gain: !ConstantGain {value: 30.0}, inverse: !LevenbergMarquardt {mu: 0.01, schedule: [[3.6, 1.0e-04]]}}"
-      - "{scheme: !Photometric {border: 10, depth: 1.0, subspace: !Learned {model: runs/learned_feature_model}}, interaction: desired, gain: !ConstantGain {value: 30.0}, inverse: !LevenbergMarquardt {mu: 0.01, schedule: [[3.6, 1.0e-04]]}}"
+      - "{scheme: !Photometric {border: 10, depth: 1.0, subspace: !Learned {model: runs/learned_feature_model}}, interaction: mean, gain: !ConstantGain {value: 30.0}, inverse: !LevenbergMarquardt {mu: 0.01, schedule: [[3.6, 1.0e-04]]}}"
       - "{scheme: !LearnedPose {model: runs/learned_pose_model, border: 10}, interaction: current, gain: !ConstantGain {value: 1.0}, inverse: !PseudoInverse {}}"
-    labels: ["photometric", "PCA", "learned f(I)", "learned pose"]
+    labels: ["photometric", "photometric L mean", "PCA", "learned f(I)", "learned pose"]
   target.texture: !Grid
     values:
       - "{size: [0.6, 0.43]}"

@@ -4,7 +4,10 @@ camera around the goal, with the augmentations a real camera needs, cached on di
 Views: X_WC = X_goal X_delta, X_delta from the pose ``theta u`` and translation drawn
 uniformly per component in +/- ``rotation_deg`` and +/- ``translation`` (m, in the goal
 camera's frame); seeded (``seed``).  Label of a view: the desired camera in the current one,
-X_C_Cd = X_delta^-1 as (t (m), theta u (rad)) -- what PBVS servoes to zero.
+X_C_Cd = X_delta^-1 as (t (m), theta u (rad)) -- what PBVS servoes to zero -- and its
+corner offsets (:func:`corner_offsets`): where the panel points seen at the region's four
+corners from the goal are in the view, less where they are at the goal (normalised image
+coordinates, 8 numbers: the image motion, a target a CNN regresses far better than the pose).
 
 Augmentations (:mod:`drake_vs.perception.augment`, one seeded draw per view): the light
 scaled by a factor in 1 +/- ``light`` with an offset in +/- ``light_offset`` grey levels, a
@@ -55,13 +58,40 @@ class Sampling:
 @dataclasses.dataclass
 class Dataset:
     """Regions (n, H, W) float32 grey levels (the photometric feature's region), labels
-    (n, 6), the views X_WC (n, 4, 4), the desired region (H, W) and where it was cached."""
+    (n, 6), the views X_WC (n, 4, 4), the desired region (H, W), where it was cached and
+    the corner offsets (n, 8) (:func:`corner_offsets`)."""
     regions: np.ndarray
     labels: np.ndarray
     views: np.ndarray
     desired: np.ndarray
     path: str
     from_cache: bool
+    corners: np.ndarray | None = None
+
+
+def corner_points_W(sc, X_goal: RigidTransform) -> np.ndarray:
+    """(4, 3) the panel points (world, m) seen at the region's corner pixels from the goal."""
+    cam = builders.make_camera(sc)
+    b = sc.servo.scheme.border
+    uv = np.array([[b, b], [cam.width - 1 - b, b], [cam.width - 1 - b, cam.height - 1 - b], [b, cam.height - 1 - b]],
+                  dtype=float)
+    rays = np.column_stack([(uv[:, 0] - cam.cx) / cam.fx, (uv[:, 1] - cam.cy) / cam.fy, np.ones(4)])
+    R, p = X_goal.rotation().matrix(), X_goal.translation()
+    X_WO = sc.target.X_WO.transform()
+    n, o = X_WO.rotation().matrix()[:, 2], X_WO.translation()
+    d = rays @ R.T                                      # the rays in the world
+    s = (n @ (o - p)) / (d @ n)
+    return p + s[:, None] * d
+
+
+def corner_offsets(P_W: np.ndarray, views: np.ndarray, X_goal: RigidTransform) -> np.ndarray:
+    """(n, 8): the normalised image coordinates (x1, y1, ..., x4, y4) of ``P_W`` in each view
+    X_WC (n, 4, 4) less those at X_goal."""
+    def project(M):
+        P_C = (P_W - M[:3, 3]) @ M[:3, :3]             # R^T (P - t)
+        return (P_C[:, :2] / P_C[:, 2:3]).ravel()
+    star = project(X_goal.GetAsMatrix4())
+    return np.array([project(M) - star for M in views])
 
 
 def view_offsets(sampling: Sampling) -> list[RigidTransform]:
@@ -90,9 +120,9 @@ def _key(sc, sampling: Sampling, X_goal: RigidTransform) -> str:
 def make_dataset(sc, sampling: Sampling, cache_dir: str, *, progress=None) -> Dataset:
     """Render (or read from ``cache_dir``) the data set of photometric scenario ``sc``;
     ``progress(done, total)`` is called as views are rendered."""
-    if not photometric_setup.is_photometric(sc) or sc.is_robot:
-        raise ScenarioError("servo.scheme: the learned features are trained on a free-flying "
-                            "photometric scenario (servo.scheme: !Photometric, target.texture)")
+    if not photometric_setup.is_photometric(sc):
+        raise ScenarioError("servo.scheme: the learned features are trained on a photometric scenario "
+                            "(servo.scheme: !Photometric or !LearnedPose, target.texture)")
     from drake_vs.core.features.luminance import Luminance
     from drake_vs.diagrams.photometric import TexturedScene
     from drake_vs.perception.augment import augment
@@ -104,7 +134,9 @@ def make_dataset(sc, sampling: Sampling, cache_dir: str, *, progress=None) -> Da
     if os.path.exists(path):
         try:
             with np.load(path) as z:
-                return Dataset(z["regions"], z["labels"], z["views"], z["desired"], path, True)
+                data = Dataset(z["regions"], z["labels"], z["views"], z["desired"], path, True)
+            data.corners = corner_offsets(corner_points_W(sc, X_goal), data.views, X_goal)
+            return data
         except (OSError, ValueError, KeyError):
             pass                                  # a damaged cache file: render again
     scene = TexturedScene(camera, photometric_setup.panel_files(sc, cache_dir), sc.target.X_WO.transform())
@@ -124,10 +156,11 @@ def make_dataset(sc, sampling: Sampling, cache_dir: str, *, progress=None) -> Da
         if progress is not None:
             progress(i + 1, len(offsets))
     data = Dataset(np.array(regions), np.array(labels), np.array(views), desired, path, False)
+    data.corners = corner_offsets(corner_points_W(sc, X_goal), data.views, X_goal)
     tmp = path + f".{os.getpid()}.tmp.npz"
     np.savez_compressed(tmp, regions=data.regions, labels=data.labels, views=data.views, desired=desired)
     os.replace(tmp, path)
     return data
 
 
-__all__ = ["Sampling", "Dataset", "make_dataset", "view_offsets", "label"]
+__all__ = ["Sampling", "Dataset", "make_dataset", "view_offsets", "label", "corner_points_W", "corner_offsets"]

@@ -26,7 +26,7 @@ from drake_vs.app.scenario_schema import *  # noqa: F401,F403  (re-exported)
 from drake_vs.app.scenario_schema import (SCHEMES, AdaptiveGain, ConstantDepth, DampedLeastSquares,  # noqa: F401
                                           DiffIk, EstimatedDepth, EstimatedFeedforward, Hybrid25d, Ibvs,
                                           Features, Joints, LevenbergMarquardt, ObjectInCamera, Partitioned,
-                                          Pbvs, Photometric, Pixels, Pose, Scenario, Switching, TEXTURED,
+                                          Pbvs, Pixels, Pose, Scenario, Switching, TEXTURED,
                                           scheme_name)
 from drake_vs.diagrams.station import InverseDynamicsGains
 

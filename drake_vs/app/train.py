@@ -4,9 +4,10 @@ photometric scenario.
 Renders the data set (:mod:`drake_vs.app.learned_dataset`: views around the goal, the
 augmentations, cached in ``.drake-vs-cache`` beside ``MODEL_DIR``), trains the network
 (:mod:`drake_vs.perception.learned_training`: seeded, deterministic, early stopping on a
-validation split) to regress each view's relative pose -- ``embedding``: the encoder of
-one grey region with a pose head (the encoder is the learned feature f(I)); ``pose``: the
-pose regressor on the stacked current and desired regions -- and writes into
+validation split) to regress each view's labels -- ``embedding``: the encoder of one grey
+region with a head to the corner offsets and the relative pose (``--target``; the encoder
+is the learned feature f(I)); ``pose``: the pose regressor on the stacked current and
+desired regions, to the relative pose -- and writes into
 ``MODEL_DIR``: ``model.pt``, ``model.json`` (the kind, the camera and region it is for,
 the sampling, the training record and timings) and ``training.png`` (the loss curves).
 Use it with ``--set 'servo.scheme.subspace=!Learned {model: MODEL_DIR}'`` (embedding) or
@@ -34,7 +35,8 @@ def add_parser(sub) -> None:
                        description="Render a data set around the scenario's goal, train the network "
                                    "(seeded), write model.pt, model.json and training.png.  Exit 0 written, "
                                    "2 bad input, 3 PyTorch missing (pip install 'drake-vs[learned]').")
-    p.add_argument("scenario", help="a free-flying photometric scenario (servo.scheme: !Photometric)")
+    p.add_argument("scenario", help="a photometric scenario (servo.scheme: !Photometric or !LearnedPose), "
+                                    "free-flying or robot")
     p.add_argument("--out", required=True, help="model folder (created)")
     p.add_argument("--kind", choices=("embedding", "pose"), default="embedding",
                    help="embedding: f(I) for servo.scheme.subspace !Learned; pose: the relative-pose "
@@ -44,7 +46,12 @@ def add_parser(sub) -> None:
                    help="views within +/- M m of the goal per axis (default 0.05)")
     p.add_argument("--rotation", type=float, default=5.0, metavar="DEG",
                    help="views within +/- DEG of the goal per theta-u component (default 5)")
-    p.add_argument("--k", type=int, default=16, help="embedding size (the pose regressor's hidden layer; default 16)")
+    p.add_argument("--target", choices=("corners", "pose", "both"), default="both",
+                   help="what the embedding is trained to regress: the image motion of the region's four "
+                        "corners, the relative pose, or both (default; the pose regressor always regresses "
+                        "the pose)")
+    p.add_argument("--k", type=int, default=None,
+                   help="embedding size (default 16), or the pose regressor's hidden layer (default 64)")
     p.add_argument("--pool", type=int, default=4, help="average pooling of the region (default 4)")
     p.add_argument("--epochs", type=int, default=60, help="most epochs (default 60; early stopping)")
     p.add_argument("--seed", type=int, default=0, help="seed of the views, augmentations and weights")
@@ -74,9 +81,11 @@ def cmd(args) -> int:
             raise ScenarioError("servo.scheme: drake-vs train needs a photometric scenario (!Photometric)")
         c = sc.camera
         b = sc.servo.scheme.border
-        spec = EncoderSpec((c.height - 2 * b, c.width - 2 * b), k=args.k, pool=args.pool)
         pose = args.kind == "pose"
-        config = TrainingConfig(epochs=args.epochs, seed=args.seed)
+        spec = EncoderSpec((c.height - 2 * b, c.width - 2 * b), k=args.k or (64 if pose else 16), pool=args.pool,
+                           arch="relu" if pose else "tanh", per_image=True)
+        target = "pose" if pose else args.target
+        config = TrainingConfig(epochs=args.epochs, seed=args.seed, learning_rate=1e-3 if pose else 3e-3)
         if os.path.exists(args.out) and not os.path.isdir(args.out):
             raise ScenarioError(f"--out {args.out}: not a folder")
     except (ScenarioError, ValueError) as ex:
@@ -95,25 +104,25 @@ def cmd(args) -> int:
     t_render = time.perf_counter() - t0
     bar.close()
     t1 = time.perf_counter()
-    images = (np.stack([data.regions, np.broadcast_to(data.desired, data.regions.shape)], axis=1) if pose
-              else data.regions)
-    result = train(images, data.labels, spec, config, in_channels=2 if pose else 1)
+    labels = {"pose": data.labels, "corners": data.corners, "both": np.hstack([data.corners, data.labels])}[target]
+    result = train(data.regions, labels, spec, config, reference=data.desired if pose else None)
     t_train = time.perf_counter() - t1
     record = {"scenario": sc.name, "dataset": {"path": data.path, "from_cache": data.from_cache,
                                                "views": int(len(data.labels)), **vars_of(sampling)},
               "training": {**vars_of(config), "best_epoch": result.best_epoch, "epochs_run": len(result.train_loss),
                            "train_loss": result.train_loss, "validation_loss": result.validation_loss,
                            "n_train": result.n_train, "n_validation": result.n_validation,
-                           "label_scale": result.label_scale.tolist()},
+                           "label_scale": result.label_scale.tolist(), "target": target},
               "seconds": {"render": t_render, "train": t_train}}
     files = learned_model.save(args.out, result.network, spec, kind="pose_regressor" if pose else "embedding",
+                               outputs=labels.shape[1],
                                camera=photometric_setup.learned_camera(sc), record=record)
     files.append(plot_training(os.path.join(args.out, "training.png"), result))
     best = result.validation_loss[result.best_epoch]
     print(f"data set       {len(data.labels)} views ({'cache' if data.from_cache else f'rendered in {t_render:.1f} s'}), "
           f"{data.path}")
     print(f"trained        {len(result.train_loss)} epochs in {t_train:.1f} s, kept epoch {result.best_epoch} "
-          f"(validation loss {best:.4g}, label-scaled MSE; {result.n_train} train / {result.n_validation} validation)")
+          f"(validation loss {best:.4g}, label-scaled MSE of the {target}; {result.n_train} train / {result.n_validation} validation)")
     print(f"model in       {args.out}/ ({', '.join(files)})")
     use = (f"servo.scheme=!LearnedPose {{model: {args.out}, border: {b}}}" if pose
            else f"servo.scheme.subspace=!Learned {{model: {args.out}}}")
@@ -136,7 +145,7 @@ def plot_training(path: str, result) -> str:
     ax.semilogy(epochs, result.validation_loss, label="validation")
     ax.axvline(result.best_epoch, color="k", lw=0.8, ls="--", label=f"kept (epoch {result.best_epoch})")
     ax.set_xlabel("epoch")
-    ax.set_ylabel("MSE of the scaled pose labels")
+    ax.set_ylabel("MSE of the scaled labels")
     ax.legend()
     ax.grid(alpha=0.3)
     fig.tight_layout()

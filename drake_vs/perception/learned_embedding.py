@@ -3,8 +3,16 @@
 The encoder maps a grey region I (H x W grey levels, the photometric feature's region:
 :class:`~drake_vs.core.features.luminance.Luminance`) to k numbers:
 
-    I -> (I - mean) / std -> average-pool by ``pool`` -> conv 5x5/2 (8) -> tanh
+    I -> (I - mean) / std -> average-pool by ``pool`` -> [standardise per image]
+      -> conv 5x5/2 (8) -> tanh
       -> conv 5x5/2 (16) -> tanh -> conv 3x3/2 (16) -> tanh -> linear (k) = f(I)
+
+(``arch="tanh"``, the embedding's; "standardise per image", ``per_image=True``: each
+channel of each image less its mean, over its standard deviation, so f(a I + b) = f(I)
+for any a > 0 and b: a light scaled or offset leaves f unchanged, but for saturated
+pixels), or for the pose regressor (``arch="relu"``, wider:
+its Jacobian is never taken) conv 5x5/2 (32) -> relu -> three conv 3x3/2 (64) -> relu
+-> linear (k) -> tanh -> linear (6),
 
 and, for training only, a linear head f -> relative pose (t, theta u) of the desired camera
 (Bateux et al. 2018's supervision of the embedding; :mod:`drake_vs.perception.learned_training`).
@@ -42,12 +50,15 @@ def require_torch():
 @dataclasses.dataclass(frozen=True)
 class EncoderSpec:
     """The encoder's shape: the input region (H, W) px, the average-pooling factor, the
-    embedding size k and the normalisation of the grey levels (mean, std)."""
+    embedding size k, the normalisation of the grey levels (mean, std) and the layers
+    (``arch``: "tanh" or "relu"; ``per_image``: standardised per image; module docstring)."""
     shape: tuple
     k: int = 16
     pool: int = 4
     mean: float = 128.0
     std: float = 64.0
+    arch: str = "tanh"
+    per_image: bool = False
 
     def __post_init__(self):
         h, w = self.shape
@@ -58,8 +69,20 @@ class EncoderSpec:
         if h // self.pool < 24 or w // self.pool < 24:
             raise ValueError(f"a {h} x {w} region pooled by {self.pool} is under 24 px a side: too small "
                              "for the encoder's three strided convolutions")
+        if self.arch not in ("tanh", "relu"):
+            raise ValueError(f"arch must be 'tanh' or 'relu', got {self.arch!r}")
         if not (np.isfinite(self.std) and self.std > 0 and np.isfinite(self.mean)):
             raise ValueError(f"the normalisation needs a finite mean and a positive std, got {self.mean}, {self.std}")
+
+
+def _standardize_module(nn):
+    class Standardize(nn.Module):
+        """Each channel of each image less its mean, over its standard deviation (+1e-6)."""
+
+        def forward(self, x):
+            m = x.mean(dim=(2, 3), keepdim=True)
+            return (x - m) / (x.std(dim=(2, 3), keepdim=True) + 1e-6)
+    return Standardize()
 
 
 def build_network(spec: EncoderSpec, seed: int, in_channels: int = 1, outputs: int | None = None):
@@ -70,14 +93,26 @@ def build_network(spec: EncoderSpec, seed: int, in_channels: int = 1, outputs: i
     nn = torch.nn
     h, w = spec.shape[0] // spec.pool, spec.shape[1] // spec.pool
 
-    def out(n, k, s):
-        return (n - k) // s + 1
-    hh, ww = out(out(out(h, 5, 2), 5, 2), 3, 2), out(out(out(w, 5, 2), 5, 2), 3, 2)
-    layers = [nn.AvgPool2d(spec.pool) if spec.pool > 1 else nn.Identity(),
-              nn.Conv2d(in_channels, 8, 5, stride=2), nn.Tanh(),
-              nn.Conv2d(8, 16, 5, stride=2), nn.Tanh(),
-              nn.Conv2d(16, 16, 3, stride=2), nn.Tanh(),
-              nn.Flatten(), nn.Linear(16 * hh * ww, spec.k)]
+    def out(n, k, s, pad=0):
+        return (n + 2 * pad - k) // s + 1
+    pool = nn.AvgPool2d(spec.pool) if spec.pool > 1 else nn.Identity()
+    if spec.per_image:
+        pool = nn.Sequential(pool, _standardize_module(nn))
+    if spec.arch == "tanh":
+        hh, ww = out(out(out(h, 5, 2), 5, 2), 3, 2), out(out(out(w, 5, 2), 5, 2), 3, 2)
+        layers = [pool, nn.Conv2d(in_channels, 8, 5, stride=2), nn.Tanh(),
+                  nn.Conv2d(8, 16, 5, stride=2), nn.Tanh(),
+                  nn.Conv2d(16, 16, 3, stride=2), nn.Tanh(),
+                  nn.Flatten(), nn.Linear(16 * hh * ww, spec.k)]
+    else:
+        hh, ww = out(h, 5, 2, 2), out(w, 5, 2, 2)
+        for _ in range(3):
+            hh, ww = out(hh, 3, 2, 1), out(ww, 3, 2, 1)
+        layers = [pool, nn.Conv2d(in_channels, 32, 5, stride=2, padding=2), nn.ReLU(),
+                  nn.Conv2d(32, 64, 3, stride=2, padding=1), nn.ReLU(),
+                  nn.Conv2d(64, 64, 3, stride=2, padding=1), nn.ReLU(),
+                  nn.Conv2d(64, 64, 3, stride=2, padding=1), nn.ReLU(),
+                  nn.Flatten(), nn.Linear(64 * hh * ww, spec.k)]
     if outputs is not None:
         layers += [nn.Tanh(), nn.Linear(spec.k, outputs)]
     net = nn.Sequential(*layers)

@@ -23,8 +23,10 @@ class ModelError(ValueError):
     """A model folder that cannot be used (missing, damaged, or for another camera)."""
 
 
-def save(out_dir: str, network, spec: EncoderSpec, *, kind: str, camera: dict, record: dict) -> list[str]:
-    """Write the model into ``out_dir`` (created); returns the file names."""
+def save(out_dir: str, network, spec: EncoderSpec, *, kind: str, camera: dict, record: dict,
+         outputs: int = 6) -> list[str]:
+    """Write the model into ``out_dir`` (created); returns the file names.  ``outputs``: the
+    size of the training head (6 pose numbers, or 8 corner offsets)."""
     torch = require_torch()
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
@@ -34,7 +36,8 @@ def save(out_dir: str, network, spec: EncoderSpec, *, kind: str, camera: dict, r
     os.makedirs(out_dir, exist_ok=True)
     torch.save(network.state_dict(), os.path.join(out_dir, "model.pt"))
     meta = {"kind": kind, "spec": {"shape": list(spec.shape), "k": spec.k, "pool": spec.pool,
-                                   "mean": spec.mean, "std": spec.std},
+                                   "mean": spec.mean, "std": spec.std, "arch": spec.arch,
+                                   "per_image": spec.per_image, "outputs": outputs},
             "camera": {f: camera[f] for f in CAMERA_FIELDS}, **record}
     with open(os.path.join(out_dir, "model.json"), "w", encoding="utf-8") as f:
         json.dump(meta, f, indent=2, allow_nan=False)
@@ -50,7 +53,8 @@ def read_metadata(model_dir: str, *, expect: dict | None = None) -> tuple[Encode
             meta = json.load(f)
         s = meta["spec"]
         spec = EncoderSpec(tuple(s["shape"]), k=int(s["k"]), pool=int(s["pool"]), mean=float(s["mean"]),
-                           std=float(s["std"]))
+                           std=float(s["std"]), arch=str(s.get("arch", "tanh")),
+                           per_image=bool(s.get("per_image", False)))
         if meta["kind"] not in KINDS:
             raise ValueError(f"kind {meta['kind']!r}")
     except (OSError, ValueError, KeyError, TypeError) as ex:
@@ -72,7 +76,8 @@ def load(model_dir: str, *, expect: dict | None = None):
     torch = require_torch()
     spec, meta = read_metadata(model_dir, expect=expect)
     kind = meta["kind"]
-    network = build_network(spec, 0, in_channels=2 if kind == "pose_regressor" else 1, outputs=6)
+    network = build_network(spec, 0, in_channels=2 if kind == "pose_regressor" else 1,
+                            outputs=int(meta["spec"].get("outputs", 6)))
     try:
         state = torch.load(os.path.join(model_dir, "model.pt"), weights_only=True)
         network.load_state_dict(state)

@@ -3,7 +3,7 @@
 :func:`train` fits a network of :func:`~drake_vs.perception.learned_embedding.build_network`
 (an encoder to k numbers and a linear head to the 6 pose numbers) to regress each image's
 relative pose label (t in m, theta u in rad: the desired camera in the current one), by
-Adam on the mean squared error of the labels scaled to unit standard deviation, with a
+Adam (float32, on inputs pooled once) on the mean squared error of the labels scaled to unit standard deviation, with a
 validation split (the last ``validation`` share of a seeded permutation) and early
 stopping: the weights of the epoch with the lowest validation loss are kept, training
 stops ``patience`` epochs after it.  Same seed, same data, same thread count: the same
@@ -55,19 +55,44 @@ class TrainingResult:
     n_validation: int
 
 
+def _pooled_inputs(torch, images: np.ndarray, spec: EncoderSpec, reference, pool):
+    """The normalised, average-pooled network inputs (n, C, h, w) float32, computed once and
+    in chunks (the network's first layer, its pooling, is then skipped in training)."""
+    def norm(a):
+        return torch.from_numpy(((np.asarray(a, dtype=np.float32) - np.float32(spec.mean))
+                                 / np.float32(spec.std))[:, None])
+    with torch.no_grad():
+        ref = None if reference is None else pool(norm(np.asarray(reference)[None]))
+        out = []
+        for start in range(0, len(images), 256):
+            x = pool(norm(images[start:start + 256]))
+            if ref is not None:
+                x = torch.cat([x, ref.expand(len(x), -1, -1, -1)], dim=1)
+            out.append(x)
+    return torch.cat(out)
+
+
 def train(images: np.ndarray, labels: np.ndarray, spec: EncoderSpec, config: TrainingConfig = TrainingConfig(),
-          *, in_channels: int = 1) -> TrainingResult:
-    """Train on ``images`` (n, C, H, W) or (n, H, W) grey levels and ``labels`` (n, 6)."""
+          *, reference: np.ndarray | None = None) -> TrainingResult:
+    """Train on ``images`` (n, H, W) grey levels and ``labels`` (n, m) (6: a pose; 8: corner
+    offsets).  ``reference`` (H, W):
+    an image stacked as the second input channel of every sample (the pose regressor's
+    desired region); None: one channel (the embedding).
+
+    The grey levels are normalised and average-pooled once (the network's first layer),
+    and the rest of the network is trained in float32 (the CPU's fast path), then returned
+    in float64, the arithmetic the loop runs it in."""
     torch = require_torch()
-    images = np.asarray(images, dtype=np.float64)
-    if images.ndim == 3:
-        images = images[:, None]
+    images = np.asarray(images)
     labels = np.asarray(labels, dtype=np.float64)
     n = len(images)
-    if images.shape[1:] != (in_channels, *spec.shape) or labels.shape != (n, 6):
-        raise ValueError(f"images must be (n, {in_channels}, {spec.shape[0]}, {spec.shape[1]}) and labels (n, 6), "
+    if images.shape[1:] != tuple(spec.shape) or labels.ndim != 2 or len(labels) != n or not 1 <= labels.shape[1] <= 64:
+        raise ValueError(f"images must be (n, {spec.shape[0]}, {spec.shape[1]}) and labels (n, m), m in [1, 64], "
                          f"got {images.shape} and {labels.shape}")
-    if not (np.all(np.isfinite(images)) and np.all(np.isfinite(labels))):
+    if reference is not None and np.shape(reference) != tuple(spec.shape):
+        raise ValueError(f"the reference image must be {tuple(spec.shape)}, got {np.shape(reference)}")
+    if not (np.all(np.isfinite(images)) and np.all(np.isfinite(labels))
+            and (reference is None or np.all(np.isfinite(reference)))):
         raise ValueError("images and labels must be finite")
     n_val = max(1, int(round(config.validation * n)))
     if n - n_val < 2:
@@ -79,46 +104,51 @@ def train(images: np.ndarray, labels: np.ndarray, spec: EncoderSpec, config: Tra
     tr, va = order[:n - n_val], order[n - n_val:]
     scale = labels[tr].std(axis=0)
     scale = np.where(scale > 0, scale, 1.0)
-    x = torch.from_numpy((images - spec.mean) / spec.std)
-    y = torch.from_numpy(labels / scale)
-    net = build_network(spec, config.seed, in_channels=in_channels, outputs=6)
-    opt = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
+    net = build_network(spec, config.seed, in_channels=1 if reference is None else 2, outputs=labels.shape[1])
+    x = _pooled_inputs(torch, images, spec, reference, net[0].float())
+    y = torch.from_numpy((labels / scale).astype(np.float32))
+    body = net[1:].float()              # the same modules as net's: trained in place
+    opt = torch.optim.Adam(body.parameters(), lr=config.learning_rate)
     loss_fn = torch.nn.MSELoss()
     train_loss, val_loss = [], []
     best, best_state, best_epoch = np.inf, None, -1
     for epoch in range(config.epochs):
-        net.train()
+        body.train()
         perm = tr[torch.randperm(len(tr), generator=g).numpy()]
         total = 0.0
         for start in range(0, len(perm), config.batch):
             idx = perm[start:start + config.batch]
             opt.zero_grad()
-            loss = loss_fn(net(x[idx]), y[idx])
+            loss = loss_fn(body(x[idx]), y[idx])
             loss.backward()
             opt.step()
             total += float(loss.detach()) * len(idx)
         train_loss.append(total / len(tr))
-        net.eval()
+        body.eval()
         with torch.no_grad():
-            v = float(loss_fn(net(x[va]), y[va]))
+            v = float(loss_fn(body(x[va]), y[va]))
         val_loss.append(v)
         if v < best:
-            best, best_state, best_epoch = v, copy.deepcopy(net.state_dict()), epoch
+            best, best_state, best_epoch = v, copy.deepcopy(body.state_dict()), epoch
         elif epoch - best_epoch >= config.patience:
             break
-    net.load_state_dict(best_state)
-    net.eval()
+    body.load_state_dict(best_state)
+    net = net.double().eval()
     return TrainingResult(net, scale, train_loss, val_loss, best_epoch, len(tr), len(va))
 
 
-def predict(result: TrainingResult, images: np.ndarray, spec: EncoderSpec) -> np.ndarray:
-    """The labels the trained network gives ``images`` (n, 6), in the labels' units."""
+def predict(result: TrainingResult, images: np.ndarray, spec: EncoderSpec,
+            reference: np.ndarray | None = None) -> np.ndarray:
+    """The labels the trained network gives ``images`` (n, H, W) (with ``reference`` as
+    its second channel, as trained), in the labels' units."""
     torch = require_torch()
-    images = np.asarray(images, dtype=np.float64)
-    if images.ndim == 3:
-        images = images[:, None]
+    x = (np.asarray(images, dtype=np.float64) - spec.mean) / spec.std
+    x = x[:, None]
+    if reference is not None:
+        r = (np.asarray(reference, dtype=np.float64) - spec.mean) / spec.std
+        x = np.concatenate([x, np.broadcast_to(r, x.shape)], axis=1)
     with torch.no_grad():
-        out = result.network(torch.from_numpy((images - spec.mean) / spec.std)).numpy()
+        out = result.network(torch.from_numpy(np.ascontiguousarray(x))).numpy()
     return out * result.label_scale
 
 

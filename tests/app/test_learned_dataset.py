@@ -67,3 +67,29 @@ def test_bad_sampling_is_refused_with_its_key(kw, key):
 def test_a_point_scenario_is_refused(tmp_path):
     with pytest.raises(ScenarioError, match="photometric"):
         make_dataset(load_scenario(scenario_path("ibvs_four_points.yaml")), Sampling(views=2), str(tmp_path))
+
+
+def test_corner_offsets_are_the_image_motion_of_the_region_corners():
+    from pydrake.math import RigidTransform
+    from drake_vs.app.learned_dataset import corner_offsets, corner_points_W
+    sc = load_scenario(scenario_path("photometric_plane.yaml"))
+    X_goal = builders.desired_X_WC(sc)
+    cam = builders.make_camera(sc)
+    P_W = corner_points_W(sc, X_goal)
+    np.testing.assert_allclose(P_W[:, 2], 0.0, atol=1e-12)           # on the panel (z = 0 in the world)
+    # seen from the goal at the region's corner pixels (border 10)
+    P_C = (P_W - X_goal.translation()) @ X_goal.rotation().matrix()
+    u = cam.fx * P_C[:, 0] / P_C[:, 2] + cam.cx
+    v = cam.fy * P_C[:, 1] / P_C[:, 2] + cam.cy
+    np.testing.assert_allclose(np.column_stack([u, v]), [[10, 10], [309, 10], [309, 229], [10, 229]], atol=1e-9)
+    # a fronto-parallel plane 1 m away, the camera moved dx sideways: every x shifts by -dx / Z
+    dx, dz = 0.03, -0.1
+    views = np.array([(X_goal @ RigidTransform([dx, 0.0, 0.0])).GetAsMatrix4(), X_goal.GetAsMatrix4(),
+                      (X_goal @ RigidTransform([0.0, 0.0, dz])).GetAsMatrix4()])
+    off = corner_offsets(P_W, views, X_goal)
+    np.testing.assert_allclose(off[0, 0::2], -dx / 1.0, atol=1e-12)
+    np.testing.assert_allclose(off[0, 1::2], 0.0, atol=1e-12)
+    np.testing.assert_allclose(off[1], 0.0, atol=1e-15)
+    # backing away by |dz| scales the coordinates by Z / (Z - dz)
+    xy = P_C[:, :2] / P_C[:, 2:3]
+    np.testing.assert_allclose(off[2], (xy * (1.0 / (1.0 - dz)) - xy).ravel(), atol=1e-12)

@@ -108,7 +108,7 @@ def test_learned_pose_loop_runs_and_logs_inference_time(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert s["subspace"]["kind"] == "learned_pose" and s["steps"] == 5
     header = (out / "log.csv").read_text().splitlines()[0].split(",")
-    rows = np.loadtxt(out / "log.csv", delimiter=",", skiprows=1, ndmin=2)
+    rows = np.genfromtxt(out / "log.csv", delimiter=",", skip_header=1, ndmin=2)
     ms = rows[:, header.index("inference_ms")]
     assert np.all(ms[:-1] > 0) and np.all(ms[:-1] < 1000)
     assert np.all(np.isfinite(rows[:-1, header.index("vx")]))

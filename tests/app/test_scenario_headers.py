@@ -54,12 +54,16 @@ def test_header_command_runs_as_printed(path, tmp_path, monkeypatch):
         # a working folder of their own that sees diagrams/
         os.symlink(os.path.join(ROOT, "diagrams"), tmp_path / "diagrams")
         monkeypatch.chdir(tmp_path)
+        campaign = any(argv[0] == "campaign" for argv in commands)
         for argv in commands:
             if argv[0] == "campaign":
                 assert cli.main(argv + ["--dry-run"]) == 0, argv
                 continue
+            if argv[0] == "train":
+                # a campaign's dry run needs the models to exist, not to be good: small ones
+                argv = argv + ["--quiet"] + (["--views", "40", "--epochs", "1"] if campaign else [])
             expected = header_exit_code(path) if argv[0] == "run" else 0
-            assert cli.main(argv + ["--quiet"] if argv[0] == "train" else argv) == expected, argv
+            assert cli.main(argv) == expected, argv
             out = argv[argv.index("--out") + 1]
             assert os.listdir(tmp_path / out), argv
         return

@@ -112,10 +112,37 @@ def test_bad_training_input_is_refused():
     spec = EncoderSpec((96, 96), k=8, pool=1)
     images, labels = _data(10, seed=0)
     with pytest.raises(ValueError, match="labels"):
-        train(images, labels[:, :3], spec)
+        train(images, labels[:5], spec)
     with pytest.raises(ValueError, match="finite"):
         bad = images.copy()
         bad[0, 0, 0] = np.nan
         train(bad, labels, spec)
     with pytest.raises(ValueError, match="learning_rate"):
         TrainingConfig(learning_rate=0.0)
+
+
+def test_per_image_standardisation_makes_f_invariant_to_affine_light():
+    spec = EncoderSpec(SHAPE, k=8, pool=2, per_image=True)
+    f = LearnedEmbedding(build_network(spec, seed=4), spec)
+    I = _image()
+    np.testing.assert_allclose(f.value(1.3 * I + 12.0), f.value(I), atol=1e-6)      # (up to the 1e-6 guard of the std)
+    np.testing.assert_allclose(f.value(0.6 * I - 5.0), f.value(I), atol=1e-6)
+    plain = LearnedEmbedding(build_network(EncoderSpec(SHAPE, k=8, pool=2), seed=4), EncoderSpec(SHAPE, k=8, pool=2))
+    assert np.abs(plain.value(1.3 * I + 12.0) - plain.value(I)).max() > 1e-3      # without it: not invariant
+    # its Jacobian still matches central differences (autograd through the standardisation)
+    v = np.random.default_rng(1).normal(size=I.size)
+    fd = (f.value(I + 1e-3 * v.reshape(SHAPE)) - f.value(I - 1e-3 * v.reshape(SHAPE))) / 2e-3
+    np.testing.assert_allclose(f.jacobian(I) @ v, fd, rtol=1e-5, atol=1e-9)
+
+
+def test_training_takes_any_label_width_and_a_reference_channel():
+    spec = EncoderSpec((96, 96), k=8, pool=1, per_image=True)
+    images, labels = _data(24, seed=3)
+    wide = np.hstack([labels, labels[:, :4]])
+    r = train(images, wide, spec, TrainingConfig(epochs=2, seed=1))
+    assert predict(r, images[:3], spec).shape == (3, 10)
+    p = train(images, labels, spec, TrainingConfig(epochs=2, seed=1), reference=images[0])
+    assert p.network[1].in_channels == 2            # after the pooling (and standardisation)
+    assert predict(p, images[:3], spec, reference=images[0]).shape == (3, 6)
+    with pytest.raises(ValueError, match="reference"):
+        train(images, labels, spec, reference=images[0][:10])
