@@ -9,9 +9,16 @@ The label scale (the training labels' standard deviations, :class:`~drake_vs.per
 learned_training.TrainingResult`) is saved with the model.  :meth:`LearnedPose.estimate`
 returns X_C_Cd as a Drake ``RigidTransform`` (theta u to a rotation by Drake's
 ``AngleAxis``), and the time the network took (s).
+
+``at_goal="subtract"`` (default): the network's output for the desired image itself (its
+bias at the goal) is subtracted from every output, as Bateux et al. 2018 servo on the
+difference of the network's poses for the current and the desired image -- so the loop's
+fixed point is the goal image exactly, whatever the network's error there; "keep": the
+output as it is.
 """
 from __future__ import annotations
 
+import copy
 import time
 
 import numpy as np
@@ -34,13 +41,14 @@ class LearnedPose:
     ``network``: the trained 2-channel network (pose head included), ``spec`` its shape,
     ``label_scale`` (6,) the output scale, ``dtype`` float64 (default) or float32."""
 
-    def __init__(self, network, spec: EncoderSpec, desired_region: np.ndarray, label_scale, dtype: str = "float64"):
+    def __init__(self, network, spec: EncoderSpec, desired_region: np.ndarray, label_scale, dtype: str = "float64",
+                 at_goal: str = "subtract"):
         self.torch = require_torch()
         if dtype not in ("float32", "float64"):
             raise ValueError(f"dtype must be float32 or float64, got {dtype!r}")
         self.spec = spec
         self.dtype = getattr(self.torch, dtype)
-        self.network = network.eval().to(self.dtype)
+        self.network = copy.deepcopy(network).eval().to(self.dtype)     # the caller's stays as it was
         for p in self.network.parameters():
             p.requires_grad_(False)
         desired = np.asarray(desired_region, dtype=np.float64).reshape(spec.shape)
@@ -48,6 +56,11 @@ class LearnedPose:
         self.label_scale = np.asarray(label_scale, dtype=float).reshape(6)
         if not (np.all(np.isfinite(self.label_scale)) and np.all(self.label_scale > 0)):
             raise ValueError(f"the label scale must be 6 positive numbers, got {label_scale}")
+        if at_goal not in ("subtract", "keep"):
+            raise ValueError(f"at_goal must be 'subtract' or 'keep', got {at_goal!r}")
+        self.bias = np.zeros(6)
+        if at_goal == "subtract":
+            self.bias = self.label(desired)
 
     def label(self, region: np.ndarray) -> np.ndarray:
         """The predicted (t, theta u) of X_C_Cd (m, rad)."""
@@ -55,7 +68,7 @@ class LearnedPose:
         stacked = np.ascontiguousarray(np.stack([x, self._desired])[None])
         with self.torch.no_grad():
             out = self.network(self.torch.from_numpy(stacked).to(self.dtype))[0].double().numpy()
-        return out * self.label_scale
+        return out * self.label_scale - self.bias
 
     def estimate(self, region: np.ndarray) -> tuple[RigidTransform, float]:
         """(X_C_Cd, the inference time in s)."""
