@@ -46,7 +46,8 @@ def _train(cli, scenario, kind, model, extra=()):
     meta = json.loads((Path(model) / "model.json").read_text())
     sec, tr = meta["seconds"], meta["training"]
     return (f"`drake-vs train {os.path.relpath(scenario, ROOT)} --kind {kind} {' '.join(extra)}`".replace("  ", " ")
-            + f": {wall:.1f} s in all ({meta['dataset']['views']} views rendered in {sec['render']:.1f} s, "
+            + f": {wall:.1f} s in all ({meta['dataset']['views']} views "
+            f"{'read from the cache' if meta['dataset']['from_cache'] else 'rendered'} in {sec['render']:.1f} s, "
             f"training {sec['train']:.1f} s: {tr['epochs_run']} epochs, kept {tr['best_epoch']}, validation loss "
             f"{tr['validation_loss'][tr['best_epoch']]:.3g} in label-scaled MSE, 1 is the mean's)")
 

@@ -15,7 +15,8 @@ Depth: a constant Z (m, every pixel; the reference example's choice) or, with
 desired one.  ``details`` of each step: ``image_error_rms`` (grey levels, the RMS of I - I*
 over the region, whatever the subspace) and, given the depth image, ``panel_coverage``
 (the share of the region's pixels with a depth return: 0 when the scene left the view);
-with a learned embedding, ``inference_ms`` (the wall time of s = f(I) and L, ms).
+with a learned embedding, ``inference_ms`` (the network's wall time: s = f(I) and, with L
+at the current image, L_f = (df/dI) L_I; ms).
 """
 from __future__ import annotations
 
@@ -99,14 +100,18 @@ class PhotometricTask(Task):
         region, details = measure_region(self.feature, self._region_star, image, depth_image)
         t0 = time.perf_counter()
         s = self._reduce(region)
+        seconds = time.perf_counter() - t0
         L = None
         if self.law.needs_current:
             Z = self.depth if self.depth is not None else depth_image
             if Z is None:
                 raise ValueError("per-pixel depth needs the depth image")
-            L = self._project(self.feature.interaction_matrix(image, Z), region)
+            L_I = self.feature.interaction_matrix(image, Z)
+            t0 = time.perf_counter()
+            L = self._project(L_I, region)
+            seconds += time.perf_counter() - t0
         if self._timed:
-            details["inference_ms"] = 1e3 * (time.perf_counter() - t0)
+            details["inference_ms"] = 1e3 * seconds
         return TaskTerms(s, self.s_star, L, self.L_star if self.law.needs_desired else None, details=details,
                          gram=self.gram_star if self.law.needs_desired else None)
 
