@@ -90,6 +90,27 @@ def _held_out(scenario, model, translation=0.05):
             f"{np.degrees(np.linalg.norm(at_goal[3:])):.2f} deg")
 
 
+def _light_sensitivity(scenario, model):
+    """How far a 30 % brighter light (grey levels clipped at 255) moves the embedding at the
+    goal, against its spread over the training views."""
+    from drake_vs.app import photometric_setup
+    from drake_vs.app.learned_dataset import Sampling, make_dataset
+    from drake_vs.app.scenario import load_scenario
+    from drake_vs.perception.learned_embedding import LearnedEmbedding
+    from drake_vs.perception.learned_model import load
+    sc = load_scenario(scenario)
+    data = make_dataset(sc, Sampling(views=1000), photometric_setup.cache_dir_for(str(model)))   # its training set (cached)
+    network, spec, _ = load(str(model))
+    f = LearnedEmbedding(network[:-2], spec)
+    I = data.desired.astype(float)
+    s = f.value(I)
+    moved = np.linalg.norm(f.value(np.minimum(1.3 * I, 255.0)) - s)
+    spread = np.median([np.linalg.norm(f.value(r) - s) for r in data.regions[:200]])
+    return (f"light x1.3 at the goal: {100 * (1.3 * I > 255).mean():.1f} % of the region saturates; f moves by "
+            f"{moved:.3g} (unclipped: {np.linalg.norm(f.value(1.3 * I) - s):.1g}); the median distance of the "
+            f"training views' f from f(I*) is {spread:.3g}")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--write", action="store_true")
@@ -112,6 +133,14 @@ def main() -> int:
                 lines.append(f"  - `drake-vs run diagrams/{name}.yaml`: " + _run(cli, scenario, tmp / name))
                 if kind == "pose":
                     lines.append("  - " + _held_out(scenario, model))
+            plane = str(ROOT / "diagrams" / "learned_feature_plane.yaml")
+            lines.append("- the embedding supervised by the pose alone: " + _train(
+                cli, plane, "embedding", tmp / "runs" / "pose_target_model", ("--target", "pose")))
+            pose = str(ROOT / "diagrams" / "learned_pose_plane.yaml")
+            lines.append("- " + _train(cli, pose, "pose", tmp / "runs" / "pose_4000_model", ("--views", "4000")))
+            lines.append("  - `drake-vs run diagrams/learned_pose_plane.yaml` with it: " + _run(
+                cli, pose, tmp / "pose_4000", [f"servo.scheme.model={tmp / 'runs' / 'pose_4000_model'}"]))
+            lines.append("- " + _light_sensitivity(plane, tmp / "runs" / "learned_feature_model"))
             network, spec, _ = load(str(tmp / "runs" / "learned_feature_model"))
             region = np.random.default_rng(0).uniform(0, 255, spec.shape)
             for dtype in ("float32", "float64"):

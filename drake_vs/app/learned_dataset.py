@@ -3,7 +3,9 @@ camera around the goal, with the augmentations a real camera needs, cached on di
 
 Views: X_WC = X_goal X_delta, X_delta from the pose ``theta u`` and translation drawn
 uniformly per component in +/- ``rotation_deg`` and +/- ``translation`` (m, in the goal
-camera's frame); seeded (``seed``).  Label of a view: the desired camera in the current one,
+camera's frame); seeded (``seed``).  With ``look_at``, each view instead looks at the goal's
+fixation point (where its optical axis meets the panel) from its offset position, and
+``rotation_deg`` is a jitter about that (theta u, uniform per component).  Label of a view: the desired camera in the current one,
 X_C_Cd = X_delta^-1 as (t (m), theta u (rad)) -- what PBVS servoes to zero -- and its
 corner offsets (:func:`corner_offsets`): where the panel points seen at the region's four
 corners from the goal are in the view, less where they are at the goal (normalised image
@@ -34,7 +36,7 @@ from drake_vs.core import se3
 @dataclasses.dataclass(frozen=True)
 class Sampling:
     """How the views and their augmentations are drawn (module docstring)."""
-    views: int = 400
+    views: int = 1000
     translation: float = 0.05
     rotation_deg: float = 5.0
     light: float = 0.3
@@ -43,6 +45,7 @@ class Sampling:
     occluder_rate: float = 0.3
     occluder_area: float = 0.2
     seed: int = 0
+    look_at: bool = False
 
     def __post_init__(self):
         checks = [("views", 2 <= self.views <= 100_000), ("translation", 0 <= self.translation <= 1.0),
@@ -94,14 +97,21 @@ def corner_offsets(P_W: np.ndarray, views: np.ndarray, X_goal: RigidTransform) -
     return np.array([project(M) - star for M in views])
 
 
-def view_offsets(sampling: Sampling) -> list[RigidTransform]:
-    """X_delta of each view (module docstring), seeded."""
+def view_offsets(sampling: Sampling, fixation_depth: float | None = None) -> list[RigidTransform]:
+    """X_delta of each view (module docstring), seeded; ``fixation_depth`` (m): where the
+    goal's optical axis meets the panel, for ``look_at`` views."""
+    if sampling.look_at and not (fixation_depth is not None and np.isfinite(fixation_depth) and fixation_depth > 0):
+        raise ValueError(f"look-at views need the goal's fixation depth, got {fixation_depth}")
     rng = np.random.default_rng(np.random.SeedSequence(sampling.seed, spawn_key=(0,)))
     out = []
     for _ in range(sampling.views):
         t = rng.uniform(-sampling.translation, sampling.translation, 3)
         tu = rng.uniform(-sampling.rotation_deg, sampling.rotation_deg, 3)
-        out.append(se3.pose(t, np.radians(tu)))
+        if sampling.look_at:
+            aim = photometric_setup.look_at(t, [0.0, 0.0, fixation_depth], [1.0, 0.0, 0.0])
+            out.append(aim @ se3.pose(np.zeros(3), np.radians(tu)))
+        else:
+            out.append(se3.pose(t, np.radians(tu)))
     return out
 
 
@@ -143,7 +153,7 @@ def make_dataset(sc, sampling: Sampling, cache_dir: str, *, progress=None) -> Da
     desired = feature.value(scene.render(X_goal)[0]).reshape(feature.shape).astype(np.float32)
     rng = np.random.default_rng(np.random.SeedSequence(sampling.seed, spawn_key=(1,)))
     regions, labels, views = [], [], []
-    offsets = view_offsets(sampling)
+    offsets = view_offsets(sampling, photometric_setup.depth_on_axis(sc, X_goal))
     for i, X_delta in enumerate(offsets):
         X_WC = X_goal @ X_delta
         image = scene.render(X_WC)[0]

@@ -188,7 +188,7 @@ def check(sc: S.Scenario, cam, X_WC0: RigidTransform | None, X_goal: RigidTransf
              "goal: the panel does not fill the image region at the goal pose (the desired image "
              "would show the background): move the goal closer or enlarge target.texture.size")
     if getattr(scheme, "depth", None) is not None:    # the constant depth: the panel's depth at the goal's centre
-        Z_goal = _depth_on_axis(sc, X_goal)
+        Z_goal = depth_on_axis(sc, X_goal)
         _require(Z_goal / 3 <= scheme.depth <= 3 * Z_goal,
                  f"servo.scheme.depth: {scheme.depth:g} m, but the goal view sees the panel at "
                  f"{Z_goal:.3g} m (more than 3x off: the law's translation gain would be that far "
@@ -213,7 +213,7 @@ def _check_model(sc, model: str, key: str, kind: str) -> None:
              f"(drake-vs train --kind {flag})")
 
 
-def _depth_on_axis(sc, X_WC: RigidTransform) -> float:
+def depth_on_axis(sc, X_WC: RigidTransform) -> float:
     """The depth (m) at which the optical axis of a camera at X_WC meets the panel's plane."""
     X_OC = _pose(sc.target.X_WO).inverse() @ X_WC
     z = X_OC.rotation().matrix()[:, 2]

@@ -50,6 +50,9 @@ def add_parser(sub) -> None:
                    help="what the embedding is trained to regress: the image motion of the region's four "
                         "corners, the relative pose, or both (default; the pose regressor always regresses "
                         "the pose)")
+    p.add_argument("--look-at", action="store_true",
+                   help="views look at the goal's fixation point from their offset position, --rotation "
+                        "a jitter about that (default: rotations drawn independently)")
     p.add_argument("--k", type=int, default=None,
                    help="embedding size (default 16), or the pose regressor's hidden layer (default 64)")
     p.add_argument("--pool", type=int, default=4, help="average pooling of the region (default 4)")
@@ -76,7 +79,7 @@ def cmd(args) -> int:
         with photometric_setup.loading_for_training():      # its model is what this makes
             sc = load_scenario(args.scenario, overrides=args.set)
         sampling = Sampling(views=args.views, translation=args.translation, rotation_deg=args.rotation,
-                            seed=args.seed)
+                            seed=args.seed, look_at=args.look_at)
         if not photometric_setup.is_photometric(sc):
             raise ScenarioError("servo.scheme: drake-vs train needs a photometric scenario (!Photometric)")
         c = sc.camera

@@ -93,3 +93,16 @@ def test_corner_offsets_are_the_image_motion_of_the_region_corners():
     # backing away by |dz| scales the coordinates by Z / (Z - dz)
     xy = P_C[:, :2] / P_C[:, 2:3]
     np.testing.assert_allclose(off[2], (xy * (1.0 / (1.0 - dz)) - xy).ravel(), atol=1e-12)
+
+
+def test_look_at_views_aim_at_the_fixation_point():
+    s = Sampling(views=20, translation=0.03, rotation_deg=0.0, look_at=True, seed=5)
+    for X in view_offsets(s, fixation_depth=1.0):
+        p = X.inverse().multiply(np.array([0.0, 0.0, 1.0]))       # the fixation point in the view
+        np.testing.assert_allclose(p[:2], 0.0, atol=1e-12)
+        assert p[2] > 0.9
+    jittered = view_offsets(Sampling(views=20, translation=0.03, rotation_deg=2.0, look_at=True, seed=5), 1.0)
+    offsets = [X.inverse().multiply(np.array([0.0, 0.0, 1.0]))[:2] for X in jittered]
+    assert 0 < np.abs(offsets).max() < np.tan(np.radians(2.0 * np.sqrt(3))) * 1.1
+    with pytest.raises(ValueError, match="fixation depth"):
+        view_offsets(s)
