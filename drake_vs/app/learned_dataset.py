@@ -14,8 +14,13 @@ coordinates, 8 numbers: the image motion, a target a CNN regresses far better th
 Augmentations (:mod:`drake_vs.perception.augment`, one seeded draw per view): the light
 scaled by a factor in 1 +/- ``light`` with an offset in +/- ``light_offset`` grey levels, a
 horizontal light gradient of up to ``light`` (a light from the side), Gaussian sensor noise
-of ``noise`` grey levels, and with probability ``occluder_rate`` a dark or bright box over
-up to ``occluder_area`` of the image (drawn in the image, not rendered in the scene).
+of ``noise`` grey levels, and with probability ``occluder_rate`` an occluder: with
+``occluders="scene"`` (default) a square plate (dark, mid or light grey, matte) placed in
+the scene between the camera and the panel, parallel to the image, at a depth uniform in
+0.5..0.9 of the fixation depth and centred on a uniformly drawn pixel, sized to cover
+``occluder_area`` of the image at half the fixation depth (so 31 % to 100 % of it), and
+rendered with the panel; with ``"image"`` a box of uniform grey over up to
+``occluder_area`` of the image, drawn in it.
 
 Cache: ``DIR/dataset-KEY.npz`` with KEY a hash of the scene (texture, camera, panel pose,
 goal) and the sampling; a second call with the same inputs reads it.
@@ -46,6 +51,7 @@ class Sampling:
     occluder_area: float = 0.2
     seed: int = 0
     look_at: bool = False
+    occluders: str = "scene"
 
     def __post_init__(self):
         checks = [("views", 2 <= self.views <= 100_000), ("translation", 0 <= self.translation <= 1.0),
@@ -53,6 +59,7 @@ class Sampling:
                   ("light_offset", 0 <= self.light_offset <= 100.0), ("noise", 0 <= self.noise <= 50.0),
                   ("occluder_rate", 0 <= self.occluder_rate <= 1.0), ("occluder_area", 0 <= self.occluder_area <= 0.5),
                   ("seed", 0 <= self.seed < 2**63)]
+        checks.append(("occluders", self.occluders in ("scene", "image")))
         for key, ok in checks:
             if not ok:
                 raise ScenarioError(f"sampling.{key}: out of range, got {getattr(self, key)!r}")
@@ -70,6 +77,20 @@ class Dataset:
     path: str
     from_cache: bool
     corners: np.ndarray | None = None
+
+
+#: the grey levels (diffuse, 0..1) of the occluding plates placed in the scene
+OCCLUDER_GREYS = (0.1, 0.5, 0.9)
+
+
+def _occluder(rng, camera, X_WC: RigidTransform, Z_fix: float):
+    """(plate index, X_WB): a plate parallel to the image at depth 0.5..0.9 Z_fix, centred on
+    a uniformly drawn pixel (module docstring)."""
+    index = int(rng.integers(len(OCCLUDER_GREYS)))
+    d = rng.uniform(0.5, 0.9) * Z_fix
+    u, v = rng.uniform(0, camera.width), rng.uniform(0, camera.height)
+    p_C = d * np.array([(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, 1.0])
+    return index, X_WC @ RigidTransform(p_C)
 
 
 def corner_points_W(sc, X_goal: RigidTransform) -> np.ndarray:
@@ -149,16 +170,22 @@ def make_dataset(sc, sampling: Sampling, cache_dir: str, *, progress=None) -> Da
             return data
         except (OSError, ValueError, KeyError):
             pass                                  # a damaged cache file: render again
-    scene = TexturedScene(camera, photometric_setup.panel_files(sc, cache_dir), sc.target.X_WO.transform())
+    Z_fix = photometric_setup.depth_on_axis(sc, X_goal)
+    in_scene = sampling.occluders == "scene" and sampling.occluder_rate > 0 and sampling.occluder_area > 0
+    side = float(np.sqrt(sampling.occluder_area * camera.width * camera.height) * 0.5 * Z_fix / camera.fx)
+    scene = TexturedScene(camera, photometric_setup.panel_files(sc, cache_dir), sc.target.X_WO.transform(),
+                          occluders=[(side, g) for g in OCCLUDER_GREYS] if in_scene else ())
     desired = feature.value(scene.render(X_goal)[0]).reshape(feature.shape).astype(np.float32)
     rng = np.random.default_rng(np.random.SeedSequence(sampling.seed, spawn_key=(1,)))
+    boxes = np.random.default_rng(np.random.SeedSequence(sampling.seed, spawn_key=(2,)))
     regions, labels, views = [], [], []
-    offsets = view_offsets(sampling, photometric_setup.depth_on_axis(sc, X_goal))
+    offsets = view_offsets(sampling, Z_fix)
     for i, X_delta in enumerate(offsets):
         X_WC = X_goal @ X_delta
-        image = scene.render(X_WC)[0]
+        placed = [_occluder(boxes, camera, X_WC, Z_fix)] if in_scene and boxes.uniform() < sampling.occluder_rate else []
+        image = scene.render(X_WC, placed)[0]
         image = augment(image, rng, light=sampling.light, light_offset=sampling.light_offset,
-                        noise=sampling.noise, occluder_rate=sampling.occluder_rate,
+                        noise=sampling.noise, occluder_rate=0.0 if sampling.occluders == "scene" else sampling.occluder_rate,
                         occluder_area=sampling.occluder_area)
         regions.append(feature.value(image).reshape(feature.shape).astype(np.float32))
         labels.append(label(X_delta))

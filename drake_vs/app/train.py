@@ -53,6 +53,9 @@ def add_parser(sub) -> None:
     p.add_argument("--look-at", action="store_true",
                    help="views look at the goal's fixation point from their offset position, --rotation "
                         "a jitter about that (default: rotations drawn independently)")
+    p.add_argument("--occluders", choices=("scene", "image"), default="scene",
+                   help="the occluder augmentation: plates rendered in the scene (default) or boxes drawn in "
+                        "the image")
     p.add_argument("--k", type=int, default=None,
                    help="embedding size (default 16), or the pose regressor's hidden layer (default 64)")
     p.add_argument("--pool", type=int, default=4, help="average pooling of the region (default 4)")
@@ -79,7 +82,7 @@ def cmd(args) -> int:
         with photometric_setup.loading_for_training():      # its model is what this makes
             sc = load_scenario(args.scenario, overrides=args.set)
         sampling = Sampling(views=args.views, translation=args.translation, rotation_deg=args.rotation,
-                            seed=args.seed, look_at=args.look_at)
+                            seed=args.seed, look_at=args.look_at, occluders=args.occluders)
         if not photometric_setup.is_photometric(sc):
             raise ScenarioError("servo.scheme: drake-vs train needs a photometric scenario (!Photometric)")
         c = sc.camera

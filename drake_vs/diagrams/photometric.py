@@ -41,19 +41,51 @@ def AddTexturedPanel(builder: DiagramBuilder, panel: PanelFiles, X_WO: RigidTran
 
 class TexturedScene:
     """The panel rendered by ``camera`` at any pose: :meth:`render` (grey float32 (H, W),
-    depth float32 (H, W) m)."""
+    depth float32 (H, W) m).
 
-    def __init__(self, camera: CameraIntrinsics, panel: PanelFiles, X_WO: RigidTransform):
+    ``occluders``: [(side (m), grey in [0, 1]), ...] -- square plates (2 mm thick, matte,
+    of that grey) that :meth:`render` can place between the camera and the panel (the
+    learned features' augmentation: occluders in the scene, lit and rendered like it)."""
+
+    def __init__(self, camera: CameraIntrinsics, panel: PanelFiles, X_WO: RigidTransform, occluders=()):
+        from pydrake.geometry import (Box, FramePoseVector, GeometryFrame, GeometryInstance, PerceptionProperties,
+                                      Rgba)
         builder = DiagramBuilder()
         self._scene_graph = AddTexturedPanel(builder, panel, X_WO)
+        self._frames = []
+        if occluders:
+            source = self._scene_graph.RegisterSource("occluders")
+            for i, (side, level) in enumerate(occluders):
+                if not (side > 0 and 0.0 <= level <= 1.0):
+                    raise ValueError(f"an occluder needs a positive side and a grey in [0, 1], got {side}, {level}")
+                frame = self._scene_graph.RegisterFrame(source, GeometryFrame(f"occluder_{i}"))
+                g = GeometryInstance(RigidTransform(), Box(side, side, 0.002), f"occluder_{i}")
+                props = PerceptionProperties()
+                props.AddProperty("phong", "diffuse", Rgba(level, level, level, 1.0))
+                g.set_perception_properties(props)
+                self._scene_graph.RegisterGeometry(source, frame, g)
+                self._frames.append(frame)
+            self._source = source
+            self._poses = FramePoseVector
         self._diagram = builder.Build()
         self._context = self._diagram.CreateDefaultContext()
         self._renderer = RoiRenderer(camera, None, None, RENDERER, None)
 
-    def render(self, X_WC: RigidTransform):
+    def render(self, X_WC: RigidTransform, occluders=()):
+        """The grey image and depth at X_WC; ``occluders``: [(index, X_WB), ...] the plates to
+        place (the others are put 100 m behind the camera)."""
         from drake_vs.core.features.luminance import grey
-        query = self._scene_graph.get_query_output_port().Eval(
-            self._scene_graph.GetMyContextFromRoot(self._context))
+        sg_context = self._scene_graph.GetMyContextFromRoot(self._context)
+        if self._frames:
+            placed = dict(occluders)
+            away = X_WC @ RigidTransform([0.0, 0.0, -100.0])
+            poses = self._poses()
+            for i, frame in enumerate(self._frames):
+                poses.set_value(frame, placed.get(i, away))
+            self._scene_graph.get_source_pose_port(self._source).FixValue(sg_context, poses)
+        elif occluders:
+            raise ValueError("this scene has no occluders")
+        query = self._scene_graph.get_query_output_port().Eval(sg_context)
         color, depth = self._renderer.render_at(query, X_WC)
         return grey(color), np.ascontiguousarray(depth[..., 0])
 

@@ -106,3 +106,18 @@ def test_look_at_views_aim_at_the_fixation_point():
     assert 0 < np.abs(offsets).max() < np.tan(np.radians(2.0 * np.sqrt(3))) * 1.1
     with pytest.raises(ValueError, match="fixation depth"):
         view_offsets(s)
+
+
+def test_occluders_are_placed_in_the_scene(tmp_path):
+    sc = load_scenario(scenario_path("photometric_plane.yaml"))
+    clean = make_dataset(sc, Sampling(views=8, light=0, light_offset=0, noise=0, occluder_rate=0, seed=2), str(tmp_path))
+    boxed = make_dataset(sc, Sampling(views=8, light=0, light_offset=0, noise=0, occluder_rate=1.0, seed=2),
+                         str(tmp_path))
+    np.testing.assert_array_equal(boxed.views, clean.views)            # the same views, the boxes added
+    changed = np.abs(boxed.regions - clean.regions) > 2.0
+    share = changed.reshape(8, -1).mean(axis=1)
+    # every view has a plate covering part of it (31 % to 100 % of 20 % of the image, less
+    # what falls outside the region), never the whole region
+    assert np.all(share > 0.005) and np.all(share < 0.35), share
+    with pytest.raises(ScenarioError, match="sampling.occluders"):
+        Sampling(occluders="sky")
