@@ -299,7 +299,14 @@ def test_sigint_during_the_simulation_leaves_the_previous_results(tmp_path):
                              "--set", "stop.max_steps=2000000", "--set", "stop.stop_at_threshold=false",
                              "--set", "servo.gain.value=0.001", "--out", str(out)],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)                                   # imports, build, then well into the run
+    # well into the run: its staging folder (".out...", beside out) exists once the scenario
+    # is parsed, before the diagram is built; a loaded CI machine may take longer than the
+    # usual few seconds to import and get there (a fixed 6 s sleep once sent the signal early)
+    deadline = time.monotonic() + WALL
+    while not [p for p in os.listdir(tmp_path) if p.startswith(".")] and time.monotonic() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.2)
+    time.sleep(3.0)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=WALL)
     assert proc.returncode == 130, stdout + stderr
@@ -342,3 +349,18 @@ def test_an_unwritable_out_parent_is_named(tmp_path, monkeypatch):
     monkeypatch.setattr(output.os, "access", lambda path, mode: False)
     with pytest.raises(output.OutputError, match="permission denied"):
         output.check_out_dir(str(tmp_path / "out"))
+
+
+@pytest.mark.parametrize("after", [0.3, 1.2])
+def test_sigint_while_starting_up_ends_with_the_message_not_a_traceback(tmp_path, after):
+    """The console script (drake_vs.app.entry): a Ctrl-C while pydrake and OpenCV import."""
+    proc = subprocess.Popen([sys.executable, "-m", "drake_vs.app.entry", "run", scenario_path("ibvs_four_points.yaml"),
+                             "--set", "stop.max_steps=2000000", "--out", str(tmp_path / "out")],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(after)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=WALL)
+    # 130, or ended by the signal itself (-2: the shell's $? is 130 for both)
+    assert proc.returncode in (130, -signal.SIGINT), stdout + stderr
+    assert "Traceback" not in stdout + stderr and "interrupted" in stderr
+    assert not (tmp_path / "out").exists()
