@@ -293,12 +293,22 @@ def _previous_run(tmp_path):
     return out, (out / "summary.json").read_text(), sorted(os.listdir(out))
 
 
+def _deliverable_sigint():
+    """In the child before exec: SIGINT unblocked and at its default, as a terminal gives it.
+    A test worker may have it blocked: in fresh-clone CI runs something earlier in the same
+    pytest-xdist worker (not identified) left SIGINT in the signal mask, which children
+    inherit, and the signal never arrived; reproduced by blocking it before running the test."""
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_sigint_during_the_simulation_leaves_the_previous_results(tmp_path):
     out, summary, files = _previous_run(tmp_path)
     proc = subprocess.Popen([sys.executable, "-m", "drake_vs.app.cli", "run", scenario_path("ibvs_four_points.yaml"),
                              "--set", "stop.max_steps=2000000", "--set", "stop.stop_at_threshold=false",
                              "--set", "servo.gain.value=0.001", "--out", str(out)],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_deliverable_sigint)
     # well into the run: its staging folder (".out...", beside out) exists once the scenario
     # is parsed, before the diagram is built; a loaded CI machine may take longer than the
     # usual few seconds to import and get there (a fixed 6 s sleep once sent the signal early)
@@ -356,7 +366,8 @@ def test_sigint_while_starting_up_ends_with_the_message_not_a_traceback(tmp_path
     """The console script (drake_vs.app.entry): a Ctrl-C while pydrake and OpenCV import."""
     proc = subprocess.Popen([sys.executable, "-m", "drake_vs.app.entry", "run", scenario_path("ibvs_four_points.yaml"),
                              "--set", "stop.max_steps=2000000", "--out", str(tmp_path / "out")],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_deliverable_sigint)
     time.sleep(after)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=WALL)
