@@ -56,7 +56,7 @@ metrics: [status, steps, final_true_pixel_error_norm, wall_time_s]
 
 
 def _campaign(text: str, workers: int, tmp: Path, name: str):
-    from drake_vs.app import campaign
+    from drake_vs.app.campaign import command as campaign
     path = tmp / f"{name}.yaml"
     path.write_text(text)
     out = tmp / f"{name}-{workers}"
@@ -104,7 +104,7 @@ def main() -> int:
         "`drake-vs campaign` call (cluster start and stop, parts, summary; no plots)", "",
         "| campaign | wall (s) | throughput | | statuses |", "|---|---|---|---|---|", *lines, "",
         f"Robot throughput, 2 workers / 1 worker: **{ratio:.2f}x**.", "",
-        "Before `drake_vs.app.campaign._tune_malloc` (b6ed3fe), the same fast-path campaign took "
+        "Before `drake_vs.app.campaign.command._tune_malloc` (b6ed3fe), the same fast-path campaign took "
         "45.5 s: dask starts its workers with `MALLOC_TRIM_THRESHOLD_=65536`, which pins glibc's "
         "mmap threshold at 128 KiB, and a 10 000-run batch then took 6-7 s in a worker against 2.1 s "
         "in a plain process (the robot runs: 14.1 s each against 11.2 s).", END])

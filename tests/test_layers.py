@@ -1,10 +1,40 @@
 """The package's layers (README, "Architecture"): a module imports only its own layer or lower
-ones, and the module import graph (function-level imports included) has no cycle."""
+ones, and the module import graph (function-level imports included) has no cycle.
+
+Inside the app layer: ``app/scenario/`` (it reads configuration, builds nothing) imports
+nothing of the app but itself and ``app/errors.py``; ``app/output/`` (the files a run writes)
+imports nothing from ``app/campaign/`` or the command modules; ``app/`` keeps at most
+:data:`MAX_FLAT_APP_MODULES` flat modules.  The imports that break these rules today are listed
+one by one in :data:`KNOWN_APP_VIOLATIONS`, to be removed."""
 import ast
 import pathlib
 
 PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "drake_vs"
 LAYERS = ("core", "perception", "systems", "diagrams", "app")
+
+# --- inside the app layer ----------------------------------------------------------------------
+APP = "drake_vs.app"
+SCENARIO, OUTPUT, CAMPAIGN = f"{APP}.scenario", f"{APP}.output", f"{APP}.campaign"
+# what app/scenario/ may import from the app: itself and the error type
+SCENARIO_MAY_IMPORT = (SCENARIO, f"{APP}.errors")
+# the command modules (a subcommand of the CLI each, and the CLI); with app/campaign/, what
+# app/output/ must not import
+COMMANDS = tuple(f"{APP}.{m}" for m in ("cli", "entry", "runner", "compare", "train", "latency",
+                                         "calibrate_camera", "calibrate_hand_eye"))
+MAX_FLAT_APP_MODULES = 15          # app/*.py, __init__.py included
+# Known violations, to be removed (not a precedent): (module, where, imported module), one entry
+# per function that holds the import.  The scenario loader's checks build a camera, the robot's
+# joint limits and the photometric panel through the builders (imported inside the functions).
+KNOWN_APP_VIOLATIONS = {
+    (f"{SCENARIO}.loader", "_validate_camera_model", f"{APP}.builders"),   # builders.make_law_camera
+    (f"{SCENARIO}.loader", "validate", f"{APP}.builders"),                 # make_camera, check_geometry, ...
+    (f"{SCENARIO}.loader", "validate", f"{APP}.photometric_setup"),        # photometric_setup.check
+    (f"{SCENARIO}.loader", "_validate_robot", f"{APP}.builders"),          # builders.robot_joint_limits
+}
+
+
+def _in(module: str, package: str) -> bool:
+    return module == package or module.startswith(package + ".")
 
 
 def module_name(path: pathlib.Path) -> str:
@@ -19,24 +49,53 @@ def layer_of(module: str) -> int:
     return LAYERS.index(parts[1])
 
 
+def _imported(node: ast.AST, package: str) -> set[str]:
+    """The drake_vs modules one ``import`` / ``from ... import`` statement imports."""
+    found = set()
+    if isinstance(node, ast.Import):
+        found |= {a.name for a in node.names if a.name.split(".")[0] == "drake_vs"}
+    elif isinstance(node, ast.ImportFrom):
+        base = node.module or ""
+        if node.level:
+            anchor = package.split(".")[:len(package.split(".")) - node.level + 1]
+            base = ".".join(anchor + ([base] if base else []))
+        if base.split(".")[0] != "drake_vs":
+            return found
+        for a in node.names:        # "from drake_vs.core import se3" imports drake_vs.core.se3
+            sub = f"{base}.{a.name}"
+            found.add(sub if (PACKAGE.parent / (sub.replace(".", "/") + ".py")).exists()
+                      or (PACKAGE.parent / sub.replace(".", "/")).is_dir() else base)
+    return found
+
+
+def _package_of(module: str, is_package: bool) -> str:
+    return module if is_package else module.rpartition(".")[0]
+
+
 def imports_of(source: str, module: str, is_package: bool) -> set[str]:
     """drake_vs modules imported anywhere in ``source`` (absolute or relative)."""
     found = set()
-    package = module if is_package else module.rpartition(".")[0]
+    package = _package_of(module, is_package)
     for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            found |= {a.name for a in node.names if a.name.split(".")[0] == "drake_vs"}
-        elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                anchor = package.split(".")[:len(package.split(".")) - node.level + 1]
-                base = ".".join(anchor + ([base] if base else []))
-            if base.split(".")[0] != "drake_vs":
-                continue
-            for a in node.names:        # "from drake_vs.core import se3" imports drake_vs.core.se3
-                sub = f"{base}.{a.name}"
-                found.add(sub if (PACKAGE.parent / (sub.replace(".", "/") + ".py")).exists()
-                          or (PACKAGE.parent / sub.replace(".", "/")).is_dir() else base)
+        found |= _imported(node, package)
+    return found
+
+
+def import_sites(source: str, module: str, is_package: bool) -> set[tuple[str, str]]:
+    """(where, imported module) for each drake_vs import in ``source``: ``where`` is the
+    enclosing function or class (``Outer.inner``), or ``<module>`` for a top-level import."""
+    package = _package_of(module, is_package)
+    found = set()
+
+    def visit(node, where):
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                visit(child, child.name if where == "<module>" else f"{where}.{child.name}")
+            else:
+                found.update((where, i) for i in _imported(child, package))
+                visit(child, where)
+
+    visit(ast.parse(source), "<module>")
     return found
 
 
@@ -46,6 +105,17 @@ def import_graph(root: pathlib.Path = PACKAGE) -> dict[str, set[str]]:
         name = module_name(path)
         graph[name] = imports_of(path.read_text(encoding="utf-8"), name, path.name == "__init__.py")
     return graph
+
+
+def app_import_sites(root: pathlib.Path = PACKAGE) -> set[tuple[str, str, str]]:
+    """(module, where, imported module) for every import inside the app layer of app modules."""
+    sites = set()
+    for path in sorted((root / "app").rglob("*.py")):
+        name = module_name(path)
+        sites |= {(name, where, i) for where, i in
+                  import_sites(path.read_text(encoding="utf-8"), name, path.name == "__init__.py")
+                  if _in(i, APP)}
+    return sites
 
 
 def upward_imports(graph) -> list[str]:
@@ -105,3 +175,49 @@ def test_the_check_fails_on_an_upward_and_a_circular_import(tmp_path):
     src = "from ..app import runner\nfrom drake_vs.diagrams.simulation import simulate\n"
     deps = imports_of(src, "drake_vs.core.camera", False)
     assert {"drake_vs.app.runner", "drake_vs.diagrams.simulation"} <= deps
+
+
+def app_rule_breaks(sites) -> list[str]:
+    """The imports of ``sites`` (:func:`app_import_sites`) that break the app's internal rules."""
+    breaks = []
+    for module, where, imported in sorted(sites):
+        if _in(module, SCENARIO) and not any(_in(imported, p) for p in SCENARIO_MAY_IMPORT):
+            breaks.append(f"{module} ({where}) imports {imported}: app/scenario/ reads configuration "
+                          f"and imports only {SCENARIO_MAY_IMPORT} from the app")
+        if _in(module, OUTPUT) and (_in(imported, CAMPAIGN) or any(_in(imported, c) for c in COMMANDS)):
+            breaks.append(f"{module} ({where}) imports {imported}: app/output/ imports no campaign "
+                          f"or command module")
+    return breaks
+
+
+def test_app_subpackages_keep_their_import_rules():
+    sites = app_import_sites()
+    assert app_rule_breaks(sites - KNOWN_APP_VIOLATIONS) == []
+
+
+def test_the_known_app_violations_are_still_there():
+    """An entry that no longer matches an import is stale: remove it from the list."""
+    assert KNOWN_APP_VIOLATIONS - app_import_sites() == set()
+
+
+def test_app_keeps_few_flat_modules():
+    flat = sorted(p.name for p in (PACKAGE / "app").glob("*.py"))
+    assert len(flat) <= MAX_FLAT_APP_MODULES, \
+        f"{len(flat)} modules directly in drake_vs/app (at most {MAX_FLAT_APP_MODULES}): put new ones in a subpackage: {flat}"
+
+
+def test_the_app_rules_can_fail():
+    """An output module importing the campaign command or the runner, and the scenario loader
+    importing the builders outside the listed functions, are reported."""
+    sites = app_import_sites() | {(f"{OUTPUT}.plots", "<module>", f"{CAMPAIGN}.command"),
+                                  (f"{OUTPUT}.report", "write_report", f"{APP}.runner"),
+                                  (f"{SCENARIO}.loader", "load_scenario", f"{APP}.builders"),
+                                  (f"{SCENARIO}.schema", "<module>", f"{OUTPUT}.folder")}
+    breaks = app_rule_breaks(sites - KNOWN_APP_VIOLATIONS)
+    assert len(breaks) == 4, breaks
+    assert any(b.startswith(f"{SCENARIO}.loader (load_scenario) imports {APP}.builders") for b in breaks)
+    # and from real source text: the function that holds a lazy import is named
+    src = "import os\ndef f():\n    from drake_vs.app import builders\nclass C:\n    def g(self):\n" \
+          "        from ..output import folder\n"
+    assert import_sites(src, f"{SCENARIO}.loader", False) == {("f", f"{APP}.builders"),
+                                                              ("C.g", f"{OUTPUT}.folder")}

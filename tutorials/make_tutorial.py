@@ -45,10 +45,11 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 from IPython.display import Image, Markdown, display
 
-from drake_vs.app import compare, latency, stability_plots
+from drake_vs.app import compare, latency
+from drake_vs.app.output import stability_plots
 from drake_vs.app.runner import run
-from drake_vs.app.scenario import (AdaptiveGain, DampedLeastSquares, load_scenario,
-                                   scheme_name, validate)
+from drake_vs.app.scenario import AdaptiveGain, DampedLeastSquares, load_scenario, validate
+from drake_vs.app.scenario.schema import scheme_name
 from drake_vs.core import stability
 
 T0 = time.perf_counter()
@@ -66,7 +67,7 @@ CHECKS = {}   # what the last cell reports"""),
     ("md", """\
 ## 1. Free-flying IBVS from a shipped scenario
 
-`load_scenario` reads the YAML file into typed dataclasses (`drake_vs/app/scenario_schema.py`)
+`load_scenario` reads the YAML file into typed dataclasses (`drake_vs/app/scenario/schema.py`)
 and checks every key; `run` builds the diagram (projector → servo controller → free-flying
 camera), simulates it with Drake's `Simulator` and, given `out_dir`, writes `log.csv`,
 `summary.json` and the plots (the same files as `drake-vs run SCENARIO --out DIR`)."""),

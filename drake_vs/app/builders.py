@@ -1,15 +1,16 @@
 """From a :class:`~drake_vs.app.scenario.Scenario` to the objects the math layer and diagram use.
 
 Each config block is read here, by one builder; the diagrams below never see the
-Scenario.  (This module imports the schema, :mod:`drake_vs.app.scenario_schema`, not the loader
-:mod:`drake_vs.app.scenario`, whose validation calls :func:`check_geometry`.)"""
+Scenario.  (This module imports the schema, :mod:`drake_vs.app.scenario.schema`, not the loader
+:mod:`drake_vs.app.scenario.loader`, whose validation calls :func:`check_geometry`; the package's
+``__init__`` does import the loader, which imports this module only inside its checks.)"""
 from __future__ import annotations
 
 
 import numpy as np
 from pydrake.math import RigidTransform
 
-from drake_vs.app import scenario_schema as S
+from drake_vs.app.scenario import schema as S
 from drake_vs.app.errors import ScenarioError
 from drake_vs.core import gain as core_gain
 from drake_vs.core import linalg

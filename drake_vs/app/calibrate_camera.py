@@ -193,7 +193,7 @@ def run(camera: CameraIntrinsics, out_dir: str, *, n_views: int = DEFAULT_VIEWS,
         source: dict | None = None) -> dict:
     """Render, detect, calibrate, write the files into ``out_dir`` (staged: all or nothing);
     the calibration.json contents.  CalibrationFailed when too few views are usable."""
-    from drake_vs.app import output
+    from drake_vs.app.output import folder as output
     output.check_out_dir(out_dir)                    # before rendering, not after
     views = make_views(camera, corners_O(spec), spec.board_size[0], n_views, seed)
     scene = BoardScene(camera, spec, supersample)
@@ -231,7 +231,7 @@ def run(camera: CameraIntrinsics, out_dir: str, *, n_views: int = DEFAULT_VIEWS,
     with output.staged(out_dir) as stage:
         _write_yaml(os.path.join(stage, "calibration.yaml"), cal.camera)
         with open(os.path.join(stage, "calibration.json"), "w", encoding="utf-8") as f:
-            from drake_vs.app.results import strict
+            from drake_vs.app.output.results import strict
             json.dump(strict(result), f, indent=2, allow_nan=False)
             f.write("\n")
         _write_views_csv(os.path.join(stage, "views.csv"), views, detections, per_view)
@@ -356,7 +356,7 @@ def _check_flags(args) -> str | None:
 
 def cmd(args) -> int:
     """``drake-vs calibrate camera``."""
-    from drake_vs.app.output import OutputError, check_out_dir
+    from drake_vs.app.output.folder import OutputError, check_out_dir
     from drake_vs.app.scenario import ScenarioError, load_scenario
     from drake_vs.app import builders
     bad = _check_flags(args)

@@ -277,7 +277,7 @@ def calibrate(sc, out_dir: str | None, *, poses: int = 12, seed: int = 0, method
     from drake_vs.perception.tag import tag_corners_O
     _check(sc, poses, seed, method)
     if out_dir:
-        from drake_vs.app import output
+        from drake_vs.app.output import folder as output
         output.check_out_dir(out_dir)
     plan, plan_report = plan_poses(sc, poses, seed)
     g = _geometry(sc)
@@ -405,7 +405,7 @@ def set_argument(estimate: RigidTransform, setup: str = "eye_in_hand") -> str:
 
 
 def _write(out_dir, report, rows, estimate) -> list:
-    from drake_vs.app import output, results
+    from drake_vs.app.output import folder as output, results
     names = []
     with output.staged(out_dir) as stage:
         path = os.path.join(stage, "hand_eye.json")

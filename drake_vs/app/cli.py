@@ -46,7 +46,7 @@ def _cmd_run(args) -> int:
         if not scenario.is_robot:
             print("drake-vs: --meshcat needs a robot scenario", file=sys.stderr)
             return runner.EXIT_BAD_SCENARIO
-        from drake_vs.app import meshcat_drawing
+        from drake_vs.app.output import meshcat_drawing
         meshcat = meshcat_drawing.live_meshcat()
         print(f"meshcat        {meshcat.web_url()} (live, in real time)")
         meshcat_drawing.wait_for_viewer(meshcat, wait)
@@ -127,13 +127,13 @@ def _cmd_analyze(args) -> int:
     import os
     from drake_vs.app import latency
     from drake_vs.app import runner
-    from drake_vs.app import stability_plots
+    from drake_vs.app.output import stability_plots
     from drake_vs.core import stability
     from drake_vs.app.scenario import load_scenario
     try:
         scenario = load_scenario(args.scenario, overrides=args.set)
         if args.out:
-            from drake_vs.app import output
+            from drake_vs.app.output import folder as output
             output.check_out_dir(args.out)          # before the analysis, not after it
         bar = Progress(quiet=args.quiet)
         try:
@@ -185,7 +185,7 @@ def _cmd_analyze(args) -> int:
         print(f"gain sweep: simulated loop stops converging at lambda = {sw['simulated_lambda_limit']:.4g} 1/s; "
               f"predicted {sw['predicted_lambda_max']:.4g} 1/s (ratio {sw['ratio']:.3f})")
     if args.out:
-        from drake_vs.app import output, results
+        from drake_vs.app.output import folder as output, results
         with output.staged(args.out) as stage:
             with open(os.path.join(stage, "latency.json"), "w", encoding="utf-8") as f:
                 json.dump(results.strict(result), f, indent=2, default=str, allow_nan=False)
@@ -196,7 +196,7 @@ def _cmd_analyze(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from drake_vs.app import provenance
+    from drake_vs.app.output import provenance
     parser = argparse.ArgumentParser(prog="drake-vs", description="Visual servoing as Drake diagrams.")
     parser.add_argument("--version", action="version", version=f"drake-vs {provenance.version()}")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -262,7 +262,7 @@ def main(argv: list[str] | None = None) -> int:
     h.add_argument("--quiet", action="store_true", help="no progress line")
     from drake_vs.app import calibrate_hand_eye
     h.set_defaults(func=calibrate_hand_eye.command)
-    from drake_vs.app import campaign
+    from drake_vs.app.campaign import command as campaign
     campaign.add_parser(sub)
     from drake_vs.app import train
     train.add_parser(sub)
@@ -279,7 +279,7 @@ def _guarded(args) -> int:
     traceback (DRAKE_VS_DEBUG=1 shows the traceback of an internal error)."""
     import os
     from drake_vs.app import runner
-    from drake_vs.app.output import OutputError
+    from drake_vs.app.output.folder import OutputError
     try:
         return args.func(args)
     except (ScenarioError, OutputError) as ex:

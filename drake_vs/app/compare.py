@@ -9,8 +9,9 @@ import os
 
 import numpy as np
 
-from drake_vs.app import output, runner, builders as setup
-from drake_vs.app.scenario import SCHEMES, Scenario, ScenarioError, scheme_name, validate
+from drake_vs.app import runner, builders as setup
+from drake_vs.app.output import folder as output
+from drake_vs.app.scenario.loader import SCHEMES, Scenario, ScenarioError, scheme_name, validate
 
 #: Columns of comparison.csv / comparison.md, in order.
 METRICS = ("scheme", "status", "steps_to_threshold", "final_pixel_error_norm", "camera_path_length",
@@ -76,7 +77,7 @@ def compare(sc: Scenario, schemes: list[str], out_dir: str | None = None,
             progress=None) -> list[dict]:
     """Run ``sc`` under each scheme, each judged by one pixel threshold
     (:func:`pixel_threshold`); write the table and plots into ``out_dir`` (written whole
-    at the end, :mod:`drake_vs.app.output`)."""
+    at the end, :mod:`drake_vs.app.output.folder`)."""
     if scheme_name(sc.servo.scheme) == "photometric" or "photometric" in schemes:
         raise ScenarioError("--schemes: compare judges schemes on the target's points in the image; "
                             "photometric VS has none (compare its variants by running them: README, "
@@ -118,7 +119,7 @@ def _compare(sc: Scenario, schemes: list[str], out_dir: str | None, how: str,
         runs.append((name, result))
     if out_dir is not None:
         _write_table(out_dir, rows, how)
-        from drake_vs.app import plots
+        from drake_vs.app.output import plots
         plots.plot_comparison(out_dir, runs, setup.make_camera(sc), setup.target_points_W(sc),
                               setup.goal_pixels(sc),
                               threshold_px=sc.stop.pixel_error_threshold)

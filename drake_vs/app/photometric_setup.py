@@ -14,7 +14,7 @@ import os
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
-from drake_vs.app import scenario_schema as S
+from drake_vs.app.scenario import schema as S
 from drake_vs.app.errors import ScenarioError
 
 #: the most texels a texture may have (a 20000^2 image took a minute to load and render)

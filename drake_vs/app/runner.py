@@ -10,13 +10,14 @@ import time
 
 import numpy as np
 
-from drake_vs.app import output, photometric_setup, plots, provenance, results, builders as setup
+from drake_vs.app import photometric_setup, builders as setup
+from drake_vs.app.output import folder as output, plots, provenance, results
 from drake_vs.app.errors import ScenarioError
-from drake_vs.app.diagram_picture import write_diagram_picture
-from drake_vs.app.report import write_report
+from drake_vs.app.output.diagram_picture import write_diagram_picture
+from drake_vs.app.output.report import write_report
 from drake_vs.core import se3, tracking
 from drake_vs.core.motion import TargetTrajectory
-from drake_vs.app.scenario import Scenario, dump_scenario, load_scenario
+from drake_vs.app.scenario.loader import Scenario, dump_scenario, load_scenario
 from drake_vs.diagrams.simulation import simulate
 from drake_vs.diagrams.stop_rule import Status
 
@@ -110,7 +111,7 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
          realtime_rate: float, video: bool = False, command: list[str] | None = None,
          progress=None, controller=None, cache_dir: str | None = None) -> RunResult:
     started, wall0 = datetime.datetime.now(datetime.timezone.utc), time.perf_counter()
-    from drake_vs.app import meshcat_drawing
+    from drake_vs.app.output import meshcat_drawing
     if record_meshcat is None:
         record_meshcat = scenario.is_robot and scenario.platform.meshcat and out_dir is not None
     live = scenario.is_robot and meshcat is not None     # a viewer may watch: it gets the replay too
@@ -204,7 +205,7 @@ def _limits(system, sim) -> dict:
 def _write_plots(scenario: Scenario, system, log: dict, summary: dict, X_goal, out_dir: str) -> list[str]:
     """The run's PNG plots (and the robot's joints.png)."""
     if photometric_setup.is_photometric(scenario):
-        from drake_vs.app import photometric_plots
+        from drake_vs.app.output import photometric_plots
         poses = [se3.pose([log[f"X_WC_{c}"][k] for c in "xyz"], [log[f"X_WC_r{c}"][k] for c in "xyz"])
                  for k in (0, -1)]
         images = (system.scene.render(poses[0])[0], system.desired_image, system.scene.render(poses[1])[0])
@@ -298,7 +299,7 @@ def _recorded_frames(system, root_context):
 
 
 def _write_video(scenario: Scenario, system, log, frames, out_dir: str) -> list[str]:
-    from drake_vs.app import video
+    from drake_vs.app.output import video
     goal_uv = _goal_uv(system)
     if scenario.is_robot:
         path = video.write_robot_video(out_dir, frames, goal_uv, 1.0 / system.period)
@@ -310,7 +311,7 @@ def _write_video(scenario: Scenario, system, log, frames, out_dir: str) -> list[
 def _finish_meshcat(system, log, frames, view) -> None:
     """End the recording; add the camera's path and frustum, and its first and last frames
     beside the workcell; publish the recording (the page, and a live viewer's replay)."""
-    from drake_vs.app import meshcat_drawing, video
+    from drake_vs.app.output import meshcat_drawing, video
     system.visualizer.StopRecording()
     meshcat_drawing.draw_camera_path(system.meshcat, log, system.intrinsics)
     images = video.end_images(frames, _goal_uv(system), log)

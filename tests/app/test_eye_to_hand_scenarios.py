@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform
 
-from drake_vs.app import builders, results
+from drake_vs.app import builders
+from drake_vs.app.output import results
 from drake_vs.app.errors import ScenarioError
 from drake_vs.app.runner import run
 from drake_vs.app.scenario import load_scenario

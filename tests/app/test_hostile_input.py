@@ -327,7 +327,8 @@ def test_sigint_during_the_simulation_leaves_the_previous_results(tmp_path):
 
 def test_interrupt_while_writing_leaves_the_previous_results(tmp_path, monkeypatch):
     """KeyboardInterrupt after the log is half written (in process: the moment is exact)."""
-    from drake_vs.app import results, runner
+    from drake_vs.app import runner
+    from drake_vs.app.output import results
     out, summary, files = _previous_run(tmp_path)
     real = results.write_log_csv
 
@@ -355,7 +356,7 @@ def test_a_run_into_another_runs_folder_replaces_it_whole(tmp_path):
 
 def test_an_unwritable_out_parent_is_named(tmp_path, monkeypatch):
     """(As root every folder is writable, so the permission answer is stubbed here.)"""
-    from drake_vs.app import output
+    from drake_vs.app.output import folder as output
     monkeypatch.setattr(output.os, "access", lambda path, mode: False)
     with pytest.raises(output.OutputError, match="permission denied"):
         output.check_out_dir(str(tmp_path / "out"))

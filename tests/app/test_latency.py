@@ -100,7 +100,7 @@ def test_stability_plots(tmp_path):
     """The stability report's plots (app layer): lambda T_max versus delay and the poles, the
     root locus and the Bode plot of the sampled open loop."""
     import matplotlib.image
-    from drake_vs.app import stability_plots
+    from drake_vs.app.output import stability_plots
     rep = stability.analyze(5.0, 0.04, 2, mu_values=(1.0, 1.1 * np.exp(0.3j)), tau=0.01)
     path = str(tmp_path / "stability.png")
     assert stability_plots.plot_stability(rep, path, d_max=5) == path

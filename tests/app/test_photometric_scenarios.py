@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from drake_vs.app import cli, runner
-from drake_vs.app.results import read_log_csv
+from drake_vs.app.output.results import read_log_csv
 from drake_vs.app.scenario import ScenarioError, load_scenario
 
 from support import scenario_path

@@ -9,7 +9,7 @@ import pytest
 
 from drake_vs.app import cli, runner, builders as setup
 from drake_vs.core import se3
-from drake_vs.app.results import read_log_csv
+from drake_vs.app.output.results import read_log_csv
 from drake_vs.app import scenario as S
 from drake_vs.app.scenario import Pose, load_scenario
 from drake_vs.app.builders import make_diagram, make_stop_rule
@@ -306,7 +306,7 @@ def test_a_box_over_part_of_the_tag(robot):
     """platform.occluders: a 3 cm box over the tag's centre hides some of its bits (the
     decoder corrects them: still detected, converged); over a corner it hides the border
     and the tag is never found: the run says so (exit 4), it does not move."""
-    from drake_vs.app.scenario_schema import Occluder, Pose
+    from drake_vs.app.scenario.schema import Occluder, Pose
     robot.stop.max_steps = 150
     robot.platform.occluders = [Occluder(size=[0.03, 0.03, 0.002], pose=Pose(translation=[0.55, 0.0, 0.205]))]
     centre = runner.run(scenario=copy.deepcopy(robot))

@@ -8,7 +8,8 @@ import struct
 import numpy as np
 import pytest
 
-from drake_vs.app import cli, meshcat_drawing as md, runner
+from drake_vs.app import cli, runner
+from drake_vs.app.output import meshcat_drawing as md
 from drake_vs.app.scenario import load_scenario
 
 from support import scenario_path

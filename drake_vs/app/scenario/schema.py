@@ -4,7 +4,7 @@ In the style of Drake's ``hardware_sim.py``: a field that can be one of several 
 ``typing.Union`` of dataclasses and the YAML tag names the kind, e.g.
 ``gain: !AdaptiveGain {gain_at_zero: 4, gain_at_infinity: 0.4, slope_at_zero: 30}``; an
 untagged mapping is the first kind listed (``gain: {value: 0.5}`` is a ConstantGain).
-Defaults live here.  Loading and checking: :mod:`drake_vs.app.scenario`.  Units: m, rad
+Defaults live here.  Loading and checking: :mod:`drake_vs.app.scenario.loader`.  Units: m, rad
 (angles in files: degrees where the key says ``_deg``), s, px.
 """
 # no "from __future__ import annotations": yaml_load_typed needs real field types

@@ -1,8 +1,9 @@
-"""log.csv and summary.json (drake_vs.app.results): times, integer columns, empty cells."""
+"""log.csv and summary.json (drake_vs.app.output.results): times, integer columns, empty cells."""
 import numpy as np
 import pytest
 
-from drake_vs.app import results, runner
+from drake_vs.app import runner
+from drake_vs.app.output import results
 from support import scenario_path
 
 

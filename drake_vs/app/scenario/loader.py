@@ -1,6 +1,6 @@
 """Scenario files: loading, ``--set`` layering and checks whose messages name the key.
 
-The schema is :mod:`drake_vs.app.scenario_schema` (re-exported here).  Loading:
+The schema is :mod:`drake_vs.app.scenario.schema` (re-exported here).  Loading:
 
 1. the YAML text is read into a tree that keeps its tags (``!AdaptiveGain {...}``);
 2. each ``--set KEY=VALUE`` is layered onto that tree: VALUE is YAML (it may carry a tag);
@@ -22,8 +22,8 @@ import yaml
 from pydrake.common.yaml import yaml_load_typed
 
 from drake_vs.app.errors import ScenarioError
-from drake_vs.app.scenario_schema import *  # noqa: F401,F403  (re-exported)
-from drake_vs.app.scenario_schema import (SCHEMES, AdaptiveGain, ConstantDepth, DampedLeastSquares,  # noqa: F401
+from drake_vs.app.scenario.schema import *  # noqa: F401,F403  (re-exported)
+from drake_vs.app.scenario.schema import (SCHEMES, AdaptiveGain, ConstantDepth, DampedLeastSquares,  # noqa: F401
                                           DiffIk, EstimatedDepth, EstimatedFeedforward, Hybrid25d, Ibvs,
                                           Features, Joints, LevenbergMarquardt, ObjectInCamera, Partitioned,
                                           Pbvs, Pixels, Pose, Scenario, Switching, TEXTURED,
@@ -356,7 +356,7 @@ def _positive(value, key: str, allow_none: bool = False) -> None:
 def validate(sc: Scenario, check_start: bool = True) -> None:
     """Semantic checks: ranges, exclusive choices, what the scheme honours, the geometry
     (``check_start``: the target in view at the start too)."""
-    from drake_vs.app.ranges import check_ranges
+    from drake_vs.app.scenario.ranges import check_ranges
     _require(sc.initial is not None, "initial: required: " + (
         "!Joints {q: [...]}" if sc.is_robot else "!ObjectInCamera {...} (cMo) or !CameraInWorld {...}"))
     _require(sc.goal is not None, "goal: required: !ObjectInCamera {...} (cdMo), !Pixels {...}"
@@ -451,7 +451,7 @@ def _validate_target(sc: Scenario) -> int:
 
 def _validate_measured_features(sc: Scenario, scheme) -> None:
     """servo.scheme.measure, the !Moments polygons and target.plate (what is printed on it)."""
-    from drake_vs.app.scenario_schema import Ellipse, Moments
+    from drake_vs.app.scenario.schema import Ellipse, Moments
     _choice(scheme.measure, "servo.scheme.measure", ("pose", "image"))
     image = scheme.measure == "image"
     _choice(scheme.desired, "servo.scheme.desired", ("pose", "image"))

@@ -1,14 +1,14 @@
 """The plots of a photometric run: the image error and the pose error over the iterations,
 the images (start, desired, end and their differences to the desired one), the twist and
-the camera path (the last two are :mod:`drake_vs.app.plots`')."""
+the camera path (the last two are :mod:`drake_vs.app.output.plots`')."""
 from __future__ import annotations
 
 import os
 
 import numpy as np
 
-from drake_vs.app import plots
-from drake_vs.app.plots import plt
+from drake_vs.app.output import plots
+from drake_vs.app.output.plots import plt
 
 PLOT_FILES = ("error.png", "images.png", "twist.png", "camera_trajectory.png")
 

@@ -11,7 +11,7 @@ whole).
 A tiny inline script writes, on the window's ``load`` event, how many of the page's images
 loaded into attributes of ``<body>`` (``data-images-ok``, ``data-images-total``,
 ``data-images-broken``, ``data-report-loaded``); the browser test in
-``tests/app/test_report.py`` reads them from Chromium's ``--dump-dom``.
+``tests/app/output/test_report.py`` reads them from Chromium's ``--dump-dom``.
 """
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ import numbers
 import os
 import urllib.parse
 
-from drake_vs.app import diagram_picture
+from drake_vs.app.output import diagram_picture
 
 REPORT_NAME = "report.html"
 

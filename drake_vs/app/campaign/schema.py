@@ -17,7 +17,7 @@ A campaign is a YAML mapping::
     batch_size: 8                            # runs per task sent to a worker (null: 8
                                              # free-flying, 1 robot, 10 000 on the fast path)
     fast_path: true                          # free-flying IBVS: the batched stepper (see
-                                             # drake_vs.app.campaign_fast); false: the diagram
+                                             # drake_vs.app.campaign.fast); false: the diagram
 
 Key paths are those of ``drake-vs run --set`` (``a.b.c``, ``a.b[i]`` for one element of a
 list the scenario file writes out).  A ``!Grid`` is ``{start, stop, num}`` (``num`` evenly

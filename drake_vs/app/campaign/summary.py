@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_vs.app.campaign_schema import Campaign
+from drake_vs.app.campaign.schema import Campaign
 
 
 def _plain(v):

@@ -12,8 +12,8 @@ import types
 import numpy as np
 import pytest
 
-from drake_vs.app import campaign
-from drake_vs.app.campaign_schema import Grid, parse_campaign
+from drake_vs.app.campaign import command as campaign
+from drake_vs.app.campaign.schema import Grid, parse_campaign
 from drake_vs.app.scenario import ScenarioError
 
 from support import scenario_path
@@ -176,7 +176,7 @@ def test_a_worker_killed_mid_campaign_every_run_exactly_once(tmp_path):
     its batches (the nanny restarts it) and every run is in the results once."""
     import signal
 
-    from drake_vs.app.campaign_schema import load_campaign
+    from drake_vs.app.campaign.schema import load_campaign
     path = tmp_path / "small.yaml"
     path.write_text(SMALL.replace("repeats: 2", "repeats: 4").replace("batch_size: 3", "batch_size: 1"))
     c = load_campaign(str(path))
@@ -209,7 +209,7 @@ def test_a_worker_killed_mid_campaign_every_run_exactly_once(tmp_path):
 def test_domain_rates_are_the_converged_share_per_cell_one_panel_per_other_grid(tmp_path):
     import pandas as pd
 
-    from drake_vs.app import campaign_plots
+    from drake_vs.app.campaign import plots as campaign_plots
     text = SMALL.replace("servo.gain.value: !Uniform {low: 0.5, high: 2.0}",
                          "initial.translation[0]: !Grid {start: -0.1, stop: 0.1, num: 3}")
     c = _campaign(text)
@@ -307,6 +307,6 @@ def test_resume_refuses_a_changed_base_scenario_and_a_folder_without_campaign_fi
 
 
 def test_summary_cells_hold_numbers_not_text():
-    from drake_vs.app.campaign_summary import _plain
+    from drake_vs.app.campaign.summary import _plain
     assert _plain(np.int64(5)) == 5 and isinstance(_plain(np.int64(5)), int)
     assert _plain(np.float64(0.5)) == 0.5 and _plain("IBVS") == "IBVS"

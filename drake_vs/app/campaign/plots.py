@@ -14,7 +14,7 @@ import os
 
 import numpy as np
 
-from drake_vs.app.campaign_schema import Campaign, Grid
+from drake_vs.app.campaign.schema import Campaign, Grid
 
 PLOT_FILES = ("domain.png", "convergence_time.png", "sensitivity.png")
 
@@ -123,7 +123,7 @@ def plot_sensitivity(c: Campaign, df, path: str) -> str | None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from drake_vs.app.campaign_summary import success_interval
+    from drake_vs.app.campaign.summary import success_interval
     keys = [k for k in c.parameters if _numeric(df, k)]
     if not keys:
         return None

@@ -13,7 +13,7 @@ Files in ``--out``: ``campaign.yaml`` (the campaign as run), ``parts/runs-FIRST-
 (one per finished batch, written atomically as it arrives: an interrupted campaign resumes
 with ``--resume``), ``results.parquet`` (all rows, by run index), ``summary.json``
 (success rate with a 95 % Clopper-Pearson interval per grid cell) and the plots of
-:mod:`drake_vs.app.campaign_plots` (``domain.png``, ``convergence_time.png``,
+:mod:`drake_vs.app.campaign.plots` (``domain.png``, ``convergence_time.png``,
 ``sensitivity.png``; ``--no-plots``: none).
 
 A run that fails (its sampled values refused by the scenario, or an internal error) is a
@@ -32,8 +32,8 @@ import time
 
 import numpy as np
 
-from drake_vs.app.campaign_schema import Campaign
-from drake_vs.app.campaign_summary import summarize
+from drake_vs.app.campaign.schema import Campaign
+from drake_vs.app.campaign.summary import summarize
 from drake_vs.app.errors import ScenarioError
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
@@ -128,11 +128,11 @@ def run_batch(campaign_text: str, scenario_text: str, base_dir: str, source: str
     """The rows of runs ``indices`` (executed on a worker; plain data in and out: the
     campaign's and the base scenario's texts as the client read them)."""
     _tune_malloc()
-    from drake_vs.app.campaign_schema import parse_campaign
+    from drake_vs.app.campaign.schema import parse_campaign
     c = parse_campaign(campaign_text, base_dir, source=source, try_values=False, scenario_text=scenario_text)
     p = plan(c)
     if p.fast:
-        from drake_vs.app.campaign_fast import run_batch_fast
+        from drake_vs.app.campaign.fast import run_batch_fast
         return run_batch_fast(p.base, [(i, *c.run_parameters(i)) for i in indices], c.metrics,
                               column_value=c.column_value)
     rows = []
@@ -161,9 +161,9 @@ class Plan:
 
 
 def plan(c: Campaign) -> Plan:
-    """The :class:`Plan` of ``c`` (:func:`drake_vs.app.campaign_fast.eligible`)."""
-    from drake_vs.app.campaign_fast import eligible
-    from drake_vs.app.campaign_schema import DIAGRAM_BATCH, FAST_BATCH, ROBOT_BATCH
+    """The :class:`Plan` of ``c`` (:func:`drake_vs.app.campaign.fast.eligible`)."""
+    from drake_vs.app.campaign.fast import eligible
+    from drake_vs.app.campaign.schema import DIAGRAM_BATCH, FAST_BATCH, ROBOT_BATCH
     from drake_vs.app.scenario import parse_scenario
     sc = parse_scenario(c.scenario_text, source=c.scenario_path, overrides=list(c.fixed), check_start=False)
     why = (eligible(sc, list(c.parameters), c.metrics if c.metrics_explicit else ()) if c.fast_path
@@ -264,7 +264,7 @@ def run_campaign(c: Campaign, out_dir: str, *, client, campaign_dir: str, source
                  resume: bool = False, progress=None, plots: bool = True, plan_: Plan | None = None) -> dict:
     """Run the runs not yet in ``out_dir`` on ``client`` (``resume``: ``out_dir`` may hold
     this campaign's earlier rows); write parts as they arrive, then ``results.parquet``,
-    ``summary.json`` and (``plots``) the figures of :mod:`drake_vs.app.campaign_plots`;
+    ``summary.json`` and (``plots``) the figures of :mod:`drake_vs.app.campaign.plots`;
     return the summary (``plan_``: the campaign's :func:`plan`, if the caller has it)."""
     from distributed import as_completed
     p = plan_ or plan(c)
@@ -290,7 +290,7 @@ def run_campaign(c: Campaign, out_dir: str, *, client, campaign_dir: str, source
     df.to_parquet(os.path.join(out_dir, "results.parquet"), index=False)
     summary = summarize(c, df)
     if plots and len(df):
-        from drake_vs.app.campaign_plots import write_plots
+        from drake_vs.app.campaign.plots import write_plots
         summary["plots"] = [os.path.basename(f) for f in write_plots(c, df, out_dir, p.base.servo_period)]
     with open(os.path.join(out_dir, "summary.json"), "w", encoding="utf-8") as f:
         json.dump(summary, f, indent=2, allow_nan=False, default=_json_default)
@@ -330,7 +330,7 @@ def add_parser(sub) -> None:
 def cmd(args) -> int:
     import sys
 
-    from drake_vs.app.campaign_schema import load_campaign
+    from drake_vs.app.campaign.schema import load_campaign
     if args.workers is not None and not 1 <= args.workers <= 256:
         print(f"drake-vs: --workers must be in [1, 256], got {args.workers}", file=sys.stderr)
         return EXIT_BAD_INPUT

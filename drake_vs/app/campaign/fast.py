@@ -8,8 +8,8 @@ constant gain, the true depth, a pseudo-inverse or damped least squares, no dela
 measurement faults, no filter, saturation, feed-forward, continuity term or camera model,
 a still target, a pinhole camera -- and every varied key is one it can apply per run:
 ``initial.*`` (the start pose) and ``servo.gain.value``.  Otherwise the campaign runs
-the diagram (:func:`drake_vs.app.campaign.run_one`).  The rows are the diagram path's
-(``tests/app/test_campaign_fast.py``: same statuses and steps, numbers within 1e-6)
+the diagram (:func:`drake_vs.app.campaign.command.run_one`).  The rows are the diagram path's
+(``tests/app/campaign/test_campaign_fast.py``: same statuses and steps, numbers within 1e-6)
 except ``message``, which says less, and ``wall_time_s``, the batch's time shared evenly.
 A start the scenario would refuse (a point behind the camera or outside the image) or a
 value outside its key's range is a ``bad_parameters`` row, as on the diagram path.
@@ -24,8 +24,9 @@ import time
 
 import numpy as np
 
-from drake_vs.app import builders, ranges
-from drake_vs.app import scenario_schema as S
+from drake_vs.app import builders
+from drake_vs.app.scenario import ranges
+from drake_vs.app.scenario import schema as S
 from drake_vs.diagrams.stop_rule import Status
 
 #: the metrics the fast path computes (a campaign asking for another runs the diagram)

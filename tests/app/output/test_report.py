@@ -1,4 +1,4 @@
-"""report.html (drake_vs/app/report.py): its content, and the page in a real headless browser.
+"""report.html (drake_vs/app/output/report.py): its content, and the page in a real headless browser.
 
 The browser tests run Debian's Chromium (``chromium --headless=new --dump-dom``) on the
 report of a real run folder: the page carries an inline script that, on the window's load
@@ -18,7 +18,8 @@ import subprocess
 
 import pytest
 
-from drake_vs.app import report, runner
+from drake_vs.app import runner
+from drake_vs.app.output import report
 
 from support import scenario_path
 

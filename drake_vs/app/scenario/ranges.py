@@ -55,7 +55,7 @@ POSE = {"translation": _sym(1e3), "theta_u_deg": _sym(360.0)}
 RULES: dict[str, Range] = {
     "camera.width": Range(2, 20000), "camera.height": Range(2, 20000),
     "camera.fx": _pos(1e6), "camera.fy": _pos(1e6),
-    "camera.distortion": _sym(2.0),              # |p1|, |p2| <= 0.1 and one-to-one: scenario.py
+    "camera.distortion": _sym(2.0),              # |p1|, |p2| <= 0.1 and one-to-one: loader.py
     "servo.camera_model.fx": _pos(1e6), "servo.camera_model.fy": _pos(1e6),
     "servo.camera_model.cx": _sym(1e6), "servo.camera_model.cy": _sym(1e6),
     "servo.camera_model.distortion": _sym(2.0),

@@ -6,8 +6,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from drake_vs.app import campaign, campaign_fast
-from drake_vs.app.campaign_schema import parse_campaign
+from drake_vs.app.campaign import command as campaign, fast as campaign_fast
+from drake_vs.app.campaign.schema import parse_campaign
 from drake_vs.app.scenario import parse_scenario
 
 from support import scenario_path

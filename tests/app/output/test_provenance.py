@@ -1,4 +1,4 @@
-"""Every run folder is enough to re-run and to cite (drake_vs.app.provenance, scenario.yaml)."""
+"""Every run folder is enough to re-run and to cite (drake_vs.app.output.provenance, scenario.yaml)."""
 import datetime
 import json
 import subprocess
@@ -10,7 +10,8 @@ import pytest
 from importlib import metadata
 
 import drake_vs
-from drake_vs.app import cli, provenance
+from drake_vs.app import cli
+from drake_vs.app.output import provenance
 from drake_vs.app.scenario import load_scenario
 from support import scenario_path
 

@@ -7,8 +7,9 @@ import os
 import numpy as np
 import pytest
 
-from drake_vs.app import cli, runner, video
-from drake_vs.app.results import read_log_csv
+from drake_vs.app import cli, runner
+from drake_vs.app.output import video
+from drake_vs.app.output.results import read_log_csv
 from drake_vs.app.scenario import load_scenario
 
 from support import scenario_path

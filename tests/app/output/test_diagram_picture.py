@@ -1,5 +1,5 @@
 """diagram.dot / diagram.svg: connected ports only, short block names, valid dot, and the
-Graphviz-missing message said once per process (drake_vs/app/diagram_picture.py)."""
+Graphviz-missing message said once per process (drake_vs/app/output/diagram_picture.py)."""
 import os
 import re
 import shutil
@@ -10,7 +10,8 @@ import pytest
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, Gain
 
-from drake_vs.app import builders, diagram_picture, runner
+from drake_vs.app import builders, runner
+from drake_vs.app.output import diagram_picture
 from drake_vs.app.scenario import load_scenario
 
 from support import scenario_path

@@ -1,4 +1,4 @@
-"""The classic plots (drake_vs.app.plots), asserted on the matplotlib objects, not on pixels."""
+"""The classic plots (drake_vs.app.output.plots), asserted on the matplotlib objects, not on pixels."""
 import os
 import types
 
@@ -6,7 +6,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from drake_vs.app import plots
+from drake_vs.app.output import plots
 from drake_vs.core import se3
 from drake_vs.core.camera import CameraIntrinsics
 
@@ -16,7 +16,7 @@ TARGET_W = np.array([[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1
 
 
 def synthetic_log(N=60, *, n=4, m=8, nq=0, target=False, true_image=False, period=0.04, t0=0.0):
-    """A log dict with the columns of a real ``log.csv`` (drake_vs.app.results.log_table):
+    """A log dict with the columns of a real ``log.csv`` (drake_vs.app.output.results.log_table):
     the points converge to GOAL_UV, the camera moves from (0.3, -0.2, -1.0) to (0, 0, -0.75)
     while turning about its optical axis."""
     t = t0 + period * np.arange(N)
@@ -334,7 +334,7 @@ def test_write_plots_real_run(tmp_path):
     from drake_vs.app import builders as setup, runner
     from drake_vs.app.scenario import load_scenario
     here = os.path.dirname(os.path.abspath(__file__))
-    sc = load_scenario(os.path.join(here, "..", "..", "diagrams", "ibvs_four_points.yaml"))
+    sc = load_scenario(os.path.join(here, "..", "..", "..", "diagrams", "ibvs_four_points.yaml"))
     result = runner.run(scenario=sc, out_dir=None)
     log = result.log
     camera = setup.make_camera(sc)
