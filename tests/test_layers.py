@@ -10,7 +10,11 @@ import ast
 import pathlib
 
 PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "drake_vs"
-LAYERS = ("core", "perception", "systems", "diagrams", "app")
+LAYERS = ("core", "perception", "systems", "diagrams", "app", "api")
+#: the public facades at the package top, by the layer they stand in: the plugin API
+#: (drake_vs.extend: the math and the registries, nothing above core) and the scripting API
+#: (drake_vs.api, above the app: nothing in the package imports it)
+FACADES = {"extend": "core", "api": "api"}
 
 # --- inside the app layer ----------------------------------------------------------------------
 APP = "drake_vs.app"
@@ -44,9 +48,10 @@ def module_name(path: pathlib.Path) -> str:
 
 def layer_of(module: str) -> int:
     parts = module.split(".")
-    if len(parts) < 2 or parts[1] not in LAYERS:
+    layer = FACADES.get(parts[1], parts[1]) if len(parts) >= 2 else None
+    if layer not in LAYERS:
         return -1 if module == "drake_vs" else len(LAYERS)   # the package root; models data
-    return LAYERS.index(parts[1])
+    return LAYERS.index(layer)
 
 
 def _imported(node: ast.AST, package: str) -> set[str]:

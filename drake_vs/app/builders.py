@@ -16,6 +16,7 @@ from drake_vs.core import gain as core_gain
 from drake_vs.core import linalg
 from drake_vs.core.camera import CameraIntrinsics, project_points
 from drake_vs.core.depth import DepthPolicy
+from drake_vs.core.features.config import FeatureContext
 from drake_vs.core.ibvs import PointIbvs
 from drake_vs.core.task import Saturation, ServoLaw
 
@@ -352,35 +353,23 @@ def make_scheme(sc: Scenario, scheme=None):
                                        desired_depth=Z_star)
     if isinstance(scheme, S.Features):
         return make_feature_task(sc, scheme, law)
-    if type(scheme).__name__ == "Broyden":     # its law is make_broyden_servo's; the point task
+    if isinstance(scheme, S.Broyden):     # its law is make_broyden_servo's; the point task
         return make_task(sc)                   # gives the spec the error's shape (h4)
     raise ScenarioError(f"servo.scheme: cannot build {type(scheme).__name__} as a task")
 
 
 def make_feature_task(sc: Scenario, scheme, law):
-    """The :class:`drake_vs.core.feature_task.FeatureTask` of a ``!Features`` scheme."""
+    """The :class:`drake_vs.core.feature_task.FeatureTask` of a ``!Features`` scheme: each
+    block's config builds its features (:mod:`drake_vs.core.features.config`)."""
     from drake_vs.core.feature_task import FeatureTask
-    from drake_vs.core.features import three_d
     X_CdO = desired_X_CO(sc)
     if X_CdO is None:
         raise ScenarioError("servo.scheme: !Features needs a goal pose (not goal pixels)")
-    P = target_points_O(sc)
-    from drake_vs.core.features.ellipse import ImageEllipse
-    from drake_vs.core.features.image_moments import MomentFeatures
-    from drake_vs.core.features.line import ImageLine, polygon_edges
-    build = {S.Points: lambda f: [three_d.ImagePoints(P if f.indices is None else P[f.indices])],
-             S.Point3d: lambda f: [three_d.Point3d(f.point)],
-             S.ThetaU: lambda f: [three_d.ThetaU(X_CdO)],
-             S.Translation: lambda f: [three_d.Translation(X_CdO)],
-             S.Lines: lambda f: polygon_edges(P),
-             S.Line: lambda f: [ImageLine(f.p1, f.p2)],
-             S.Ellipse: lambda f: [ImageEllipse(f.center, f.normal, f.radius)],
-             S.Moments: lambda f: [MomentFeatures(P if f.polygon is None else np.asarray(f.polygon, float),
-                                                  X_CdO)]}
+    ctx = FeatureContext(points_O=target_points_O(sc), X_CdO=X_CdO, measure=scheme.measure)
     features, weights = [], []
     for i, f in enumerate(scheme.features):
         try:
-            made = build[type(f)](f)
+            made = f.build(ctx)
             for feature in made:
                 feature.measure(X_CdO)           # defined at the goal
         except ValueError as ex:
@@ -393,8 +382,9 @@ def make_feature_task(sc: Scenario, scheme, law):
 
 def make_plate(sc: Scenario):
     """The :class:`drake_vs.diagrams.station.PlateConfig` of target.plate, printed with the
-    !Moments polygons and !Ellipse discs of a ``!Features {measure: image}`` scheme (None
-    without a plate)."""
+    shapes of the features of a ``!Features {measure: image}`` scheme that are measured as
+    dark regions (:meth:`~drake_vs.core.features.config.FeatureConfig.printed_shape`: the
+    !Moments polygons, the !Ellipse discs), None without a plate."""
     from drake_vs.diagrams.station import PlateConfig
     plate = sc.target.plate
     if plate is None:
@@ -404,11 +394,12 @@ def make_plate(sc: Scenario):
     polygons, discs = [], []
     for scheme in schemes:
         if isinstance(scheme, S.Features) and scheme.measure == "image":
-            for f in scheme.features:
-                if isinstance(f, S.Moments) and f.polygon is not None:
-                    polygons.append(np.asarray(f.polygon, dtype=float))
-                elif isinstance(f, S.Ellipse):
-                    discs.append((list(f.center[:2]), float(f.radius)))
+            for i, f in enumerate(scheme.features):
+                shape = f.printed_shape(f"servo.scheme.features[{i}]")
+                if shape is not None and shape.polygon is not None:
+                    polygons.append(np.asarray(shape.polygon, dtype=float))
+                elif shape is not None:
+                    discs.append((list(shape.center), float(shape.radius)))
     return PlateConfig(size=tuple(plate.size), center=tuple(plate.center), polygons=tuple(polygons),
                        discs=tuple(discs))
 
@@ -514,7 +505,7 @@ def model_report(sc: Scenario) -> dict | None:
         fields = ("fx", "fy", "cx", "cy")
         report["camera"] = {f: getattr(law, f) for f in fields} | {"distortion": list(law.distortion)}
         report["true_camera"] = {f: getattr(true, f) for f in fields} | {"distortion": list(true.distortion)}
-        report["desired"] = (_broyden_goal(sc) if type(sc.servo.scheme).__name__ == "Broyden"
+        report["desired"] = (_broyden_goal(sc) if isinstance(sc.servo.scheme, S.Broyden)
                              else sc).servo.camera_model.desired     # (Broyden: the goal image)
     r = sc.platform
     if sc.is_robot and (r.hand_eye_estimate is not None or r.hand_eye_error != type(r.hand_eye_error)()):
@@ -557,7 +548,7 @@ def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: 
             law=make_law(sc), X_goal=desired_X_WC(sc), X_WC0=None if sc.is_robot else initial_X_WC(sc),
             robot_world=make_eye_in_hand_setup(sc) if sc.is_robot else None, controller=controller,
             meshcat=meshcat)
-    if type(sc.servo.scheme).__name__ == "Broyden":       # uncalibrated VS (h4): its own law
+    if isinstance(sc.servo.scheme, S.Broyden):       # uncalibrated VS (h4): its own law
         if controller is not None:
             raise ValueError("--controller replaces the servo law; servo.scheme: !Broyden is one already")
         if is_eye_to_hand(sc):

@@ -25,9 +25,10 @@ def _cmd_run(args) -> int:
     try:
         scenario = load_scenario(args.scenario, overrides=args.set)
         factory = None
-        if args.controller:
-            from drake_vs.app.custom_controller import load_factory
+        if args.controller:        # recorded in the run folder's scenario.yaml (controller:)
+            from drake_vs.app.custom_controller import absolute_spec, load_factory
             factory = load_factory(args.controller)
+            scenario.controller = absolute_spec(args.controller)
     except ScenarioError as ex:
         print(f"drake-vs: bad scenario: {ex}", file=sys.stderr)
         return runner.EXIT_BAD_SCENARIO

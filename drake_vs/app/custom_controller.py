@@ -68,16 +68,33 @@ class ControllerRequest:
         return int(self.spec.desired_xy.shape[0])
 
 
-def load_factory(text: str) -> Callable:
-    """The function named by ``module:function`` (an importable module) or
-    ``path/to/file.py:function``; raises :class:`ScenarioError` naming what is wrong."""
+def check_spec(text: str, key: str = "--controller") -> tuple[str, str]:
+    """(module or file, function) of a factory ``MODULE:FUNCTION`` / ``FILE.py:FUNCTION``;
+    raises :class:`ScenarioError` naming ``key`` when it is not of that form."""
     module_name, sep, function = text.rpartition(":")
     if not sep or not module_name or not function:
-        raise ScenarioError(f"--controller: expected MODULE:FUNCTION or FILE.py:FUNCTION, got {text!r}")
+        raise ScenarioError(f"{key}: expected MODULE:FUNCTION or FILE.py:FUNCTION, got {text!r}")
+    return module_name, function
+
+
+def absolute_spec(text: str) -> str:
+    """``text`` with a ``FILE.py`` made absolute (a run folder's scenario.yaml then names the
+    same file from anywhere)."""
+    module_name, function = check_spec(text)
+    if module_name.endswith(".py"):
+        module_name = os.path.abspath(module_name)
+    return f"{module_name}:{function}"
+
+
+def load_factory(text: str, key: str = "--controller") -> Callable:
+    """The function named by ``module:function`` (an importable module) or
+    ``path/to/file.py:function``; raises :class:`ScenarioError` naming what is wrong
+    (``key``: the option or scenario key that gave it)."""
+    module_name, function = check_spec(text, key)
     try:
         if module_name.endswith(".py"):
             if not os.path.isfile(module_name):
-                raise ScenarioError(f"--controller: no such file {module_name!r}")
+                raise ScenarioError(f"{key}: no such file {module_name!r}")
             spec = importlib.util.spec_from_file_location("drake_vs_custom_controller", module_name)
             module = importlib.util.module_from_spec(spec)
             spec.loader.exec_module(module)
@@ -86,10 +103,10 @@ def load_factory(text: str) -> Callable:
     except ScenarioError:
         raise
     except Exception as ex:  # noqa: BLE001 - the user's module: report, do not crash
-        raise ScenarioError(f"--controller: cannot import {module_name!r}: {type(ex).__name__}: {ex}") from None
+        raise ScenarioError(f"{key}: cannot import {module_name!r}: {type(ex).__name__}: {ex}") from None
     factory = getattr(module, function, None)
     if not callable(factory):
-        raise ScenarioError(f"--controller: {module_name!r} has no function {function!r}")
+        raise ScenarioError(f"{key}: {module_name!r} has no function {function!r}")
     return factory
 
 
@@ -150,4 +167,4 @@ def check_ports(system, request: ControllerRequest) -> None:
                             f"and include 'error_norm', got {names}")
 
 
-__all__ = ["ControllerRequest", "load_factory", "request_for", "make_controller", "check_ports"]
+__all__ = ["ControllerRequest", "check_spec", "absolute_spec", "load_factory", "request_for", "make_controller", "check_ports"]

@@ -159,7 +159,7 @@ def check(sc: S.Scenario, cam, X_WC0: RigidTransform | None, X_goal: RigidTransf
     if isinstance(scheme, S.LearnedPose):
         _check_model(sc, scheme.model, "servo.scheme.model", "pose_regressor")
     # what the photometric task cannot honour: refused, not ignored
-    _require(type(sv.depth).__name__ == "MeasuredDepth",
+    _require(isinstance(sv.depth, S.MeasuredDepth),
              "servo.depth: photometric VS sets its depth with servo.scheme.depth; remove servo.depth")
     _require(sv.units == "normalized", "servo.units: 'pixels' is for the ibvs scheme only, not photometric")
     for key in ("feedforward", "robust", "outlier_rejection", "feature_filter"):

@@ -17,7 +17,8 @@ from drake_vs.app.output.diagram_picture import write_diagram_picture
 from drake_vs.app.output.report import write_report
 from drake_vs.core import se3, tracking
 from drake_vs.core.motion import TargetTrajectory
-from drake_vs.app.scenario.loader import Scenario, dump_scenario, load_scenario
+from drake_vs.app import custom_controller
+from drake_vs.app.scenario.loader import Scenario, dump_scenario, load_scenario, plugins_used
 from drake_vs.diagrams.simulation import simulate
 from drake_vs.diagrams.stop_rule import Status
 
@@ -92,15 +93,17 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
         raise ScenarioError("--video: not built for photometric VS yet (its images.png shows the "
                             "start, desired and end images)")
     law = None
+    from_python = controller is not None and scenario.controller is None
+    if controller is None and scenario.controller is not None:       # the scenario names its own law
+        controller = custom_controller.load_factory(scenario.controller, key="controller")
     if controller is not None:
-        from drake_vs.app import custom_controller
         law = custom_controller.make_controller(controller, scenario)
     with contextlib.ExitStack() as stack:
         # the results folder is checked (and a fresh one made beside it) before simulating;
         # it replaces out_dir only when every file is written
         stage = None if out_dir is None else stack.enter_context(output.staged(out_dir))
         result = _run(scenario, stage, make_plots, meshcat, record_meshcat, realtime_rate, video,
-                      command=command, progress=progress, controller=law,
+                      command=command, progress=progress, controller=law, from_python=from_python,
                       cache_dir=photometric_setup.cache_dir_for(out_dir))
     if out_dir is not None:
         result.files = output.moved(result.files, stage, os.path.abspath(out_dir))
@@ -109,7 +112,8 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
 
 def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, record_meshcat,
          realtime_rate: float, video: bool = False, command: list[str] | None = None,
-         progress=None, controller=None, cache_dir: str | None = None) -> RunResult:
+         progress=None, controller=None, cache_dir: str | None = None,
+         from_python: bool = False) -> RunResult:
     started, wall0 = datetime.datetime.now(datetime.timezone.utc), time.perf_counter()
     from drake_vs.app.output import meshcat_drawing
     if record_meshcat is None:
@@ -177,7 +181,7 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
         results.write_log_csv(log_path, header, rows)
         summary_path = os.path.join(out_dir, "summary.json")
         results.write_summary(summary_path, summary)
-        files += [log_path, summary_path, _write_scenario(scenario, command, out_dir)]
+        files += [log_path, summary_path, _write_scenario(scenario, command, out_dir, from_python)]
         if make_plots and len(rows):
             files += _write_plots(scenario, system, log, summary, X_goal, out_dir)
         if video:
@@ -226,15 +230,23 @@ def _write_plots(scenario: Scenario, system, log: dict, summary: dict, X_goal, o
     return files
 
 
-def _write_scenario(scenario: Scenario, command: list[str] | None, out_dir: str) -> str:
-    """``scenario.yaml``: the scenario as run (after --set, defaults filled in); ``drake-vs
-    run scenario.yaml`` repeats the run (the same log.csv)."""
+def _write_scenario(scenario: Scenario, command: list[str] | None, out_dir: str,
+                    custom_law_from_python: bool = False) -> str:
+    """``scenario.yaml``: the scenario as run (after --set, defaults filled in, the plugins
+    it used and its ``controller``); ``drake-vs run scenario.yaml`` repeats the run (the same
+    log.csv), or refuses naming the plugin that is missing."""
     how = "from Python" if command is None else "by: " + " ".join(["drake-vs", *command])
+    scenario = dataclasses.replace(scenario, plugins=plugins_used(scenario))
+    repeat = ("Every key is written, defaults included; `drake-vs run` on this\n"
+              "file repeats the run.")
+    if custom_law_from_python:
+        repeat = ("Every key is written, defaults included.  The servo law was a Python\n"
+                  "callable given to run(): this file runs the built-in law unless you set\n"
+                  "controller: MODULE:FUNCTION.")
     path = os.path.join(out_dir, "scenario.yaml")
     with open(path, "w", encoding="utf-8") as f:
         f.write(dump_scenario(scenario, f"The scenario as run (drake-vs {provenance.version()}), {how}\n"
-                              "Every key is written, defaults included; `drake-vs run` on this\n"
-                              "file repeats the run."))
+                              + repeat))
     return path
 
 

@@ -5,7 +5,7 @@ import pytest
 from drake_vs.core import se3
 from drake_vs.core.feature_task import FeatureTask
 from drake_vs.core.features.point import point_interaction_matrix
-from drake_vs.core.features.three_d import ImagePoints, Point3d, ThetaU, Translation
+from drake_vs.core.features.three_d import ImagePoints, Point3dFeature, ThetaUFeature, TranslationFeature
 from drake_vs.core.gain import ConstantGain
 from drake_vs.core.task import ServoLaw
 
@@ -33,7 +33,7 @@ def test_points_alone_are_point_ibvs():
 
 
 def test_weights_are_weighted_least_squares():
-    feats = [ImagePoints(SQUARE), Point3d([0.0, 0.0, 0.0])]
+    feats = [ImagePoints(SQUARE), Point3dFeature([0.0, 0.0, 0.0])]
     task = FeatureTask(feats, GOAL, law=ServoLaw(gain=ConstantGain(1.0)), weights=[1.0, 3.0])
     plain = FeatureTask(feats, GOAL, law=ServoLaw(gain=ConstantGain(1.0)))
     tp = plain.terms(X_CO=START)
@@ -46,8 +46,8 @@ def test_weights_are_weighted_least_squares():
 
 @pytest.mark.parametrize("features", [
     lambda: [ImagePoints(SQUARE)],
-    lambda: [ThetaU(GOAL), Translation(GOAL)],                       # PBVS as features
-    lambda: [ImagePoints(SQUARE[:2]), ThetaU(GOAL), Point3d([0.1, 0.1, 0.0])],   # mixed
+    lambda: [ThetaUFeature(GOAL), TranslationFeature(GOAL)],                       # PBVS as features
+    lambda: [ImagePoints(SQUARE[:2]), ThetaUFeature(GOAL), Point3dFeature([0.1, 0.1, 0.0])],   # mixed
 ], ids=["points", "pbvs", "mixed"])
 def test_mixed_tasks_converge_to_the_goal(features):
     task = FeatureTask(features(), GOAL, law=ServoLaw(gain=ConstantGain(0.5)))
@@ -57,7 +57,7 @@ def test_mixed_tasks_converge_to_the_goal(features):
 
 
 def test_an_under_constrained_task_reports_its_rank_and_moves_only_where_it_constrains():
-    task = FeatureTask([Point3d([0.0, 0.0, 0.0])], GOAL, law=ServoLaw(gain=ConstantGain(0.5)))
+    task = FeatureTask([Point3dFeature([0.0, 0.0, 0.0])], GOAL, law=ServoLaw(gain=ConstantGain(0.5)))
     t = task.terms(X_CO=START)
     assert t.details["rank"] == 3
     v = task.compute(X_CO=START).twist
@@ -70,7 +70,7 @@ def test_an_under_constrained_task_reports_its_rank_and_moves_only_where_it_cons
 
 def test_measured_features_replace_the_pose_evaluation():
     law = ServoLaw(gain=ConstantGain(0.5))
-    feats = [ImagePoints(SQUARE), Point3d([0.0, 0.0, 0.0])]
+    feats = [ImagePoints(SQUARE), Point3dFeature([0.0, 0.0, 0.0])]
     measured = FeatureTask(feats, GOAL, law=law, measured=True)
     assert measured.inputs == ("s", "X_CO")
     plain = FeatureTask(feats, GOAL, law=law)

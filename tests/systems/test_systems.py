@@ -213,13 +213,13 @@ def test_controller_takes_a_measured_feature_task_from_task_features():
 def test_feature_detector_stacks_the_task_features_and_needs_a_pose():
     from pydrake.common.value import AbstractValue
     from pydrake.systems.sensors import ImageRgba8U
-    from drake_vs.core.features.three_d import ImagePoints, ThetaU
+    from drake_vs.core.features.three_d import ImagePoints, ThetaUFeature
     from drake_vs.perception.tag import tag_corners_O
     from drake_vs.systems.feature_detector import FeatureDetector
     corners = tag_corners_O(0.1)
     goal = se3.pose([0.0, 0.0, 0.5])
     X_CO = se3.pose([0.01, 0.0, 0.6], [0.0, 0.0, 0.1])
-    feats = [ImagePoints(corners[[2, 0]]), ThetaU(goal)]
+    feats = [ImagePoints(corners[[2, 0]]), ThetaUFeature(goal)]
     det = FeatureDetector(feats, CAM, corners)
     assert det.size == 7 and det.GetOutputPort("features").size() == 7
     ctx = det.CreateDefaultContext()
@@ -234,7 +234,7 @@ def test_feature_detector_stacks_the_task_features_and_needs_a_pose():
     det.GetInputPort("pose_valid").FixValue(ctx, [1.0])
     s = det.GetOutputPort("features").Eval(ctx)
     np.testing.assert_allclose(s[:4], points.reshape(-1, 2)[[2, 0]].reshape(-1))
-    np.testing.assert_allclose(s[4:], ThetaU(goal).measure(X_CO))
+    np.testing.assert_allclose(s[4:], ThetaUFeature(goal).measure(X_CO))
     assert det.GetOutputPort("valid").Eval(ctx)[0] == 1.0
     det.GetInputPort("image_time").FixValue(ctx, [np.nan])          # no frame yet
     assert np.isnan(det.GetOutputPort("features").Eval(ctx)).all()

@@ -14,6 +14,7 @@ The schema is :mod:`drake_vs.app.scenario.schema` (re-exported here).  Loading:
 5. :func:`validate` checks ranges, what the scheme can honour, and the geometry.
 """
 import dataclasses
+import importlib.metadata
 import math
 import re
 import typing
@@ -22,12 +23,15 @@ import yaml
 from pydrake.common.yaml import yaml_load_typed
 
 from drake_vs.app.errors import ScenarioError
+from drake_vs.core.features.config import FeatureContext
+from drake_vs.core.registry import POINTS, PluginError, loaded_plugins
 from drake_vs.app.scenario.schema import *  # noqa: F401,F403  (re-exported)
-from drake_vs.app.scenario.schema import (SCHEMES, AdaptiveGain, ConstantDepth, DampedLeastSquares,  # noqa: F401
-                                          DiffIk, EstimatedDepth, EstimatedFeedforward, Hybrid25d, Ibvs,
-                                          Features, Joints, LevenbergMarquardt, ObjectInCamera, Partitioned,
-                                          Pbvs, Pixels, Pose, Scenario, Switching, TEXTURED,
-                                          scheme_name)
+from drake_vs.app.scenario.schema import (SCHEMES, TEXTURED, AdaptiveGain, Broyden,  # noqa: F401
+                                          ConstantDepth, DampedLeastSquares, DiffIk, EstimatedDepth,
+                                          EstimatedFeedforward, Features, Hybrid25d, Ibvs, Joints, Kalman,
+                                          KalmanFeedforward, LevenbergMarquardt, MeasuredDepth,
+                                          ObjectInCamera, ObservedDepth, Partitioned, Pbvs, Pixels, Pose,
+                                          Scenario, Switching, refresh_extensions, scheme_name)
 from drake_vs.diagrams.station import InverseDynamicsGains
 
 
@@ -113,6 +117,10 @@ def parse_scenario(text: str, source: str = "<string>", overrides: list[str] | N
                    check_start: bool = True) -> Scenario:
     """Parse, layer ``overrides`` onto, check and validate scenario YAML ``text``
     (``check_start``: also refuse a start where the target is not in view)."""
+    try:
+        refresh_extensions()            # the plugins' tags (once per process)
+    except PluginError as ex:
+        raise ScenarioError(f"{source}: {ex}") from None
     tree = read_tree(text, source)
     if tree is None:
         tree = {}
@@ -121,6 +129,7 @@ def parse_scenario(text: str, source: str = "<string>", overrides: list[str] | N
     for item in overrides or ():
         tree = apply_override(tree, item)
     try:
+        _check_plugins_installed(tree.get("plugins"))    # before the tags they give are read
         tree = _check(tree, Scenario, "")
     except ScenarioError as ex:
         raise ScenarioError(f"{source}: {ex}") from None
@@ -208,6 +217,13 @@ def _tree(value, schema):
     return value
 
 
+def _plugin_hint() -> str:
+    """What an unknown tag's message adds: the plugins loaded (a tag may be a plugin's)."""
+    loaded = sorted({p["distribution"] for p in loaded_plugins()})
+    return (" (plugins installed: " + ", ".join(loaded) + ")" if loaded else
+            " (no drake-vs plugin is installed; a plugin's tag needs its distribution: README, \"Extending\")")
+
+
 def _describe(value) -> str:
     if isinstance(value, Tagged):
         return f"!{value.tag} {value.value!r}"
@@ -235,7 +251,7 @@ def _check(value, schema, path: str):
                 match = [k for k in kinds if k.__name__ == value.tag]
                 if not match:
                     raise ScenarioError(f"{where}: unknown kind !{value.tag}; one of "
-                                        + ", ".join("!" + n for n in names))
+                                        + ", ".join("!" + n for n in names) + _plugin_hint())
                 checked = _check(value.value if value.value != "" else {}, match[0], path)
                 # one kind (an optional block): its tag is allowed and says nothing more
                 return checked if len(kinds) == 1 else Tagged(value.tag, checked)
@@ -362,6 +378,7 @@ def validate(sc: Scenario, check_start: bool = True) -> None:
     _require(sc.goal is not None, "goal: required: !ObjectInCamera {...} (cdMo), !Pixels {...}"
              + (" or !Joints {q: [...]}" if sc.is_robot else ""))
     check_ranges(sc)
+    _validate_plugins(sc)
     _choice(sc.servo.interaction, "servo.interaction", ("current", "desired", "mean"))
     _choice(sc.servo.units, "servo.units", ("normalized", "pixels"))
     _validate_camera_model(sc)
@@ -421,11 +438,65 @@ def validate(sc: Scenario, check_start: bool = True) -> None:
         _require(op is None or 0 <= op < n_points,
                  f"platform.outlier_point: a point index in [0, {n_points}), or null")
     _validate_start_and_goal(sc, n_points)
-    _validate_servo(sc, n_points)
+    from drake_vs.app import builders
+    _validate_servo(sc, n_points, builders.target_points_O(sc))
     # geometry: the target must be seen at the start (and at the goal, for a pose goal);
     # with a robot the start is checked by running (an unseen tag is a run outcome)
-    from drake_vs.app import builders
     builders.check_geometry(sc, check_start=check_start)
+
+
+def _check_plugins_installed(plugins) -> None:
+    """The ``plugins`` key of a scenario tree: each named distribution installed, at the
+    pinned version if one is given (anything not a list of strings is left to the type pass)."""
+    if not isinstance(plugins, list):
+        return
+    for k, text in enumerate(plugins):
+        if not isinstance(text, str):
+            return
+        name, _, pinned = text.partition("==")
+        name, pinned = name.strip(), pinned.strip()
+        _require(bool(re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", name)),
+                 f"plugins[{k}]: expected a distribution name or name==version, got {text!r}")
+        try:
+            installed = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            raise ScenarioError(f"plugins[{k}]: {name} is not installed; this scenario uses its methods "
+                                f"(install it: pip install {text})") from None
+        _require(not pinned or installed == pinned,
+                 f"plugins[{k}]: this scenario was run with {name} {pinned}, {installed} is installed; "
+                 f"install {name}=={pinned} to repeat the run, or write plugins: [{name}] to accept any version")
+
+
+def _validate_plugins(sc: Scenario) -> None:
+    """``plugins``: each named distribution installed, at the pinned version if one is given;
+    ``controller``: a factory's form (it is imported when the run starts)."""
+    if sc.controller is not None:
+        module, sep, function = sc.controller.rpartition(":")
+        _require(bool(sep and module and function.isidentifier()),
+                 f"controller: expected MODULE:FUNCTION or FILE.py:FUNCTION, got {sc.controller!r}")
+    _check_plugins_installed(sc.plugins)
+
+
+def plugins_used(sc: Scenario) -> list[str]:
+    """``name==version`` of each plugin distribution whose config classes ``sc`` holds (with
+    the ones its ``plugins`` key already names), sorted: what a run records to be repeated."""
+    found = {text.partition("==")[0].strip(): text for text in sc.plugins}
+
+    def walk(value):
+        if isinstance(value, list):
+            for item in value:
+                walk(item)
+        elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+            tag = type(value).__name__
+            for point in POINTS:
+                if point.kinds().get(tag) is type(value) and point.origin(tag) != "drake_vs":
+                    name = point.origin(tag)
+                    found[name] = f"{name}=={importlib.metadata.version(name)}"
+            for f in dataclasses.fields(value):
+                walk(getattr(value, f.name))
+
+    walk(sc)
+    return [found[name] for name in sorted(found)]
 
 
 def _validate_target(sc: Scenario) -> int:
@@ -450,8 +521,8 @@ def _validate_target(sc: Scenario) -> int:
 
 
 def _validate_measured_features(sc: Scenario, scheme) -> None:
-    """servo.scheme.measure, the !Moments polygons and target.plate (what is printed on it)."""
-    from drake_vs.app.scenario.schema import Ellipse, Moments
+    """servo.scheme.measure and target.plate (the shapes printed on it: each feature's
+    :meth:`~drake_vs.core.features.config.FeatureConfig.printed_shape`)."""
     _choice(scheme.measure, "servo.scheme.measure", ("pose", "image"))
     image = scheme.measure == "image"
     _choice(scheme.desired, "servo.scheme.desired", ("pose", "image"))
@@ -461,31 +532,22 @@ def _validate_measured_features(sc: Scenario, scheme) -> None:
     _require(not image or sc.is_robot,
              "servo.scheme.measure: 'image' measures on the robot's rendered images; "
              "the free-flying camera has none (use 'pose')")
+    if not image:
+        return
     for i, f in enumerate(scheme.features):
         key = f"servo.scheme.features[{i}]"
-        if isinstance(f, Moments) and f.polygon is not None:
-            _require(len(f.polygon) >= 3 and all(len(p) == 3 for p in f.polygon),
-                     f"{key}.polygon: at least 3 vertices (x, y, z), m, in O")
-        if image and isinstance(f, (Moments, Ellipse)):
-            _require(sc.target.plate is not None,
-                     f"{key}: measured on the image, it is printed on target.plate; give target.plate")
-            _require(sc.platform.sensor.roi_margin is None,
-                     "platform.sensor.roi_margin: the plate's regions are measured on the whole frame "
-                     "(the window around the tag would leave them out): set it to null")
-            if isinstance(f, Moments):
-                _require(f.polygon is not None, f"{key}.polygon: the polygon printed on target.plate")
-                pts = [p[:2] for p in f.polygon]
-                _require(all(abs(p[2]) < 1e-9 for p in f.polygon),
-                         f"{key}.polygon: printed on the plate, its vertices have z = 0")
-            else:
-                _require(abs(f.center[2]) < 1e-9 and abs(f.normal[0]) < 1e-12 and abs(f.normal[1]) < 1e-12,
-                         f"{key}: printed on the plate, the disc has center z = 0 and normal [0, 0, 1]")
-                c, r = f.center, f.radius
-                pts = [[c[0] - r, c[1] - r], [c[0] + r, c[1] + r]]
-            pl = sc.target.plate
-            inside = all(abs(p[0] - pl.center[0]) < pl.size[0] / 2 and abs(p[1] - pl.center[1]) < pl.size[1] / 2
-                         for p in pts)
-            _require(inside, f"{key}: the shape is not within target.plate")
+        if not f.printed:
+            continue
+        _require(sc.target.plate is not None,
+                 f"{key}: measured on the image, it is printed on target.plate; give target.plate")
+        _require(sc.platform.sensor.roi_margin is None,
+                 "platform.sensor.roi_margin: the plate's regions are measured on the whole frame "
+                 "(the window around the tag would leave them out): set it to null")
+        shape = f.printed_shape(key)
+        pl = sc.target.plate
+        inside = all(abs(p[0] - pl.center[0]) < pl.size[0] / 2 and abs(p[1] - pl.center[1]) < pl.size[1] / 2
+                     for p in shape.corners())
+        _require(inside, f"{key}: the shape is not within target.plate")
 
 
 def _validate_plate(sc: Scenario) -> None:
@@ -565,7 +627,7 @@ def _validate_start_and_goal(sc: Scenario, n_points: int) -> None:
         _positive(g.depth, "goal.depth", allow_none=True)
 
 
-def _validate_servo(sc: Scenario, n_points: int) -> None:
+def _validate_servo(sc: Scenario, n_points: int, points_O) -> None:
     sv = sc.servo
     scheme = sv.scheme
     name = scheme_name(scheme)
@@ -587,7 +649,7 @@ def _validate_servo(sc: Scenario, n_points: int) -> None:
     if isinstance(sv.depth, EstimatedDepth):
         _require(sv.depth.window >= 1, f"servo.depth.window: must be at least 1, got {sv.depth.window}")
         _positive(sv.depth.initial, "servo.depth.initial", allow_none=True)
-    if type(sv.depth).__name__ == "ObservedDepth":       # the depth observer (h4)
+    if isinstance(sv.depth, ObservedDepth):       # the depth observer (h4)
         for key in ("gain", "gamma", "min_time_constants"):
             _positive(getattr(sv.depth, key), f"servo.depth.{key}")
         _positive(sv.depth.initial, "servo.depth.initial", allow_none=True)
@@ -624,24 +686,12 @@ def _validate_servo(sc: Scenario, n_points: int) -> None:
         _require(not isinstance(sc.goal, Pixels),
                  "servo.scheme: !Features needs the desired pose (goal !ObjectInCamera or !Joints)")
         _require(len(scheme.features) >= 1, "servo.scheme.features: give at least one feature")
+        ctx = FeatureContext(points_O=points_O, measure=scheme.measure)
         for i, f in enumerate(scheme.features):
-            _positive(f.weight, f"servo.scheme.features[{i}].weight")
-            if hasattr(f, "point"):
-                _require(len(f.point) == 3, f"servo.scheme.features[{i}].point: a 3-vector (m, in O)")
-            if getattr(f, "indices", None) is not None:
-                _require(len(f.indices) >= 1 and all(0 <= k < n_points for k in f.indices)
-                         and len(set(f.indices)) == len(f.indices),
-                         f"servo.scheme.features[{i}].indices: distinct point indices in [0, {n_points})")
-            if hasattr(f, "p1"):
-                _require(len(f.p1) == 3 and len(f.p2) == 3 and f.p1 != f.p2,
-                         f"servo.scheme.features[{i}]: p1 and p2 are two different 3-vectors (m, in O)")
-            if hasattr(f, "radius"):
-                _require(len(f.center) == 3 and len(f.normal) == 3,
-                         f"servo.scheme.features[{i}]: center and normal are 3-vectors")
-                _positive(f.radius, f"servo.scheme.features[{i}].radius")
+            f.check(f"servo.scheme.features[{i}]", ctx)
     if isinstance(scheme, Features):
         _validate_measured_features(sc, scheme)
-    if type(scheme).__name__ == "Broyden":           # uncalibrated VS (h4)
+    if isinstance(scheme, Broyden):           # uncalibrated VS (h4)
         _validate_broyden(sc, scheme)
     if isinstance(scheme, Partitioned):
         for key in ("gain_z", "gain_wz"):
@@ -657,7 +707,7 @@ def _validate_servo(sc: Scenario, n_points: int) -> None:
     # what each scheme can honour (the one law takes interaction, gain, inverse, continuity
     # and saturation for all); nothing is accepted and ignored
     if isinstance(scheme, (Pbvs, Hybrid25d, Features)):
-        _require(type(sv.depth).__name__ == "MeasuredDepth",
+        _require(isinstance(sv.depth, MeasuredDepth),
                  f"servo.depth: {name} uses no point depths"
                  + (" (its depth is servo.scheme.zstar / zstar_factor)" if name == "hybrid25d" else "")
                  + "; remove servo.depth")
@@ -688,8 +738,8 @@ def _validate_servo(sc: Scenario, n_points: int) -> None:
             _require(filt.time_constant >= 0, "servo.feature_filter.time_constant: must be >= 0")
     _validate_measurement_options(sc, scheme, name)
     ff = sv.feedforward
-    if type(ff).__name__ == "KalmanFeedforward":
-        _require(type(filt).__name__ == "Kalman",
+    if isinstance(ff, KalmanFeedforward):
+        _require(isinstance(filt, Kalman),
                  "servo.feedforward: !KalmanFeedforward needs servo.feature_filter: !Kalman {...}")
     if isinstance(ff, EstimatedFeedforward):
         _require(not sc.is_robot,
@@ -832,7 +882,7 @@ def _validate_broyden(sc: Scenario, scheme) -> None:
              f"servo.scheme.explore_settle: must be >= 0, got {scheme.explore_settle}")
     _require(scheme.forgetting is None or 0 < scheme.forgetting <= 1,
              f"servo.scheme.forgetting: must be in (0, 1] or null, got {scheme.forgetting}")
-    _require(type(sv.depth).__name__ == "MeasuredDepth",
+    _require(isinstance(sv.depth, MeasuredDepth),
              "servo.depth: the broyden law uses no depth; remove servo.depth")
     for key, on in (("servo.continuity_mu", sv.continuity_mu is not None),
                     ("servo.robust", sv.robust is not None),
@@ -850,4 +900,5 @@ def _validate_broyden(sc: Scenario, scheme) -> None:
 
 
 __all__ = ["ScenarioError", "load_scenario", "parse_scenario", "apply_override", "validate", "read_tree",
+           "dump_scenario", "plugins_used", "scheme_name",
            "Tagged", "SCHEMES"] + [n for n in dir() if n[:1].isupper() and n not in ("Tagged",)]

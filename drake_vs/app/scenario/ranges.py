@@ -1,5 +1,9 @@
 """The finite, meaningful range of every number a scenario can hold, checked at load time.
 
+A config class declares its numbers' ranges with its fields
+(:func:`drake_vs.core.registry.bounded`: the feature blocks, a plugin's); :data:`RULES` holds
+the rest, by key path.
+
 :func:`check_ranges` walks the loaded scenario and checks each number against the rule of
 its key path (list indices dropped: ``target.points[2][0]`` uses ``target.points``; the
 variant's tag does not matter: ``initial.translation`` holds for !ObjectInCamera and
@@ -14,31 +18,9 @@ import math
 import re
 
 from drake_vs.app.errors import ScenarioError
+from drake_vs.core.registry import Range, field_range
 
 INF = math.inf
-
-
-@dataclasses.dataclass(frozen=True)
-class Range:
-    low: float
-    high: float
-    low_open: bool = False       # low excluded
-    high_open: bool = False      # high excluded
-    allow_inf: bool = False      # +inf means "no limit"
-
-    def holds(self, v: float) -> bool:
-        if self.allow_inf and v == INF:
-            return True
-        if not math.isfinite(v):
-            return False
-        above = v > self.low if self.low_open else v >= self.low
-        below = v < self.high if self.high_open else v <= self.high
-        return above and below
-
-    def text(self) -> str:
-        lo = "(" if self.low_open else "["
-        hi = ")" if self.high_open else "]"
-        return f"{lo}{self.low:g}, {self.high:g}{hi}" + (" or .inf (no limit)" if self.allow_inf else "")
 
 
 def _pos(high: float, **kw) -> Range:
@@ -85,11 +67,7 @@ RULES: dict[str, Range] = {
     "servo.robust.c": _pos(100.0), "servo.outlier_rejection.threshold_px": _pos(1e3), "servo.robust.min_scale": Range(0.0, 1.0, low_open=True),
     "servo.feature_filter.q": Range(0.0, 1e6), "servo.feature_filter.noise_px": Range(1e-6, 1e3),
     "servo.feature_filter.rate_std0": Range(0.0, 1e3), "servo.feature_filter.time_constant": Range(0.0, 1e3),
-    "servo.scheme.features.weight": Range(1e-6, 1e6), "servo.scheme.features.point": _sym(100.0),
-    "servo.scheme.features.indices": Range(0, 1e6), "servo.scheme.features.center": _sym(100.0),
-    "servo.scheme.features.normal": _sym(1e3), "servo.scheme.features.radius": _pos(100.0),
-    "servo.scheme.features.p1": _sym(100.0), "servo.scheme.features.p2": _sym(100.0),
-    "servo.scheme.features.polygon": _sym(100.0),
+    # servo.scheme.features: each feature block declares its ranges (registry.bounded)
     "servo.scheme.switch_below": _pos(1e3), "servo.scheme.switch_above": _pos(1e3),
     "target.texture.size": _pos(100.0), "target.texture.light_changes": Range(0.0, 1e6),
     "target.texture.occlusion.start": Range(0.0, 1e6), "target.texture.occlusion.area": Range(0.0, 1.0),
@@ -151,24 +129,25 @@ def rule(path: str) -> Range | None:
     return None
 
 
-def _numbers(value, path: str):
-    """(path, number) of every number in a loaded scenario value."""
+def _numbers(value, path: str, declared: Range | None = None):
+    """(path, number, the range its field declares or None) of every number in a loaded
+    scenario value."""
     if isinstance(value, bool) or value is None or isinstance(value, str):
         return
     if isinstance(value, (int, float)):
-        yield path, value
+        yield path, value, declared
     elif isinstance(value, (list, tuple)):
         for i, item in enumerate(value):
-            yield from _numbers(item, f"{path}[{i}]")
+            yield from _numbers(item, f"{path}[{i}]", declared)
     elif dataclasses.is_dataclass(value):
         for f in dataclasses.fields(value):
-            yield from _numbers(getattr(value, f.name), f"{path}.{f.name}" if path else f.name)
+            yield from _numbers(getattr(value, f.name), f"{path}.{f.name}" if path else f.name, field_range(f))
 
 
 def check_ranges(scenario) -> None:
     """Raise ScenarioError naming the first number outside its range (or not finite)."""
-    for path, v in _numbers(scenario, ""):
-        r = rule(path)
+    for path, v, declared in _numbers(scenario, ""):
+        r = declared or rule(path)
         if r is None:
             if not math.isfinite(v):
                 raise ScenarioError(f"{path}: must be a finite number, got {v}")

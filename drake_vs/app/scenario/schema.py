@@ -13,6 +13,12 @@ import dataclasses
 import math
 import typing
 
+from drake_vs.core.features.config import FEATURES, load_builtin_features
+from drake_vs.core.features.ellipse import Ellipse  # noqa: F401 (re-exported: the built-in feature blocks)
+from drake_vs.core.features.image_moments import Moments  # noqa: F401
+from drake_vs.core.features.line import Line, Lines  # noqa: F401
+from drake_vs.core.features.three_d import Point3d, Points, ThetaU, Translation  # noqa: F401
+from drake_vs.core.registry import load_plugins
 from drake_vs.core.se3 import Pose
 from drake_vs.diagrams.station import InverseDynamicsGains, PdGains
 from drake_vs.diagrams.station import SensorConfig as Sensor
@@ -230,71 +236,12 @@ class LowPass:
 
 
 # --- features of a mixed task (servo.scheme: !Features) ---------------------------------------
+# Each feature's block is its config class, registered beside the feature's math in
+# drake_vs/core/features/ (or by a plugin): drake_vs.core.features.config.  The field's type is
+# the union of the registered classes, refreshed when plugins load (refresh_extensions).
 
+load_builtin_features()
 
-@dataclasses.dataclass
-class Points:
-    """The image of the target's points (2 rows each), normalised coordinates;
-    ``indices``: a subset of target.points (null: all)."""
-    indices: typing.Optional[list[int]] = None
-    weight: float = 1.0
-
-
-@dataclasses.dataclass
-class Ellipse:
-    """The image of a circle of the target (a disc's rim): centre ``center`` (m, in O),
-    ``normal`` (in O) and ``radius`` (m); 5 rows (xg, yg, n20, n11, n02)."""
-    center: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    normal: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 1.0])
-    radius: float = 0.1
-    weight: float = 1.0
-
-
-@dataclasses.dataclass
-class Lines:
-    """The image lines (rho, theta) of the edges of the polygon whose corners are
-    target.points, in order (corner k to k + 1, closed): 2 rows per edge."""
-    weight: float = 1.0
-
-
-@dataclasses.dataclass
-class Line:
-    """The image line (rho, theta) of the 3D line through ``p1`` and ``p2`` (m, in O;
-    its direction fixes the sign of rho): 2 rows."""
-    p1: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    p2: list[float] = dataclasses.field(default_factory=lambda: [0.1, 0.0, 0.0])
-    weight: float = 1.0
-
-
-@dataclasses.dataclass
-class Moments:
-    """Image moments of a planar polygon (Tahri & Chaumette 2005): 6 rows (xn, yn, an,
-    alpha, r1, r2); ``polygon``: its vertices (m, in O, in order; null: target.points --
-    on the robot a polygon printed on target.plate, since the tag's square is symmetric)."""
-    weight: float = 1.0
-    polygon: typing.Optional[list[list[float]]] = None
-
-
-@dataclasses.dataclass
-class Point3d:
-    """A target point ``point`` (m, in O) seen in the camera frame (3 rows)."""
-    point: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    weight: float = 1.0
-
-
-@dataclasses.dataclass
-class ThetaU:
-    """The rotation to the goal camera, theta u of cdRc (3 rows, rad)."""
-    weight: float = 1.0
-
-
-@dataclasses.dataclass
-class Translation:
-    """The camera's position in the goal camera frame, cd t c (3 rows, m)."""
-    weight: float = 1.0
-
-
-FeatureSpec = typing.Union[Points, Point3d, ThetaU, Translation, Lines, Line, Ellipse, Moments]
 
 
 @dataclasses.dataclass
@@ -311,7 +258,7 @@ class Features:
     ``image`` (robot, with ``measure: image`` and a !Joints goal: measured on the view rendered
     at goal.q before the run -- teach by showing, which cancels the measurement's bias common
     to both views)."""
-    features: list[FeatureSpec] = dataclasses.field(default_factory=lambda: [Points()])
+    features: list[FEATURES.union()] = dataclasses.field(default_factory=lambda: [Points()])
     pose: str = "truth"
     measure: str = "pose"
     desired: str = "pose"
@@ -699,6 +646,12 @@ Platform = typing.Union[FreeFlying, Robot]
 
 @dataclasses.dataclass
 class Scenario:
+    """A run: the camera, the target, where it starts and should end, the servo law, the
+    stopping rule and the platform.  ``plugins``: the distributions whose tags the file uses
+    (``name`` or ``name==version``; loading refuses the file when one is not installed, or
+    another version is); ``controller``: your own servo law replacing the built-in one, a
+    factory ``MODULE:FUNCTION`` or ``FILE.py:FUNCTION`` (:mod:`drake_vs.app.custom_controller`;
+    ``drake-vs run --controller`` overrides it).  A run folder's scenario.yaml records both."""
     name: str = ""
     description: str = ""
     camera: Camera = dataclasses.field(default_factory=Camera)
@@ -708,6 +661,8 @@ class Scenario:
     servo: Servo = dataclasses.field(default_factory=Servo)
     stop: Stop = dataclasses.field(default_factory=Stop)
     platform: Platform = dataclasses.field(default_factory=FreeFlying)
+    plugins: list[str] = dataclasses.field(default_factory=list)
+    controller: typing.Optional[str] = None
 
     @property
     def is_robot(self) -> bool:
@@ -717,3 +672,16 @@ class Scenario:
     def servo_period(self) -> float:
         """The servo period (s): the free-flying period, or the robot camera's 1/fps."""
         return 1.0 / self.platform.sensor.fps if self.is_robot else self.platform.period
+
+
+def refresh_extensions() -> list[dict]:
+    """Load the plugins (once) and give the extension fields the union of every registered
+    kind, so a plugin's tag is valid in a scenario; returns the loaded plugins."""
+    plugins = load_plugins()
+    _set_field_type(Features, "features", list[FEATURES.union()])
+    return plugins
+
+
+def _set_field_type(cls, name: str, schema) -> None:
+    cls.__annotations__[name] = schema          # typing.get_type_hints (our type pass)
+    cls.__dataclass_fields__[name].type = schema  # dataclasses.fields (Drake's yaml_load_typed)

@@ -31,12 +31,14 @@ breaking the symmetry) for the sixth.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 from pydrake.math import RigidTransform
 
 from drake_vs.core.features.base import Feature
+from drake_vs.core.features.config import FEATURES, FeatureConfig, PrintedShape, bounded
 from drake_vs.core.features.image_moments import (area_interaction_row, centred_moment_interaction_row,
                                                   centroid_interaction_rows, plane_coefficients)
 
@@ -126,4 +128,32 @@ def ellipse_features_from_moments(M) -> np.ndarray:
     return np.array([M.xg, M.yg, M.n(2, 0), M.n(1, 1), M.n(0, 2)])
 
 
-__all__ = ["ImageEllipse", "circle_image_conic", "ellipse_from_conic", "ellipse_features_from_moments"]
+# --- the scenario block (servo.scheme: !Features {features: [...]}) ----------------------------
+
+
+@FEATURES.register
+@dataclasses.dataclass
+class Ellipse(FeatureConfig):
+    """The image of a circle of the target (a disc's rim): centre ``center`` (m, in O),
+    ``normal`` (in O) and ``radius`` (m); 5 rows (xg, yg, n20, n11, n02).  Measured on the
+    robot's images (``measure: image``) it is a dark disc printed on target.plate."""
+    printed = True
+    center: list[float] = bounded(None, -100.0, 100.0, factory=lambda: [0.0, 0.0, 0.0])
+    normal: list[float] = bounded(None, -1e3, 1e3, factory=lambda: [0.0, 0.0, 1.0])
+    radius: float = bounded(0.1, 0.0, 100.0, low_open=True)
+
+    def build(self, ctx):
+        return [ImageEllipse(self.center, self.normal, self.radius)]
+
+    def check(self, key, ctx):
+        if not (len(self.center) == 3 and len(self.normal) == 3):
+            raise ValueError(f"{key}: center and normal are 3-vectors")
+
+    def printed_shape(self, key):
+        c, n = self.center, self.normal
+        if not (abs(c[2]) < 1e-9 and abs(n[0]) < 1e-12 and abs(n[1]) < 1e-12):
+            raise ValueError(f"{key}: printed on the plate, the disc has center z = 0 and normal [0, 0, 1]")
+        return PrintedShape(center=(float(c[0]), float(c[1])), radius=float(self.radius))
+
+
+__all__ = ["ImageEllipse", "circle_image_conic", "ellipse_from_conic", "ellipse_features_from_moments", "Ellipse"]

@@ -102,11 +102,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import typing
 
 import numpy as np
 from pydrake.math import RigidTransform
 
 from drake_vs.core.features.base import Feature, wrap_angle
+from drake_vs.core.features.config import FEATURES, FeatureConfig, PrintedShape, bounded
 from drake_vs.core.features.moments import _xy, polygon_area
 
 DEFAULT_ORDER = 4
@@ -468,8 +470,36 @@ class MomentFeatures(Feature):
         return e
 
 
+# --- the scenario block (servo.scheme: !Features {features: [...]}) ----------------------------
+
+
+@FEATURES.register
+@dataclasses.dataclass
+class Moments(FeatureConfig):
+    """Image moments of a planar polygon (Tahri & Chaumette 2005): 6 rows (xn, yn, an,
+    alpha, r1, r2); ``polygon``: its vertices (m, in O, in order; null: target.points --
+    on the robot a polygon printed on target.plate, since the tag's square is symmetric)."""
+    printed = True
+    polygon: typing.Optional[list[list[float]]] = bounded(None, -100.0, 100.0)
+
+    def build(self, ctx):
+        P = ctx.points_O if self.polygon is None else np.asarray(self.polygon, float)
+        return [MomentFeatures(P, ctx.X_CdO)]
+
+    def check(self, key, ctx):
+        if self.polygon is not None and not (len(self.polygon) >= 3 and all(len(p) == 3 for p in self.polygon)):
+            raise ValueError(f"{key}.polygon: at least 3 vertices (x, y, z), m, in O")
+
+    def printed_shape(self, key):
+        if self.polygon is None:
+            raise ValueError(f"{key}.polygon: the polygon printed on target.plate")
+        if not all(abs(p[2]) < 1e-9 for p in self.polygon):
+            raise ValueError(f"{key}.polygon: printed on the plate, its vertices have z = 0")
+        return PrintedShape(polygon=np.asarray(self.polygon, dtype=float))
+
+
 __all__ = ["RegionMoments", "polygon_raw_moments", "polygon_region_moments", "raw_from_centred",
            "binary_image_moments", "weighted_image_moments", "plane_coefficients", "area_interaction_row",
            "centroid_interaction_rows", "raw_moment_interaction_row",
            "centred_moment_interaction_row", "centred_moment_interaction_rows",
-           "principal_angle", "invariants_px_py", "MomentFeatures", "DEFAULT_ORDER"]
+           "principal_angle", "invariants_px_py", "MomentFeatures", "DEFAULT_ORDER", "Moments"]

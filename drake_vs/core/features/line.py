@@ -65,12 +65,14 @@ Frames: C camera, O object; X_CO = cMo (Drake RigidTransform).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 from pydrake.math import RigidTransform
 
 from drake_vs.core.features.base import Feature, wrap_angle
+from drake_vs.core.features.config import FEATURES, FeatureConfig, bounded
 
 #: Below this ||(n_x, n_y)|| / (||P1|| ||P2||) the image line is undefined: the camera
 #: centre is (nearly) on the 3D line, or the line lies in the focal plane.
@@ -174,4 +176,33 @@ def square_edges(points_O) -> list[ImageLine]:
     return polygon_edges(p)
 
 
-__all__ = ["ImageLine", "line_interaction_matrix", "polygon_edges", "square_edges"]
+# --- the scenario blocks (servo.scheme: !Features {features: [...]}) ---------------------------
+
+
+@FEATURES.register
+@dataclasses.dataclass
+class Lines(FeatureConfig):
+    """The image lines (rho, theta) of the edges of the polygon whose corners are
+    target.points, in order (corner k to k + 1, closed): 2 rows per edge."""
+
+    def build(self, ctx):
+        return polygon_edges(ctx.points_O)
+
+
+@FEATURES.register
+@dataclasses.dataclass
+class Line(FeatureConfig):
+    """The image line (rho, theta) of the 3D line through ``p1`` and ``p2`` (m, in O;
+    its direction fixes the sign of rho): 2 rows."""
+    p1: list[float] = bounded(None, -100.0, 100.0, factory=lambda: [0.0, 0.0, 0.0])
+    p2: list[float] = bounded(None, -100.0, 100.0, factory=lambda: [0.1, 0.0, 0.0])
+
+    def build(self, ctx):
+        return [ImageLine(self.p1, self.p2)]
+
+    def check(self, key, ctx):
+        if not (len(self.p1) == 3 and len(self.p2) == 3 and self.p1 != self.p2):
+            raise ValueError(f"{key}: p1 and p2 are two different 3-vectors (m, in O)")
+
+
+__all__ = ["ImageLine", "line_interaction_matrix", "polygon_edges", "square_edges", "Lines", "Line"]

@@ -4,20 +4,24 @@ to mix with other features in one :class:`~drake_vs.core.feature_task.FeatureTas
 * :class:`ImagePoints` -- n points of the target, s = (x1, y1, ...) normalised; the point
   rows of :func:`drake_vs.core.features.point.point_interaction_matrix` at the depths
   the pose gives.
-* :class:`Point3d` -- a target point in the camera frame, s = c p (m); L = [-I, [c p]x].
-* :class:`ThetaU` -- the rotation to the goal, s = theta u of cdRc (s* = 0);
+* :class:`Point3dFeature` -- a target point in the camera frame, s = c p (m); L = [-I, [c p]x].
+* :class:`ThetaUFeature` -- the rotation to the goal, s = theta u of cdRc (s* = 0);
   L = [0, Lw], Lw = I + (theta/2)[u]x + a [u]x^2 (formulas.md, the sign trap).
-* :class:`Translation` -- the camera's position in the goal frame, s = cd t c (s* = 0);
+* :class:`TranslationFeature` -- the camera's position in the goal frame, s = cd t c (s* = 0);
   L = [cdRc, 0].
 
 Frames: C current camera, Cd goal camera, O object; X_CO = cMo (Drake RigidTransform).
 """
 from __future__ import annotations
 
+import dataclasses
+import typing
+
 import numpy as np
 from pydrake.math import RigidTransform
 
 from drake_vs.core.features.base import Feature
+from drake_vs.core.features.config import FEATURES, FeatureConfig, bounded, vector3
 from drake_vs.core.features.point import point_interaction_matrix
 from drake_vs.core.features.pose import (cd_t_c_interaction_matrix, point_3d_interaction_matrix,
                                          theta_u_feature, theta_u_interaction_matrix)
@@ -54,7 +58,7 @@ class ImagePoints(Feature):
                                         self._in_camera(X_CO)[:, 2])
 
 
-class Point3d(Feature):
+class Point3dFeature(Feature):
     """A target point ``p_O`` (3,) m in O, seen in the camera frame."""
 
     name = "point3d"
@@ -70,7 +74,7 @@ class Point3d(Feature):
         return point_3d_interaction_matrix(s)
 
 
-class ThetaU(Feature):
+class ThetaUFeature(Feature):
     """The rotation from the current camera to the goal camera X_CdO (cMo at the goal)."""
 
     name = "theta_u"
@@ -87,7 +91,7 @@ class ThetaU(Feature):
         return theta_u_interaction_matrix(s)
 
 
-class Translation(Feature):
+class TranslationFeature(Feature):
     """The current camera origin in the goal camera frame, cd t c (goal X_CdO)."""
 
     name = "translation"
@@ -103,4 +107,57 @@ class Translation(Feature):
         return cd_t_c_interaction_matrix(self.X_CdO.rotation().multiply(X_CO.rotation().inverse()))
 
 
-__all__ = ["ImagePoints", "Point3d", "ThetaU", "Translation"]
+# --- the scenario blocks (servo.scheme: !Features {features: [...]}) ---------------------------
+
+
+@FEATURES.register
+@dataclasses.dataclass
+class Points(FeatureConfig):
+    """The image of the target's points (2 rows each), normalised coordinates;
+    ``indices``: a subset of target.points (null: all)."""
+    indices: typing.Optional[list[int]] = bounded(None, 0, 1e6)
+
+    def build(self, ctx):
+        P = np.asarray(ctx.points_O, dtype=float)
+        return [ImagePoints(P if self.indices is None else P[self.indices])]
+
+    def check(self, key, ctx):
+        n = ctx.num_points
+        if self.indices is not None and not (len(self.indices) >= 1 and all(0 <= k < n for k in self.indices)
+                                             and len(set(self.indices)) == len(self.indices)):
+            raise ValueError(f"{key}.indices: distinct point indices in [0, {n})")
+
+
+@FEATURES.register
+@dataclasses.dataclass
+class Point3d(FeatureConfig):
+    """A target point ``point`` (m, in O) seen in the camera frame (3 rows)."""
+    point: list[float] = bounded(None, -100.0, 100.0, factory=lambda: [0.0, 0.0, 0.0])
+
+    def build(self, ctx):
+        return [Point3dFeature(self.point)]
+
+    def check(self, key, ctx):
+        vector3(self.point, f"{key}.point")
+
+
+@FEATURES.register
+@dataclasses.dataclass
+class ThetaU(FeatureConfig):
+    """The rotation to the goal camera, theta u of cdRc (3 rows, rad)."""
+
+    def build(self, ctx):
+        return [ThetaUFeature(ctx.X_CdO)]
+
+
+@FEATURES.register
+@dataclasses.dataclass
+class Translation(FeatureConfig):
+    """The camera's position in the goal camera frame, cd t c (3 rows, m)."""
+
+    def build(self, ctx):
+        return [TranslationFeature(ctx.X_CdO)]
+
+
+__all__ = ["ImagePoints", "Point3dFeature", "ThetaUFeature", "TranslationFeature",
+           "Points", "Point3d", "ThetaU", "Translation"]
