@@ -7,9 +7,10 @@ The scripting API (:mod:`drake_vs.api`, each name documented there)::
     result = drake_vs.run(scenario, "runs/four_points")
     print(result.status, result.summary["steps_to_threshold"])
 
-``load_scenario``, ``parse_scenario``, ``build_diagram``, ``simulate``, ``run``,
-``compare``, ``analyze``, ``Scenario``, ``RunResult``, ``ScenarioError``; plugins use
-:mod:`drake_vs.extend`.  They are imported on first use (``import drake_vs`` stays cheap).
+:data:`__all__` lists them (``load_scenario``, ``run``, ``compare``, ``analyze``, ...; the
+scenario's config blocks in ``drake_vs.config``, the loop's stability math in
+``drake_vs.stability``); plugins use :mod:`drake_vs.extend`.  They are imported on first use
+(``import drake_vs`` stays cheap).
 
 Layers (a module imports only its own layer or lower ones; tests/test_layers.py):
 :mod:`drake_vs.core` (numpy math) < :mod:`drake_vs.perception` < :mod:`drake_vs.systems`
@@ -20,8 +21,9 @@ import importlib
 
 __version__ = "0.1.0"
 
-__all__ = ["load_scenario", "parse_scenario", "build_diagram", "simulate", "run", "compare", "analyze",
-           "Scenario", "RunResult", "ScenarioError"]
+__all__ = ["load_scenario", "parse_scenario", "check_scenario", "scheme_name", "build_diagram", "simulate",
+           "run", "compare", "format_comparison", "analyze", "latency_budget", "converges", "plot_stability",
+           "Scenario", "RunResult", "ScenarioError", "config", "stability"]
 
 
 def __getattr__(name: str):

@@ -6,9 +6,13 @@ from __future__ import annotations
 
 from drake_vs.app import builders, compare as _compare, latency, runner
 from drake_vs.app.errors import ScenarioError
+from drake_vs.app.output import stability_plots
 from drake_vs.app.scenario import loader
+from drake_vs.app.scenario import schema as config  # noqa: F401 (public: the scenario's config blocks)
+from drake_vs.core import stability  # noqa: F401 (public: the sampled loop's stability math)
 from drake_vs.diagrams import simulation
 
+#: the scenario (its blocks, e.g. ``config.DampedLeastSquares``, are in :mod:`drake_vs.config`)
 Scenario = loader.Scenario
 RunResult = runner.RunResult
 
@@ -23,6 +27,18 @@ def load_scenario(path: str, overrides: list[str] | None = None) -> Scenario:
 def parse_scenario(text: str, overrides: list[str] | None = None) -> Scenario:
     """As :func:`load_scenario`, from scenario YAML ``text``."""
     return loader.parse_scenario(text, overrides=overrides)
+
+
+def check_scenario(scenario: Scenario) -> None:
+    """Check a scenario you changed in Python (e.g. with ``dataclasses.replace``) as a file is
+    checked when loaded: ranges, what the scheme honours, the geometry.  Raises
+    :class:`ScenarioError` naming the key; returns None."""
+    loader.validate(scenario)
+
+
+def scheme_name(scenario: Scenario) -> str:
+    """The name of the scenario's scheme as ``compare`` takes it (ibvs, pbvs, ...)."""
+    return loader.scheme_name(scenario.servo.scheme)
 
 
 def build_diagram(scenario: Scenario, *, controller=None, meshcat=None):
@@ -62,12 +78,38 @@ def compare(scenario: Scenario, schemes: list[str], out_dir: str | None = None) 
     return _compare.compare(scenario, schemes, out_dir)
 
 
-def analyze(scenario: Scenario, *, sweep: bool = False) -> dict:
+def format_comparison(rows: list[dict]) -> str:
+    """The rows of :func:`compare` as a Markdown table."""
+    return _compare.format_table(rows)
+
+
+def analyze(scenario: Scenario, *, sweep: bool = False, linearize: bool = True) -> dict:
     """The sampled loop's latency budget and stability (the gain margin, the critical gain
     lambda*, the modal eigenvalues), as ``drake-vs analyze``; ``sweep`` adds the gain sweep
-    checked by simulation (free-flying).  Returns the report as a dict."""
-    return latency.analyze(scenario, sweep=sweep)
+    checked by simulation (free-flying), ``linearize`` the simulated loop's eigenvalues.
+    Returns the report as a dict; its ``_report`` entry is the
+    :class:`~drake_vs.core.stability.StabilityReport` (for :func:`plot_stability`)."""
+    return latency.analyze(scenario, sweep=sweep, linearize=linearize)
 
 
-__all__ = ["Scenario", "RunResult", "ScenarioError", "load_scenario", "parse_scenario", "build_diagram",
-           "simulate", "run", "compare", "analyze"]
+def latency_budget(scenario: Scenario):
+    """Every stage of the loop from photon to motion (s): a ``LatencyBudget`` with
+    ``stages``, the delay in samples ``d`` and ``table()``."""
+    return latency.budget(scenario)
+
+
+def converges(scenario: Scenario, gain: float, steps: int = 600) -> bool:
+    """Does the free-flying loop of ``scenario`` converge with gain ``gain`` (1/s)?  Runs
+    ``steps`` servo steps without stopping at the threshold."""
+    return latency.converges(scenario, gain, steps)
+
+
+def plot_stability(report, out_dir: str) -> dict[str, str]:
+    """stability.png, root_locus.png and bode.png of a ``StabilityReport`` (``analyze(...)
+    ["_report"]``) in ``out_dir``; returns name -> path."""
+    return stability_plots.write_stability_plots(report, out_dir)
+
+
+__all__ = ["Scenario", "RunResult", "ScenarioError", "config", "stability", "load_scenario", "parse_scenario",
+           "check_scenario", "scheme_name", "build_diagram", "simulate", "run", "compare", "format_comparison",
+           "analyze", "latency_budget", "converges", "plot_stability"]
