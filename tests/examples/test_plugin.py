@@ -80,7 +80,9 @@ def test_a_plugin_blocks_range_is_checked_at_load_time_naming_its_key(site, tmp_
     assert done.returncode == 2 and "servo.scheme.features[0].point: a 3-vector" in done.stderr
 
 
-def test_a_plugin_feature_in_compare_and_a_campaign(site, tmp_path):
+def test_a_plugin_feature_in_analyze_compare_and_a_campaign(site, tmp_path):
+    done = drake_vs(["analyze", SCENARIO], site)
+    assert done.returncode == 0 and "sampled-loop eigenvalues" in done.stdout, done.stderr
     done = drake_vs(["compare", SCENARIO, "--schemes", "features,ibvs", "--out", tmp_path / "cmp", "--quiet"],
                     site)
     assert done.returncode == 0, done.stderr
