@@ -5,12 +5,13 @@ A feature is a :class:`Feature` (its value and interaction matrix, math only) an
 :func:`bounded`, and the builder), registered in :data:`FEATURES`; the distribution
 declares the module in the ``drake_vs.features`` entry-point group.  Check the interaction
 matrix with :func:`finite_difference_interaction_matrix`, as drake-vs checks its own.
+
+A gain (``servo.gain``) is a frozen dataclass registered in :data:`GAINS`, called with
+x = ||L+ e||_inf and returning lambda (1/s); group ``drake_vs.gains``.
 """
 from drake_vs.core.features.base import Feature, finite_difference_interaction_matrix, wrap_angle
 from drake_vs.core.features.config import FeatureConfig, FeatureContext, PrintedShape
-from drake_vs.core.registry import (DEPTHS, FEATURES, GAINS, INVERSES, SCHEMES, ExtensionPoint, PluginError,
-                                    Range, bounded)
+from drake_vs.core.registry import FEATURES, GAINS, ExtensionPoint, PluginError, Range, bounded, check_fields
 
 __all__ = ["Feature", "FeatureConfig", "FeatureContext", "PrintedShape", "finite_difference_interaction_matrix",
-           "wrap_angle", "FEATURES", "SCHEMES", "GAINS", "INVERSES", "DEPTHS", "ExtensionPoint", "PluginError",
-           "Range", "bounded"]
+           "wrap_angle", "FEATURES", "GAINS", "ExtensionPoint", "PluginError", "Range", "bounded", "check_fields"]

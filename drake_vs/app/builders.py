@@ -12,13 +12,12 @@ from pydrake.math import RigidTransform
 
 from drake_vs.app.scenario import schema as S
 from drake_vs.app.errors import ScenarioError
-from drake_vs.core import gain as core_gain
 from drake_vs.core import linalg
 from drake_vs.core.camera import CameraIntrinsics, project_points
 from drake_vs.core.depth import DepthPolicy
 from drake_vs.core.features.config import FeatureContext
 from drake_vs.core.ibvs import PointIbvs
-from drake_vs.core.task import Saturation, ServoLaw
+from drake_vs.core.task import ServoLaw
 
 Scenario = S.Scenario
 
@@ -146,21 +145,14 @@ def goal_pixels(sc: Scenario) -> np.ndarray:
 
 
 def make_law(sc: Scenario) -> ServoLaw:
+    """The one servo law: the scenario's gain, inverse and saturation blocks are the core's
+    objects as they are; Levenberg-Marquardt's schedule becomes the core's tuple."""
     s = sc.servo
-    g = s.gain
-    gain = (core_gain.AdaptiveGain(g.gain_at_zero, g.gain_at_infinity, g.slope_at_zero)
-            if isinstance(g, S.AdaptiveGain) else core_gain.ConstantGain(g.value))
     inv = s.inverse
     if isinstance(inv, S.LevenbergMarquardt):
-        inverse = linalg.LevenbergMarquardt(inv.mu, tuple(tuple(step) for step in inv.schedule))
-    elif isinstance(inv, S.DampedLeastSquares):
-        inverse = linalg.DampedLeastSquares(inv.damping)
-    else:
-        inverse = linalg.PseudoInverse(inv.rcond)
-    sat = (Saturation(s.saturation.max_linear, s.saturation.max_angular)
-           if s.saturation is not None else None)
-    return ServoLaw(interaction=s.interaction, inverse=inverse, gain=gain,
-                    continuity_mu=s.continuity_mu, saturation=sat)
+        inv = linalg.LevenbergMarquardt(inv.mu, tuple(tuple(step) for step in inv.schedule))
+    return ServoLaw(interaction=s.interaction, inverse=inv, gain=s.gain,
+                    continuity_mu=s.continuity_mu, saturation=s.saturation)
 
 
 def make_task(sc: Scenario) -> PointIbvs:

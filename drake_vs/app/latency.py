@@ -288,7 +288,7 @@ def analyze(sc: Scenario, *, sweep: bool = False, linearize: bool = True, progre
                             "modelled: run it and read error.png")
     b = budget(sc)
     g = sc.servo.gain
-    lam = g.value if isinstance(g, ConstantGain) else g.gain_at_zero
+    lam = g(0.0)                       # lambda at zero: the gain near the goal
     mu = modal_eigenvalues(sc)
     unique = []
     for m in mu:

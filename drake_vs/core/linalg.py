@@ -14,6 +14,7 @@ import dataclasses
 import cv2
 import numpy as np
 
+from drake_vs.core.registry import bounded, check_fields
 from drake_vs.core.schedule import value_at
 
 
@@ -21,22 +22,20 @@ from drake_vs.core.schedule import value_at
 class PseudoInverse:
     """L+ by SVD; singular values below ``rcond * sigma_max`` are treated as zero."""
 
-    rcond: float = 1e-6
+    rcond: float = bounded(1e-6, 0.0, 1.0, high_open=True)
 
     def __post_init__(self):
-        if not (0.0 <= self.rcond < 1.0):
-            raise ValueError(f"rcond must be in [0, 1), got {self.rcond}")
+        check_fields(self)
 
 
 @dataclasses.dataclass(frozen=True)
 class DampedLeastSquares:
     """(L^T L + mu^2 I)^-1 L^T, i.e. sum sigma_i / (sigma_i^2 + mu^2) v_i u_i^T."""
 
-    damping: float = 0.01
+    damping: float = bounded(0.01, 0.0, 1e6)
 
     def __post_init__(self):
-        if not self.damping >= 0.0:
-            raise ValueError(f"damping must be >= 0, got {self.damping}")
+        check_fields(self)
 
 
 @dataclasses.dataclass(frozen=True)

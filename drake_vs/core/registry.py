@@ -73,6 +73,20 @@ def field_range(f: dataclasses.Field) -> Range | None:
     return f.metadata.get("range")
 
 
+def check_fields(config) -> None:
+    """Raise ValueError naming the first field of the dataclass ``config`` whose number (or
+    a number in its list) is outside the range the field declares: a config class's
+    ``__post_init__`` calls it, so its one declaration holds wherever it is made."""
+    for f in dataclasses.fields(config):
+        r = field_range(f)
+        if r is None:
+            continue
+        value = getattr(config, f.name)
+        for v in (value if isinstance(value, (list, tuple)) else [value]):
+            if v is not None and not isinstance(v, (list, tuple)) and not r.holds(float(v)):
+                raise ValueError(f"{f.name} must be in {r.text()}, got {v}")
+
+
 # --- the registries ----------------------------------------------------------------------------
 
 class ExtensionPoint:
@@ -146,11 +160,9 @@ def _resolve_field_types(cls: type) -> None:
 
 FEATURES = ExtensionPoint("features", "the features of a !Features task (servo.scheme.features)",
                           default="Points")
-SCHEMES = ExtensionPoint("schemes", "servo.scheme: the task the one law runs")
-GAINS = ExtensionPoint("gains", "servo.gain")
-INVERSES = ExtensionPoint("inverses", "servo.inverse")
-DEPTHS = ExtensionPoint("depths", "servo.depth: where the point depths come from")
-POINTS = (FEATURES, SCHEMES, GAINS, INVERSES, DEPTHS)
+GAINS = ExtensionPoint("gains", "servo.gain: lambda(x) of x = ||L+ e||_inf, a callable config",
+                       default="ConstantGain")
+POINTS = (FEATURES, GAINS)
 
 
 # --- plugins from other distributions ----------------------------------------------------------
@@ -212,5 +224,5 @@ def plugin_of(tag: str) -> dict | None:
     return None
 
 
-__all__ = ["PluginError", "Range", "bounded", "field_range", "ExtensionPoint", "FEATURES", "SCHEMES",
-           "GAINS", "INVERSES", "DEPTHS", "POINTS", "load_plugins", "loaded_plugins", "plugin_of"]
+__all__ = ["PluginError", "Range", "bounded", "field_range", "check_fields", "ExtensionPoint", "FEATURES",
+           "GAINS", "POINTS", "load_plugins", "loaded_plugins", "plugin_of"]

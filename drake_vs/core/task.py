@@ -42,6 +42,7 @@ import numpy as np
 
 from drake_vs.core import linalg
 from drake_vs.core.gain import ConstantGain, Gain
+from drake_vs.core.registry import bounded, check_fields
 from drake_vs.core.linalg import DampedLeastSquares, Inverse, LevenbergMarquardt, PseudoInverse
 
 
@@ -54,14 +55,14 @@ class InteractionChoice(str, enum.Enum):
 
 @dataclasses.dataclass(frozen=True)
 class Saturation:
-    """Per-component limits of the twist: |v_i| <= max_linear (m/s), |w_i| <= max_angular (rad/s)."""
+    """Per-component limits of the twist: |v_i| <= max_linear (m/s), |w_i| <= max_angular
+    (rad/s); the twist is scaled by one common factor (the scenario's ``servo.saturation``)."""
 
-    max_linear: float = math.inf
-    max_angular: float = math.inf
+    max_linear: float = bounded(math.inf, 0.0, 1e3, low_open=True, allow_inf=True)
+    max_angular: float = bounded(math.inf, 0.0, 1e3, low_open=True, allow_inf=True)
 
     def __post_init__(self):
-        if not (self.max_linear > 0 and self.max_angular > 0):
-            raise ValueError("saturation limits must be positive")
+        check_fields(self)
 
     def scale(self, twist: np.ndarray) -> float:
         """The common factor (>= 1) the twist is divided by."""

@@ -217,7 +217,7 @@ def test_the_arm_stays_within_its_limits_and_says_so(robot):
     assert r.summary["limits_exceeded"] == [] and r.exit_code == 0, L
     assert L["peak_velocity_ratio"] < 0.5 and L["peak_acceleration_ratio"] <= 1.0 + 1e-9
     assert L["peak_torque_ratio"] <= 1.0 + 1e-9 and L["min_position_margin_rad"] > 0.1
-    robot.servo.gain.value = 40.0
+    robot.servo.gain = type(robot.servo.gain)(value=40.0)
     robot.stop.max_steps = 120
     r = runner.run(scenario=robot)
     assert r.summary["limits_exceeded"], r.summary["limits"]

@@ -99,7 +99,7 @@ def test_damped_least_squares_slows_convergence(four_points):
     assert damped.summary["converged"]
     assert damped.summary["steps_to_threshold"] > 2 * plain.summary["steps_to_threshold"]
     assert max(abs(damped.log["vz"])) < max(abs(plain.log["vz"]))
-    four_points.servo.inverse.damping = 1e-9
+    four_points.servo.inverse = S.DampedLeastSquares(damping=1e-9)
     four_points.stop.max_steps = 300
     tiny = run(scenario=four_points)
     np.testing.assert_allclose(tiny.log["error_norm"], plain.log["error_norm"], rtol=1e-6)

@@ -73,7 +73,7 @@ def test_feedforward_on_a_sinusoidal_target(moving):
 def test_predictor_stabilises_a_gain_the_delayed_loop_cannot_take(d, g):
     sc = load_scenario(scenario_path("latency_free_flying.yaml"))
     sc.platform.delay_steps = d
-    sc.servo.gain.value = g / sc.platform.period               # above 2 sin(pi / (2 (2d + 1)))
+    sc.servo.gain = type(sc.servo.gain)(value=g / sc.platform.period)              # above 2 sin(pi / (2 (2d + 1)))
     sc.stop.stop_at_threshold = False
     sc.stop.max_steps = 300
     plain = runner.run(scenario=sc)

@@ -10,9 +10,12 @@ The schema is :mod:`drake_vs.app.scenario.schema` (re-exported here).  Loading:
 3. our type pass walks the tree against the schema and names the full path of an unknown
    key, a wrong type or an unknown tag (Drake's own messages do not); numbers that
    YAML 1.1 reads as strings (``4e-2``) are taken as numbers;
-4. Drake's ``yaml_load_typed`` builds the dataclasses (defaults from the schema);
+4. :func:`construct` builds the dataclasses (defaults from the schema; a mapping merges into
+   the field's default as Drake's ``yaml_load_typed`` merges it), checking the ranges
+   the config classes declare as it goes;
 5. :func:`validate` checks ranges, what the scheme can honour, and the geometry.
 """
+import copy
 import dataclasses
 import importlib.metadata
 import math
@@ -20,11 +23,11 @@ import re
 import typing
 
 import yaml
-from pydrake.common.yaml import yaml_load_typed
 
 from drake_vs.app.errors import ScenarioError
 from drake_vs.core.features.config import FeatureContext
-from drake_vs.core.registry import POINTS, PluginError, loaded_plugins
+from drake_vs.app.scenario.ranges import check_declared
+from drake_vs.core.registry import POINTS, PluginError, field_range, loaded_plugins
 from drake_vs.app.scenario.schema import *  # noqa: F401,F403  (re-exported)
 from drake_vs.app.scenario.schema import (SCHEMES, TEXTURED, AdaptiveGain, Broyden,  # noqa: F401
                                           ConstantDepth, DampedLeastSquares, DiffIk, EstimatedDepth,
@@ -134,8 +137,8 @@ def parse_scenario(text: str, source: str = "<string>", overrides: list[str] | N
     except ScenarioError as ex:
         raise ScenarioError(f"{source}: {ex}") from None
     try:
-        scenario = yaml_load_typed(schema=Scenario, data=yaml.dump(tree, Dumper=_Dumper, sort_keys=False))
-    except Exception as ex:  # noqa: BLE001 - our pass should have caught it; keep Drake's words
+        scenario = construct(tree, Scenario)
+    except ScenarioError as ex:
         raise ScenarioError(f"{source}: {ex}") from None
     try:
         validate(scenario, check_start=check_start)
@@ -183,6 +186,60 @@ def apply_override(tree: dict, item: str) -> dict:
     else:
         node[last] = value
     return tree
+
+
+# --- the typed scenario from the checked tree ------------------------------------------------
+
+def construct(tree, schema, current=None, path: str = ""):
+    """The typed value of a tree that :func:`_check` fitted to ``schema``, merged into
+    ``current`` (the field's default) the way Drake's ``yaml_load_typed`` merges a mapping:
+    keys not given keep ``current``'s values (or the class defaults); a variant of another
+    kind than ``current`` starts from its class defaults.  Config classes may be frozen
+    (the core's gains, inverses and saturation are used as they are): each is made once,
+    by its constructor, after the numbers of its fields were checked against the ranges
+    they declare; a constructor's ValueError is reported naming the block."""
+    if typing.get_origin(schema) is typing.Union:
+        if tree is None:
+            return None
+        kinds = _variants(schema)
+        if isinstance(tree, Tagged):
+            kind = next(k for k in kinds if dataclasses.is_dataclass(k) and k.__name__ == tree.tag)
+            tree = tree.value
+        else:
+            kind = next((k for k in kinds if dataclasses.is_dataclass(k)), kinds[0]) \
+                if isinstance(tree, dict) else kinds[0]
+        same = dataclasses.is_dataclass(kind) and isinstance(current, kind)
+        return construct(tree, kind, current if same else None, path)
+    if dataclasses.is_dataclass(schema):
+        given = tree or {}
+        hints = typing.get_type_hints(schema)
+        kwargs = {}
+        for f in dataclasses.fields(schema):
+            if not f.init:
+                continue
+            key = f"{path}.{f.name}" if path else f.name
+            default = getattr(current, f.name) if current is not None else _field_default(f)
+            if f.name in given:
+                check_declared(key, given[f.name], field_range(f))
+                kwargs[f.name] = construct(given[f.name], hints[f.name], copy.deepcopy(default), key)
+            elif current is not None:
+                kwargs[f.name] = copy.deepcopy(default)
+        try:
+            return schema(**kwargs)
+        except ValueError as ex:
+            raise ScenarioError(f"{path or 'scenario'}: {ex}") from None
+    if typing.get_origin(schema) is list:
+        (item_type,) = typing.get_args(schema)
+        return [construct(item, item_type, None, f"{path}[{i}]") for i, item in enumerate(tree)]
+    return tree
+
+
+def _field_default(f: dataclasses.Field):
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return None
 
 
 # --- the type pass --------------------------------------------------------------------------
@@ -631,19 +688,8 @@ def _validate_servo(sc: Scenario, n_points: int, points_O) -> None:
     sv = sc.servo
     scheme = sv.scheme
     name = scheme_name(scheme)
-    gain = sv.gain
-    if isinstance(gain, AdaptiveGain):
-        for key in ("gain_at_zero", "gain_at_infinity", "slope_at_zero"):
-            _positive(getattr(gain, key), f"servo.gain.{key}")
-        _require(gain.gain_at_zero > gain.gain_at_infinity,
-                 "servo.gain: gain_at_zero must exceed gain_at_infinity")
-    else:
-        _positive(gain.value, "servo.gain.value")
-    if isinstance(sv.inverse, DampedLeastSquares):
-        _require(math.isfinite(sv.inverse.damping) and sv.inverse.damping >= 0,
-                 f"servo.inverse.damping: must be >= 0 and finite, got {sv.inverse.damping}")
-    else:
-        _require(0 <= sv.inverse.rcond < 1, f"servo.inverse.rcond: must be in [0, 1), got {sv.inverse.rcond}")
+    # servo.gain, servo.inverse (pseudo-inverse, damped) and servo.saturation are the core's
+    # objects: their ranges and invariants were checked when they were made
     if isinstance(sv.depth, ConstantDepth):
         _positive(sv.depth.value, "servo.depth.value", allow_none=True)
     if isinstance(sv.depth, EstimatedDepth):
@@ -654,9 +700,6 @@ def _validate_servo(sc: Scenario, n_points: int, points_O) -> None:
             _positive(getattr(sv.depth, key), f"servo.depth.{key}")
         _positive(sv.depth.initial, "servo.depth.initial", allow_none=True)
     _positive(sv.continuity_mu, "servo.continuity_mu", allow_none=True)
-    if sv.saturation is not None:
-        _require(sv.saturation.max_linear > 0 and sv.saturation.max_angular > 0,
-                 "servo.saturation: limits must be positive")
     used = [scheme.far, scheme.near] if isinstance(scheme, Switching) else [scheme]
     for s, key in zip(used, ["servo.scheme.far", "servo.scheme.near"] if len(used) == 2 else ["servo.scheme"]):
         if isinstance(s, Pbvs):

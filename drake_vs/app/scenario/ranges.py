@@ -49,13 +49,8 @@ RULES: dict[str, Range] = {
     "target.motion.frequency_hz": Range(0.0, 100.0), "target.motion.tracking_window": _pos(1e5),
     "initial.q": _sym(100.0), "goal.q": _sym(100.0),
     "goal.pixels": _sym(1e6), "goal.depth": _pos(1e3), "goal.max_reprojection_px": _pos(1e4),
-    "servo.gain.value": _pos(1e4), "servo.gain.gain_at_zero": _pos(1e4),
-    "servo.gain.gain_at_infinity": _pos(1e4), "servo.gain.slope_at_zero": _pos(1e6),
-    "servo.inverse.rcond": Range(0.0, 1.0, high_open=True), "servo.inverse.damping": Range(0.0, 1e6),
     "servo.depth.value": _pos(1e3), "servo.depth.window": Range(1, 1000), "servo.depth.initial": _pos(1e3),
     "servo.continuity_mu": _pos(1e4),
-    "servo.saturation.max_linear": _pos(1e3, allow_inf=True),
-    "servo.saturation.max_angular": _pos(1e3, allow_inf=True),
     "servo.feedforward.filter": Range(0.0, 1.0, low_open=True),
     "servo.scheme.zstar": _pos(1e3), "servo.scheme.zstar_factor": _pos(1e3),
     "servo.scheme.far.zstar": _pos(1e3), "servo.scheme.far.zstar_factor": _pos(1e3),
@@ -67,7 +62,8 @@ RULES: dict[str, Range] = {
     "servo.robust.c": _pos(100.0), "servo.outlier_rejection.threshold_px": _pos(1e3), "servo.robust.min_scale": Range(0.0, 1.0, low_open=True),
     "servo.feature_filter.q": Range(0.0, 1e6), "servo.feature_filter.noise_px": Range(1e-6, 1e3),
     "servo.feature_filter.rate_std0": Range(0.0, 1e3), "servo.feature_filter.time_constant": Range(0.0, 1e3),
-    # servo.scheme.features: each feature block declares its ranges (registry.bounded)
+    # declared with their fields instead (registry.bounded): servo.scheme.features, servo.gain,
+    # servo.inverse (!PseudoInverse, !DampedLeastSquares), servo.saturation
     "servo.scheme.switch_below": _pos(1e3), "servo.scheme.switch_above": _pos(1e3),
     "target.texture.size": _pos(100.0), "target.texture.light_changes": Range(0.0, 1e6),
     "target.texture.occlusion.start": Range(0.0, 1e6), "target.texture.occlusion.area": Range(0.0, 1.0),
@@ -147,12 +143,26 @@ def _numbers(value, path: str, declared: Range | None = None):
 def check_ranges(scenario) -> None:
     """Raise ScenarioError naming the first number outside its range (or not finite)."""
     for path, v, declared in _numbers(scenario, ""):
-        r = declared or rule(path)
-        if r is None:
-            if not math.isfinite(v):
-                raise ScenarioError(f"{path}: must be a finite number, got {v}")
-        elif not r.holds(float(v)):
-            raise ScenarioError(f"{path}: must be in {r.text()}, got {v}")
+        check_number(path, v, declared or rule(path))
 
 
-__all__ = ["Range", "RULES", "rule", "check_ranges"]
+def check_number(path: str, v, r: Range | None) -> None:
+    """Raise ScenarioError naming ``path`` when ``v`` is outside ``r`` (None: when it is not
+    finite)."""
+    if r is None:
+        if not math.isfinite(v):
+            raise ScenarioError(f"{path}: must be a finite number, got {v}")
+    elif not r.holds(float(v)):
+        raise ScenarioError(f"{path}: must be in {r.text()}, got {v}")
+
+
+def check_declared(path: str, value, r: Range | None) -> None:
+    """The numbers of a field's ``value`` (a number or a list, nested) against the range its
+    field declares (:func:`drake_vs.core.registry.bounded`); nothing when it declares none."""
+    if r is None:
+        return
+    for sub, v, _ in _numbers(value, path):
+        check_number(sub, v, r)
+
+
+__all__ = ["Range", "RULES", "rule", "check_ranges", "check_number", "check_declared"]

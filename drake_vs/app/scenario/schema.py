@@ -18,7 +18,10 @@ from drake_vs.core.features.ellipse import Ellipse  # noqa: F401 (re-exported: t
 from drake_vs.core.features.image_moments import Moments  # noqa: F401
 from drake_vs.core.features.line import Line, Lines  # noqa: F401
 from drake_vs.core.features.three_d import Point3d, Points, ThetaU, Translation  # noqa: F401
-from drake_vs.core.registry import load_plugins
+from drake_vs.core.gain import AdaptiveGain, ConstantGain  # noqa: F401 (the servo.gain blocks)
+from drake_vs.core.linalg import DampedLeastSquares, PseudoInverse  # noqa: F401 (servo.inverse blocks)
+from drake_vs.core.registry import GAINS, load_plugins
+from drake_vs.core.task import Saturation  # noqa: F401 (the servo.saturation block)
 from drake_vs.core.se3 import Pose
 from drake_vs.diagrams.station import InverseDynamicsGains, PdGains
 from drake_vs.diagrams.station import SensorConfig as Sensor
@@ -365,33 +368,6 @@ def scheme_name(scheme) -> str:
 
 
 @dataclasses.dataclass
-class ConstantGain:
-    """lambda (1/s)."""
-    value: float = 0.5
-
-
-@dataclasses.dataclass
-class AdaptiveGain:
-    """lambda(x) = a exp(-b x) + c on x = ||L^+ e||_inf, given by its value at zero and at
-    infinity and its slope at zero (ViSP's vpAdaptiveGain), 1/s."""
-    gain_at_zero: float = 4.0
-    gain_at_infinity: float = 0.4
-    slope_at_zero: float = 30.0
-
-
-@dataclasses.dataclass
-class PseudoInverse:
-    """Truncated SVD: singular values below rcond * sigma_max are dropped."""
-    rcond: float = 1e-6
-
-
-@dataclasses.dataclass
-class DampedLeastSquares:
-    """(L^T L + damping^2 I)^-1 L^T (damping in the task's units)."""
-    damping: float = 0.01
-
-
-@dataclasses.dataclass
 class LevenbergMarquardt:
     """(H + mu diag(H))^-1 L^T with H = L^T L (photometric VS); ``schedule``: [[t, mu], ...],
     from t (s) on mu is that value (the reference example: 0.01, then 1e-4 from 3.6 s)."""
@@ -431,13 +407,6 @@ class ObservedDepth:
     gamma: float = 1e5
     initial: typing.Optional[float] = None
     min_time_constants: float = 5.0
-
-
-@dataclasses.dataclass
-class Saturation:
-    """Per-component twist limits (m/s, rad/s); the twist is scaled by one common factor."""
-    max_linear: float = math.inf
-    max_angular: float = math.inf
 
 
 @dataclasses.dataclass
@@ -488,7 +457,7 @@ class Servo:
     scheme: Scheme = dataclasses.field(default_factory=Ibvs)
     interaction: str = "current"          # current | desired | mean
     units: str = "normalized"             # normalized | pixels (ibvs)
-    gain: typing.Union[ConstantGain, AdaptiveGain] = dataclasses.field(default_factory=ConstantGain)
+    gain: GAINS.union() = dataclasses.field(default_factory=ConstantGain)
     inverse: typing.Union[PseudoInverse, DampedLeastSquares, LevenbergMarquardt] = dataclasses.field(
         default_factory=PseudoInverse)
     depth: typing.Union[MeasuredDepth, ConstantDepth, EstimatedDepth, ObservedDepth] = dataclasses.field(
@@ -679,6 +648,7 @@ def refresh_extensions() -> list[dict]:
     kind, so a plugin's tag is valid in a scenario; returns the loaded plugins."""
     plugins = load_plugins()
     _set_field_type(Features, "features", list[FEATURES.union()])
+    _set_field_type(Servo, "gain", GAINS.union())
     return plugins
 
 

@@ -145,7 +145,7 @@ def test_cli_pixels(tmp_path):
 
 def test_diverging_run_reports_failure(tmp_path, four_points):
     # a huge gain makes the sampled loop unstable (lambda T > 2)
-    four_points.servo.gain.value = 60.0
+    four_points.servo.gain = ConstantGain(value=60.0)
     r = runner.run(scenario=four_points)
     assert r.status.diverged and r.exit_code == runner.EXIT_DIVERGED
     assert not r.summary["converged"] and r.summary["message"]
