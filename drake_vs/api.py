@@ -25,7 +25,8 @@ def load_scenario(path: str, overrides: list[str] | None = None) -> Scenario:
 
 
 def parse_scenario(text: str, overrides: list[str] | None = None) -> Scenario:
-    """As :func:`load_scenario`, from scenario YAML ``text``."""
+    """As :func:`load_scenario`, from scenario YAML ``text``: returns the typed
+    :class:`Scenario` or raises :class:`ScenarioError` naming the key."""
     return loader.parse_scenario(text, overrides=overrides)
 
 
@@ -37,7 +38,7 @@ def check_scenario(scenario: Scenario) -> None:
 
 
 def scheme_name(scenario: Scenario) -> str:
-    """The name of the scenario's scheme as ``compare`` takes it (ibvs, pbvs, ...)."""
+    """Returns the name of the scenario's scheme as ``compare`` takes it (ibvs, pbvs, ...)."""
     return loader.scheme_name(scenario.servo.scheme)
 
 
@@ -79,7 +80,7 @@ def compare(scenario: Scenario, schemes: list[str], out_dir: str | None = None) 
 
 
 def format_comparison(rows: list[dict]) -> str:
-    """The rows of :func:`compare` as a Markdown table."""
+    """Returns the rows of :func:`compare` as a Markdown table (a string)."""
     return _compare.format_table(rows)
 
 
@@ -93,14 +94,14 @@ def analyze(scenario: Scenario, *, sweep: bool = False, linearize: bool = True) 
 
 
 def latency_budget(scenario: Scenario):
-    """Every stage of the loop from photon to motion (s): a ``LatencyBudget`` with
-    ``stages``, the delay in samples ``d`` and ``table()``."""
+    """Returns every stage of the loop from photon to motion (s): a ``LatencyBudget`` with
+    ``stages``, the delay in samples ``d`` and ``table()`` (a text table)."""
     return latency.budget(scenario)
 
 
 def converges(scenario: Scenario, gain: float, steps: int = 600) -> bool:
     """Does the free-flying loop of ``scenario`` converge with gain ``gain`` (1/s)?  Runs
-    ``steps`` servo steps without stopping at the threshold."""
+    ``steps`` servo steps without stopping at the threshold; returns True or False."""
     return latency.converges(scenario, gain, steps)
 
 

@@ -19,14 +19,19 @@ CELLS = [
 Five short steps, about a minute on two cores:
 
 1. **free-flying IBVS** from a shipped scenario (`diagrams/ibvs_four_points.yaml`) with
-   `drake_vs.app.runner.run`, its summary and a plot;
+   `drake_vs.run`, its summary and a plot;
 2. **swapping the law**: the interaction matrix (current, desired, mean), a damped
    pseudo-inverse, an adaptive gain, by editing the loaded `Scenario` dataclass;
 3. **the robot**: eye-in-hand IBVS on the UR5e-class arm (`diagrams/eye_in_hand_ibvs.yaml`),
    the camera rendered by Drake and the AprilTag detected by OpenCV;
 4. **latency and stability**: the latency budget, the analytic gain limit of the delayed loop,
    and two simulated runs on either side of it (`drake-vs analyze` in Python);
-5. **comparing schemes** (IBVS, PBVS, 2.5D, partitioned) with `drake_vs.app.compare.compare`.
+5. **comparing schemes** (IBVS, PBVS, 2.5D, partitioned) with `drake_vs.compare`.
+
+Every call below is the package's scripting API: `import drake_vs` and the names in
+`drake_vs.__all__` (`load_scenario`, `run`, `compare`, `analyze`, ...; the scenario's config
+blocks in `drake_vs.config`, the loop's stability math in `drake_vs.stability`).  The rest of
+the package is internal and may move between versions.
 
 Run it from a clone of the repository (it reads the scenarios in `diagrams/`), with the
 package and its test extra installed: `.venv/bin/pip install ".[test]"`, then
@@ -45,12 +50,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 from IPython.display import Image, Markdown, display
 
-from drake_vs.app import compare, latency
-from drake_vs.app.output import stability_plots
-from drake_vs.app.runner import run
-from drake_vs.app.scenario import AdaptiveGain, DampedLeastSquares, load_scenario, validate
-from drake_vs.app.scenario.schema import scheme_name
-from drake_vs.core import stability
+import drake_vs            # the public API: drake_vs.__all__
 
 T0 = time.perf_counter()
 # the repository root: the folder above this notebook that holds diagrams/
@@ -67,17 +67,18 @@ CHECKS = {}   # what the last cell reports"""),
     ("md", """\
 ## 1. Free-flying IBVS from a shipped scenario
 
-`load_scenario` reads the YAML file into typed dataclasses (`drake_vs/app/scenario/schema.py`)
-and checks every key; `run` builds the diagram (projector → servo controller → free-flying
-camera), simulates it with Drake's `Simulator` and, given `out_dir`, writes `log.csv`,
-`summary.json` and the plots (the same files as `drake-vs run SCENARIO --out DIR`)."""),
+`drake_vs.load_scenario` reads the YAML file into a typed `drake_vs.Scenario` dataclass (its
+blocks are the classes of `drake_vs.config`) and checks every key; `drake_vs.run` builds the
+diagram (projector → servo controller → free-flying camera), simulates it with Drake's
+`Simulator` and, given `out_dir`, writes `log.csv`, `summary.json` and the plots (the same
+files as `drake-vs run SCENARIO --out DIR`); it returns a `drake_vs.RunResult`."""),
     ("code", """\
-sc = load_scenario(str(DIAGRAMS / "ibvs_four_points.yaml"))
+sc = drake_vs.load_scenario(str(DIAGRAMS / "ibvs_four_points.yaml"))
 print(sc.description)
-print("scheme:", scheme_name(sc.servo.scheme), "| interaction:", sc.servo.interaction,
+print("scheme:", drake_vs.scheme_name(sc), "| interaction:", sc.servo.interaction,
       "| gain:", sc.servo.gain, "| period:", sc.platform.period, "s")
 
-result = run(scenario=sc, out_dir=str(OUT / "four_points"))
+result = drake_vs.run(sc, out_dir=str(OUT / "four_points"))
 keys = ("status", "steps", "steps_to_threshold", "time_to_threshold", "final_pixel_error_norm",
         "max_condition_number", "min_depth", "max_depth", "camera_path_length", "final_position_error")
 print(json.dumps({k: result.summary[k] for k in keys}, indent=1))
@@ -92,26 +93,28 @@ display(Image(filename=str(OUT / "four_points" / "error.png"), width=720))"""),
     ("md", """\
 ## 2. Swapping the law
 
-The loaded `Scenario` is a plain dataclass: edit a copy and run it again.  `validate` repeats the
-checks `load_scenario` made (ranges, what the scheme can honour, the geometry), so a bad edit
-fails with a message naming the key instead of a strange run.  The variants:
+The loaded `Scenario` is a plain dataclass: edit a copy and run it again.
+`drake_vs.check_scenario` repeats the checks `load_scenario` made (ranges, what the scheme can
+honour, the geometry), so a bad edit fails with a `drake_vs.ScenarioError` naming the key
+instead of a strange run.  The variants:
 
 * `servo.interaction`: the interaction matrix L̂ at the current features and depths, at the
   desired ones, or their mean;
-* `servo.inverse: DampedLeastSquares(damping)`: (LᵀL + μ²I)⁻¹Lᵀ instead of the pseudo-inverse;
-* `servo.gain: AdaptiveGain(...)`: λ large near the goal, small far from it (ViSP's
-  `vpAdaptiveGain`).
+* `servo.inverse: drake_vs.config.DampedLeastSquares(damping)`: (LᵀL + μ²I)⁻¹Lᵀ instead of the
+  pseudo-inverse;
+* `servo.gain: drake_vs.config.AdaptiveGain(...)`: λ large near the goal, small far from it
+  (ViSP's `vpAdaptiveGain`).
 
 These runs pass no `out_dir`: nothing is written, the result is in memory."""),
     ("code", """\
-base = load_scenario(str(DIAGRAMS / "ibvs_four_points.yaml"))
+base = drake_vs.load_scenario(str(DIAGRAMS / "ibvs_four_points.yaml"))
 
 
 def variant(**edits):
     v = copy.deepcopy(base)
     for key, value in edits.items():
         setattr(v.servo, key, value)
-    validate(v)
+    drake_vs.check_scenario(v)
     return v
 
 
@@ -119,12 +122,12 @@ variants = {
     "current L (shipped)": variant(),
     "desired L*": variant(interaction="desired"),
     "mean (L + L*)/2": variant(interaction="mean"),
-    "damped LS, mu = 0.02": variant(inverse=DampedLeastSquares(damping=0.02)),
-    "damped LS, mu = 0.05": variant(inverse=DampedLeastSquares(damping=0.05)),
-    "adaptive gain 4 -> 0.4": variant(gain=AdaptiveGain(gain_at_zero=4.0, gain_at_infinity=0.4,
-                                                        slope_at_zero=30.0)),
+    "damped LS, mu = 0.02": variant(inverse=drake_vs.config.DampedLeastSquares(damping=0.02)),
+    "damped LS, mu = 0.05": variant(inverse=drake_vs.config.DampedLeastSquares(damping=0.05)),
+    "adaptive gain 4 -> 0.4": variant(gain=drake_vs.config.AdaptiveGain(gain_at_zero=4.0, gain_at_infinity=0.4,
+                                                                        slope_at_zero=30.0)),
 }
-runs = {name: run(scenario=v) for name, v in variants.items()}
+runs = {name: drake_vs.run(v) for name, v in variants.items()}
 
 rows = ["| law | status | steps to threshold | final px error | max depth (m) | camera path (m) |",
         "|---|---|---|---|---|---|"]
@@ -154,9 +157,11 @@ CHECKS["adaptive_gain_faster"] = steps["adaptive gain 4 -> 0.4"] < steps["curren
 In the table: the adaptive gain reaches the threshold in far fewer steps (its λ grows as the
 error falls); the three choices of L̂ take different camera paths to the same goal; a damping
 of 0.02 changes little here (L̂ is well conditioned along this path), while 0.05 slows the end
-of the run so much that it does not reach the threshold within the scenario's 300 steps.  To go further than the scenario keys, build your own
-controller with `ServoController`'s ports and pass it to
-`drake_vs.app.builders.make_diagram(scenario, controller=...)` (README, "The eye-in-hand diagram")."""),
+of the run so much that it does not reach the threshold within the scenario's 300 steps.  To go
+further than the scenario keys, write your own servo law, a Drake system with the servo's ports
+(README, "Your own controller"), and pass its factory `f(request) -> System` to
+`drake_vs.run(scenario, controller=f)`, or to `drake_vs.build_diagram(scenario, controller=f)`
+and simulate that diagram with `drake_vs.simulate(diagram, scenario)`."""),
     ("md", """\
 ## 3. The robot
 
@@ -166,12 +171,12 @@ through the hand-eye transform and the Jacobian to a 1 kHz joint loop.  Two edit
 cell short: no Meshcat recording (`platform.meshcat = False`) and the run ends at the pixel
 threshold (`stop.stop_at_threshold = True`, about 4 s simulated, about 10 s of wall time)."""),
     ("code", """\
-robot = load_scenario(str(DIAGRAMS / "eye_in_hand_ibvs.yaml"))
+robot = drake_vs.load_scenario(str(DIAGRAMS / "eye_in_hand_ibvs.yaml"))
 robot.platform.meshcat = False
 robot.stop.stop_at_threshold = True
-validate(robot)
+drake_vs.check_scenario(robot)
 t = time.perf_counter()
-robot_result = run(scenario=robot, out_dir=str(OUT / "robot"))
+robot_result = drake_vs.run(robot, out_dir=str(OUT / "robot"))
 wall = time.perf_counter() - t
 s = robot_result.summary
 print(f"{s['status']} after {s['simulated_time']:.2f} s simulated ({wall:.1f} s wall), "
@@ -188,14 +193,16 @@ display(Image(filename=str(OUT / "robot" / "joints.png"), width=720))"""),
     ("md", """\
 ## 4. Latency and stability
 
-`latency.budget` lists every stage from photon to motion; `latency.analyze` turns the delay into
-the stability of the sampled loop near the goal, e[k+1] = e[k] − λT·μ·e[k−d] per mode (what
-`drake-vs analyze` prints).  `diagrams/latency_free_flying.yaml` delays the command by one
+`drake_vs.latency_budget` lists every stage from photon to motion; `drake_vs.analyze` turns the
+delay into the stability of the sampled loop near the goal, e[k+1] = e[k] − λT·μ·e[k−d] per
+mode (what `drake-vs analyze` prints); `drake_vs.stability` holds the math,
+`drake_vs.converges` checks a gain by simulation and `drake_vs.plot_stability` draws the
+report.  `diagrams/latency_free_flying.yaml` delays the command by one
 sample (d = 1): the loop is stable for λT < 2 sin(π/(2(2d+1))) = 1 (λ < 25 1/s at T = 40 ms)."""),
     ("code", """\
-lat = load_scenario(str(DIAGRAMS / "latency_free_flying.yaml"))
-print(latency.budget(lat).table())
-analysis = latency.analyze(lat)          # linearize=True: the simulated loop's eigenvalues too
+lat = drake_vs.load_scenario(str(DIAGRAMS / "latency_free_flying.yaml"))
+print(drake_vs.latency_budget(lat).table())
+analysis = drake_vs.analyze(lat)          # linearize=True: the simulated loop's eigenvalues too
 report = analysis.pop("_report")
 lam_max = report.lambda_max
 print(f"\\nconfigured lambda {report.lambda_:g} 1/s, lambda_max {lam_max:.4g} 1/s, gain margin "
@@ -203,39 +210,41 @@ print(f"\\nconfigured lambda {report.lambda_:g} 1/s, lambda_max {lam_max:.4g} 1/
 print(f"simulated-loop eigenvalues vs analytic poles: max relative error "
       f"{analysis['max_relative_eigenvalue_error']:.1e}")
 print("closed form 2 sin(pi/(2(2d+1)))/T for d = 0..3:",
-      [round(stability.max_stable_gain_closed_form(d) / report.T, 2) for d in range(4)], "1/s")
+      [round(drake_vs.stability.max_stable_gain_closed_form(d) / report.T, 2) for d in range(4)], "1/s")
 
 # the same bound as python-control sees it: gain and phase margins of L(z) = lambda T z^-d / (z - 1)
+stability = drake_vs.stability
 margins = stability.control_margins(stability.open_loop(report.g, report.d, 1.0, report.tau_fraction, report.T))
 print(f"python-control: gain margin {margins.gain_margin:.4g}, phase margin {margins.phase_margin:.3g} deg")
 
 # simulate either side of the bound (600 steps each, no stop at the threshold)
-below, above = latency.converges(lat, 0.9 * lam_max), latency.converges(lat, 1.1 * lam_max)
+below, above = drake_vs.converges(lat, 0.9 * lam_max), drake_vs.converges(lat, 1.1 * lam_max)
 print(f"simulated: converges at 0.9 lambda_max: {below}; at 1.1 lambda_max: {above}")
 CHECKS["latency_bound_holds"] = below and not above
 
-paths = stability_plots.write_stability_plots(report, str(OUT / "latency"))
+paths = drake_vs.plot_stability(report, str(OUT / "latency"))
 display(Image(filename=paths["stability.png"], width=720))"""),
     ("md", """\
 The robot's budget comes from its sensor timing (capture, output delay, processing delay, two
 1 kHz ticks): a fraction of a camera period, with the joint loop's dynamics as a second model."""),
     ("code", """\
-robot_analysis = latency.analyze(robot, linearize=False)
+robot_analysis = drake_vs.analyze(robot, linearize=False)
 robot_analysis.pop("_report")
-print(latency.budget(robot).table())
+print(drake_vs.latency_budget(robot).table())
 print(f"\\nlambda_max: {robot_analysis['stability']['lambda_max']:.4g} 1/s (delay model), "
       f"{robot_analysis['joint_loop']['lambda_max']:.4g} 1/s (with the joint loop); "
       f"the scenario runs at {robot.servo.gain.value:g} 1/s")"""),
     ("md", """\
 ## 5. Comparing schemes
 
-`compare.compare(scenario, schemes, out_dir)` runs one scenario under each scheme and writes
-`comparison.md` / `.csv` / `.json` and overlaid plots (as `drake-vs compare`).  On a 90° rotation
+`drake_vs.compare(scenario, schemes, out_dir)` runs one scenario under each scheme, returns one
+row of metrics per scheme and writes `comparison.md` / `.csv` / `.json` and overlaid plots (as
+`drake-vs compare`); `drake_vs.format_comparison` renders the rows as a Markdown table.  On a 90° rotation
 about the optical axis IBVS (current L̂) retreats along the axis; partitioned IBVS and 2.5D do not."""),
     ("code", """\
-rot = load_scenario(str(DIAGRAMS / "rotation_about_optical_axis.yaml"))
-table = compare.compare(rot, ["ibvs", "pbvs", "hybrid25d", "partitioned"], out_dir=str(OUT / "compare"))
-display(Markdown(compare.format_table(table)))
+rot = drake_vs.load_scenario(str(DIAGRAMS / "rotation_about_optical_axis.yaml"))
+table = drake_vs.compare(rot, ["ibvs", "pbvs", "hybrid25d", "partitioned"], out_dir=str(OUT / "compare"))
+display(Markdown(drake_vs.format_comparison(table)))
 display(Image(filename=str(OUT / "compare" / "compare_image.png"), width=900))
 retreat = {row["scheme"]: row["max_retreat"] for row in table}
 CHECKS["schemes_converged"] = all(row["status"] == "converged" for row in table)

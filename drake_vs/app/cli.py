@@ -13,6 +13,7 @@ import sys
 
 from drake_vs.app.progress import Progress
 from drake_vs.app.scenario import ScenarioError
+from drake_vs.app.scenario.schema import SCHEMES
 
 
 #: s: how long --meshcat waits for a viewer by default
@@ -224,7 +225,8 @@ def main(argv: list[str] | None = None) -> int:
     c = sub.add_parser("compare", help="run one scenario under several schemes and compare them")
     c.add_argument("scenario", help="scenario YAML file")
     c.add_argument("--schemes", default="ibvs,pbvs,hybrid25d,partitioned",
-                   help="comma-separated schemes (ibvs, pbvs, hybrid25d, partitioned, switching)")
+                   help="comma-separated schemes: " + ", ".join(n for n in SCHEMES if n not in ("photometric", "learned_pose"))
+                   + " (a scheme the scenario has runs with its own settings)")
     c.add_argument("--out", help="output folder")
     c.add_argument("--pixel-threshold", type=float, default=None, metavar="PX",
                    help="judge every scheme by ||uv - uv*|| <= PX (default: the scenario's "

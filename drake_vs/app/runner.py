@@ -38,6 +38,9 @@ LIMIT_TOLERANCE = {"velocity": 0.05, "acceleration": 0.05, "torque": 1e-6}
 
 @dataclasses.dataclass
 class RunResult:
+    """What a run returns: ``summary`` (the summary.json dict), ``log`` (column name ->
+    array, the log.csv columns), ``files`` (the paths written); ``status`` (the verdict, a
+    :class:`~drake_vs.diagrams.stop_rule.Status`) and ``exit_code`` (drake-vs run's)."""
     summary: dict
     log: dict[str, np.ndarray]
     files: list[str]

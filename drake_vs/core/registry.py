@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import importlib.metadata
 import math
+import traceback
 import typing
 
 
@@ -198,8 +199,10 @@ def load_plugins() -> list[dict]:
             except PluginError as ex:
                 raise PluginError(f"plugin {ep.name} ({ep.value}, group {point.group}): {ex}") from None
             except Exception as ex:  # noqa: BLE001 - a plugin's own failure, reported with its name
+                where = traceback.extract_tb(ex.__traceback__)[-1] if ex.__traceback__ else None
                 raise PluginError(f"plugin {ep.name} ({ep.value}, group {point.group}) failed to load: "
-                                  f"{type(ex).__name__}: {ex}") from None
+                                  f"{type(ex).__name__}: {ex}"
+                                  + (f" (raised at {where.filename}:{where.lineno})" if where else "")) from None
             finally:
                 _current_origin = None
             tags = sorted(set(tag for p in POINTS for tag, _ in p.kinds().items()

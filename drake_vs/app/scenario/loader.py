@@ -159,9 +159,20 @@ def apply_override(tree: dict, item: str) -> dict:
     value = read_tree(text, f"--set {key}")
     node = tree
     for i, part in enumerate(parts[:-1]):
-        child = node.get(part)
-        if child is None:
-            child = node[part] = {}
+        item = re.fullmatch(r"([A-Za-z_][A-Za-z0-9_]*)\[(\d+)\]", part)
+        if item:                            # into one element of a list: servo.scheme.features[0].weight=2
+            name, k = item.group(1), int(item.group(2))
+            seq = node.get(name)
+            seq = seq.value if isinstance(seq, Tagged) else seq
+            if not isinstance(seq, list) or k >= len(seq):
+                raise ScenarioError(f"--set {key}: '{'.'.join(parts[:i] + [name])}' is "
+                                    + (f"a list of {len(seq)}" if isinstance(seq, list) else "not a list in the file")
+                                    + f"; element {k} cannot be set")
+            child = seq[k]
+        else:
+            child = node.get(part)
+            if child is None:
+                child = node[part] = {}
         if isinstance(child, Tagged) and isinstance(child.value, dict):
             child = child.value
         if not isinstance(child, dict):

@@ -189,3 +189,16 @@ def _bad_override(item, *words):
 
 def test_duplicated_key_is_refused():
     _bad(GOOD.replace("stop: {", "stop: {max_steps: 5, "), "duplicated key 'max_steps'")
+
+
+def test_set_reaches_into_a_list_element_and_names_a_missing_one():
+    from drake_vs.app.scenario import load_scenario
+    from support import scenario_path
+    sc = load_scenario(scenario_path("ibvs_mixed.yaml"), ["servo.scheme.features[2].radius=0.04",
+                                                          "servo.scheme.features[0].weight=3"])
+    assert sc.servo.scheme.features[2].radius == 0.04 and sc.servo.scheme.features[0].weight == 3.0
+    assert sc.servo.scheme.features[1].weight == 1.0
+    with pytest.raises(ScenarioError, match=r"'servo.scheme.features' is a list of 3; element 7 cannot be set"):
+        load_scenario(scenario_path("ibvs_mixed.yaml"), ["servo.scheme.features[7].radius=1"])
+    with pytest.raises(ScenarioError, match=r"servo.scheme.features\[2\].radius: must be in \(0, 100\], got -1"):
+        load_scenario(scenario_path("ibvs_mixed.yaml"), ["servo.scheme.features[2].radius=-1"])
