@@ -18,6 +18,8 @@ from drake_vs.core.depth import DepthPolicy
 from drake_vs.core.features.config import FeatureContext
 from drake_vs.core.ibvs import PointIbvs
 from drake_vs.core.task import ServoLaw
+from drake_vs.diagrams import eye_to_hand
+from drake_vs.diagrams.arm_jacobian import camera_twist_jacobian
 
 Scenario = S.Scenario
 
@@ -514,8 +516,8 @@ def model_report(sc: Scenario) -> dict | None:
         report["camera_pose_rotation_error_deg"] = float(np.degrees(X_err.rotation().ToAngleAxis().angle()))
         report["camera_pose_translation_error_mm"] = float(1e3 * np.linalg.norm(X_err.translation()))
         if isinstance(sc.goal, S.Joints):
-            X_WT = eye_to_hand_tag_pose_at(sc, sc.goal.q)
-            law_goal = eye_to_hand_camera_pose(sc, estimate=True).inverse() @ X_WT
+            law_goal = eye_to_hand.tag_in_camera(robot_config(sc), eye_to_hand_camera_pose(sc, estimate=True),
+                                                 sc.goal.q)
             true_goal = eye_to_hand_true_goal(sc)
             report["predicted_goal_offset_mm"] = float(1e3 * np.linalg.norm(
                 law_goal.translation() - true_goal.translation()))
@@ -627,27 +629,20 @@ def eye_to_hand_camera_pose(sc: Scenario, estimate: bool = False) -> RigidTransf
     return make_pose(e.camera_pose) @ make_pose(e.camera_pose_error)
 
 
-def eye_to_hand_tag_pose_at(sc: Scenario, q) -> RigidTransform:
-    """True X_WT of the tag on the flange at joint positions ``q``."""
-    from drake_vs.diagrams import station
-    return station.tag_pose_at(robot_config(sc), q)
-
-
 def eye_to_hand_camera_in_tag(sc: Scenario, q, estimate: bool = False) -> RigidTransform:
-    """X_TC = X_WT(q)^-1 X_WC: the fixed camera (true, or the law's ``estimate``) seen from
-    the tag at joint positions ``q``."""
-    return eye_to_hand_tag_pose_at(sc, q).inverse() @ eye_to_hand_camera_pose(sc, estimate)
+    """X_TC: the fixed camera (true, or the law's ``estimate``) seen from the tag at joint
+    positions ``q`` (:func:`drake_vs.diagrams.eye_to_hand.camera_in_tag`)."""
+    return eye_to_hand.camera_in_tag(robot_config(sc), eye_to_hand_camera_pose(sc, estimate), q)
 
 
 def eye_to_hand_true_goal(sc: Scenario) -> RigidTransform | None:
     """The goal tag pose in the true camera, X_CdT: cdMo (!ObjectInCamera) or where the arm
-    puts the tag at goal.q (!Joints), X_WC^-1 X_WT(q_goal); None for a pixel goal.  The
-    summary's goal errors are against it (the law's goal differs by the X_WC estimate's error
-    for a !Joints goal)."""
+    puts the tag at goal.q (!Joints); None for a pixel goal.  The summary's goal errors are
+    against it (the law's goal differs by the X_WC estimate's error for a !Joints goal)."""
     if isinstance(sc.goal, S.Pixels):
         return None
     if isinstance(sc.goal, S.Joints):
-        return eye_to_hand_camera_pose(sc).inverse() @ eye_to_hand_tag_pose_at(sc, sc.goal.q)
+        return eye_to_hand.tag_in_camera(robot_config(sc), eye_to_hand_camera_pose(sc), sc.goal.q)
     return make_pose(sc.goal)
 
 
@@ -731,22 +726,11 @@ def broyden_model_jacobian(sc: Scenario) -> np.ndarray:
         view = project_from(sc, initial_X_WC(sc))
         true = make_camera(sc)
         return point_interaction_matrix(view.xy, view.depth, true.fx, true.fy)
-    from pydrake.multibody.tree import JacobianWrtVariable
-    from drake_vs.core.hand_eye import camera_to_flange_twist
-    from drake_vs.diagrams import station
     q0 = np.asarray(sc.initial.q, dtype=float)
     view = project_from(sc, camera_pose_at(sc, q0))
     law = make_law_camera(sc)
     L = point_interaction_matrix(law.normalize(view.uv), view.depth, law.fx, law.fy)
-    Ad = np.column_stack([camera_to_flange_twist(hand_eye_estimate(sc), e) for e in np.eye(6)])
-    config = robot_config(sc)
-    plant = station.make_control_plant(config)
-    context = plant.CreateDefaultContext()
-    plant.SetPositions(context, q0)
-    E = plant.GetFrameByName(config.flange_frame)
-    J_E = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, E, np.zeros(3),
-                                            plant.world_frame(), E)     # rows (w, v), in E
-    return L @ np.linalg.solve(Ad, np.vstack([J_E[3:], J_E[:3]]))
+    return L @ camera_twist_jacobian(robot_config(sc), q0, hand_eye_estimate(sc))
 
 
 # --- the depth observer (h4): servo.depth: !ObservedDepth ------------------------------------

@@ -161,4 +161,16 @@ def MakeEyeToHandDiagram(world: EyeToHandSetup, servo: ServoSpec, *, meshcat=Non
                             eye_to_hand=transform)
 
 
-__all__ = ["EyeToHandSetup", "EyeToHandDiagram", "MakeEyeToHandDiagram"]
+def camera_in_tag(robot: RobotConfig, X_WC: RigidTransform, q) -> RigidTransform:
+    """X_TC = X_WT(q)^-1 X_WC: a camera fixed at ``X_WC`` (the true one, or a law's
+    estimate) seen from the tag on ``robot``'s flange at joint positions ``q`` -- the
+    relative pose the image depends on."""
+    return tag_pose_at(robot, q).inverse() @ X_WC
+
+
+def tag_in_camera(robot: RobotConfig, X_WC: RigidTransform, q) -> RigidTransform:
+    """X_CT = X_WC^-1 X_WT(q): the tag on the flange at ``q`` seen from the camera at ``X_WC``."""
+    return X_WC.inverse() @ tag_pose_at(robot, q)
+
+
+__all__ = ["EyeToHandSetup", "EyeToHandDiagram", "MakeEyeToHandDiagram", "camera_in_tag", "tag_in_camera"]

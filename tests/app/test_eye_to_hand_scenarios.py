@@ -7,6 +7,7 @@ import pytest
 from pydrake.math import RigidTransform
 
 from drake_vs.app import builders
+from drake_vs.diagrams import eye_to_hand
 from drake_vs.app.output import results
 from drake_vs.app.errors import ScenarioError
 from drake_vs.app.runner import run
@@ -60,8 +61,8 @@ def test_estimate_and_error_together_are_refused():
 def _offset_prediction(sc) -> RigidTransform:
     """Where the image goal puts the tag: the law's goal X_WC_est^-1 X_WT(q_goal), now read in
     the true camera (the image converges onto it)."""
-    X_WT_goal = builders.eye_to_hand_tag_pose_at(sc, sc.goal.q)
-    return builders.eye_to_hand_camera_pose(sc, estimate=True).inverse() @ X_WT_goal
+    return eye_to_hand.tag_in_camera(builders.robot_config(sc), builders.eye_to_hand_camera_pose(sc, estimate=True),
+                                     sc.goal.q)
 
 
 def _final_tag_pose(log) -> RigidTransform:
