@@ -42,7 +42,7 @@ def add_async_camera(builder, scene_graph, plant, arm, camera, sensor):
 
 def wall_per_sim_second(sc, add_camera=None, seconds=2.0) -> float:
     world = dataclasses.replace(builders.make_eye_in_hand_setup(sc), add_camera=add_camera)
-    system = MakeEyeInHandDiagram(world, builders.make_servo_spec(sc))
+    system = MakeEyeInHandDiagram(world, builders.make_servo_config(sc))
     sim = Simulator(system.diagram)
     sim.Initialize()
     t = time.perf_counter()

@@ -1,5 +1,6 @@
 """The package's layers (README, "Architecture"): a module imports only its own layer or lower
-ones, and the module import graph (function-level imports included) has no cycle.
+ones, and the module import graph (function-level imports included) has no cycle; perception
+imports no Drake scene building (pydrake.geometry, .multibody, .systems).
 
 Inside the app layer: ``app/scenario/`` (it reads configuration, builds nothing) imports
 nothing of the app but itself and ``app/errors.py``; ``app/output/`` (the files a run writes)
@@ -226,3 +227,46 @@ def test_the_app_rules_can_fail():
           "        from ..output import folder\n"
     assert import_sites(src, f"{SCENARIO}.loader", False) == {("f", f"{APP}.builders"),
                                                               ("C.g", f"{OUTPUT}.folder")}
+
+
+# --- perception builds no scene ----------------------------------------------------------------
+#: what no module under drake_vs/perception imports (function-level imports included):
+#: perception measures images and computes geometry; registering geometry, bodies or visuals
+#: (SceneGraph, MultibodyPlant: drake_vs/diagrams/scene.py) and Drake systems are the upper
+#: layers'.  Direct imports only: perception's core imports reach pydrake.multibody.math
+#: (core.se3's SpatialVelocity) and pydrake.systems.sensors (core.camera's CameraInfo).
+PERCEPTION_MAY_NOT_IMPORT = ("pydrake.geometry", "pydrake.multibody", "pydrake.systems")
+
+
+def pydrake_imports(source: str) -> set[str]:
+    """The pydrake modules an ``import`` / ``from ... import`` anywhere in ``source`` names
+    (``from pydrake import geometry`` names pydrake.geometry)."""
+    found = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names if a.name.split(".")[0] == "pydrake"}
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module \
+                and node.module.split(".")[0] == "pydrake":
+            found.add(node.module)
+            if node.module == "pydrake":
+                found |= {f"pydrake.{a.name}" for a in node.names}
+    return found
+
+
+def perception_scene_imports(root=PACKAGE) -> list[str]:
+    return [f"{path.relative_to(root.parent)} imports {m}" for path in sorted((root / "perception").rglob("*.py"))
+            for m in sorted(pydrake_imports(path.read_text(encoding="utf-8")))
+            if any(_in(m, p) for p in PERCEPTION_MAY_NOT_IMPORT)]
+
+
+def test_perception_builds_no_scene():
+    assert perception_scene_imports() == []
+
+
+def test_the_perception_rule_can_fail():
+    src = ("import numpy\nfrom pydrake.math import RigidTransform\ndef f():\n"
+           "    from pydrake.geometry import Mesh\nimport pydrake.multibody.tree\nfrom pydrake import systems\n")
+    found = pydrake_imports(src)
+    assert found == {"pydrake", "pydrake.math", "pydrake.geometry", "pydrake.multibody.tree", "pydrake.systems"}
+    assert sorted(m for m in found if any(_in(m, p) for p in PERCEPTION_MAY_NOT_IMPORT)) == \
+        ["pydrake.geometry", "pydrake.multibody.tree", "pydrake.systems"]

@@ -20,6 +20,7 @@ from drake_vs.core.ibvs import PointIbvs
 from drake_vs.core.task import ServoLaw
 from drake_vs.diagrams import eye_to_hand
 from drake_vs.diagrams.arm_jacobian import camera_twist_jacobian
+from drake_vs.diagrams.servo import PoseSource, ServoConfig
 
 Scenario = S.Scenario
 
@@ -164,7 +165,7 @@ def make_task(sc: Scenario) -> PointIbvs:
         depth = DepthPolicy(mode="constant", value=d.value)
     elif isinstance(d, S.EstimatedDepth):
         depth = DepthPolicy(mode="estimated", window=d.window, initial=d.initial)
-    elif isinstance(d, S.ObservedDepth):        # the observer (h4): estimated, its own system
+    elif isinstance(d, S.ObservedDepth):        # the observer: estimated, its own system
         depth = DepthPolicy(mode="estimated", initial=d.initial)
     else:
         depth = DepthPolicy(mode="true")
@@ -310,7 +311,7 @@ def check_goal_pixels(sc: Scenario) -> None:
 
 __all__ = ["make_pose", "make_camera", "target_points_O", "target_points_W", "initial_X_WC",
            "desired_X_WC", "desired_features", "make_law", "make_task", "check_geometry",
-           "make_scheme", "make_servo_spec", "make_diagram", "make_stop_rule"]
+           "make_scheme", "make_servo_config", "make_diagram", "make_stop_rule"]
 
 
 # --- schemes ----------------------------------------------------------------------------------
@@ -348,7 +349,7 @@ def make_scheme(sc: Scenario, scheme=None):
     if isinstance(scheme, S.Features):
         return make_feature_task(sc, scheme, law)
     if isinstance(scheme, S.Broyden):     # its law is make_broyden_servo's; the point task
-        return make_task(sc)                   # gives the spec the error's shape (h4)
+        return make_task(sc)                   # gives the spec the error's shape
     raise ScenarioError(f"servo.scheme: cannot build {type(scheme).__name__} as a task")
 
 
@@ -398,41 +399,34 @@ def make_plate(sc: Scenario):
                        discs=tuple(discs))
 
 
-def make_servo_spec(sc: Scenario):
-    """The :class:`drake_vs.diagrams.servo.ServoSpec` of the scenario: its task(s), depth
-    source, pose source, feed-forward, predictor and delay."""
-    from drake_vs.diagrams.servo import ServoSpec
+def make_servo_config(sc: Scenario) -> ServoConfig:
+    """The :class:`drake_vs.diagrams.servo.ServoConfig` of the scenario: its task(s), the
+    servo.depth block with the depths it starts from (Z* where the block's values are null),
+    the pose source, the servo.feedforward block, predictor and delay."""
     s = sc.servo
     xy_star, Z_star = desired_features(sc)
     switching = isinstance(s.scheme, S.Switching)
     variants = [s.scheme.far, s.scheme.near] if switching else [s.scheme]
     tasks = [make_scheme(sc, v) for v in variants]
     point = make_task(sc)
-    mode = point.depth.mode
-    depth, values = "measured", None
-    if mode == "constant":
-        depth, values = "constant", point.select_depth(np.full(point.num_points, np.nan))
-    elif mode == "estimated":
-        depth, values = "estimated", point.initial_depth_estimate()
-    pose = next((v.pose for v, t in zip(variants, tasks) if "X_CO" in t.inputs), None)
-    ff = s.feedforward
+    values = None
+    if isinstance(s.depth, S.ConstantDepth):
+        values = point.select_depth(np.full(point.num_points, np.nan))
+    elif isinstance(s.depth, (S.EstimatedDepth, S.ObservedDepth)):
+        values = point.initial_depth_estimate()
+    pose = next((PoseSource(v.pose) for v, t in zip(variants, tasks) if "X_CO" in t.inputs), None)
     free = sc.platform if not sc.is_robot else None
-    return ServoSpec(
+    return ServoConfig(
         tasks=tasks, desired_xy=xy_star, error_size=max(_error_size(sc, t) for t in tasks),
         switching=(s.scheme.switch_below, s.scheme.switch_above) if switching else None,
-        depth=depth, depth_values=values, depth_window=point.depth.window,
-        depth_min_excitation=point.depth.min_excitation,
-        pose=pose,
-        feedforward=("none" if ff is None else "estimated" if isinstance(ff, S.EstimatedFeedforward)
-                     else "kalman" if isinstance(ff, S.KalmanFeedforward) else "given"),
-        feedforward_filter=ff.filter if isinstance(ff, S.EstimatedFeedforward) else 0.3,
+        depth=s.depth, depth_values=values, depth_min_excitation=point.depth.min_excitation,
+        pose=pose, feedforward=s.feedforward,
         feature_scale=(np.tile([sc.camera.fx, sc.camera.fy], len(xy_star)) if s.units == "pixels"
                        else None),
         predictor=free.predictor if free else False, delay_steps=free.delay_steps if free else 0,
         feature_filter=make_feature_filter(sc),
         outlier_threshold=(None if s.outlier_rejection is None
-                           else s.outlier_rejection.threshold_px / (0.5 * (sc.camera.fx + sc.camera.fy))),
-        depth_observer=make_depth_observer(sc))
+                           else s.outlier_rejection.threshold_px / (0.5 * (sc.camera.fx + sc.camera.fy))))
 
 
 def make_free_flying_setup(sc: Scenario):
@@ -542,7 +536,7 @@ def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: 
             law=make_law(sc), X_goal=desired_X_WC(sc), X_WC0=None if sc.is_robot else initial_X_WC(sc),
             robot_world=make_eye_in_hand_setup(sc) if sc.is_robot else None, controller=controller,
             meshcat=meshcat)
-    if isinstance(sc.servo.scheme, S.Broyden):       # uncalibrated VS (h4): its own law
+    if isinstance(sc.servo.scheme, S.Broyden):       # uncalibrated VS: its own law
         if controller is not None:
             raise ValueError("--controller replaces the servo law; servo.scheme: !Broyden is one already")
         if is_eye_to_hand(sc):
@@ -551,12 +545,12 @@ def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: 
         controller = make_broyden_servo(sc)
     if is_eye_to_hand(sc):
         from drake_vs.diagrams.eye_to_hand import MakeEyeToHandDiagram
-        return MakeEyeToHandDiagram(make_eye_to_hand_setup(sc), make_servo_spec(sc), meshcat=meshcat,
+        return MakeEyeToHandDiagram(make_eye_to_hand_setup(sc), make_servo_config(sc), meshcat=meshcat,
                                     controller=controller, latency_probe=latency_probe,
                                     record_frames=record_frames)
     if sc.is_robot:
         from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
-        setup, spec = make_eye_in_hand_setup(sc), make_servo_spec(sc)
+        setup, spec = make_eye_in_hand_setup(sc), make_servo_config(sc)
         teach_desired_features(sc, setup, spec)
         return MakeEyeInHandDiagram(setup, spec, meshcat=meshcat,
                                     controller=controller, latency_probe=latency_probe,
@@ -564,7 +558,7 @@ def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: 
     if meshcat is not None or latency_probe or record_frames is not None:
         raise ValueError("meshcat, the latency probe and the frame recorder are for the robot diagram")
     from drake_vs.diagrams.free_flying import MakeFreeFlyingDiagram
-    return MakeFreeFlyingDiagram(make_free_flying_setup(sc), make_servo_spec(sc), controller=controller)
+    return MakeFreeFlyingDiagram(make_free_flying_setup(sc), make_servo_config(sc), controller=controller)
 
 
 def teach_desired_features(sc: Scenario, setup, spec) -> None:
@@ -608,7 +602,7 @@ def _error_size(sc: Scenario, scheme) -> int:
         return 6
 
 
-# --- eye-to-hand (h3): the camera fixed in the world, target.tag on the flange -----------------
+# --- eye-to-hand: the camera fixed in the world, target.tag on the flange -----------------
 # The scenario's geometry functions above (target_points_W, project_from, desired_X_WC) then
 # work in the tag frame T: target.X_WO is the identity, and their "X_WC" is X_TC, the fixed
 # camera seen from the tag -- the relative pose the image depends on.
@@ -678,7 +672,7 @@ def make_eye_to_hand_setup(sc: Scenario):
 # --- end eye-to-hand ------------------------------------------------------------------------
 
 
-# --- uncalibrated VS (h4): servo.scheme: !Broyden ---------------------------------------------
+# --- uncalibrated VS: servo.scheme: !Broyden ---------------------------------------------
 
 def make_broyden_servo(sc: Scenario):
     """The :class:`~drake_vs.systems.broyden_servo.BroydenServo` of a ``!Broyden`` scheme: the
@@ -733,17 +727,7 @@ def broyden_model_jacobian(sc: Scenario) -> np.ndarray:
     return L @ camera_twist_jacobian(robot_config(sc), q0, hand_eye_estimate(sc))
 
 
-# --- the depth observer (h4): servo.depth: !ObservedDepth ------------------------------------
-
-def make_depth_observer(sc: Scenario):
-    """The :class:`~drake_vs.core.depth_observer.DepthObserver` of ``servo.depth:
-    !ObservedDepth``, or None (another depth source)."""
-    d = sc.servo.depth
-    if not isinstance(d, S.ObservedDepth):
-        return None
-    from drake_vs.core.depth_observer import DepthObserver
-    return DepthObserver(gain=d.gain, gamma=d.gamma, min_time_constants=d.min_time_constants)
-
+# --- the depth observer: servo.depth: !ObservedDepth ------------------------------------------
 
 def depth_observer_report(system, context, log: dict) -> dict | None:
     """The summary's ``depth_observer``: the observer's convergence condition at the end of

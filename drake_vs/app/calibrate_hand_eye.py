@@ -21,8 +21,8 @@ diversity of the flange (max-min relative rotation angle,
 :func:`~drake_vs.core.hand_eye_calibration.select_diverse`), starting with the nominal
 view, and visited in that order until ``--poses`` of them gave a detection.
 
-At each visited pose the station (:func:`drake_vs.diagrams.station.MakeStation`) renders
-the true camera (lens distortion included; no image noise), the tag's corners are detected
+At each visited pose the station (:class:`drake_vs.diagrams.calibration_scene.CalibrationScene`)
+renders the true camera (lens distortion included; no image noise), the tag's corners are detected
 (:func:`drake_vs.perception.detection.detect_tag_corners`) and ``pose_from_points`` gives
 X_CT with the law's camera model; the robot's forward kinematics gives X_BF (B the robot
 base, F the flange frame).  All seven OpenCV methods are solved; each is compared with the
@@ -232,34 +232,15 @@ def plan_poses(sc, n: int, seed: int):
     return [qs[i] for i in order], report
 
 
-class _Renderer:
-    """The scenario's station (arm, workcell, tag) and its true camera, rendered at given joints."""
-
-    def __init__(self, sc):
-        from pydrake.systems.framework import DiagramBuilder
-
-        from drake_vs.diagrams import station
-        from drake_vs.systems.frame_capture import RoiRenderer
-        config = builders.robot_config(sc)
-        builder = DiagramBuilder()
-        self.camera = builders.make_camera(sc)
-        st = station.MakeStation(builder, config, np.asarray(sc.initial.q, dtype=float), self.camera,
-                                 sc.platform.sensor, tag=sc.target.tag, X_WO=builders.make_pose(sc.target.X_WO),
-                                 occluders=tuple((list(o.size), builders.make_pose(o.pose), list(o.color))
-                                                 for o in sc.platform.occluders),
-                                 plate=builders.make_plate(sc))
-        self.plant, self.scene_graph, self.arm = st.plant, st.scene_graph, st.arm
-        self.diagram = builder.Build()
-        self.context = self.diagram.CreateDefaultContext()
-        frame = self.plant.GetFrameByName(station.CAMERA_FRAME, self.arm)
-        self.renderer = RoiRenderer(self.camera, self.plant.GetBodyFrameIdOrThrow(frame.body().index()),
-                                    frame.GetFixedPoseInBodyFrame(), station.RENDERER, roi_margin=None)
-
-    def render(self, q):
-        plant_ctx = self.plant.GetMyMutableContextFromRoot(self.context)
-        self.plant.SetPositions(plant_ctx, self.arm, q)
-        sg_ctx = self.scene_graph.GetMyContextFromRoot(self.context)
-        return self.renderer.render(self.scene_graph.get_query_output_port().Eval(sg_ctx))[0]
+def _calibration_scene(sc):
+    """The scenario's :class:`~drake_vs.diagrams.calibration_scene.CalibrationScene`: its station
+    (arm, workcell, tag, occluders, plate) and its true camera."""
+    from drake_vs.diagrams.calibration_scene import CalibrationScene
+    return CalibrationScene(builders.robot_config(sc), sc.initial.q, builders.make_camera(sc), sc.platform.sensor,
+                            tag=sc.target.tag, X_WO=builders.make_pose(sc.target.X_WO),
+                            occluders=[(list(o.size), builders.make_pose(o.pose), list(o.color))
+                                       for o in sc.platform.occluders],
+                            plate=builders.make_plate(sc))
 
 
 def _pose_dict(X: RigidTransform) -> dict:
@@ -287,12 +268,12 @@ def calibrate(sc, out_dir: str | None, *, poses: int = 12, seed: int = 0, method
     flange = fk_plant.GetFrameByName(config.flange_frame)
     law_cam = builders.make_law_camera(sc)
     corners_O = tag_corners_O(sc.target.tag.size)
-    renderer = _Renderer(sc) if plan else None
+    scene = _calibration_scene(sc) if plan else None
     rows, X_BF, X_CT, missed = [], [], [], 0
     for q in plan:
         if len(rows) == poses:
             break
-        det = detect_tag_corners(renderer.render(q), sc.target.tag.id)
+        det = detect_tag_corners(scene.render(q), sc.target.tag.id)
         if not det.found or not det.valid.all():
             missed += 1
             continue

@@ -53,7 +53,7 @@ from drake_vs.core.camera import CameraIntrinsics
 @dataclasses.dataclass(frozen=True)
 class ControllerRequest:
     """What a controller factory is called with: the scenario, its
-    :class:`~drake_vs.diagrams.servo.ServoSpec` (``tasks``: the scheme's task(s), to wrap
+    :class:`~drake_vs.diagrams.servo.ServoConfig` (``tasks``: the scheme's task(s), to wrap
     or ignore; ``desired_xy`` (n, 2) normalised; ``error_size``), the servo ``period``
     and first sample time ``offset`` (s), and the ``camera`` intrinsics the law believes in
     (``servo.camera_model`` when set, else the true camera)."""
@@ -116,7 +116,7 @@ def request_for(sc: Scenario) -> ControllerRequest:
     if sc.is_robot:
         from drake_vs.diagrams.eye_in_hand import servo_offset
         offset = servo_offset(sc.platform.sensor)
-    spec = builders.make_servo_spec(sc)
+    spec = builders.make_servo_config(sc)
     if sc.is_robot:         # a measured feature task's s* taught on the goal view, as the built-in law's
         builders.teach_desired_features(sc, builders.make_eye_in_hand_setup(sc), spec)
     return ControllerRequest(sc, spec, sc.servo_period, offset, builders.make_law_camera(sc))
@@ -139,7 +139,7 @@ def check_ports(system, request: ControllerRequest) -> None:
     need_in = {"features": 2 * n, "depths": n, "visible": n}
     if spec.needs_pose:
         need_in.update(X_CO=None, pose_valid=1)
-    if spec.feedforward != "none":
+    if spec.feedforward is not None:
         need_in["error_rate"] = 2 * n
     if any("s" in getattr(task, "inputs", ()) for task in spec.tasks):
         need_in["task_features"] = spec.error_size

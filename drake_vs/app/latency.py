@@ -199,58 +199,18 @@ def sweep_gain(sc: Scenario, lo: float, hi: float, rel_tol: float = 0.005, steps
 
 # --- empirical linearisation ----------------------------------------------------------------
 
-class SampledLoopMap:
-    """The free-flying loop as a map from one servo sample to the next, through the Simulator.
-
-    State x = (delta, u): delta (6) the camera pose relative to the goal, X_WC =
-    X_goal * X(delta) with delta = (translation, theta u) of X_goal^-1 X_WC (a local
-    chart, enough for eigenvalues at the fixed point), and u the commands held in
-    the delay system (6 per delayed sample).  ``step(x)`` simulates one period T.
-    """
-
-    def __init__(self, sc: Scenario):
-        from pydrake.systems.analysis import Simulator
-        from drake_vs.app import builders as setup
-        if sc.is_robot:
-            raise ValueError("the sampled-map linearisation is built for the free-flying camera")
-        self.scenario = sc
-        self.system = setup.make_diagram(sc)
-        self.X_goal = setup.desired_X_WC(sc)
-        if self.X_goal is None:
-            raise ValueError("linearisation needs a goal pose (goal.cdMo)")
-        self._delay = (self.system.diagram.GetSubsystemByName("command_delay")
-                       if not sc.is_robot and sc.platform.delay_steps > 0 else None)
-        self.simulator = Simulator(self.system.diagram)
-        self.context = self.simulator.get_mutable_context()
-        self._delay_size = 0
-        if self._delay is not None:
-            self._delay_size = self._delay.GetMyContextFromRoot(self.context).get_discrete_state_vector().size()
-        self.size = 6 + self._delay_size
-
-    def _pose(self, delta):
-        from drake_vs.core import se3
-        return self.X_goal @ se3.pose(delta[:3], delta[3:])
-
-    def _delta(self, X):
-        from drake_vs.core import se3
-        dX = self.X_goal.inverse() @ X
-        return np.concatenate([dX.translation(), se3.theta_u(dX.rotation())])
-
-    def step(self, x: np.ndarray) -> np.ndarray:
-        x = np.asarray(x, dtype=float)
-        ctx = self.context
-        ctx.SetTime(0.0)
-        cam_ctx = self.system.camera.GetMyMutableContextFromRoot(ctx)
-        self.system.camera.set_pose(cam_ctx, self._pose(x[:6]))
-        if self._delay is not None:
-            dctx = self._delay.GetMyMutableContextFromRoot(ctx)
-            dctx.get_mutable_discrete_state_vector().SetFromVector(x[6:])
-        self.simulator.Initialize()
-        self.simulator.AdvanceTo(self.system.period * 0.5)      # the events at t = 0 have run
-        out = [self._delta(self.system.camera.get_pose(cam_ctx))]
-        if self._delay is not None:
-            out.append(self._delay.GetMyContextFromRoot(ctx).get_discrete_state_vector().CopyToVector())
-        return np.concatenate(out)
+def sampled_loop_map(sc: Scenario):
+    """The free-flying loop of ``sc`` as a map from one servo sample to the next
+    (:class:`drake_vs.diagrams.sampled_loop.SampledLoopMap` of its diagram, around its goal)."""
+    from drake_vs.app import builders as setup
+    from drake_vs.diagrams.sampled_loop import SampledLoopMap
+    if sc.is_robot:
+        raise ValueError("the sampled-map linearisation is built for the free-flying camera")
+    system = setup.make_diagram(sc)
+    X_goal = setup.desired_X_WC(sc)
+    if X_goal is None:
+        raise ValueError("linearisation needs a goal pose (goal.cdMo)")
+    return SampledLoopMap(system, X_goal)
 
 
 def joint_gains(sc: Scenario) -> tuple[float, float]:
@@ -304,7 +264,7 @@ def analyze(sc: Scenario, *, sweep: bool = False, linearize: bool = True, progre
                              "note": "the sampled loop with the joint controller's dynamics "
                                      "H(s) = (kd s + kp)/(s^2 + kd s + kp), mu = 1"}
     if not sc.is_robot and linearize:
-        m = SampledLoopMap(sc)
+        m = sampled_loop_map(sc)
         eigs, _ = stability.eigenvalues_of_sampled_map(m.step, np.zeros(m.size))
         g = lam * b.period
         analytic = np.concatenate([stability.closed_loop_poles(g, b.d, u, b.tau / b.period) for u in unique])

@@ -129,7 +129,7 @@ def view_offsets(sampling: Sampling, fixation_depth: float | None = None) -> lis
         t = rng.uniform(-sampling.translation, sampling.translation, 3)
         tu = rng.uniform(-sampling.rotation_deg, sampling.rotation_deg, 3)
         if sampling.look_at:
-            aim = photometric_setup.look_at(t, [0.0, 0.0, fixation_depth], [1.0, 0.0, 0.0])
+            aim = se3.look_at(t, [0.0, 0.0, fixation_depth], [1.0, 0.0, 0.0])
             out.append(aim @ se3.pose(np.zeros(3), np.radians(tu)))
         else:
             out.append(se3.pose(t, np.radians(tu)))

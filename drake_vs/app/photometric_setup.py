@@ -12,7 +12,7 @@ import math
 import os
 
 import numpy as np
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform
 
 from drake_vs.app.scenario import schema as S
 from drake_vs.app.errors import ScenarioError
@@ -238,35 +238,12 @@ def panel_files(sc, cache_dir: str):
     return write_panel_model(texture_path(sc), sc.target.texture.size, os.path.join(cache_dir, "panels"))
 
 
-def look_at(position, target, up_hint) -> RigidTransform:
-    """X_WC of a camera at ``position`` whose optical axis (z) points at ``target``, its x
-    axis along ``up_hint`` made orthogonal to z."""
-    z = np.asarray(target, float) - np.asarray(position, float)
-    z /= np.linalg.norm(z)
-    x = np.asarray(up_hint, float) - z * (np.asarray(up_hint, float) @ z)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    return RigidTransform(RotationMatrix(np.column_stack([x, y, z])), np.asarray(position, float))
-
-
 def training_views(sc, pca: S.Pca, X_goal: RigidTransform) -> list[RigidTransform]:
-    """The PCA's training camera poses: look-at views of the goal's fixation point (where
-    the goal's optical axis meets the panel), from the goal position moved uniformly in
-    +/- position_noise m, rolled uniformly by +/- roll_deg; seeded."""
-    X_WO = _pose(sc.target.X_WO)
-    p, R = X_goal.translation(), X_goal.rotation().matrix()
-    n, o = X_WO.rotation().matrix()[:, 2], X_WO.translation()
-    z = R[:, 2]
-    s = float(n @ (o - p)) / float(n @ z)
-    fixation = p + s * z
-    rng = np.random.default_rng(pca.seed)
-    views = []
-    for _ in range(pca.views):
-        position = p + rng.uniform(-pca.position_noise, pca.position_noise, 3)
-        X = look_at(position, fixation, R[:, 0])
-        roll = math.radians(rng.uniform(-pca.roll_deg, pca.roll_deg))
-        views.append(X @ RigidTransform(RotationMatrix.MakeZRotation(roll), np.zeros(3)))
-    return views
+    """The PCA's training camera poses around X_goal
+    (:func:`drake_vs.diagrams.photometric_views.training_views` with ``pca``'s sampling)."""
+    from drake_vs.diagrams.photometric_views import training_views as views
+    return views(_pose(sc.target.X_WO), X_goal, views=pca.views, position_noise=pca.position_noise,
+                 roll_deg=pca.roll_deg, seed=pca.seed)
 
 
 def render_cache_key(sc, texture_bytes: bytes, X_goal: RigidTransform, sampling: tuple) -> str:
@@ -289,9 +266,11 @@ def _basis_key(sc, texture_bytes: bytes, X_goal: RigidTransform) -> str:
 
 def make_basis(sc, scene, feature, cache_dir: str, X_goal: RigidTransform):
     """The scheme's subspace basis (None without one): a DCT, or the PCA of the training
-    views, read from the cache when this scenario's was trained before.  Returns
-    (basis, info) with info the summary's ``subspace`` record."""
-    from drake_vs.core.features.subspace import DctBasis, PcaBasis, load_basis
+    views (:func:`drake_vs.diagrams.photometric_views.pca_basis`), read from the cache
+    (``cache_dir/bases``, named by :func:`render_cache_key`) when this scenario's was trained
+    before.  Returns (basis, info) with info the summary's ``subspace`` record."""
+    from drake_vs.core.features.subspace import DctBasis
+    from drake_vs.diagrams.photometric_views import pca_basis
     from drake_vs.perception.texture import load_texture
     sub = sc.servo.scheme.subspace
     if sub is None:
@@ -307,23 +286,11 @@ def make_basis(sc, scene, feature, cache_dir: str, X_goal: RigidTransform):
     key = _basis_key(sc, load_texture(texture_path(sc)).tobytes(), X_goal)
     path = os.path.join(cache_dir, "bases", f"pca_{key}.npz")
     info = {"kind": "pca", "k": sub.k, "views": sub.views, "cache": path}
-    if os.path.exists(path):
-        try:
-            basis = load_basis(path)
-            if basis.U.shape == (feature.size, sub.k):
-                return basis, dict(info, from_cache=True)
-        except (OSError, ValueError, KeyError):
-            pass                            # a damaged cache file: train again
-    regions = np.array([feature.value(scene.render(X)[0]) for X in training_views(sc, sub, X_goal)])
     try:
-        basis = PcaBasis.fit(regions, sub.k, feature.shape)
+        basis, from_cache = pca_basis(scene, feature, training_views(sc, sub, X_goal), sub.k, path)
     except ValueError as ex:
         raise ScenarioError(f"servo.scheme.subspace: {ex}") from None
-    os.makedirs(os.path.dirname(path), exist_ok=True)
-    tmp = path + f".{os.getpid()}.tmp.npz"
-    basis.save(tmp)
-    os.replace(tmp, path)
-    return basis, dict(info, from_cache=False)
+    return basis, dict(info, from_cache=from_cache)
 
 
 def make_task(sc, scene, cache_dir: str, *, law, camera, X_goal: RigidTransform):
@@ -390,4 +357,4 @@ def make_diagram(sc, *, cache_dir: str, camera, law, X_goal: RigidTransform, X_W
 
 
 __all__ = ["DEFAULT_CACHE_DIR", "is_photometric", "cache_dir_for", "texture_path", "panel_corners_W", "check",
-           "panel_files", "look_at", "training_views", "make_basis", "make_task", "make_diagram"]
+           "panel_files", "training_views", "make_basis", "make_task", "make_diagram"]

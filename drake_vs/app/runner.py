@@ -157,7 +157,7 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
                      final_rotation_error_deg=float(log["goal_rotation_error_deg"][-1]))
     if tracked is not None:
         extra["tracking"] = dataclasses.asdict(tracked)
-    observer = setup.depth_observer_report(system, sim.simulator.get_context(), log)   # (h4)
+    observer = setup.depth_observer_report(system, sim.simulator.get_context(), log)   #
     if observer is not None:
         extra["depth_observer"] = observer
     if getattr(system, "subspace", None) is not None:

@@ -45,6 +45,17 @@ def pose(translation, theta_u_vec=(0.0, 0.0, 0.0)) -> RigidTransform:
     return RigidTransform(rotation_from_theta_u(theta_u_vec), np.asarray(translation, dtype=float))
 
 
+def look_at(position, target, up_hint) -> RigidTransform:
+    """X_WC of a camera at ``position`` whose optical axis (z) points at ``target``, its x
+    axis along ``up_hint`` made orthogonal to z."""
+    z = np.asarray(target, float) - np.asarray(position, float)
+    z /= np.linalg.norm(z)
+    x = np.asarray(up_hint, float) - z * (np.asarray(up_hint, float) @ z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    return RigidTransform(RotationMatrix(np.column_stack([x, y, z])), np.asarray(position, float))
+
+
 def pose_to_vector(X: RigidTransform) -> np.ndarray:
     """``RigidTransform`` -> pose vector (qw, qx, qy, qz, x, y, z)."""
     q = X.rotation().ToQuaternion()

@@ -26,7 +26,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.diagrams.servo import (AddFeatureFilter, AddFeedforward, AddOutlierRejection, AddServo,
-                                     ServoSpec)
+                                     KalmanFeedforward, ServoConfig)
 from drake_vs.diagrams.station import MakeStation, RobotConfig, Station, TagConfig
 from drake_vs.systems import PointFeatureProjector, ServoLogger
 from drake_vs.systems.servo_controller import ServoController
@@ -130,7 +130,7 @@ def servo_offset(sensor) -> float:
     return sensor.capture_offset + sensor.output_delay + sensor.processing_delay
 
 
-def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=None,
+def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoConfig, *, meshcat=None,
                          controller: ServoController | None = None,
                          latency_probe: bool = False,
                          record_frames: FrameRecording | None = None) -> EyeInHandDiagram:
@@ -190,7 +190,7 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoSpec, *, meshcat=Non
     feature_detector = AddFeatureDetector(builder, servo, parts, station, law_camera,
                                           tag_corners_O(world.tag_size), features,
                                           adapter.GetOutputPort("visible"))
-    if servo.feedforward == "kalman":
+    if isinstance(servo.feedforward, KalmanFeedforward):
         AddFeedforward(builder, servo, filt.GetOutputPort("target_rate"), servo_sys)
 
     # the command is sampled at the servo times (processing_delay after each frame)
@@ -310,7 +310,7 @@ def AddCapturedJointPositions(builder, station: Station, port, T: float, capture
     return hold
 
 
-def MeasureDesiredFeatures(world: EyeInHandSetup, servo: ServoSpec, q_goal) -> np.ndarray:
+def MeasureDesiredFeatures(world: EyeInHandSetup, servo: ServoConfig, q_goal) -> np.ndarray:
     """Teach by showing: the measured feature task's features as its
     :class:`~drake_vs.systems.feature_detector.FeatureDetector` measures them on the first
     frame rendered with the arm held at ``q_goal`` (the station, the tag detector and the PnP
@@ -350,7 +350,7 @@ def MeasureDesiredFeatures(world: EyeInHandSetup, servo: ServoSpec, q_goal) -> n
     return np.array(s)
 
 
-def AddFeatureDetector(builder, servo: ServoSpec, parts, station, camera, object_points, features,
+def AddFeatureDetector(builder, servo: ServoConfig, parts, station, camera, object_points, features,
                        visible):
     """For a measured feature task (its ``inputs`` hold "s"): a
     :class:`~drake_vs.systems.feature_detector.FeatureDetector` on the station's colour image,

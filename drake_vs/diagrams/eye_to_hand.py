@@ -37,7 +37,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.diagrams.eye_in_hand import AddArmLoop, AddRobotOutputs, ArmLoop, EyeInHandDiagram, servo_offset
-from drake_vs.diagrams.servo import AddFeatureFilter, AddFeedforward, AddOutlierRejection, AddServo, ServoSpec
+from drake_vs.diagrams.servo import (AddFeatureFilter, AddFeedforward, AddOutlierRejection, AddServo,
+                                     KalmanFeedforward, ServoConfig)
 from drake_vs.diagrams.station import (CAMERA_FRAME, TAG_FRAME, MakeStation, RobotConfig, TagConfig,
                                        tag_pose_at)
 from drake_vs.perception.tag import tag_corners_O
@@ -82,7 +83,7 @@ class EyeToHandDiagram(EyeInHandDiagram):
     eye_to_hand: EyeToHandTransform = None
 
 
-def MakeEyeToHandDiagram(world: EyeToHandSetup, servo: ServoSpec, *, meshcat=None, controller=None,
+def MakeEyeToHandDiagram(world: EyeToHandSetup, servo: ServoConfig, *, meshcat=None, controller=None,
                          latency_probe: bool = False,
                          record_frames: FrameRecording | None = None) -> EyeToHandDiagram:
     """Build the eye-to-hand diagram of ``world`` with the servo ``servo`` (arguments as
@@ -127,7 +128,7 @@ def MakeEyeToHandDiagram(world: EyeToHandSetup, servo: ServoSpec, *, meshcat=Non
                      features=features, depths=adapter.GetOutputPort("depths"),
                      visible=adapter.GetOutputPort("visible"), controller=controller)
     servo_sys = parts.controller
-    if servo.feedforward == "kalman":
+    if isinstance(servo.feedforward, KalmanFeedforward):
         AddFeedforward(builder, servo, filt.GetOutputPort("target_rate"), servo_sys)
 
     transform = EyeToHandTransform(control_plant, station.flange_frame, world.X_WC_estimate)

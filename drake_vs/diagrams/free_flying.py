@@ -9,7 +9,7 @@ at t_k is applied over [t_k, t_k+1) (no delay), or, with ``servo.delay_steps`` =
 over [t_k+d, t_k+d+1) through a Drake ``ZeroOrderHold`` (d = 1) or
 ``DiscreteTimeDelay`` (d - 1 steps: sampled at the camera's instants it adds one).  A ``ServoLogger`` records one
 row per servo step.  Build with :func:`MakeFreeFlyingDiagram` from a
-:class:`FreeFlyingSetup` and a :class:`drake_vs.diagrams.servo.ServoSpec`, simulate with
+:class:`FreeFlyingSetup` and a :class:`drake_vs.diagrams.servo.ServoConfig`, simulate with
 :func:`drake_vs.diagrams.simulation.simulate`.
 """
 from __future__ import annotations
@@ -23,7 +23,7 @@ from pydrake.systems.primitives import DiscreteTimeDelay, ZeroOrderHold
 
 from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.diagrams.servo import (AddFeatureFilter, AddFeedforward, AddOutlierRejection, AddServo,
-                                     ServoSpec)
+                                     EstimatedFeedforward, KalmanFeedforward, ServoConfig)
 from drake_vs.systems import FreeFlyingCamera, PointFeatureProjector, ServoLogger
 from drake_vs.systems.compensation import SmithPredictor, TargetMotionEstimator
 from drake_vs.systems.servo_controller import ServoController
@@ -68,14 +68,33 @@ class FreeFlyingDiagram:
     servo_offset: float = 0.0
     law_camera: CameraIntrinsics | None = None    # the law's model, when not the true camera
     goal_uv: np.ndarray | None = None             # true goal pixels (n, 2), when given
+    #: the system ``command_delay`` that holds the commands between the law and the camera
+    #: (ZeroOrderHold or DiscreteTimeDelay), or None without a delay
+    command_delay: object = None
 
     @property
     def feature_camera(self) -> CameraIntrinsics:
         """The camera of the logged ``features`` (the projector's true view): the true one."""
         return self.intrinsics
 
+    def delay_state(self, context) -> np.ndarray:
+        """The commands the delay holds in the diagram's ``context``: 6 per delayed command
+        (empty without a delay)."""
+        if self.command_delay is None:
+            return np.zeros(0)
+        return self.command_delay.GetMyContextFromRoot(context).get_discrete_state_vector().CopyToVector()
 
-def MakeFreeFlyingDiagram(world: FreeFlyingSetup, servo: ServoSpec, *,
+    def set_delay_state(self, context, held) -> None:
+        """Set the commands the delay holds in the diagram's ``context`` (:meth:`delay_state`)."""
+        if self.command_delay is None:
+            if np.size(held):
+                raise ValueError("the diagram has no command delay")
+            return
+        self.command_delay.GetMyMutableContextFromRoot(context).get_mutable_discrete_state_vector() \
+            .SetFromVector(np.asarray(held, dtype=float))
+
+
+def MakeFreeFlyingDiagram(world: FreeFlyingSetup, servo: ServoConfig, *,
                           controller: ServoController | None = None) -> FreeFlyingDiagram:
     """Build the free-flying diagram; pass ``controller`` (a system with
     :class:`ServoController`'s ports and ``diagnostic_names()``) to swap the servo law."""
@@ -124,6 +143,7 @@ def MakeFreeFlyingDiagram(world: FreeFlyingSetup, servo: ServoSpec, *,
         builder.Connect(twist, predictor.GetInputPort("twist"))
     d = servo.delay_steps
     applied = twist
+    delay = None
     if d > 0:
         # The camera updates at the same instants as the delay's own state, and reads
         # its output before that update: a ZeroOrderHold delays by one sample, and
@@ -135,11 +155,11 @@ def MakeFreeFlyingDiagram(world: FreeFlyingSetup, servo: ServoSpec, *,
     builder.Connect(applied, camera.GetInputPort("twist"))
     if filt is not None:
         builder.Connect(applied, filt.GetInputPort("twist"))     # the twist that moves the camera
-    if servo.feedforward == "kalman":
+    if isinstance(servo.feedforward, KalmanFeedforward):
         AddFeedforward(builder, servo, filt.GetOutputPort("target_rate"), controller)
-    if servo.feedforward == "estimated":
+    if isinstance(servo.feedforward, EstimatedFeedforward):
         estimator = builder.AddNamedSystem("target_motion_estimator", TargetMotionEstimator(
-            n, T, servo.feedforward_filter))
+            n, T, servo.feedforward.filter))
         builder.Connect(measured, estimator.GetInputPort("features"))
         builder.Connect(projector.GetOutputPort("depths"), estimator.GetInputPort("depths"))
         builder.Connect(applied, estimator.GetInputPort("applied_twist"))
@@ -155,7 +175,8 @@ def MakeFreeFlyingDiagram(world: FreeFlyingSetup, servo: ServoSpec, *,
     diagram = builder.Build()
     diagram.set_name("free_flying_ibvs")
     return FreeFlyingDiagram(diagram, camera, projector, controller, logger, world.camera,
-                             servo.desired_xy, T, law_camera=world.law_camera, goal_uv=world.goal_uv)
+                             servo.desired_xy, T, law_camera=world.law_camera, goal_uv=world.goal_uv,
+                             command_delay=delay)
 
 
 __all__ = ["FreeFlyingSetup", "FreeFlyingDiagram", "MakeFreeFlyingDiagram"]

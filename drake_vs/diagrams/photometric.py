@@ -19,7 +19,8 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from drake_vs.core.camera import CameraIntrinsics
-from drake_vs.perception.texture import PanelFiles, panel_geometry
+from drake_vs.diagrams.scene import panel_geometry
+from drake_vs.perception.texture import PanelFiles
 from drake_vs.systems.free_flying_camera import FreeFlyingCamera
 from drake_vs.systems.frame_capture import RoiRenderer
 from drake_vs.systems.grey_image import GreyImage

@@ -3,6 +3,8 @@ given feed-forward, wired around a feature source (a projector or a detector).""
 from __future__ import annotations
 
 import dataclasses
+import enum
+import typing
 
 import numpy as np
 from pydrake.math import RigidTransform
@@ -10,69 +12,128 @@ from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.primitives import ConstantVectorSource, Gain
 
 from drake_vs.core.camera import CameraIntrinsics
+from drake_vs.core.depth_observer import DepthObserver
+from drake_vs.core.registry import bounded
 from drake_vs.core.task import Task
 from drake_vs.systems.depth_estimator import DepthEstimator
+from drake_vs.systems.depth_observer import DepthObserverSystem
 from drake_vs.systems.pose_estimator import PnpPoseEstimator, TruePose
 from drake_vs.systems.servo_controller import ServoController
 
-DEPTH_SOURCES = ("measured", "constant", "estimated")
-POSE_SOURCES = ("pnp", "truth")
-FEEDFORWARDS = ("none", "given", "estimated", "kalman")
+# --- the scenario's servo.depth and servo.feedforward blocks, applied by AddServo ------------
+# (the scenario schema uses these classes as they are; ``servo.depth``'s null values mean the
+# desired depth Z* of each point, resolved into ServoConfig.depth_values by the app)
+
+
+@dataclasses.dataclass(frozen=True)
+class MeasuredDepth:
+    """The measured depth of each point (the depth image, or the simulator's truth)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ConstantDepth:
+    """One depth (m) for every point; null: the desired depth Z* of each point."""
+    value: typing.Optional[float] = bounded(None, 0.0, 1e3, low_open=True)
+
+
+@dataclasses.dataclass(frozen=True)
+class EstimatedDepth:
+    """Online least squares from the feature motion over ``window`` samples, starting from
+    ``initial`` (m; null: Z*)."""
+    window: int = bounded(3, 1, 1000)
+    initial: typing.Optional[float] = bounded(None, 0.0, 1e3, low_open=True)
+
+
+@dataclasses.dataclass(frozen=True)
+class ObservedDepth:
+    """The nonlinear inverse-depth observer (De Luca, Oriolo & Robuffo Giordano 2008,
+    :mod:`drake_vs.core.depth_observer`) instead of the window least squares, starting from
+    ``initial`` (m; null: Z*): ``gain`` alpha (1/s) on the image error, ``gamma`` the depth
+    correction's gain (the depth error decays at about gamma |a|^2 / alpha 1/s, |a| the
+    camera's translation across the point's ray); it converges only while the camera
+    translates, and not along the ray -- the run reports the motion's excitation and
+    claims a point's depth observed after ``min_time_constants`` error time constants."""
+    gain: float = bounded(20.0, 0.0, 1e4, low_open=True)
+    gamma: float = bounded(1e5, 0.0, 1e9, low_open=True)
+    initial: typing.Optional[float] = bounded(None, 0.0, 1e3, low_open=True)
+    min_time_constants: float = bounded(5.0, 0.0, 1e3, low_open=True)
+
+    def observer(self) -> DepthObserver:
+        return DepthObserver(gain=self.gain, gamma=self.gamma, min_time_constants=self.min_time_constants)
+
+
+DepthSource = typing.Union[MeasuredDepth, ConstantDepth, EstimatedDepth, ObservedDepth]
+
+
+@dataclasses.dataclass(frozen=True)
+class GivenFeedforward:
+    """The target's true image motion (from its known motion)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class EstimatedFeedforward:
+    """Free-flying camera: estimated from the image (measured ds/dt minus the camera's own
+    L v), low-pass filtered with ``filter`` the weight of the newest sample, (0, 1]."""
+    filter: float = bounded(0.3, 0.0, 1.0, low_open=True)
+
+
+@dataclasses.dataclass(frozen=True)
+class KalmanFeedforward:
+    """The target's image motion as the servo.feature_filter Kalman filter estimates it (its
+    rate state; free-flying or robot).  Needs servo.feature_filter: !Kalman."""
+
+
+Feedforward = typing.Union[GivenFeedforward, EstimatedFeedforward, KalmanFeedforward]
+
+
+class PoseSource(enum.Enum):
+    """Where a task that needs the target's pose gets it: ``PNP`` (cv2.solvePnP on the image
+    points and the target model) or ``TRUTH`` (the free-flying camera's true pose)."""
+    PNP = "pnp"
+    TRUTH = "truth"
 
 
 @dataclasses.dataclass
-class ServoSpec:
-    """What the servo needs, built from a scenario by :mod:`drake_vs.app.builders`.
+class ServoConfig:
+    """What the servo part of a diagram needs (made from a scenario by
+    :mod:`drake_vs.app.builders`; :func:`AddServo` applies it).
 
-    ``tasks``: one task, or (far, near) with ``switching`` = (below, above).
-    ``depth``: where the depths of the point rows come from: ``measured`` (the sensor's
-    or the simulator's), ``constant`` (``depth_values``, m) or ``estimated`` online from
-    the feature motion (starting from ``depth_values``, over ``depth_window`` samples).
-    ``pose``: the pose estimate for tasks that need one, ``pnp`` (cv2.solvePnP on the
-    image points and ``object_points``) or ``truth`` (free-flying camera).
-    ``feedforward``: ``given`` (the target's true image motion, scaled by
-    ``feature_scale`` into the task's units), ``estimated`` (free-flying: from the image),
-    ``kalman`` (the feature filter's target-rate estimate) or ``none``;
-    ``feedforward_filter``: the estimate's weight of the newest sample.
-    ``predictor`` and ``delay_steps``: the free-flying camera's Smith predictor and
-    command delay (samples).  ``feature_filter``: a
-    :mod:`drake_vs.core.feature_filter` filter the point features go through before the
-    law (:func:`AddFeatureFilter`), or None.  ``outlier_threshold``: RANSAC outlier
-    rejection of the points before that (:func:`AddOutlierRejection`), or None.
+    ``tasks``: one task, or (far, near) with ``switching`` = (below, above).  ``depth``:
+    where the point rows' depths come from (a :data:`DepthSource` block), with
+    ``depth_values`` (n,) m the constant depths or the estimate's start;
+    ``depth_min_excitation`` the window estimate's excitation floor.  ``pose``: the
+    :class:`PoseSource` of tasks that need one (None: none does).  ``feedforward``: a
+    :data:`Feedforward` block or None; ``feature_scale`` (2n,) turns a normalised image rate
+    into the task's units.  ``predictor`` and ``delay_steps``: the free-flying camera's Smith
+    predictor and command delay (samples).  ``feature_filter``: a
+    :mod:`drake_vs.core.feature_filter` filter the point features go through before the law
+    (:func:`AddFeatureFilter`), or None.  ``outlier_threshold``: RANSAC outlier rejection of
+    the points before that (:func:`AddOutlierRejection`, normalised), or None.
     """
     tasks: list[Task]
     desired_xy: np.ndarray                      # (n, 2) normalised
     error_size: int
     switching: tuple[float, float] | None = None
-    depth: str = "measured"
+    depth: DepthSource = MeasuredDepth()
     depth_values: np.ndarray | None = None      # (n,) m
-    depth_window: int = 3
     depth_min_excitation: float = 1e-10
-    pose: str | None = None
-    feedforward: str = "none"
-    feedforward_filter: float = 0.3
+    pose: PoseSource | None = None
+    feedforward: Feedforward | None = None
     feature_scale: np.ndarray | None = None     # (2n,) normalised -> task units
     predictor: bool = False
     delay_steps: int = 0
     feature_filter: object | None = None        # core.feature_filter filter, or None
     outlier_threshold: float | None = None      # RANSAC inlier threshold (normalised), or None
-    depth_observer: object | None = None        # estimated: a core DepthObserver instead of the window LS
 
     def __post_init__(self):
         self.desired_xy = np.asarray(self.desired_xy, dtype=float).reshape(-1, 2)
         n = self.num_points
-        if self.depth not in DEPTH_SOURCES:
-            raise ValueError(f"depth source must be one of {DEPTH_SOURCES}, got {self.depth!r}")
-        if self.depth != "measured":
+        if not isinstance(self.depth, MeasuredDepth):
             if self.depth_values is None:
-                raise ValueError(f"the {self.depth} depth source needs depth_values")
+                raise ValueError(f"the {type(self.depth).__name__} depth source needs depth_values")
             self.depth_values = np.broadcast_to(np.asarray(self.depth_values, dtype=float), (n,)).copy()
-        if self.pose is not None and self.pose not in POSE_SOURCES:
-            raise ValueError(f"pose source must be one of {POSE_SOURCES}, got {self.pose!r}")
-        if self.feedforward not in FEEDFORWARDS:
-            raise ValueError(f"feedforward must be one of {FEEDFORWARDS}, got {self.feedforward!r}")
-        if self.feedforward == "kalman" and not hasattr(self.feature_filter, "q"):
-            raise ValueError("the kalman feed-forward needs a Kalman feature filter")
+        if isinstance(self.feedforward, KalmanFeedforward) and not hasattr(self.feature_filter, "q"):
+            raise ValueError("the Kalman feed-forward needs a Kalman feature filter")
 
     @property
     def num_points(self) -> int:
@@ -90,7 +151,7 @@ class ServoParts:
     pose_estimator: object | None
 
 
-def AddServo(builder: DiagramBuilder, spec: ServoSpec, *, period: float, offset: float,
+def AddServo(builder: DiagramBuilder, spec: ServoConfig, *, period: float, offset: float,
              camera: CameraIntrinsics, object_points: np.ndarray, features: OutputPort,
              depths: OutputPort, visible: OutputPort, X_WC: OutputPort | None = None,
              X_WO: RigidTransform | None = None, target_rate: OutputPort | None = None,
@@ -107,18 +168,20 @@ def AddServo(builder: DiagramBuilder, spec: ServoSpec, *, period: float, offset:
     builder.Connect(features, servo.GetInputPort("features"))
     builder.Connect(visible, servo.GetInputPort("visible"))
     estimator = None
-    if spec.depth == "measured":
+    depth = spec.depth
+    if isinstance(depth, MeasuredDepth):
         builder.Connect(depths, servo.GetInputPort("depths"))
-    elif spec.depth == "constant":
+    elif isinstance(depth, ConstantDepth):
         source = builder.AddNamedSystem("constant_depths", ConstantVectorSource(spec.depth_values))
         builder.Connect(source.get_output_port(), servo.GetInputPort("depths"))
-    elif spec.depth_observer is not None:      # the inverse-depth observer (h4), same ports
-        from drake_vs.systems.depth_observer import DepthObserverSystem
+    elif isinstance(depth, ObservedDepth):      # the inverse-depth observer, same ports
         estimator = builder.AddNamedSystem("depth_observer", DepthObserverSystem(
-            spec.depth_values, period, offset, spec.depth_observer))
-    else:
+            spec.depth_values, period, offset, depth.observer()))
+    elif isinstance(depth, EstimatedDepth):
         estimator = builder.AddNamedSystem("depth_estimator", DepthEstimator(
-            spec.depth_values, spec.depth_window, period, offset, spec.depth_min_excitation))
+            spec.depth_values, depth.window, period, offset, spec.depth_min_excitation))
+    else:
+        raise TypeError(f"servo depth source: {type(depth).__name__} is not one of {DepthSource}")
     if estimator is not None:
         builder.Connect(features, estimator.GetInputPort("features"))
         builder.Connect(visible, estimator.GetInputPort("visible"))
@@ -126,7 +189,7 @@ def AddServo(builder: DiagramBuilder, spec: ServoSpec, *, period: float, offset:
         builder.Connect(estimator.GetOutputPort("depths"), servo.GetInputPort("depths"))
     pose = None
     if spec.needs_pose:
-        if spec.pose == "truth":
+        if spec.pose is PoseSource.TRUTH:
             if X_WC is None or X_WO is None:
                 raise ValueError("the true pose needs the camera pose X_WC and the target pose X_WO")
             pose = builder.AddNamedSystem("true_pose", TruePose(X_WO))
@@ -137,14 +200,14 @@ def AddServo(builder: DiagramBuilder, spec: ServoSpec, *, period: float, offset:
             builder.Connect(visible, pose.GetInputPort("visible"))
         builder.Connect(pose.GetOutputPort("X_CO"), servo.GetInputPort("X_CO"))
         builder.Connect(pose.GetOutputPort("valid"), servo.GetInputPort("pose_valid"))
-    if spec.feedforward == "given":
+    if isinstance(spec.feedforward, GivenFeedforward):
         if target_rate is None:
             raise ValueError("the given feed-forward needs the target's image motion (target_rate)")
         AddFeedforward(builder, spec, target_rate, servo)
     return ServoParts(servo, estimator, pose)
 
 
-def AddFeedforward(builder: DiagramBuilder, spec: ServoSpec, rate: OutputPort, servo) -> None:
+def AddFeedforward(builder: DiagramBuilder, spec: ServoConfig, rate: OutputPort, servo) -> None:
     """Feed ``rate`` (normalised units per second) into the servo's ``error_rate`` in the
     task's units."""
     n = spec.num_points
@@ -154,7 +217,7 @@ def AddFeedforward(builder: DiagramBuilder, spec: ServoSpec, rate: OutputPort, s
     builder.Connect(gain.get_output_port(), servo.GetInputPort("error_rate"))
 
 
-def AddFeatureFilter(builder: DiagramBuilder, spec: ServoSpec, *, offset: float, features: OutputPort,
+def AddFeatureFilter(builder: DiagramBuilder, spec: ServoConfig, *, offset: float, features: OutputPort,
                      visible: OutputPort, depths: OutputPort):
     """The :class:`~drake_vs.systems.feature_filter.FeatureFilter` of ``spec`` fed by the
     measured features (None when the spec has no filter); connect its ``twist`` input to the
@@ -170,7 +233,7 @@ def AddFeatureFilter(builder: DiagramBuilder, spec: ServoSpec, *, offset: float,
     return filt
 
 
-def AddOutlierRejection(builder: DiagramBuilder, spec: ServoSpec, object_points, features: OutputPort):
+def AddOutlierRejection(builder: DiagramBuilder, spec: ServoConfig, object_points, features: OutputPort):
     """The :class:`~drake_vs.systems.outlier_rejection.OutlierRejection` of ``spec`` on
     ``features`` (its output replaces them for the law), or None when the spec has none."""
     if spec.outlier_threshold is None:

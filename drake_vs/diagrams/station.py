@@ -77,7 +77,7 @@ def _default_camera_mount() -> Pose:
                 theta_u_deg=[float(np.degrees(robot_model.CAMERA_MOUNT_RPY[0])), 0.0, 0.0])
 
 
-# --- eye-to-hand (h3): the camera fixed in the world, the tag on the flange ---------------------
+# --- eye-to-hand: the camera fixed in the world, the tag on the flange --------------------------
 #: Name of the tag frame an eye-to-hand station adds (a FixedOffsetFrame on the flange frame).
 TAG_FRAME = "tag"
 
@@ -160,7 +160,8 @@ class TagConfig:
 
 @dataclasses.dataclass
 class PlateConfig:
-    """A printed plate beside the tag (:mod:`drake_vs.perception.plate`): a white rectangle
+    """A printed plate beside the tag (:mod:`drake_vs.perception.plate`, placed by
+    :func:`drake_vs.diagrams.scene.add_plate`): a white rectangle
     ``size`` (w, h) m centred at ``center`` (x, y) in the tag frame O, with dark
     ``polygons`` (each a list of (x, y[, 0]) in O) and ``discs`` ((center, radius) each)."""
     size: tuple = (0.14, 0.14)
@@ -202,7 +203,7 @@ class Station:
     controller: object                # InverseDynamicsController or GravityCompensation
     robot: RobotConfig
     X_WO: RigidTransform
-    tag: object = None                # perception.tag.AddedTag, TargetMotion, or None
+    tag: object = None                # scene.AddedTag, TargetMotion, or None
     ports: dict = dataclasses.field(default_factory=dict)
 
     def GetInputPort(self, name: str):
@@ -368,8 +369,7 @@ def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsi
     target only), or None.  ``panel``: a textured panel's
     :class:`~drake_vs.perception.texture.PanelFiles` (photometric VS), welded at ``X_WO``, or None.
     """
-    from drake_vs.perception.tag import add_tag
-    from drake_vs.systems.target_motion import add_moving_tag
+    from drake_vs.diagrams.scene import add_moving_tag, add_tag
     sensor = sensor if sensor is not None else SensorConfig()
     X_WO = RigidTransform() if X_WO is None else RigidTransform(X_WO)
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=robot.plant_period)
@@ -392,12 +392,13 @@ def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsi
     if plate is not None:
         if target_motion is not None:
             raise ValueError("a plate on a moving target is not supported")
-        from drake_vs.perception.plate import add_plate, write_plate_model
+        from drake_vs.diagrams.scene import add_plate
+        from drake_vs.perception.plate import write_plate_model
         add_plate(plant, X_WO, write_plate_model(plate.size, plate.center, plate.polygons, plate.discs))
     if panel is not None:
         if target_motion is not None:
             raise ValueError("a textured panel on a moving target is not supported")
-        from drake_vs.perception.texture import panel_geometry
+        from drake_vs.diagrams.scene import panel_geometry
         plant.RegisterVisualGeometry(plant.world_body(), panel_geometry(panel, X_WO))
     plant.Finalize()
     if isinstance(robot.controller, PdGains):
@@ -458,7 +459,7 @@ def _add_camera(builder, scene_graph, plant, arm, camera: CameraIntrinsics, sens
     return capture
 
 
-# --- eye-to-hand (h3) -------------------------------------------------------------------------
+# --- eye-to-hand ------------------------------------------------------------------------------
 
 def _add_eye_to_hand_frames(plant, arm, flange, config: EyeToHandConfig, *, visual: bool):
     """:data:`CAMERA_FRAME` on the world frame at X_WC and :data:`TAG_FRAME` on the flange at
@@ -477,7 +478,7 @@ def _add_eye_to_hand_frames(plant, arm, flange, config: EyeToHandConfig, *, visu
 
 def _add_flange_tag(plant, arm, robot: RobotConfig, tag):
     """The tag's visual welded to the flange's body at X_FT (its face along T's +z)."""
-    from drake_vs.perception.tag import add_tag
+    from drake_vs.diagrams.scene import add_tag
     flange = plant.GetFrameByName(robot.flange_frame, arm)
     X_BT = flange.GetFixedPoseInBodyFrame() @ robot.eye_to_hand.tag_mount.transform()
     return add_tag(plant, None, X_BT, tag.size, tag.id, name="tag", body=flange.body())

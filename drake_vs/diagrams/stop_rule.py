@@ -1,4 +1,9 @@
-"""When a servo run has converged, diverged or ended: evaluated once per servo step."""
+"""When a servo run has converged, diverged or ended: evaluated once per servo step.
+
+:meth:`StopRule.judge` is the decision of one step after the wall-clock limit and the lost-target
+timeout (the checks in their order, the settling count, the depth reference): on Python scalars
+for one run (:meth:`StopRule.step`, the diagram's path), or on NumPy arrays over runs stepped
+together (``judge(..., xp=numpy)``, the campaign's fast path)."""
 from __future__ import annotations
 
 import dataclasses
@@ -27,6 +32,46 @@ class Status(str, enum.Enum):
     def diverged(self) -> bool:
         return self in (Status.FEATURE_LEFT_IMAGE, Status.BEHIND_CAMERA, Status.ERROR_DIVERGED,
                         Status.TARGET_LOST, Status.CAMERA_RAN_AWAY)
+
+
+class End(enum.IntEnum):
+    """How :meth:`StopRule.judge` ends a step: the first check that holds, in this order."""
+    RUNNING = 0
+    BEHIND_CAMERA = 1          # Status.BEHIND_CAMERA
+    CAMERA_RAN_AWAY = 2        # Status.CAMERA_RAN_AWAY
+    FEATURE_LEFT_IMAGE = 3     # Status.FEATURE_LEFT_IMAGE
+    ERROR_DIVERGED = 4         # Status.ERROR_DIVERGED
+    AT_THRESHOLD = 5           # settled at the threshold, stop_at_threshold: Status.CONVERGED
+    LAST_STEP_SETTLED = 6      # the run length reached, settled: Status.CONVERGED
+    LAST_STEP = 7              # the run length reached, not settled: Status.NOT_CONVERGED (one run:
+    #                            TARGET_NOT_DETECTED when the lost-target timeout never saw it)
+
+
+#: the ends :meth:`StopRule.judge` selects from, in the order of its checks
+_ENDS = (End.BEHIND_CAMERA, End.CAMERA_RAN_AWAY, End.FEATURE_LEFT_IMAGE, End.ERROR_DIVERGED, End.AT_THRESHOLD,
+         End.LAST_STEP_SETTLED, End.LAST_STEP)
+
+
+class _Scalars:
+    """The array operations :meth:`StopRule.judge` uses, on Python scalars (no NumPy call per
+    step on the diagram's path); ``numpy`` has the same names for arrays."""
+    isfinite = staticmethod(math.isfinite)
+    maximum = staticmethod(max)
+
+    @staticmethod
+    def logical_not(x) -> bool:
+        return not x
+
+    @staticmethod
+    def where(condition, x, y):
+        return x if condition else y
+
+    @staticmethod
+    def select(conditions, choices, default):
+        for ok, choice in zip(conditions, choices):
+            if ok:
+                return choice
+        return default
 
 
 @dataclasses.dataclass
@@ -66,11 +111,48 @@ class StopRule:
     settled: int = 0              # consecutive valid samples at the threshold
 
     def reached_threshold(self, error_norm: float, pixel_error_norm: float,
-                          image_error: float = math.nan) -> bool:
-        return ((self.error_threshold is not None and error_norm <= self.error_threshold)
-                or (self.pixel_error_threshold is not None
-                    and pixel_error_norm <= self.pixel_error_threshold)
-                or (self.image_error_threshold is not None and image_error <= self.image_error_threshold))
+                          image_error: float = math.nan):
+        """At a threshold (a bool, or an array of them over runs)."""
+        at = False
+        if self.error_threshold is not None:
+            at = at | (error_norm <= self.error_threshold)
+        if self.pixel_error_threshold is not None:
+            at = at | (pixel_error_norm <= self.pixel_error_threshold)
+        if self.image_error_threshold is not None:
+            at = at | (image_error <= self.image_error_threshold)
+        return at
+
+    def judge(self, k, *, error_norm, pixel_error_norm, image_error, all_visible, all_in_front,
+              max_depth, initial_error, depth_reference, settled, xp=_Scalars):
+        """The decision of step ``k`` (the row's index) once the features are seen: the checks in
+        their order -- a point behind the camera, the camera run away (the depth reference is
+        the larger of ``depth_reference`` and the step-0 depth), a feature out of the image, the
+        error diverged from ``initial_error`` -- then the threshold, held ``settle_steps``
+        times, and the run's length.  Does not change the rule.  Every argument but ``xp`` is a
+        scalar, or an array over runs with ``xp=numpy``.
+
+        Returns (:class:`End`, at the threshold (False where a check ended the step), the
+        settled count after the step (unchanged where a check ended it), the depth reference
+        after the step)."""
+        away = False
+        if self.depth_limit_factor is not None:
+            finite = xp.isfinite(max_depth)
+            depth_reference = xp.where((k == 0) & finite & all_in_front,
+                                       xp.where(xp.isfinite(depth_reference),
+                                                xp.maximum(depth_reference, max_depth), max_depth),
+                                       depth_reference)
+            away = finite & (max_depth > self.depth_limit_factor * depth_reference)
+        behind = xp.logical_not(all_in_front)
+        left = xp.logical_not(all_visible)
+        diverged = xp.logical_not(xp.isfinite(error_norm)) | (error_norm > self.divergence_factor * initial_error)
+        passed = xp.logical_not(behind | away | left | diverged)
+        at = passed & self.reached_threshold(error_norm, pixel_error_norm, image_error)
+        settled = xp.where(passed, xp.where(at, settled + 1, 0), settled)
+        held = settled >= self.settle_steps
+        last = passed & (k + 1 >= self.max_steps)
+        end = xp.select([behind, away, left, diverged, passed & held & self.stop_at_threshold, last & held, last],
+                        _ENDS, End.RUNNING)
+        return end, at, settled, depth_reference
 
     def step(self, *, error_norm: float, pixel_error_norm: float, all_visible: bool,
              all_in_front: bool, max_depth: float = math.nan, image_error: float = math.nan) -> Status:
@@ -101,34 +183,31 @@ class StopRule:
                 self.initial_error = error_norm
         elif k == 0:
             self.initial_error = error_norm
-        if not all_in_front:
+        end, at, self.settled, self.depth_reference = self.judge(
+            k, error_norm=error_norm, pixel_error_norm=pixel_error_norm, image_error=image_error,
+            all_visible=all_visible, all_in_front=all_in_front, max_depth=max_depth,
+            initial_error=self.initial_error, depth_reference=self.depth_reference, settled=self.settled)
+        if at and self.steps_to_threshold is None:
+            self.steps_to_threshold = k
+        if end == End.RUNNING:
+            return Status.RUNNING
+        if end == End.BEHIND_CAMERA:
             return self._end(Status.BEHIND_CAMERA, f"a target point went behind the camera at step {k}")
-        if self.depth_limit_factor is not None and math.isfinite(max_depth):
-            if k == 0:
-                self.depth_reference = max(self.depth_reference, max_depth) \
-                    if math.isfinite(self.depth_reference) else max_depth
-            if max_depth > self.depth_limit_factor * self.depth_reference:
-                return self._end(Status.CAMERA_RAN_AWAY,
-                                 f"the camera ran away: the target is {max_depth:.3g} m deep at step {k}, "
-                                 f"over {self.depth_limit_factor:g}x {self.depth_reference:.3g} m")
-        if not all_visible:
+        if end == End.CAMERA_RAN_AWAY:
+            return self._end(Status.CAMERA_RAN_AWAY,
+                             f"the camera ran away: the target is {max_depth:.3g} m deep at step {k}, "
+                             f"over {self.depth_limit_factor:g}x {self.depth_reference:.3g} m")
+        if end == End.FEATURE_LEFT_IMAGE:
             return self._end(Status.FEATURE_LEFT_IMAGE, f"a feature left the image at step {k}"
                              if math.isnan(image_error) else f"the textured panel left the view at step {k}")
-        if not math.isfinite(error_norm) or error_norm > self.divergence_factor * self.initial_error:
+        if end == End.ERROR_DIVERGED:
             return self._end(Status.ERROR_DIVERGED,
                              f"the error norm grew to {error_norm:.3g}, over "
                              f"{self.divergence_factor:g}x its initial {self.initial_error:.3g}, at step {k}")
-        at_threshold = self.reached_threshold(error_norm, pixel_error_norm, image_error)
-        if at_threshold and self.steps_to_threshold is None:
-            self.steps_to_threshold = k
-        self.settled = self.settled + 1 if at_threshold else 0
-        settled = self.settled >= self.settle_steps
-        if settled and self.stop_at_threshold:
+        if end == End.AT_THRESHOLD:
             return self._end(Status.CONVERGED, f"at the threshold at step {k}" + (
                 f" (below the threshold for {self.settled} steps)" if self.settle_steps > 1 else ""))
-        if self.steps >= self.max_steps:
-            return self._end_of_run(k, settled, error_norm, pixel_error_norm, image_error)
-        return Status.RUNNING
+        return self._end_of_run(k, end == End.LAST_STEP_SETTLED, error_norm, pixel_error_norm, image_error)
 
     def _end_of_run(self, k: int, at_threshold: bool, error_norm: float = math.nan,
                     pixel_error_norm: float = math.nan, image_error: float = math.nan) -> Status:

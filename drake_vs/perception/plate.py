@@ -133,14 +133,4 @@ def write_plate_model(size, center, polygons=(), discs=(), out_dir: str | None =
     return paths
 
 
-def add_plate(plant, X_WO, files: PlateFiles, name: str = "plate"):
-    """Weld the plate's quad to the world at X_WO (the tag frame O's pose), visual only
-    (illustration and perception); returns its GeometryId."""
-    from pydrake.geometry import GeometryInstance, IllustrationProperties, Mesh, PerceptionProperties
-    g = GeometryInstance(X_WO, Mesh(files.obj, 1.0), name)
-    g.set_illustration_properties(IllustrationProperties())
-    g.set_perception_properties(PerceptionProperties())
-    return plant.RegisterVisualGeometry(plant.world_body(), g)
-
-
-__all__ = ["PlateFiles", "plate_image", "write_plate_model", "add_plate"]
+__all__ = ["PlateFiles", "plate_image", "write_plate_model"]

@@ -109,15 +109,6 @@ def write_panel_model(texture_path: str, size, cache_dir: str | None = None) -> 
     return files
 
 
-def panel_geometry(files: PanelFiles, X_PO, name: str = "panel"):
-    """A ``GeometryInstance`` of the panel at X_PO, with illustration and perception roles."""
-    from pydrake.geometry import GeometryInstance, IllustrationProperties, Mesh, PerceptionProperties
-    g = GeometryInstance(X_PO, Mesh(files.obj, 1.0), name)
-    g.set_illustration_properties(IllustrationProperties())
-    g.set_perception_properties(PerceptionProperties())
-    return g
-
-
 def main(argv=None) -> int:
     """Write the default texture: ``python -m drake_vs.perception.texture models/textures/pink_noise.png``."""
     import sys
@@ -133,7 +124,7 @@ def main(argv=None) -> int:
 
 
 __all__ = ["MIN_TEXTURE_STD", "DEFAULT_TEXTURE", "pink_noise", "load_texture", "PanelFiles",
-           "write_panel_model", "panel_geometry"]
+           "write_panel_model"]
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import FramePoseVector, GeometryFrame
+from pydrake.geometry import FramePoseVector
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
@@ -30,16 +30,3 @@ class TargetMotion(LeafSystem):
         poses = output.get_mutable_value()
         poses.clear()
         poses.set_value(self._frame_id, self.pose(context.get_time()))
-
-
-def add_moving_tag(builder, scene_graph, X_WO0: RigidTransform, size: float, tag_id: int, motion,
-                   name: str = "moving_tag"):
-    """Register a tag on its own SceneGraph frame, driven by a :class:`TargetMotion`."""
-    from drake_vs.perception.tag import tag_geometry_instance, write_tag_model
-    files = write_tag_model(tag_id, size)
-    source_id = scene_graph.RegisterSource(name)
-    frame_id = scene_graph.RegisterFrame(source_id, GeometryFrame(name))
-    scene_graph.RegisterGeometry(source_id, frame_id, tag_geometry_instance(files, RigidTransform(), name))
-    mover = builder.AddNamedSystem(f"{name}_motion", TargetMotion(frame_id, X_WO0, motion))
-    builder.Connect(mover.get_output_port(), scene_graph.get_source_pose_port(source_id))
-    return mover

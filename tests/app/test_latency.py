@@ -48,7 +48,7 @@ def test_sweep_gain_is_the_transition_of_converges(loop):
 @pytest.mark.parametrize("d", [0, 1, 2])
 def test_sampled_loop_eigenvalues_match_the_model(loop, d):
     loop.platform.delay_steps = d
-    m = latency.SampledLoopMap(loop)
+    m = latency.sampled_loop_map(loop)
     eigs, _ = stability.eigenvalues_of_sampled_map(m.step, np.zeros(m.size))
     g = loop.servo.gain.value * loop.platform.period
     poles = stability.closed_loop_poles(g, d)

@@ -80,3 +80,14 @@ def test_pose_error():
     dp, dr = se3.pose_error(X, Y)
     assert dp == pytest.approx(0.005)
     assert dr == pytest.approx(0.02)
+
+
+def test_look_at_points_the_optical_axis_at_the_target():
+    X = se3.look_at([0.1, -0.2, 0.3], [0.0, 0.0, 1.0], [1.0, 0.5, 0.0])
+    R = X.rotation().matrix()
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+    assert np.linalg.det(R) == pytest.approx(1.0)
+    np.testing.assert_allclose(X.translation(), [0.1, -0.2, 0.3])
+    aim = np.array([0.0, 0.0, 1.0]) - X.translation()
+    np.testing.assert_allclose(R[:, 2], aim / np.linalg.norm(aim), atol=1e-12)
+    assert R[:, 0] @ [1.0, 0.5, 0.0] > 0 and abs(R[:, 0] @ R[:, 2]) < 1e-12    # x along the hint, made orthogonal

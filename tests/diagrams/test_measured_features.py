@@ -64,7 +64,7 @@ def _px_equivalent(task, e):
 @pytest.mark.parametrize("name", ["eye_in_hand_moments.yaml", "eye_in_hand_mixed.yaml"])
 def test_goal_view_measurement_matches_the_analytic_features(name):
     sc = _load(name)
-    setup, spec = builders.make_eye_in_hand_setup(sc), builders.make_servo_spec(sc)
+    setup, spec = builders.make_eye_in_hand_setup(sc), builders.make_servo_config(sc)
     task = spec.tasks[0]
     assert task.inputs == ("s", "X_CO")
     s = MeasureDesiredFeatures(setup, spec, sc.goal.q)
@@ -117,7 +117,7 @@ def _final_task_error(r, task, last=10):
 @pytest.mark.slow
 def test_moments_on_rendered_images_from_170_deg_about_the_optical_axis():
     sc = _load("eye_in_hand_moments.yaml")
-    task = builders.make_servo_spec(sc).tasks[0]
+    task = builders.make_servo_config(sc).tasks[0]
     r = runner.run(scenario=sc)
     s = r.summary
     assert s["converged"], s["message"]
@@ -132,7 +132,7 @@ def test_moments_on_rendered_images_from_170_deg_about_the_optical_axis():
 @pytest.mark.slow
 def test_mixed_points_lines_ellipse_on_rendered_images():
     sc = _load("eye_in_hand_mixed.yaml")
-    task = builders.make_servo_spec(sc).tasks[0]
+    task = builders.make_servo_config(sc).tasks[0]
     r = runner.run(scenario=sc)
     s = r.summary
     assert s["converged"], s["message"]

@@ -193,7 +193,7 @@ def test_ur5e_station_is_the_hand_built_workcell():
     builder, station = _station("ur5e_class.urdf", camera=None)
     x_station = run(builder, station.plant, station.arm, station.GetInputPort("desired_state"))
 
-    from drake_vs.perception.tag import add_tag
+    from drake_vs.diagrams.scene import add_tag
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=0.001)
     arm = rm.add_arm(plant)

@@ -26,7 +26,8 @@ from drake_vs.core.camera import CameraIntrinsics, project_points
 from drake_vs.perception.detection import (apriltag_pixel_offset, detect_tag_corners,
                                 refine_corners_by_edges, sample_depth, to_gray)
 from drake_vs.systems.tag_detector import TagDetector
-from drake_vs.perception.tag import (TAG36H11_CELLS, add_tag, plate_side, tag_corners_O, tag_image,
+from drake_vs.diagrams.scene import add_tag
+from drake_vs.perception.tag import (TAG36H11_CELLS, plate_side, tag_corners_O, tag_image,
                           write_tag_model)
 
 W, H = 640, 480

@@ -1,6 +1,6 @@
 """The campaign fast path: free-flying point-IBVS runs stepped together by
-:class:`drake_vs.core.batch.BatchFreeFlyingIbvs`, judged by a vectorised twin of
-:class:`drake_vs.diagrams.stop_rule.StopRule`.
+:class:`drake_vs.core.batch.BatchFreeFlyingIbvs`, judged by the scenario's
+:class:`drake_vs.diagrams.stop_rule.StopRule` on arrays over the runs.
 
 A campaign takes it when the base scenario (with the campaign's ``set:`` items) is one the
 batched stepper simulates exactly -- free-flying, ``!Ibvs`` in normalised units with a
@@ -27,7 +27,7 @@ import numpy as np
 from drake_vs.app import builders
 from drake_vs.app.scenario import ranges
 from drake_vs.app.scenario import schema as S
-from drake_vs.diagrams.stop_rule import Status
+from drake_vs.diagrams.stop_rule import End, Status
 
 #: the metrics the fast path computes (a campaign asking for another runs the diagram)
 METRICS = frozenset({"status", "converged", "steps", "steps_to_threshold", "final_error_norm",
@@ -99,14 +99,18 @@ def run_batch_fast(sc, runs: list[tuple[int, int, dict, int]], metrics: tuple, c
             r = ranges.rule(k)
             if r is not None and not r.holds(float(v)):
                 why = why or f"{k}: must be in {r.text()}, got {v}"
-            sc_i = _apply(sc_i, k, v)
+                continue
+            try:
+                sc_i = _apply(sc_i, k, v)
+            except ValueError as ex:              # the range its field declares (ConstantGain.value)
+                why = why or f"{k}: {ex}"
         X0.append(builders.initial_X_WC(sc_i).GetAsMatrix4() if not why else np.eye(4))
         gains.append(sc_i.servo.gain.value if not why else 1.0)
         bad.append(why)
     R = len(runs)
     damping = sc.servo.inverse.damping if isinstance(sc.servo.inverse, S.DampedLeastSquares) else 0.0
     stepper = _stepper(np.array(X0), p_W, xy_star, sc, np.array(gains), Z_star, damping)
-    rule = _BatchStop(sc, R, Z_star)
+    rule = _BatchStop(sc, R)
     f = np.array([camera.fx, camera.fy])[:, None, None]
     c = np.array([camera.cx, camera.cy])[:, None, None]
     # the start: a point behind the camera or outside the image is refused, as validate() does
@@ -209,16 +213,23 @@ def _in_image(camera, uv):
 
 
 class _BatchStop:
-    """:class:`~drake_vs.diagrams.stop_rule.StopRule` for R runs at once (free-flying: no
-    lost timeout, no wall-clock limit, no image error); the same checks in the same order."""
+    """:class:`~drake_vs.diagrams.stop_rule.StopRule` for R runs at once: the scenario's rule
+    (:func:`drake_vs.app.builders.make_stop_rule`) judges every run's step together
+    (:meth:`~drake_vs.diagrams.stop_rule.StopRule.judge` on arrays); free-flying: no lost
+    timeout, no wall-clock limit, no image error.  The messages say less than the rule's."""
 
-    def __init__(self, sc, R: int, Z_star):
-        s = sc.stop
-        self.max_steps, self.settle_steps = s.max_steps, s.settle_steps
-        self.error_threshold, self.pixel_threshold = s.error_threshold, s.pixel_error_threshold
-        self.stop_at_threshold, self.divergence_factor = s.stop_at_threshold, s.divergence_factor
-        self.depth_limit_factor = s.depth_limit_factor
-        self.depth_reference = np.full(R, float(np.max(Z_star)) if Z_star is not None else np.nan)
+    #: (status, message) of each way a step ends the run
+    ENDS = {End.BEHIND_CAMERA: (Status.BEHIND_CAMERA, "a target point went behind the camera"),
+            End.CAMERA_RAN_AWAY: (Status.CAMERA_RAN_AWAY, "the camera ran away"),
+            End.FEATURE_LEFT_IMAGE: (Status.FEATURE_LEFT_IMAGE, "a feature left the image"),
+            End.ERROR_DIVERGED: (Status.ERROR_DIVERGED, "the error norm diverged"),
+            End.AT_THRESHOLD: (Status.CONVERGED, "at the threshold"),
+            End.LAST_STEP_SETTLED: (Status.CONVERGED, "ran all {} steps, at the threshold"),
+            End.LAST_STEP: (Status.NOT_CONVERGED, "ran all {} steps without settling at the threshold")}
+
+    def __init__(self, sc, R: int):
+        self.rule = builders.make_stop_rule(sc)
+        self.depth_reference = np.full(R, self.rule.depth_reference)
         self.active = np.ones(R, bool)
         self.status = np.array(["running"] * R, dtype=object)
         self.message = np.array([""] * R, dtype=object)
@@ -238,35 +249,17 @@ class _BatchStop:
         self.steps[active] += 1
         first = active & (k == 0)
         self.initial_error[first] = err[first]
-        self.end(active & ~all_in_front, Status.BEHIND_CAMERA.value, "a target point went behind the camera")
-        if self.depth_limit_factor is not None:
-            finite = np.isfinite(max_depth)
-            ref = self.depth_reference
-            set0 = first & finite
-            ref[set0] = np.where(np.isfinite(ref[set0]), np.maximum(ref[set0], max_depth[set0]), max_depth[set0])
-            with np.errstate(invalid="ignore"):
-                away = finite & (max_depth > self.depth_limit_factor * ref)
-            self.end(self.active & active & away, Status.CAMERA_RAN_AWAY.value, "the camera ran away")
-        self.end(self.active & active & ~all_visible, Status.FEATURE_LEFT_IMAGE.value, "a feature left the image")
         with np.errstate(invalid="ignore"):
-            diverged = ~np.isfinite(err) | (err > self.divergence_factor * self.initial_error)
-        self.end(self.active & active & diverged, Status.ERROR_DIVERGED.value, "the error norm diverged")
-        live = self.active & active
-        at = np.zeros_like(live)
-        with np.errstate(invalid="ignore"):
-            if self.error_threshold is not None:
-                at |= err <= self.error_threshold
-            if self.pixel_threshold is not None:
-                at |= pixel <= self.pixel_threshold
-        first_at = live & at & (self.steps_to_threshold < 0)
+            end, at, settled, depth_reference = self.rule.judge(
+                k, error_norm=err, pixel_error_norm=pixel, image_error=math.nan, all_visible=all_visible,
+                all_in_front=all_in_front, max_depth=max_depth, initial_error=self.initial_error,
+                depth_reference=self.depth_reference, settled=self.settled, xp=np)
+        self.depth_reference = np.where(active, depth_reference, self.depth_reference)
+        self.settled = np.where(active, settled, self.settled)
+        first_at = active & at & (self.steps_to_threshold < 0)
         self.steps_to_threshold[first_at] = k[first_at]
-        self.settled[live] = np.where(at[live], self.settled[live] + 1, 0)
-        settled = self.settled >= self.settle_steps
-        if self.stop_at_threshold:
-            self.end(live & settled, Status.CONVERGED.value, "at the threshold")
-        done = self.active & active & (self.steps >= self.max_steps)
-        self.end(done & settled, Status.CONVERGED.value, f"ran all {self.max_steps} steps, at the threshold")
-        self.end(done, Status.NOT_CONVERGED.value, f"ran all {self.max_steps} steps without settling at the threshold")
+        for how, (status, message) in self.ENDS.items():
+            self.end(active & (end == how), status.value, message.format(self.rule.max_steps))
 
 
 __all__ = ["eligible", "run_batch_fast", "METRICS"]

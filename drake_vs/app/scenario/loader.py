@@ -699,17 +699,9 @@ def _validate_servo(sc: Scenario, n_points: int, points_O) -> None:
     sv = sc.servo
     scheme = sv.scheme
     name = scheme_name(scheme)
-    # servo.gain, servo.inverse (pseudo-inverse, damped) and servo.saturation are the core's
-    # objects: their ranges and invariants were checked when they were made
-    if isinstance(sv.depth, ConstantDepth):
-        _positive(sv.depth.value, "servo.depth.value", allow_none=True)
-    if isinstance(sv.depth, EstimatedDepth):
-        _require(sv.depth.window >= 1, f"servo.depth.window: must be at least 1, got {sv.depth.window}")
-        _positive(sv.depth.initial, "servo.depth.initial", allow_none=True)
-    if isinstance(sv.depth, ObservedDepth):       # the depth observer (h4)
-        for key in ("gain", "gamma", "min_time_constants"):
-            _positive(getattr(sv.depth, key), f"servo.depth.{key}")
-        _positive(sv.depth.initial, "servo.depth.initial", allow_none=True)
+    # servo.gain, servo.inverse (pseudo-inverse, damped), servo.saturation, servo.depth and
+    # servo.feedforward are the core's and the diagrams' own config objects: the ranges their
+    # fields declare were checked when they were made
     _positive(sv.continuity_mu, "servo.continuity_mu", allow_none=True)
     used = [scheme.far, scheme.near] if isinstance(scheme, Switching) else [scheme]
     for s, key in zip(used, ["servo.scheme.far", "servo.scheme.near"] if len(used) == 2 else ["servo.scheme"]):
@@ -745,7 +737,7 @@ def _validate_servo(sc: Scenario, n_points: int, points_O) -> None:
             f.check(f"servo.scheme.features[{i}]", ctx)
     if isinstance(scheme, Features):
         _validate_measured_features(sc, scheme)
-    if isinstance(scheme, Broyden):           # uncalibrated VS (h4)
+    if isinstance(scheme, Broyden):           # uncalibrated VS
         _validate_broyden(sc, scheme)
     if isinstance(scheme, Partitioned):
         for key in ("gain_z", "gain_wz"):
@@ -799,7 +791,6 @@ def _validate_servo(sc: Scenario, n_points: int, points_O) -> None:
         _require(not sc.is_robot,
                  "servo.feedforward: !EstimatedFeedforward is for the free-flying camera; a robot can use "
                  "!GivenFeedforward")
-        _require(0 < ff.filter <= 1, "servo.feedforward.filter: must be in (0, 1]")
     _require(ff is None or sv.units == "normalized" or not sc.is_robot,
              "servo.feedforward: with a robot, use normalized feature units")
     if not sc.is_robot:
@@ -887,7 +878,7 @@ def _validate_robot(sc: Scenario) -> None:
 
 
 def _validate_eye_to_hand(sc: Scenario) -> None:
-    """platform.eye_to_hand (h3): the camera in the world, the tag on the flange; the keys
+    """platform.eye_to_hand: the camera in the world, the tag on the flange; the keys
     of the flange camera and of a target in the world do not apply."""
     r, e = sc.platform, sc.platform.eye_to_hand
     for key in ("camera_pose", "camera_pose_error", "tag_mount"):
@@ -921,7 +912,7 @@ def _validate_eye_to_hand(sc: Scenario) -> None:
              "platform.eye_to_hand; use measure: pose")
 
 
-# --- uncalibrated VS (h4) ---------------------------------------------------------------------
+# --- uncalibrated VS ---------------------------------------------------------------------
 
 def _validate_broyden(sc: Scenario, scheme) -> None:
     """servo.scheme: !Broyden -- its own keys, and the servo options it cannot honour (the law

@@ -49,9 +49,7 @@ RULES: dict[str, Range] = {
     "target.motion.frequency_hz": Range(0.0, 100.0), "target.motion.tracking_window": _pos(1e5),
     "initial.q": _sym(100.0), "goal.q": _sym(100.0),
     "goal.pixels": _sym(1e6), "goal.depth": _pos(1e3), "goal.max_reprojection_px": _pos(1e4),
-    "servo.depth.value": _pos(1e3), "servo.depth.window": Range(1, 1000), "servo.depth.initial": _pos(1e3),
     "servo.continuity_mu": _pos(1e4),
-    "servo.feedforward.filter": Range(0.0, 1.0, low_open=True),
     "servo.scheme.zstar": _pos(1e3), "servo.scheme.zstar_factor": _pos(1e3),
     "servo.scheme.far.zstar": _pos(1e3), "servo.scheme.far.zstar_factor": _pos(1e3),
     "servo.scheme.reference": Range(0, 1e6), "servo.scheme.far.reference": Range(0, 1e6),
@@ -63,7 +61,7 @@ RULES: dict[str, Range] = {
     "servo.feature_filter.q": Range(0.0, 1e6), "servo.feature_filter.noise_px": Range(1e-6, 1e3),
     "servo.feature_filter.rate_std0": Range(0.0, 1e3), "servo.feature_filter.time_constant": Range(0.0, 1e3),
     # declared with their fields instead (registry.bounded): servo.scheme.features, servo.gain,
-    # servo.inverse (!PseudoInverse, !DampedLeastSquares), servo.saturation
+    # servo.inverse (!PseudoInverse, !DampedLeastSquares), servo.saturation, servo.depth, servo.feedforward
     "servo.scheme.switch_below": _pos(1e3), "servo.scheme.switch_above": _pos(1e3),
     "target.texture.size": _pos(100.0), "target.texture.light_changes": Range(0.0, 1e6),
     "target.texture.occlusion.start": Range(0.0, 1e6), "target.texture.occlusion.area": Range(0.0, 1.0),
@@ -94,20 +92,17 @@ RULES: dict[str, Range] = {
     "platform.sensor.noise_seed": Range(0, 2**32 - 1), "platform.sensor.dropouts": Range(0.0, 1e6),
     "platform.sensor.roi_margin": Range(0.0, 1e4),
     "platform.occluders.size": _pos(10.0), "platform.occluders.color": Range(0.0, 1.0),
-    # eye-to-hand (h3): the fixed camera's pose, its error, the tag on the flange
+    # eye-to-hand: the fixed camera's pose, its error, the tag on the flange
     "platform.eye_to_hand.camera_pose.translation": _sym(100.0),
     "platform.eye_to_hand.camera_pose_estimate.translation": _sym(100.0),
     "platform.eye_to_hand.camera_pose_error.translation": _sym(1.0),
     "platform.eye_to_hand.camera_pose_error.theta_u_deg": _sym(180.0),
     "platform.eye_to_hand.tag_mount.translation": _sym(1.0),
-    # uncalibrated VS (h4): servo.scheme: !Broyden
+    # uncalibrated VS: servo.scheme: !Broyden
     "servo.scheme.beta": Range(0.0, 2.0, low_open=True, high_open=True),
     "servo.scheme.min_motion": Range(0.0, 1.0), "servo.scheme.explore_step": _pos(1.0),
     "servo.scheme.explore_settle": Range(0, 1000), "servo.scheme.model_scale": _pos(100.0),
     "servo.scheme.forgetting": Range(0.0, 1.0, low_open=True),
-    # the depth observer (h4): servo.depth: !ObservedDepth (initial: servo.depth.initial above)
-    "servo.depth.gain": Range(0.0, 1e4, low_open=True), "servo.depth.gamma": Range(0.0, 1e9, low_open=True),
-    "servo.depth.min_time_constants": Range(0.0, 1e3, low_open=True),
 }
 #: pose blocks: their translation (m) and theta_u_deg (deg) components
 POSE_BLOCKS = ("target.X_WO", "initial", "goal", "platform.camera_mount", "platform.base_pose",

@@ -23,6 +23,8 @@ from drake_vs.core.linalg import DampedLeastSquares, PseudoInverse  # noqa: F401
 from drake_vs.core.registry import GAINS, load_plugins
 from drake_vs.core.task import Saturation  # noqa: F401 (the servo.saturation block)
 from drake_vs.core.se3 import Pose
+from drake_vs.diagrams.servo import (ConstantDepth, EstimatedDepth, EstimatedFeedforward,  # noqa: F401
+                                     GivenFeedforward, KalmanFeedforward, MeasuredDepth, ObservedDepth)
 from drake_vs.diagrams.station import InverseDynamicsGains, PdGains
 from drake_vs.diagrams.station import SensorConfig as Sensor
 from drake_vs.diagrams.station import TagConfig as Tag
@@ -326,7 +328,7 @@ class LearnedPose:
     border: int = 10
 
 
-# --- uncalibrated VS (h4) ---------------------------------------------------------------
+# --- uncalibrated VS ---------------------------------------------------------------
 
 
 @dataclasses.dataclass
@@ -373,58 +375,6 @@ class LevenbergMarquardt:
     from t (s) on mu is that value (the reference example: 0.01, then 1e-4 from 3.6 s)."""
     mu: float = 0.01
     schedule: list[list[float]] = dataclasses.field(default_factory=list)
-
-
-@dataclasses.dataclass
-class MeasuredDepth:
-    """The measured depth of each point (the depth image, or the simulator's truth)."""
-
-
-@dataclasses.dataclass
-class ConstantDepth:
-    """One depth (m) for every point; null: the desired depth Z* of each point."""
-    value: typing.Optional[float] = None
-
-
-@dataclasses.dataclass
-class EstimatedDepth:
-    """Online least squares from the feature motion over ``window`` samples, starting from
-    ``initial`` (m; null: Z*)."""
-    window: int = 3
-    initial: typing.Optional[float] = None
-
-
-@dataclasses.dataclass
-class ObservedDepth:
-    """The nonlinear inverse-depth observer (De Luca, Oriolo & Robuffo Giordano 2008,
-    :mod:`drake_vs.core.depth_observer`) instead of the window least squares, starting from
-    ``initial`` (m; null: Z*): ``gain`` alpha (1/s) on the image error, ``gamma`` the depth
-    correction's gain (the depth error decays at about gamma |a|^2 / alpha 1/s, |a| the
-    camera's translation across the point's ray); it converges only while the camera
-    translates, and not along the ray -- the run reports the motion's excitation and
-    claims a point's depth observed after ``min_time_constants`` error time constants."""
-    gain: float = 20.0
-    gamma: float = 1e5
-    initial: typing.Optional[float] = None
-    min_time_constants: float = 5.0
-
-
-@dataclasses.dataclass
-class GivenFeedforward:
-    """The target's true image motion (from its known motion)."""
-
-
-@dataclasses.dataclass
-class EstimatedFeedforward:
-    """Free-flying camera: estimated from the image (measured ds/dt minus the camera's own
-    L v), low-pass filtered with ``filter`` the weight of the newest sample, (0, 1]."""
-    filter: float = 0.3
-
-
-@dataclasses.dataclass
-class KalmanFeedforward:
-    """The target's image motion as the servo.feature_filter Kalman filter estimates it (its
-    rate state; free-flying or robot).  Needs servo.feature_filter: !Kalman."""
 
 
 @dataclasses.dataclass
@@ -555,7 +505,7 @@ def _default_tag_mount() -> Pose:
 
 @dataclasses.dataclass
 class EyeToHand:
-    """Eye-to-hand (h3): the camera fixed in the world, target.tag on the flange.
+    """Eye-to-hand: the camera fixed in the world, target.tag on the flange.
     ``camera_pose``: X_WC of the fixed camera (optical frame: X right, Y down, Z forward);
     ``camera_pose_estimate``: the X_WC the law uses (null: camera_pose times
     ``camera_pose_error``, X_WC_estimate = X_WC * error); ``tag_mount``: X_FT, the tag frame
