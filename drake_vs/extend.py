@@ -6,12 +6,17 @@ A feature is a :class:`Feature` (its value and interaction matrix, math only) an
 declares the module in the ``drake_vs.features`` entry-point group.  Check the interaction
 matrix with :func:`finite_difference_interaction_matrix`, as drake-vs checks its own.
 
-A gain (``servo.gain``) is a frozen dataclass registered in :data:`GAINS`, called with
+A feature measured on the robot's images (``measure: image``) registers its measurement
+with :func:`register_measurement` (a measurement reads the frame's analyses, e.g. the dark
+regions, and the pose estimate's prediction); without one it is evaluated at the pose
+estimate.  A gain (``servo.gain``) is a frozen dataclass registered in :data:`GAINS`, called with
 x = ||L+ e||_inf and returning lambda (1/s); group ``drake_vs.gains``.
 """
 from drake_vs.core.features.base import Feature, finite_difference_interaction_matrix, wrap_angle
 from drake_vs.core.features.config import FeatureConfig, FeatureContext, PrintedShape
 from drake_vs.core.registry import FEATURES, GAINS, ExtensionPoint, PluginError, Range, bounded, check_fields
+from drake_vs.perception.feature_measurement import Frame, Gates, register_analysis, register_measurement
 
 __all__ = ["Feature", "FeatureConfig", "FeatureContext", "PrintedShape", "finite_difference_interaction_matrix",
-           "wrap_angle", "FEATURES", "GAINS", "ExtensionPoint", "PluginError", "Range", "bounded", "check_fields"]
+           "wrap_angle", "FEATURES", "GAINS", "ExtensionPoint", "PluginError", "Range", "bounded", "check_fields",
+           "Frame", "Gates", "register_analysis", "register_measurement"]

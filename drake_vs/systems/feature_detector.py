@@ -12,20 +12,14 @@ from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 from pydrake.systems.sensors import ImageRgba8U
 
 from drake_vs.core.camera import CameraIntrinsics
-from drake_vs.core.features.ellipse import ImageEllipse, ellipse_features_from_moments
-from drake_vs.core.features.image_moments import MomentFeatures
-from drake_vs.core.features.line import ImageLine
-from drake_vs.core.features.three_d import ImagePoints
 from drake_vs.perception.detection import to_gray
-from drake_vs.perception.line_detection import detect_lines, match_lines
-from drake_vs.perception.region_features import dark_regions, measure_region
+from drake_vs.perception.feature_measurement import Frame, Gates, analyse, measurement_for
 
 
 @dataclasses.dataclass(frozen=True)
 class _Frame:
     image: np.ndarray | None
-    regions: object          # perception.region_features.DarkRegions, or None
-    lines: list | None       # perception.line_detection.DetectedLine, or None
+    frame: Frame | None      # the analyses the task's measurements read
 
 
 class FeatureDetector(LeafSystem):
@@ -46,22 +40,13 @@ class FeatureDetector(LeafSystem):
         - features      # m = the task's size, the measured stacked features (NaN: not measured)
         - valid         # 1, 1.0 when every feature was measured
 
-    Per feature (in the task's order):
+    Each feature (in the task's order) is measured by the measurement registered for its
+    class (:mod:`drake_vs.perception.feature_measurement`: the tag's corners for image
+    points, the matched detected line, the dark region of a disc or polygon), or, without
+    one, evaluated at the pose estimate (3D features: theta u, a translation, a 3D point).
 
-    * :class:`ImagePoints` of some of the tag corners (``object_points``, the points the
-      ``points`` input holds): those entries of ``points``;
-    * :class:`ImageLine`: :func:`~drake_vs.perception.line_detection.detect_lines` on the
-      image, matched to the line the pose predicts
-      (:func:`~drake_vs.perception.line_detection.match_lines`, gates ``line_gates``);
-    * :class:`ImageEllipse` (a dark disc) and :class:`MomentFeatures` (a dark polygon): the
-      dark region nearest the predicted centroid with about the predicted area
-      (:func:`~drake_vs.perception.region_features.measure_region`), its grey-level moments
-      -> the features;
-    * any other (3D features: theta u, a translation, a 3D point): evaluated at the pose
-      estimate (they are pose measurements).
-
-    Without a valid pose (or a frame) every entry is NaN.  The image's segmentation and
-    line detection run once per new image (a cache entry on ``color_image`` and
+    Without a valid pose (or a frame) every entry is NaN.  The image analyses the
+    measurements need (segmentation, line detection) run once per new image (a cache entry on ``color_image`` and
     ``image_time`` that keeps a copy of its image, as :class:`TagDetector` does); matching
     runs when the pose or points change.
     """
@@ -75,20 +60,15 @@ class FeatureDetector(LeafSystem):
         n = self._object_points.shape[0]
         self._sizes = [int(f.size) for f in self._features]
         self._m = int(sum(self._sizes))
-        self._region_gate = float(region_gate)
-        self._line_gates = dict(line_gates or {})
-        self._point_index = {}
-        for k, f in enumerate(self._features):
-            if isinstance(f, ImagePoints):
-                idx = []
-                for p in f.points_O:
-                    d = np.linalg.norm(self._object_points - p, axis=1)
-                    if not d.min() < 1e-9:
-                        raise ValueError(f"feature {k}: an image point that is not one of the object points")
-                    idx.append(int(d.argmin()))
-                self._point_index[k] = np.array(idx)
-        self._needs_lines = any(isinstance(f, ImageLine) for f in self._features)
-        self._needs_regions = any(isinstance(f, (ImageEllipse, MomentFeatures)) for f in self._features)
+        self._measurements = [measurement_for(f) for f in self._features]
+        self._states = []
+        for k, (f, m) in enumerate(zip(self._features, self._measurements)):
+            try:
+                self._states.append(None if m is None else m.prepare(f, self._object_points))
+            except ValueError as ex:
+                raise ValueError(f"feature {k}: {ex}") from None
+        self._analyses = sorted({a for m in self._measurements if m is not None for a in m.analyses})
+        self._gates = Gates(region=float(region_gate), lines=dict(line_gates or {}))
         W, H = camera.width, camera.height
         self._color = self.DeclareAbstractInputPort("color_image", AbstractValue.Make(ImageRgba8U(W, H)))
         self._time = self.DeclareVectorInputPort("image_time", 1)
@@ -117,21 +97,18 @@ class FeatureDetector(LeafSystem):
 
     def _CalcFrame(self, context, value):
         if self._time.HasValue(context) and math.isnan(self._time.Eval(context)[0]):
-            value.set_value(_Frame(None, None, None))
+            value.set_value(_Frame(None, None))
             return
         image = self._color.Eval(context)
         if image.width() == 0 or image.height() == 0:
-            value.set_value(_Frame(None, None, None))
+            value.set_value(_Frame(None, None))
             return
         data = image.data
         prev = value.get_value()
         if isinstance(prev, _Frame) and prev.image is not None and np.array_equal(prev.image, data):
             return
         self.num_frames_run += 1
-        gray = to_gray(data)
-        regions = dark_regions(gray) if self._needs_regions else None
-        lines = detect_lines(gray, self._camera) if self._needs_lines else None
-        value.set_value(_Frame(data.copy(), regions, lines))
+        value.set_value(_Frame(data.copy(), analyse(to_gray(data), self._camera, self._analyses)))
 
     def measure(self, frame: _Frame, X_CO: RigidTransform | None, points: np.ndarray) -> np.ndarray:
         """The stacked measured features (NaN where not measured)."""
@@ -151,23 +128,10 @@ class FeatureDetector(LeafSystem):
         return out
 
     def _measure_one(self, k, f, frame, X_CO, points):
-        cam = self._camera
-        if isinstance(f, ImagePoints):
-            return points.reshape(-1, 2)[self._point_index[k]].reshape(-1)
-        if isinstance(f, ImageLine):
-            s, index = match_lines(frame.lines, [f.measure(X_CO)], **self._line_gates)
-            return None if index[0] < 0 else s[0]
-        if isinstance(f, ImageEllipse):
-            p = f.measure(X_CO)
-            area = 4.0 * math.pi * math.sqrt(max(p[2] * p[4] - p[3] ** 2, 0.0))
-            M = measure_region(None, cam, p[:2], area, regions=frame.regions, max_distance=self._region_gate)
-            return None if M is None else ellipse_features_from_moments(M)
-        if isinstance(f, MomentFeatures):
-            P = f.region_moments(X_CO, order=3)
-            M = measure_region(None, cam, (P.xg, P.yg), P.a, regions=frame.regions,
-                               max_distance=self._region_gate)
-            return None if M is None else f.value_from_moments(M)
-        return f.measure(X_CO)
+        m = self._measurements[k]
+        if m is None:
+            return f.measure(X_CO)
+        return m.measure(f, self._states[k], frame.frame, X_CO, points, self._camera, self._gates)
 
     def _CalcMeasured(self, context, value):
         frame = self._frame.Eval(context)
