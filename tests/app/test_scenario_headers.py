@@ -261,6 +261,13 @@ def run_folder(path: str, tmp_path) -> str:
     return base
 
 
+def dry_run(argv: list[str], text: str) -> dict:
+    """A campaign command's dry run (exit 0 expected): its result entry, no figures."""
+    code = run_command(argv + ["--dry-run"])
+    assert code == 0, argv
+    return {"command": text, "exit_code": code, "figures": {}}
+
+
 def run_command(argv: list[str]) -> int:
     """``cli.main(argv)``; a camera calibration with OpenCV on one thread: on its default
     thread pool cv2.calibrateCameraExtended's sums come in a varying order, and two runs of
@@ -317,9 +324,7 @@ def test_header_command_runs_as_printed(path, tmp_path, monkeypatch):
         for argv in commands:
             text = command_text(argv)
             if argv[0] == "campaign":
-                code = run_command(argv + ["--dry-run"])
-                assert code == 0, argv
-                results.append({"command": text, "exit_code": code, "figures": {}})
+                results.append(dry_run(argv, text))
                 continue
             if argv[0] == "train":
                 # a campaign's dry run needs the models to exist, not to be good: small ones
@@ -337,9 +342,7 @@ def test_header_command_runs_as_printed(path, tmp_path, monkeypatch):
             if argv[0] == "campaign":
                 # a campaign's hundreds of runs are a benchmark (README, benchmarks/RESULTS.md):
                 # here its file, every parameter's extremes and the command line are checked
-                code = run_command(argv + ["--dry-run"])
-                assert code == 0, argv
-                results.append({"command": text, "exit_code": code, "figures": {}})
+                results.append(dry_run(argv, text))
                 continue
             # each command into a folder of its own: the header's --out (runs/NAME) under base
             argv = list(argv)

@@ -21,12 +21,13 @@ import importlib.metadata
 import math
 import re
 import typing
+import types
 
 import yaml
 
 from drake_vs.app.errors import ScenarioError
 from drake_vs.core.features.config import FeatureContext
-from drake_vs.app.scenario.ranges import check_declared
+from drake_vs.app.scenario.ranges import check_declared, check_ranges
 from drake_vs.core.registry import POINTS, PluginError, field_range, loaded_plugins
 from drake_vs.app.scenario.schema import *  # noqa: F401,F403  (re-exported)
 from drake_vs.app.scenario.schema import (SCHEMES, TEXTURED, AdaptiveGain, Broyden,  # noqa: F401
@@ -36,6 +37,9 @@ from drake_vs.app.scenario.schema import (SCHEMES, TEXTURED, AdaptiveGain, Broyd
                                           ObjectInCamera, ObservedDepth, Partitioned, Pbvs, Pixels, Pose,
                                           Scenario, Switching, refresh_extensions, scheme_name)
 from drake_vs.diagrams.station import InverseDynamicsGains
+from drake_vs.core.camera import CameraIntrinsics
+from drake_vs.perception.lens import check_invertible
+from drake_vs.perception.tag import plate_side
 
 
 # --- a YAML tree that keeps its tags ---------------------------------------------------------
@@ -147,6 +151,22 @@ def parse_scenario(text: str, source: str = "<string>", overrides: list[str] | N
     return scenario
 
 
+_ELEMENT = r"([A-Za-z_][A-Za-z0-9_]*)\[(\d+)\]"       # name[k]: one element of a list
+
+
+def _element(node: dict, match, key: str, parents: list[str]) -> tuple[list, int]:
+    """(the list, k) that ``name[k]`` of a --set key names in ``node``; ScenarioError when
+    there is no such element."""
+    name, k = match.group(1), int(match.group(2))
+    seq = node.get(name)
+    seq = seq.value if isinstance(seq, Tagged) else seq
+    if not isinstance(seq, list) or k >= len(seq):
+        raise ScenarioError(f"--set {key}: '{'.'.join(parents + [name])}' is "
+                            + (f"a list of {len(seq)}" if isinstance(seq, list) else "not a list in the file")
+                            + f"; element {k} cannot be set")
+    return seq, k
+
+
 def apply_override(tree: dict, item: str) -> dict:
     """``tree`` with one "dotted.key=YAML value" layered on (see the module doc)."""
     if "=" not in item:
@@ -159,15 +179,9 @@ def apply_override(tree: dict, item: str) -> dict:
     value = read_tree(text, f"--set {key}")
     node = tree
     for i, part in enumerate(parts[:-1]):
-        item = re.fullmatch(r"([A-Za-z_][A-Za-z0-9_]*)\[(\d+)\]", part)
+        item = re.fullmatch(_ELEMENT, part)
         if item:                            # into one element of a list: servo.scheme.features[0].weight=2
-            name, k = item.group(1), int(item.group(2))
-            seq = node.get(name)
-            seq = seq.value if isinstance(seq, Tagged) else seq
-            if not isinstance(seq, list) or k >= len(seq):
-                raise ScenarioError(f"--set {key}: '{'.'.join(parts[:i] + [name])}' is "
-                                    + (f"a list of {len(seq)}" if isinstance(seq, list) else "not a list in the file")
-                                    + f"; element {k} cannot be set")
+            seq, k = _element(node, item, key, parts[:i])
             child = seq[k]
         else:
             child = node.get(part)
@@ -179,16 +193,10 @@ def apply_override(tree: dict, item: str) -> dict:
             raise ScenarioError(f"--set {key}: '{'.'.join(parts[:i + 1])}' is not a mapping")
         node = child
     last = parts[-1]
-    index = re.fullmatch(r"([A-Za-z_][A-Za-z0-9_]*)\[(\d+)\]", last)
+    index = re.fullmatch(_ELEMENT, last)
     if index:                               # one element of a list: initial.theta_u_deg[2]=170
-        name, k = index.group(1), int(index.group(2))
-        old = node.get(name)
-        old = old.value if isinstance(old, Tagged) else old
-        if not isinstance(old, list) or k >= len(old):
-            raise ScenarioError(f"--set {key}: '{'.'.join(parts[:-1] + [name])}' is "
-                                + (f"a list of {len(old)}" if isinstance(old, list) else "not a list in the file")
-                                + f"; element {k} cannot be set")
-        old[k] = value
+        seq, k = _element(node, index, key, parts[:-1])
+        seq[k] = value
         return tree
     old = node.get(last)
     old_map = old.value if isinstance(old, Tagged) else old
@@ -390,7 +398,6 @@ def _validate_camera_model(sc) -> None:
         return
     _choice(m.desired, "servo.camera_model.desired", ("taught", "computed"))
     if m.distortion is not None:
-        import types
         c = sc.camera
         pick = lambda v, true: true if v is None else v  # noqa: E731 - null: the true camera's value
         _check_camera_distortion(types.SimpleNamespace(
@@ -416,8 +423,6 @@ def _check_camera_distortion(c, key: str = "camera.distortion") -> None:
     for name, v in (("p1", d[2]), ("p2", d[3])):
         _require(abs(v) <= 0.1, f"{key}: |{name}| must be at most 0.1, got {v:g}")
     if any(d):
-        from drake_vs.core.camera import CameraIntrinsics
-        from drake_vs.perception.lens import check_invertible
         try:
             check_invertible(CameraIntrinsics(c.width, c.height, c.fx, c.fy, c.cx, c.cy, tuple(d)))
         except ValueError as ex:
@@ -440,7 +445,6 @@ def _positive(value, key: str, allow_none: bool = False) -> None:
 def validate(sc: Scenario, check_start: bool = True) -> None:
     """Semantic checks: ranges, exclusive choices, what the scheme honours, the geometry
     (``check_start``: the target in view at the start too)."""
-    from drake_vs.app.scenario.ranges import check_ranges
     _require(sc.initial is not None, "initial: required: " + (
         "!Joints {q: [...]}" if sc.is_robot else "!ObjectInCamera {...} (cMo) or !CameraInWorld {...}"))
     _require(sc.goal is not None, "goal: required: !ObjectInCamera {...} (cdMo), !Pixels {...}"
@@ -627,7 +631,6 @@ def _validate_plate(sc: Scenario) -> None:
         _require(sc.is_robot and sc.target.tag is not None and sc.target.motion is None,
                  "target.plate: printed beside the robot's (fixed) tag: needs platform !Robot, target.tag, "
                  "no target.motion")
-        from drake_vs.perception.tag import plate_side
         h = plate_side(sc.target.tag.size) / 2
         apart = (abs(plate.center[0]) - plate.size[0] / 2 >= h or abs(plate.center[1]) - plate.size[1] / 2 >= h)
         _require(apart, "target.plate: it overlaps the tag's plate (the tag and its quiet zone, "
