@@ -4,7 +4,7 @@ everything else in the package is internal and may move between versions.
 """
 from __future__ import annotations
 
-from drake_vs.app import builders, compare as _compare, latency, runner
+from drake_vs.app import builders, compare as _compare, custom_controller, latency, runner
 from drake_vs.app.errors import ScenarioError
 from drake_vs.app.output import stability_plots
 from drake_vs.app.scenario import loader
@@ -50,7 +50,6 @@ def build_diagram(scenario: Scenario, *, controller=None, meshcat=None):
     ``logger``, ``controller`` and ``period`` the simulation uses."""
     law = None
     if controller is not None:
-        from drake_vs.app import custom_controller
         law = custom_controller.make_controller(controller, scenario)
     return runner.build(scenario, meshcat=meshcat, controller=law)
 

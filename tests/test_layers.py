@@ -6,9 +6,14 @@ Inside the app layer: ``app/scenario/`` (it reads configuration, builds nothing)
 nothing of the app but itself and ``app/errors.py``; ``app/output/`` (the files a run writes)
 imports nothing from ``app/campaign/`` or the command modules; ``app/`` keeps at most
 :data:`MAX_FLAT_APP_MODULES` flat modules.  The imports that break these rules today are listed
-one by one in :data:`KNOWN_APP_VIOLATIONS`, to be removed."""
+one by one in :data:`KNOWN_APP_VIOLATIONS`, to be removed.
+
+An import below a module's top level (inside a function, a method or a class body) is of an
+optional heavy dependency (:data:`LAZY_DEPENDENCIES`) or listed, with its reason, in
+:data:`KNOWN_LAZY_IMPORTS`; every other import is at the top of its module."""
 import ast
 import pathlib
+import tomllib
 
 PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "drake_vs"
 LAYERS = ("core", "perception", "systems", "diagrams", "app", "api")
@@ -55,18 +60,19 @@ def layer_of(module: str) -> int:
     return LAYERS.index(layer)
 
 
-def _imported(node: ast.AST, package: str) -> set[str]:
-    """The drake_vs modules one ``import`` / ``from ... import`` statement imports."""
+def _imported(node: ast.AST, package: str, ours: bool = True) -> set[str]:
+    """The drake_vs modules one ``import`` / ``from ... import`` statement imports (``ours``
+    False: every module, ``from a.b import c`` of another package naming a.b)."""
     found = set()
     if isinstance(node, ast.Import):
-        found |= {a.name for a in node.names if a.name.split(".")[0] == "drake_vs"}
+        found |= {a.name for a in node.names if not ours or a.name.split(".")[0] == "drake_vs"}
     elif isinstance(node, ast.ImportFrom):
         base = node.module or ""
         if node.level:
             anchor = package.split(".")[:len(package.split(".")) - node.level + 1]
             base = ".".join(anchor + ([base] if base else []))
         if base.split(".")[0] != "drake_vs":
-            return found
+            return found if ours else {base}
         for a in node.names:        # "from drake_vs.core import se3" imports drake_vs.core.se3
             sub = f"{base}.{a.name}"
             found.add(sub if (PACKAGE.parent / (sub.replace(".", "/") + ".py")).exists()
@@ -87,9 +93,10 @@ def imports_of(source: str, module: str, is_package: bool) -> set[str]:
     return found
 
 
-def import_sites(source: str, module: str, is_package: bool) -> set[tuple[str, str]]:
-    """(where, imported module) for each drake_vs import in ``source``: ``where`` is the
-    enclosing function or class (``Outer.inner``), or ``<module>`` for a top-level import."""
+def import_sites(source: str, module: str, is_package: bool, ours: bool = True) -> set[tuple[str, str]]:
+    """(where, imported module) for each drake_vs import in ``source`` (``ours`` False: each
+    import): ``where`` is the enclosing function or class (``Outer.inner``), or ``<module>`` for
+    a top-level import (one under a top-level ``if`` or ``try`` included)."""
     package = _package_of(module, is_package)
     found = set()
 
@@ -98,7 +105,7 @@ def import_sites(source: str, module: str, is_package: bool) -> set[tuple[str, s
             if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
                 visit(child, child.name if where == "<module>" else f"{where}.{child.name}")
             else:
-                found.update((where, i) for i in _imported(child, package))
+                found.update((where, i) for i in _imported(child, package, ours))
                 visit(child, where)
 
     visit(ast.parse(source), "<module>")
@@ -113,15 +120,20 @@ def import_graph(root: pathlib.Path = PACKAGE) -> dict[str, set[str]]:
     return graph
 
 
-def app_import_sites(root: pathlib.Path = PACKAGE) -> set[tuple[str, str, str]]:
-    """(module, where, imported module) for every import inside the app layer of app modules."""
+def package_import_sites(root: pathlib.Path = PACKAGE, ours: bool = True) -> set[tuple[str, str, str]]:
+    """(module, where, imported module) for every drake_vs import (``ours`` False: every import)
+    in the package (see :func:`import_sites`)."""
     sites = set()
-    for path in sorted((root / "app").rglob("*.py")):
+    for path in sorted(root.rglob("*.py")):
         name = module_name(path)
         sites |= {(name, where, i) for where, i in
-                  import_sites(path.read_text(encoding="utf-8"), name, path.name == "__init__.py")
-                  if _in(i, APP)}
+                  import_sites(path.read_text(encoding="utf-8"), name, path.name == "__init__.py", ours)}
     return sites
+
+
+def app_import_sites(root: pathlib.Path = PACKAGE) -> set[tuple[str, str, str]]:
+    """(module, where, imported module) for every import inside the app layer of app modules."""
+    return {s for s in package_import_sites(root) if _in(s[0], APP) and _in(s[2], APP)}
 
 
 def upward_imports(graph) -> list[str]:
@@ -227,6 +239,103 @@ def test_the_app_rules_can_fail():
           "        from ..output import folder\n"
     assert import_sites(src, f"{SCENARIO}.loader", False) == {("f", f"{APP}.builders"),
                                                               ("C.g", f"{OUTPUT}.folder")}
+
+
+# --- imports inside functions ------------------------------------------------------------------
+#: the optional heavy dependencies, pyproject.toml's extras ``campaign`` (dask[distributed],
+#: pandas, pyarrow) and ``learned`` (torch): imported only inside the functions that use them, so
+#: that without the extra everything else runs (test_the_lazy_dependencies_are_the_extras)
+LAZY_DEPENDENCIES = ("dask", "distributed", "pandas", "pyarrow", "torch")
+#: the other imports inside a function: (module, where, imported module or a package of it),
+#: each with its reason.  ``drake-vs --help`` imports the CLI and the modules its parser is built
+#: from (calibrate_camera, calibrate_hand_eye, campaign.command, train, and through them the
+#: builders and the diagrams: pydrake, OpenCV; ~0.4 s): what only a command needs (a run, the
+#: plots, scipy's optimizers, python-control) is imported where that command needs it.
+KNOWN_LAZY_IMPORTS = KNOWN_APP_VIOLATIONS | {   # the scenario loader's, above: an import cycle
+    # the console script: a Ctrl-C while the package imports ends with exit code 130, no traceback
+    (f"{APP}.entry", "main", f"{APP}.cli"),
+    # each command's own modules, off the path of drake-vs --help (the times measured on top of it)
+    (f"{APP}.cli", "_cmd_run", f"{APP}.runner"),                          # +0.44 s (matplotlib, the plots)
+    (f"{APP}.cli", "_cmd_compare", f"{APP}.compare"),                     # +0.46 s (the runner)
+    (f"{APP}.cli", "_cmd_analyze", f"{APP}.latency"),                     # +0.21 s (scipy.optimize)
+    (f"{APP}.cli", "_cmd_analyze", f"{OUTPUT}.stability_plots"),          # +0.65 s (matplotlib, scipy)
+    (f"{APP}.cli", "_cmd_analyze", "drake_vs.core.stability"),            # +0.56 s (scipy.optimize, .signal)
+    (f"{CAMPAIGN}.command", "run_one", f"{APP}.runner"),                  # +0.44 s
+    (f"{CAMPAIGN}.command", "run_campaign", f"{CAMPAIGN}.plots"),         # matplotlib, +0.14 s
+    (f"{APP}.calibrate_camera", "plot_coverage", "matplotlib"),           # +0.14 s
+    (f"{APP}.train", "plot_training", "matplotlib"),                      # +0.14 s
+    (f"{CAMPAIGN}.summary", "success_interval", "scipy.stats"),           # +0.42 s
+    (f"{APP}.builders", "make_feature_filter", "drake_vs.core.feature_filter"),          # scipy.linalg, +0.12 s
+    ("drake_vs.diagrams.servo", "AddFeatureFilter", "drake_vs.systems.feature_filter"),  # the same
+    ("drake_vs.perception.line_detection", "match_lines", "scipy.optimize"),             # +0.2 s
+    # python-control (0.7 s, with matplotlib) is for the cross-checks and plots only: importing
+    # drake_vs.core.stability loads neither (tests/core/test_stability.py)
+    ("drake_vs.core.stability", "python_control", "control"),
+}
+
+
+def function_import_sites(root: pathlib.Path = PACKAGE) -> set[tuple[str, str, str]]:
+    """(module, where, imported module) for every import below a module's top level."""
+    return {s for s in package_import_sites(root, ours=False) if s[1] != "<module>"}
+
+
+def _listed(site, entry) -> bool:
+    return site[:2] == entry[:2] and _in(site[2], entry[2])
+
+
+def lazy_import_breaks(sites, known=KNOWN_LAZY_IMPORTS) -> list[str]:
+    """The imports of ``sites`` (:func:`function_import_sites`) that break the rule."""
+    return [f"{module} ({where}) imports {imported} inside a function: import it at the top of the "
+            f"module (or list it, with its reason, in KNOWN_LAZY_IMPORTS)"
+            for module, where, imported in sorted(sites)
+            if not any(_in(imported, d) for d in LAZY_DEPENDENCIES)
+            and not any(_listed((module, where, imported), e) for e in known)]
+
+
+def stale_lazy_imports(sites, known=KNOWN_LAZY_IMPORTS) -> list[tuple[str, str, str]]:
+    """The entries of ``known`` that match no import of ``sites``."""
+    return sorted(e for e in known if not any(_listed(s, e) for s in sites))
+
+
+def test_imports_inside_functions_are_optional_dependencies_or_listed():
+    assert lazy_import_breaks(function_import_sites()) == []
+
+
+def test_the_known_lazy_imports_are_still_there():
+    """An entry that no longer matches an import is stale: remove it from the list."""
+    assert stale_lazy_imports(function_import_sites()) == []
+
+
+def test_the_lazy_dependencies_are_the_extras():
+    extras = tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text(encoding="utf-8"))
+    requirements = [r for e in ("campaign", "learned") for r in extras["project"]["optional-dependencies"][e]]
+    modules = set()
+    for r in requirements:          # "dask[distributed]>=2024.8": dask and distributed
+        name, _, rest = r.partition("[")
+        name = name.split(">")[0].split("=")[0].split("<")[0].strip()
+        modules |= {name} | ({rest.split("]")[0]} if rest else set())
+    assert sorted(modules) == sorted(LAZY_DEPENDENCIES)
+
+
+def test_the_lazy_import_rule_can_fail():
+    """A function-level import of numpy is refused, of an optional dependency taken, of a listed
+    module taken only in the listed function; an entry matching no import is reported."""
+    src = ("import os\ndef f():\n    import numpy\n    from torch.func import jacrev\n"
+           "class C:\n    import math\n    def g(self):\n        from .output import plots\n"
+           "def _cmd_run(args):\n    from drake_vs.app import runner\n    import matplotlib.pyplot as plt\n")
+    sites = {(f"{APP}.cli", where, i) for where, i in import_sites(src, f"{APP}.cli", False, ours=False)}
+    assert sites == {(f"{APP}.cli", "<module>", "os"), (f"{APP}.cli", "f", "numpy"),
+                     (f"{APP}.cli", "f", "torch.func"), (f"{APP}.cli", "C", "math"),
+                     (f"{APP}.cli", "C.g", f"{OUTPUT}.plots"), (f"{APP}.cli", "_cmd_run", f"{APP}.runner"),
+                     (f"{APP}.cli", "_cmd_run", "matplotlib.pyplot")}
+    breaks = lazy_import_breaks({s for s in sites if s[1] != "<module>"})
+    assert [b.split(" inside")[0] for b in breaks] == [
+        f"{APP}.cli (C) imports math", f"{APP}.cli (C.g) imports {OUTPUT}.plots",
+        f"{APP}.cli (_cmd_run) imports matplotlib.pyplot", f"{APP}.cli (f) imports numpy"]
+    # a stale entry: the package without the runner import of cli._cmd_run
+    gone = (f"{APP}.cli", "_cmd_run", f"{APP}.runner")
+    assert stale_lazy_imports(function_import_sites() - {gone}) == [gone]
+    assert stale_lazy_imports(function_import_sites() | {gone}) == []
 
 
 # --- perception builds no scene ----------------------------------------------------------------

@@ -6,21 +6,34 @@ Scenario.  (This module imports the schema, :mod:`drake_vs.app.scenario.schema`,
 ``__init__`` does import the loader, which imports this module only inside its checks.)"""
 from __future__ import annotations
 
+import dataclasses
 
 import numpy as np
 from pydrake.math import RigidTransform
 
 from drake_vs.app.scenario import schema as S
+from drake_vs.app import photometric_setup
 from drake_vs.app.errors import ScenarioError
-from drake_vs.core import linalg
+from drake_vs.core import linalg, schemes
 from drake_vs.core.camera import CameraIntrinsics, project_points
 from drake_vs.core.depth import DepthPolicy
+from drake_vs.core.feature_task import FeatureTask
 from drake_vs.core.features.config import FeatureContext
+from drake_vs.core.features.point import point_interaction_matrix
 from drake_vs.core.ibvs import PointIbvs
+from drake_vs.core.robust import MEstimator
 from drake_vs.core.task import ServoLaw
-from drake_vs.diagrams import eye_to_hand
+from drake_vs.diagrams import eye_to_hand, station
 from drake_vs.diagrams.arm_jacobian import camera_twist_jacobian
+from drake_vs.diagrams.eye_in_hand import ArmLoop, EyeInHandSetup, MakeEyeInHandDiagram, MeasureDesiredFeatures
+from drake_vs.diagrams.eye_to_hand import EyeToHandSetup, MakeEyeToHandDiagram
+from drake_vs.diagrams.free_flying import FreeFlyingSetup, MakeFreeFlyingDiagram
 from drake_vs.diagrams.servo import PoseSource, ServoConfig
+from drake_vs.diagrams.station import PlateConfig
+from drake_vs.diagrams.stop_rule import StopRule
+from drake_vs.perception.pnp import pose_from_points
+from drake_vs.perception.tag import tag_corners_O
+from drake_vs.systems.broyden_servo import BroydenConfig, BroydenServo
 
 Scenario = S.Scenario
 
@@ -56,7 +69,6 @@ def law_camera_differs(sc: Scenario) -> bool:
 def target_points_O(sc: Scenario) -> np.ndarray:
     """Target points (n, 3) in the object frame O, m: the scenario's points or the tag's corners."""
     if sc.target.tag is not None:
-        from drake_vs.perception.tag import tag_corners_O
         return tag_corners_O(sc.target.tag.size)
     return np.asarray(sc.target.points, dtype=float).reshape(-1, 3)
 
@@ -89,7 +101,6 @@ def desired_X_WC(sc: Scenario) -> RigidTransform | None:
 
 def robot_config(sc: Scenario):
     """The station's :class:`~drake_vs.diagrams.station.RobotConfig` of a robot scenario."""
-    from drake_vs.diagrams import station
     r = sc.platform
     res = r.resolution
     mount = {} if r.camera_mount is None else dict(camera_mount=r.camera_mount)
@@ -104,14 +115,12 @@ def robot_config(sc: Scenario):
 
 def robot_joint_limits(sc: "Scenario") -> tuple[np.ndarray, np.ndarray]:
     """(lower, upper) joint position limits (rad) of the scenario's robot model."""
-    from drake_vs.diagrams import station
     limits = station.joint_limits(station.make_control_plant(robot_config(sc)))
     return limits.position_lower, limits.position_upper
 
 
 def camera_pose_at(sc: "Scenario", q) -> RigidTransform:
     """True X_WC of the robot's camera at joint positions ``q`` (forward kinematics)."""
-    from drake_vs.diagrams import station
     return station.camera_pose_at(robot_config(sc), q)
 
 
@@ -179,7 +188,6 @@ def make_robust(sc: Scenario):
     r = sc.servo.robust
     if r is None:
         return None
-    from drake_vs.core.robust import MEstimator
     scale = sc.camera.fx if sc.servo.units == "pixels" else 1.0
     return MEstimator(kind=r.kind, c=r.c, per=r.per, min_scale=r.min_scale * scale)
 
@@ -292,7 +300,6 @@ def check_goal_pixels(sc: Scenario) -> None:
     P = target_points_O(sc)
     if tol is None or len(P) < 4:
         return
-    from drake_vs.perception.pnp import pose_from_points
     cam = make_camera(sc)
     uv = np.asarray(g.pixels, dtype=float)
     try:
@@ -325,7 +332,6 @@ def desired_X_CO(sc: Scenario) -> RigidTransform | None:
 def make_scheme(sc: Scenario, scheme=None):
     """The task of ``scheme`` (a schema variant; default the scenario's) for ``sc``: point
     IBVS (:class:`drake_vs.core.ibvs.PointIbvs`) or one of :mod:`drake_vs.core.schemes`."""
-    from drake_vs.core import schemes
     scheme = sc.servo.scheme if scheme is None else scheme
     law = make_law(sc)
     if isinstance(scheme, S.Ibvs):
@@ -356,7 +362,6 @@ def make_scheme(sc: Scenario, scheme=None):
 def make_feature_task(sc: Scenario, scheme, law):
     """The :class:`drake_vs.core.feature_task.FeatureTask` of a ``!Features`` scheme: each
     block's config builds its features (:mod:`drake_vs.core.features.config`)."""
-    from drake_vs.core.feature_task import FeatureTask
     X_CdO = desired_X_CO(sc)
     if X_CdO is None:
         raise ScenarioError("servo.scheme: !Features needs a goal pose (not goal pixels)")
@@ -380,7 +385,6 @@ def make_plate(sc: Scenario):
     shapes of the features of a ``!Features {measure: image}`` scheme that are measured as
     dark regions (:meth:`~drake_vs.core.features.config.FeatureConfig.printed_shape`: the
     !Moments polygons, the !Ellipse discs), None without a plate."""
-    from drake_vs.diagrams.station import PlateConfig
     plate = sc.target.plate
     if plate is None:
         return None
@@ -430,7 +434,6 @@ def make_servo_config(sc: Scenario) -> ServoConfig:
 
 
 def make_free_flying_setup(sc: Scenario):
-    from drake_vs.diagrams.free_flying import FreeFlyingSetup
     return FreeFlyingSetup(camera=make_camera(sc), X_WC0=initial_X_WC(sc), object_points=target_points_O(sc),
                            X_WO=make_pose(sc.target.X_WO), period=sc.platform.period,
                            motion=sc.target.motion, faults=_free_flying_faults(sc.platform),
@@ -453,7 +456,6 @@ def _free_flying_faults(p) -> dict | None:
 
 
 def make_eye_in_hand_setup(sc: Scenario):
-    from drake_vs.diagrams.eye_in_hand import ArmLoop, EyeInHandSetup
     r = sc.platform
     res = r.resolution
     dls = isinstance(res, S.JacobianDls)
@@ -528,7 +530,6 @@ def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: 
     that keeps the camera's frames.  Photometric VS (:mod:`drake_vs.app.photometric_setup`)
     keeps its panel model and subspace basis in ``cache_dir`` (None: the user cache)."""
     if isinstance(sc.servo.scheme, S.TEXTURED):
-        from drake_vs.app import photometric_setup
         if latency_probe or record_frames is not None:
             raise ValueError("the latency probe and the frame recorder are not for photometric VS")
         return photometric_setup.make_diagram(
@@ -544,12 +545,10 @@ def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: 
         sc = _broyden_goal(sc)                            # its goal is the goal image
         controller = make_broyden_servo(sc)
     if is_eye_to_hand(sc):
-        from drake_vs.diagrams.eye_to_hand import MakeEyeToHandDiagram
         return MakeEyeToHandDiagram(make_eye_to_hand_setup(sc), make_servo_config(sc), meshcat=meshcat,
                                     controller=controller, latency_probe=latency_probe,
                                     record_frames=record_frames)
     if sc.is_robot:
-        from drake_vs.diagrams.eye_in_hand import MakeEyeInHandDiagram
         setup, spec = make_eye_in_hand_setup(sc), make_servo_config(sc)
         teach_desired_features(sc, setup, spec)
         return MakeEyeInHandDiagram(setup, spec, meshcat=meshcat,
@@ -557,7 +556,6 @@ def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: 
                                     record_frames=record_frames)
     if meshcat is not None or latency_probe or record_frames is not None:
         raise ValueError("meshcat, the latency probe and the frame recorder are for the robot diagram")
-    from drake_vs.diagrams.free_flying import MakeFreeFlyingDiagram
     return MakeFreeFlyingDiagram(make_free_flying_setup(sc), make_servo_config(sc), controller=controller)
 
 
@@ -567,7 +565,6 @@ def teach_desired_features(sc: Scenario, setup, spec) -> None:
     scheme = sc.servo.scheme
     if not (isinstance(scheme, S.Features) and scheme.desired == "image"):
         return
-    from drake_vs.diagrams.eye_in_hand import MeasureDesiredFeatures
     try:
         s_star = MeasureDesiredFeatures(setup, spec, sc.goal.q)
     except ValueError as ex:
@@ -576,7 +573,6 @@ def teach_desired_features(sc: Scenario, setup, spec) -> None:
 
 
 def make_stop_rule(sc: Scenario):
-    from drake_vs.diagrams.stop_rule import StopRule
     s = sc.stop
     lost = sc.platform.lost_timeout if sc.is_robot else None
     Z_star = None if isinstance(sc.servo.scheme, S.TEXTURED) else desired_features(sc)[1]
@@ -663,7 +659,6 @@ def check_eye_to_hand_geometry(sc: Scenario) -> None:
 
 def make_eye_to_hand_setup(sc: Scenario):
     """The :class:`~drake_vs.diagrams.eye_to_hand.EyeToHandSetup` of an eye-to-hand scenario."""
-    from drake_vs.diagrams.eye_to_hand import EyeToHandSetup
     eye = make_eye_in_hand_setup(sc)          # the arm loop, sensor, q0, tag and occluders alike
     return EyeToHandSetup(camera=eye.camera, sensor=eye.sensor, robot=eye.robot,
                           robot_config=eye.robot_config, q0=eye.q0, tag_id=eye.tag_id,
@@ -679,7 +674,6 @@ def make_broyden_servo(sc: Scenario):
     scenario's gain and inverse, the true goal pixels, camera-twist inputs (free-flying) or
     joint velocities (robot), J from exploration or ``model_scale`` times
     :func:`broyden_model_jacobian`."""
-    from drake_vs.systems.broyden_servo import BroydenConfig, BroydenServo
     b = sc.servo.scheme
     settle = b.explore_settle if b.explore_settle is not None else (2 if sc.is_robot else 0)
     J0 = b.model_scale * broyden_model_jacobian(sc) if b.init == "model" else None
@@ -701,7 +695,6 @@ def _broyden_goal(sc: Scenario) -> Scenario:
     """The scenario as the Broyden law sees its goal: the goal image (the true camera's view
     at the goal, :func:`goal_pixels`), whatever servo.camera_model.desired says -- so the
     spec's s* (and the summary's law's view) is the goal the law servos to."""
-    import dataclasses
     m = sc.servo.camera_model
     if m is None or m.desired == "taught":
         return sc
@@ -715,7 +708,6 @@ def broyden_model_jacobian(sc: Scenario) -> np.ndarray:
     view; robot, what the calibrated law would believe at initial.q -- L of the start's pixels
     read through the law's camera model (servo.camera_model), at the start's depths, times
     the twist transform of the hand-eye estimate and the arm's flange Jacobian."""
-    from drake_vs.core.features.point import point_interaction_matrix
     if not sc.is_robot:
         view = project_from(sc, initial_X_WC(sc))
         true = make_camera(sc)

@@ -47,10 +47,21 @@ import sys
 
 import cv2
 import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import DiagramBuilder
 
+from drake_vs.app import builders
+from drake_vs.app.output import folder as output
+from drake_vs.app.output.folder import OutputError, check_out_dir
+from drake_vs.app.output.results import strict
+from drake_vs.app.scenario import ScenarioError, load_scenario
 from drake_vs.core.calibration_views import CalibrationView, coverage, make_views
 from drake_vs.core.camera import CameraIntrinsics
-from drake_vs.perception.charuco import DEFAULT_BOARD, BoardDetection, BoardSpec, corners_O, detect_board
+from drake_vs.diagrams.photometric import RENDERER, AddTexturedPanel
+from drake_vs.perception.charuco import (DEFAULT_BOARD, BoardDetection, BoardSpec, corners_O, detect_board,
+                                         write_board_panel)
+from drake_vs.systems.frame_capture import RoiRenderer
+from drake_vs.systems.pose_camera import PoseCamera
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
@@ -91,13 +102,6 @@ class BoardScene:
     (true, possibly distorted) at ``supersample`` times its resolution."""
 
     def __init__(self, camera: CameraIntrinsics, spec: BoardSpec = DEFAULT_BOARD, supersample: int = 2):
-        from pydrake.math import RigidTransform
-        from pydrake.systems.framework import DiagramBuilder
-
-        from drake_vs.diagrams.photometric import RENDERER, AddTexturedPanel
-        from drake_vs.perception.charuco import write_board_panel
-        from drake_vs.systems.frame_capture import RoiRenderer
-        from drake_vs.systems.pose_camera import PoseCamera
         self.camera, self.spec, self.supersample = camera, spec, int(supersample)
         builder = DiagramBuilder()
         scene_graph = AddTexturedPanel(builder, write_board_panel(spec), RigidTransform())
@@ -110,7 +114,6 @@ class BoardScene:
 
     def render(self, view: CalibrationView) -> np.ndarray:
         """Grey uint8 (H, W) image of the board from ``view`` (camera pose X_OC = X_WC)."""
-        from pydrake.math import RigidTransform, RotationMatrix
         X_WC = RigidTransform(RotationMatrix(view.R_OC), view.p_OC)
         self._view.GetInputPort("X_WC").FixValue(self._context, X_WC)
         color = self._view.GetOutputPort("color_image").Eval(self._context).data
@@ -193,7 +196,6 @@ def run(camera: CameraIntrinsics, out_dir: str, *, n_views: int = DEFAULT_VIEWS,
         source: dict | None = None) -> dict:
     """Render, detect, calibrate, write the files into ``out_dir`` (staged: all or nothing);
     the calibration.json contents.  CalibrationFailed when too few views are usable."""
-    from drake_vs.app.output import folder as output
     output.check_out_dir(out_dir)                    # before rendering, not after
     views = make_views(camera, corners_O(spec), spec.board_size[0], n_views, seed)
     scene = BoardScene(camera, spec, supersample)
@@ -231,7 +233,6 @@ def run(camera: CameraIntrinsics, out_dir: str, *, n_views: int = DEFAULT_VIEWS,
     with output.staged(out_dir) as stage:
         _write_yaml(os.path.join(stage, "calibration.yaml"), cal.camera)
         with open(os.path.join(stage, "calibration.json"), "w", encoding="utf-8") as f:
-            from drake_vs.app.output.results import strict
             json.dump(strict(result), f, indent=2, allow_nan=False)
             f.write("\n")
         _write_views_csv(os.path.join(stage, "views.csv"), views, detections, per_view)
@@ -356,9 +357,6 @@ def _check_flags(args) -> str | None:
 
 def cmd(args) -> int:
     """``drake-vs calibrate camera``."""
-    from drake_vs.app.output.folder import OutputError, check_out_dir
-    from drake_vs.app.scenario import ScenarioError, load_scenario
-    from drake_vs.app import builders
     bad = _check_flags(args)
     if bad:
         print(f"drake-vs: {bad}", file=sys.stderr)

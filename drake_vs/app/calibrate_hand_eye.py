@@ -44,15 +44,25 @@ import dataclasses
 import json
 import math
 import os
+import sys
 
 import numpy as np
 import yaml
 from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.solvers import Solve
 
 from drake_vs.app import builders
 from drake_vs.app.errors import ScenarioError
+from drake_vs.app.output import folder as output, results
+from drake_vs.app.scenario import load_scenario
 from drake_vs.core import hand_eye_calibration as H
 from drake_vs.core.se3 import Pose
+from drake_vs.diagrams import station
+from drake_vs.diagrams.calibration_scene import CalibrationScene
+from drake_vs.perception.detection import detect_tag_corners
+from drake_vs.perception.pnp import pose_from_points
+from drake_vs.perception.tag import tag_corners_O
 
 #: deg: largest tilt of a candidate view from the tag's normal
 MAX_TILT_DEG = 30.0
@@ -133,8 +143,6 @@ def candidate_views(X_WO: RigidTransform, X_WC0: RigidTransform, tag_size: float
 
 def _ik(plant, camera_frame, X_WC: RigidTransform, q_guess):
     """Joint positions putting ``camera_frame`` at X_WC (1 mm, 0.2 deg), or None."""
-    from pydrake.multibody.inverse_kinematics import InverseKinematics
-    from pydrake.solvers import Solve
     ik = InverseKinematics(plant)
     tol = 1e-3
     p = X_WC.translation()
@@ -173,7 +181,6 @@ class _Geometry:
 
 
 def _geometry(sc) -> _Geometry:
-    from drake_vs.diagrams import station
     config = builders.robot_config(sc)
     X_WB = config.base_pose.transform()
     if builders.is_eye_to_hand(sc):
@@ -195,7 +202,6 @@ def plan_poses(sc, n: int, seed: int):
     """(candidate joint positions in visiting order, the plan's summary) -- see the module
     docstring.  Uses the law's hand-eye estimate (eye-in-hand) or camera pose estimate
     (eye-to-hand), never the true one."""
-    from drake_vs.perception.tag import tag_corners_O
     g = _geometry(sc)
     plant = g.plant
     ctx = plant.CreateDefaultContext()
@@ -235,7 +241,6 @@ def plan_poses(sc, n: int, seed: int):
 def _calibration_scene(sc):
     """The scenario's :class:`~drake_vs.diagrams.calibration_scene.CalibrationScene`: its station
     (arm, workcell, tag, occluders, plate) and its true camera."""
-    from drake_vs.diagrams.calibration_scene import CalibrationScene
     return CalibrationScene(builders.robot_config(sc), sc.initial.q, builders.make_camera(sc), sc.platform.sensor,
                             tag=sc.target.tag, X_WO=builders.make_pose(sc.target.X_WO),
                             occluders=[(list(o.size), builders.make_pose(o.pose), list(o.color))
@@ -252,13 +257,8 @@ def calibrate(sc, out_dir: str | None, *, poses: int = 12, seed: int = 0, method
               progress=None) -> HandEyeCalibration:
     """Run the calibration (see the module docstring); writes the files into ``out_dir``
     (None: nothing written).  ScenarioError for a scenario or option it cannot calibrate."""
-    from drake_vs.diagrams import station
-    from drake_vs.perception.detection import detect_tag_corners
-    from drake_vs.perception.pnp import pose_from_points
-    from drake_vs.perception.tag import tag_corners_O
     _check(sc, poses, seed, method)
     if out_dir:
-        from drake_vs.app.output import folder as output
         output.check_out_dir(out_dir)
     plan, plan_report = plan_poses(sc, poses, seed)
     g = _geometry(sc)
@@ -386,7 +386,6 @@ def set_argument(estimate: RigidTransform, setup: str = "eye_in_hand") -> str:
 
 
 def _write(out_dir, report, rows, estimate) -> list:
-    from drake_vs.app.output import folder as output, results
     names = []
     with output.staged(out_dir) as stage:
         path = os.path.join(stage, "hand_eye.json")
@@ -435,9 +434,6 @@ def command(args) -> int:
     """``drake-vs calibrate hand-eye`` (argparse namespace: scenario, out, poses, seed, method,
     set, quiet); prints the per-method table; returns the exit code (0 written, 2 bad input
     or a degenerate pose set, 4 the tag seen in fewer than 3 poses)."""
-    import sys
-
-    from drake_vs.app.scenario import load_scenario
     try:
         sc = load_scenario(args.scenario, overrides=args.set)
         _check(sc, args.poses, args.seed, args.method)

@@ -8,11 +8,19 @@ scenario, command line or --out folder, 3 diverged / target lost, 4 target not d
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
 import sys
 
+from drake_vs.app import calibrate_camera, calibrate_hand_eye, train
+from drake_vs.app.campaign import command as campaign
+from drake_vs.app.custom_controller import absolute_spec, load_factory
+from drake_vs.app.errors import EXIT_BAD_SCENARIO, EXIT_INTERNAL_ERROR, EXIT_NOT_CONVERGED
+from drake_vs.app.output import folder as output, meshcat_drawing, provenance, results
+from drake_vs.app.output.folder import OutputError
 from drake_vs.app.progress import Progress
-from drake_vs.app.scenario import ScenarioError
+from drake_vs.app.scenario import ScenarioError, load_scenario
 from drake_vs.app.scenario.schema import SCHEMES
 
 
@@ -21,34 +29,31 @@ MESHCAT_WAIT = 60.0
 
 
 def _cmd_run(args) -> int:
-    from drake_vs.app import runner
-    from drake_vs.app.scenario import load_scenario
+    from drake_vs.app import runner      # a run's modules: not on the path of drake-vs --help
     try:
         scenario = load_scenario(args.scenario, overrides=args.set)
         factory = None
         if args.controller:        # recorded in the run folder's scenario.yaml (controller:)
-            from drake_vs.app.custom_controller import absolute_spec, load_factory
             factory = load_factory(args.controller)
             scenario.controller = absolute_spec(args.controller)
     except ScenarioError as ex:
         print(f"drake-vs: bad scenario: {ex}", file=sys.stderr)
-        return runner.EXIT_BAD_SCENARIO
+        return EXIT_BAD_SCENARIO
     if args.video and not args.out:
         print("drake-vs: --video needs --out (the folder camera.mp4 is written into)", file=sys.stderr)
-        return runner.EXIT_BAD_SCENARIO
+        return EXIT_BAD_SCENARIO
     if args.meshcat_wait is not None and not args.meshcat:
         print("drake-vs: --meshcat-wait is for --meshcat (it waits for a viewer)", file=sys.stderr)
-        return runner.EXIT_BAD_SCENARIO
+        return EXIT_BAD_SCENARIO
     wait = MESHCAT_WAIT if args.meshcat_wait is None else args.meshcat_wait
     if not (math.isfinite(wait) and 0 <= wait <= 3600):
         print(f"drake-vs: --meshcat-wait must be in [0, 3600] s, got {wait}", file=sys.stderr)
-        return runner.EXIT_BAD_SCENARIO
+        return EXIT_BAD_SCENARIO
     meshcat = None
     if args.meshcat:
         if not scenario.is_robot:
             print("drake-vs: --meshcat needs a robot scenario", file=sys.stderr)
-            return runner.EXIT_BAD_SCENARIO
-        from drake_vs.app.output import meshcat_drawing
+            return EXIT_BAD_SCENARIO
         meshcat = meshcat_drawing.live_meshcat()
         print(f"meshcat        {meshcat.web_url()} (live, in real time)")
         meshcat_drawing.wait_for_viewer(meshcat, wait)
@@ -98,8 +103,7 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from drake_vs.app import compare, runner
-    from drake_vs.app.scenario import load_scenario
+    from drake_vs.app import compare     # runs: not on the path of drake-vs --help
     bar = Progress(quiet=args.quiet)
     try:
         scenario = load_scenario(args.scenario, overrides=args.set)
@@ -109,7 +113,7 @@ def _cmd_compare(args) -> int:
     except ScenarioError as ex:
         bar.close()
         print(f"drake-vs: bad scenario: {ex}", file=sys.stderr)
-        return runner.EXIT_BAD_SCENARIO
+        return EXIT_BAD_SCENARIO
     finally:
         bar.close()
     print(compare.criterion(scenario, *compare.pixel_threshold(scenario, args.pixel_threshold)))
@@ -120,22 +124,17 @@ def _cmd_compare(args) -> int:
     if failed and not args.failures_are_data:
         print(f"drake-vs: not converged: {', '.join(failed)} (exit 1; --failures-are-data exits 0)",
               file=sys.stderr)
-        return runner.EXIT_NOT_CONVERGED
+        return EXIT_NOT_CONVERGED
     return 0
 
 
 def _cmd_analyze(args) -> int:
-    import json
-    import os
-    from drake_vs.app import latency
-    from drake_vs.app import runner
+    from drake_vs.app import latency     # scipy and the plots: not on the path of drake-vs --help
     from drake_vs.app.output import stability_plots
     from drake_vs.core import stability
-    from drake_vs.app.scenario import load_scenario
     try:
         scenario = load_scenario(args.scenario, overrides=args.set)
         if args.out:
-            from drake_vs.app.output import folder as output
             output.check_out_dir(args.out)          # before the analysis, not after it
         bar = Progress(quiet=args.quiet)
         try:
@@ -144,10 +143,10 @@ def _cmd_analyze(args) -> int:
             bar.close()
     except ScenarioError as ex:
         print(f"drake-vs: bad scenario: {ex}", file=sys.stderr)
-        return runner.EXIT_BAD_SCENARIO
+        return EXIT_BAD_SCENARIO
     except ValueError as ex:
         print(f"drake-vs: {ex}", file=sys.stderr)
-        return runner.EXIT_BAD_SCENARIO
+        return EXIT_BAD_SCENARIO
     report = result.pop("_report")
     print(latency.budget(scenario).table())
     print()
@@ -187,7 +186,6 @@ def _cmd_analyze(args) -> int:
         print(f"gain sweep: simulated loop stops converging at lambda = {sw['simulated_lambda_limit']:.4g} 1/s; "
               f"predicted {sw['predicted_lambda_max']:.4g} 1/s (ratio {sw['ratio']:.3f})")
     if args.out:
-        from drake_vs.app.output import folder as output, results
         with output.staged(args.out) as stage:
             with open(os.path.join(stage, "latency.json"), "w", encoding="utf-8") as f:
                 json.dump(results.strict(result), f, indent=2, default=str, allow_nan=False)
@@ -198,7 +196,6 @@ def _cmd_analyze(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from drake_vs.app.output import provenance
     parser = argparse.ArgumentParser(prog="drake-vs", description="Visual servoing as Drake diagrams.")
     parser.add_argument("--version", action="version", version=f"drake-vs {provenance.version()}")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -245,7 +242,6 @@ def main(argv: list[str] | None = None) -> int:
     cal = sub.add_parser("calibrate", help="calibrate the camera (ChArUco) or the hand-eye transform "
                                            "in simulation; the result in scenario form")
     cal_sub = cal.add_subparsers(dest="target", required=True)
-    from drake_vs.app import calibrate_camera
     calibrate_camera.add_parser(cal_sub)
     h = cal_sub.add_parser(
         "hand-eye", help="hand-eye calibration from rendered tag views (eye-in-hand or eye-to-hand)",
@@ -263,11 +259,8 @@ def main(argv: list[str] | None = None) -> int:
                         "daniilidis, shah, li")
     h.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for run")
     h.add_argument("--quiet", action="store_true", help="no progress line")
-    from drake_vs.app import calibrate_hand_eye
     h.set_defaults(func=calibrate_hand_eye.command)
-    from drake_vs.app.campaign import command as campaign
     campaign.add_parser(sub)
-    from drake_vs.app import train
     train.add_parser(sub)
     for command in (p, c, a):
         command.add_argument("--quiet", action="store_true",
@@ -280,14 +273,11 @@ def main(argv: list[str] | None = None) -> int:
 def _guarded(args) -> int:
     """Run the command; what a user can cause ends in a message and an exit code, never a
     traceback (DRAKE_VS_DEBUG=1 shows the traceback of an internal error)."""
-    import os
-    from drake_vs.app import runner
-    from drake_vs.app.output.folder import OutputError
     try:
         return args.func(args)
     except (ScenarioError, OutputError) as ex:
         print(f"drake-vs: {ex}", file=sys.stderr)
-        return runner.EXIT_BAD_SCENARIO
+        return EXIT_BAD_SCENARIO
     except KeyboardInterrupt:
         print("drake-vs: interrupted (no results written; an earlier results folder is untouched)",
               file=sys.stderr)
@@ -297,7 +287,7 @@ def _guarded(args) -> int:
             raise
         print(f"drake-vs: internal error: {type(ex).__name__}: {ex} (DRAKE_VS_DEBUG=1 shows the "
               "traceback; please report it)", file=sys.stderr)
-        return runner.EXIT_INTERNAL_ERROR
+        return EXIT_INTERNAL_ERROR
 
 
 if __name__ == "__main__":

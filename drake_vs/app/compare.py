@@ -10,7 +10,7 @@ import os
 import numpy as np
 
 from drake_vs.app import runner, builders as setup
-from drake_vs.app.output import folder as output
+from drake_vs.app.output import folder as output, plots
 from drake_vs.app.scenario.loader import SCHEMES, Scenario, ScenarioError, scheme_name, validate
 
 #: Columns of comparison.csv / comparison.md, in order.
@@ -119,7 +119,6 @@ def _compare(sc: Scenario, schemes: list[str], out_dir: str | None, how: str,
         runs.append((name, result))
     if out_dir is not None:
         _write_table(out_dir, rows, how)
-        from drake_vs.app.output import plots
         plots.plot_comparison(out_dir, runs, setup.make_camera(sc), setup.target_points_W(sc),
                               setup.goal_pixels(sc),
                               threshold_px=sc.stop.pixel_error_threshold)

@@ -48,6 +48,7 @@ from drake_vs.app import builders
 from drake_vs.app.errors import ScenarioError
 from drake_vs.app.scenario import Scenario
 from drake_vs.core.camera import CameraIntrinsics
+from drake_vs.diagrams.eye_in_hand import servo_offset
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,7 +115,6 @@ def request_for(sc: Scenario) -> ControllerRequest:
     """The :class:`ControllerRequest` of scenario ``sc``."""
     offset = 0.0
     if sc.is_robot:
-        from drake_vs.diagrams.eye_in_hand import servo_offset
         offset = servo_offset(sc.platform.sensor)
     spec = builders.make_servo_config(sc)
     if sc.is_robot:         # a measured feature task's s* taught on the goal view, as the built-in law's

@@ -15,8 +15,11 @@ import math
 import numpy as np
 import scipy.optimize
 
+from drake_vs.app import builders as setup, runner
 from drake_vs.app.scenario import (TEXTURED, ConstantGain, Ibvs, InverseDynamicsGains, Joints, Scenario,
                                    ScenarioError)
+from drake_vs.core import stability
+from drake_vs.diagrams.sampled_loop import SampledLoopMap
 
 
 @dataclasses.dataclass
@@ -121,7 +124,6 @@ def convergence_measure(sc: Scenario, gain: float, steps: int = 600) -> float:
     while the run is complete (the linear regime near the stability limit, where the sweep's
     root lies); a run stopped early (diverged) or non-finite counts as not converging
     (measure ≥ 1/steps)."""
-    from drake_vs.app import runner
     variant = copy.deepcopy(sc)
     variant.servo.gain = ConstantGain(float(gain))
     variant.stop.max_steps = steps
@@ -202,8 +204,6 @@ def sweep_gain(sc: Scenario, lo: float, hi: float, rel_tol: float = 0.005, steps
 def sampled_loop_map(sc: Scenario):
     """The free-flying loop of ``sc`` as a map from one servo sample to the next
     (:class:`drake_vs.diagrams.sampled_loop.SampledLoopMap` of its diagram, around its goal)."""
-    from drake_vs.app import builders as setup
-    from drake_vs.diagrams.sampled_loop import SampledLoopMap
     if sc.is_robot:
         raise ValueError("the sampled-map linearisation is built for the free-flying camera")
     system = setup.make_diagram(sc)
@@ -224,7 +224,6 @@ def modal_eigenvalues(sc: Scenario) -> np.ndarray:
 
     L is the true interaction matrix at the goal (s*, Z*), L_hat the one the law
     inverts there (its interaction choice and depth policy)."""
-    from drake_vs.app import builders as setup
     if not isinstance(sc.servo.scheme, Ibvs):
         return np.ones(1)
     task = setup.make_task(sc)
@@ -241,7 +240,6 @@ def modal_eigenvalues(sc: Scenario) -> np.ndarray:
 
 def analyze(sc: Scenario, *, sweep: bool = False, linearize: bool = True, progress=None) -> dict:
     """Budget, analytic stability and (free-flying) the empirical checks, as a dict."""
-    from drake_vs.core import stability
     if isinstance(sc.servo.scheme, TEXTURED):
         raise ScenarioError("servo.scheme: drake-vs analyze models a point task's loop (its modal "
                             "eigenvalues come from the point interaction matrix); photometric VS is not "

@@ -36,6 +36,10 @@ from pydrake.math import RigidTransform
 from drake_vs.app import builders, photometric_setup
 from drake_vs.app.errors import ScenarioError
 from drake_vs.core import se3
+from drake_vs.core.features.luminance import Luminance
+from drake_vs.diagrams.photometric import TexturedScene
+from drake_vs.perception.augment import augment
+from drake_vs.perception.texture import load_texture
 
 
 @dataclasses.dataclass(frozen=True)
@@ -143,7 +147,6 @@ def label(X_delta: RigidTransform) -> np.ndarray:
 
 
 def _key(sc, sampling: Sampling, X_goal: RigidTransform) -> str:
-    from drake_vs.perception.texture import load_texture
     return photometric_setup.render_cache_key(sc, load_texture(photometric_setup.texture_path(sc)).tobytes(),
                                               X_goal, (dataclasses.astuple(sampling),))
 
@@ -154,9 +157,6 @@ def make_dataset(sc, sampling: Sampling, cache_dir: str, *, progress=None) -> Da
     if not photometric_setup.is_photometric(sc):
         raise ScenarioError("servo.scheme: the learned features are trained on a photometric scenario "
                             "(servo.scheme: !Photometric or !LearnedPose, target.texture)")
-    from drake_vs.core.features.luminance import Luminance
-    from drake_vs.diagrams.photometric import TexturedScene
-    from drake_vs.perception.augment import augment
     camera = builders.make_camera(sc)
     X_goal = builders.desired_X_WC(sc)
     os.makedirs(cache_dir, exist_ok=True)

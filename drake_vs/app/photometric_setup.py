@@ -16,6 +16,20 @@ from pydrake.math import RigidTransform
 
 from drake_vs.app.scenario import schema as S
 from drake_vs.app.errors import ScenarioError
+from drake_vs.core.features.luminance import KERNEL_RADIUS, Luminance
+from drake_vs.core.features.subspace import DctBasis
+from drake_vs.core.image_pose_task import ImagePoseTask
+from drake_vs.core.photometric import PhotometricTask
+from drake_vs.diagrams.eye_in_hand import servo_offset
+from drake_vs.diagrams.eye_in_hand_photometric import MakeEyeInHandPhotometricDiagram
+from drake_vs.diagrams.photometric import MakePhotometricDiagram, PhotometricSetup, TexturedScene
+from drake_vs.diagrams.photometric_views import pca_basis, training_views as views
+from drake_vs.diagrams.robot_model import models_dir
+from drake_vs.perception.learned_embedding import LearnedEmbedding
+from drake_vs.perception.learned_model import ModelError, load, read_metadata
+from drake_vs.perception.learned_pose import LearnedPose
+from drake_vs.perception.texture import DEFAULT_TEXTURE, load_texture, write_panel_model
+from drake_vs.systems.servo_controller import ServoController
 
 #: the most texels a texture may have (a 20000^2 image took a minute to load and render)
 MAX_TEXELS = 16 * 10**6
@@ -55,8 +69,6 @@ def cache_dir_for(out_dir: str | None) -> str:
 
 def texture_path(sc: S.Scenario) -> str:
     """The texture file: absolute, relative to the working folder, or in models/textures."""
-    from drake_vs.diagrams.robot_model import models_dir
-    from drake_vs.perception.texture import DEFAULT_TEXTURE
     name = sc.target.texture.image
     if name is None:
         return os.path.join(str(models_dir()), DEFAULT_TEXTURE)
@@ -97,8 +109,6 @@ def check(sc: S.Scenario, cam, X_WC0: RigidTransform | None, X_goal: RigidTransf
     """The photometric scenario's load-time checks (ScenarioError naming the key); ``cam``
     the camera's intrinsics, ``X_WC0`` the free-flying start (None: a robot) and ``X_goal``
     the goal camera pose."""
-    from drake_vs.core.features.luminance import KERNEL_RADIUS
-    from drake_vs.perception.texture import load_texture
     t, sv, scheme = sc.target, sc.servo, sc.servo.scheme
     _require(t.texture is not None, "target.texture: photometric VS needs a textured panel "
              "(target.texture: {image: FILE, size: [w, h]})")
@@ -200,7 +210,6 @@ def check(sc: S.Scenario, cam, X_WC0: RigidTransform | None, X_goal: RigidTransf
 
 def _check_model(sc, model: str, key: str, kind: str) -> None:
     """A learned model folder for this scenario's camera, of ``kind`` (ScenarioError naming ``key``)."""
-    from drake_vs.perception.learned_model import ModelError, read_metadata
     if _TRAINING.get():
         return
     flag = "pose" if kind == "pose_regressor" else "embedding"
@@ -234,14 +243,12 @@ def learned_camera(sc) -> dict:
 
 
 def panel_files(sc, cache_dir: str):
-    from drake_vs.perception.texture import write_panel_model
     return write_panel_model(texture_path(sc), sc.target.texture.size, os.path.join(cache_dir, "panels"))
 
 
 def training_views(sc, pca: S.Pca, X_goal: RigidTransform) -> list[RigidTransform]:
     """The PCA's training camera poses around X_goal
     (:func:`drake_vs.diagrams.photometric_views.training_views` with ``pca``'s sampling)."""
-    from drake_vs.diagrams.photometric_views import training_views as views
     return views(_pose(sc.target.X_WO), X_goal, views=pca.views, position_noise=pca.position_noise,
                  roll_deg=pca.roll_deg, seed=pca.seed)
 
@@ -269,17 +276,12 @@ def make_basis(sc, scene, feature, cache_dir: str, X_goal: RigidTransform):
     views (:func:`drake_vs.diagrams.photometric_views.pca_basis`), read from the cache
     (``cache_dir/bases``, named by :func:`render_cache_key`) when this scenario's was trained
     before.  Returns (basis, info) with info the summary's ``subspace`` record."""
-    from drake_vs.core.features.subspace import DctBasis
-    from drake_vs.diagrams.photometric_views import pca_basis
-    from drake_vs.perception.texture import load_texture
     sub = sc.servo.scheme.subspace
     if sub is None:
         return None, None
     if isinstance(sub, S.Dct):
         return DctBasis(sub.k, feature.shape), {"kind": "dct", "k": sub.k}
     if isinstance(sub, S.Learned):
-        from drake_vs.perception.learned_embedding import LearnedEmbedding
-        from drake_vs.perception.learned_model import load
         network, spec, meta = load(sub.model, expect=learned_camera(sc))
         return LearnedEmbedding(network[:-2], spec), {"kind": "learned", "k": spec.k,
                                                       "model": os.path.abspath(sub.model)}
@@ -296,15 +298,10 @@ def make_basis(sc, scene, feature, cache_dir: str, X_goal: RigidTransform):
 def make_task(sc, scene, cache_dir: str, *, law, camera, X_goal: RigidTransform):
     """(PhotometricTask of ``law``, its desired image (rendered at X_goal), the summary's
     ``subspace`` record or None)."""
-    from drake_vs.core.features.luminance import Luminance
-    from drake_vs.core.photometric import PhotometricTask
     scheme = sc.servo.scheme
     feature = Luminance(camera, scheme.border)
     I_star, Z_star = scene.render(X_goal)
     if isinstance(scheme, S.LearnedPose):
-        from drake_vs.core.image_pose_task import ImagePoseTask
-        from drake_vs.perception.learned_model import load
-        from drake_vs.perception.learned_pose import LearnedPose
         network, spec, meta = load(scheme.model, expect=learned_camera(sc))
         estimator = LearnedPose(network, spec, feature.value(I_star).reshape(feature.shape),
                                 meta["training"]["label_scale"])
@@ -327,8 +324,6 @@ def make_diagram(sc, *, cache_dir: str, camera, law, X_goal: RigidTransform, X_W
     ``X_goal`` the goal camera pose.  The desired image (and a PCA's training views) are
     rendered from the panel alone (:class:`TexturedScene`): the load-time check makes sure
     the panel fills the region at the goal, so nothing else would be seen there."""
-    from drake_vs.diagrams.photometric import MakePhotometricDiagram, PhotometricSetup, TexturedScene
-    from drake_vs.systems.servo_controller import ServoController
     cam = camera
     panel = panel_files(sc, cache_dir)
     X_WO = _pose(sc.target.X_WO)
@@ -338,8 +333,6 @@ def make_diagram(sc, *, cache_dir: str, camera, law, X_goal: RigidTransform, X_W
     occ = sc.target.texture.occlusion
     occlusion = None if occ is None else (occ.start, occ.area, occ.grey)
     if robot_world is not None:
-        from drake_vs.diagrams.eye_in_hand import servo_offset
-        from drake_vs.diagrams.eye_in_hand_photometric import MakeEyeInHandPhotometricDiagram
         world = robot_world
         servo = controller or ServoController([task], 1.0 / world.sensor.fps, desired_xy=np.zeros((0, 2)),
                                               error_size=0, offset=servo_offset(world.sensor))

@@ -11,8 +11,11 @@ import time
 import numpy as np
 
 from drake_vs.app import photometric_setup, builders as setup
-from drake_vs.app.output import folder as output, plots, provenance, results
-from drake_vs.app.errors import ScenarioError
+from drake_vs.app.output import (folder as output, meshcat_drawing, photometric_plots, plots, provenance, results,
+                                 video)
+from drake_vs.app.errors import (EXIT_BAD_SCENARIO, EXIT_CONVERGED, EXIT_DIVERGED,  # noqa: F401 (runner.EXIT_*)
+                                 EXIT_INTERNAL_ERROR, EXIT_LIMITS_EXCEEDED, EXIT_NOT_CONVERGED,
+                                 EXIT_NOT_DETECTED, EXIT_WALL_TIME, ScenarioError)
 from drake_vs.app.output.diagram_picture import write_diagram_picture
 from drake_vs.app.output.report import write_report
 from drake_vs.core import se3, tracking
@@ -21,16 +24,8 @@ from drake_vs.app import custom_controller
 from drake_vs.app.scenario.loader import Scenario, dump_scenario, load_scenario, plugins_used
 from drake_vs.diagrams.simulation import simulate
 from drake_vs.diagrams.stop_rule import Status
+from drake_vs.systems.frame_recorder import FrameRecording
 
-#: Process exit codes of ``drake-vs run``.
-EXIT_CONVERGED = 0
-EXIT_NOT_CONVERGED = 1
-EXIT_BAD_SCENARIO = 2
-EXIT_DIVERGED = 3
-EXIT_NOT_DETECTED = 4
-EXIT_WALL_TIME = 5
-EXIT_INTERNAL_ERROR = 6
-EXIT_LIMITS_EXCEEDED = 7
 #: a peak ratio above 1 + this counts as exceeding the limit (the arm tracks its clipped
 #: desired state closely but not exactly)
 LIMIT_TOLERANCE = {"velocity": 0.05, "acceleration": 0.05, "torque": 1e-6}
@@ -118,7 +113,6 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
          progress=None, controller=None, cache_dir: str | None = None,
          from_python: bool = False) -> RunResult:
     started, wall0 = datetime.datetime.now(datetime.timezone.utc), time.perf_counter()
-    from drake_vs.app.output import meshcat_drawing
     if record_meshcat is None:
         record_meshcat = scenario.is_robot and scenario.platform.meshcat and out_dir is not None
     live = scenario.is_robot and meshcat is not None     # a viewer may watch: it gets the replay too
@@ -212,7 +206,6 @@ def _limits(system, sim) -> dict:
 def _write_plots(scenario: Scenario, system, log: dict, summary: dict, X_goal, out_dir: str) -> list[str]:
     """The run's PNG plots (and the robot's joints.png)."""
     if photometric_setup.is_photometric(scenario):
-        from drake_vs.app.output import photometric_plots
         poses = [se3.pose([log[f"X_WC_{c}"][k] for c in "xyz"], [log[f"X_WC_r{c}"][k] for c in "xyz"])
                  for k in (0, -1)]
         images = (system.scene.render(poses[0])[0], system.desired_image, system.scene.render(poses[1])[0])
@@ -304,7 +297,6 @@ def _frame_recording(scenario: Scenario, video: bool, meshcat: bool):
     for Meshcat's images, else no recorder."""
     if not scenario.is_robot or not (video or meshcat) or photometric_setup.is_photometric(scenario):
         return None
-    from drake_vs.systems.frame_recorder import FrameRecording
     return FrameRecording(keep="all" if video else "ends")
 
 
@@ -314,7 +306,6 @@ def _recorded_frames(system, root_context):
 
 
 def _write_video(scenario: Scenario, system, log, frames, out_dir: str) -> list[str]:
-    from drake_vs.app.output import video
     goal_uv = _goal_uv(system)
     if scenario.is_robot:
         path = video.write_robot_video(out_dir, frames, goal_uv, 1.0 / system.period)
@@ -326,7 +317,6 @@ def _write_video(scenario: Scenario, system, log, frames, out_dir: str) -> list[
 def _finish_meshcat(system, log, frames, view) -> None:
     """End the recording; add the camera's path and frustum, and its first and last frames
     beside the workcell; publish the recording (the page, and a live viewer's replay)."""
-    from drake_vs.app.output import meshcat_drawing, video
     system.visualizer.StopRecording()
     meshcat_drawing.draw_camera_path(system.meshcat, log, system.intrinsics)
     images = video.end_images(frames, _goal_uv(system), log)

@@ -17,6 +17,8 @@ Exit codes: 0 written, 2 bad input (the scenario, a flag out of range), 3 PyTorc
 """
 from __future__ import annotations
 
+import dataclasses
+import importlib.util
 import math
 import os
 import sys
@@ -24,7 +26,14 @@ import time
 
 import numpy as np
 
+from drake_vs.app import photometric_setup
 from drake_vs.app.errors import ScenarioError
+from drake_vs.app.learned_dataset import Sampling, make_dataset
+from drake_vs.app.progress import Progress
+from drake_vs.app.scenario import load_scenario
+from drake_vs.perception import learned_model
+from drake_vs.perception.learned_embedding import EncoderSpec
+from drake_vs.perception.learned_training import TrainingConfig, train
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_NO_TORCH = 0, 2, 3
 
@@ -67,17 +76,9 @@ def add_parser(sub) -> None:
 
 
 def cmd(args) -> int:
-    import importlib.util
     if importlib.util.find_spec("torch") is None:
         print("drake-vs: train needs PyTorch: pip install 'drake-vs[learned]'", file=sys.stderr)
         return EXIT_NO_TORCH
-    from drake_vs.app import photometric_setup
-    from drake_vs.app.learned_dataset import Sampling, make_dataset
-    from drake_vs.app.progress import Progress
-    from drake_vs.app.scenario import load_scenario
-    from drake_vs.perception import learned_model
-    from drake_vs.perception.learned_embedding import EncoderSpec
-    from drake_vs.perception.learned_training import TrainingConfig, train
     try:
         with photometric_setup.loading_for_training():      # its model is what this makes
             sc = load_scenario(args.scenario, overrides=args.set)
@@ -137,7 +138,6 @@ def cmd(args) -> int:
 
 
 def vars_of(obj) -> dict:
-    import dataclasses
     return {k: v for k, v in dataclasses.asdict(obj).items() if not (isinstance(v, float) and not math.isfinite(v))}
 
 

@@ -31,6 +31,7 @@ import dataclasses
 
 import numpy as np
 
+from drake_vs.core import linalg
 from drake_vs.core.task import ServoLaw, ServoOutput
 
 
@@ -171,7 +172,6 @@ class Exploration:
         if dq is None:
             return dS / (2.0 * self.steps)
         dQ = np.asarray(dq, dtype=float).T                                              # (n, n)
-        from drake_vs.core import linalg
         return dS @ linalg.pseudo_inverse(dQ)
 
 

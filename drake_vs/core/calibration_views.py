@@ -31,6 +31,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import cv2
 import numpy as np
 
 from drake_vs.core.camera import CameraIntrinsics, project_points
@@ -62,7 +63,6 @@ class CalibrationView:
 
 
 def _axis_angle(axis, angle: float) -> np.ndarray:
-    import cv2
     return cv2.Rodrigues(np.asarray(axis, float) * angle)[0]
 
 

@@ -27,6 +27,7 @@ import math
 
 import cv2
 import numpy as np
+from pydrake.systems.sensors import CameraInfo
 
 #: Offset added to an OpenCV-convention principal point to get Drake's.
 DRAKE_HALF_PIXEL = 0.5
@@ -86,7 +87,6 @@ class CameraIntrinsics:
     def to_camera_info(self):
         """To a ``pydrake.systems.sensors.CameraInfo`` (half-pixel shift applied); the
         render is pinhole, so the distortion is not part of it."""
-        from pydrake.systems.sensors import CameraInfo
         return CameraInfo(self.width, self.height, self.fx, self.fy,
                           self.cx + DRAKE_HALF_PIXEL, self.cy + DRAKE_HALF_PIXEL)
 

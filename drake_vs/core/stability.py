@@ -719,7 +719,7 @@ def joint_loop_open_loop(g: float, T: float, d: int, tau_fraction: float, kp: fl
                          mu: float = 1.0):
     """The joint-loop model's open loop L(z) = (g/T) · E(z)/C(z) as a python-control discrete
     state space (dt = T): 1 + L = 0 has the eigenvalues of :func:`joint_loop_matrix` as roots."""
-    import control
+    control = python_control()
     A, b = _joint_loop_open(T, d, tau_fraction, kp, kd, mu)
     C = np.zeros((1, A.shape[0]))
     C[0, 2] = g / T
@@ -729,6 +729,14 @@ def joint_loop_open_loop(g: float, T: float, d: int, tau_fraction: float, kp: fl
 # =============================================================================
 # The sampled loop as a python-control transfer function
 # =============================================================================
+
+def python_control():
+    """The python-control module, imported on first use: it takes most of a second to import
+    (with matplotlib), which the analytic models never need (only the cross-checks below and the
+    stability plots use it; tests/core/test_stability.py)."""
+    import control
+    return control
+
 
 def phase_margin_closed_form(g: float, d: int, mu: float = 1.0) -> float:
     """Phase margin (degrees) of L(z) = gμ z^(-d) / (z − 1) (τ = 0, real μ > 0, 0 < gμ < 2).
@@ -755,7 +763,7 @@ def open_loop(g: float, d: int, mu: float = 1.0, tau_fraction: float = 0.0, T: f
     (frequencies in rad/s), or True for an unspecified one (rad/sample).  Real μ only
     (python-control's systems have real coefficients).
     """
-    import control
+    control = python_control()
     d, f, m = _check_d(d), _check_f(tau_fraction), _mu(mu)
     if isinstance(m, complex):
         raise ValueError("python-control transfer functions need a real mu")
@@ -767,7 +775,7 @@ def open_loop(g: float, d: int, mu: float = 1.0, tau_fraction: float = 0.0, T: f
 
 def control_closed_loop_poles(L) -> np.ndarray:
     """Poles of the unit negative-feedback loop L / (1 + L) by python-control, sorted by decreasing modulus."""
-    import control
+    control = python_control()
     p = np.asarray(control.poles(control.feedback(L, 1)), dtype=complex)
     return p[np.argsort(-np.abs(p), kind="stable")]
 
@@ -802,7 +810,7 @@ def control_margins(L, epsw: float | None = None) -> ControlMargins:
     crossover, L(−1) is evaluated (python-control's frequency response) and, if it is real and
     negative, the gain margin is 1/|L(−1)| at ω = π/T (``nyquist_point`` True).
     """
-    import control
+    control = python_control()
     dt = 1.0 if L.dt is True else float(L.dt)
     if epsw is None:
         epsw = 1e-6 * math.pi / dt

@@ -20,9 +20,12 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, ZeroOrderHold
 
 from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.diagrams.servo import (AddFeatureFilter, AddFeedforward, AddOutlierRejection, AddServo,
@@ -31,10 +34,12 @@ from drake_vs.diagrams.station import MakeStation, RobotConfig, Station, TagConf
 from drake_vs.systems import PointFeatureProjector, ServoLogger
 from drake_vs.systems.servo_controller import ServoController
 from drake_vs.systems.feature_adapter import PixelsToFeatures
+from drake_vs.systems.feature_detector import FeatureDetector
 from drake_vs.systems.frame_capture import FrameCapture
 from drake_vs.systems.frame_recorder import FrameRecorder, FrameRecording
 from drake_vs.systems.latency_probe import LatencyProbe
 from drake_vs.systems.limit_monitor import JointLimitMonitor
+from drake_vs.systems.pose_estimator import PnpPoseEstimator
 from drake_vs.systems.robot_loop import (CommandTimeout, HandEyeTransform, JointVelocityIntegrator,
                                          JointVelocityResolver)
 from drake_vs.systems.robot_state import FramePose
@@ -216,7 +221,6 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoConfig, *, meshcat=N
                           latency_probe=latency_probe, record_frames=record_frames, meshcat=meshcat)
     logger, probe, recorder, visualizer = out.logger, out.probe, out.recorder, out.visualizer
     if joint_space:           # no camera twist is commanded: the log's twist columns are empty
-        from pydrake.systems.primitives import ConstantVectorSource
         none = builder.AddNamedSystem("no_camera_twist", ConstantVectorSource(np.full(6, np.nan)))
         builder.Connect(none.get_output_port(), logger.GetInputPort("command"))
         builder.Connect(none.get_output_port(), logger.GetInputPort("twist"))
@@ -299,7 +303,6 @@ def AddCapturedJointPositions(builder, station: Station, port, T: float, capture
     """Feed ``port`` the arm's joint positions sampled at the camera's capture times
     (capture_offset + k T, a Drake ``ZeroOrderHold``): the input positions that go with each
     image, for a law that measures its own input motion (the Broyden law)."""
-    from pydrake.systems.primitives import Demultiplexer, ZeroOrderHold
     nq = station.control_plant.num_positions()
     split = builder.AddNamedSystem("arm_state_split", Demultiplexer(
         [nq, station.control_plant.num_velocities()]))
@@ -315,8 +318,6 @@ def MeasureDesiredFeatures(world: EyeInHandSetup, servo: ServoConfig, q_goal) ->
     :class:`~drake_vs.systems.feature_detector.FeatureDetector` measures them on the first
     frame rendered with the arm held at ``q_goal`` (the station, the tag detector and the PnP
     pose of the diagram, nothing else).  Raises ``ValueError`` when a feature is not found."""
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.primitives import ConstantVectorSource
     sensor, camera = world.sensor, world.camera
     n = 4
     builder = DiagramBuilder()
@@ -361,8 +362,6 @@ def AddFeatureDetector(builder, servo: ServoConfig, parts, station, camera, obje
         return None
     if len(servo.tasks) != 1:
         raise ValueError("a measured feature task runs alone (not within switching)")
-    from drake_vs.systems.feature_detector import FeatureDetector
-    from drake_vs.systems.pose_estimator import PnpPoseEstimator
     task = tasks[0]
     detector = builder.AddNamedSystem("feature_detector", FeatureDetector(task.features, camera, object_points))
     for name in ("color_image", "image_time"):
@@ -442,7 +441,6 @@ def AddMeshcatVisualizer(builder: DiagramBuilder, station: Station, meshcat, per
     None without ``meshcat``."""
     if meshcat is None:
         return None
-    from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
     params = MeshcatVisualizerParams()
     params.publish_period = period
     return MeshcatVisualizer.AddToBuilder(builder, station.scene_graph, meshcat, params)

@@ -26,6 +26,8 @@ from drake_vs.diagrams.servo import (AddFeatureFilter, AddFeedforward, AddOutlie
                                      EstimatedFeedforward, KalmanFeedforward, ServoConfig)
 from drake_vs.systems import FreeFlyingCamera, PointFeatureProjector, ServoLogger
 from drake_vs.systems.compensation import SmithPredictor, TargetMotionEstimator
+from drake_vs.systems.feature_adapter import ModelFeatures
+from drake_vs.systems.feature_faults import FeatureFaults
 from drake_vs.systems.servo_controller import ServoController
 
 
@@ -107,13 +109,11 @@ def MakeFreeFlyingDiagram(world: FreeFlyingSetup, servo: ServoConfig, *,
     builder.Connect(camera.GetOutputPort("X_WC"), projector.GetInputPort("X_WC"))
     features = projector.GetOutputPort("features")
     if world.faults:
-        from drake_vs.systems.feature_faults import FeatureFaults
         faults = builder.AddNamedSystem("feature_faults", FeatureFaults(world.camera, n, **world.faults))
         builder.Connect(features, faults.get_input_port())
         features = faults.get_output_port()
     law_camera = world.law_camera or world.camera
     if world.law_camera is not None:
-        from drake_vs.systems.feature_adapter import ModelFeatures
         model = builder.AddNamedSystem("model_features", ModelFeatures(world.camera, world.law_camera, n))
         builder.Connect(features, model.get_input_port())
         features = model.get_output_port()

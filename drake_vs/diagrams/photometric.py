@@ -14,11 +14,13 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams, SceneGraph
+from pydrake.geometry import (Box, FramePoseVector, GeometryFrame, GeometryInstance, MakeRenderEngineVtk,
+                              PerceptionProperties, RenderEngineVtkParams, Rgba, SceneGraph)
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from drake_vs.core.camera import CameraIntrinsics
+from drake_vs.core.features.luminance import grey
 from drake_vs.diagrams.scene import panel_geometry
 from drake_vs.perception.texture import PanelFiles
 from drake_vs.systems.free_flying_camera import FreeFlyingCamera
@@ -49,8 +51,6 @@ class TexturedScene:
     learned features' augmentation: occluders in the scene, lit and rendered like it)."""
 
     def __init__(self, camera: CameraIntrinsics, panel: PanelFiles, X_WO: RigidTransform, occluders=()):
-        from pydrake.geometry import (Box, FramePoseVector, GeometryFrame, GeometryInstance, PerceptionProperties,
-                                      Rgba)
         builder = DiagramBuilder()
         self._scene_graph = AddTexturedPanel(builder, panel, X_WO)
         self._frames = []
@@ -75,7 +75,6 @@ class TexturedScene:
     def render(self, X_WC: RigidTransform, occluders=()):
         """The grey image and depth at X_WC; ``occluders``: [(index, X_WB), ...] the plates to
         place (the others are put 100 m behind the camera)."""
-        from drake_vs.core.features.luminance import grey
         sg_context = self._scene_graph.GetMyContextFromRoot(self._context)
         if self._frames:
             placed = dict(occluders)

@@ -14,10 +14,15 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from pydrake.geometry import (GeometryFrame, GeometryInstance, IllustrationProperties, Mesh, PerceptionProperties,
+                              RenderLabel)
+from pydrake.math import RigidTransform
+from pydrake.multibody.tree import SpatialInertia, UnitInertia
 
 from drake_vs.perception.plate import PlateFiles
 from drake_vs.perception.tag import TagFiles, plate_side, tag_corners_O, write_tag_model
 from drake_vs.perception.texture import PanelFiles
+from drake_vs.systems.target_motion import TargetMotion
 
 
 # --- textured quads ----------------------------------------------------------------------------
@@ -26,8 +31,6 @@ def textured_quad(obj_path: str, X_PO, name: str):
     """A ``GeometryInstance`` of the textured OBJ quad ``obj_path`` at X_PO with the
     illustration and perception roles.  The colour comes from the texture (MTL ``map_Kd``),
     so no ("phong", "diffuse") is set."""
-    from pydrake.geometry import (GeometryInstance, IllustrationProperties, Mesh,
-                                  PerceptionProperties)
     g = GeometryInstance(X_PO, Mesh(obj_path, 1.0), name)
     g.set_illustration_properties(IllustrationProperties())
     g.set_perception_properties(PerceptionProperties())
@@ -85,8 +88,6 @@ def add_tag(plant, scene_graph, X_WO, size: float, tag_id: int = 0, name: str = 
     ``RenderLabel.kDontCare``.  Files go to ``cache_dir`` (default
     :data:`drake_vs.perception.tag.DEFAULT_CACHE_DIR`).
     """
-    from pydrake.geometry import RenderLabel
-    from pydrake.math import RigidTransform
     files = write_tag_model(tag_id, size, cache_dir, pixels_per_cell=pixels_per_cell,
                             quiet_zone_cells=quiet_zone_cells)
     X_WO = X_WO if isinstance(X_WO, RigidTransform) else RigidTransform(X_WO)
@@ -95,7 +96,6 @@ def add_tag(plant, scene_graph, X_WO, size: float, tag_id: int = 0, name: str = 
         if floating and body is not None:
             raise ValueError("give either body= or floating=True, not both")
         if floating:
-            from pydrake.multibody.tree import SpatialInertia, UnitInertia
             m = 0.01
             a = plate_side(size, quiet_zone_cells)
             G = UnitInertia.SolidBox(a, a, 1e-3)
@@ -123,7 +123,6 @@ def add_tag(plant, scene_graph, X_WO, size: float, tag_id: int = 0, name: str = 
 def _set_label(g, label) -> None:
     if label is None:
         return
-    from pydrake.geometry import RenderLabel
     props = g.perception_properties()
     props.AddProperty("label", "id", label if isinstance(label, RenderLabel) else RenderLabel(int(label)))
     g.set_perception_properties(props)
@@ -134,10 +133,6 @@ def add_moving_tag(builder, scene_graph, X_WO0, size: float, tag_id: int, motion
     """Register a tag on its own SceneGraph frame, driven by a
     :class:`~drake_vs.systems.target_motion.TargetMotion` (added to ``builder`` as
     ``<name>_motion`` and returned)."""
-    from pydrake.geometry import GeometryFrame
-    from pydrake.math import RigidTransform
-
-    from drake_vs.systems.target_motion import TargetMotion
     files = write_tag_model(tag_id, size)
     source_id = scene_graph.RegisterSource(name)
     frame_id = scene_graph.RegisterFrame(source_id, GeometryFrame(name))

@@ -17,6 +17,7 @@ from drake_vs.core.registry import bounded
 from drake_vs.core.task import Task
 from drake_vs.systems.depth_estimator import DepthEstimator
 from drake_vs.systems.depth_observer import DepthObserverSystem
+from drake_vs.systems.outlier_rejection import OutlierRejection
 from drake_vs.systems.pose_estimator import PnpPoseEstimator, TruePose
 from drake_vs.systems.servo_controller import ServoController
 
@@ -238,7 +239,6 @@ def AddOutlierRejection(builder: DiagramBuilder, spec: ServoConfig, object_point
     ``features`` (its output replaces them for the law), or None when the spec has none."""
     if spec.outlier_threshold is None:
         return None
-    from drake_vs.systems.outlier_rejection import OutlierRejection
     rejection = builder.AddNamedSystem("outlier_rejection", OutlierRejection(object_points,
                                                                             spec.outlier_threshold))
     builder.Connect(features, rejection.GetInputPort("features"))

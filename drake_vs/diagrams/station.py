@@ -35,15 +35,20 @@ import dataclasses
 from typing import Optional, Union
 
 import numpy as np
+from pydrake.geometry import Box, MakeRenderEngineVtk, RenderEngineVtkParams
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, PdControllerGains
 from pydrake.systems.controllers import InverseDynamicsController
+from pydrake.systems.framework import InputPort
 from pydrake.systems.primitives import Saturation
 
 from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.core.se3 import Pose
 from drake_vs.diagrams import robot_model
+from drake_vs.diagrams.scene import add_moving_tag, add_plate, add_tag, panel_geometry
+from drake_vs.perception.plate import write_plate_model
+from drake_vs.systems.frame_capture import FrameCapture, RoiRenderer
 from drake_vs.systems.robot_state import FramePose, GravityCompensation
 
 #: Name of the render engine the station registers with its SceneGraph.
@@ -213,7 +218,6 @@ class Station:
         return self._port(name, input=False)
 
     def _port(self, name, input):
-        from pydrake.systems.framework import InputPort
         port = self.ports.get(name)
         if port is None or isinstance(port, InputPort) != input:
             kind = "input" if input else "output"
@@ -242,7 +246,6 @@ def _add_robot(plant: MultibodyPlant, robot: RobotConfig, *, visual: bool):
     # a small camera body behind the optical centre, unless the model brings its own camera
     if visual and plant.geometry_source_is_registered() \
             and not plant.HasFrameNamed(robot_model.CAMERA_FRAME, arm):
-        from pydrake.geometry import Box
         X_FG = flange.GetFixedPoseInBodyFrame() @ X_EC @ RigidTransform([0.0, 0.0, -0.02])
         plant.RegisterVisualGeometry(flange.body(), X_FG, Box(0.09, 0.025, 0.025), "camera_body",
                                      np.array([0.1, 0.1, 0.12, 1.0]))
@@ -369,15 +372,12 @@ def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsi
     target only), or None.  ``panel``: a textured panel's
     :class:`~drake_vs.perception.texture.PanelFiles` (photometric VS), welded at ``X_WO``, or None.
     """
-    from drake_vs.diagrams.scene import add_moving_tag, add_tag
     sensor = sensor if sensor is not None else SensorConfig()
     X_WO = RigidTransform() if X_WO is None else RigidTransform(X_WO)
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=robot.plant_period)
     arm = _add_robot(plant, robot, visual=camera is not None)
     if floor_table:
         robot_model.add_floor_table(plant)
-    if occluders:
-        from pydrake.geometry import Box
     for k, (size, X_WB, rgba) in enumerate(occluders):
         plant.RegisterVisualGeometry(plant.world_body(), RigidTransform(X_WB), Box(*size),
                                      f"occluder_{k}", np.asarray(rgba, dtype=float))
@@ -392,13 +392,10 @@ def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsi
     if plate is not None:
         if target_motion is not None:
             raise ValueError("a plate on a moving target is not supported")
-        from drake_vs.diagrams.scene import add_plate
-        from drake_vs.perception.plate import write_plate_model
         add_plate(plant, X_WO, write_plate_model(plate.size, plate.center, plate.polygons, plate.discs))
     if panel is not None:
         if target_motion is not None:
             raise ValueError("a textured panel on a moving target is not supported")
-        from drake_vs.diagrams.scene import panel_geometry
         plant.RegisterVisualGeometry(plant.world_body(), panel_geometry(panel, X_WO))
     plant.Finalize()
     if isinstance(robot.controller, PdGains):
@@ -443,9 +440,6 @@ def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsi
 
 def _add_camera(builder, scene_graph, plant, arm, camera: CameraIntrinsics, sensor):
     """FrameCapture rendering through SceneGraph (with its region of interest)."""
-    from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams
-
-    from drake_vs.systems.frame_capture import FrameCapture, RoiRenderer
     scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
     frame = plant.GetFrameByName(CAMERA_FRAME, arm)
     renderer = RoiRenderer(camera, plant.GetBodyFrameIdOrThrow(frame.body().index()),
@@ -469,7 +463,6 @@ def _add_eye_to_hand_frames(plant, arm, flange, config: EyeToHandConfig, *, visu
     plant.AddFrame(FixedOffsetFrame(CAMERA_FRAME, plant.world_frame(), X_WC, arm))
     plant.AddFrame(FixedOffsetFrame(TAG_FRAME, flange, config.tag_mount.transform(), arm))
     if visual and plant.geometry_source_is_registered():
-        from pydrake.geometry import Box
         plant.RegisterVisualGeometry(plant.world_body(), X_WC @ RigidTransform([0.0, 0.0, -0.03]),
                                      Box(0.09, 0.03, 0.05), "fixed_camera_body",
                                      np.array([0.1, 0.1, 0.12, 1.0]))
@@ -478,7 +471,6 @@ def _add_eye_to_hand_frames(plant, arm, flange, config: EyeToHandConfig, *, visu
 
 def _add_flange_tag(plant, arm, robot: RobotConfig, tag):
     """The tag's visual welded to the flange's body at X_FT (its face along T's +z)."""
-    from drake_vs.diagrams.scene import add_tag
     flange = plant.GetFrameByName(robot.flange_frame, arm)
     X_BT = flange.GetFixedPoseInBodyFrame() @ robot.eye_to_hand.tag_mount.transform()
     return add_tag(plant, None, X_BT, tag.size, tag.id, name="tag", body=flange.body())

@@ -20,6 +20,7 @@ import dataclasses
 import hashlib
 import os
 
+import cv2
 import numpy as np
 
 from drake_vs.perception.tag import DEFAULT_CACHE_DIR, _fmt, _write_atomic
@@ -61,7 +62,6 @@ def _inset(P: np.ndarray, d: float) -> np.ndarray:
 def plate_image(size, center, polygons=(), discs=(), *, texels_per_m: float = 1000.0,
                 dark: int = 25, bright: int = 255) -> np.ndarray:
     """The plate's texture (H, W) uint8, row 0 at the top (+y of O), column 0 at the left."""
-    import cv2
     w, h = (float(v) for v in size)
     cx, cy = (float(v) for v in center[:2])
     W, H = int(round(w * texels_per_m)), int(round(h * texels_per_m))
@@ -90,7 +90,6 @@ def write_plate_model(size, center, polygons=(), discs=(), out_dir: str | None =
                       texels_per_m: float = 1000.0) -> PlateFiles:
     """Generate the plate's PNG, OBJ/MTL quad and SDF (module docstring); deterministic (the
     file names hash the arguments), existing identical files are left untouched."""
-    import cv2
     w, h = (float(v) for v in size)
     if not (w > 0 and h > 0):
         raise ValueError(f"the plate's size must be positive, got {size}")

@@ -41,10 +41,12 @@ atomically, so concurrent processes may share one cache folder.
 """
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import os
 import tempfile
 
+import cv2
 import numpy as np
 
 #: Cells across a tag36h11 marker: 6 data bits + a 1-cell black border on each side.
@@ -57,7 +59,6 @@ _FAMILY = "tag36h11"
 
 
 def _dictionary():
-    import cv2
     return cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11)
 
 
@@ -81,7 +82,6 @@ def tag_image(tag_id: int, pixels_per_cell: int = 8, quiet_zone_cells: int = 1) 
     edges fall exactly on texel edges, so the image itself is pure black and white
     (see "Texture resolution" in the module docstring for the choice of 8).
     """
-    import cv2
     tag_id = _check_id(tag_id)
     if pixels_per_cell < 1 or quiet_zone_cells < 0:
         raise ValueError("pixels_per_cell must be >= 1 and quiet_zone_cells >= 0")
@@ -154,7 +154,6 @@ def write_tag_model(tag_id: int, size: float, out_dir: str | None = None, *,
     frame is O, with the quad as its visual; it has no collision geometry.
     Returns the paths.  Deterministic; existing identical files are left untouched.
     """
-    import cv2
     tag_id = _check_id(tag_id)
     if not size > 0:
         raise ValueError(f"tag size must be positive, got {size}")
@@ -217,7 +216,6 @@ def write_tag_model(tag_id: int, size: float, out_dir: str | None = None, *,
 
 def main(argv=None) -> int:
     """``python -m drake_vs.perception.tag --id 0 --size 0.1 --out models/tags``: write a tag model."""
-    import argparse
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--id", type=int, default=0, help="tag36h11 id")
     p.add_argument("--size", type=float, default=0.1, help="marker (black square) side, m")

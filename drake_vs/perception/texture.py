@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import os
+import sys
 
 import cv2
 import numpy as np
@@ -111,7 +112,6 @@ def write_panel_model(texture_path: str, size, cache_dir: str | None = None) -> 
 
 def main(argv=None) -> int:
     """Write the default texture: ``python -m drake_vs.perception.texture models/textures/pink_noise.png``."""
-    import sys
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 1:
         print("usage: python -m drake_vs.perception.texture PATH.png")

@@ -25,9 +25,13 @@ import math
 import numpy as np
 
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import QueryObject
+from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera, QueryObject,
+                              RenderCameraCore)
+from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
-from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
+from pydrake.systems.sensors import CameraInfo, ImageDepth32F, ImageRgba8U
+
+from drake_vs.perception.lens import LensWarp
 
 
 def _blank(width: int, height: int):
@@ -76,7 +80,6 @@ class RoiRenderer:
         self.renderer, self.roi_margin, self.clipping = renderer, roi_margin, clipping
         self._lens = None
         if camera.distorted:
-            from drake_vs.perception.lens import LensWarp
             self._lens = LensWarp.of(camera)
 
     def roi(self, hint) -> tuple[int, int, int, int]:
@@ -97,10 +100,6 @@ class RoiRenderer:
         return x0, y0, x1 - x0, y1 - y0
 
     def _cameras(self, x0: int, y0: int, w: int, h: int, c=None):
-        from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera,
-                                      RenderCameraCore)
-        from pydrake.math import RigidTransform
-        from pydrake.systems.sensors import CameraInfo
         c = self.camera if c is None else c
         info = CameraInfo(w, h, c.fx, c.fy, c.cx + 0.5 - x0, c.cy + 0.5 - y0)   # Drake's half pixel
         core = RenderCameraCore(self.renderer, info, ClippingRange(*self.clipping), RigidTransform())

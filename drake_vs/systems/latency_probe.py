@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 
@@ -46,5 +47,4 @@ class LatencyProbe(LeafSystem):
 
 
 def _new():
-    from pydrake.common.value import AbstractValue
     return AbstractValue.Make([])

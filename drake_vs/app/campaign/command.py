@@ -23,18 +23,27 @@ campaign.
 """
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import glob
+import hashlib
+import importlib.util
 import json
 import math
 import os
+import sys
 import time
 
 import numpy as np
 
-from drake_vs.app.campaign.schema import Campaign
+from drake_vs.app import builders
+from drake_vs.app.campaign.fast import eligible, run_batch_fast
+from drake_vs.app.campaign.schema import (DIAGRAM_BATCH, FAST_BATCH, ROBOT_BATCH, Campaign, load_campaign,
+                                          parse_campaign)
 from drake_vs.app.campaign.summary import summarize
 from drake_vs.app.errors import ScenarioError
+from drake_vs.app.progress import Progress
+from drake_vs.app.scenario import parse_scenario
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
 #: s: how long to wait for ``--scheduler`` before refusing it
@@ -79,8 +88,7 @@ def _row_metrics(summary: dict, log: dict, camera, metrics: tuple) -> dict:
 
 def run_one(scenario_text: str, source: str, overrides: list[str], metrics: tuple) -> dict:
     """One run: parse the scenario with ``overrides``, simulate, and return its metrics."""
-    from drake_vs.app import builders, runner
-    from drake_vs.app.scenario import parse_scenario
+    from drake_vs.app import runner
     t0 = time.perf_counter()
     try:
         sc = parse_scenario(scenario_text, source=source, overrides=overrides)
@@ -114,7 +122,6 @@ def _tune_malloc() -> None:
         return
     _MALLOC_TUNED = True
     try:
-        import ctypes
         libc = ctypes.CDLL("libc.so.6")
         M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
         libc.mallopt(M_TRIM_THRESHOLD, 1 << 30)
@@ -128,11 +135,9 @@ def run_batch(campaign_text: str, scenario_text: str, base_dir: str, source: str
     """The rows of runs ``indices`` (executed on a worker; plain data in and out: the
     campaign's and the base scenario's texts as the client read them)."""
     _tune_malloc()
-    from drake_vs.app.campaign.schema import parse_campaign
     c = parse_campaign(campaign_text, base_dir, source=source, try_values=False, scenario_text=scenario_text)
     p = plan(c)
     if p.fast:
-        from drake_vs.app.campaign.fast import run_batch_fast
         return run_batch_fast(p.base, [(i, *c.run_parameters(i)) for i in indices], c.metrics,
                               column_value=c.column_value)
     rows = []
@@ -162,9 +167,6 @@ class Plan:
 
 def plan(c: Campaign) -> Plan:
     """The :class:`Plan` of ``c`` (:func:`drake_vs.app.campaign.fast.eligible`)."""
-    from drake_vs.app.campaign.fast import eligible
-    from drake_vs.app.campaign.schema import DIAGRAM_BATCH, FAST_BATCH, ROBOT_BATCH
-    from drake_vs.app.scenario import parse_scenario
     sc = parse_scenario(c.scenario_text, source=c.scenario_path, overrides=list(c.fixed), check_start=False)
     why = (eligible(sc, list(c.parameters), c.metrics if c.metrics_explicit else ()) if c.fast_path
            else "fast_path: false")
@@ -270,7 +272,6 @@ def run_campaign(c: Campaign, out_dir: str, *, client, campaign_dir: str, source
     p = plan_ or plan(c)
     done = prepare_out(c, out_dir, resume)
     todo = batches(c, done, p.batch)
-    import hashlib
     tag = hashlib.sha256((c.text + "\0" + c.scenario_text).encode()).hexdigest()[:12]
     # keys unique to this campaign: another campaign on a shared scheduler never gets these rows
     futures = [client.submit(run_batch, c.text, c.scenario_text, campaign_dir, source, b, pure=False,
@@ -328,9 +329,6 @@ def add_parser(sub) -> None:
 
 
 def cmd(args) -> int:
-    import sys
-
-    from drake_vs.app.campaign.schema import load_campaign
     if args.workers is not None and not 1 <= args.workers <= 256:
         print(f"drake-vs: --workers must be in [1, 256], got {args.workers}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -338,7 +336,6 @@ def cmd(args) -> int:
         print("drake-vs: --workers is for the local cluster; --scheduler uses the cluster's own workers",
               file=sys.stderr)
         return EXIT_BAD_INPUT
-    import importlib.util
     missing = [m for m in ("distributed", "pandas", "pyarrow") if importlib.util.find_spec(m) is None]
     if missing:
         print(f"drake-vs: campaign needs the 'campaign' extra ({', '.join(missing)} missing): "
@@ -358,7 +355,6 @@ def cmd(args) -> int:
     except (ScenarioError, CampaignError) as ex:
         print(f"drake-vs: bad input: {ex}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    from drake_vs.app.progress import Progress
     bar = Progress(quiet=args.quiet)
     start = time.perf_counter()
 

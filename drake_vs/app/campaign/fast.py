@@ -27,6 +27,7 @@ import numpy as np
 from drake_vs.app import builders
 from drake_vs.app.scenario import ranges
 from drake_vs.app.scenario import schema as S
+from drake_vs.core.batch import BatchFreeFlyingIbvs
 from drake_vs.diagrams.stop_rule import End, Status
 
 #: the metrics the fast path computes (a campaign asking for another runs the diagram)
@@ -189,7 +190,6 @@ def run_batch_fast(sc, runs: list[tuple[int, int, dict, int]], metrics: tuple, c
 
 
 def _stepper(X0, p_W, xy_star, sc, gains, Z_star, damping):
-    from drake_vs.core.batch import BatchFreeFlyingIbvs
     return BatchFreeFlyingIbvs(X0, p_W, xy_star, sc.servo_period, gains, interaction=sc.servo.interaction,
                                Z_star=Z_star, damping=damping)
 

@@ -12,9 +12,14 @@ from __future__ import annotations
 
 import os
 
-import numpy as np
+import matplotlib
 
-from drake_vs.app.campaign.schema import Campaign, Grid
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from drake_vs.app.campaign.schema import Campaign, Grid  # noqa: E402
+from drake_vs.app.campaign.summary import success_interval  # noqa: E402
 
 PLOT_FILES = ("domain.png", "convergence_time.png", "sensitivity.png")
 
@@ -57,9 +62,6 @@ def domain_rates(c: Campaign, df):
 
 def plot_domain(c: Campaign, df, path: str) -> str | None:
     """The success rate over the first two numeric grids (None: fewer than two)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     domain = domain_rates(c, df)
     if domain is None:
         return None
@@ -93,9 +95,6 @@ def plot_convergence_time(c: Campaign, df, path: str, period: float) -> str | No
     ``steps_to_threshold``)."""
     if "steps_to_threshold" not in df:
         return None
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     axes = [k for k, _ in c.grids if _numeric(df, k)][:2]
     fig, a = plt.subplots(figsize=(7, 4))
     done = df[df["status"] == "converged"]
@@ -119,11 +118,6 @@ def plot_convergence_time(c: Campaign, df, path: str, period: float) -> str | No
 
 def plot_sensitivity(c: Campaign, df, path: str) -> str | None:
     """Success rate against each numeric parameter (None: no numeric parameter)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from drake_vs.app.campaign.summary import success_interval
     keys = [k for k in c.parameters if _numeric(df, k)]
     if not keys:
         return None

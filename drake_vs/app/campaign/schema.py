@@ -41,6 +41,7 @@ import numpy as np
 import yaml
 
 from drake_vs.app.errors import ScenarioError
+from drake_vs.app.scenario import Tagged, parse_scenario, read_tree
 
 #: the per-run numbers a campaign can keep (``metrics:``); ``run``, ``cell``, the varied
 #: parameters and ``seed`` are always kept
@@ -195,7 +196,6 @@ def parse_campaign(text: str, base_dir: str, source: str = "<string>", try_value
     scenario with each parameter's extremes (see :func:`load_campaign`);
     ``scenario_text``: the base scenario's text as read by the client (a worker does not
     read it from its own disk), else read from the file."""
-    from drake_vs.app.scenario import Tagged, read_tree
     tree = read_tree(text, source)
     if not isinstance(tree, dict):
         raise ScenarioError(f"{source}: a campaign is a mapping of keys")
@@ -351,7 +351,6 @@ def _try_on_scenario(c: Campaign, source: str) -> None:
     so that a bad key path or value is refused with its key before any work starts (a
     start where the target is out of view is not refused: that is one run's outcome,
     ``bad_parameters``)."""
-    from drake_vs.app.scenario import parse_scenario
     _, first, seed = c.run_parameters(0)
     for key, d in c.parameters.items():
         if isinstance(d, (Grid, Choice)):

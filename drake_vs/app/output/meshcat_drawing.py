@@ -11,7 +11,7 @@ import time
 
 import cv2
 import numpy as np
-from pydrake.geometry import Mesh, Rgba
+from pydrake.geometry import Mesh, Meshcat, MeshcatParams, Rgba
 from pydrake.math import RigidTransform, RotationMatrix
 
 from drake_vs.core import se3
@@ -64,7 +64,6 @@ def drake_log_level(level: int = logging.WARNING):
 
 def live_meshcat():
     """A Meshcat served at localhost (Drake logs its "Meshcat listening for connections" URL)."""
-    from pydrake.geometry import Meshcat, MeshcatParams
     return Meshcat(MeshcatParams(host="localhost"))
 
 

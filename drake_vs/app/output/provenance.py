@@ -7,6 +7,10 @@ import functools
 import os
 import platform
 import subprocess
+from importlib import metadata
+
+import cv2
+import numpy
 
 import drake_vs
 
@@ -39,8 +43,6 @@ def git_commit() -> str | None:
 
 def versions() -> dict[str, str]:
     """Versions of drake-vs and of what it runs on."""
-    import cv2
-    import numpy
     out = {"drake_vs": drake_vs.__version__, "drake": _distribution_version("drake"),
            "numpy": numpy.__version__, "opencv": cv2.__version__,
            "python": platform.python_version(), "platform": platform.platform()}
@@ -51,7 +53,6 @@ def versions() -> dict[str, str]:
 
 
 def _distribution_version(name: str) -> str:
-    from importlib import metadata
     try:
         return metadata.version(name)
     except metadata.PackageNotFoundError:

@@ -9,6 +9,7 @@ import numpy as np
 
 from drake_vs.core import se3
 from drake_vs.core.camera import CameraIntrinsics
+from drake_vs.systems.servo_controller import DIAGNOSTIC_NAMES
 
 
 def log_table(records: dict[str, np.ndarray], camera: CameraIntrinsics, desired_xy: np.ndarray,
@@ -93,7 +94,6 @@ def log_table(records: dict[str, np.ndarray], camera: CameraIntrinsics, desired_
 
 def _task_diagnostics(names: list[str]) -> list[str]:
     """The entries a task adds to the servo's diagnostics record (its ``extra_diagnostics``)."""
-    from drake_vs.systems.servo_controller import DIAGNOSTIC_NAMES
     return [h for h in names if h not in DIAGNOSTIC_NAMES and not h.startswith("depth_used")
             and not (h.startswith("e") and h[1:].isdigit())]
 

@@ -91,7 +91,7 @@ def plot_root_locus(report: StabilityReport, path: str, gain_range: float = 1.6)
     by :func:`control.root_locus_map` for k from 0 to ``gain_range`` times the bound; the
     unit circle, the poles at the configured gain of each real mode (k = λTμ) and at the bound.
     Complex-μ modes are not on this (real-gain) locus: their poles are in stability.png."""
-    import control
+    control = stability.python_control()
 
     d, f = report.d, report.tau_fraction
     L1 = stability.open_loop(1.0, d, 1.0, f, report.T)
@@ -133,7 +133,7 @@ def plot_bode(report: StabilityReport, path: str) -> str:
     """Bode plot (:func:`control.bode_plot`) of the sampled open loop at the configured gain, one
     curve per real mode, up to the Nyquist frequency π/T, with python-control's gain and
     phase margins (:func:`drake_vs.core.stability.control_margins`) marked."""
-    import control
+    control = stability.python_control()
 
     d, f, T = report.d, report.tau_fraction, report.T
     w_nyq = math.pi / T

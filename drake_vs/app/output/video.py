@@ -22,6 +22,7 @@ from collections.abc import Callable, Iterable, Iterator
 
 import cv2
 import numpy as np
+from PIL import Image, ImageSequence
 
 from drake_vs.core.camera import CameraIntrinsics
 
@@ -202,7 +203,6 @@ def count_frames(path: str) -> int:
 def read_frames(path: str) -> list[np.ndarray]:
     """The BGR frames of a video file (mp4 via OpenCV, GIF via Pillow)."""
     if path.endswith(".gif"):
-        from PIL import Image, ImageSequence
         with Image.open(path) as im:
             return [cv2.cvtColor(np.array(f.convert("RGB")), cv2.COLOR_RGB2BGR)
                     for f in ImageSequence.Iterator(im)]
@@ -218,7 +218,6 @@ def read_frames(path: str) -> list[np.ndarray]:
 
 
 def _write_gif(path: str, make_frames, fps: float) -> str:
-    from PIL import Image
     frames = list(make_frames())
     step = max(1, math.ceil(len(frames) / GIF_MAX_FRAMES))
     frames = frames[::step]

@@ -20,8 +20,8 @@ import dataclasses
 import importlib.metadata
 import math
 import re
-import typing
 import types
+import typing
 
 import yaml
 
@@ -36,8 +36,8 @@ from drake_vs.app.scenario.schema import (SCHEMES, TEXTURED, AdaptiveGain, Broyd
                                           KalmanFeedforward, LevenbergMarquardt, MeasuredDepth,
                                           ObjectInCamera, ObservedDepth, Partitioned, Pbvs, Pixels, Pose,
                                           Scenario, Switching, refresh_extensions, scheme_name)
-from drake_vs.diagrams.station import InverseDynamicsGains
 from drake_vs.core.camera import CameraIntrinsics
+from drake_vs.diagrams.station import InverseDynamicsGains
 from drake_vs.perception.lens import check_invertible
 from drake_vs.perception.tag import plate_side
 

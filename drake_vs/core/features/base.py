@@ -23,6 +23,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.math import RigidTransform
 
+from drake_vs.core.se3 import se3_exp
+
 
 class Feature:
     """Base class of the task's features (see the module docstring); ``name`` is the kind
@@ -50,7 +52,6 @@ def finite_difference_interaction_matrix(feature: Feature, X_CO: RigidTransform,
                                          h: float = 1e-6) -> np.ndarray:
     """L by central differences of ``feature.measure`` under a camera twist: the camera
     moves by exp(+/- h e_k) in its own frame, X_CO(h) = exp(h e_k)^-1 X_CO (for tests)."""
-    from drake_vs.core.se3 import se3_exp
     cols = []
     for k in range(6):
         e = np.zeros(6)

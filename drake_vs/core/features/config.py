@@ -26,6 +26,7 @@ import typing
 import numpy as np
 from pydrake.math import RigidTransform
 
+import drake_vs.core.features as package
 from drake_vs.core.registry import FEATURES, bounded
 
 
@@ -85,7 +86,6 @@ class FeatureConfig:
 def load_builtin_features() -> None:
     """Import every module of :mod:`drake_vs.core.features` (each registers its config
     classes in :data:`~drake_vs.core.registry.FEATURES`; ``!Points`` is the default kind)."""
-    import drake_vs.core.features as package
     for info in sorted(pkgutil.iter_modules(package.__path__), key=lambda m: m.name):
         importlib.import_module(f"{package.__name__}.{info.name}")
 

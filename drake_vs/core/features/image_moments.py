@@ -104,6 +104,7 @@ import dataclasses
 import math
 import typing
 
+import cv2
 import numpy as np
 from pydrake.math import RigidTransform
 
@@ -244,7 +245,6 @@ def weighted_image_moments(weights, fx: float, fy: float, cx: float, cy: float,
 
 
 def _cv_moments(image, binary: bool, fx, fy, cx, cy, origin) -> RegionMoments:
-    import cv2
     M = cv2.moments(image, binaryImage=binary)
     a_px = M["m00"]
     if not a_px > 0:
