@@ -9,14 +9,19 @@ matrix with :func:`finite_difference_interaction_matrix`, as drake-vs checks its
 A feature measured on the robot's images (``measure: image``) registers its measurement
 with :func:`register_measurement` (a measurement reads the frame's analyses, e.g. the dark
 regions, and the pose estimate's prediction); without one it is evaluated at the pose
-estimate.  A gain (``servo.gain``) is a frozen dataclass registered in :data:`GAINS`, called with
+estimate.  A scheme (``servo.scheme``) is a :class:`SchemeConfig` registered in :data:`SCHEMES`
+(group ``drake_vs.schemes``) whose ``make_task(ctx)`` returns the task the one law runs.
+A gain (``servo.gain``) is a frozen dataclass registered in :data:`GAINS`, called with
 x = ||L+ e||_inf and returning lambda (1/s); group ``drake_vs.gains``.
 """
 from drake_vs.core.features.base import Feature, finite_difference_interaction_matrix, wrap_angle
 from drake_vs.core.features.config import FeatureConfig, FeatureContext, PrintedShape
-from drake_vs.core.registry import FEATURES, GAINS, ExtensionPoint, PluginError, Range, bounded, check_fields
+from drake_vs.core.registry import (FEATURES, GAINS, SCHEMES, ConfigError, ExtensionPoint, PluginError, Range,
+                                    bounded, check_fields)
+from drake_vs.core.scheme_blocks import SchemeConfig, SchemeContext
 from drake_vs.perception.feature_measurement import Frame, Gates, register_analysis, register_measurement
 
 __all__ = ["Feature", "FeatureConfig", "FeatureContext", "PrintedShape", "finite_difference_interaction_matrix",
            "wrap_angle", "FEATURES", "GAINS", "ExtensionPoint", "PluginError", "Range", "bounded", "check_fields",
-           "Frame", "Gates", "register_analysis", "register_measurement"]
+           "Frame", "Gates", "register_analysis", "register_measurement", "SCHEMES", "SchemeConfig",
+           "SchemeContext", "ConfigError"]

@@ -17,11 +17,11 @@ from drake_vs.app.errors import ScenarioError
 from drake_vs.core import linalg, schemes
 from drake_vs.core.camera import CameraIntrinsics, project_points
 from drake_vs.core.depth import DepthPolicy
-from drake_vs.core.feature_task import FeatureTask
-from drake_vs.core.features.config import FeatureContext
 from drake_vs.core.features.point import point_interaction_matrix
 from drake_vs.core.ibvs import PointIbvs
 from drake_vs.core.robust import MEstimator
+from drake_vs.core.registry import ConfigError
+from drake_vs.core.scheme_blocks import SchemeContext
 from drake_vs.core.task import ServoLaw
 from drake_vs.diagrams import eye_to_hand, station
 from drake_vs.diagrams.arm_jacobian import camera_twist_jacobian
@@ -330,54 +330,20 @@ def desired_X_CO(sc: Scenario) -> RigidTransform | None:
 
 
 def make_scheme(sc: Scenario, scheme=None):
-    """The task of ``scheme`` (a schema variant; default the scenario's) for ``sc``: point
-    IBVS (:class:`drake_vs.core.ibvs.PointIbvs`) or one of :mod:`drake_vs.core.schemes`."""
+    """The task of ``scheme`` (a servo.scheme block; default the scenario's) for ``sc``: the
+    block builds it from the scenario's :class:`~drake_vs.core.scheme_blocks.SchemeContext`
+    (point IBVS, PBVS, 2.5D, partitioned, features, or a plugin's scheme).  Broyden's law is
+    its own (:func:`make_broyden_servo`): the point task gives the config the error's shape."""
     scheme = sc.servo.scheme if scheme is None else scheme
-    law = make_law(sc)
-    if isinstance(scheme, S.Ibvs):
+    if isinstance(scheme, S.Broyden):
         return make_task(sc)
-    if isinstance(scheme, S.Pbvs):
-        return schemes.Pbvs(desired_pose=desired_X_CO(sc), form=scheme.form, law=law)
-    if isinstance(scheme, S.Hybrid25d):
-        args = dict(law=law, depth_ratio_source=scheme.source, desired_pose=desired_X_CO(sc),
-                    object_points=target_points_O(sc),
-                    reference="centroid" if scheme.reference is None else scheme.reference)
-        Zstar = scheme.zstar
-        if Zstar is None:      # the true Z* of the reference point, times the factor
-            Zstar = schemes.Hybrid25D(**args).Zstar_used * scheme.zstar_factor
-        return schemes.Hybrid25D(Zstar_estimate=Zstar, **args)
-    if isinstance(scheme, S.Partitioned):
-        xy_star, Z_star = desired_features(sc)
-        return schemes.PartitionedIbvs(desired_xy=xy_star, law=law, gain_z=scheme.gain_z,
-                                       gain_wz=scheme.gain_wz,
-                                       segment=None if scheme.segment is None else tuple(scheme.segment),
-                                       desired_depth=Z_star)
-    if isinstance(scheme, S.Features):
-        return make_feature_task(sc, scheme, law)
-    if isinstance(scheme, S.Broyden):     # its law is make_broyden_servo's; the point task
-        return make_task(sc)                   # gives the spec the error's shape
-    raise ScenarioError(f"servo.scheme: cannot build {type(scheme).__name__} as a task")
-
-
-def make_feature_task(sc: Scenario, scheme, law):
-    """The :class:`drake_vs.core.feature_task.FeatureTask` of a ``!Features`` scheme: each
-    block's config builds its features (:mod:`drake_vs.core.features.config`)."""
-    X_CdO = desired_X_CO(sc)
-    if X_CdO is None:
-        raise ScenarioError("servo.scheme: !Features needs a goal pose (not goal pixels)")
-    ctx = FeatureContext(points_O=target_points_O(sc), X_CdO=X_CdO, measure=scheme.measure)
-    features, weights = [], []
-    for i, f in enumerate(scheme.features):
-        try:
-            made = f.build(ctx)
-            for feature in made:
-                feature.measure(X_CdO)           # defined at the goal
-        except ValueError as ex:
-            raise ScenarioError(f"servo.scheme.features[{i}]: {ex}") from None
-        features += made
-        weights += [f.weight] * len(made)
-    return FeatureTask(features, X_CdO, law=law, weights=weights,
-                       measured=scheme.measure == "image")
+    xy_star, Z_star = desired_features(sc)
+    ctx = SchemeContext(law=make_law(sc), desired_pose=desired_X_CO(sc), object_points=target_points_O(sc),
+                        desired_xy=xy_star, desired_depth=Z_star, point_task=make_task(sc))
+    try:
+        return scheme.make_task(ctx)
+    except ConfigError as ex:
+        raise ScenarioError(str(ex)) from None
 
 
 def make_plate(sc: Scenario):

@@ -21,7 +21,7 @@ from drake_vs.app.output import folder as output, meshcat_drawing, provenance, r
 from drake_vs.app.output.folder import OutputError
 from drake_vs.app.progress import Progress
 from drake_vs.app.scenario import ScenarioError, load_scenario
-from drake_vs.app.scenario.schema import SCHEMES
+from drake_vs.app.scenario.schema import scheme_kinds
 
 
 #: s: how long --meshcat waits for a viewer by default
@@ -222,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
     c = sub.add_parser("compare", help="run one scenario under several schemes and compare them")
     c.add_argument("scenario", help="scenario YAML file")
     c.add_argument("--schemes", default="ibvs,pbvs,hybrid25d,partitioned",
-                   help="comma-separated schemes: " + ", ".join(n for n in SCHEMES if n not in ("photometric", "learned_pose"))
+                   help="comma-separated schemes: " + ", ".join(n for n, kind in scheme_kinds().items() if not kind.textured)
                    + " (a scheme the scenario has runs with its own settings)")
     c.add_argument("--out", help="output folder")
     c.add_argument("--pixel-threshold", type=float, default=None, metavar="PX",

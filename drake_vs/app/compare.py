@@ -11,7 +11,7 @@ import numpy as np
 
 from drake_vs.app import runner, builders as setup
 from drake_vs.app.output import folder as output, plots
-from drake_vs.app.scenario.loader import SCHEMES, Scenario, ScenarioError, scheme_name, validate
+from drake_vs.app.scenario.loader import Scenario, ScenarioError, scheme_kinds, scheme_name, validate
 
 #: Columns of comparison.csv / comparison.md, in order.
 METRICS = ("scheme", "status", "steps_to_threshold", "final_pixel_error_norm", "camera_path_length",
@@ -88,10 +88,10 @@ def compare(sc: Scenario, schemes: list[str], out_dir: str | None = None,
     sc.stop.error_threshold = None
     sc.stop.pixel_error_threshold = threshold
     if not schemes:
-        raise ScenarioError(f"--schemes: no scheme given (known: {', '.join(SCHEMES)})")
+        raise ScenarioError(f"--schemes: no scheme given (known: {', '.join(scheme_kinds())})")
     for name in schemes:
-        if name not in SCHEMES:
-            raise ScenarioError(f"--schemes: unknown scheme '{name}' (known: {', '.join(SCHEMES)})")
+        if name not in scheme_kinds():
+            raise ScenarioError(f"--schemes: unknown scheme '{name}' (known: {', '.join(scheme_kinds())})")
     if len(set(schemes)) != len(schemes):
         raise ScenarioError(f"--schemes: a scheme is named twice ({', '.join(schemes)})")
     if out_dir is None:
@@ -105,7 +105,7 @@ def _compare(sc: Scenario, schemes: list[str], out_dir: str | None, how: str,
     rows, runs = [], []
     for i, name in enumerate(schemes):
         variant = copy.deepcopy(sc)
-        kind = SCHEMES[name]          # the scenario's own settings when it is that scheme
+        kind = scheme_kinds()[name]   # the scenario's own settings when it is that scheme
         if not isinstance(sc.servo.scheme, kind):
             variant.servo.scheme = kind()
             if sc.is_robot and hasattr(variant.servo.scheme, "pose"):

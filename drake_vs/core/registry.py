@@ -32,6 +32,10 @@ class PluginError(Exception):
     """A plugin that cannot be loaded or registered (its entry point and the reason named)."""
 
 
+class ConfigError(ValueError):
+    """A config block refusing what it was given, in a message that names the scenario key."""
+
+
 # --- ranges: each number's finite, meaningful range, declared with its field ----------------
 
 @dataclasses.dataclass(frozen=True)
@@ -161,9 +165,11 @@ def _resolve_field_types(cls: type) -> None:
 
 FEATURES = ExtensionPoint("features", "the features of a !Features task (servo.scheme.features)",
                           default="Points")
+SCHEMES = ExtensionPoint("schemes", "servo.scheme: the task the one law runs (core.scheme_blocks)",
+                         default="Ibvs")
 GAINS = ExtensionPoint("gains", "servo.gain: lambda(x) of x = ||L+ e||_inf, a callable config",
                        default="ConstantGain")
-POINTS = (FEATURES, GAINS)
+POINTS = (FEATURES, SCHEMES, GAINS)
 
 
 # --- plugins from other distributions ----------------------------------------------------------
@@ -227,5 +233,5 @@ def plugin_of(tag: str) -> dict | None:
     return None
 
 
-__all__ = ["PluginError", "Range", "bounded", "field_range", "check_fields", "ExtensionPoint", "FEATURES",
+__all__ = ["PluginError", "ConfigError", "SCHEMES", "Range", "bounded", "field_range", "check_fields", "ExtensionPoint", "FEATURES",
            "GAINS", "POINTS", "load_plugins", "loaded_plugins", "plugin_of"]

@@ -32,7 +32,7 @@ def _rot(base, angle_deg, scheme="ibvs", interaction=None, period=None, **stop):
     sc = copy.deepcopy(base)
     sc.initial.theta_u_deg = [0.0, 0.0, float(angle_deg)]
     sc.initial.translation[0] += NUDGE
-    sc.servo.scheme = S.SCHEMES[scheme]()
+    sc.servo.scheme = S.scheme_kinds()[scheme]()
     sc.servo.interaction = interaction or ("desired" if scheme == "partitioned" else "current")
     if period is not None:
         sc.platform.period = period

@@ -30,12 +30,12 @@ from drake_vs.core.features.config import FeatureContext
 from drake_vs.app.scenario.ranges import check_declared, check_ranges
 from drake_vs.core.registry import POINTS, PluginError, field_range, loaded_plugins
 from drake_vs.app.scenario.schema import *  # noqa: F401,F403  (re-exported)
-from drake_vs.app.scenario.schema import (SCHEMES, TEXTURED, AdaptiveGain, Broyden,  # noqa: F401
+from drake_vs.app.scenario.schema import (TEXTURED, AdaptiveGain, Broyden,  # noqa: F401
                                           ConstantDepth, DampedLeastSquares, DiffIk, EstimatedDepth,
                                           EstimatedFeedforward, Features, Hybrid25d, Ibvs, Joints, Kalman,
                                           KalmanFeedforward, LevenbergMarquardt, MeasuredDepth,
                                           ObjectInCamera, ObservedDepth, Partitioned, Pbvs, Pixels, Pose,
-                                          Scenario, Switching, refresh_extensions, scheme_name)
+                                          Scenario, Switching, refresh_extensions, scheme_kinds, scheme_name)
 from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.diagrams.station import InverseDynamicsGains
 from drake_vs.perception.lens import check_invertible
@@ -949,4 +949,4 @@ def _validate_broyden(sc: Scenario, scheme) -> None:
 
 __all__ = ["ScenarioError", "load_scenario", "parse_scenario", "apply_override", "validate", "read_tree",
            "dump_scenario", "plugins_used", "scheme_name",
-           "Tagged", "SCHEMES"] + [n for n in dir() if n[:1].isupper() and n not in ("Tagged",)]
+           "Tagged", "scheme_kinds"] + [n for n in dir() if n[:1].isupper() and n not in ("Tagged",)]

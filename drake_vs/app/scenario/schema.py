@@ -20,7 +20,9 @@ from drake_vs.core.features.line import Line, Lines  # noqa: F401
 from drake_vs.core.features.three_d import Point3d, Points, ThetaU, Translation  # noqa: F401
 from drake_vs.core.gain import AdaptiveGain, ConstantGain  # noqa: F401 (the servo.gain blocks)
 from drake_vs.core.linalg import DampedLeastSquares, PseudoInverse  # noqa: F401 (servo.inverse blocks)
-from drake_vs.core.registry import GAINS, load_plugins
+from drake_vs.core.registry import GAINS, SCHEMES, load_plugins
+from drake_vs.core.scheme_blocks import (Features, Hybrid25d, Ibvs, Partitioned, Pbvs,  # noqa: F401
+                                         SchemeConfig, Switching)
 from drake_vs.core.task import Saturation  # noqa: F401 (the servo.saturation block)
 from drake_vs.core.se3 import Pose
 from drake_vs.diagrams.servo import (ConstantDepth, EstimatedDepth, EstimatedFeedforward,  # noqa: F401
@@ -146,57 +148,6 @@ Goal = typing.Union[ObjectInCamera, Pixels, Joints]
 # --- the servo law ---------------------------------------------------------------------
 
 
-@dataclasses.dataclass
-class Ibvs:
-    """IBVS on the target's points (n >= 3)."""
-
-
-@dataclasses.dataclass
-class Pbvs:
-    """PBVS: ``form`` cdtc (s = (cd t c, theta u): the camera centre on a straight line) or
-    cto (s = (c t o, theta u): the target origin straight in the image); ``pose``: the
-    pose estimate from ``pnp`` (cv2.solvePnP on the image points) or ``truth``
-    (free-flying camera only)."""
-    form: str = "cdtc"
-    pose: str = "pnp"
-
-
-@dataclasses.dataclass
-class Hybrid25d:
-    """2.5D (Malis): rotation and Z/Z* from the ``homography`` of current and desired points,
-    or from the estimated ``pose`` (then ``pose`` says which estimate, as for PBVS);
-    ``zstar``: the depth estimate of the reference point (m; null: the true Z*) or
-    ``zstar_factor`` times the true Z*; ``reference``: index of the reference point
-    (null: the point of the target plane seen at the centroid of the desired points)."""
-    source: str = "homography"
-    pose: str = "pnp"
-    zstar: typing.Optional[float] = None
-    zstar_factor: float = 1.0
-    reference: typing.Optional[int] = None
-
-
-@dataclasses.dataclass
-class Partitioned:
-    """Partitioned IBVS (Corke & Hutchinson 2001): vz from sqrt(area) at ``gain_z``, wz from
-    a segment angle at ``gain_wz`` (null: the servo gain), the segment two point indices
-    (null: the longest of the desired view).  The L_xy inverted is servo.interaction's:
-    with current (the paper's) a 150-180 deg rotation about the optical axis is an
-    unstable path; desired keeps it pure."""
-    gain_z: typing.Optional[float] = None
-    gain_wz: typing.Optional[float] = None
-    segment: typing.Optional[list[int]] = None
-
-
-@dataclasses.dataclass
-class Switching:
-    """``far`` (PBVS or 2.5D) until the IBVS error ||xy - xy*|| (normalised) falls below
-    ``switch_below``, then ``near`` (IBVS); back to far above ``switch_above``."""
-    far: typing.Union[Pbvs, Hybrid25d] = dataclasses.field(default_factory=Pbvs)
-    near: Ibvs = dataclasses.field(default_factory=Ibvs)
-    switch_below: float = 0.05
-    switch_above: float = 0.1
-
-
 # --- robust weighting and feature filtering ----------------------------------------------------
 
 
@@ -250,26 +201,6 @@ load_builtin_features()
 
 
 @dataclasses.dataclass
-class Features:
-    """A task of mixed features stacked into the one law, each row block scaled by its
-    feature's ``weight`` (weighted least squares); the features are evaluated from the
-    pose estimate ``pose`` (``truth``: the free-flying camera's true pose; ``pnp``:
-    cv2.solvePnP on the image points), the goal is the scenario's goal pose.  ``measure``:
-    ``pose`` (the image features evaluated at the pose estimate) or ``image`` (robot:
-    measured on the rendered images -- points: the tag's detected corners, lines: detected
-    edges, ellipses and moments: the dark regions of target.plate; 3D features from the
-    pose; the pose estimate still gives the 3D information of L and the predictions the
-    measurements are matched to).  ``desired``: s* ``pose`` (evaluated at the goal pose) or
-    ``image`` (robot, with ``measure: image`` and a !Joints goal: measured on the view rendered
-    at goal.q before the run -- teach by showing, which cancels the measurement's bias common
-    to both views)."""
-    features: list[FEATURES.union()] = dataclasses.field(default_factory=lambda: [Points()])
-    pose: str = "truth"
-    measure: str = "pose"
-    desired: str = "pose"
-
-
-@dataclasses.dataclass
 class Pca:
     """PCA subspace (Marchand 2019): the first ``k`` principal components of ``views`` training
     images rendered by the scenario's camera around the goal -- each from the goal position
@@ -303,27 +234,33 @@ class Learned:
     model: str = ""
 
 
+@SCHEMES.register
 @dataclasses.dataclass
-class Photometric:
+class Photometric(SchemeConfig):
     """Direct (photometric) VS (Collewet & Marchand 2011) on target.texture: the error is the
     grey image minus the desired one over the image less ``border`` px per side; ``depth``:
     the constant Z (m) of every pixel in L_I (null: per pixel, from the depth image);
     ``subspace``: null (the luminance itself), !Pca, !Dct or !Learned.  servo.interaction picks L at
     the desired image (the reference's), the current one or their mean; servo.inverse
     !LevenbergMarquardt is the reference law (!PseudoInverse: Gauss-Newton)."""
+    name = "photometric"
+    textured = True
     border: int = 10
     depth: typing.Optional[float] = 1.0
     subspace: typing.Optional[typing.Union[Pca, Dct, Learned]] = None
 
 
+@SCHEMES.register
 @dataclasses.dataclass
-class LearnedPose:
+class LearnedPose(SchemeConfig):
     """Learned pose regression VS (Bateux et al. 2018) on target.texture: a network trained by
     ``drake-vs train --kind pose`` for this scenario's camera and scene (``model``: its folder)
     regresses, from the current and the desired grey region (the image less ``border`` px per
     side, as !Photometric's), the pose of the desired camera in the current one; the PBVS law
     (cd t c, theta u; servo.interaction, gain, inverse, saturation as for !Pbvs) servoes it
     to zero."""
+    name = "learned_pose"
+    textured = True
     model: str = ""
     border: int = 10
 
@@ -331,8 +268,9 @@ class LearnedPose:
 # --- uncalibrated VS ---------------------------------------------------------------
 
 
+@SCHEMES.register
 @dataclasses.dataclass
-class Broyden:
+class Broyden(SchemeConfig):
     """Uncalibrated IBVS (:mod:`drake_vs.core.broyden`): u = -lambda J^+ (s - s*) on the pixels,
     J estimated online -- camera twist inputs for the free-flying camera, joint velocities
     for the robot (no intrinsics, hand-eye transform or depth in the law).  J is updated
@@ -346,6 +284,7 @@ class Broyden:
     the hand-eye estimate, the start's depths and the arm's Jacobian).  Its goal is the
     goal image (the true camera's view at the goal: teach by showing), whatever
     servo.camera_model.desired says; the model serves ``init: model`` only."""
+    name = "broyden"
     beta: float = 1.0
     min_motion: float = 1e-6
     init: str = "explore"
@@ -356,17 +295,18 @@ class Broyden:
     dynamic: bool = False
 
 
-Scheme = typing.Union[Ibvs, Pbvs, Hybrid25d, Partitioned, Switching, Features, Photometric, LearnedPose, Broyden]
 #: the schemes that servo on target.texture's image (the panel, the desired image, the region)
 TEXTURED = (Photometric, LearnedPose)
-#: the scheme names of ``drake-vs compare --schemes`` and their variants
-SCHEMES = {"ibvs": Ibvs, "pbvs": Pbvs, "hybrid25d": Hybrid25d, "partitioned": Partitioned,
-           "switching": Switching, "features": Features, "photometric": Photometric,
-           "learned_pose": LearnedPose, "broyden": Broyden}
+
+
+def scheme_kinds() -> dict[str, type]:
+    """The scheme names of ``drake-vs compare --schemes`` and their config classes (every
+    registered scheme, plugins' included)."""
+    return {kind.name: kind for kind in SCHEMES.kinds().values()}
 
 
 def scheme_name(scheme) -> str:
-    return next(name for name, kind in SCHEMES.items() if type(scheme) is kind)
+    return type(scheme).name
 
 
 @dataclasses.dataclass
@@ -404,7 +344,7 @@ class Servo:
     """The one servo law and the scheme whose task it runs; ``robust``: M-estimator weights
     of the error rows (ibvs and features schemes); ``feature_filter``: the point features
     filtered before the law (a Kalman filter or a low-pass)."""
-    scheme: Scheme = dataclasses.field(default_factory=Ibvs)
+    scheme: SCHEMES.union() = dataclasses.field(default_factory=Ibvs)
     interaction: str = "current"          # current | desired | mean
     units: str = "normalized"             # normalized | pixels (ibvs)
     gain: GAINS.union() = dataclasses.field(default_factory=ConstantGain)
@@ -599,6 +539,7 @@ def refresh_extensions() -> list[dict]:
     plugins = load_plugins()
     _set_field_type(Features, "features", list[FEATURES.union()])
     _set_field_type(Servo, "gain", GAINS.union())
+    _set_field_type(Servo, "scheme", SCHEMES.union())
     return plugins
 
 
