@@ -20,6 +20,7 @@ from drake_vs.core.depth import DepthPolicy
 from drake_vs.core.features.point import point_interaction_matrix
 from drake_vs.core.ibvs import PointIbvs
 from drake_vs.core.robust import MEstimator
+from drake_vs.core import view_checks
 from drake_vs.core.registry import ConfigError
 from drake_vs.core.scheme_blocks import SchemeContext
 from drake_vs.core.task import ServoLaw
@@ -213,23 +214,10 @@ def check_geometry(sc: Scenario, check_start: bool = True) -> None:
     except ValueError as ex:
         raise ScenarioError(f"camera: {ex}") from None
     if not sc.is_robot and check_start:   # robot: an unseen start is a run outcome, not a bad file
-        where = "initial"
-        start = project_from(sc, initial_X_WC(sc))
-        behind = np.flatnonzero(~start.in_front)
-        if behind.size:
-            raise ScenarioError(f"{where}: target points {behind.tolist()} are behind the camera "
-                                f"at the start (depths {np.round(start.depth[behind], 3).tolist()} m)")
-        outside = np.flatnonzero(~start.visible)
-        if outside.size:
-            raise ScenarioError(f"{where}: target points {outside.tolist()} are outside the image at "
-                                f"the start (pixels {np.round(start.uv[outside], 1).tolist()})")
+        _view_check(view_checks.check_start_view, project_from(sc, initial_X_WC(sc)), "initial")
     if not isinstance(sc.goal, S.Pixels):
         key = "goal" if isinstance(sc.goal, S.ObjectInCamera) else "goal.q"
-        goal = project_from(sc, desired_X_WC(sc))
-        if not np.all(goal.in_front):
-            raise ScenarioError(f"{key}: target points are behind the camera at the goal")
-        if not np.all(goal.visible):
-            raise ScenarioError(f"{key}: target points are outside the image at the goal")
+        _view_check(view_checks.check_goal_view, project_from(sc, desired_X_WC(sc)), key)
     else:
         inside = make_camera(sc).in_image(np.asarray(sc.goal.pixels, dtype=float))
         if not np.all(inside):
@@ -262,33 +250,23 @@ def check_geometry(sc: Scenario, check_start: bool = True) -> None:
         check_goal_pixels(sc)
 
 
-#: above this condition number the point interaction matrix is numerically singular
-SINGULAR_CONDITION = 1e8
-#: a goal in pixels that the target model cannot reproduce closer than this (px RMS) is refused
-GOAL_PIXELS_TOLERANCE = 2.0
+def _view_check(check, *args) -> None:
+    """A :mod:`drake_vs.core.view_checks` check, its refusal as a ScenarioError."""
+    try:
+        check(*args)
+    except ConfigError as ex:
+        raise ScenarioError(str(ex)) from None
 
 
 def check_target_shape(sc: Scenario) -> None:
-    """Refuse a target whose points coincide or lie on one line: no pose of the camera is
-    determined by them (the interaction matrix is singular everywhere)."""
-    P = target_points_O(sc)
-    spread = np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
-    if spread[0] <= 1e-9:
-        raise ScenarioError("target.points: all points coincide; give at least 3 distinct, "
-                            "non-collinear points")
-    if len(spread) < 2 or spread[1] <= 1e-9 * max(1.0, spread[0]):
-        raise ScenarioError("target.points: the points are collinear; a line of points does not "
-                            "fix the camera (give at least 3 non-collinear points)")
+    """Refuse a target whose points coincide or lie on one line (no camera pose is
+    determined by them)."""
+    _view_check(view_checks.check_point_spread, target_points_O(sc))
 
 
 def _check_conditioning(sc: Scenario, task, key: str, view) -> None:
-    if not np.all(view.in_front):
-        return
-    cond = np.linalg.cond(task.interaction_matrix(view.xy, view.depth))
-    if not np.isfinite(cond) or cond > SINGULAR_CONDITION:
-        raise ScenarioError(f"{key}: the interaction matrix of the target's points is singular there "
-                            f"(cond(L) = {cond:.3g} > {SINGULAR_CONDITION:g}): the view does not fix "
-                            "the camera's motion")
+    if np.all(view.in_front):
+        _view_check(view_checks.check_conditioning, task.interaction_matrix(view.xy, view.depth), key)
 
 
 def check_goal_pixels(sc: Scenario) -> None:
@@ -306,9 +284,7 @@ def check_goal_pixels(sc: Scenario) -> None:
         X_CO = pose_from_points(cam, uv, P)
     except (ValueError, RuntimeError) as ex:
         raise ScenarioError(f"goal.pixels: no pose of the target gives these pixels ({ex})") from None
-    p_C = P @ X_CO.rotation().matrix().T + X_CO.translation()
-    proj = project_points(cam, p_C)
-    rms = float(np.sqrt(np.mean(np.sum((proj.uv - uv) ** 2, axis=1)))) if np.all(proj.in_front) else np.inf
+    rms = view_checks.reprojection_rms(cam, uv, P, X_CO)
     if not rms <= tol:
         raise ScenarioError(
             f"goal.pixels: no view of the target gives these pixels: the best pose (PnP) reprojects "
