@@ -153,6 +153,22 @@ BAD_SCENARIOS = [
     ("robot truth pose", ROBOT, [("!Ibvs {}", "!Pbvs {pose: truth}")], ["servo.scheme.pose", "truth"]),
     ("robot points target", ROBOT, [("tag: {id: 0, size: 0.1}", "points: [[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0]]")],
      ["target.tag"]),
+    # what a run folder's scenario.yaml records to be repeated (plugins, controller)
+    ("plugin not installed", FF, [("name: ibvs_four_points", "name: x\nplugins: [no-such-drake-vs-plugin]")],
+     ["plugins[0]: no-such-drake-vs-plugin is not installed"]),
+    ("plugin version pinned", FF, [("name: ibvs_four_points", "name: x\nplugins: [numpy==0.0.1]")],
+     ["plugins[0]", "numpy 0.0.1", "is installed"]),
+    ("plugin name not a name", FF, [("name: ibvs_four_points", "name: x\nplugins: ['numpy; rm -rf /']")],
+     ["plugins[0]: expected a distribution name"]),
+    ("plugins not a list", FF, [("name: ibvs_four_points", "name: x\nplugins: numpy")], ["plugins"]),
+    ("controller not a factory", FF, [("name: ibvs_four_points", "name: x\ncontroller: just_a_module")],
+     ["controller: expected MODULE:FUNCTION"]),
+    ("controller file missing", FF, [("name: ibvs_four_points", "name: x\ncontroller: /no/such/law.py:make")],
+     ["controller: no such file"]),
+    ("unknown scheme tag", FF, [("!Ibvs {}", "!MyScheme {}")], ["servo.scheme", "unknown kind !MyScheme",
+                                                                "no drake-vs plugin is installed"]),
+    ("feature block range", FF, [("!Ibvs {}", "!Features {features: [!Ellipse {radius: -1}]}")],
+     ["servo.scheme.features[0].radius: must be in (0, 100]"]),
 ]
 
 
