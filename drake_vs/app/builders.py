@@ -14,7 +14,6 @@ from pydrake.math import RigidTransform
 from drake_vs.app.scenario import schema as S
 from drake_vs.app import photometric_setup
 from drake_vs.app.errors import ScenarioError
-from drake_vs.core import linalg, schemes
 from drake_vs.core.camera import CameraIntrinsics, project_points
 from drake_vs.core.depth import DepthPolicy
 from drake_vs.core.features.point import point_interaction_matrix
@@ -159,12 +158,9 @@ def goal_pixels(sc: Scenario) -> np.ndarray:
 
 def make_law(sc: Scenario) -> ServoLaw:
     """The one servo law: the scenario's gain, inverse and saturation blocks are the core's
-    objects as they are; Levenberg-Marquardt's schedule becomes the core's tuple."""
+    objects as they are."""
     s = sc.servo
-    inv = s.inverse
-    if isinstance(inv, S.LevenbergMarquardt):
-        inv = linalg.LevenbergMarquardt(inv.mu, tuple(tuple(step) for step in inv.schedule))
-    return ServoLaw(interaction=s.interaction, inverse=inv, gain=s.gain,
+    return ServoLaw(interaction=s.interaction, inverse=s.inverse, gain=s.gain,
                     continuity_mu=s.continuity_mu, saturation=s.saturation)
 
 

@@ -174,10 +174,7 @@ def check(sc: S.Scenario, cam, X_WC0: RigidTransform | None, X_goal: RigidTransf
     _require(sv.units == "normalized", "servo.units: 'pixels' is for the ibvs scheme only, not photometric")
     for key in ("feedforward", "robust", "outlier_rejection", "feature_filter"):
         _require(getattr(sv, key) is None, f"servo.{key}: not for photometric VS")
-    if isinstance(sv.inverse, S.LevenbergMarquardt):
-        times = [s[0] for s in sv.inverse.schedule]
-        _require(all(len(s) == 2 for s in sv.inverse.schedule) and times == sorted(times),
-                 "servo.inverse.schedule: [[t (s), mu], ...] with t ascending")
+    # servo.inverse: !LevenbergMarquardt checks its schedule (pairs, times ascending) itself
     if sc.is_robot:
         r = sc.platform
         _require(not r.occluders, "platform.occluders: not with photometric VS")

@@ -45,18 +45,16 @@ class LevenbergMarquardt:
     ascending (s of servo time): mu is ``mu`` before t_1, mu_i from t_i on (the reference
     example: 0.01, then 1e-4 after 90 iterations)."""
 
-    mu: float = 0.01
-    schedule: tuple = ()
+    mu: float = bounded(0.01, 0.0, 1e6)
+    schedule: tuple[tuple[float, float], ...] = bounded((), 0.0, 1e6)
 
     def __post_init__(self):
         sched = tuple((float(t), float(m)) for t, m in self.schedule)
         object.__setattr__(self, "schedule", sched)
-        for m in (self.mu, *(m for _, m in sched)):
-            if not (0.0 <= m < 1e12):
-                raise ValueError(f"Levenberg-Marquardt mu must be in [0, 1e12), got {m}")
+        check_fields(self)
         times = [t for t, _ in sched]
-        if any(not (t >= 0.0 and t < float("inf")) for t in times) or times != sorted(times):
-            raise ValueError(f"the mu schedule needs finite times >= 0 in ascending order, got {times}")
+        if times != sorted(times):
+            raise ValueError(f"schedule: [[t (s), mu], ...] with t ascending, got times {times}")
 
     def mu_at(self, t: float) -> float:
         return value_at(t, self.mu, self.schedule)

@@ -82,14 +82,20 @@ def check_fields(config) -> None:
     """Raise ValueError naming the first field of the dataclass ``config`` whose number (or
     a number in its list) is outside the range the field declares: a config class's
     ``__post_init__`` calls it, so its one declaration holds wherever it is made."""
+    def numbers(value):
+        if isinstance(value, (list, tuple)):
+            for item in value:
+                yield from numbers(item)
+        elif value is not None:
+            yield value
+
     for f in dataclasses.fields(config):
         r = field_range(f)
         if r is None:
             continue
-        value = getattr(config, f.name)
-        for v in (value if isinstance(value, (list, tuple)) else [value]):
-            if v is not None and not isinstance(v, (list, tuple)) and not r.holds(float(v)):
-                raise ValueError(f"{f.name} must be in {r.text()}, got {v}")
+        for v in numbers(getattr(config, f.name)):
+            if not r.holds(float(v)):
+                raise ValueError(f"{f.name}: must be in {r.text()}, got {v}")
 
 
 # --- the registries ----------------------------------------------------------------------------

@@ -24,7 +24,7 @@ def _refused(*overrides, path=PLANE):
 
 def test_the_shipped_scenario_loads():
     sc = load_scenario(PLANE)
-    assert sc.servo.scheme.border == 10 and sc.servo.inverse.schedule == [[3.6, 1e-4]]
+    assert sc.servo.scheme.border == 10 and sc.servo.inverse.schedule == ((3.6, 1e-4),)
 
 
 def test_texture_files_that_cannot_serve(tmp_path):

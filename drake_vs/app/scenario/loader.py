@@ -245,12 +245,23 @@ def construct(tree, schema, current=None, path: str = ""):
                 kwargs[f.name] = copy.deepcopy(default)
         try:
             return schema(**kwargs)
-        except ValueError as ex:
-            raise ScenarioError(f"{path or 'scenario'}: {ex}") from None
+        except ValueError as ex:       # "field: ..." names the field's key, else the block's
+            field = str(ex).partition(":")[0]
+            where = f"{path}.{ex}" if field in kwargs else f"{path or 'scenario'}: {ex}"
+            raise ScenarioError(where) from None
     if typing.get_origin(schema) is list:
         (item_type,) = typing.get_args(schema)
         return [construct(item, item_type, None, f"{path}[{i}]") for i, item in enumerate(tree)]
+    if typing.get_origin(schema) is tuple:
+        return tuple(construct(item, t, None, f"{path}[{i}]")
+                     for i, (item, t) in enumerate(zip(tree, _tuple_items(schema, len(tree)))))
     return tree
+
+
+def _tuple_items(schema, n: int) -> list:
+    """The item types of a tuple type for ``n`` entries (``tuple[X, ...]``: X each)."""
+    args = typing.get_args(schema)
+    return [args[0]] * n if len(args) == 2 and args[1] is Ellipsis else list(args)
 
 
 def _field_default(f: dataclasses.Field):
@@ -288,6 +299,8 @@ def _tree(value, schema):
     if typing.get_origin(schema) is list:
         (item_type,) = typing.get_args(schema)
         return [_tree(item, item_type) for item in value]
+    if typing.get_origin(schema) is tuple:
+        return [_tree(item, t) for item, t in zip(value, _tuple_items(schema, len(value)))]
     if isinstance(value, float):
         return float(value)
     return value
@@ -355,6 +368,13 @@ def _check(value, schema, path: str):
         if not isinstance(value, list):
             raise ScenarioError(f"{where}: expected a list, got {_describe(value)}")
         return [_check(item, item_type, f"{where}[{i}]") for i, item in enumerate(value)]
+    if typing.get_origin(schema) is tuple:      # tuple[X, ...] or tuple[X, Y]: a list in YAML
+        if not isinstance(value, list):
+            raise ScenarioError(f"{where}: expected a list, got {_describe(value)}")
+        args = typing.get_args(schema)
+        if not (len(args) == 2 and args[1] is Ellipsis) and len(value) != len(args):
+            raise ScenarioError(f"{where}: expected {len(args)} entries, got {len(value)}")
+        return [_check(item, t, f"{where}[{i}]") for i, (item, t) in enumerate(zip(value, _tuple_items(schema, len(value))))]
     if schema is float:
         if isinstance(value, str):
             try:

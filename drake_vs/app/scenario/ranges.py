@@ -70,7 +70,6 @@ RULES: dict[str, Range] = {
     "servo.scheme.subspace.k": Range(1, 4096), "servo.scheme.subspace.views": Range(1, 5000),
     "servo.scheme.subspace.position_noise": Range(0.0, 10.0), "servo.scheme.subspace.roll_deg": Range(0.0, 180.0),
     "servo.scheme.subspace.seed": Range(0, 2**32 - 1),
-    "servo.inverse.mu": Range(0.0, 1e6), "servo.inverse.schedule": Range(0.0, 1e6),
     "stop.image_error_threshold": _pos(255.0),
     "stop.max_steps": Range(1, 10_000_000), "stop.error_threshold": _pos(1e3),
     "stop.pixel_error_threshold": _pos(1e5), "stop.divergence_factor": Range(1.0, 1e12, low_open=True),

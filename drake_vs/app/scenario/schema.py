@@ -19,7 +19,7 @@ from drake_vs.core.features.image_moments import Moments  # noqa: F401
 from drake_vs.core.features.line import Line, Lines  # noqa: F401
 from drake_vs.core.features.three_d import Point3d, Points, ThetaU, Translation  # noqa: F401
 from drake_vs.core.gain import AdaptiveGain, ConstantGain  # noqa: F401 (the servo.gain blocks)
-from drake_vs.core.linalg import DampedLeastSquares, PseudoInverse  # noqa: F401 (servo.inverse blocks)
+from drake_vs.core.linalg import DampedLeastSquares, LevenbergMarquardt, PseudoInverse  # noqa: F401 (servo.inverse)
 from drake_vs.core.registry import GAINS, SCHEMES, load_plugins
 from drake_vs.core.scheme_blocks import (Features, Hybrid25d, Ibvs, Partitioned, Pbvs,  # noqa: F401
                                          SchemeConfig, Switching)
@@ -307,14 +307,6 @@ def scheme_kinds() -> dict[str, type]:
 
 def scheme_name(scheme) -> str:
     return type(scheme).name
-
-
-@dataclasses.dataclass
-class LevenbergMarquardt:
-    """(H + mu diag(H))^-1 L^T with H = L^T L (photometric VS); ``schedule``: [[t, mu], ...],
-    from t (s) on mu is that value (the reference example: 0.01, then 1e-4 from 3.6 s)."""
-    mu: float = 0.01
-    schedule: list[list[float]] = dataclasses.field(default_factory=list)
 
 
 @dataclasses.dataclass
