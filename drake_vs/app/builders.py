@@ -301,17 +301,22 @@ def desired_X_CO(sc: Scenario) -> RigidTransform | None:
     return None if X_WC is None else X_WC.inverse() @ make_pose(sc.target.X_WO)
 
 
-def make_scheme(sc: Scenario, scheme=None):
+def scheme_context(sc: Scenario) -> SchemeContext:
+    """What the scenario gives a scheme's builder (:class:`~drake_vs.core.scheme_blocks.SchemeContext`)."""
+    xy_star, Z_star = desired_features(sc)
+    return SchemeContext(law=make_law(sc), desired_pose=desired_X_CO(sc), object_points=target_points_O(sc),
+                         desired_xy=xy_star, desired_depth=Z_star, point_task=make_task(sc))
+
+
+def make_scheme(sc: Scenario, scheme=None, ctx: SchemeContext | None = None):
     """The task of ``scheme`` (a servo.scheme block; default the scenario's) for ``sc``: the
-    block builds it from the scenario's :class:`~drake_vs.core.scheme_blocks.SchemeContext`
-    (point IBVS, PBVS, 2.5D, partitioned, features, or a plugin's scheme).  Broyden's law is
+    block builds it from the scenario's context ``ctx`` (default :func:`scheme_context`):
+    point IBVS, PBVS, 2.5D, partitioned, features, or a plugin's scheme.  Broyden's law is
     its own (:func:`make_broyden_servo`): the point task gives the config the error's shape."""
     scheme = sc.servo.scheme if scheme is None else scheme
+    ctx = scheme_context(sc) if ctx is None else ctx
     if isinstance(scheme, S.Broyden):
-        return make_task(sc)
-    xy_star, Z_star = desired_features(sc)
-    ctx = SchemeContext(law=make_law(sc), desired_pose=desired_X_CO(sc), object_points=target_points_O(sc),
-                        desired_xy=xy_star, desired_depth=Z_star, point_task=make_task(sc))
+        return ctx.point_task
     try:
         return scheme.make_task(ctx)
     except ConfigError as ex:
@@ -326,10 +331,8 @@ def make_plate(sc: Scenario):
     plate = sc.target.plate
     if plate is None:
         return None
-    schemes = [sc.servo.scheme] + ([sc.servo.scheme.far, sc.servo.scheme.near]
-                                   if isinstance(sc.servo.scheme, S.Switching) else [])
     polygons, discs = [], []
-    for scheme in schemes:
+    for scheme in sc.servo.scheme.variants():
         if isinstance(scheme, S.Features) and scheme.measure == "image":
             for i, f in enumerate(scheme.features):
                 shape = f.printed_shape(f"servo.scheme.features[{i}]")
@@ -346,11 +349,12 @@ def make_servo_config(sc: Scenario) -> ServoConfig:
     servo.depth block with the depths it starts from (Z* where the block's values are null),
     the pose source, the servo.feedforward block, predictor and delay."""
     s = sc.servo
-    xy_star, Z_star = desired_features(sc)
+    ctx = scheme_context(sc)
+    xy_star = ctx.desired_xy
     switching = isinstance(s.scheme, S.Switching)
-    variants = [s.scheme.far, s.scheme.near] if switching else [s.scheme]
-    tasks = [make_scheme(sc, v) for v in variants]
-    point = make_task(sc)
+    variants = s.scheme.variants()
+    tasks = [make_scheme(sc, v, ctx) for v in variants]
+    point = ctx.point_task
     values = None
     if isinstance(s.depth, S.ConstantDepth):
         values = point.select_depth(np.full(point.num_points, np.nan))

@@ -46,7 +46,7 @@ from typing import Callable
 
 from drake_vs.app import builders
 from drake_vs.app.errors import ScenarioError
-from drake_vs.app.scenario import Scenario
+from drake_vs.app.scenario import Scenario, factory_spec
 from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.diagrams.eye_in_hand import servo_offset
 
@@ -69,19 +69,10 @@ class ControllerRequest:
         return int(self.spec.desired_xy.shape[0])
 
 
-def check_spec(text: str, key: str = "--controller") -> tuple[str, str]:
-    """(module or file, function) of a factory ``MODULE:FUNCTION`` / ``FILE.py:FUNCTION``;
-    raises :class:`ScenarioError` naming ``key`` when it is not of that form."""
-    module_name, sep, function = text.rpartition(":")
-    if not sep or not module_name or not function:
-        raise ScenarioError(f"{key}: expected MODULE:FUNCTION or FILE.py:FUNCTION, got {text!r}")
-    return module_name, function
-
-
 def absolute_spec(text: str) -> str:
     """``text`` with a ``FILE.py`` made absolute (a run folder's scenario.yaml then names the
     same file from anywhere)."""
-    module_name, function = check_spec(text)
+    module_name, function = factory_spec(text, "--controller")
     if module_name.endswith(".py"):
         module_name = os.path.abspath(module_name)
     return f"{module_name}:{function}"
@@ -91,7 +82,7 @@ def load_factory(text: str, key: str = "--controller") -> Callable:
     """The function named by ``module:function`` (an importable module) or
     ``path/to/file.py:function``; raises :class:`ScenarioError` naming what is wrong
     (``key``: the option or scenario key that gave it)."""
-    module_name, function = check_spec(text, key)
+    module_name, function = factory_spec(text, key)
     try:
         if module_name.endswith(".py"):
             if not os.path.isfile(module_name):
@@ -167,4 +158,4 @@ def check_ports(system, request: ControllerRequest) -> None:
                             f"and include 'error_norm', got {names}")
 
 
-__all__ = ["ControllerRequest", "check_spec", "absolute_spec", "load_factory", "request_for", "make_controller", "check_ports"]
+__all__ = ["ControllerRequest", "absolute_spec", "load_factory", "request_for", "make_controller", "check_ports"]

@@ -1,8 +1,8 @@
 """Extension points: one registry per kind of method, mapping a YAML tag to its config class.
 
 A scenario names a method by a tag (``!Ellipse {...}``, ``!Pbvs {...}``); the tag is the
-config class's name (Drake's ``yaml_load_typed`` selects a ``typing.Union`` variant by its
-class name).  A config class is a dataclass whose fields are the method's keys, with their
+config class's name (the scenario loader selects a ``typing.Union`` variant by it, as Drake's
+YAML loader does).  A config class is a dataclass whose fields are the method's keys, with their
 defaults and ranges (:func:`bounded`), and whose methods build the method's objects -- the
 protocol of each point is stated where the point is declared (features:
 :class:`drake_vs.core.features.config.FeatureConfig`).  Built-in methods register exactly
@@ -78,22 +78,27 @@ def field_range(f: dataclasses.Field) -> Range | None:
     return f.metadata.get("range")
 
 
+def numbers(value, path: str = ""):
+    """(path, number) of every number in ``value``: a number, or nested lists / tuples of
+    them (``path[i][j]``); booleans, strings and None are not numbers."""
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return
+    if isinstance(value, (int, float)):
+        yield path, value
+    elif isinstance(value, (list, tuple)):
+        for i, item in enumerate(value):
+            yield from numbers(item, f"{path}[{i}]")
+
+
 def check_fields(config) -> None:
     """Raise ValueError naming the first field of the dataclass ``config`` whose number (or
     a number in its list) is outside the range the field declares: a config class's
     ``__post_init__`` calls it, so its one declaration holds wherever it is made."""
-    def numbers(value):
-        if isinstance(value, (list, tuple)):
-            for item in value:
-                yield from numbers(item)
-        elif value is not None:
-            yield value
-
     for f in dataclasses.fields(config):
         r = field_range(f)
         if r is None:
             continue
-        for v in numbers(getattr(config, f.name)):
+        for _, v in numbers(getattr(config, f.name)):
             if not r.holds(float(v)):
                 raise ValueError(f"{f.name}: must be in {r.text()}, got {v}")
 
@@ -160,7 +165,8 @@ class ExtensionPoint:
 
 def _resolve_field_types(cls: type) -> None:
     """Give each field its type object (a module with ``from __future__ import annotations``
-    leaves strings there; Drake's ``yaml_load_typed`` reads ``Field.type``)."""
+    leaves strings there), so an annotation naming something undefined is refused when the
+    class registers, not when a scenario is loaded."""
     try:
         hints = typing.get_type_hints(cls)
     except Exception as ex:  # noqa: BLE001 - an annotation naming something undefined
@@ -202,7 +208,6 @@ def load_plugins() -> list[dict]:
             dist = getattr(ep, "dist", None)
             name = dist.metadata["Name"] if dist is not None else ep.value.split(":")[0].split(".")[0]
             version = dist.version if dist is not None else None
-            before = set(point.kinds())
             _current_origin = name
             try:
                 obj = ep.load()
@@ -217,8 +222,7 @@ def load_plugins() -> list[dict]:
                                   + (f" (raised at {where.filename}:{where.lineno})" if where else "")) from None
             finally:
                 _current_origin = None
-            tags = sorted(set(tag for p in POINTS for tag, _ in p.kinds().items()
-                              if p.origin(tag) == name) | (set(point.kinds()) - before))
+            tags = sorted(tag for p in POINTS for tag in p.kinds() if p.origin(tag) == name)
             loaded.append({"group": point.group, "entry_point": ep.name, "value": ep.value,
                            "distribution": name, "version": version, "tags": tags})
     _loaded = loaded
@@ -231,13 +235,5 @@ def loaded_plugins() -> list[dict]:
     return list(_loaded or [])
 
 
-def plugin_of(tag: str) -> dict | None:
-    """The loaded plugin that registered ``tag`` (in any point), or None (a built-in)."""
-    for p in loaded_plugins():
-        if tag in p["tags"]:
-            return p
-    return None
-
-
 __all__ = ["PluginError", "ConfigError", "SCHEMES", "Range", "bounded", "field_range", "check_fields", "ExtensionPoint", "FEATURES",
-           "GAINS", "POINTS", "load_plugins", "loaded_plugins", "plugin_of"]
+           "GAINS", "POINTS", "load_plugins", "loaded_plugins", "numbers"]

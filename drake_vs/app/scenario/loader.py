@@ -563,10 +563,17 @@ def _validate_plugins(sc: Scenario) -> None:
     """``plugins``: each named distribution installed, at the pinned version if one is given;
     ``controller``: a factory's form (it is imported when the run starts)."""
     if sc.controller is not None:
-        module, sep, function = sc.controller.rpartition(":")
-        _require(bool(sep and module and function.isidentifier()),
-                 f"controller: expected MODULE:FUNCTION or FILE.py:FUNCTION, got {sc.controller!r}")
+        factory_spec(sc.controller, "controller")
     _check_plugins_installed(sc.plugins)
+
+
+def factory_spec(text: str, key: str) -> tuple[str, str]:
+    """(module or file, function) of a factory ``MODULE:FUNCTION`` / ``FILE.py:FUNCTION``
+    (``controller:``, ``--controller``); ScenarioError naming ``key`` when it is not one."""
+    module, sep, function = text.rpartition(":")
+    _require(bool(sep and module and function.isidentifier()),
+             f"{key}: expected MODULE:FUNCTION or FILE.py:FUNCTION, got {text!r}")
+    return module, function
 
 
 def plugins_used(sc: Scenario) -> list[str]:
@@ -968,5 +975,5 @@ def _validate_broyden(sc: Scenario, scheme) -> None:
 
 
 __all__ = ["ScenarioError", "load_scenario", "parse_scenario", "apply_override", "validate", "read_tree",
-           "dump_scenario", "plugins_used", "scheme_name",
+           "dump_scenario", "plugins_used", "scheme_name", "factory_spec",
            "Tagged", "scheme_kinds"] + [n for n in dir() if n[:1].isupper() and n not in ("Tagged",)]

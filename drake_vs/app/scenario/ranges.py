@@ -18,7 +18,7 @@ import math
 import re
 
 from drake_vs.app.errors import ScenarioError
-from drake_vs.core.registry import Range, field_range
+from drake_vs.core.registry import Range, field_range, numbers
 
 INF = math.inf
 
@@ -155,7 +155,7 @@ def check_declared(path: str, value, r: Range | None) -> None:
     field declares (:func:`drake_vs.core.registry.bounded`); nothing when it declares none."""
     if r is None:
         return
-    for sub, v, _ in _numbers(value, path):
+    for sub, v in numbers(value, path):
         check_number(sub, v, r)
 
 

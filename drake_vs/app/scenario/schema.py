@@ -7,7 +7,8 @@ untagged mapping is the first kind listed (``gain: {value: 0.5}`` is a ConstantG
 Defaults live here.  Loading and checking: :mod:`drake_vs.app.scenario.loader`.  Units: m, rad
 (angles in files: degrees where the key says ``_deg``), s, px.
 """
-# no "from __future__ import annotations": yaml_load_typed needs real field types
+# no "from __future__ import annotations": the extension fields' types are set as objects
+# (refresh_extensions)
 
 import dataclasses
 import math
@@ -536,5 +537,4 @@ def refresh_extensions() -> list[dict]:
 
 
 def _set_field_type(cls, name: str, schema) -> None:
-    cls.__annotations__[name] = schema          # typing.get_type_hints (our type pass)
-    cls.__dataclass_fields__[name].type = schema  # dataclasses.fields (Drake's yaml_load_typed)
+    cls.__annotations__[name] = schema          # what typing.get_type_hints reads (the loader)
