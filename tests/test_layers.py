@@ -18,9 +18,10 @@ import tomllib
 PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "drake_vs"
 LAYERS = ("core", "perception", "systems", "diagrams", "app", "api")
 #: the public facades at the package top, by the layer they stand in: the plugin API
-#: (drake_vs.extend: the math, the registries and the image measurements, nothing above
-#: perception) and the scripting API (drake_vs.api, above the app: nothing imports it)
-FACADES = {"extend": "perception", "api": "api"}
+#: (drake_vs.extend: the math, the registries, the image measurements and the depth
+#: sources' base, nothing above diagrams) and the scripting API (drake_vs.api, above the
+#: app: nothing imports it)
+FACADES = {"extend": "diagrams", "api": "api"}
 
 # --- inside the app layer ----------------------------------------------------------------------
 APP = "drake_vs.app"

@@ -16,7 +16,7 @@ import numpy as np
 import scipy.optimize
 
 from drake_vs.app import builders as setup, runner
-from drake_vs.app.scenario import (TEXTURED, ConstantGain, Ibvs, InverseDynamicsGains, Joints, Scenario,
+from drake_vs.app.scenario import (ConstantGain, Ibvs, InverseDynamicsGains, Joints, Scenario,
                                    ScenarioError)
 from drake_vs.core import stability
 from drake_vs.diagrams.sampled_loop import SampledLoopMap
@@ -240,7 +240,7 @@ def modal_eigenvalues(sc: Scenario) -> np.ndarray:
 
 def analyze(sc: Scenario, *, sweep: bool = False, linearize: bool = True, progress=None) -> dict:
     """Budget, analytic stability and (free-flying) the empirical checks, as a dict."""
-    if isinstance(sc.servo.scheme, TEXTURED):
+    if sc.servo.scheme.textured:
         raise ScenarioError("servo.scheme: drake-vs analyze models a point task's loop (its modal "
                             "eigenvalues come from the point interaction matrix); photometric VS is not "
                             "modelled: run it and read error.png")

@@ -56,7 +56,7 @@ def loading_for_training():
 
 def is_photometric(sc: S.Scenario) -> bool:
     """A scheme on target.texture's image (!Photometric, !LearnedPose)."""
-    return isinstance(sc.servo.scheme, S.TEXTURED)
+    return sc.servo.scheme.textured
 
 
 def cache_dir_for(out_dir: str | None) -> str:
@@ -169,7 +169,7 @@ def check(sc: S.Scenario, cam, X_WC0: RigidTransform | None, X_goal: RigidTransf
     if isinstance(scheme, S.LearnedPose):
         _check_model(sc, scheme.model, "servo.scheme.model", "pose_regressor")
     # what the photometric task cannot honour: refused, not ignored
-    _require(isinstance(sv.depth, S.MeasuredDepth),
+    _require(sv.depth.measured,
              "servo.depth: photometric VS sets its depth with servo.scheme.depth; remove servo.depth")
     _require(sv.units == "normalized", "servo.units: 'pixels' is for the ibvs scheme only, not photometric")
     for key in ("feedforward", "robust", "outlier_rejection", "feature_filter"):

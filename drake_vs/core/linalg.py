@@ -6,6 +6,12 @@ matrix), which also gives the condition number reported every servo step; for a 
 (photometric VS: one row per pixel) the law takes the same factors from the 6x6
 H = L^T L instead (:mod:`drake_vs.core.task`).  Levenberg-Marquardt is
 (H + mu diag(H))^-1 L^T, with mu by a schedule in time.
+
+Each inverse is a scenario's ``servo.inverse`` block as it is, registered in
+:data:`drake_vs.core.registry.INVERSES`: a frozen dataclass derived from
+:class:`InverseConfig` that says what replaces 1/sigma in L+ = V diag(.) U^T
+(:meth:`InverseConfig.factors`) -- or, for a damping of the normal equations, the mu of
+(H + mu diag H) at a time (:meth:`InverseConfig.normal_damping`).
 """
 from __future__ import annotations
 
@@ -14,12 +20,40 @@ import dataclasses
 import cv2
 import numpy as np
 
-from drake_vs.core.registry import bounded, check_fields
+import math
+import typing
+
+from drake_vs.core.registry import INVERSES, bounded, check_fields
 from drake_vs.core.schedule import value_at
 
 
+@INVERSES.set_base
 @dataclasses.dataclass(frozen=True)
-class PseudoInverse:
+class InverseConfig:
+    """The base of an inverse's block.  :attr:`exact_above`: the relative singular value
+    sigma / sigma_max above which :meth:`factors` is exactly 1/sigma (the law may then use
+    OpenCV's back substitution; +inf: never)."""
+    #: True for a damping of the normal equations (H + mu diag H): :meth:`normal_damping`
+    #: gives mu and the law always works on H = L^T L
+    damps_normal_equations: typing.ClassVar[bool] = False
+
+    @property
+    def exact_above(self) -> float:
+        return math.inf
+
+    def factors(self, S: np.ndarray) -> np.ndarray:
+        """The diagonal that replaces 1/S in L+ = V diag(.) U^T (S descending, >= 0)."""
+        raise NotImplementedError(f"{type(self).__name__}.factors")
+
+    def normal_damping(self, t: float) -> float:
+        """mu of (H + mu diag H)^-1 L^T at ``t`` s of servo time (only when
+        :attr:`damps_normal_equations`)."""
+        raise NotImplementedError(f"{type(self).__name__}.normal_damping")
+
+
+@INVERSES.register
+@dataclasses.dataclass(frozen=True)
+class PseudoInverse(InverseConfig):
     """L+ by SVD; singular values below ``rcond * sigma_max`` are treated as zero."""
 
     rcond: float = bounded(1e-6, 0.0, 1.0, high_open=True)
@@ -27,9 +61,17 @@ class PseudoInverse:
     def __post_init__(self):
         check_fields(self)
 
+    @property
+    def exact_above(self) -> float:
+        return self.rcond
 
+    def factors(self, S):
+        return truncated_inverse(S, self.rcond)
+
+
+@INVERSES.register
 @dataclasses.dataclass(frozen=True)
-class DampedLeastSquares:
+class DampedLeastSquares(InverseConfig):
     """(L^T L + mu^2 I)^-1 L^T, i.e. sum sigma_i / (sigma_i^2 + mu^2) v_i u_i^T."""
 
     damping: float = bounded(0.01, 0.0, 1e6)
@@ -37,14 +79,19 @@ class DampedLeastSquares:
     def __post_init__(self):
         check_fields(self)
 
+    def factors(self, S):
+        return S / (S * S + self.damping * self.damping + 1e-300)
 
+
+@INVERSES.register
 @dataclasses.dataclass(frozen=True)
-class LevenbergMarquardt:
+class LevenbergMarquardt(InverseConfig):
     """(H + mu diag(H))^-1 L^T with H = L^T L (Collewet & Marchand 2011's law for
     photometric VS); mu = 0 is Gauss-Newton.  ``schedule``: ((t_1, mu_1), ...), t
     ascending (s of servo time): mu is ``mu`` before t_1, mu_i from t_i on (the reference
     example: 0.01, then 1e-4 after 90 iterations)."""
 
+    damps_normal_equations = True
     mu: float = bounded(0.01, 0.0, 1e6)
     schedule: tuple[tuple[float, float], ...] = bounded((), 0.0, 1e6)
 
@@ -59,8 +106,16 @@ class LevenbergMarquardt:
     def mu_at(self, t: float) -> float:
         return value_at(t, self.mu, self.schedule)
 
+    def normal_damping(self, t):
+        return self.mu_at(t)
 
-Inverse = PseudoInverse | DampedLeastSquares | LevenbergMarquardt
+    def factors(self, S):
+        raise ValueError("the Levenberg-Marquardt inverse damps the normal equations (H + mu diag H); "
+                         "it has no factors of L's singular values")
+
+
+#: an inverse block (any registered :class:`InverseConfig`)
+Inverse = InverseConfig
 
 
 def svd(L: np.ndarray):
@@ -71,9 +126,7 @@ def svd(L: np.ndarray):
 
 def inverse_factors(S: np.ndarray, inverse: Inverse) -> np.ndarray:
     """The diagonal that replaces 1/S in L+ = V diag(.) U^T for the chosen inverse."""
-    if type(inverse) is DampedLeastSquares:
-        return S / (S * S + inverse.damping * inverse.damping + 1e-300)
-    return truncated_inverse(S, inverse.rcond)
+    return inverse.factors(S)
 
 
 def truncated_inverse(S: np.ndarray, rcond: float) -> np.ndarray:

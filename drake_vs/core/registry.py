@@ -121,6 +121,12 @@ class ExtensionPoint:
         """The entry-point group a distribution declares its plugins of this point in."""
         return f"drake_vs.{self.name}"
 
+    def set_base(self, base: type) -> type:
+        """Declare the class every config of this point derives from (where that class is
+        defined: the registries come first); returns it."""
+        self.base = base
+        return base
+
     def register(self, cls: type | None = None, *, origin: str | None = None):
         """Register a dataclass config class under its name (decorator, or a call).
         Refuses a tag that is taken by another class."""
@@ -181,7 +187,11 @@ SCHEMES = ExtensionPoint("schemes", "servo.scheme: the task the one law runs (co
                          default="Ibvs")
 GAINS = ExtensionPoint("gains", "servo.gain: lambda(x) of x = ||L+ e||_inf, a callable config",
                        default="ConstantGain")
-POINTS = (FEATURES, SCHEMES, GAINS)
+INVERSES = ExtensionPoint("inverses", "servo.inverse: what inverts the interaction matrix "
+                          "(core.linalg.InverseConfig)", default="PseudoInverse")
+DEPTHS = ExtensionPoint("depths", "servo.depth: where the point rows' depths come from "
+                        "(diagrams.servo.DepthConfig)", default="MeasuredDepth")
+POINTS = (FEATURES, SCHEMES, GAINS, INVERSES, DEPTHS)
 
 
 # --- plugins from other distributions ----------------------------------------------------------
@@ -236,4 +246,4 @@ def loaded_plugins() -> list[dict]:
 
 
 __all__ = ["PluginError", "ConfigError", "SCHEMES", "Range", "bounded", "field_range", "check_fields", "ExtensionPoint", "FEATURES",
-           "GAINS", "POINTS", "load_plugins", "loaded_plugins", "numbers"]
+           "GAINS", "INVERSES", "DEPTHS", "POINTS", "load_plugins", "loaded_plugins", "numbers"]

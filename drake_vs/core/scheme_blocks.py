@@ -6,8 +6,10 @@ the name ``drake-vs compare --schemes`` takes).
 A scheme from a plugin is a dataclass derived from :class:`SchemeConfig` whose ``make_task``
 returns a :class:`~drake_vs.core.task.Task` (its ``terms`` from the image points, their
 depths and, when ``"X_CO"`` is among its ``inputs``, the pose estimate its block's ``pose``
-field names: ``pnp`` or ``truth``).  The schemes that servo on a textured panel
-(photometric, learned pose) and the uncalibrated Broyden law are built by the app.
+field names: ``pnp`` or ``truth``).  At load time :meth:`SchemeConfig.check` refuses what
+the block cannot do in the scenario (:class:`SchemeCheck`: the target's size, the platform,
+the goal, the servo options set), with a message naming the key.  The schemes that servo on
+a textured panel (photometric, learned pose) are built by the app.
 """
 from __future__ import annotations
 
@@ -21,7 +23,7 @@ from drake_vs.core import schemes
 from drake_vs.core.feature_task import FeatureTask
 from drake_vs.core.features.config import FEATURES, FeatureContext
 from drake_vs.core.features.three_d import Points
-from drake_vs.core.registry import SCHEMES, ConfigError
+from drake_vs.core.registry import SCHEMES, ConfigError, bounded
 from drake_vs.core.task import ServoLaw, Task
 
 
@@ -40,6 +42,33 @@ class SchemeContext:
     point_task: Task
 
 
+@dataclasses.dataclass(frozen=True)
+class SchemeCheck:
+    """What a scheme block's load-time check may use: the target's ``n_points``, its
+    ``points_O`` (n, 3) m, whether the platform is a ``robot``, whether the goal is given
+    in ``goal_pixels`` only (no desired pose) or as ``goal_joints``, and ``options``: the
+    scenario keys set that a scheme may not honour (``servo.depth`` when not measured,
+    ``servo.units`` when pixels, ``servo.feedforward``, ``servo.robust``,
+    ``servo.continuity_mu``, ``servo.saturation``, ``servo.outlier_rejection``,
+    ``servo.feature_filter``, ``platform.delay_steps``, ``platform.predictor``)."""
+    n_points: int
+    points_O: np.ndarray
+    robot: bool
+    goal_pixels: bool
+    goal_joints: bool
+    options: frozenset = frozenset()
+
+
+def _require(ok: bool, message: str) -> None:
+    if not ok:
+        raise ConfigError(message)
+
+
+def _choice(value: str, key: str, choices) -> None:
+    _require(value in choices, f"{key}: '{value}' is not one of {', '.join(choices)}")
+
+
+@SCHEMES.set_base
 @dataclasses.dataclass
 class SchemeConfig:
     """The base of a point-target scheme's block."""
@@ -47,6 +76,11 @@ class SchemeConfig:
     name: typing.ClassVar[str] = ""
     #: servos on target.texture's image (the panel, the desired image, the region)
     textured: typing.ClassVar[bool] = False
+    #: its task's point rows take the depths of servo.depth (else it refuses a depth source)
+    point_depths: typing.ClassVar[bool] = False
+    #: the point IBVS task's own options apply: servo.units pixels, servo.feedforward,
+    #: servo.robust, platform.predictor
+    point_ibvs: typing.ClassVar[bool] = False
 
     def make_task(self, ctx: SchemeContext) -> Task:
         raise NotImplementedError(f"{type(self).__name__}.make_task")
@@ -55,12 +89,55 @@ class SchemeConfig:
         """The blocks whose tasks the law runs (one; two for a switching scheme)."""
         return [self]
 
+    def reads_image(self) -> bool:
+        """Whether the law reads the measured image points (else only a true pose: the
+        measurement faults, filters and outlier rejection would be ignored)."""
+        return True
+
+    def check(self, key: str, ctx: SchemeCheck) -> None:
+        """Refuse (:class:`~drake_vs.core.registry.ConfigError`, naming the key) what the
+        block cannot do in the scenario: here the servo options only the point IBVS task
+        honours, and a depth source for a task without point depths; a block adds its own."""
+        if "servo.depth" in ctx.options and not self.point_depths:
+            _require(False, f"servo.depth: {self.name} uses no point depths; remove servo.depth")
+        if not self.point_ibvs:
+            _require("servo.units" not in ctx.options,
+                     f"servo.units: 'pixels' is for the ibvs scheme only, not {self.name}")
+            _require("servo.feedforward" not in ctx.options, f"servo.feedforward: for the ibvs scheme, not {self.name}")
+            _require("servo.robust" not in ctx.options, f"servo.robust: for the ibvs scheme, not {self.name}")
+            _require("platform.predictor" not in ctx.options,
+                     f"platform.predictor: for the ibvs scheme, not {self.name}")
+
+    def measures_on_image(self) -> bool:
+        """Whether its features are measured on the robot's rendered images (beyond the
+        points: detected lines and regions)."""
+        return False
+
+    def printed_shapes(self) -> list:
+        """(key, :class:`~drake_vs.core.features.config.PrintedShape`) of what the robot's
+        images measure on target.plate ([] for none)."""
+        return []
+
+
+def _check_pose_source(block, key: str, ctx: SchemeCheck, pnp_points: bool = True) -> None:
+    """A ``pose`` field: pnp or truth, truth only free-flying, PnP on at least 4 points."""
+    _choice(block.pose, f"{key}.pose", ("pnp", "truth"))
+    _require(not (block.pose == "truth" and ctx.robot),
+             f"{key}.pose: 'truth' is for the free-flying camera; a robot estimates it by PnP")
+    _require(not (pnp_points and block.pose == "pnp" and ctx.n_points < 4),
+             f"{key}.pose: PnP needs at least 4 points, got {ctx.n_points}")
+    _require(not ctx.goal_pixels,
+             f"servo.scheme: {block.name} needs the desired pose (goal !ObjectInCamera or "
+             "!Joints), not only desired pixels")
+
 
 @SCHEMES.register
 @dataclasses.dataclass
 class Ibvs(SchemeConfig):
     """IBVS on the target's points (n >= 3)."""
     name = "ibvs"
+    point_depths = True
+    point_ibvs = True
 
     def make_task(self, ctx):
         return ctx.point_task
@@ -80,6 +157,14 @@ class Pbvs(SchemeConfig):
     def make_task(self, ctx):
         return schemes.Pbvs(desired_pose=ctx.desired_pose, form=self.form, law=ctx.law)
 
+    def reads_image(self):
+        return self.pose == "pnp"
+
+    def check(self, key, ctx):
+        _choice(self.form, f"{key}.form", ("cdtc", "cto"))
+        _check_pose_source(self, key, ctx)
+        super().check(key, ctx)
+
 
 @SCHEMES.register
 @dataclasses.dataclass
@@ -92,9 +177,9 @@ class Hybrid25d(SchemeConfig):
     name = "hybrid25d"
     source: str = "homography"
     pose: str = "pnp"
-    zstar: typing.Optional[float] = None
-    zstar_factor: float = 1.0
-    reference: typing.Optional[int] = None
+    zstar: typing.Optional[float] = bounded(None, 0.0, 1e3, low_open=True)
+    zstar_factor: float = bounded(1.0, 0.0, 1e3, low_open=True)
+    reference: typing.Optional[int] = bounded(None, 0, 1e6)
 
     def make_task(self, ctx):
         args = dict(law=ctx.law, depth_ratio_source=self.source, desired_pose=ctx.desired_pose,
@@ -104,6 +189,20 @@ class Hybrid25d(SchemeConfig):
         if Zstar is None:      # the true Z* of the reference point, times the factor
             Zstar = schemes.Hybrid25D(**args).Zstar_used * self.zstar_factor
         return schemes.Hybrid25D(Zstar_estimate=Zstar, **args)
+
+    def reads_image(self):
+        return self.source == "homography" or self.pose == "pnp"
+
+    def check(self, key, ctx):
+        _check_pose_source(self, key, ctx, pnp_points=False)
+        _choice(self.source, f"{key}.source", ("homography", "pose"))
+        _require(ctx.n_points >= 4, f"servo.scheme: hybrid25d needs at least 4 points, got {ctx.n_points}")
+        _require(self.reference is None or 0 <= self.reference < ctx.n_points,
+                 f"{key}.reference: a point index in [0, {ctx.n_points}), or null (centroid)")
+        if "servo.depth" in ctx.options:
+            _require(False, "servo.depth: hybrid25d uses no point depths (its depth is "
+                     "servo.scheme.zstar / zstar_factor); remove servo.depth")
+        super().check(key, ctx)
 
 
 @SCHEMES.register
@@ -115,15 +214,22 @@ class Partitioned(SchemeConfig):
     with current (the paper's) a 150-180 deg rotation about the optical axis is an
     unstable path; desired keeps it pure."""
     name = "partitioned"
-    gain_z: typing.Optional[float] = None
-    gain_wz: typing.Optional[float] = None
-    segment: typing.Optional[list[int]] = None
+    point_depths = True
+    gain_z: typing.Optional[float] = bounded(None, 0.0, 1e4, low_open=True)
+    gain_wz: typing.Optional[float] = bounded(None, 0.0, 1e4, low_open=True)
+    segment: typing.Optional[list[int]] = bounded(None, 0, 1e6)
 
     def make_task(self, ctx):
         return schemes.PartitionedIbvs(desired_xy=ctx.desired_xy, law=ctx.law, gain_z=self.gain_z,
                                        gain_wz=self.gain_wz,
                                        segment=None if self.segment is None else tuple(self.segment),
                                        desired_depth=ctx.desired_depth)
+
+    def check(self, key, ctx):
+        seg, n = self.segment, ctx.n_points
+        _require(seg is None or (len(seg) == 2 and seg[0] != seg[1] and all(0 <= k < n for k in seg)),
+                 f"{key}.segment: two different point indices in [0, {n})")
+        super().check(key, ctx)
 
 
 @SCHEMES.register
@@ -134,11 +240,17 @@ class Switching(SchemeConfig):
     name = "switching"
     far: typing.Union[Pbvs, Hybrid25d] = dataclasses.field(default_factory=Pbvs)
     near: Ibvs = dataclasses.field(default_factory=Ibvs)
-    switch_below: float = 0.05
-    switch_above: float = 0.1
+    switch_below: float = bounded(0.05, 0.0, 1e3, low_open=True)
+    switch_above: float = bounded(0.1, 0.0, 1e3, low_open=True)
 
     def variants(self):
         return [self.far, self.near]
+
+    def check(self, key, ctx):
+        self.far.check(f"{key}.far", ctx)
+        self.near.check(f"{key}.near", ctx)
+        _require(0 < self.switch_below < self.switch_above,
+                 f"{key}: need 0 < switch_below < switch_above (hysteresis)")
 
 
 @SCHEMES.register
@@ -181,5 +293,34 @@ class Features(SchemeConfig):
             weights += [f.weight] * len(made)
         return FeatureTask(features, X_CdO, law=ctx.law, weights=weights, measured=self.measure == "image")
 
+    def reads_image(self):
+        return self.pose == "pnp" or self.measure == "image"
 
-__all__ = ["SchemeContext", "SchemeConfig", "Ibvs", "Pbvs", "Hybrid25d", "Partitioned", "Switching", "Features"]
+    def check(self, key, ctx):
+        _check_pose_source(self, key, ctx)
+        _require(len(self.features) >= 1, f"{key}.features: give at least one feature")
+        fctx = FeatureContext(points_O=ctx.points_O, measure=self.measure)
+        for i, f in enumerate(self.features):
+            f.check(f"{key}.features[{i}]", fctx)
+        _choice(self.measure, f"{key}.measure", ("pose", "image"))
+        image = self.measure == "image"
+        _choice(self.desired, f"{key}.desired", ("pose", "image"))
+        _require(self.desired == "pose" or (image and ctx.goal_joints),
+                 f"{key}.desired: 'image' measures s* on the goal view: needs measure: image and a "
+                 "!Joints goal")
+        _require(not image or ctx.robot,
+                 f"{key}.measure: 'image' measures on the robot's rendered images; "
+                 "the free-flying camera has none (use 'pose')")
+        super().check(key, ctx)
+
+    def measures_on_image(self):
+        return self.measure == "image"
+
+    def printed_shapes(self):
+        if self.measure != "image":
+            return []
+        keys = [f"servo.scheme.features[{i}]" for i in range(len(self.features))]
+        return [(key, f.printed_shape(key)) for key, f in zip(keys, self.features) if f.printed]
+
+
+__all__ = ["SchemeContext", "SchemeCheck", "SchemeConfig", "Ibvs", "Pbvs", "Hybrid25d", "Partitioned", "Switching", "Features"]

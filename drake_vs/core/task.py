@@ -40,10 +40,9 @@ import typing
 import cv2
 import numpy as np
 
-from drake_vs.core import linalg
 from drake_vs.core.gain import ConstantGain, Gain
 from drake_vs.core.registry import bounded, check_fields
-from drake_vs.core.linalg import DampedLeastSquares, Inverse, LevenbergMarquardt, PseudoInverse
+from drake_vs.core.linalg import Inverse, PseudoInverse
 
 
 class InteractionChoice(str, enum.Enum):
@@ -126,18 +125,16 @@ class ServoLaw:
         # instead of enums and types.  dataclasses.replace re-runs __post_init__.
         mode = {InteractionChoice.CURRENT: 0, InteractionChoice.DESIRED: 1,
                 InteractionChoice.MEAN: 2}[self.interaction]
-        damped = type(self.inverse) is DampedLeastSquares
-        lm = type(self.inverse) is LevenbergMarquardt
+        inverse = self.inverse
+        lm = inverse.damps_normal_equations
         fixed = {
             "_mode": mode,
             "_needs_current": mode != 1,
             "_needs_desired": mode != 0,
-            "_damping2": self.inverse.damping * self.inverse.damping if damped else None,
-            "_rcond": None if damped or lm else self.inverse.rcond,
             "_lm": lm,
             # the pseudo-inverse may use cv2.SVBackSubst when sigma_min > this * sigma_max
-            "_backsubst_rcond": (math.inf if damped or lm
-                                 else max(self.inverse.rcond, _BACKSUBST_RCOND)),
+            # (where the inverse's factors are exactly 1/sigma)
+            "_backsubst_rcond": math.inf if lm else max(inverse.exact_above, _BACKSUBST_RCOND),
             # a constant gain does not need ||e1||_inf
             "_constant_gain": self.gain.value if type(self.gain) is ConstantGain else None,
             # -lambda as a 0-d array: e1 * it is (-lambda) * e1, without the scalar conversion
@@ -171,13 +168,6 @@ class ServoLaw:
         ``L_star`` for desired/mean."""
         return self._step(s, s_star, L, L_star, decoupling, None, None, t, t0, e1_initial, de_dt)
 
-    def _factors(self, S: np.ndarray, Sl: list) -> np.ndarray:
-        """linalg.inverse_factors(S, self.inverse), with S also as a list ``Sl``."""
-        if self._damping2 is not None:
-            return S / (S * S + self._damping2 + 1e-300)
-        if Sl[-1] > self._rcond * Sl[0]:    # nothing truncated (the usual case)
-            return 1.0 / S
-        return linalg.truncated_inverse(S, self._rcond)
 
     def gram(self, L: np.ndarray):
         """(H = L^T L, its eigenvalues descending (clipped at 0), their eigenvectors) of a tall
@@ -213,7 +203,7 @@ class ServoLaw:
                     pass
             if e1 is None:
                 S = S.ravel()
-                f = self._factors(S, Sl)
+                f = self.inverse.factors(S)
                 e1 = np.dot(np.dot(e, U) * f, Vt)          # V diag(f) U^T e
             ncols = L_hat.shape[1]
         else:
@@ -266,7 +256,7 @@ class ServoLaw:
             S = np.where(S > _NORMAL_RCOND * S[0], S, 0.0)      # unresolved: null directions
         Sl = S.tolist()
         if self._lm:
-            mu = self.inverse.mu_at(elapsed)
+            mu = self.inverse.normal_damping(elapsed)
             A = H + mu * np.diag(np.diag(H))
             wa, Va = np.linalg.eigh(A)
             keep = wa > _LM_RCOND * max(float(wa[-1]), 0.0)
@@ -278,7 +268,7 @@ class ServoLaw:
                 x = Va @ (fa * (Va.T @ (L_hat.T @ r)))
                 return x - null @ (null.T @ x) if null.shape[1] else x
         else:
-            f = self._factors(S, Sl) if Sl[0] > 0.0 else np.zeros_like(S)
+            f = self.inverse.factors(S) if Sl[0] > 0.0 else np.zeros_like(S)
             fs = np.zeros_like(S)
             np.divide(f, S, out=fs, where=S > 0.0)
 
@@ -298,7 +288,7 @@ class ServoLaw:
         rhs = e[rows] - L[np.ix_(rows, cols)] @ e1[cols]
         S, U, Vt = cv2.SVDecomp(np.ascontiguousarray(L_hat[np.ix_(rows, rest)]))
         S = S.ravel()
-        f = self._factors(S, S.tolist())
+        f = self.inverse.factors(S)
         e1[rest] = Vt.T @ (f * (U.T @ rhs))
         return e1, (S, U, Vt, f), rest
 

@@ -12,8 +12,9 @@ from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.primitives import ConstantVectorSource, Gain
 
 from drake_vs.core.camera import CameraIntrinsics
+from drake_vs.core.depth import DepthPolicy
 from drake_vs.core.depth_observer import DepthObserver
-from drake_vs.core.registry import bounded
+from drake_vs.core.registry import DEPTHS, bounded
 from drake_vs.core.task import Task
 from drake_vs.systems.depth_estimator import DepthEstimator
 from drake_vs.systems.depth_observer import DepthObserverSystem
@@ -26,27 +27,87 @@ from drake_vs.systems.servo_controller import ServoController
 # desired depth Z* of each point, resolved into ServoConfig.depth_values by the app)
 
 
+@DEPTHS.set_base
 @dataclasses.dataclass(frozen=True)
-class MeasuredDepth:
+class DepthConfig:
+    """The base of a ``servo.depth`` block (registered in
+    :data:`drake_vs.core.registry.DEPTHS`): the point task's
+    :class:`~drake_vs.core.depth.DepthPolicy` (:meth:`policy`), the depths it starts from
+    (:meth:`start_values`; None: it needs none) and the systems that feed the servo's
+    ``depths`` port (:meth:`add`)."""
+    #: the point rows use the measured depths (the default source; other sources need depth_values)
+    measured: typing.ClassVar[bool] = False
+
+    def policy(self) -> DepthPolicy:
+        raise NotImplementedError(f"{type(self).__name__}.policy")
+
+    def start_values(self, point_task) -> np.ndarray | None:
+        """The (n,) m depths the source starts from, given the scenario's point IBVS task
+        (its desired depths), or None when it reads the measured depths."""
+        return point_task.initial_depth_estimate()
+
+    def add(self, builder: DiagramBuilder, spec: "ServoConfig", servo, *, period: float, offset: float,
+            depths: OutputPort):
+        """Feed ``servo``'s ``depths`` input; returns the depth estimator added (a system with
+        ``features``, ``visible`` and ``twist`` inputs and a ``depths`` output, which
+        :func:`AddServo` connects), or None."""
+        raise NotImplementedError(f"{type(self).__name__}.add")
+
+
+@DEPTHS.register
+@dataclasses.dataclass(frozen=True)
+class MeasuredDepth(DepthConfig):
     """The measured depth of each point (the depth image, or the simulator's truth)."""
+    measured = True
+
+    def policy(self):
+        return DepthPolicy(mode="true")
+
+    def start_values(self, point_task):
+        return None
+
+    def add(self, builder, spec, servo, *, period, offset, depths):
+        builder.Connect(depths, servo.GetInputPort("depths"))
+        return None
 
 
+@DEPTHS.register
 @dataclasses.dataclass(frozen=True)
-class ConstantDepth:
+class ConstantDepth(DepthConfig):
     """One depth (m) for every point; null: the desired depth Z* of each point."""
     value: typing.Optional[float] = bounded(None, 0.0, 1e3, low_open=True)
 
+    def policy(self):
+        return DepthPolicy(mode="constant", value=self.value)
 
+    def start_values(self, point_task):
+        return point_task.select_depth(np.full(point_task.num_points, np.nan))
+
+    def add(self, builder, spec, servo, *, period, offset, depths):
+        source = builder.AddNamedSystem("constant_depths", ConstantVectorSource(spec.depth_values))
+        builder.Connect(source.get_output_port(), servo.GetInputPort("depths"))
+        return None
+
+
+@DEPTHS.register
 @dataclasses.dataclass(frozen=True)
-class EstimatedDepth:
+class EstimatedDepth(DepthConfig):
     """Online least squares from the feature motion over ``window`` samples, starting from
     ``initial`` (m; null: Z*)."""
     window: int = bounded(3, 1, 1000)
     initial: typing.Optional[float] = bounded(None, 0.0, 1e3, low_open=True)
 
+    def policy(self):
+        return DepthPolicy(mode="estimated", window=self.window, initial=self.initial)
 
+    def add(self, builder, spec, servo, *, period, offset, depths):
+        return builder.AddNamedSystem("depth_estimator", DepthEstimator(
+            spec.depth_values, self.window, period, offset, spec.depth_min_excitation))
+
+
+@DEPTHS.register
 @dataclasses.dataclass(frozen=True)
-class ObservedDepth:
+class ObservedDepth(DepthConfig):
     """The nonlinear inverse-depth observer (De Luca, Oriolo & Robuffo Giordano 2008,
     :mod:`drake_vs.core.depth_observer`) instead of the window least squares, starting from
     ``initial`` (m; null: Z*): ``gain`` alpha (1/s) on the image error, ``gamma`` the depth
@@ -62,8 +123,16 @@ class ObservedDepth:
     def observer(self) -> DepthObserver:
         return DepthObserver(gain=self.gain, gamma=self.gamma, min_time_constants=self.min_time_constants)
 
+    def policy(self):
+        return DepthPolicy(mode="estimated", initial=self.initial)   # its own system estimates
 
-DepthSource = typing.Union[MeasuredDepth, ConstantDepth, EstimatedDepth, ObservedDepth]
+    def add(self, builder, spec, servo, *, period, offset, depths):
+        return builder.AddNamedSystem("depth_observer", DepthObserverSystem(
+            spec.depth_values, period, offset, self.observer()))
+
+
+#: a servo.depth block (any registered :class:`DepthConfig`)
+DepthSource = DepthConfig
 
 
 @dataclasses.dataclass(frozen=True)
@@ -129,7 +198,7 @@ class ServoConfig:
     def __post_init__(self):
         self.desired_xy = np.asarray(self.desired_xy, dtype=float).reshape(-1, 2)
         n = self.num_points
-        if not isinstance(self.depth, MeasuredDepth):
+        if not self.depth.measured:
             if self.depth_values is None:
                 raise ValueError(f"the {type(self.depth).__name__} depth source needs depth_values")
             self.depth_values = np.broadcast_to(np.asarray(self.depth_values, dtype=float), (n,)).copy()
@@ -168,21 +237,7 @@ def AddServo(builder: DiagramBuilder, spec: ServoConfig, *, period: float, offse
         switch_above=spec.switching[1] if spec.switching else None, offset=offset))
     builder.Connect(features, servo.GetInputPort("features"))
     builder.Connect(visible, servo.GetInputPort("visible"))
-    estimator = None
-    depth = spec.depth
-    if isinstance(depth, MeasuredDepth):
-        builder.Connect(depths, servo.GetInputPort("depths"))
-    elif isinstance(depth, ConstantDepth):
-        source = builder.AddNamedSystem("constant_depths", ConstantVectorSource(spec.depth_values))
-        builder.Connect(source.get_output_port(), servo.GetInputPort("depths"))
-    elif isinstance(depth, ObservedDepth):      # the inverse-depth observer, same ports
-        estimator = builder.AddNamedSystem("depth_observer", DepthObserverSystem(
-            spec.depth_values, period, offset, depth.observer()))
-    elif isinstance(depth, EstimatedDepth):
-        estimator = builder.AddNamedSystem("depth_estimator", DepthEstimator(
-            spec.depth_values, depth.window, period, offset, spec.depth_min_excitation))
-    else:
-        raise TypeError(f"servo depth source: {type(depth).__name__} is not one of {DepthSource}")
+    estimator = spec.depth.add(builder, spec, servo, period=period, offset=offset, depths=depths)
     if estimator is not None:
         builder.Connect(features, estimator.GetInputPort("features"))
         builder.Connect(visible, estimator.GetInputPort("visible"))

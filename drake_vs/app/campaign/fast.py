@@ -51,7 +51,7 @@ def eligible(sc, varied_keys, metrics) -> str | None:
         (isinstance(sv.inverse, (S.PseudoInverse, S.DampedLeastSquares)), "servo.inverse"),
         (not isinstance(sv.inverse, S.PseudoInverse) or sv.inverse.rcond <= S.PseudoInverse.rcond,
          "servo.inverse.rcond above its default (the batch stepper does not truncate)"),
-        (isinstance(sv.depth, S.MeasuredDepth), "servo.depth is not the true depth"),
+        (sv.depth.measured, "servo.depth is not the true depth"),
         (sv.continuity_mu is None and sv.saturation is None and sv.feedforward is None
          and sv.robust is None and sv.outlier_rejection is None and sv.feature_filter is None
          and sv.camera_model is None, "a servo option the batch stepper does not have"),

@@ -26,18 +26,15 @@ import typing
 import yaml
 
 from drake_vs.app.errors import ScenarioError
-from drake_vs.core.features.config import FeatureContext
 from drake_vs.app.scenario.ranges import check_declared, check_ranges
 from drake_vs.core.registry import POINTS, PluginError, field_range, loaded_plugins
 from drake_vs.app.scenario.schema import *  # noqa: F401,F403  (re-exported)
-from drake_vs.app.scenario.schema import (TEXTURED, AdaptiveGain, Broyden,  # noqa: F401
-                                          ConstantDepth, DampedLeastSquares, DiffIk, EstimatedDepth,
-                                          EstimatedFeedforward, Features, Hybrid25d, Ibvs, Joints, Kalman,
-                                          KalmanFeedforward, LevenbergMarquardt, MeasuredDepth,
-                                          ObjectInCamera, ObservedDepth, Partitioned, Pbvs, Pixels, Pose,
-                                          Scenario, Switching, refresh_extensions, scheme_kinds, scheme_name)
+from drake_vs.app.scenario.schema import (DiffIk, EstimatedFeedforward, InverseDynamicsGains, Joints,
+                                          Kalman, KalmanFeedforward, ObjectInCamera,
+                                          Pixels, Pose, Scenario, refresh_extensions, scheme_kinds,
+                                          scheme_name)
 from drake_vs.core.camera import CameraIntrinsics
-from drake_vs.diagrams.station import InverseDynamicsGains
+from drake_vs.core.scheme_blocks import SchemeCheck
 from drake_vs.perception.lens import check_invertible
 from drake_vs.perception.tag import plate_side
 
@@ -424,7 +421,7 @@ def _validate_camera_model(sc) -> None:
             width=c.width, height=c.height, fx=pick(m.fx, c.fx), fy=pick(m.fy, c.fy),
             cx=pick(m.cx, c.cx), cy=pick(m.cy, c.cy), distortion=m.distortion),
             "servo.camera_model.distortion")
-    _require(not isinstance(sc.servo.scheme, TEXTURED),
+    _require(not sc.servo.scheme.textured,
              "servo.camera_model: not for photometric or learned VS yet (its luminance interaction matrix "
              "uses the true camera); remove the key")
     from drake_vs.app import builders
@@ -488,14 +485,15 @@ def validate(sc: Scenario, check_start: bool = True) -> None:
              f"stop.depth_limit_factor: must exceed 1, got {st.depth_limit_factor}")
     for key in ("error_threshold", "pixel_error_threshold", "image_error_threshold"):
         _positive(getattr(st, key), f"stop.{key}", allow_none=True)
-    photometric = isinstance(sc.servo.scheme, TEXTURED)
+    photometric = sc.servo.scheme.textured
     _require(photometric or st.image_error_threshold is None,
              "stop.image_error_threshold: for photometric VS (servo.scheme: !Photometric or !LearnedPose)")
     _require(photometric or sc.target.texture is None,
              "target.texture: a textured panel is for photometric VS (servo.scheme: !Photometric or "
              "!LearnedPose)")
-    _require(photometric or not isinstance(sc.servo.inverse, LevenbergMarquardt),
-             "servo.inverse: !LevenbergMarquardt is for photometric VS; use !PseudoInverse or "
+    _require(photometric or not sc.servo.inverse.damps_normal_equations,
+             f"servo.inverse: !{type(sc.servo.inverse).__name__} damps the normal equations of a tall "
+             "interaction matrix: it is for photometric VS; use !PseudoInverse or "
              "!DampedLeastSquares")
     if not photometric:
         _require(st.error_threshold is not None or st.pixel_error_threshold is not None,
@@ -619,30 +617,15 @@ def _validate_target(sc: Scenario) -> int:
     return n
 
 
-def _validate_measured_features(sc: Scenario, scheme) -> None:
-    """servo.scheme.measure and target.plate (the shapes printed on it: each feature's
-    :meth:`~drake_vs.core.features.config.FeatureConfig.printed_shape`)."""
-    _choice(scheme.measure, "servo.scheme.measure", ("pose", "image"))
-    image = scheme.measure == "image"
-    _choice(scheme.desired, "servo.scheme.desired", ("pose", "image"))
-    _require(scheme.desired == "pose" or (image and isinstance(sc.goal, Joints)),
-             "servo.scheme.desired: 'image' measures s* on the goal view: needs measure: image and a "
-             "!Joints goal")
-    _require(not image or sc.is_robot,
-             "servo.scheme.measure: 'image' measures on the robot's rendered images; "
-             "the free-flying camera has none (use 'pose')")
-    if not image:
-        return
-    for i, f in enumerate(scheme.features):
-        key = f"servo.scheme.features[{i}]"
-        if not f.printed:
-            continue
+def _validate_printed_shapes(sc: Scenario, scheme) -> None:
+    """target.plate: the shapes the scheme measures on it (its
+    :meth:`~drake_vs.core.scheme_blocks.SchemeConfig.printed_shapes`) are printed within it."""
+    for key, shape in scheme.printed_shapes():
         _require(sc.target.plate is not None,
                  f"{key}: measured on the image, it is printed on target.plate; give target.plate")
         _require(sc.platform.sensor.roi_margin is None,
                  "platform.sensor.roi_margin: the plate's regions are measured on the whole frame "
                  "(the window around the tag would leave them out): set it to null")
-        shape = f.printed_shape(key)
         pl = sc.target.plate
         inside = all(abs(p[0] - pl.center[0]) < pl.size[0] / 2 and abs(p[1] - pl.center[1]) < pl.size[1] / 2
                      for p in shape.corners())
@@ -662,19 +645,6 @@ def _validate_plate(sc: Scenario) -> None:
         apart = (abs(plate.center[0]) - plate.size[0] / 2 >= h or abs(plate.center[1]) - plate.size[1] / 2 >= h)
         _require(apart, "target.plate: it overlaps the tag's plate (the tag and its quiet zone, "
                  f"{2 * h:.4g} m across, centred at O)")
-
-
-def _reads_image(scheme) -> bool:
-    """Whether the scheme's law reads the measured image points (else only a true pose)."""
-    if isinstance(scheme, Switching):
-        return True                                  # its near scheme is ibvs
-    if isinstance(scheme, Features):
-        return scheme.pose == "pnp" or getattr(scheme, "measure", "pose") == "image"
-    if isinstance(scheme, Pbvs):
-        return scheme.pose == "pnp"
-    if isinstance(scheme, Hybrid25d):
-        return scheme.source == "homography" or scheme.pose == "pnp"
-    return True
 
 
 def _validate_measurement_options(sc: Scenario, scheme, name: str) -> None:
@@ -698,7 +668,7 @@ def _validate_measurement_options(sc: Scenario, scheme, name: str) -> None:
                                         ("servo.robust", sv.robust is not None)) if on]
     if not options:
         return
-    if not _reads_image(scheme) and not sc.is_robot:
+    if not scheme.reads_image() and not sc.is_robot:
         _require(False, f"{options[0]}: {name} with pose: truth reads no image measurement "
                  "(the true pose only), so this would be ignored; use pose: pnp or remove it")
     _require(sc.stop.error_threshold is None,
@@ -725,97 +695,48 @@ def _validate_start_and_goal(sc: Scenario, n_points: int) -> None:
         _positive(g.depth, "goal.depth", allow_none=True)
 
 
+def _servo_options(sc: Scenario) -> frozenset:
+    """The keys of :class:`~drake_vs.core.scheme_blocks.SchemeCheck` ``options`` the scenario sets."""
+    sv = sc.servo
+    free = not sc.is_robot
+    on = {"servo.depth": not sv.depth.measured, "servo.units": sv.units != "normalized",
+          "servo.feedforward": sv.feedforward is not None, "servo.robust": sv.robust is not None,
+          "servo.continuity_mu": sv.continuity_mu is not None, "servo.saturation": sv.saturation is not None,
+          "servo.outlier_rejection": sv.outlier_rejection is not None,
+          "servo.feature_filter": sv.feature_filter is not None,
+          "platform.delay_steps": free and sc.platform.delay_steps != 0,
+          "platform.predictor": free and bool(sc.platform.predictor)}
+    return frozenset(k for k, v in on.items() if v)
+
+
 def _validate_servo(sc: Scenario, n_points: int, points_O) -> None:
     sv = sc.servo
     scheme = sv.scheme
-    name = scheme_name(scheme)
-    # servo.gain, servo.inverse (pseudo-inverse, damped), servo.saturation, servo.depth and
-    # servo.feedforward are the core's and the diagrams' own config objects: the ranges their
-    # fields declare were checked when they were made
-    _positive(sv.continuity_mu, "servo.continuity_mu", allow_none=True)
-    used = [scheme.far, scheme.near] if isinstance(scheme, Switching) else [scheme]
-    for s, key in zip(used, ["servo.scheme.far", "servo.scheme.near"] if len(used) == 2 else ["servo.scheme"]):
-        if isinstance(s, Pbvs):
-            _choice(s.form, f"{key}.form", ("cdtc", "cto"))
-        if isinstance(s, (Pbvs, Hybrid25d)):
-            _choice(s.pose, f"{key}.pose", ("pnp", "truth"))
-            _require(not (s.pose == "truth" and sc.is_robot),
-                     f"{key}.pose: 'truth' is for the free-flying camera; a robot estimates it by PnP")
-            _require(not isinstance(sc.goal, Pixels),
-                     f"servo.scheme: {scheme_name(s)} needs the desired pose (goal !ObjectInCamera or "
-                     "!Joints), not only desired pixels")
-        if isinstance(s, Pbvs) and s.pose == "pnp":
-            _require(n_points >= 4, f"{key}.pose: PnP needs at least 4 points, got {n_points}")
-        if isinstance(s, Hybrid25d):
-            _choice(s.source, f"{key}.source", ("homography", "pose"))
-            _require(n_points >= 4, f"servo.scheme: hybrid25d needs at least 4 points, got {n_points}")
-            _positive(s.zstar, f"{key}.zstar", allow_none=True)
-            _positive(s.zstar_factor, f"{key}.zstar_factor")
-            _require(s.reference is None or 0 <= s.reference < n_points,
-                     f"{key}.reference: a point index in [0, {n_points}), or null (centroid)")
-    if isinstance(scheme, Features):
-        _choice(scheme.pose, "servo.scheme.pose", ("pnp", "truth"))
-        _require(not (scheme.pose == "truth" and sc.is_robot),
-                 "servo.scheme.pose: 'truth' is for the free-flying camera; a robot estimates it by PnP")
-        _require(not (scheme.pose == "pnp" and n_points < 4),
-                 f"servo.scheme.pose: PnP needs at least 4 points, got {n_points}")
-        _require(not isinstance(sc.goal, Pixels),
-                 "servo.scheme: !Features needs the desired pose (goal !ObjectInCamera or !Joints)")
-        _require(len(scheme.features) >= 1, "servo.scheme.features: give at least one feature")
-        ctx = FeatureContext(points_O=points_O, measure=scheme.measure)
-        for i, f in enumerate(scheme.features):
-            f.check(f"servo.scheme.features[{i}]", ctx)
-    if isinstance(scheme, Features):
-        _validate_measured_features(sc, scheme)
-    if isinstance(scheme, Broyden):           # uncalibrated VS
-        _validate_broyden(sc, scheme)
-    if isinstance(scheme, Partitioned):
-        for key in ("gain_z", "gain_wz"):
-            _positive(getattr(scheme, key), f"servo.scheme.{key}", allow_none=True)
-        seg = scheme.segment
-        _require(seg is None or (len(seg) == 2 and seg[0] != seg[1] and all(0 <= k < n_points for k in seg)),
-                 f"servo.scheme.segment: two different point indices in [0, {n_points})")
-    if isinstance(scheme, Switching):
-        _require(not any(isinstance(v, Features) and v.measure == "image" for v in (scheme.far, scheme.near)),
-                 "servo.scheme: a !Features task measured on the image runs alone, not within switching")
-        _require(0 < scheme.switch_below < scheme.switch_above,
-                 "servo.scheme: need 0 < switch_below < switch_above (hysteresis)")
-    # what each scheme can honour (the one law takes interaction, gain, inverse, continuity
-    # and saturation for all); nothing is accepted and ignored
-    if isinstance(scheme, (Pbvs, Hybrid25d, Features)):
-        _require(isinstance(sv.depth, MeasuredDepth),
-                 f"servo.depth: {name} uses no point depths"
-                 + (" (its depth is servo.scheme.zstar / zstar_factor)" if name == "hybrid25d" else "")
-                 + "; remove servo.depth")
-    if not isinstance(scheme, Ibvs):
-        _require(sv.units == "normalized", f"servo.units: 'pixels' is for the ibvs scheme only, not {name}")
-        _require(sv.feedforward is None, f"servo.feedforward: for the ibvs scheme, not {name}")
+    # servo.gain, servo.inverse, servo.saturation, servo.depth and servo.feedforward are the
+    # core's and the diagrams' own config objects: the ranges their fields declare were
+    # checked when they were made; the other numbers' ranges are ranges.RULES
+    ctx = SchemeCheck(n_points=n_points, points_O=points_O, robot=sc.is_robot,
+                      goal_pixels=isinstance(sc.goal, Pixels), goal_joints=isinstance(sc.goal, Joints),
+                      options=_servo_options(sc))
+    try:            # what the scheme's block can do here (drake_vs.core.scheme_blocks)
+        scheme.check("servo.scheme", ctx)
+    except ValueError as ex:
+        raise ScenarioError(str(ex)) from None
+    _validate_printed_shapes(sc, scheme)
     if sv.robust is not None:
         _choice(sv.robust.kind, "servo.robust.kind", ("huber", "tukey", "cauchy"))
         _choice(sv.robust.per, "servo.robust.per", ("row", "point"))
-        _positive(sv.robust.c, "servo.robust.c", allow_none=True)
-        _positive(sv.robust.min_scale, "servo.robust.min_scale")
         # one MAD scale over rows of one kind: a features task mixes units (and pairs rows
-        # across features), so its rows cannot share one
-        _require(isinstance(scheme, Ibvs), f"servo.robust: for the ibvs scheme, not {name}")
+        # across features), so its rows cannot share one (the scheme's check refuses it)
         _require(sv.feedforward is None, "servo.robust: not with servo.feedforward (the "
                  "feed-forward error rate would need the same weights)")
     if sv.outlier_rejection is not None:
-        _positive(sv.outlier_rejection.threshold_px, "servo.outlier_rejection.threshold_px")
         _require(n_points >= 5, f"servo.outlier_rejection: RANSAC needs at least 5 points to out-vote "
                  f"one (a tag's 4 corners cannot), got {n_points}")
-    filt = sv.feature_filter
-    if filt is not None:
-        if hasattr(filt, "q"):
-            _require(filt.q >= 0, "servo.feature_filter.q: must be >= 0")
-            _positive(filt.noise_px, "servo.feature_filter.noise_px")
-            _require(filt.rate_std0 >= 0, "servo.feature_filter.rate_std0: must be >= 0")
-        else:
-            _require(filt.time_constant >= 0, "servo.feature_filter.time_constant: must be >= 0")
-    _validate_measurement_options(sc, scheme, name)
+    _validate_measurement_options(sc, scheme, scheme_name(scheme))
     ff = sv.feedforward
     if isinstance(ff, KalmanFeedforward):
-        _require(isinstance(filt, Kalman),
+        _require(isinstance(sv.feature_filter, Kalman),
                  "servo.feedforward: !KalmanFeedforward needs servo.feature_filter: !Kalman {...}")
     if isinstance(ff, EstimatedFeedforward):
         _require(not sc.is_robot,
@@ -823,9 +744,6 @@ def _validate_servo(sc: Scenario, n_points: int, points_O) -> None:
                  "!GivenFeedforward")
     _require(ff is None or sv.units == "normalized" or not sc.is_robot,
              "servo.feedforward: with a robot, use normalized feature units")
-    if not sc.is_robot:
-        _require(not sc.platform.predictor or isinstance(scheme, Ibvs),
-                 f"platform.predictor: for the ibvs scheme, not {name}")
 
 
 def _validate_robot(sc: Scenario) -> None:
@@ -886,7 +804,7 @@ def _validate_robot(sc: Scenario) -> None:
              f"got {r.plant_period}")
     _require(r.command_timeout > 1.5 / s.fps,
              f"platform.command_timeout: must exceed 1.5 frame periods ({1.5 / s.fps:.3g} s)")
-    _require(sc.target.tag is not None or isinstance(sc.servo.scheme, TEXTURED),
+    _require(sc.target.tag is not None or sc.servo.scheme.textured,
              "target.tag: the robot diagram detects an AprilTag; give target.tag")
     from drake_vs.app import builders
     try:
@@ -934,44 +852,11 @@ def _validate_eye_to_hand(sc: Scenario) -> None:
         _require(value is None, f"{key}: not supported with platform.eye_to_hand (yet); leave it out")
     _require(not any(getattr(sc.camera, "distortion", None) or []),
              "camera.distortion: not supported with platform.eye_to_hand (yet); leave it zero")
-    _require(not isinstance(sc.servo.scheme, TEXTURED),
+    _require(not sc.servo.scheme.textured,
              "servo.scheme: photometric and learned VS are not built for platform.eye_to_hand; use the tag's points")
-    schemes = [sc.servo.scheme] + ([sc.servo.scheme.far] if isinstance(sc.servo.scheme, Switching) else [])
-    _require(not any(isinstance(v, Features) and v.measure == "image" for v in schemes),
+    _require(not any(v.measures_on_image() for v in sc.servo.scheme.variants()),
              "servo.scheme: features measured on the image (measure: image) are not built for "
              "platform.eye_to_hand; use measure: pose")
-
-
-# --- uncalibrated VS ---------------------------------------------------------------------
-
-def _validate_broyden(sc: Scenario, scheme) -> None:
-    """servo.scheme: !Broyden -- its own keys, and the servo options it cannot honour (the law
-    sees pixels and its own Jacobian estimate: no depth, no feed-forward, no filtering)."""
-    sv = sc.servo
-    _choice(scheme.init, "servo.scheme.init", ("explore", "model"))
-    _require(0 < scheme.beta < 2, f"servo.scheme.beta: must be in (0, 2), got {scheme.beta}")
-    _require(scheme.min_motion >= 0, f"servo.scheme.min_motion: must be >= 0, got {scheme.min_motion}")
-    _positive(scheme.explore_step, "servo.scheme.explore_step")
-    _positive(scheme.model_scale, "servo.scheme.model_scale")
-    _require(scheme.explore_settle is None or scheme.explore_settle >= 0,
-             f"servo.scheme.explore_settle: must be >= 0, got {scheme.explore_settle}")
-    _require(scheme.forgetting is None or 0 < scheme.forgetting <= 1,
-             f"servo.scheme.forgetting: must be in (0, 1] or null, got {scheme.forgetting}")
-    _require(isinstance(sv.depth, MeasuredDepth),
-             "servo.depth: the broyden law uses no depth; remove servo.depth")
-    for key, on in (("servo.continuity_mu", sv.continuity_mu is not None),
-                    ("servo.robust", sv.robust is not None),
-                    ("servo.outlier_rejection", sv.outlier_rejection is not None),
-                    ("servo.feature_filter", sv.feature_filter is not None)):
-        _require(not on, f"{key}: not with servo.scheme: !Broyden (its law takes gain, inverse"
-                 + (" and saturation" if not sc.is_robot else "") + "); remove it")
-    if sc.is_robot:
-        _require(sv.saturation is None, "servo.saturation: limits a camera twist; the broyden robot law "
-                 "commands joint velocities (the joint velocity limits apply); remove it")
-    else:
-        _require(sc.platform.delay_steps == 0 and not sc.platform.predictor,
-                 "platform.delay_steps / platform.predictor: the broyden law pairs each image change "
-                 "with the command of the previous period; use no delay and no predictor")
 
 
 __all__ = ["ScenarioError", "load_scenario", "parse_scenario", "apply_override", "validate", "read_tree",

@@ -50,26 +50,17 @@ RULES: dict[str, Range] = {
     "initial.q": _sym(100.0), "goal.q": _sym(100.0),
     "goal.pixels": _sym(1e6), "goal.depth": _pos(1e3), "goal.max_reprojection_px": _pos(1e4),
     "servo.continuity_mu": _pos(1e4),
-    "servo.scheme.zstar": _pos(1e3), "servo.scheme.zstar_factor": _pos(1e3),
-    "servo.scheme.far.zstar": _pos(1e3), "servo.scheme.far.zstar_factor": _pos(1e3),
-    "servo.scheme.reference": Range(0, 1e6), "servo.scheme.far.reference": Range(0, 1e6),
-    "servo.scheme.gain_z": _pos(1e4), "servo.scheme.gain_wz": _pos(1e4),
-    "servo.scheme.segment": Range(0, 1e6),
     "platform.feature_noise_px": Range(0.0, 100.0), "platform.outlier_point": Range(0, 1e6),
     "platform.outlier_px": _sym(1e4), "platform.noise_seed": Range(0, 2**32 - 1),
     "servo.robust.c": _pos(100.0), "servo.outlier_rejection.threshold_px": _pos(1e3), "servo.robust.min_scale": Range(0.0, 1.0, low_open=True),
     "servo.feature_filter.q": Range(0.0, 1e6), "servo.feature_filter.noise_px": Range(1e-6, 1e3),
     "servo.feature_filter.rate_std0": Range(0.0, 1e3), "servo.feature_filter.time_constant": Range(0.0, 1e3),
-    # declared with their fields instead (registry.bounded): servo.scheme.features, servo.gain,
-    # servo.inverse (!PseudoInverse, !DampedLeastSquares), servo.saturation, servo.depth, servo.feedforward
-    "servo.scheme.switch_below": _pos(1e3), "servo.scheme.switch_above": _pos(1e3),
+    # declared with their fields instead (registry.bounded): servo.scheme (every scheme block
+    # and its features, subspace), servo.gain, servo.inverse, servo.saturation, servo.depth,
+    # servo.feedforward
     "target.texture.size": _pos(100.0), "target.texture.light_changes": Range(0.0, 1e6),
     "target.texture.occlusion.start": Range(0.0, 1e6), "target.texture.occlusion.area": Range(0.0, 1.0),
     "target.texture.occlusion.grey": Range(0.0, 255.0),
-    "servo.scheme.border": Range(3, 10000), "servo.scheme.depth": _pos(1e3),
-    "servo.scheme.subspace.k": Range(1, 4096), "servo.scheme.subspace.views": Range(1, 5000),
-    "servo.scheme.subspace.position_noise": Range(0.0, 10.0), "servo.scheme.subspace.roll_deg": Range(0.0, 180.0),
-    "servo.scheme.subspace.seed": Range(0, 2**32 - 1),
     "stop.image_error_threshold": _pos(255.0),
     "stop.max_steps": Range(1, 10_000_000), "stop.error_threshold": _pos(1e3),
     "stop.pixel_error_threshold": _pos(1e5), "stop.divergence_factor": Range(1.0, 1e12, low_open=True),
@@ -97,11 +88,6 @@ RULES: dict[str, Range] = {
     "platform.eye_to_hand.camera_pose_error.translation": _sym(1.0),
     "platform.eye_to_hand.camera_pose_error.theta_u_deg": _sym(180.0),
     "platform.eye_to_hand.tag_mount.translation": _sym(1.0),
-    # uncalibrated VS: servo.scheme: !Broyden
-    "servo.scheme.beta": Range(0.0, 2.0, low_open=True, high_open=True),
-    "servo.scheme.min_motion": Range(0.0, 1.0), "servo.scheme.explore_step": _pos(1.0),
-    "servo.scheme.explore_settle": Range(0, 1000), "servo.scheme.model_scale": _pos(100.0),
-    "servo.scheme.forgetting": Range(0.0, 1.0, low_open=True),
 }
 #: pose blocks: their translation (m) and theta_u_deg (deg) components
 POSE_BLOCKS = ("target.X_WO", "initial", "goal", "platform.camera_mount", "platform.base_pose",

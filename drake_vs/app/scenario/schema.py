@@ -21,7 +21,7 @@ from drake_vs.core.features.line import Line, Lines  # noqa: F401
 from drake_vs.core.features.three_d import Point3d, Points, ThetaU, Translation  # noqa: F401
 from drake_vs.core.gain import AdaptiveGain, ConstantGain  # noqa: F401 (the servo.gain blocks)
 from drake_vs.core.linalg import DampedLeastSquares, LevenbergMarquardt, PseudoInverse  # noqa: F401 (servo.inverse)
-from drake_vs.core.registry import GAINS, SCHEMES, load_plugins
+from drake_vs.core.registry import DEPTHS, GAINS, INVERSES, SCHEMES, ConfigError, bounded, load_plugins
 from drake_vs.core.scheme_blocks import (Features, Hybrid25d, Ibvs, Partitioned, Pbvs,  # noqa: F401
                                          SchemeConfig, Switching)
 from drake_vs.core.task import Saturation  # noqa: F401 (the servo.saturation block)
@@ -213,18 +213,18 @@ class Pca:
     converges for some training sets, not all (200 views: seeds 0 and 2, not 1; README,
     "Direct visual servoing").  The basis is cached on disk (``.drake-vs-cache`` beside the
     run folder)."""
-    k: int = 32
-    views: int = 200
-    position_noise: float = 0.01
-    roll_deg: float = 2.0
-    seed: int = 0
+    k: int = bounded(32, 1, 4096)
+    views: int = bounded(200, 1, 5000)
+    position_noise: float = bounded(0.01, 0.0, 10.0)
+    roll_deg: float = bounded(2.0, 0.0, 180.0)
+    seed: int = bounded(0, 0, 2**32 - 1)
 
 
 @dataclasses.dataclass
 class Dct:
     """DCT subspace (Marchand 2020): the first ``k`` coefficients of the region's 2D DCT in
     zig-zag order (the region's sides must be even)."""
-    k: int = 32
+    k: int = bounded(32, 1, 4096)
 
 
 @dataclasses.dataclass
@@ -246,8 +246,8 @@ class Photometric(SchemeConfig):
     !LevenbergMarquardt is the reference law (!PseudoInverse: Gauss-Newton)."""
     name = "photometric"
     textured = True
-    border: int = 10
-    depth: typing.Optional[float] = 1.0
+    border: int = bounded(10, 3, 10000)
+    depth: typing.Optional[float] = bounded(1.0, 0.0, 1e3, low_open=True)
     subspace: typing.Optional[typing.Union[Pca, Dct, Learned]] = None
 
 
@@ -263,7 +263,7 @@ class LearnedPose(SchemeConfig):
     name = "learned_pose"
     textured = True
     model: str = ""
-    border: int = 10
+    border: int = bounded(10, 3, 10000)
 
 
 # --- uncalibrated VS ---------------------------------------------------------------
@@ -286,18 +286,36 @@ class Broyden(SchemeConfig):
     goal image (the true camera's view at the goal: teach by showing), whatever
     servo.camera_model.desired says; the model serves ``init: model`` only."""
     name = "broyden"
-    beta: float = 1.0
-    min_motion: float = 1e-6
+    beta: float = bounded(1.0, 0.0, 2.0, low_open=True, high_open=True)
+    min_motion: float = bounded(1e-6, 0.0, 1.0)
     init: str = "explore"
-    explore_step: float = 0.01
-    explore_settle: typing.Optional[int] = None
-    model_scale: float = 1.0
-    forgetting: typing.Optional[float] = None
+    explore_step: float = bounded(0.01, 0.0, 1.0, low_open=True)
+    explore_settle: typing.Optional[int] = bounded(None, 0, 1000)
+    model_scale: float = bounded(1.0, 0.0, 100.0, low_open=True)
+    forgetting: typing.Optional[float] = bounded(None, 0.0, 1.0, low_open=True)
     dynamic: bool = False
 
+    def check(self, key, ctx):
+        """Its own keys, and the servo options it cannot honour (the law sees pixels and its
+        own Jacobian estimate: no depth, no filtering, no delay)."""
+        def require(ok, message):
+            if not ok:
+                raise ConfigError(message)
+        require(self.init in ("explore", "model"), f"{key}.init: '{self.init}' is not one of explore, model")
+        require("servo.depth" not in ctx.options, "servo.depth: the broyden law uses no depth; remove servo.depth")
+        for option in ("servo.continuity_mu", "servo.robust", "servo.outlier_rejection", "servo.feature_filter"):
+            require(option not in ctx.options, f"{option}: not with servo.scheme: !Broyden (its law takes gain, "
+                    "inverse" + (" and saturation" if not ctx.robot else "") + "); remove it")
+        require(not (ctx.robot and "servo.saturation" in ctx.options),
+                "servo.saturation: limits a camera twist; the broyden robot law commands joint velocities "
+                "(the joint velocity limits apply); remove it")
+        require(not ({"platform.delay_steps", "platform.predictor"} & ctx.options),
+                "platform.delay_steps / platform.predictor: the broyden law pairs each image change with the "
+                "command of the previous period; use no delay and no predictor")
+        super().check(key, ctx)
 
-#: the schemes that servo on target.texture's image (the panel, the desired image, the region)
-TEXTURED = (Photometric, LearnedPose)
+
+TEXTURED = (Photometric, LearnedPose)     # TEMPORARY: builders still reads it (scheme.textured instead)
 
 
 def scheme_kinds() -> dict[str, type]:
@@ -341,10 +359,8 @@ class Servo:
     interaction: str = "current"          # current | desired | mean
     units: str = "normalized"             # normalized | pixels (ibvs)
     gain: GAINS.union() = dataclasses.field(default_factory=ConstantGain)
-    inverse: typing.Union[PseudoInverse, DampedLeastSquares, LevenbergMarquardt] = dataclasses.field(
-        default_factory=PseudoInverse)
-    depth: typing.Union[MeasuredDepth, ConstantDepth, EstimatedDepth, ObservedDepth] = dataclasses.field(
-        default_factory=MeasuredDepth)
+    inverse: INVERSES.union() = dataclasses.field(default_factory=PseudoInverse)
+    depth: DEPTHS.union() = dataclasses.field(default_factory=MeasuredDepth)
     continuity_mu: typing.Optional[float] = None     # 1/s; null: off
     saturation: typing.Optional[Saturation] = None
     feedforward: typing.Optional[typing.Union[GivenFeedforward, EstimatedFeedforward,
@@ -533,6 +549,8 @@ def refresh_extensions() -> list[dict]:
     _set_field_type(Features, "features", list[FEATURES.union()])
     _set_field_type(Servo, "gain", GAINS.union())
     _set_field_type(Servo, "scheme", SCHEMES.union())
+    _set_field_type(Servo, "inverse", INVERSES.union())
+    _set_field_type(Servo, "depth", DEPTHS.union())
     return plugins
 
 

@@ -61,6 +61,7 @@ class PrintedShape:
         return [[cx - r, cy - r], [cx + r, cy + r]]
 
 
+@FEATURES.set_base
 @dataclasses.dataclass
 class FeatureConfig:
     """The base of a feature's block; ``weight`` scales its rows in the stacked task
