@@ -14,6 +14,7 @@ from pydrake.math import RigidTransform
 from drake_vs.app.scenario import schema as S
 from drake_vs.app import photometric_setup
 from drake_vs.app.errors import ScenarioError
+from drake_vs.core.broyden import BroydenConfig, BroydenTask
 from drake_vs.core.camera import CameraIntrinsics, project_points
 from drake_vs.core.depth import DepthPolicy
 from drake_vs.core.features.point import point_interaction_matrix
@@ -33,7 +34,6 @@ from drake_vs.diagrams.station import PlateConfig
 from drake_vs.diagrams.stop_rule import StopRule
 from drake_vs.perception.pnp import pose_from_points
 from drake_vs.perception.tag import tag_corners_O
-from drake_vs.systems.broyden_servo import BroydenConfig, BroydenServo
 
 Scenario = S.Scenario
 
@@ -311,12 +311,12 @@ def scheme_context(sc: Scenario) -> SchemeContext:
 def make_scheme(sc: Scenario, scheme=None, ctx: SchemeContext | None = None):
     """The task of ``scheme`` (a servo.scheme block; default the scenario's) for ``sc``: the
     block builds it from the scenario's context ``ctx`` (default :func:`scheme_context`):
-    point IBVS, PBVS, 2.5D, partitioned, features, or a plugin's scheme.  Broyden's law is
-    its own (:func:`make_broyden_servo`): the point task gives the config the error's shape."""
+    point IBVS, PBVS, 2.5D, partitioned, features, or a plugin's scheme; Broyden's stateful
+    task is the scenario's (:func:`make_broyden_task`)."""
     scheme = sc.servo.scheme if scheme is None else scheme
     ctx = scheme_context(sc) if ctx is None else ctx
     if isinstance(scheme, S.Broyden):
-        return ctx.point_task
+        return make_broyden_task(sc)
     try:
         return scheme.make_task(ctx)
     except ConfigError as ex:
@@ -479,13 +479,12 @@ def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: 
             law=make_law(sc), X_goal=desired_X_WC(sc), X_WC0=None if sc.is_robot else initial_X_WC(sc),
             robot_world=make_eye_in_hand_setup(sc) if sc.is_robot else None, controller=controller,
             meshcat=meshcat)
-    if isinstance(sc.servo.scheme, S.Broyden):       # uncalibrated VS: its own law
+    if isinstance(sc.servo.scheme, S.Broyden):       # uncalibrated VS
         if controller is not None:
             raise ValueError("--controller replaces the servo law; servo.scheme: !Broyden is one already")
         if is_eye_to_hand(sc):
             raise ScenarioError("servo.scheme: !Broyden runs eye-in-hand or free-flying, not eye-to-hand")
         sc = _broyden_goal(sc)                            # its goal is the goal image
-        controller = make_broyden_servo(sc)
     if is_eye_to_hand(sc):
         return MakeEyeToHandDiagram(make_eye_to_hand_setup(sc), make_servo_config(sc), meshcat=meshcat,
                                     controller=controller, latency_probe=latency_probe,
@@ -529,7 +528,10 @@ def make_stop_rule(sc: Scenario):
 
 
 def _error_size(sc: Scenario, scheme) -> int:
-    """Length of the scheme's error vector, from one evaluation near the goal."""
+    """Length of the scheme's error vector, from one evaluation near the goal (Broyden's: its
+    pixels)."""
+    if isinstance(scheme, BroydenTask):
+        return scheme.size
     xy_star, Z_star = desired_features(sc)
     X_CdO = desired_X_CO(sc)
     try:
@@ -611,8 +613,8 @@ def make_eye_to_hand_setup(sc: Scenario):
 
 # --- uncalibrated VS: servo.scheme: !Broyden ---------------------------------------------
 
-def make_broyden_servo(sc: Scenario):
-    """The :class:`~drake_vs.systems.broyden_servo.BroydenServo` of a ``!Broyden`` scheme: the
+def make_broyden_task(sc: Scenario) -> BroydenTask:
+    """The :class:`~drake_vs.core.broyden.BroydenTask` of a ``!Broyden`` scheme: the
     scenario's gain and inverse, the true goal pixels, camera-twist inputs (free-flying) or
     joint velocities (robot), J from exploration or ``model_scale`` times
     :func:`broyden_model_jacobian`."""
@@ -622,15 +624,10 @@ def make_broyden_servo(sc: Scenario):
     config = BroydenConfig(beta=b.beta, min_motion=b.min_motion, forgetting=b.forgetting,
                            dynamic=b.dynamic, initial_jacobian=J0, explore_step=b.explore_step,
                            explore_settle=settle)
-    if sc.is_robot:
-        offset = sc.platform.sensor.capture_offset + sc.platform.sensor.output_delay \
-            + sc.platform.sensor.processing_delay
-        nu = len(robot_joint_limits(sc)[0])
-    else:
-        offset, nu = 0.0, 6
-    return BroydenServo(make_law(sc), config, period=sc.servo_period, offset=offset,
-                        desired_uv=goal_pixels(sc), pixel_camera=make_law_camera(sc), num_inputs=nu,
-                        truth_camera=None if sc.is_robot else make_camera(sc), joint_space=sc.is_robot)
+    nu = len(robot_joint_limits(sc)[0]) if sc.is_robot else 6
+    return BroydenTask(make_law(sc), config, period=sc.servo_period, desired_uv=goal_pixels(sc),
+                       pixel_camera=make_law_camera(sc), command_size=nu,
+                       truth_camera=None if sc.is_robot else make_camera(sc), joint_space=sc.is_robot)
 
 
 def _broyden_goal(sc: Scenario) -> Scenario:

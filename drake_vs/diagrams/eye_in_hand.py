@@ -200,8 +200,9 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoConfig, *, meshcat=N
 
     # the command is sampled at the servo times (processing_delay after each frame)
     # by the safety layer, which holds it and lets it decay without fresh detections
-    # a law commanding joint velocities (the uncalibrated Broyden law) bypasses the hand-eye
-    # transform and the resolver, and reads the joint positions at each image's capture time
+    # a law commanding joint velocities (a joint-space task: the uncalibrated Broyden one)
+    # bypasses the hand-eye transform and the resolver, and reads the joint positions at each
+    # image's capture time (a replacement controller may not say: then it commands a twist)
     joint_space = bool(getattr(servo_sys, "joint_space", False))
     safety, integrator, monitor = AddArmLoop(builder, world, station, servo_sys.GetOutputPort("twist"),
                                              servo_sys.GetOutputPort("valid"),

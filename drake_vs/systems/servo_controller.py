@@ -17,8 +17,9 @@ DIAGNOSTIC_NAMES = ("error_norm", "condition_number", "gain", "saturation_scale"
 
 
 class ServoController(LeafSystem):
-    """Runs a :class:`drake_vs.core.task.Task` (point IBVS, PBVS, 2.5D, partitioned), or
-    switches between two, at t_k = offset + k * period.
+    """Runs a :class:`drake_vs.core.task.Task` (point IBVS, PBVS, 2.5D, partitioned, features,
+    photometric, or a stateful one: Broyden), or switches between two, at
+    t_k = offset + k * period.
 
     .. code-block:: yaml
 
@@ -33,8 +34,11 @@ class ServoController(LeafSystem):
         - task_features # m, the measured features of a measured FeatureTask (NaN: unseen)
         - image         # abstract numpy float32 (H, W), grey levels (a photometric task)
         - depth_image   # abstract numpy float32 (H, W), m (photometric: per-pixel depth, and the panel's coverage)
+        - position      # (a task naming it) command_size, the measured input position
+                        #   (unconnected: the task integrates its commands)
         output_ports:
-        - twist         # 6, camera twist in the camera frame, m/s and rad/s
+        - twist         # 6, camera twist in the camera frame, m/s and rad/s (a task's
+                        #   command_size: with joint_space, joint velocities, rad/s)
         - valid         # 1, 1.0 when the law had every input it needs
         - error_norm    # 1, ||s - s*|| in the task's units (NaN when it cannot be evaluated)
         - diagnostics   # the record of diagnostic_names()
@@ -55,7 +59,9 @@ class ServoController(LeafSystem):
     record says which ran (0 far, 1 near).
 
     State: the first valid sample time and L^+e there (the law's continuity term), and
-    the active task.
+    the active task; for a stateful task (one with ``initial_state()``, run alone) only
+    that task's state, advanced by its ``step`` at each sample (valid when every point is
+    seen; ``depth_used`` NaN unless its ``inputs`` name "Z").
 
     These ports (with ``diagnostic_names()``, which holds ``error_norm``) are the contract
     a replacement law honours: ``drake-vs run --controller`` / ``run(controller=...)``
@@ -88,7 +94,15 @@ class ServoController(LeafSystem):
         self._uses_depth_image = [("depth_image" in t.inputs) for t in self._tasks]
         self._reads_depth_image = [("depth_image" in t.inputs + tuple(getattr(t, "optional_inputs", ())))
                                    for t in self._tasks]
-        self._extra = tuple(self._tasks[0].extra_diagnostics)
+        first = self._tasks[0]
+        self._extra = tuple(first.extra_diagnostics)
+        stateful = getattr(first, "initial_state", None) is not None
+        if stateful and len(self._tasks) != 1:
+            raise ValueError("a stateful task runs alone (not within switching)")
+        if stateful and first.period != float(period):
+            raise ValueError(f"the task samples every {first.period} s, the controller every {period} s")
+        self._joint_space = bool(getattr(first, "joint_space", False))
+        command_size = int(getattr(first, "command_size", 6))
         self._features = self.DeclareVectorInputPort("features", 2 * n)
         self._depths = self.DeclareVectorInputPort("depths", n)
         self._visible = self.DeclareVectorInputPort("visible", n)
@@ -99,18 +113,26 @@ class ServoController(LeafSystem):
         self._image = self.DeclareAbstractInputPort("image", AbstractValue.Make(np.zeros((0, 0), np.float32)))
         self._depth_image = self.DeclareAbstractInputPort("depth_image",
                                                           AbstractValue.Make(np.zeros((0, 0), np.float32)))
-        self._start = self.DeclareDiscreteState(8)               # [started, t0, e1_initial(6)]
-        self._active = self.DeclareDiscreteState(1)              # index of the task in use
+        self._position = (self.DeclareVectorInputPort("position", command_size)
+                          if "position" in getattr(first, "optional_inputs", ()) else None)
+        if stateful:
+            self._task_state = self.DeclareDiscreteState(first.initial_state())
+            self._no_depth = np.full(n, np.nan)
+            calc, update = self._CalcTaskStep, self._UpdateTaskState
+        else:
+            self._start = self.DeclareDiscreteState(8)           # [started, t0, e1_initial(6)]
+            self._active = self.DeclareDiscreteState(1)          # index of the task in use
+            calc, update = self._CalcServo, self._Update
         self._servo = self.DeclareCacheEntry(
-            "servo", ValueProducer(allocate=AbstractValue.Make(object()).Clone, calc=self._CalcServo),
+            "servo", ValueProducer(allocate=AbstractValue.Make(object()).Clone, calc=calc),
             {self.all_input_ports_ticket(), self.xd_ticket()})
         ticket = {self._servo.ticket()}
-        self.DeclareVectorOutputPort("twist", 6, self._CalcTwist, ticket)
+        self.DeclareVectorOutputPort("twist", command_size, self._CalcTwist, ticket)
         self.DeclareVectorOutputPort("valid", 1, self._CalcValid, ticket)
         self.DeclareVectorOutputPort("error_norm", 1, self._CalcErrorNorm, ticket)
         self.DeclareVectorOutputPort("diagnostics", len(DIAGNOSTIC_NAMES) + n + self._m + len(self._extra),
                                      self._CalcDiagnostics, ticket)
-        self.DeclarePeriodicDiscreteUpdateEvent(float(period), float(offset), self._Update)
+        self.DeclarePeriodicDiscreteUpdateEvent(float(period), float(offset), update)
 
     @property
     def tasks(self) -> list[Task]:
@@ -118,6 +140,12 @@ class ServoController(LeafSystem):
 
     def needs_pose(self) -> bool:
         return any(self._uses_pose)
+
+    @property
+    def joint_space(self) -> bool:
+        """Whether the command is joint velocities (the task's ``joint_space``; read by the
+        eye-in-hand diagram, which then feeds ``position`` the joints at capture time)."""
+        return self._joint_space
 
     def diagnostic_names(self) -> list[str]:
         return (list(DIAGNOSTIC_NAMES) + [f"depth_used{i}" for i in range(self._n)]
@@ -194,7 +222,21 @@ class ServoController(LeafSystem):
                 error[:2 * self._n] = task.features(xy) - task.s_star[:2 * self._n]
             out = ServoOutput(twist=np.zeros(6), error=error, e1=np.zeros(6), gain=0.0,
                               condition_number=np.nan, details=details)
-        value.set_value((out, Z, valid, index))
+        value.set_value((out, Z, valid, index, None))
+
+    def _CalcTaskStep(self, context, value):
+        # a stateful task: its step from the state, whether or not the sample is valid
+        task = self._tasks[0]
+        features = self._features.Eval(context)
+        seen = (all(v > 0.5 for v in self._visible.Eval(context).tolist())
+                and all(map(math.isfinite, features.tolist())))
+        Z = self._depths.Eval(context) if self._depths.HasValue(context) else None
+        position = None
+        if self._position is not None and self._position.HasValue(context):
+            position = self._position.Eval(context)
+        out, state = task.step(context.get_discrete_state(self._task_state).get_value(),
+                               features.reshape(-1, 2), Z, valid=seen, position=position)
+        value.set_value((out, Z if self._uses_depth[0] else self._no_depth, seen, 0, state))
 
     def _CalcTwist(self, context, output):
         output.SetFromVector(self._servo.Eval(context)[0].twist)
@@ -206,7 +248,7 @@ class ServoController(LeafSystem):
         output.SetFromVector([_norm(self._servo.Eval(context)[0].error)])
 
     def _CalcDiagnostics(self, context, output):
-        out, Z, valid, index = self._servo.Eval(context)
+        out, Z, valid, index, _ = self._servo.Eval(context)
         k, n, m = len(DIAGNOSTIC_NAMES), self._n, self._m
         record = np.empty(k + n + m + len(self._extra))
         rank = out.details.get("rank", math.nan) if out.details else math.nan
@@ -222,11 +264,14 @@ class ServoController(LeafSystem):
 
     def _Update(self, context, discrete_state):
         # discrete_state arrives holding the current state: write only what changes
-        out, _, valid, index = self._servo.Eval(context)
+        out, _, valid, index, _ = self._servo.Eval(context)
         if valid and context.get_discrete_state(self._start).get_value()[0] < 0.5:
             discrete_state.set_value(self._start, np.concatenate([[1.0, context.get_time()], out.e1]))
         if len(self._tasks) > 1:
             discrete_state.set_value(self._active, [float(index)])
+
+    def _UpdateTaskState(self, context, discrete_state):
+        discrete_state.set_value(self._task_state, self._servo.Eval(context)[4])
 
 
 def _norm(x: np.ndarray) -> float:

@@ -1,10 +1,15 @@
 """Broyden-estimated image Jacobian: exact on linear maps, skipped below the motion threshold,
-RLS with forgetting, the dynamic (moving-target) term, exploration, and the law in closed loop."""
+RLS with forgetting, the dynamic (moving-target) term, exploration, the law in closed loop,
+and the stateful task (one sample and one Broyden update checked against the formulas by
+hand, the integrated input without a measured position, the exploration measuring a linear
+map exactly, the Jacobian error against the true interaction matrix)."""
 import numpy as np
 import pytest
 
 from drake_vs.core import se3
-from drake_vs.core.broyden import BroydenEstimator, Exploration, broyden_command, broyden_update
+from drake_vs.core.broyden import (BROYDEN_DIAGNOSTICS, BroydenConfig, BroydenEstimator, BroydenTask,
+                                   Exploration, broyden_command, broyden_update)
+from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.core.features.point import point_interaction_matrix_pixels
 from drake_vs.core.gain import ConstantGain
 from drake_vs.core.task import ServoLaw
@@ -201,3 +206,138 @@ def test_invalid_settings_are_refused():
         BroydenEstimator(np.full((2, 2), np.nan))
     with pytest.raises(ValueError, match="positive"):
         Exploration(3, 0.0)
+
+
+# --- the stateful task ------------------------------------------------------------------------
+
+CAM = CameraIntrinsics(640, 480, 800.0, 780.0, 319.5, 239.5)
+UV_STAR = np.array([[280.0, 200.0], [360.0, 200.0], [360.0, 280.0], [280.0, 280.0]])
+LAMBDA, T = 2.0, 0.05
+
+
+def _task(J0=None, nu=6, truth=None, **cfg):
+    law = ServoLaw(gain=ConstantGain(LAMBDA))
+    return BroydenTask(law, BroydenConfig(initial_jacobian=J0, **cfg), period=T, desired_uv=UV_STAR,
+                       pixel_camera=CAM, command_size=nu, truth_camera=truth)
+
+
+def _step(task, state, uv, q=None, visible=True, Z=None):
+    """One sample at the pixels ``uv`` (the points as the feature source normalises them)."""
+    return task.step(state, CAM.normalize(uv.reshape(-1, 2)), Z, valid=visible, position=q)
+
+
+def _pinv_command(J, s):
+    return -LAMBDA * np.linalg.pinv(J) @ (s - UV_STAR.reshape(-1))
+
+
+def _start(seed):
+    """(rng, a random J0, the task servoing from it, start pixels)."""
+    rng = np.random.default_rng(seed)
+    J0 = rng.normal(size=(8, 6)) * 400.0
+    return rng, J0, _task(J0), UV_STAR + rng.normal(size=(4, 2)) * 20.0
+
+
+def test_task_shape_and_its_refusals():
+    task = _task(np.zeros((8, 6)))
+    assert (task.size, task.command_size, task.inputs, task.optional_inputs) == (8, 6, (), ("position",))
+    assert task.extra_diagnostics == BROYDEN_DIAGNOSTICS == ("broyden_updates", "broyden_phase",
+                                                            "jacobian_error")
+    assert task.exploration_samples() == 0 and not task.joint_space
+    np.testing.assert_array_equal(task.jacobian(task.initial_state()), 0.0)
+    with pytest.raises(ValueError, match="8 x 6"):
+        _task(np.zeros((6, 8)))
+    with pytest.raises(ValueError, match="period"):
+        BroydenTask(ServoLaw(), BroydenConfig(), period=0.0, desired_uv=UV_STAR, pixel_camera=CAM)
+    joints = _task(np.ones((8, 7)), nu=7)
+    assert joints.command_size == 7
+    np.testing.assert_array_equal(joints.jacobian(joints.initial_state()), 1.0)
+
+
+def test_one_sample_and_one_broyden_update_by_hand():
+    rng, J0, task, uv0 = _start(2)
+    x0 = task.initial_state()
+    q0 = rng.normal(size=6) * 0.1
+    s0 = uv0.reshape(-1)
+    # the first sample: no previous one, J0 as given
+    out, x1 = _step(task, x0, uv0, q0)
+    np.testing.assert_allclose(out.twist, _pinv_command(J0, s0), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(out.error, s0 - UV_STAR.reshape(-1), atol=1e-9)
+    assert out.gain == LAMBDA and out.condition_number == pytest.approx(np.linalg.cond(J0))
+    assert out.details["broyden_updates"] == 0 and out.details["broyden_phase"] == 1.0
+    assert np.isnan(out.details["jacobian_error"])                 # no truth camera
+    np.testing.assert_array_equal(x0, task.initial_state())        # the state given is not changed
+    np.testing.assert_array_equal(task.compute(CAM.normalize(uv0), position=q0).twist, out.twist)
+    # the second sample: the measured motion (ds, dq) corrects J by the rank-one update
+    uv1 = uv0 + rng.normal(size=(4, 2)) * 3.0
+    q1 = q0 + rng.normal(size=6) * 0.01
+    out, x2 = _step(task, x1, uv1, q1)
+    ds, dq = (uv1 - uv0).reshape(-1), q1 - q0
+    J1 = J0 + np.outer(ds - J0 @ dq, dq) / (dq @ dq)            # beta = 1
+    np.testing.assert_allclose(J1 @ dq, ds, atol=1e-9)          # the secant condition
+    np.testing.assert_allclose(out.twist, _pinv_command(J1, uv1.reshape(-1)), rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(task.jacobian(x2), J1, rtol=1e-12, atol=1e-9)
+    assert out.details["broyden_updates"] == 1
+    # a move below min_motion leaves J as it was
+    out, _ = _step(task, x2, uv1 + 1.0, q1 + 1e-8)
+    np.testing.assert_allclose(out.twist, _pinv_command(J1, (uv1 + 1.0).reshape(-1)), rtol=1e-8, atol=1e-10)
+    assert out.details["broyden_updates"] == 1
+
+
+def test_without_a_position_the_commands_are_integrated_and_an_unseen_sample_breaks_the_history():
+    rng, J0, task, uv0 = _start(3)
+    out, x = _step(task, task.initial_state(), uv0)
+    u0 = out.twist.copy()
+    uv1 = uv0 + rng.normal(size=(4, 2)) * 3.0
+    out, x = _step(task, x, uv1)
+    ds, dq = (uv1 - uv0).reshape(-1), u0 * T                   # the command applied over T
+    J1 = J0 + np.outer(ds - J0 @ dq, dq) / (dq @ dq)
+    np.testing.assert_allclose(out.twist, _pinv_command(J1, uv1.reshape(-1)), rtol=1e-8, atol=1e-10)
+    out, x = _step(task, x, uv1, visible=False)                # unseen: zero command, no update
+    np.testing.assert_allclose(out.twist, 0.0)
+    assert np.all(np.isnan(out.error)) and out.gain == 0.0
+    uv2 = uv1 + 5.0
+    out, x = _step(task, x, uv2)
+    np.testing.assert_allclose(out.twist, _pinv_command(J1, uv2.reshape(-1)), rtol=1e-8, atol=1e-10)
+
+
+@pytest.mark.parametrize("settle", [0, 2])
+def test_exploration_measures_a_linear_map_then_servos_it(settle):
+    """Pixels linear in the input, s = s0 + A q: central differences give A exactly, then
+    J = A and e_{k+1} = (1 - lambda T) e_k."""
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(8, 6)) * 300.0
+    s0 = UV_STAR.reshape(-1) + A @ (rng.normal(size=6) * 0.03)     # the goal is reachable
+    task = _task(None, explore_step=0.02, explore_settle=settle)
+    samples = task.exploration_samples()
+    assert samples == 18 * (1 + settle) + 1
+    x = task.initial_state()
+    q = np.zeros(6)
+    phases, errors = [], []
+    for k in range(samples + 5):
+        out, x = _step(task, x, (s0 + A @ q).reshape(-1, 2))
+        phases.append(out.details["broyden_phase"])
+        errors.append(np.linalg.norm(s0 + A @ q - UV_STAR.reshape(-1)))
+        q = q + out.twist * T
+        if k == samples - 2:        # the moves ended where they started
+            np.testing.assert_allclose(q, 0.0, atol=1e-12)
+    assert phases[:samples - 1] == [0.0] * (samples - 1)
+    assert phases[-5:] == [1.0] * 5
+    np.testing.assert_allclose(task.jacobian(x), A, rtol=1e-9, atol=1e-6)
+    ratios = np.array(errors[-4:]) / np.array(errors[-5:-1])
+    np.testing.assert_allclose(ratios, 1.0 - LAMBDA * T, rtol=1e-8)
+
+
+def test_jacobian_error_is_against_the_true_pixel_interaction_matrix():
+    """With the truth camera: ||J - J_true|| / ||J_true||, J_true = diag(fx, fy) L(x, Z) at
+    the true normalised points; NaN without usable depths."""
+    true = CameraIntrinsics(640, 480, 700.0, 710.0, 330.0, 250.0)
+    rng = np.random.default_rng(5)
+    uv = UV_STAR + rng.normal(size=(4, 2)) * 10.0
+    Z = np.array([0.8, 0.9, 0.85, 0.75])
+    xy = (uv - [true.cx, true.cy]) / [true.fx, true.fy]
+    L = point_interaction_matrix_pixels(xy, Z, true.fx, true.fy)
+    task = _task(0.7 * L, truth=true)
+    out, _ = _step(task, task.initial_state(), uv, Z=Z)
+    assert out.details["jacobian_error"] == pytest.approx(0.3, rel=1e-9)
+    out, _ = _step(task, task.initial_state(), uv, Z=np.array([0.8, np.nan, 0.85, 0.75]))
+    assert np.isnan(out.details["jacobian_error"])
