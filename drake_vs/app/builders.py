@@ -14,9 +14,7 @@ from pydrake.math import RigidTransform
 from drake_vs.app.scenario import schema as S
 from drake_vs.app import photometric_setup
 from drake_vs.app.errors import ScenarioError
-from drake_vs.core.broyden import BroydenConfig, BroydenTask
 from drake_vs.core.camera import CameraIntrinsics, project_points
-from drake_vs.core.depth import DepthPolicy
 from drake_vs.core.features.point import point_interaction_matrix
 from drake_vs.core.ibvs import PointIbvs
 from drake_vs.core.robust import MEstimator
@@ -166,18 +164,9 @@ def make_law(sc: Scenario) -> ServoLaw:
 
 def make_task(sc: Scenario) -> PointIbvs:
     xy_star, Z_star = desired_features(sc)
-    d = sc.servo.depth
-    if isinstance(d, S.ConstantDepth):
-        depth = DepthPolicy(mode="constant", value=d.value)
-    elif isinstance(d, S.EstimatedDepth):
-        depth = DepthPolicy(mode="estimated", window=d.window, initial=d.initial)
-    elif isinstance(d, S.ObservedDepth):        # the observer: estimated, its own system
-        depth = DepthPolicy(mode="estimated", initial=d.initial)
-    else:
-        depth = DepthPolicy(mode="true")
     return PointIbvs(camera=make_law_camera(sc), desired_xy=xy_star, desired_depth=Z_star,
-                     law=make_law(sc), depth=depth, units=sc.servo.units,
-                     robust=make_robust(sc) if isinstance(sc.servo.scheme, S.Ibvs) else None)
+                     law=make_law(sc), depth=sc.servo.depth.policy(), units=sc.servo.units,
+                     robust=make_robust(sc) if sc.servo.scheme.point_ibvs else None)
 
 
 def make_robust(sc: Scenario):
@@ -305,18 +294,20 @@ def scheme_context(sc: Scenario) -> SchemeContext:
     """What the scenario gives a scheme's builder (:class:`~drake_vs.core.scheme_blocks.SchemeContext`)."""
     xy_star, Z_star = desired_features(sc)
     return SchemeContext(law=make_law(sc), desired_pose=desired_X_CO(sc), object_points=target_points_O(sc),
-                         desired_xy=xy_star, desired_depth=Z_star, point_task=make_task(sc))
+                         desired_xy=xy_star, desired_depth=Z_star, point_task=make_task(sc),
+                         goal_uv=goal_pixels(sc), pixel_camera=make_law_camera(sc), true_camera=make_camera(sc),
+                         period=sc.servo_period, robot=sc.is_robot,
+                         num_inputs=len(robot_joint_limits(sc)[0]) if sc.is_robot else 6,
+                         model_jacobian=lambda: model_image_jacobian(sc))
 
 
 def make_scheme(sc: Scenario, scheme=None, ctx: SchemeContext | None = None):
     """The task of ``scheme`` (a servo.scheme block; default the scenario's) for ``sc``: the
     block builds it from the scenario's context ``ctx`` (default :func:`scheme_context`):
-    point IBVS, PBVS, 2.5D, partitioned, features, or a plugin's scheme; Broyden's stateful
-    task is the scenario's (:func:`make_broyden_task`)."""
+    point IBVS, PBVS, 2.5D, partitioned, features, Broyden's stateful task, or a plugin's
+    scheme."""
     scheme = sc.servo.scheme if scheme is None else scheme
     ctx = scheme_context(sc) if ctx is None else ctx
-    if isinstance(scheme, S.Broyden):
-        return make_broyden_task(sc)
     try:
         return scheme.make_task(ctx)
     except ConfigError as ex:
@@ -355,11 +346,7 @@ def make_servo_config(sc: Scenario) -> ServoConfig:
     variants = s.scheme.variants()
     tasks = [make_scheme(sc, v, ctx) for v in variants]
     point = ctx.point_task
-    values = None
-    if isinstance(s.depth, S.ConstantDepth):
-        values = point.select_depth(np.full(point.num_points, np.nan))
-    elif isinstance(s.depth, (S.EstimatedDepth, S.ObservedDepth)):
-        values = point.initial_depth_estimate()
+    values = s.depth.start_values(point)
     pose = next((PoseSource(v.pose) for v, t in zip(variants, tasks) if "X_CO" in t.inputs), None)
     free = sc.platform if not sc.is_robot else None
     return ServoConfig(
@@ -437,8 +424,7 @@ def model_report(sc: Scenario) -> dict | None:
         fields = ("fx", "fy", "cx", "cy")
         report["camera"] = {f: getattr(law, f) for f in fields} | {"distortion": list(law.distortion)}
         report["true_camera"] = {f: getattr(true, f) for f in fields} | {"distortion": list(true.distortion)}
-        report["desired"] = (_broyden_goal(sc) if isinstance(sc.servo.scheme, S.Broyden)
-                             else sc).servo.camera_model.desired     # (Broyden: the goal image)
+        report["desired"] = taught_goal(sc).servo.camera_model.desired
     r = sc.platform
     if sc.is_robot and (r.hand_eye_estimate is not None or r.hand_eye_error != type(r.hand_eye_error)()):
         X_err = robot_config(sc).camera_mount.transform().inverse() @ hand_eye_estimate(sc)
@@ -471,7 +457,7 @@ def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: 
     ``record_frames`` (robot): a :class:`~drake_vs.systems.frame_recorder.FrameRecording`
     that keeps the camera's frames.  Photometric VS (:mod:`drake_vs.app.photometric_setup`)
     keeps its panel model and subspace basis in ``cache_dir`` (None: the user cache)."""
-    if isinstance(sc.servo.scheme, S.TEXTURED):
+    if sc.servo.scheme.textured:
         if latency_probe or record_frames is not None:
             raise ValueError("the latency probe and the frame recorder are not for photometric VS")
         return photometric_setup.make_diagram(
@@ -479,12 +465,10 @@ def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: 
             law=make_law(sc), X_goal=desired_X_WC(sc), X_WC0=None if sc.is_robot else initial_X_WC(sc),
             robot_world=make_eye_in_hand_setup(sc) if sc.is_robot else None, controller=controller,
             meshcat=meshcat)
-    if isinstance(sc.servo.scheme, S.Broyden):       # uncalibrated VS
-        if controller is not None:
-            raise ValueError("--controller replaces the servo law; servo.scheme: !Broyden is one already")
-        if is_eye_to_hand(sc):
-            raise ScenarioError("servo.scheme: !Broyden runs eye-in-hand or free-flying, not eye-to-hand")
-        sc = _broyden_goal(sc)                            # its goal is the goal image
+    if controller is not None and sc.servo.scheme.own_law:
+        raise ScenarioError(f"--controller replaces the servo law; servo.scheme: !{type(sc.servo.scheme).__name__} "
+                            "is one already")
+    sc = taught_goal(sc)
     if is_eye_to_hand(sc):
         return MakeEyeToHandDiagram(make_eye_to_hand_setup(sc), make_servo_config(sc), meshcat=meshcat,
                                     controller=controller, latency_probe=latency_probe,
@@ -516,7 +500,7 @@ def teach_desired_features(sc: Scenario, setup, spec) -> None:
 def make_stop_rule(sc: Scenario):
     s = sc.stop
     lost = sc.platform.lost_timeout if sc.is_robot else None
-    Z_star = None if isinstance(sc.servo.scheme, S.TEXTURED) else desired_features(sc)[1]
+    Z_star = None if sc.servo.scheme.textured else desired_features(sc)[1]
     return StopRule(max_steps=s.max_steps, error_threshold=s.error_threshold,
                     pixel_error_threshold=s.pixel_error_threshold,
                     image_error_threshold=s.image_error_threshold,
@@ -528,9 +512,9 @@ def make_stop_rule(sc: Scenario):
 
 
 def _error_size(sc: Scenario, scheme) -> int:
-    """Length of the scheme's error vector, from one evaluation near the goal (Broyden's: its
-    pixels)."""
-    if isinstance(scheme, BroydenTask):
+    """Length of the scheme's error vector, from one evaluation near the goal (a stateful
+    task's: its ``size``)."""
+    if scheme.initial_state is not None:
         return scheme.size
     xy_star, Z_star = desired_features(sc)
     X_CdO = desired_X_CO(sc)
@@ -611,39 +595,23 @@ def make_eye_to_hand_setup(sc: Scenario):
 # --- end eye-to-hand ------------------------------------------------------------------------
 
 
-# --- uncalibrated VS: servo.scheme: !Broyden ---------------------------------------------
+# --- a law on pixels: the goal image and the model Jacobian (servo.scheme: !Broyden) -------
 
-def make_broyden_task(sc: Scenario) -> BroydenTask:
-    """The :class:`~drake_vs.core.broyden.BroydenTask` of a ``!Broyden`` scheme: the
-    scenario's gain and inverse, the true goal pixels, camera-twist inputs (free-flying) or
-    joint velocities (robot), J from exploration or ``model_scale`` times
-    :func:`broyden_model_jacobian`."""
-    b = sc.servo.scheme
-    settle = b.explore_settle if b.explore_settle is not None else (2 if sc.is_robot else 0)
-    J0 = b.model_scale * broyden_model_jacobian(sc) if b.init == "model" else None
-    config = BroydenConfig(beta=b.beta, min_motion=b.min_motion, forgetting=b.forgetting,
-                           dynamic=b.dynamic, initial_jacobian=J0, explore_step=b.explore_step,
-                           explore_settle=settle)
-    nu = len(robot_joint_limits(sc)[0]) if sc.is_robot else 6
-    return BroydenTask(make_law(sc), config, period=sc.servo_period, desired_uv=goal_pixels(sc),
-                       pixel_camera=make_law_camera(sc), command_size=nu,
-                       truth_camera=None if sc.is_robot else make_camera(sc), joint_space=sc.is_robot)
-
-
-def _broyden_goal(sc: Scenario) -> Scenario:
-    """The scenario as the Broyden law sees its goal: the goal image (the true camera's view
-    at the goal, :func:`goal_pixels`), whatever servo.camera_model.desired says -- so the
-    spec's s* (and the summary's law's view) is the goal the law servos to."""
+def taught_goal(sc: Scenario) -> Scenario:
+    """The scenario as a law whose goal is the goal image sees it (a scheme block's
+    ``taught_goal``: the true camera's view at the goal, :func:`goal_pixels`), whatever
+    servo.camera_model.desired says -- so the spec's s* (and the summary's law's view) is the
+    goal the law servos to; ``sc`` itself for every other scheme."""
     m = sc.servo.camera_model
-    if m is None or m.desired == "taught":
+    if not sc.servo.scheme.taught_goal or m is None or m.desired == "taught":
         return sc
     servo = dataclasses.replace(sc.servo, camera_model=dataclasses.replace(m, desired="taught"))
     return dataclasses.replace(sc, servo=servo)
 
 
-def broyden_model_jacobian(sc: Scenario) -> np.ndarray:
-    """The model image Jacobian at the start (px per input unit), from which ``init: model``
-    scales: free-flying, the true pixel interaction matrix diag(fx, fy) L(x, Z) of the start
+def model_image_jacobian(sc: Scenario) -> np.ndarray:
+    """The model image Jacobian at the start (px per input unit; Broyden's ``init: model``
+    scales it): free-flying, the true pixel interaction matrix diag(fx, fy) L(x, Z) of the start
     view; robot, what the calibrated law would believe at initial.q -- L of the start's pixels
     read through the law's camera model (servo.camera_model), at the start's depths, times
     the twist transform of the hand-eye estimate and the arm's flange Jacobian."""

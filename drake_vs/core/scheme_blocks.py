@@ -9,7 +9,8 @@ depths and, when ``"X_CO"`` is among its ``inputs``, the pose estimate its block
 field names: ``pnp`` or ``truth``).  At load time :meth:`SchemeConfig.check` refuses what
 the block cannot do in the scenario (:class:`SchemeCheck`: the target's size, the platform,
 the goal, the servo options set), with a message naming the key.  The schemes that servo on
-a textured panel (photometric, learned pose) are built by the app.
+a textured panel (photometric, learned pose) are built by the app.  The uncalibrated law
+(:class:`Broyden`) is a stateful task of the same law, on the goal image's pixels.
 """
 from __future__ import annotations
 
@@ -20,6 +21,8 @@ import numpy as np
 from pydrake.math import RigidTransform
 
 from drake_vs.core import schemes
+from drake_vs.core.broyden import BroydenConfig, BroydenTask
+from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.core.feature_task import FeatureTask
 from drake_vs.core.features.config import FEATURES, FeatureContext
 from drake_vs.core.features.three_d import Points
@@ -33,13 +36,25 @@ class SchemeContext:
     saturation), the goal pose ``desired_pose`` (cdMo; None for a goal in pixels), the target's
     ``object_points`` (n, 3) m in O, the desired points ``desired_xy`` (n, 2) normalised and
     depths ``desired_depth`` (n,) m (or None), and ``point_task`` (the scenario's point IBVS
-    task: depth policy, units and robust weights applied)."""
+    task: depth policy, units and robust weights applied).  For a law on pixels: the goal
+    image ``goal_uv`` (n, 2) px (the true camera's view at the goal), the law's camera model
+    ``pixel_camera`` and the ``true_camera`` (:class:`~drake_vs.core.camera.CameraIntrinsics`),
+    the servo ``period`` (s), whether the platform is a ``robot`` (its commands then joint
+    velocities), ``num_inputs`` (6, or the robot's joints) and ``model_jacobian()``, the
+    image Jacobian a calibrated law would believe at the start (px per input unit)."""
     law: ServoLaw
     desired_pose: RigidTransform | None
     object_points: np.ndarray
     desired_xy: np.ndarray
     desired_depth: np.ndarray | None
     point_task: Task
+    goal_uv: np.ndarray | None = None
+    pixel_camera: CameraIntrinsics | None = None
+    true_camera: CameraIntrinsics | None = None
+    period: float = 0.0
+    robot: bool = False
+    num_inputs: int = 6
+    model_jacobian: typing.Callable[[], np.ndarray] | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,6 +72,7 @@ class SchemeCheck:
     goal_pixels: bool
     goal_joints: bool
     options: frozenset = frozenset()
+    eye_to_hand: bool = False
 
 
 def _require(ok: bool, message: str) -> None:
@@ -81,6 +97,11 @@ class SchemeConfig:
     #: the point IBVS task's own options apply: servo.units pixels, servo.feedforward,
     #: servo.robust, platform.predictor
     point_ibvs: typing.ClassVar[bool] = False
+    #: its goal is the goal image (the true camera's view at the goal: teach by showing),
+    #: whatever servo.camera_model.desired says
+    taught_goal: typing.ClassVar[bool] = False
+    #: its task is a law of its own (a stateful estimator): ``--controller`` cannot replace it
+    own_law: typing.ClassVar[bool] = False
 
     def make_task(self, ctx: SchemeContext) -> Task:
         raise NotImplementedError(f"{type(self).__name__}.make_task")
@@ -323,4 +344,65 @@ class Features(SchemeConfig):
         return [(key, f.printed_shape(key)) for key, f in zip(keys, self.features) if f.printed]
 
 
-__all__ = ["SchemeContext", "SchemeCheck", "SchemeConfig", "Ibvs", "Pbvs", "Hybrid25d", "Partitioned", "Switching", "Features"]
+# --- uncalibrated VS ------------------------------------------------------------------------
+
+@SCHEMES.register
+@dataclasses.dataclass
+class Broyden(SchemeConfig):
+    """Uncalibrated IBVS (:mod:`drake_vs.core.broyden`): u = -lambda J^+ (s - s*) on the pixels,
+    J estimated online -- camera twist inputs for the free-flying camera, joint velocities
+    for the robot (no intrinsics, hand-eye transform or depth in the law).  J is updated
+    J <- J + beta (ds - J dq) dq^T / |dq|^2 (``forgetting`` rho: recursive least squares with
+    forgetting instead; null: plain Broyden), skipped while |dq| <= ``min_motion`` (m / rad
+    of the input); ``dynamic``: estimate the target's image drift as one more column and
+    compensate it.  ``init``: ``explore`` (central differences, +/- ``explore_step`` per
+    input, ``explore_settle`` still samples after each move; null: 0 free-flying, 2 robot)
+    or ``model``: ``model_scale`` times the model Jacobian (free-flying: the true pixel
+    interaction matrix at the start; robot: the law's model -- servo.camera_model,
+    the hand-eye estimate, the start's depths and the arm's Jacobian).  Its goal is the
+    goal image (the true camera's view at the goal: teach by showing), whatever
+    servo.camera_model.desired says; the model serves ``init: model`` only."""
+    name = "broyden"
+    taught_goal = True
+    own_law = True
+    beta: float = bounded(1.0, 0.0, 2.0, low_open=True, high_open=True)
+    min_motion: float = bounded(1e-6, 0.0, 1.0)
+    init: str = "explore"
+    explore_step: float = bounded(0.01, 0.0, 1.0, low_open=True)
+    explore_settle: typing.Optional[int] = bounded(None, 0, 1000)
+    model_scale: float = bounded(1.0, 0.0, 100.0, low_open=True)
+    forgetting: typing.Optional[float] = bounded(None, 0.0, 1.0, low_open=True)
+    dynamic: bool = False
+
+    def check(self, key, ctx):
+        """Its own keys, and the servo options it cannot honour (the law sees pixels and its
+        own Jacobian estimate: no depth, no filtering, no delay)."""
+        _require(not ctx.eye_to_hand, "servo.scheme: !Broyden runs eye-in-hand or free-flying, not eye-to-hand")
+        _choice(self.init, f"{key}.init", ("explore", "model"))
+        _require("servo.depth" not in ctx.options, "servo.depth: the broyden law uses no depth; remove servo.depth")
+        for option in ("servo.continuity_mu", "servo.robust", "servo.outlier_rejection", "servo.feature_filter"):
+            _require(option not in ctx.options, f"{option}: not with servo.scheme: !Broyden (its law takes gain, "
+                     "inverse" + (" and saturation" if not ctx.robot else "") + "); remove it")
+        _require(not (ctx.robot and "servo.saturation" in ctx.options),
+                 "servo.saturation: limits a camera twist; the broyden robot law commands joint velocities "
+                 "(the joint velocity limits apply); remove it")
+        _require(not ({"platform.delay_steps", "platform.predictor"} & ctx.options),
+                 "platform.delay_steps / platform.predictor: the broyden law pairs each image change with the "
+                 "command of the previous period; use no delay and no predictor")
+        super().check(key, ctx)
+
+    def make_task(self, ctx):
+        """The :class:`~drake_vs.core.broyden.BroydenTask`: the law's gain and inverse, the goal
+        image, camera-twist inputs (free-flying) or joint velocities (robot), J from
+        exploration or ``model_scale`` times ``ctx.model_jacobian()``."""
+        settle = self.explore_settle if self.explore_settle is not None else (2 if ctx.robot else 0)
+        J0 = self.model_scale * ctx.model_jacobian() if self.init == "model" else None
+        config = BroydenConfig(beta=self.beta, min_motion=self.min_motion, forgetting=self.forgetting,
+                               dynamic=self.dynamic, initial_jacobian=J0, explore_step=self.explore_step,
+                               explore_settle=settle)
+        return BroydenTask(ctx.law, config, period=ctx.period, desired_uv=ctx.goal_uv,
+                           pixel_camera=ctx.pixel_camera, command_size=ctx.num_inputs,
+                           truth_camera=None if ctx.robot else ctx.true_camera, joint_space=ctx.robot)
+
+
+__all__ = ["SchemeContext", "SchemeCheck", "SchemeConfig", "Ibvs", "Pbvs", "Hybrid25d", "Partitioned", "Switching", "Features", "Broyden"]

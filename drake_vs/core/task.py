@@ -335,12 +335,22 @@ class Task:
     normalised points (n, 2)), ``Z`` (their depths, m), ``X_CO`` (the pose cMo), ``s``
     (the task's own measured features, stacked: a measured FeatureTask), ``image`` and
     ``depth_image`` (the grey image and the depth image: a photometric task).
-    ``extra_diagnostics`` names entries of the terms' ``details`` the servo system logs."""
+    ``extra_diagnostics`` names entries of the terms' ``details`` the servo system logs.
+
+    A *stateful* task (uncalibrated VS: :class:`~drake_vs.core.broyden.BroydenTask`) defines
+    ``initial_state()`` and ``step(state, ...)``, its ``period`` and its command's
+    ``command_size`` (6: the camera twist; with ``joint_space``, a robot's joint velocities);
+    ``optional_inputs`` names inputs it reads when connected."""
 
     extra_diagnostics: tuple[str, ...] = ()
 
     law: ServoLaw
     inputs: tuple[str, ...] = ()
+    optional_inputs: tuple[str, ...] = ()
+    #: a stateful task's ``initial_state()`` method; None: the task is stateless
+    initial_state = None
+    command_size: int = 6
+    joint_space: bool = False
 
     def terms(self, *, xy=None, Z=None, X_CO=None) -> TaskTerms:
         raise NotImplementedError

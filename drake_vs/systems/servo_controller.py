@@ -92,17 +92,17 @@ class ServoController(LeafSystem):
         self._uses_s = [("s" in t.inputs) for t in self._tasks]
         self._uses_image = [("image" in t.inputs) for t in self._tasks]
         self._uses_depth_image = [("depth_image" in t.inputs) for t in self._tasks]
-        self._reads_depth_image = [("depth_image" in t.inputs + tuple(getattr(t, "optional_inputs", ())))
+        self._reads_depth_image = [("depth_image" in t.inputs + t.optional_inputs)
                                    for t in self._tasks]
         first = self._tasks[0]
         self._extra = tuple(first.extra_diagnostics)
-        stateful = getattr(first, "initial_state", None) is not None
+        stateful = first.initial_state is not None
         if stateful and len(self._tasks) != 1:
             raise ValueError("a stateful task runs alone (not within switching)")
         if stateful and first.period != float(period):
             raise ValueError(f"the task samples every {first.period} s, the controller every {period} s")
-        self._joint_space = bool(getattr(first, "joint_space", False))
-        command_size = int(getattr(first, "command_size", 6))
+        self._joint_space = bool(first.joint_space)
+        command_size = int(first.command_size)
         self._features = self.DeclareVectorInputPort("features", 2 * n)
         self._depths = self.DeclareVectorInputPort("depths", n)
         self._visible = self.DeclareVectorInputPort("visible", n)
@@ -114,7 +114,7 @@ class ServoController(LeafSystem):
         self._depth_image = self.DeclareAbstractInputPort("depth_image",
                                                           AbstractValue.Make(np.zeros((0, 0), np.float32)))
         self._position = (self.DeclareVectorInputPort("position", command_size)
-                          if "position" in getattr(first, "optional_inputs", ()) else None)
+                          if "position" in first.optional_inputs else None)
         if stateful:
             self._task_state = self.DeclareDiscreteState(first.initial_state())
             self._no_depth = np.full(n, np.nan)

@@ -46,6 +46,15 @@ def test_the_cli_takes_a_factory_and_refuses_bad_ones(tmp_path, capsys):
         assert code == 2 and "--controller" in err and words in err and "Traceback" not in err, err
 
 
+def test_a_scheme_with_its_own_law_refuses_a_replacement(capsys):
+    """The uncalibrated law is a stateful task of its own: a --controller cannot replace it
+    (exit 2 naming both, not an internal error)."""
+    code = cli.main(["run", scenario_path("broyden_free_flying.yaml"), "--no-plots", "--controller", f"{LAW}:make_law"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--controller replaces the servo law; servo.scheme: !Broyden is one already" in err, err
+    assert "internal error" not in err and "Traceback" not in err
+
+
 def test_a_wrong_port_size_is_named():
     law = load_factory(f"{LAW}:GoalJacobianIbvs")      # the class, loaded as the CLI does
     with pytest.raises(ScenarioError, match="'features' has size 4, needs 8"):

@@ -21,8 +21,8 @@ from drake_vs.core.features.line import Line, Lines  # noqa: F401
 from drake_vs.core.features.three_d import Point3d, Points, ThetaU, Translation  # noqa: F401
 from drake_vs.core.gain import AdaptiveGain, ConstantGain  # noqa: F401 (the servo.gain blocks)
 from drake_vs.core.linalg import DampedLeastSquares, LevenbergMarquardt, PseudoInverse  # noqa: F401 (servo.inverse)
-from drake_vs.core.registry import DEPTHS, GAINS, INVERSES, SCHEMES, ConfigError, bounded, load_plugins
-from drake_vs.core.scheme_blocks import (Features, Hybrid25d, Ibvs, Partitioned, Pbvs,  # noqa: F401
+from drake_vs.core.registry import DEPTHS, GAINS, INVERSES, SCHEMES, bounded, load_plugins
+from drake_vs.core.scheme_blocks import (Broyden, Features, Hybrid25d, Ibvs, Partitioned, Pbvs,  # noqa: F401
                                          SchemeConfig, Switching)
 from drake_vs.core.task import Saturation  # noqa: F401 (the servo.saturation block)
 from drake_vs.core.se3 import Pose
@@ -264,58 +264,6 @@ class LearnedPose(SchemeConfig):
     textured = True
     model: str = ""
     border: int = bounded(10, 3, 10000)
-
-
-# --- uncalibrated VS ---------------------------------------------------------------
-
-
-@SCHEMES.register
-@dataclasses.dataclass
-class Broyden(SchemeConfig):
-    """Uncalibrated IBVS (:mod:`drake_vs.core.broyden`): u = -lambda J^+ (s - s*) on the pixels,
-    J estimated online -- camera twist inputs for the free-flying camera, joint velocities
-    for the robot (no intrinsics, hand-eye transform or depth in the law).  J is updated
-    J <- J + beta (ds - J dq) dq^T / |dq|^2 (``forgetting`` rho: recursive least squares with
-    forgetting instead; null: plain Broyden), skipped while |dq| <= ``min_motion`` (m / rad
-    of the input); ``dynamic``: estimate the target's image drift as one more column and
-    compensate it.  ``init``: ``explore`` (central differences, +/- ``explore_step`` per
-    input, ``explore_settle`` still samples after each move; null: 0 free-flying, 2 robot)
-    or ``model``: ``model_scale`` times the model Jacobian (free-flying: the true pixel
-    interaction matrix at the start; robot: the law's model -- servo.camera_model,
-    the hand-eye estimate, the start's depths and the arm's Jacobian).  Its goal is the
-    goal image (the true camera's view at the goal: teach by showing), whatever
-    servo.camera_model.desired says; the model serves ``init: model`` only."""
-    name = "broyden"
-    beta: float = bounded(1.0, 0.0, 2.0, low_open=True, high_open=True)
-    min_motion: float = bounded(1e-6, 0.0, 1.0)
-    init: str = "explore"
-    explore_step: float = bounded(0.01, 0.0, 1.0, low_open=True)
-    explore_settle: typing.Optional[int] = bounded(None, 0, 1000)
-    model_scale: float = bounded(1.0, 0.0, 100.0, low_open=True)
-    forgetting: typing.Optional[float] = bounded(None, 0.0, 1.0, low_open=True)
-    dynamic: bool = False
-
-    def check(self, key, ctx):
-        """Its own keys, and the servo options it cannot honour (the law sees pixels and its
-        own Jacobian estimate: no depth, no filtering, no delay)."""
-        def require(ok, message):
-            if not ok:
-                raise ConfigError(message)
-        require(self.init in ("explore", "model"), f"{key}.init: '{self.init}' is not one of explore, model")
-        require("servo.depth" not in ctx.options, "servo.depth: the broyden law uses no depth; remove servo.depth")
-        for option in ("servo.continuity_mu", "servo.robust", "servo.outlier_rejection", "servo.feature_filter"):
-            require(option not in ctx.options, f"{option}: not with servo.scheme: !Broyden (its law takes gain, "
-                    "inverse" + (" and saturation" if not ctx.robot else "") + "); remove it")
-        require(not (ctx.robot and "servo.saturation" in ctx.options),
-                "servo.saturation: limits a camera twist; the broyden robot law commands joint velocities "
-                "(the joint velocity limits apply); remove it")
-        require(not ({"platform.delay_steps", "platform.predictor"} & ctx.options),
-                "platform.delay_steps / platform.predictor: the broyden law pairs each image change with the "
-                "command of the previous period; use no delay and no predictor")
-        super().check(key, ctx)
-
-
-TEXTURED = (Photometric, LearnedPose)     # TEMPORARY: builders still reads it (scheme.textured instead)
 
 
 def scheme_kinds() -> dict[str, type]:
