@@ -5,16 +5,31 @@ scenarios' runs, and the robot: both kinds trained on ``diagrams/photometric_rob
 (views within +/- 2 cm) and run in the eye-in-hand diagram.
 
     .venv/bin/python benchmarks/bench_learned.py [--write]
+    .venv/bin/python benchmarks/bench_learned.py --threads 1,2 [--write]
 
 ``--write`` replaces the "Learned features (issue 15)" section of benchmarks/RESULTS.md.
 The convergence domain and the robustness runs are campaigns (README, "Learned features").
+
+``--threads 1,2`` (issue 22, a few minutes, no data set rendered): the same work at each
+torch thread count, the counts interleaved round by round so that a change of the machine's
+load falls on all of them -- the network per frame alone (the embedding's f and df/dI, the
+pose regressor; 220 x 300 region, float64 as in the loop), training (1000 random regions,
+3 epochs, both kinds' networks) and ``drake-vs run`` of the two learned plane scenarios for
+100 steps with untrained networks of the shipped shapes (the time per frame does not depend
+on the weights; a 0.001 gain keeps the camera near its start), its summary's ``inference``
+figures -- each on the machine as it is and with one more process spinning on a core (the
+load a busy machine, or a campaign's other worker, puts on it); ``uptime`` before and after.
+``--write`` replaces the "Learned features: CPU threads (issue 22)" section.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
+import io
 import json
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -27,6 +42,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from _report import OtherLoad, cpu_model, sh, versions, write_section  # noqa: E402
 
 BEGIN, END = "<!-- bench_learned:begin -->", "<!-- bench_learned:end -->"
+THREADS_BEGIN, THREADS_END = "<!-- bench_learned_threads:begin -->", "<!-- bench_learned_threads:end -->"
 ROBOT_POSE = ("servo={scheme: !LearnedPose {model: MODEL, border: 10}, interaction: current, "
               "gain: !ConstantGain {value: 1.0}, inverse: !PseudoInverse {}}")
 
@@ -111,10 +127,148 @@ def _light_sensitivity(scenario, model):
             f"training views' f from f(I*) is {spread:.3g}")
 
 
+def _per_frame(fn, n):
+    """ms of each of ``n`` calls (after one untimed)."""
+    fn()
+    out = []
+    for _ in range(n):
+        t = time.perf_counter()
+        fn()
+        out.append((time.perf_counter() - t) * 1e3)
+    return out
+
+
+def _ms(values):
+    return f"median {np.median(values):.1f}, p95 {np.percentile(values, 95):.1f}"
+
+
+def _fake_models(tmp, scenario):
+    """Untrained embedding and pose-regressor folders of the shipped shapes for ``scenario``."""
+    from drake_vs.app import photometric_setup
+    from drake_vs.app.scenario import load_scenario
+    from drake_vs.perception import learned_model
+    from drake_vs.perception.learned_embedding import EncoderSpec, build_network
+    camera = photometric_setup.learned_camera(load_scenario(scenario))
+    embedding = EncoderSpec((220, 300), k=16, pool=4, per_image=True)
+    pose = EncoderSpec((220, 300), k=64, pool=4, arch="relu", per_image=True)
+    learned_model.save(str(tmp / "embedding"), build_network(embedding, 0, outputs=14), embedding, kind="embedding",
+                       camera=camera, record={"scenario": "bench"}, outputs=14)
+    learned_model.save(str(tmp / "pose"), build_network(pose, 0, in_channels=2, outputs=6), pose,
+                       kind="pose_regressor", camera=camera,
+                       record={"scenario": "bench", "training": {"label_scale": [0.03] * 3 + [0.05] * 3}})
+    return embedding, pose
+
+
+def _loop(cli, tmp, scenario, scheme, n, threads):
+    """(wall s, the summary's inference block) of ``n`` steps of ``scenario`` with ``scheme``."""
+    out = tmp / f"run_{len(list(tmp.iterdir()))}"
+    args = ["run", str(ROOT / "diagrams" / scenario), "--out", str(out), "--no-plots", "--quiet",
+            "--set", scheme.format(threads=threads), "--set", "servo.gain=!ConstantGain {value: 0.001}",
+            "--set", "stop={max_steps: %d, image_error_threshold: 0.01}" % n]
+    t0 = time.perf_counter()
+    with contextlib.redirect_stdout(io.StringIO()):
+        cli.main(args)
+    wall = time.perf_counter() - t0
+    return wall, json.loads((out / "summary.json").read_text())["inference"]
+
+
+@contextlib.contextmanager
+def _contender(busy: bool):
+    """Within (``busy``): one more process spinning on a core (another job, or the simulator
+    of another run), stopped at the end."""
+    if not busy:
+        yield
+        return
+    proc = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        time.sleep(0.5)
+        yield
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def threads_main(counts, write: bool) -> int:
+    """The ``--threads`` benchmark (module docstring)."""
+    import torch
+    from drake_vs.app import cli
+    from drake_vs.perception.learned_embedding import LearnedEmbedding, build_network
+    from drake_vs.perception.learned_pose import LearnedPose
+    from drake_vs.perception.learned_training import TrainingConfig, train
+    up0 = sh(["uptime"])
+    columns = [(busy, n) for busy in (False, True) for n in counts]
+    infer = {(k, c): [] for k in ("f", "f+df/dI", "pose") for c in columns}
+    training = {(k, c): [] for k in ("embedding", "pose") for c in columns}
+    loops = {(k, c): [] for k in ("embedding", "pose") for c in columns}
+    schemes = {"embedding": ("learned_feature_plane.yaml",
+                             "servo.scheme.subspace=!Learned {{model: MODEL/embedding, threads: {threads}}}"),
+               "pose": ("learned_pose_plane.yaml",
+                        "servo.scheme=!LearnedPose {{model: MODEL/pose, border: 10, threads: {threads}}}")}
+    with tempfile.TemporaryDirectory() as tmp, OtherLoad() as load_:
+        tmp = Path(tmp)
+        espec, pspec = _fake_models(tmp, str(ROOT / "diagrams" / "photometric_plane.yaml"))    # the same camera
+        rng = np.random.default_rng(0)
+        region = rng.uniform(0, 255, espec.shape)
+        regions = rng.uniform(0, 255, (1000, *espec.shape)).astype(np.float32)
+        labels = {"embedding": rng.normal(size=(1000, 14)), "pose": rng.normal(size=(1000, 6))}
+        runs = tmp / "runs"
+        runs.mkdir()
+        for _ in range(2):                      # rounds: every column in each
+            for busy, n in columns:
+                c = busy, n
+                with _contender(busy):
+                    f = LearnedEmbedding(build_network(espec, 0), espec, threads=n)
+                    p = LearnedPose(build_network(pspec, 0, in_channels=2, outputs=6), pspec, region, [0.03] * 6,
+                                    threads=n)
+                    infer["f", c] += _per_frame(lambda: f.value(region), 30)
+                    infer["f+df/dI", c] += _per_frame(lambda: (f.value(region), f.jacobian(region)), 20)
+                    infer["pose", c] += _per_frame(lambda: p.estimate(region), 30)
+                    assert torch.get_num_threads() == n
+                    for kind, spec, ref in (("embedding", espec, None), ("pose", pspec, region)):
+                        t0 = time.perf_counter()
+                        train(regions, labels[kind], spec, TrainingConfig(epochs=3, threads=n), reference=ref)
+                        training[kind, c].append(time.perf_counter() - t0)
+                    for kind in ("embedding", "pose"):
+                        scenario, scheme = schemes[kind]
+                        loops[kind, c].append(_loop(cli, runs, scenario, scheme.replace("MODEL", str(tmp)), 100, n))
+    up1 = sh(["uptime"])
+
+    def name(busy, n):
+        return f"{n} thread{'s' if n > 1 else ''}" + (", 1 core busy" if busy else "")
+    lines = [f"- `uptime` before: `{up0}`", f"- `uptime` after: `{up1}`", "",
+             "| work | " + " | ".join(name(*c) for c in columns) + " |", "|---|" + "---|" * len(columns)]
+    for k, what in (("f", "embedding f per frame (ms)"), ("f+df/dI", "embedding f and df/dI per frame (ms)"),
+                    ("pose", "pose regressor per frame (ms)")):
+        lines.append(f"| {what} | " + " | ".join(_ms(infer[k, c]) for c in columns) + " |")
+    for k in ("embedding", "pose"):
+        lines.append(f"| training, {k} network, 1000 regions, 3 epochs (s, each round) | "
+                     + " | ".join(", ".join(f"{t:.1f}" for t in training[k, c]) for c in columns) + " |")
+    for k, what in (("embedding", "`!Learned`"), ("pose", "`!LearnedPose`")):
+        lines.append(f"| `drake-vs run` 100 steps, {what}: wall (s), summary inference median / p95 (ms), each round | "
+                     + " | ".join("; ".join(f"{w:.1f} s, {i['median_ms']:.1f} / {i['p95_ms']:.1f}"
+                                            for w, i in loops[k, c]) for c in columns) + " |")
+    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    text = "\n".join([THREADS_BEGIN, "## Learned features: CPU threads (issue 22)", "",
+                      f"- date: {now}, code {sh(['git', 'rev-parse', '--short', 'HEAD'])} + working tree; machine: "
+                      f"{cpu_model()}, {os.cpu_count()} cores, other load {load_.cores:.1f} cores over the run "
+                      "(the contender excluded)",
+                      "- " + ", ".join(f"{k} {v}" for k, v in versions(["numpy", "drake", "torch"]).items()),
+                      f"- command: `.venv/bin/python benchmarks/bench_learned.py --threads {','.join(map(str, counts))} "
+                      "--write`; \"1 core busy\": one more process spinning (`while True: pass`) while that column "
+                      "runs; the columns interleaved, two rounds", *lines, THREADS_END])
+    print(text)
+    if write:
+        write_section(text, THREADS_BEGIN, THREADS_END, ROOT / "benchmarks" / "RESULTS.md")
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--write", action="store_true")
+    ap.add_argument("--threads", metavar="N,M", help="the thread-count benchmark at these counts (issue 22)")
     a = ap.parse_args()
+    if a.threads:
+        return threads_main([int(n) for n in a.threads.split(",")], a.write)
     from drake_vs.app import cli
     from drake_vs.perception.learned_embedding import LearnedEmbedding
     from drake_vs.perception.learned_model import load

@@ -25,6 +25,7 @@ from drake_vs.diagrams.eye_in_hand_photometric import MakeEyeInHandPhotometricDi
 from drake_vs.diagrams.photometric import MakePhotometricDiagram, PhotometricSetup, TexturedScene
 from drake_vs.diagrams.photometric_views import pca_basis, training_views as views
 from drake_vs.diagrams.robot_model import models_dir
+from drake_vs.perception import learned_threads as threads
 from drake_vs.perception.learned_embedding import LearnedEmbedding
 from drake_vs.perception.learned_model import ModelError, load, read_metadata
 from drake_vs.perception.learned_pose import LearnedPose
@@ -232,6 +233,17 @@ def _require(ok: bool, message: str) -> None:
         raise ScenarioError(message)
 
 
+def learned_threads(sc) -> int | None:
+    """The torch threads the scenario's learned network runs on (its ``threads`` key, under a
+    campaign's cap: :func:`drake_vs.perception.learned_threads.effective`), or None for a
+    scheme without a network."""
+    scheme = sc.servo.scheme
+    block = scheme if isinstance(scheme, S.LearnedPose) else getattr(scheme, "subspace", None)
+    if not isinstance(block, (S.Learned, S.LearnedPose)):
+        return None
+    return threads.effective(block.threads)
+
+
 def learned_camera(sc) -> dict:
     """The camera fields a learned model must have been trained for (its region: the border)."""
     c = sc.camera
@@ -280,8 +292,8 @@ def make_basis(sc, scene, feature, cache_dir: str, X_goal: RigidTransform):
         return DctBasis(sub.k, feature.shape), {"kind": "dct", "k": sub.k}
     if isinstance(sub, S.Learned):
         network, spec, meta = load(sub.model, expect=learned_camera(sc))
-        return LearnedEmbedding(network[:-2], spec), {"kind": "learned", "k": spec.k,
-                                                      "model": os.path.abspath(sub.model)}
+        return LearnedEmbedding(network[:-2], spec, threads=sub.threads), {"kind": "learned", "k": spec.k,
+                                                                           "model": os.path.abspath(sub.model)}
     key = _basis_key(sc, load_texture(texture_path(sc)).tobytes(), X_goal)
     path = os.path.join(cache_dir, "bases", f"pca_{key}.npz")
     info = {"kind": "pca", "k": sub.k, "views": sub.views, "cache": path}
@@ -301,7 +313,7 @@ def make_task(sc, scene, cache_dir: str, *, law, camera, X_goal: RigidTransform)
     if isinstance(scheme, S.LearnedPose):
         network, spec, meta = load(scheme.model, expect=learned_camera(sc))
         estimator = LearnedPose(network, spec, feature.value(I_star).reshape(feature.shape),
-                                meta["training"]["label_scale"])
+                                meta["training"]["label_scale"], threads=scheme.threads)
         return (ImagePoseTask(feature, I_star, estimator, law), I_star,
                 {"kind": "learned_pose", "model": os.path.abspath(scheme.model)})
     basis, info = make_basis(sc, scene, feature, cache_dir, X_goal)
@@ -347,4 +359,4 @@ def make_diagram(sc, *, cache_dir: str, camera, law, X_goal: RigidTransform, X_W
 
 
 __all__ = ["DEFAULT_CACHE_DIR", "is_photometric", "cache_dir_for", "texture_path", "panel_corners_W", "check",
-           "panel_files", "training_views", "make_basis", "make_task", "make_diagram"]
+           "learned_threads", "panel_files", "training_views", "make_basis", "make_task", "make_diagram"]

@@ -156,6 +156,9 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
         extra["depth_observer"] = observer
     if getattr(system, "subspace", None) is not None:
         extra["subspace"] = system.subspace
+    threads = photometric_setup.learned_threads(scenario)
+    if threads is not None:             # a learned scheme: its network's time per frame
+        extra["inference"] = results.inference_figures(log.get("inference_ms"), threads)
     if scenario.is_robot:
         extra["simulated_time"] = sim.simulator.get_context().get_time()
         extra.update(_limits(system, sim))

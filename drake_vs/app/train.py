@@ -31,7 +31,7 @@ from drake_vs.app.errors import ScenarioError
 from drake_vs.app.learned_dataset import Sampling, make_dataset
 from drake_vs.app.progress import Progress
 from drake_vs.app.scenario import load_scenario
-from drake_vs.perception import learned_model
+from drake_vs.perception import learned_model, learned_threads
 from drake_vs.perception.learned_embedding import EncoderSpec
 from drake_vs.perception.learned_training import TrainingConfig, train
 
@@ -70,6 +70,10 @@ def add_parser(sub) -> None:
     p.add_argument("--pool", type=int, default=4, help="average pooling of the region (default 4)")
     p.add_argument("--epochs", type=int, default=60, help="most epochs (default 60; early stopping)")
     p.add_argument("--seed", type=int, default=0, help="seed of the views, augmentations and weights")
+    p.add_argument("--threads", type=int, default=learned_threads.TRAINING_THREADS, metavar="N",
+                   help=f"PyTorch's CPU threads for training, in [1, {learned_threads.MAX_THREADS}] (default "
+                        f"{learned_threads.TRAINING_THREADS}: it does not slow down when other work shares the cores; "
+                        "more trains faster on idle cores; the weights depend on it in the last bits)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for run")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(func=cmd)
@@ -92,7 +96,10 @@ def cmd(args) -> int:
         spec = EncoderSpec((c.height - 2 * b, c.width - 2 * b), k=args.k or (64 if pose else 16), pool=args.pool,
                            arch="relu" if pose else "tanh", per_image=True)
         target = "pose" if pose else args.target
-        config = TrainingConfig(epochs=args.epochs, seed=args.seed, learning_rate=1e-3 if pose else 3e-3)
+        if not 1 <= args.threads <= learned_threads.MAX_THREADS:
+            raise ScenarioError(f"--threads must be in [1, {learned_threads.MAX_THREADS}], got {args.threads}")
+        config = TrainingConfig(epochs=args.epochs, seed=args.seed, learning_rate=1e-3 if pose else 3e-3,
+                                threads=args.threads)
         if os.path.exists(args.out) and not os.path.isdir(args.out):
             raise ScenarioError(f"--out {args.out}: not a folder")
     except (ScenarioError, ValueError) as ex:
@@ -128,7 +135,8 @@ def cmd(args) -> int:
     best = result.validation_loss[result.best_epoch]
     print(f"data set       {len(data.labels)} views ({'cache' if data.from_cache else f'rendered in {t_render:.1f} s'}), "
           f"{data.path}")
-    print(f"trained        {len(result.train_loss)} epochs in {t_train:.1f} s, kept epoch {result.best_epoch} "
+    print(f"trained        {len(result.train_loss)} epochs in {t_train:.1f} s ({config.threads} thread"
+          f"{'s' if config.threads > 1 else ''}), kept epoch {result.best_epoch} "
           f"(validation loss {best:.4g}, label-scaled MSE of the {target}; {result.n_train} train / {result.n_validation} validation)")
     print(f"model in       {args.out}/ ({', '.join(files)})")
     use = (f"servo.scheme=!LearnedPose {{model: {args.out}, border: {b}}}" if pose

@@ -36,6 +36,8 @@ import dataclasses
 
 import numpy as np
 
+from drake_vs.perception import learned_threads
+
 
 def require_torch():
     """The ``torch`` module, or an ImportError naming the extra to install."""
@@ -132,12 +134,15 @@ class LearnedEmbedding:
     ``network``: the encoder to k outputs (the training head removed), ``spec`` its shape;
     ``dtype``: the arithmetic of inference, float64 (default) or float32 -- on an idle
     machine here both take about 0.7 ms for f and 6-7 ms for df/dI on a 220 x 300 region
-    (benchmarks/bench_learned.py); with both cores busy elsewhere, ten times more."""
+    (benchmarks/bench_learned.py); ``threads``: torch's intra-op threads while it runs
+    (process-wide, set before each inference and left so: :mod:`~drake_vs.perception.learned_threads`;
+    None: torch's count as it is)."""
 
-    def __init__(self, network, spec: EncoderSpec, dtype: str = "float64"):
+    def __init__(self, network, spec: EncoderSpec, dtype: str = "float64", threads: int | None = None):
         self.torch = require_torch()
         if dtype not in ("float32", "float64"):
             raise ValueError(f"dtype must be float32 or float64, got {dtype!r}")
+        self.threads = learned_threads.checked(threads)
         self.dtype = getattr(self.torch, dtype)
         self.network = copy.deepcopy(network).eval().to(self.dtype)     # the caller's stays as it was
         for p in self.network.parameters():
@@ -155,12 +160,14 @@ class LearnedEmbedding:
 
     def value(self, region: np.ndarray) -> np.ndarray:
         """f(I): the k-vector of the region (any shape of H x W values)."""
+        learned_threads.use(self.torch, self.threads)
         with self.torch.no_grad():
             return self.network(self._input(region))[0].double().numpy().copy()
 
     def jacobian(self, region: np.ndarray) -> np.ndarray:
         """df/dI at the region: (k, H W), per grey level, in the region's row-major order
         (reverse-mode automatic differentiation, vectorised over the k outputs)."""
+        learned_threads.use(self.torch, self.threads)
         J = self._jacobian(self._input(region)).reshape(self.k, -1)
         return J.double().numpy() / self.spec.std
 

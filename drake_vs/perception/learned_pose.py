@@ -25,6 +25,7 @@ import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 
+from drake_vs.perception import learned_threads
 from drake_vs.perception.learned_embedding import EncoderSpec, require_torch
 
 
@@ -39,13 +40,16 @@ def pose_of(label: np.ndarray) -> RigidTransform:
 class LearnedPose:
     """X_C_Cd from the current grey region (H, W) and the desired one given at construction.
     ``network``: the trained 2-channel network (pose head included), ``spec`` its shape,
-    ``label_scale`` (6,) the output scale, ``dtype`` float64 (default) or float32."""
+    ``label_scale`` (6,) the output scale, ``dtype`` float64 (default) or float32; ``threads``:
+    torch's intra-op threads while it runs (process-wide, set before each inference and left
+    so: :mod:`~drake_vs.perception.learned_threads`; None: torch's count as it is)."""
 
     def __init__(self, network, spec: EncoderSpec, desired_region: np.ndarray, label_scale, dtype: str = "float64",
-                 at_goal: str = "subtract"):
+                 at_goal: str = "subtract", threads: int | None = None):
         self.torch = require_torch()
         if dtype not in ("float32", "float64"):
             raise ValueError(f"dtype must be float32 or float64, got {dtype!r}")
+        self.threads = learned_threads.checked(threads)
         self.spec = spec
         self.dtype = getattr(self.torch, dtype)
         self.network = copy.deepcopy(network).eval().to(self.dtype)     # the caller's stays as it was
@@ -66,6 +70,7 @@ class LearnedPose:
         """The predicted (t, theta u) of X_C_Cd (m, rad)."""
         x = (np.asarray(region, dtype=np.float64).reshape(self.spec.shape) - self.spec.mean) / self.spec.std
         stacked = np.ascontiguousarray(np.stack([x, self._desired])[None])
+        learned_threads.use(self.torch, self.threads)
         with self.torch.no_grad():
             out = self.network(self.torch.from_numpy(stacked).to(self.dtype))[0].double().numpy()
         return out * self.label_scale - self.bias

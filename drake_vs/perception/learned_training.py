@@ -17,26 +17,30 @@ import dataclasses
 
 import numpy as np
 
+from drake_vs.perception import learned_threads
 from drake_vs.perception.learned_embedding import EncoderSpec, build_network, require_torch
 
 
 @dataclasses.dataclass(frozen=True)
 class TrainingConfig:
     """Epochs (most), minibatch size, Adam's learning rate, the validation share, early
-    stopping's patience (epochs), the seed and the CPU threads."""
+    stopping's patience (epochs), the seed and the CPU threads (torch's intra-op threads,
+    process-wide, set by :func:`train` and left so; the default:
+    :mod:`~drake_vs.perception.learned_threads`)."""
     epochs: int = 60
     batch: int = 32
     learning_rate: float = 3e-3
     validation: float = 0.2
     patience: int = 10
     seed: int = 0
-    threads: int = 2
+    threads: int = learned_threads.TRAINING_THREADS
 
     def __post_init__(self):
         checks = [(1 <= self.epochs <= 10_000, "epochs in [1, 10000]"), (1 <= self.batch <= 4096, "batch in [1, 4096]"),
                   (0 < self.learning_rate <= 1.0, "learning_rate in (0, 1]"),
                   (0 < self.validation < 1, "validation in (0, 1)"), (1 <= self.patience <= 10_000, "patience in [1, 10000]"),
-                  (0 <= self.seed < 2**63, "seed in [0, 2^63)"), (1 <= self.threads <= 256, "threads in [1, 256]")]
+                  (0 <= self.seed < 2**63, "seed in [0, 2^63)"),
+                  (1 <= self.threads <= learned_threads.MAX_THREADS, f"threads in [1, {learned_threads.MAX_THREADS}]")]
         for ok, what in checks:
             if not ok:
                 raise ValueError(f"training: {what}")
@@ -98,7 +102,7 @@ def train(images: np.ndarray, labels: np.ndarray, spec: EncoderSpec, config: Tra
     if n - n_val < 2:
         raise ValueError(f"{n} images leave fewer than 2 for training after the validation split")
     torch.use_deterministic_algorithms(True)
-    torch.set_num_threads(config.threads)
+    learned_threads.use(torch, config.threads)
     g = torch.Generator().manual_seed(int(config.seed))
     order = torch.randperm(n, generator=g).numpy()
     tr, va = order[:n - n_val], order[n - n_val:]

@@ -59,7 +59,10 @@ KEEP_MARKER = ".golden-test-runs"
 #: (fa2fe6a, 2 cores, -n 2): two complete runs of this test (different workers, test
 #: orders and folders) gave bit-identical figures and logs for every scenario (every
 #: number of every log .csv / .json, 31 scenarios), the learned ones included (torch,
-#: seeded, torch.use_deterministic_algorithms, TrainingConfig.threads = 2), the camera
+#: seeded, torch.use_deterministic_algorithms, TrainingConfig.threads = 2 then; the learned
+#: entries were rewritten when its default became 1 (issue 22): float32 training's last bits
+#: depend on the thread count, and `drake-vs train --threads 2` on that code reproduced the
+#: earlier learned_feature_plane figures exactly), the camera
 #: calibration with OpenCV on one thread (run_command says why).  So any difference is a
 #: change of the code or of its platform; 1e-9 relative (tighter than the 1e-6 first
 #: asked for) catches any change of behaviour and leaves room for last-bit differences of
@@ -76,8 +79,10 @@ ABS_TOL = 1e-12
 #: string (its estimate's numbers, pinned as numbers)
 SKIPPED_KEYS = frozenset({"provenance", "seconds", "message", "criterion", "note", "condition", "views_from",
                           "source", "set_argument"})
-#: and keys holding a wall-clock time (the learned features' ``inference_ms``, in the logs)
-TIMING_MARKS = ("inference_ms", "wall_time", "real_time_factor")
+#: and keys holding a wall-clock time: a name with ``_ms`` (milliseconds are only ever
+#: timings here: the learned features' ``inference_ms`` in the logs, the summary's
+#: ``inference.median_ms`` / ``p95_ms``; its ``threads`` and ``frames`` are pinned)
+TIMING_MARKS = ("_ms", "wall_time", "real_time_factor")
 
 
 def header_commands(path: str) -> list[list[str]]:
@@ -285,6 +290,13 @@ def run_command(argv: list[str]) -> int:
 
 
 # --- the tests ----------------------------------------------------------------------------
+
+def test_timings_are_not_pinned():
+    got = {}
+    _flatten({"steps": 3, "inference": {"threads": 1, "frames": 3, "median_ms": 8.1, "p95_ms": 9.0},
+              "provenance": {"wall_time_s": 1.0}, "run": {"real_time_factor": 2.0}}, "", got)
+    assert got == {"steps": 3, "inference.threads": 1, "inference.frames": 3}
+
 
 def test_every_scenario_has_a_header_command():
     assert SCENARIOS

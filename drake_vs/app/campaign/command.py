@@ -44,8 +44,11 @@ from drake_vs.app.campaign.summary import summarize
 from drake_vs.app.errors import ScenarioError
 from drake_vs.app.progress import Progress
 from drake_vs.app.scenario import parse_scenario
+from drake_vs.perception import learned_threads
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
+#: torch threads of a learned network on a worker (one per worker: a worker per core)
+WORKER_THREADS = 1
 #: s: how long to wait for ``--scheduler`` before refusing it
 CONNECT_TIMEOUT = 10.0
 
@@ -133,7 +136,9 @@ def _tune_malloc() -> None:
 def run_batch(campaign_text: str, scenario_text: str, base_dir: str, source: str,
               indices: list[int]) -> list[dict]:
     """The rows of runs ``indices`` (executed on a worker; plain data in and out: the
-    campaign's and the base scenario's texts as the client read them)."""
+    campaign's and the base scenario's texts as the client read them).  A learned network
+    runs on one torch thread here, whatever its scenario's ``threads`` key says
+    (:func:`drake_vs.perception.learned_threads.at_most`): a cluster has a worker per core."""
     _tune_malloc()
     c = parse_campaign(campaign_text, base_dir, source=source, try_values=False, scenario_text=scenario_text)
     p = plan(c)
@@ -141,12 +146,13 @@ def run_batch(campaign_text: str, scenario_text: str, base_dir: str, source: str
         return run_batch_fast(p.base, [(i, *c.run_parameters(i)) for i in indices], c.metrics,
                               column_value=c.column_value)
     rows = []
-    for i in indices:
-        cell, values, seed = c.run_parameters(i)
-        row = {"run": i, "cell": cell, "seed": seed}
-        row.update({f"param:{k}": c.column_value(k, v) for k, v in values.items()})
-        row.update(run_one(c.scenario_text, c.scenario_path, c.overrides(values, seed), c.metrics))
-        rows.append(row)
+    with learned_threads.at_most(WORKER_THREADS):
+        for i in indices:
+            cell, values, seed = c.run_parameters(i)
+            row = {"run": i, "cell": cell, "seed": seed}
+            row.update({f"param:{k}": c.column_value(k, v) for k, v in values.items()})
+            row.update(run_one(c.scenario_text, c.scenario_path, c.overrides(values, seed), c.metrics))
+            rows.append(row)
     return rows
 
 

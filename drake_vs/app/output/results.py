@@ -194,6 +194,19 @@ def summarize(header: list[str], rows: np.ndarray, *, status: str, message: str,
     return summary
 
 
+def inference_figures(inference_ms, threads: int) -> dict:
+    """The summary's ``inference`` block of a learned scheme's run: the torch ``threads`` its
+    network ran on, the ``frames`` timed (the finite entries of the ``inference_ms`` log
+    column, None when there is none: a custom law) and their median and 95th percentile (ms,
+    linear interpolation; None, not NaN, without a timed frame)."""
+    ms = np.asarray([] if inference_ms is None else inference_ms, dtype=float)
+    ms = ms[np.isfinite(ms)]
+    timed = ms.size > 0
+    return {"threads": int(threads), "frames": int(ms.size),
+            "median_ms": float(np.median(ms)) if timed else None,
+            "p95_ms": float(np.percentile(ms, 95)) if timed else None}
+
+
 def _last_finite(values) -> float | None:
     """The last finite entry of ``values`` (the last sample that had it), or None."""
     values = np.asarray(values, dtype=float)

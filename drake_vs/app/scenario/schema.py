@@ -231,8 +231,12 @@ class Dct:
 class Learned:
     """A learned embedding f(I) (:mod:`drake_vs.perception.learned_embedding`) trained by
     ``drake-vs train`` for this scenario's camera and scene: ``model`` the model folder
-    (absolute, or relative to the working folder); s = f(I), L = (df/dI) L_I."""
+    (absolute, or relative to the working folder); s = f(I), L = (df/dI) L_I.  ``threads``:
+    PyTorch's CPU threads for the network (process-wide; default 1, which does not compete
+    with other work for the cores: :mod:`drake_vs.perception.learned_threads`; a campaign's
+    workers use one each)."""
     model: str = ""
+    threads: int = bounded(1, 1, 256)      # learned_threads.INFERENCE_THREADS, MAX_THREADS (tested)
 
 
 @SCHEMES.register
@@ -259,11 +263,12 @@ class LearnedPose(SchemeConfig):
     regresses, from the current and the desired grey region (the image less ``border`` px per
     side, as !Photometric's), the pose of the desired camera in the current one; the PBVS law
     (cd t c, theta u; servo.interaction, gain, inverse, saturation as for !Pbvs) servoes it
-    to zero."""
+    to zero.  ``threads``: PyTorch's CPU threads for the network, as !Learned's."""
     name = "learned_pose"
     textured = True
     model: str = ""
     border: int = bounded(10, 3, 10000)
+    threads: int = bounded(1, 1, 256)      # learned_threads.INFERENCE_THREADS, MAX_THREADS (tested)
 
 
 def scheme_kinds() -> dict[str, type]:

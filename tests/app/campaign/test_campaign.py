@@ -310,3 +310,15 @@ def test_summary_cells_hold_numbers_not_text():
     from drake_vs.app.campaign.summary import _plain
     assert _plain(np.int64(5)) == 5 and isinstance(_plain(np.int64(5)), int)
     assert _plain(np.float64(0.5)) == 0.5 and _plain("IBVS") == "IBVS"
+
+
+def test_a_worker_runs_learned_networks_on_one_thread(monkeypatch):
+    """run_batch caps every learned network's torch threads at one (a worker per core),
+    whatever its scenario asks; the cap ends with the batch."""
+    from drake_vs.perception import learned_threads
+    seen = []
+    monkeypatch.setattr(campaign, "run_one", lambda *a: seen.append(learned_threads.effective(8)) or {})
+    c = _campaign(FAST_ONLY + "metrics: [max_condition_number]\n")          # the diagram's path
+    campaign.run_batch(c.text, c.scenario_text, ".", "fast.yaml", [0, 1])
+    assert seen == [campaign.WORKER_THREADS] * 2 == [1, 1]
+    assert learned_threads.effective(8) == 8

@@ -26,3 +26,15 @@ def test_an_integer_column_never_holds_a_fraction(tmp_path):
     assert open(path).read().splitlines()[1] == "0.5,1,"
     with pytest.raises(ValueError, match="integer"):
         results.write_log_csv(path, ["t", "step"], np.array([[0.5, 1.5]]))
+
+
+def test_inference_figures_are_the_timed_frames_median_and_p95_or_null(tmp_path):
+    ms = [3.0, np.nan, 1.0, 2.0, 10.0]            # NaN: a frame not timed (an invalid image)
+    assert results.inference_figures(ms, 2) == {"threads": 2, "frames": 4, "median_ms": 2.5,
+                                                "p95_ms": pytest.approx(np.percentile([1, 2, 3, 10], 95))}
+    empty = {"threads": 1, "frames": 0, "median_ms": None, "p95_ms": None}
+    assert results.inference_figures([np.nan, np.nan], 1) == empty
+    assert results.inference_figures(None, 1) == empty           # no inference_ms column (a custom law)
+    path = tmp_path / "summary.json"
+    results.write_summary(str(path), {"inference": results.inference_figures([np.nan], 1)})
+    assert '"median_ms": null' in path.read_text()
