@@ -102,12 +102,12 @@ def robot_config(sc: Scenario):
     r = sc.platform
     res = r.resolution
     mount = {} if r.camera_mount is None else dict(camera_mount=r.camera_mount)
-    if getattr(r, "eye_to_hand", None) is not None:       # h3: the camera in the world, the tag on the flange
+    if r.eye_to_hand is not None:           # the camera in the world, the tag on the flange
         mount["eye_to_hand"] = station.EyeToHandConfig(camera_pose=r.eye_to_hand.camera_pose,
                                                        tag_mount=r.eye_to_hand.tag_mount)
     return station.RobotConfig(model=r.model, flange_frame=r.flange_frame, base_pose=r.base_pose,
                                controller=r.controller, plant_period=r.plant_period,
-                               joint_acceleration_limit=r.joint_acceleration_limit,
+                               joint_acceleration_limit=r.joint_acceleration_limit, contact=r.contact,
                                nominal_q=None if isinstance(res, S.DiffIk) else res.nominal_q, **mount)
 
 

@@ -124,10 +124,28 @@ class EyeInHandDiagram:
     goal_uv: np.ndarray = None        # true goal pixels (n, 2), or None
 
     @property
+    def simulator_config(self):
+        """The station's :attr:`~drake_vs.diagrams.station.Station.simulator_config` (None:
+        the simulator's default integrator)."""
+        return None if self.station is None else self.station.simulator_config
+
+    @property
     def feature_camera(self) -> CameraIntrinsics:
         """The camera that turns the logged ``features`` (the detections as the law reads
         them) back into pixels: the law's model."""
         return self.law_camera or self.intrinsics
+
+
+def ConnectTagDetector(builder, station: Station, detector: TagDetector) -> None:
+    """The station's camera into ``detector`` (images, capture time, the rendered window),
+    and the detected corners back as the camera's region-of-interest hint (a replacement
+    camera may have no window)."""
+    for name in ("color_image", "depth_image", "image_time"):
+        builder.Connect(station.GetOutputPort(name), detector.GetInputPort(name))
+    if "window" in station.ports:
+        builder.Connect(station.GetOutputPort("window"), detector.GetInputPort("window"))
+    if "roi_hint" in station.ports:
+        builder.Connect(detector.GetOutputPort("corners"), station.GetInputPort("roi_hint"))
 
 
 def servo_offset(sensor) -> float:
@@ -166,10 +184,7 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoConfig, *, meshcat=N
         world.tag_id, camera.width, camera.height,
         corner_noise=sensor.corner_noise, seed=sensor.noise_seed, dropout_rate=sensor.dropout_rate,
         outlier_corner=sensor.outlier_corner, outlier_px=sensor.outlier_px))
-    for name in ("color_image", "depth_image", "image_time"):
-        builder.Connect(station.GetOutputPort(name), detector.GetInputPort(name))
-    if "roi_hint" in station.ports:       # (a replacement camera may have no window)
-        builder.Connect(detector.GetOutputPort("corners"), station.GetInputPort("roi_hint"))
+    ConnectTagDetector(builder, station, detector)
     law_camera = world.law_camera or camera        # the law reads the pixels through its model
     adapter = builder.AddNamedSystem("pixels_to_features", PixelsToFeatures(law_camera, n))
     for name in ("corners", "corner_valid", "corner_depths"):
@@ -329,10 +344,7 @@ def MeasureDesiredFeatures(world: EyeInHandSetup, servo: ServoConfig, q_goal) ->
     hold = builder.AddSystem(ConstantVectorSource(np.concatenate([q_goal, np.zeros(q_goal.size)])))
     builder.Connect(hold.get_output_port(), station.GetInputPort("desired_state"))
     detector = builder.AddSystem(TagDetector(world.tag_id, camera.width, camera.height))
-    for name in ("color_image", "depth_image", "image_time"):
-        builder.Connect(station.GetOutputPort(name), detector.GetInputPort(name))
-    if "roi_hint" in station.ports:
-        builder.Connect(detector.GetOutputPort("corners"), station.GetInputPort("roi_hint"))
+    ConnectTagDetector(builder, station, detector)
     adapter = builder.AddSystem(PixelsToFeatures(camera, n))
     for name in ("corners", "corner_valid", "corner_depths"):
         builder.Connect(detector.GetOutputPort(name), adapter.GetInputPort(name))

@@ -36,7 +36,8 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_vs.core.camera import CameraIntrinsics
-from drake_vs.diagrams.eye_in_hand import AddArmLoop, AddRobotOutputs, ArmLoop, EyeInHandDiagram, servo_offset
+from drake_vs.diagrams.eye_in_hand import (AddArmLoop, AddRobotOutputs, ArmLoop, ConnectTagDetector, EyeInHandDiagram,
+                                       servo_offset)
 from drake_vs.diagrams.servo import (AddFeatureFilter, AddFeedforward, AddOutlierRejection, AddServo,
                                      KalmanFeedforward, ServoConfig)
 from drake_vs.diagrams.station import (CAMERA_FRAME, TAG_FRAME, MakeStation, RobotConfig, TagConfig,
@@ -104,10 +105,7 @@ def MakeEyeToHandDiagram(world: EyeToHandSetup, servo: ServoConfig, *, meshcat=N
         world.tag_id, camera.width, camera.height,
         corner_noise=sensor.corner_noise, seed=sensor.noise_seed, dropout_rate=sensor.dropout_rate,
         outlier_corner=sensor.outlier_corner, outlier_px=sensor.outlier_px))
-    for name in ("color_image", "depth_image", "image_time"):
-        builder.Connect(station.GetOutputPort(name), detector.GetInputPort(name))
-    if "roi_hint" in station.ports:
-        builder.Connect(detector.GetOutputPort("corners"), station.GetInputPort("roi_hint"))
+    ConnectTagDetector(builder, station, detector)
     adapter = builder.AddNamedSystem("pixels_to_features", PixelsToFeatures(camera, n))
     for name in ("corners", "corner_valid", "corner_depths"):
         builder.Connect(detector.GetOutputPort(name), adapter.GetInputPort(name))

@@ -189,6 +189,35 @@ def resolve_model_path(model: str) -> Path:
 
 
 _CONTROLLER_GAINS = re.compile(r"<drake:controller_gains\b[^>]*/>")
+#: collision elements (URDF and SDFormat: ``<collision>``, never nested)
+_COLLISION = re.compile(r"<collision\b[^>]*/>|<collision\b.*?</collision>", re.S)
+#: a file reference: URDF ``filename="..."``, SDFormat ``<uri>...</uri>``
+_FILE_REFERENCE = re.compile(r'(filename\s*=\s*")([^"]*)(")|(<uri>\s*)([^<]*?)(\s*</uri>)')
+
+
+def model_text(path: Path, *, pd_gains: bool = True, collision: bool = True) -> str | None:
+    """The text of model file ``path`` to parse, or None to parse the file as it is: without
+    its ``drake:controller_gains`` unless ``pd_gains``, without its collision geometry
+    unless ``collision`` (a scenario without contact: the discrete plant then makes no
+    contact query, which would push every geometry pose to the renderer at every step).
+    The text is parsed from a string, so its relative file references (meshes) are made
+    absolute against the file's folder."""
+    text = Path(path).read_text()
+    changed = text
+    if not pd_gains:
+        changed = _CONTROLLER_GAINS.sub("", changed)
+    if not collision:
+        changed = _COLLISION.sub("", changed)
+    if changed == text:
+        return None
+    folder = Path(path).resolve().parent
+
+    def absolute(m):
+        head, ref, tail = (m.group(1), m.group(2), m.group(3)) if m.group(1) else (m.group(4), m.group(5), m.group(6))
+        if "://" in ref or os.path.isabs(ref) or not ref:
+            return m.group(0)
+        return f"{head}{folder / ref}{tail}"
+    return _FILE_REFERENCE.sub(absolute, changed)
 
 
 def model_has_controller_gains(path: Path) -> bool:
@@ -197,28 +226,27 @@ def model_has_controller_gains(path: Path) -> bool:
 
 
 def add_model(plant: MultibodyPlant, path: Path, parser: Optional[Parser] = None,
-              X_WB: Optional[RigidTransform] = None, pd_gains: bool = False) -> ModelInstanceIndex:
+              X_WB: Optional[RigidTransform] = None, pd_gains: bool = False,
+              collision: bool = True) -> ModelInstanceIndex:
     """Add one arm model (URDF or SDFormat file ``path``) to an un-finalised ``plant``
     and weld its root body (the one body of the model that no joint has as child) to
     the world at ``X_WB`` (default identity).
 
     ``pd_gains``: keep the file's ``drake:controller_gains``.  Without them (the
     default) the gains are stripped from the text before parsing -- the Drake 1.51
-    workaround described in :func:`add_arm`; the model is then parsed from a string,
-    so it must not refer to files by relative paths (``package://`` URIs and
-    absolute paths work).  Raises ``ValueError`` if the file holds other than one
+    workaround described in :func:`add_arm`.  ``collision``: keep the file's collision
+    geometry (:func:`model_text`).  Raises ``ValueError`` if the file holds other than one
     model, or has no single root body (e.g. it welds itself to the world: then
     ``X_WB`` must be None).
     """
     path = Path(path)
     if parser is None:
         parser = Parser(plant)
-    text = path.read_text()
-    kind = path.suffix.lower().lstrip(".")
-    if pd_gains or not _CONTROLLER_GAINS.search(text):
+    text = model_text(path, pd_gains=pd_gains, collision=collision)
+    if text is None:
         instances = parser.AddModels(str(path))
     else:
-        instances = parser.AddModelsFromString(_CONTROLLER_GAINS.sub("", text), kind)
+        instances = parser.AddModelsFromString(text, path.suffix.lower().lstrip("."))
     if len(instances) != 1:
         raise ValueError(f"robot model {path.name} should hold one model, got {len(instances)}")
     arm = instances[0]
@@ -235,16 +263,19 @@ def add_model(plant: MultibodyPlant, path: Path, parser: Optional[Parser] = None
     return arm
 
 
-def add_floor_table(plant: MultibodyPlant, parser: Optional[Parser] = None) -> ModelInstanceIndex:
+def add_floor_table(plant: MultibodyPlant, parser: Optional[Parser] = None,
+                    collision: bool = True) -> ModelInstanceIndex:
     """Add the static floor (top at z = 0) and table (top at :data:`TABLE_TOP_Z`).
 
-    Anchored visual + collision boxes, no degrees of freedom; see
+    Anchored visual (+ ``collision``) boxes, no degrees of freedom; see
     ``models/README.md`` for the dimensions.  Returns the model instance.
     """
     if parser is None:
         parser = Parser(plant)
-    instances = parser.AddModels(str(floor_table_sdf_path()))
-    return instances[0]
+    text = model_text(floor_table_sdf_path(), collision=collision)
+    if text is None:
+        return parser.AddModels(str(floor_table_sdf_path()))[0]
+    return parser.AddModelsFromString(text, "sdf")[0]
 
 
 def make_arm_control_plant(time_step: float = 0.0,

@@ -5,7 +5,7 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from drake_vs.diagrams.stop_rule import Status, StopRule
 
@@ -34,6 +34,9 @@ def simulate(system, stop: StopRule, *, realtime_rate: float = 0.0, on_progress=
     the run ends at the latest (s), e.g. to draw a progress line.
     """
     simulator = Simulator(system.diagram)
+    config = getattr(system, "simulator_config", None)    # a robot station's integrator choice
+    if config is not None:
+        ApplySimulatorConfig(config, simulator)
     simulator.set_target_realtime_rate(realtime_rate)
     context = simulator.get_mutable_context()
     logger = system.logger

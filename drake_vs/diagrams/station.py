@@ -39,6 +39,7 @@ from pydrake.geometry import Box, MakeRenderEngineVtk, RenderEngineVtkParams
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, PdControllerGains
+from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import InputPort
 from pydrake.systems.primitives import Saturation
@@ -116,7 +117,9 @@ class RobotConfig:
     :data:`robot_model.X_FLANGE_CAMERA`).  ``base_pose``: X_WB of the model's root
     body.  ``controller``: the joint controller.  ``plant_period``: the discrete
     plant's time step (s).  ``nominal_q``: the joint configuration the redundancy
-    resolution centres on (None: mid-range of the joint limits).
+    resolution centres on (None: mid-range of the joint limits).  ``contact``: load the
+    collision geometry of the arm and the workcell (off: the discrete plant makes no
+    contact query, and SceneGraph does not move every geometry at every plant step).
     """
     model: str = robot_model.ARM_URDF
     flange_frame: str = robot_model.FLANGE_FRAME
@@ -128,6 +131,7 @@ class RobotConfig:
     nominal_q: Optional[list[float]] = None
     joint_acceleration_limit: float = 50.0      # rad/s^2, every joint (the models give none)
     eye_to_hand: Optional[EyeToHandConfig] = None   # the camera in the world, the tag on the flange
+    contact: bool = False
 
 
 @dataclasses.dataclass
@@ -140,7 +144,10 @@ class SensorConfig:
     ``dropout_rate``: probability that a frame's detection is lost; ``outlier_corner`` /
     ``outlier_px``: that corner reported displaced by (du, dv) px in every frame;
     ``dropouts``: capture-time windows [start, end] (s) that see nothing;
-    ``roi_margin``: render only a window around the last detection (px), None: full frames."""
+    ``roi_margin``: render only a window around where the last detection predicts the tag,
+    grown by ``max(roi_margin px, roi_share x the tag's size)`` plus the tag's motion over
+    the last frame (:class:`~drake_vs.systems.frame_capture.RoiRenderer`; the full frame
+    while the tag is not detected); None: full frames."""
     fps: float = 30.0
     capture_offset: float = 0.0
     output_delay: float = 0.01
@@ -153,7 +160,8 @@ class SensorConfig:
     outlier_corner: Optional[int] = None
     outlier_px: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0])
     noise_seed: int = 0
-    roi_margin: Optional[float] = 60.0
+    roi_margin: Optional[float] = 30.0
+    roi_share: float = 0.15
 
 
 @dataclasses.dataclass
@@ -211,6 +219,20 @@ class Station:
     tag: object = None                # scene.AddedTag, TargetMotion, or None
     ports: dict = dataclasses.field(default_factory=dict)
 
+    @property
+    def simulator_config(self) -> Optional[SimulatorConfig]:
+        """How a simulator integrates the station's one continuous state, the inverse-dynamics
+        controller's PID integral: with ki = 0 the integral feeds nothing back, so explicit
+        Euler at the plant period (one derivative a step, no error control) gives the same
+        trajectory as Drake's default (RK3, error-controlled) at a fraction of the cost;
+        with ki > 0 (or the PD controller, which has no continuous state) None: the simulator's
+        default."""
+        c = self.robot.controller
+        if isinstance(c, InverseDynamicsGains) and c.ki == 0.0:
+            return SimulatorConfig(integration_scheme="explicit_euler", max_step_size=self.robot.plant_period,
+                                   use_error_control=False)
+        return None
+
     def GetInputPort(self, name: str):
         return self._port(name, input=True)
 
@@ -231,7 +253,8 @@ class Station:
 def _add_robot(plant: MultibodyPlant, robot: RobotConfig, *, visual: bool):
     """Load the model, weld its base, add the camera frame; returns the model instance."""
     path = robot_model.resolve_model_path(robot.model)
-    arm = robot_model.add_model(plant, path, X_WB=robot.base_pose.transform(), pd_gains=False)
+    arm = robot_model.add_model(plant, path, X_WB=robot.base_pose.transform(), pd_gains=False,
+                                collision=robot.contact)
     if not plant.HasFrameNamed(robot.flange_frame, arm):
         frames = sorted({plant.get_frame(i).name() for i in plant.GetFrameIndices(arm)})
         raise ValueError(f"robot model {path.name}: no frame named '{robot.flange_frame}' "
@@ -377,7 +400,7 @@ def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsi
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=robot.plant_period)
     arm = _add_robot(plant, robot, visual=camera is not None)
     if floor_table:
-        robot_model.add_floor_table(plant)
+        robot_model.add_floor_table(plant, collision=robot.contact)
     for k, (size, X_WB, rgba) in enumerate(occluders):
         plant.RegisterVisualGeometry(plant.world_body(), RigidTransform(X_WB), Box(*size),
                                      f"occluder_{k}", np.asarray(rgba, dtype=float))
@@ -421,6 +444,8 @@ def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsi
             ports[name] = capture.GetOutputPort(name)
         if capture.HasInputPort("roi_hint"):
             ports["roi_hint"] = capture.GetInputPort("roi_hint")
+        if capture.HasOutputPort("window"):
+            ports["window"] = capture.GetOutputPort("window")
     controller, desired, torque = _add_joint_controller(builder, robot, plant, control_plant, arm)
     ports["desired_state"] = desired
     ports["torque"] = torque      # what the motors apply (N m): the limited ID torque, or the plant's PD
@@ -443,7 +468,8 @@ def _add_camera(builder, scene_graph, plant, arm, camera: CameraIntrinsics, sens
     scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
     frame = plant.GetFrameByName(CAMERA_FRAME, arm)
     renderer = RoiRenderer(camera, plant.GetBodyFrameIdOrThrow(frame.body().index()),
-                           frame.GetFixedPoseInBodyFrame(), RENDERER, sensor.roi_margin)
+                           frame.GetFixedPoseInBodyFrame(), RENDERER, sensor.roi_margin,
+                           roi_share=sensor.roi_share)
     capture = builder.AddNamedSystem("frame_capture", FrameCapture(
         renderer=renderer, fps=sensor.fps,
         capture_offset=sensor.capture_offset, output_delay=sensor.output_delay,

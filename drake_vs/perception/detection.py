@@ -298,10 +298,20 @@ def _find(gray, dictionary: str, method: str, tag_id: int):
     return corners, others
 
 
+#: px of the image around a search ``window`` searched with it (detect_tag_corners)
+WINDOW_PAD = 10
+
+
 def detect_tag_corners(image, tag_id: int, dictionary: str = "apriltag_36h11", refine=True,
                        *, extra_subpix: bool = False,
-                       border_margin: float = DEFAULT_BORDER_MARGIN) -> Detection:
+                       border_margin: float = DEFAULT_BORDER_MARGIN, window=None) -> Detection:
     """Find marker ``tag_id`` in ``image`` (grey, RGB or RGBA; Drake colour images are RGBA).
+
+    ``window``: (x0, y0, w, h) px, search only that part of the image (a camera's region of
+    interest: the rest is blank) and :data:`WINDOW_PAD` px of the blank around it (cut at
+    the window's edge, the rendered plate's contour would touch the searched image's border,
+    and ArUco drops such candidates: measured, the tag is then missed); the corners are
+    still in the whole image's pixels and judged against its borders.
 
     ``refine``: True (= "edges", see the module docstring), False (= "none"), or a
     name from :data:`REFINE_METHODS`.  ``extra_subpix`` runs a further ``cv2.cornerSubPix`` pass (not recommended:
@@ -311,9 +321,16 @@ def detect_tag_corners(image, tag_id: int, dictionary: str = "apriltag_36h11", r
     method = "edges" if refine is True else "none" if refine is False else str(refine)
     if method not in REFINE_METHODS:
         raise ValueError(f"unknown refinement {method!r}; known: {sorted(REFINE_METHODS)}")
+    image = np.asarray(image)
+    h, w = image.shape[:2]
+    x0 = y0 = 0
+    if window is not None:
+        x0, y0, ww, wh = (int(v) for v in window)
+        x1, y1 = min(w, x0 + ww + WINDOW_PAD), min(h, y0 + wh + WINDOW_PAD)
+        x0, y0 = max(0, x0 - WINDOW_PAD), max(0, y0 - WINDOW_PAD)
+        image = image[y0:y1, x0:x1]
     gray = to_gray(image)
-    h, w = gray.shape
-    if h == 0 or w == 0:
+    if gray.size == 0:
         return Detection.not_found(tag_id)
     corners, others = _find(gray, dictionary, method, tag_id)
     if corners is None:
@@ -322,6 +339,7 @@ def detect_tag_corners(image, tag_id: int, dictionary: str = "apriltag_36h11", r
         corners = refine_corners_by_edges(gray, corners)
     if extra_subpix:
         corners = _refine_subpix(gray, corners)
+    corners = corners + np.array([x0, y0], dtype=float)
     u, v = corners[:, 0], corners[:, 1]
     valid = ((u >= -0.5 + border_margin) & (u <= w - 0.5 - border_margin)
              & (v >= -0.5 + border_margin) & (v <= h - 0.5 - border_margin)

@@ -37,6 +37,9 @@ class TagDetector(LeafSystem):
       detector then treats as "no image".  Optional: unconnected (a synchronous
       RgbdSensor renders at the context time) means the capture time is the
       context time.
+    * ``window`` (vector, 4): optional -- the part of the image the camera rendered (x0, y0,
+      w, h px: a region of interest, e.g. FrameCapture's ``window``), searched alone (the
+      rest is blank); unconnected: the whole image.
 
     Outputs (pixel coordinates in OpenCV's convention, the centre of the top-left
     pixel at (0, 0), as :class:`drake_vs.core.camera.CameraIntrinsics`; corner order
@@ -103,6 +106,8 @@ class TagDetector(LeafSystem):
         self._depth = self.DeclareAbstractInputPort(
             "depth_image", AbstractValue.Make(ImageDepth32F(self._width, self._height)))
         self._time = self.DeclareVectorInputPort("image_time", 1)
+        # optional: the part of the image the camera rendered (x0, y0, w, h px), searched alone
+        self._window = self.DeclareVectorInputPort("window", 4)
 
         def ticket(port):
             return self.input_port_ticket(port.get_index())
@@ -110,7 +115,7 @@ class TagDetector(LeafSystem):
         new_object = AbstractValue.Make(object()).Clone
         self._detection = self.DeclareCacheEntry(
             "detection", ValueProducer(allocate=new_object, calc=self._CalcDetection),
-            {ticket(self._color), ticket(self._time)})
+            {ticket(self._color), ticket(self._time), ticket(self._window)})
         self._depths = self.DeclareCacheEntry(
             "corner_depths", ValueProducer(allocate=new_object, calc=self._CalcDepthsCache),
             {self._detection.ticket(), ticket(self._depth)})
@@ -170,7 +175,8 @@ class TagDetector(LeafSystem):
             value.set_value(_Frame(prev.image, self._faulty(prev.raw, context), prev.raw, t))
             return
         self.num_detections_run += 1
-        raw = detect_tag_corners(data, self._tag_id, refine=self._refine)
+        window = self._window.Eval(context) if self._window.HasValue(context) else None
+        raw = detect_tag_corners(data, self._tag_id, refine=self._refine, window=window)
         value.set_value(_Frame(data.copy(), self._faulty(raw, context), raw, t))
 
     def _faulty(self, detection: Detection, context) -> Detection:

@@ -208,3 +208,80 @@ def test_ur5e_station_is_the_hand_built_workcell():
     x_hand = run(builder, plant, arm, ctrl.get_input_port_desired_state())
     assert np.abs(x_station[:6] - q0).max() > 0.04       # it moved
     np.testing.assert_allclose(x_station, x_hand, rtol=0, atol=1e-9)
+
+
+def _track(robot: st.RobotConfig, *, config: bool, seconds: float = 0.1):
+    """Joint positions (k, n) tracking a moving desired state: q0 + 0.2 sin(2 pi t) on every
+    joint, sampled every 5 ms; ``config``: simulate with the station's simulator_config."""
+    from pydrake.systems.analysis import ApplySimulatorConfig
+    from pydrake.systems.primitives import Sine
+    builder = DiagramBuilder()
+    station = st.MakeStation(builder, robot, rm.Q_OVER_TABLE, None, tag=None)
+    n = station.control_plant.num_positions()
+    wave = builder.AddSystem(Sine(np.full(2 * n, 0.2), np.full(2 * n, 2 * np.pi),
+                                  np.concatenate([np.zeros(n), np.full(n, np.pi / 2)])))
+    offset = builder.AddSystem(ConstantVectorSource(np.concatenate([station.q0, np.zeros(n)])))
+    from pydrake.systems.primitives import Adder
+    add = builder.AddSystem(Adder(2, 2 * n))
+    builder.Connect(wave.get_output_port(0), add.get_input_port(0))
+    builder.Connect(offset.get_output_port(), add.get_input_port(1))
+    builder.Connect(add.get_output_port(), station.GetInputPort("desired_state"))
+    simulator = Simulator(builder.Build())
+    if config and station.simulator_config is not None:
+        ApplySimulatorConfig(station.simulator_config, simulator)
+    pctx = station.plant.GetMyContextFromRoot(simulator.get_context())
+    out = []
+    for k in range(1, int(round(seconds / 0.005)) + 1):
+        simulator.AdvanceTo(0.005 * k)
+        out.append(station.plant.GetPositions(pctx, station.arm))
+    return np.array(out), station
+
+
+def test_without_contact_the_station_loads_no_collision_geometry_and_moves_the_same():
+    """Nothing in the shipped scenarios touches: without ``contact`` the plant has no
+    collision geometry (so no contact query each step), and the arm's motion is the same
+    to the last bit as with it."""
+    with_contact, a = _track(st.RobotConfig(contact=True), config=False)
+    without, b = _track(st.RobotConfig(contact=False), config=False)
+    assert a.plant.num_collision_geometries() > 0 and b.plant.num_collision_geometries() == 0
+    assert np.ptp(with_contact, axis=0).max() > 0.05                 # the arm really moved
+    np.testing.assert_array_equal(without, with_contact)
+
+
+def test_the_station_integrates_the_unused_pid_integral_cheaply_and_the_trajectory_is_unchanged():
+    """With ki = 0 the inverse-dynamics PID's integral feeds nothing back: explicit Euler at
+    the plant period gives the trajectory of Drake's default error-controlled RK3 exactly;
+    with ki > 0 the simulator's default is kept."""
+    robot = st.RobotConfig()
+    default, station = _track(robot, config=False)
+    cheap, _ = _track(robot, config=True)
+    c = station.simulator_config
+    assert c.integration_scheme == "explicit_euler" and c.max_step_size == robot.plant_period
+    assert not c.use_error_control
+    np.testing.assert_array_equal(cheap, default)
+    integral = st.RobotConfig(controller=st.InverseDynamicsGains(ki=10.0))
+    _, station = _track(integral, config=False, seconds=0.005)
+    assert station.simulator_config is None
+    _, station = _track(st.RobotConfig(controller=st.PdGains()), config=False, seconds=0.005)
+    assert station.simulator_config is None
+
+
+MODEL_TEXTS = {
+    "urdf": ('<robot name="a"><link name="l"><visual><geometry><mesh filename="meshes/l.obj"/></geometry>'
+             '</visual><collision name="c"><geometry><box size="1 1 1"/></geometry></collision>'
+             '<collision name="d"/></link></robot>', 'filename="{}"'),
+    "sdf": ("<sdf><model name='m'><link name='l'><visual name='v'><geometry><mesh><uri>meshes/l.obj</uri>"
+            "</mesh></geometry></visual><collision name='c'><geometry><box><size>1 1 1</size></box>"
+            "</geometry></collision></link></model></sdf>", "<uri>{}</uri>"),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(MODEL_TEXTS))
+def test_model_text_strips_collisions_and_keeps_relative_file_references(tmp_path, kind):
+    text, reference = MODEL_TEXTS[kind]
+    (tmp_path / "meshes").mkdir()
+    model = tmp_path / f"model.{kind}"
+    model.write_text(text)
+    stripped = rm.model_text(model, collision=False)
+    assert "<collision" not in stripped and reference.format(tmp_path / "meshes" / "l.obj") in stripped
+    assert rm.model_text(model) is None                   # nothing to change: parse the file

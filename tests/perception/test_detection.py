@@ -417,3 +417,28 @@ def test_an_identical_image_at_a_new_capture_time_gets_that_frames_faults(render
     assert 0 < sum(detected) < 40                        # both outcomes occur
     firsts = {round(c, 9) for d, c in seen if d == 1.0}
     assert len(firsts) == int(sum(detected))             # a new noise draw every frame
+
+
+def test_detection_on_the_rendered_window_equals_the_whole_image(renders):
+    """A camera that rendered only a window (the rest blank grey, as FrameCapture's region of
+    interest leaves it): searching the window alone finds the corners the whole image gives,
+    in the whole image's pixels, with the validity judged against the whole image."""
+    from drake_vs.systems.frame_capture import RoiRenderer
+    roi = RoiRenderer(CAMERA, None, None, roi_margin=30.0)
+    for X, rgba, _ in renders:
+        full = detect_tag_corners(rgba, TAG_ID)
+        if not full.found:
+            continue
+        x0, y0, w, h = roi.roi(truth(X)[0])
+        blank = np.full_like(rgba, 128)
+        blank[..., 3] = 255
+        blank[y0:y0 + h, x0:x0 + w] = rgba[y0:y0 + h, x0:x0 + w]
+        whole = detect_tag_corners(blank, TAG_ID)
+        windowed = detect_tag_corners(blank, TAG_ID, window=(x0, y0, w, h))
+        assert windowed.found and np.array_equal(windowed.valid, whole.valid)
+        # the same pixels; the edge refinement's fit near the window's border differs in the
+        # last digits (measured: up to 1.1e-4 px, against a detection error of ~0.4 px)
+        np.testing.assert_allclose(windowed.corners, whole.corners, atol=1e-3)
+        np.testing.assert_allclose(windowed.corners, full.corners, atol=0.05)
+    assert not detect_tag_corners(renders[0][1], TAG_ID, window=(0, 0, 20, 20)).found
+

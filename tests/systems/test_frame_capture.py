@@ -35,3 +35,29 @@ def test_roi_render_matches_the_full_frame():
     assert np.all(color[outside][:, :3] == 128) and np.all(np.isinf(depth[outside]))
     assert roi.roi(None) == (0, 0, roi.camera.width, roi.camera.height)
     assert roi.roi(np.full(8, np.nan)) == (0, 0, roi.camera.width, roi.camera.height)
+
+
+def test_the_tag_is_found_in_every_windowed_frame_of_an_exploring_arm():
+    """broyden_robot's exploration turns and jerks the tag (+h, -2h, +h per joint): each
+    frame renders only the window the last detection predicts, and the detector searches
+    that window (and a pad of the blank around it: cut at the window's edge, ArUco missed
+    the tag in 10 of the first 20 frames, measured), so no frame loses the tag."""
+    from drake_vs.app.builders import make_stop_rule
+    from drake_vs.diagrams.simulation import simulate
+    sc = load_scenario(scenario_path("broyden_robot.yaml"), ["platform.meshcat=false", "stop.max_steps=20",
+                                                             "stop.stop_at_threshold=false"])
+    system = make_diagram(sc)
+    windows = []
+    renderer = system.diagram.GetSubsystemByName("frame_capture")._renderer
+    render_at = renderer.render_at
+
+    def spy(query, X_WC, hint=None, previous=None):
+        out = render_at(query, X_WC, hint, previous)
+        windows.append(renderer.last_window())
+        return out
+    renderer.render_at = spy
+    sim = simulate(system, make_stop_rule(sc))
+    visible = np.asarray(sim.records["visible"])
+    full = (0, 0, renderer.camera.width, renderer.camera.height)
+    assert visible.shape[0] == 20 and visible.min() == 1.0
+    assert sum(w != full for w in windows) >= 15            # the frames were windows

@@ -80,7 +80,7 @@ RULES: dict[str, Range] = {
     "platform.sensor.corner_noise": Range(0.0, 50.0), "platform.sensor.dropout_rate": Range(0.0, 0.99),
     "platform.sensor.outlier_corner": Range(0, 3), "platform.sensor.outlier_px": _sym(1e4),
     "platform.sensor.noise_seed": Range(0, 2**32 - 1), "platform.sensor.dropouts": Range(0.0, 1e6),
-    "platform.sensor.roi_margin": Range(0.0, 1e4),
+    "platform.sensor.roi_margin": Range(0.0, 1e4), "platform.sensor.roi_share": Range(0.0, 10.0),
     "platform.occluders.size": _pos(10.0), "platform.occluders.color": Range(0.0, 1.0),
     # eye-to-hand: the fixed camera's pose, its error, the tag on the flange
     "platform.eye_to_hand.camera_pose.translation": _sym(100.0),

@@ -441,7 +441,9 @@ class Robot:
     still exceeds a limit says so (summary ``limits``, exit 7).
     ``command_timeout``: without a fresh detection the command decays to zero within
     this time (s); ``lost_timeout``: s without the tag before the run ends.
-    ``meshcat``: record the run into meshcat.html.
+    ``meshcat``: record the run into meshcat.html.  ``contact``: load the models' collision
+    geometry, so the plant computes contact (nothing in the shipped scenarios touches: off,
+    the plant then skips its contact query at every step).
     """
     model: str = "ur5e_class.urdf"
     flange_frame: str = "flange"
@@ -459,7 +461,8 @@ class Robot:
     sensor: Sensor = dataclasses.field(default_factory=Sensor)
     occluders: list[Occluder] = dataclasses.field(default_factory=list)
     meshcat: bool = True
-    eye_to_hand: typing.Optional[EyeToHand] = None      # h3: the camera in the world, the tag on the flange
+    eye_to_hand: typing.Optional[EyeToHand] = None      # the camera in the world, the tag on the flange
+    contact: bool = False
 
 
 Platform = typing.Union[FreeFlying, Robot]
