@@ -433,7 +433,7 @@ def model_report(sc: Scenario) -> dict | None:
         report["hand_eye_translation_error_mm"] = float(1e3 * np.linalg.norm(X_err.translation()))
     e = sc.platform.eye_to_hand if is_eye_to_hand(sc) else None
     if e is not None and (e.camera_pose_estimate is not None or e.camera_pose_error != type(e.camera_pose_error)()):
-        # h3: the law's fixed-camera pose X_WC against the true one, and (goal in joints) the
+        # eye-to-hand: the law's fixed-camera pose X_WC against the true one, and (goal in joints) the
         # tag pose offset it implies: the law's goal image X_WC_est^-1 X_WT(q_goal), read in the
         # true camera, against the true goal X_WC^-1 X_WT(q_goal)
         X_err = eye_to_hand_camera_pose(sc).inverse() @ eye_to_hand_camera_pose(sc, estimate=True)

@@ -95,6 +95,10 @@ def _cmd_run(args) -> int:
     if "final_position_error" in s:
         print(f"pose error     {s['final_position_error'] * 1000:.3f} mm, "
               f"{s['final_rotation_error_deg']:.3f} deg")
+    if s.get("inference") is not None:        # a learned scheme: the network's time per frame
+        inf = s["inference"]
+        print(f"network        {fmt(inf['median_ms'], '.3g')} ms median, {fmt(inf['p95_ms'], '.3g')} ms p95 "
+              f"per frame ({inf['threads']} thread{'s' if inf['threads'] != 1 else ''})")
     if args.out:
         print(f"results in     {args.out}/ ({', '.join(f.rsplit('/', 1)[-1] for f in result.files)})")
     if meshcat is not None:       # the run stays on show (and to replay) until Ctrl-C

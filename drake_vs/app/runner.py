@@ -141,7 +141,7 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
         extra["law_model"] = model
     X_goal = setup.desired_X_WC(scenario)
     poses, X_pose_goal = sim.records["pose"], X_goal
-    if setup.is_eye_to_hand(scenario):      # h3: the tag pose in the fixed camera against the true goal
+    if setup.is_eye_to_hand(scenario):      # the tag pose in the fixed camera against the true goal
         poses, X_pose_goal = _eye_to_hand_goal(scenario, poses)
     header, rows, tracked = _goal_columns(scenario, header, rows, poses, X_pose_goal)
     log = {h: rows[:, i] for i, h in enumerate(header)}

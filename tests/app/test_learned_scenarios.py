@@ -191,9 +191,10 @@ def test_train_uses_the_threads_it_is_given(tmp_path, capsys, torch_threads):
 
 
 @pytest.mark.slow
-def test_summary_reports_inference_time_for_learned_runs_only(tmp_path, torch_threads):
-    """A learned run's summary: the threads its network ran on (torch's count while it ran
-    and after) and its median and 95th-percentile time per frame; none for photometric VS."""
+def test_summary_reports_inference_time_for_learned_runs_only(tmp_path, torch_threads, capsys):
+    """A learned run's summary (and its console lines): the threads its network ran on
+    (torch's count while it ran and after) and its median and 95th-percentile time per
+    frame; none for photometric VS."""
     _fake_model(tmp_path / "embedding", photometric_setup.learned_camera(load_scenario(PLANE)))
     stop = "stop={max_steps: 4, image_error_threshold: 0.5}"
     out = tmp_path / "learned"
@@ -209,6 +210,9 @@ def test_summary_reports_inference_time_for_learned_runs_only(tmp_path, torch_th
     assert s["inference"] == {"threads": 2, "frames": len(ms), "median_ms": pytest.approx(np.median(ms)),
                               "p95_ms": pytest.approx(np.percentile(ms, 95))}
     assert len(ms) >= 3 and 0 < s["inference"]["median_ms"] <= s["inference"]["p95_ms"]
+    console = capsys.readouterr().out
+    assert f"network        {s['inference']['median_ms']:.3g} ms median" in console and "(2 threads)" in console
     out = tmp_path / "photometric"
     assert cli.main(["run", PLANE, "--out", str(out), "--no-plots", "--quiet", "--set", stop]) in (0, 1)
     assert "inference" not in json.loads((out / "summary.json").read_text())
+    assert "network " not in capsys.readouterr().out
