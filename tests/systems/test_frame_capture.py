@@ -22,17 +22,21 @@ def test_roi_render_matches_the_full_frame():
     full = RoiRenderer(roi.camera, roi.parent_id, roi.X_PC, roi.renderer, roi_margin=None)
     color_full, depth_full = full.render(query)
     hint = np.array([[300.0, 200.0], [360.0, 205.0], [355.0, 260.0], [298.0, 255.0]])
-    x0, y0, w, h = roi.roi(hint)
+    (x0, y0, w, h), (dx0, dy0, dw, dh) = roi.windows(hint)
     assert w * h < 0.25 * roi.camera.width * roi.camera.height        # a real saving
+    assert dw * dh < w * h                                             # the depth around the corners only
     assert x0 <= roi.camera.cx <= x0 + w and y0 <= roi.camera.cy <= y0 + h
     color, depth = roi.render(query, hint)
     inside = (slice(y0, y0 + h), slice(x0, x0 + w))
+    depth_inside = (slice(dy0, dy0 + dh), slice(dx0, dx0 + dw))
     diff = np.abs(color[inside].astype(int) - color_full[inside].astype(int))
     assert diff.mean() < 0.05                                          # the same pixels
-    np.testing.assert_allclose(depth[inside], depth_full[inside], atol=1e-5)
+    np.testing.assert_allclose(depth[depth_inside], depth_full[depth_inside], atol=1e-5)
     outside = np.ones(color.shape[:2], bool)
     outside[inside] = False
-    assert np.all(color[outside][:, :3] == 128) and np.all(np.isinf(depth[outside]))
+    depth_outside = np.ones(color.shape[:2], bool)
+    depth_outside[depth_inside] = False
+    assert np.all(color[outside][:, :3] == 128) and np.all(np.isinf(depth[depth_outside]))
     assert roi.roi(None) == (0, 0, roi.camera.width, roi.camera.height)
     assert roi.roi(np.full(8, np.nan)) == (0, 0, roi.camera.width, roi.camera.height)
 
