@@ -78,9 +78,8 @@ class RoiRenderer:
     tag's size) + 2 |motion|`` (the safety margin: the detector's quiet zone, and a motion
     that reverses at up to twice its speed, as an exploration's +h, -2h, +h moves do); the
     depth window the same box grown by :data:`DEPTH_MARGIN` + 2 |motion| only (the depth is
-    sampled at the corners).  Both are
-    extended to contain the principal point (Drake's CameraInfo requires it inside the
-    image).  A crop renders the same pixels as the full image (checked in
+    sampled at the corners).  Both are extended to contain the principal point (Drake's
+    CameraInfo requires it inside the image).  A crop renders the same pixels as the full image (checked in
     tests/systems/test_frame_capture.py) at a cost that scales with its area.
 
     A ``camera`` with lens distortion renders a pinhole image large enough to hold every ray
