@@ -11,7 +11,8 @@ build, writing the report):
 * robot cases: the real-time factor RTF = (t_long - t_short) / (wall_long - wall_short);
 * free-flying cases: steps per second = (N_long - N_short) / (wall_long - wall_short).
 
-``--no-plots`` runs without the PNG plots (the report is still written).  Repeats are interleaved (short, long, short, long, ...); the figure is the median over the
+To time another checkout, set ``PYTHONPATH`` to it (the runs start in their own folders,
+so the repository this script is in does not shadow it).  ``--no-plots`` runs without the PNG plots (the report is still written).  Repeats are interleaved (short, long, short, long, ...); the figure is the median over the
 repeats, with their range.  The 1-minute load average is read before and after (the machine
 is shared: compare runs by it).  Cases:
 
@@ -56,7 +57,9 @@ def run(scenario: str, overrides: list[str], steps: int, plots: bool = True) -> 
         for o in overrides:
             args += ["--set", o]
         t0 = time.perf_counter()
-        done = subprocess.run(args, capture_output=True, text=True)
+        # in the run folder: ``python -m`` puts the working folder first on sys.path, so a
+        # run from the repository would import it whatever PYTHONPATH says (another checkout)
+        done = subprocess.run(args, capture_output=True, text=True, cwd=out)
         wall = time.perf_counter() - t0
         if done.returncode not in (0, 1):
             raise SystemExit(f"{' '.join(args)} exited {done.returncode}:\n{done.stderr}")
