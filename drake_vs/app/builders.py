@@ -297,7 +297,7 @@ def scheme_context(sc: Scenario) -> SchemeContext:
                          desired_xy=xy_star, desired_depth=Z_star, point_task=make_task(sc),
                          goal_uv=goal_pixels(sc), pixel_camera=make_law_camera(sc), true_camera=make_camera(sc),
                          period=sc.servo_period, robot=sc.is_robot,
-                         num_inputs=len(robot_joint_limits(sc)[0]) if sc.is_robot else 6,
+                         num_inputs=len(sc.initial.q) if sc.is_robot else 6,   # (checked: one per joint)
                          model_jacobian=lambda: model_image_jacobian(sc))
 
 

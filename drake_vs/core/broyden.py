@@ -344,7 +344,7 @@ class BroydenTask(Task):
             return math.nan
         uv = s.reshape(-1, 2)                              # at the true normalised points
         J_true = point_interaction_matrix(self._truth.normalize(uv), Z, self._truth.fx, self._truth.fy)
-        J = self._get(x, "J").reshape(self.size, self.command_size)
+        J = self.jacobian(x)
         return float(np.linalg.norm(J - J_true) / np.linalg.norm(J_true))
 
     def _explore(self, new, j, s, q):

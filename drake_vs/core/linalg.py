@@ -124,11 +124,6 @@ def svd(L: np.ndarray):
     return U, S.ravel(), Vt
 
 
-def inverse_factors(S: np.ndarray, inverse: Inverse) -> np.ndarray:
-    """The diagonal that replaces 1/S in L+ = V diag(.) U^T for the chosen inverse."""
-    return inverse.factors(S)
-
-
 def truncated_inverse(S: np.ndarray, rcond: float) -> np.ndarray:
     """1/S where S > rcond * S[0] (S descending), 0 elsewhere: the truncated-SVD diagonal."""
     if S.size == 0:
@@ -152,7 +147,7 @@ def condition_number(S: np.ndarray, ncols: int) -> float:
 def solve(L: np.ndarray, e: np.ndarray, inverse: Inverse):
     """Return (L^+ e, L^+, condition number of L) for the chosen inverse."""
     U, S, Vt = svd(L)
-    f = inverse_factors(S, inverse)
+    f = inverse.factors(S)
     Linv = (Vt.T * f) @ U.T
     return Linv @ e, Linv, condition_number(S, L.shape[1])
 
@@ -160,4 +155,4 @@ def solve(L: np.ndarray, e: np.ndarray, inverse: Inverse):
 def pseudo_inverse(L: np.ndarray, inverse: Inverse = PseudoInverse()) -> np.ndarray:
     """The (truncated or damped) pseudo-inverse matrix of L."""
     U, S, Vt = svd(L)
-    return (Vt.T * inverse_factors(S, inverse)) @ U.T
+    return (Vt.T * inverse.factors(S)) @ U.T

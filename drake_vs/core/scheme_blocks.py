@@ -65,7 +65,8 @@ class SchemeCheck:
     scenario keys set that a scheme may not honour (``servo.depth`` when not measured,
     ``servo.units`` when pixels, ``servo.feedforward``, ``servo.robust``,
     ``servo.continuity_mu``, ``servo.saturation``, ``servo.outlier_rejection``,
-    ``servo.feature_filter``, ``platform.delay_steps``, ``platform.predictor``)."""
+    ``servo.feature_filter``, ``platform.delay_steps``, ``platform.predictor``), and whether
+    the platform is ``eye_to_hand`` (the camera fixed in the world)."""
     n_points: int
     points_O: np.ndarray
     robot: bool

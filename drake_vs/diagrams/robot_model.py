@@ -161,11 +161,7 @@ def add_arm(plant: MultibodyPlant, parser: Optional[Parser] = None,
     """
     if parser is None:
         parser = Parser(plant)
-    if pd_gains:
-        instances = parser.AddModels(str(arm_urdf_path()))
-    else:
-        text = re.sub(r"<drake:controller_gains\b[^>]*/>", "", arm_urdf_path().read_text())
-        instances = parser.AddModelsFromString(text, "urdf")
+    instances = parse_model(parser, arm_urdf_path(), pd_gains=pd_gains)
     if len(instances) != 1:
         raise RuntimeError(f"{ARM_URDF} should hold one model, got {len(instances)}")
     arm = instances[0]
@@ -193,6 +189,15 @@ _CONTROLLER_GAINS = re.compile(r"<drake:controller_gains\b[^>]*/>")
 _COLLISION = re.compile(r"<collision\b[^>]*/>|<collision\b.*?</collision>", re.S)
 #: a file reference: URDF ``filename="..."``, SDFormat ``<uri>...</uri>``
 _FILE_REFERENCE = re.compile(r'(filename\s*=\s*")([^"]*)(")|(<uri>\s*)([^<]*?)(\s*</uri>)')
+
+
+def parse_model(parser: Parser, path: Path, *, pd_gains: bool = True, collision: bool = True) -> list:
+    """The model instances ``parser`` adds from file ``path``, as :func:`model_text` gives it
+    (the file itself when nothing is taken out)."""
+    text = model_text(path, pd_gains=pd_gains, collision=collision)
+    if text is None:
+        return parser.AddModels(str(path))
+    return parser.AddModelsFromString(text, Path(path).suffix.lower().lstrip("."))
 
 
 def model_text(path: Path, *, pd_gains: bool = True, collision: bool = True) -> str | None:
@@ -242,11 +247,7 @@ def add_model(plant: MultibodyPlant, path: Path, parser: Optional[Parser] = None
     path = Path(path)
     if parser is None:
         parser = Parser(plant)
-    text = model_text(path, pd_gains=pd_gains, collision=collision)
-    if text is None:
-        instances = parser.AddModels(str(path))
-    else:
-        instances = parser.AddModelsFromString(text, path.suffix.lower().lstrip("."))
+    instances = parse_model(parser, path, pd_gains=pd_gains, collision=collision)
     if len(instances) != 1:
         raise ValueError(f"robot model {path.name} should hold one model, got {len(instances)}")
     arm = instances[0]
@@ -272,10 +273,7 @@ def add_floor_table(plant: MultibodyPlant, parser: Optional[Parser] = None,
     """
     if parser is None:
         parser = Parser(plant)
-    text = model_text(floor_table_sdf_path(), collision=collision)
-    if text is None:
-        return parser.AddModels(str(floor_table_sdf_path()))[0]
-    return parser.AddModelsFromString(text, "sdf")[0]
+    return parse_model(parser, floor_table_sdf_path(), collision=collision)[0]
 
 
 def make_arm_control_plant(time_step: float = 0.0,

@@ -145,8 +145,8 @@ class SensorConfig:
     ``outlier_px``: that corner reported displaced by (du, dv) px in every frame;
     ``dropouts``: capture-time windows [start, end] (s) that see nothing;
     ``roi_margin``: render only a window around where the last detection predicts the tag,
-    grown by ``max(roi_margin px, roi_share x the tag's size)`` plus the tag's motion over
-    the last frame (:class:`~drake_vs.systems.frame_capture.RoiRenderer`; the full frame
+    grown by ``max(roi_margin px, roi_share x the tag's size)`` plus twice the tag's motion
+    over the last frame (:class:`~drake_vs.systems.frame_capture.RoiRenderer`; the full frame
     while the tag is not detected); None: full frames."""
     fps: float = 30.0
     capture_offset: float = 0.0

@@ -263,7 +263,7 @@ class FrameCapture(LeafSystem):
         if self._is_capture_time(t):
             time, previous = context.get_abstract_state(self._last_hint).get_value()
             if not time < t:             # this capture's own entry (the handler run again at t)
-                time, previous = math.nan, None
+                previous = None
             pending.append(self._capture(t, context, previous))
             if self._hint.HasValue(context):
                 hint = np.array(self._hint.Eval(context))
