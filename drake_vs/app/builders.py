@@ -27,6 +27,7 @@ from drake_vs.diagrams.arm_jacobian import camera_twist_jacobian
 from drake_vs.diagrams.eye_in_hand import ArmLoop, EyeInHandSetup, MakeEyeInHandDiagram, MeasureDesiredFeatures
 from drake_vs.diagrams.eye_to_hand import EyeToHandSetup, MakeEyeToHandDiagram
 from drake_vs.diagrams.free_flying import FreeFlyingSetup, MakeFreeFlyingDiagram
+from drake_vs.diagrams.free_flying import MeasureDesiredFeatures as MeasureFreeFlyingGoal
 from drake_vs.diagrams.servo import PoseSource, ServoConfig
 from drake_vs.diagrams.station import PlateConfig
 from drake_vs.diagrams.stop_rule import StopRule
@@ -318,21 +319,25 @@ def make_plate(sc: Scenario):
     """The :class:`drake_vs.diagrams.station.PlateConfig` of target.plate, printed with the
     shapes of the features of a ``!Features {measure: image}`` scheme that are measured as
     dark regions (:meth:`~drake_vs.core.features.config.FeatureConfig.printed_shape`: the
-    !Moments polygons, the !Ellipse discs), None without a plate."""
+    !Moments polygons, the !Ellipse discs; a !Sphere a ball over it), None without a plate."""
     plate = sc.target.plate
     if plate is None:
         return None
-    polygons, discs = [], []
+    polygons, discs, spheres = [], [], []
     for scheme in sc.servo.scheme.variants():
         if isinstance(scheme, S.Features) and scheme.measure == "image":
             for i, f in enumerate(scheme.features):
                 shape = f.printed_shape(f"servo.scheme.features[{i}]")
-                if shape is not None and shape.polygon is not None:
+                if shape is None:
+                    continue
+                if shape.polygon is not None:
                     polygons.append(np.asarray(shape.polygon, dtype=float))
-                elif shape is not None:
+                elif shape.height is not None:
+                    spheres.append(([*shape.center, shape.height], float(shape.radius)))
+                else:
                     discs.append((list(shape.center), float(shape.radius)))
     return PlateConfig(size=tuple(plate.size), center=tuple(plate.center), polygons=tuple(polygons),
-                       discs=tuple(discs))
+                       discs=tuple(discs), spheres=tuple(spheres))
 
 
 def make_servo_config(sc: Scenario) -> ServoConfig:
@@ -357,7 +362,7 @@ def make_servo_config(sc: Scenario) -> ServoConfig:
         feature_scale=(np.tile([sc.camera.fx, sc.camera.fy], len(xy_star)) if s.units == "pixels"
                        else None),
         predictor=free.predictor if free else False, delay_steps=free.delay_steps if free else 0,
-        feature_filter=make_feature_filter(sc),
+        feature_filter=make_feature_filter(sc), pixel=getattr(s.scheme, "pixel", "square"),
         outlier_threshold=(None if s.outlier_rejection is None
                            else s.outlier_rejection.threshold_px / (0.5 * (sc.camera.fx + sc.camera.fy))))
 
@@ -366,7 +371,7 @@ def make_free_flying_setup(sc: Scenario):
     return FreeFlyingSetup(camera=make_camera(sc), X_WC0=initial_X_WC(sc), object_points=target_points_O(sc),
                            X_WO=make_pose(sc.target.X_WO), period=sc.platform.period,
                            motion=sc.target.motion, faults=_free_flying_faults(sc.platform),
-                           **_model_and_goal(sc))
+                           plate=make_plate(sc), **_model_and_goal(sc))
 
 
 def _model_and_goal(sc: Scenario) -> dict:
@@ -481,20 +486,26 @@ def make_diagram(sc: Scenario, *, meshcat=None, controller=None, latency_probe: 
                                     record_frames=record_frames)
     if meshcat is not None or latency_probe or record_frames is not None:
         raise ValueError("meshcat, the latency probe and the frame recorder are for the robot diagram")
-    return MakeFreeFlyingDiagram(make_free_flying_setup(sc), make_servo_config(sc), controller=controller)
+    setup, spec = make_free_flying_setup(sc), make_servo_config(sc)
+    teach_desired_features(sc, setup, spec)
+    return MakeFreeFlyingDiagram(setup, spec, controller=controller)
 
 
 def teach_desired_features(sc: Scenario, setup, spec) -> None:
     """``servo.scheme: !Features {desired: image}``: s* of the measured task from the view
-    rendered at goal.q (:func:`drake_vs.diagrams.eye_in_hand.MeasureDesiredFeatures`)."""
+    rendered at goal.q (robot, :func:`drake_vs.diagrams.eye_in_hand.MeasureDesiredFeatures`)
+    or at the goal pose (free-flying, :func:`drake_vs.diagrams.free_flying.MeasureDesiredFeatures`)."""
     scheme = sc.servo.scheme
     if not (isinstance(scheme, S.Features) and scheme.desired == "image"):
         return
     try:
-        s_star = MeasureDesiredFeatures(setup, spec, sc.goal.q)
+        if sc.is_robot:
+            s_star, data = MeasureDesiredFeatures(setup, spec, sc.goal.q, with_measurements=True)
+        else:
+            s_star, data = MeasureFreeFlyingGoal(setup, spec, desired_X_WC(sc))
+        spec.tasks[0].set_desired(s_star, data)
     except ValueError as ex:
         raise ScenarioError(f"servo.scheme.desired: {ex}") from None
-    spec.tasks[0].set_desired(s_star)
 
 
 def make_stop_rule(sc: Scenario):

@@ -17,7 +17,9 @@ Measured features (``measured=True``): the stacked features s come from a detect
 needed only for the 3D information of L at the current features (depths, planes), so a
 law on L* alone (``interaction: desired``) needs no pose: ``inputs`` is ("s",) then,
 ("s", "X_CO") otherwise.  Without ``measured`` the features are evaluated at X_CO
-(``inputs`` ("X_CO",)).
+(``inputs`` ("X_CO",)).  What the detector measured with a feature beyond its value
+(``measurements``, e.g. a region's moments) reaches the feature's L when the feature reads
+it (``interaction_matrix_measured``: a moment feature with ``interaction_moments: measured``).
 
 Rows: :attr:`FeatureTask.row_names` names the stacked rows (``points.x0``, ``point3d.Z``,
 ``theta_u.theta_u_z``: each feature's :attr:`~drake_vs.core.features.base.Feature.row_names`);
@@ -60,6 +62,10 @@ class FeatureTask(Task):
     def __post_init__(self):
         if self.measured:
             self.inputs = ("s", "X_CO") if self.law.needs_current else ("s",)
+            if self.law.needs_current and any(getattr(f, "needs_measurement", False) for f in self.features):
+                self.inputs += ("measurements",)
+            else:
+                self.optional_inputs = ("measurements",)
         self.features = list(self.features)
         if not self.features:
             raise ValueError("a feature task needs at least one feature")
@@ -72,15 +78,35 @@ class FeatureTask(Task):
         self.s_star = np.concatenate([f.measure(self.X_CdO) for f in self.features])
         self.L_star = self._stack_L(self.s_star, self.X_CdO)
 
-    def set_desired(self, s_star) -> None:
+    def set_desired(self, s_star, measurements=None) -> None:
         """Replace s* by ``s_star`` (stacked, e.g. measured on an image taken at the goal pose:
         teach by showing, which cancels a measurement's bias common to both images); L* is
-        re-evaluated there (its 3D information still from X_CdO)."""
-        s_star = np.asarray(s_star, dtype=float).reshape(-1)
+        re-evaluated there (its 3D information still from X_CdO).  ``measurements``: what
+        the detector measured with each feature there (None, or one entry per feature): a
+        feature with a ``teach(data)`` method takes its block of s* from it (a moment
+        feature's goal area from the desired image), and L* uses it as L does."""
+        s_star = np.array(s_star, dtype=float).reshape(-1)
         if s_star.shape != (self.size,) or not np.all(np.isfinite(s_star)):
             raise ValueError(f"s*: {self.size} finite values expected, got {s_star}")
+        if measurements is None and "measurements" in self.inputs:
+            raise ValueError("L at the current features needs what the detector measured with them "
+                             "(measurements: a moment feature's measured moments)")
+        data = None if measurements is None else self._data(measurements)
+        start = 0
+        for f, size, d in zip(self.features, self.sizes, data):
+            if d is not None and hasattr(f, "teach"):
+                s_star[start:start + size] = f.teach(d)
+            start += size
         self.s_star = s_star
-        self.L_star = self._stack_L(s_star, self.X_CdO)
+        self.L_star = self._stack_L(s_star, self.X_CdO, data)
+
+    def _data(self, measurements) -> list:
+        if measurements is None:
+            return [None] * len(self.features)
+        data = list(measurements)
+        if len(data) != len(self.features):
+            raise ValueError(f"measurements: one entry per feature ({len(self.features)}), got {len(data)}")
+        return data
 
     @property
     def size(self) -> int:
@@ -103,8 +129,12 @@ class FeatureTask(Task):
     def _split(self, s: np.ndarray) -> list[np.ndarray]:
         return np.split(np.asarray(s, dtype=float), np.cumsum(self.sizes)[:-1])
 
-    def _stack_L(self, s: np.ndarray, X_CO: RigidTransform) -> np.ndarray:
-        return np.vstack([f.interaction_matrix(si, X_CO) for f, si in zip(self.features, self._split(s))])
+    def _stack_L(self, s: np.ndarray, X_CO: RigidTransform, data=None) -> np.ndarray:
+        if data is None:            # nothing measured with the features (the goal's L*): the model's
+            return np.vstack([f.interaction_matrix(si, X_CO) for f, si in zip(self.features, self._split(s))])
+        return np.vstack([f.interaction_matrix_measured(si, X_CO, d) if hasattr(f, "interaction_matrix_measured")
+                          else f.interaction_matrix(si, X_CO)
+                          for f, si, d in zip(self.features, self._split(s), data)])
 
     def features_at(self, X_CO: RigidTransform) -> np.ndarray:
         """The stacked feature vector s (unweighted) at the pose X_CO."""
@@ -115,10 +145,12 @@ class FeatureTask(Task):
         return np.concatenate([f.error(si, ti) for f, si, ti in
                                zip(self.features, self._split(s), self._split(self.s_star))])
 
-    def terms(self, *, xy=None, Z=None, X_CO=None, s=None) -> TaskTerms:
+    def terms(self, *, xy=None, Z=None, X_CO=None, s=None, measurements=None) -> TaskTerms:
         """The terms at the measured features ``s`` (stacked, unweighted) when given, else
         at the features evaluated at X_CO; L at the current features takes its 3D
-        information from X_CO (needed unless the law uses L* alone)."""
+        information from X_CO (needed unless the law uses L* alone).  ``measurements``:
+        what the detector measured with each feature (one entry per feature, None where
+        nothing), for the features whose L reads it (``interaction_matrix_measured``)."""
         if s is None:
             if X_CO is None:
                 raise ValueError("a feature task needs the pose estimate X_CO")
@@ -133,7 +165,11 @@ class FeatureTask(Task):
         w = self.row_weights
         if self.robust is not None:
             w = w * np.asarray(self.robust(w * e), dtype=float)
-        L = self._stack_L(s, X_CO) * w[:, None] if self.law.needs_current else None
+        if measurements is None and "measurements" in self.inputs:
+            raise ValueError("L at the current features needs what the detector measured with them "
+                             "(measurements: a moment feature's measured moments)")
+        data = None if measurements is None else self._data(measurements)
+        L = self._stack_L(s, X_CO, data) * w[:, None] if self.law.needs_current else None
         L_star = self.L_star * w[:, None] if self.law.needs_desired else None
         L_hat = self.law.interaction_matrix(L, L_star)
         sv = np.linalg.svd(L_hat, compute_uv=False)

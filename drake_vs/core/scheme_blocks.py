@@ -25,6 +25,7 @@ from drake_vs.core.broyden import BroydenConfig, BroydenTask
 from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.core.feature_task import FeatureTask
 from drake_vs.core.features.config import FEATURES, FeatureContext
+from drake_vs.core.features.image_moments import PIXEL_MODELS
 from drake_vs.core.features.three_d import Points
 from drake_vs.core.registry import SCHEMES, ConfigError, bounded
 from drake_vs.core.task import ServoLaw, Task
@@ -286,15 +287,21 @@ class Features(SchemeConfig):
     measured on the rendered images -- points: the tag's detected corners, lines: detected
     edges, ellipses and moments: the dark regions of target.plate; 3D features from the
     pose; the pose estimate still gives the 3D information of L and the predictions the
-    measurements are matched to).  ``desired``: s* ``pose`` (evaluated at the goal pose) or
-    ``image`` (robot, with ``measure: image`` and a !Joints goal: measured on the view rendered
-    at goal.q before the run -- teach by showing, which cancels the measurement's bias common
-    to both views)."""
+    measurements are matched to) -- on the robot's rendered images, or on the free-flying
+    camera's renders of target.plate (the region features' shapes printed on it).
+    ``desired``: s* ``pose`` (evaluated at the goal pose) or ``image`` (with ``measure:
+    image``: measured on the view rendered at the goal -- goal.q on the robot, the goal pose
+    free-flying -- before the run: teach by showing, which cancels the measurement's bias
+    common to both views).  ``pixel``: how a pixel counts in a measured region's moments."""
     name = "features"
     features: list[FEATURES.union()] = dataclasses.field(default_factory=lambda: [Points()])
     pose: str = "truth"
     measure: str = "pose"
     desired: str = "pose"
+    #: with measure: image, how a pixel counts in the moments of a measured region (moments,
+    #: ellipses): ``square`` (a unit square: mu20, mu02 gain a / (12 fx^2), a / (12 fy^2))
+    #: or ``point`` (a point at its centre, cv2.moments's sums)
+    pixel: str = "square"
 
     def make_task(self, ctx):
         """The :class:`~drake_vs.core.feature_task.FeatureTask`: each block builds its features
@@ -327,12 +334,18 @@ class Features(SchemeConfig):
         _choice(self.measure, f"{key}.measure", ("pose", "image"))
         image = self.measure == "image"
         _choice(self.desired, f"{key}.desired", ("pose", "image"))
-        _require(self.desired == "pose" or (image and ctx.goal_joints),
-                 f"{key}.desired: 'image' measures s* on the goal view: needs measure: image and a "
+        _require(self.desired == "pose" or image,
+                 f"{key}.desired: 'image' measures s* on the goal view: needs measure: image")
+        _require(self.desired == "pose" or not ctx.robot or ctx.goal_joints,
+                 f"{key}.desired: 'image' on the robot measures s* on the view at goal.q: needs a "
                  "!Joints goal")
-        _require(not image or ctx.robot,
-                 f"{key}.measure: 'image' measures on the robot's rendered images; "
-                 "the free-flying camera has none (use 'pose')")
+        _choice(self.pixel, f"{key}.pixel", PIXEL_MODELS)
+        _require(self.pixel == "square" or image,
+                 f"{key}.pixel: how a pixel counts in the measured regions' moments: needs measure: image")
+        for i, f in enumerate(self.features):
+            _require(getattr(f, "goal_area", "pose") == "pose" or self.desired == "image",
+                     f"{key}.features[{i}].goal_area: 'image' takes a* from the desired image: needs "
+                     f"{key}.desired: image")
         super().check(key, ctx)
 
     def measures_on_image(self):

@@ -344,11 +344,13 @@ def AddCapturedJointPositions(builder, station: Station, port, T: float, capture
     return hold
 
 
-def MeasureDesiredFeatures(world: EyeInHandSetup, servo: ServoConfig, q_goal) -> np.ndarray:
+def MeasureDesiredFeatures(world: EyeInHandSetup, servo: ServoConfig, q_goal, *, with_measurements: bool = False):
     """Teach by showing: the measured feature task's features as its
     :class:`~drake_vs.systems.feature_detector.FeatureDetector` measures them on the first
     frame rendered with the arm held at ``q_goal`` (the station, the tag detector and the PnP
-    pose of the diagram, nothing else).  Raises ``ValueError`` when a feature is not found."""
+    pose of the diagram, nothing else).  Raises ``ValueError`` when a feature is not found.
+    ``with_measurements``: return (s, the detector's ``measurements``) for
+    :meth:`~drake_vs.core.feature_task.FeatureTask.set_desired`."""
     sensor, camera = world.sensor, world.camera
     n = 4
     builder = DiagramBuilder()
@@ -373,10 +375,8 @@ def MeasureDesiredFeatures(world: EyeInHandSetup, servo: ServoConfig, q_goal) ->
     diagram = builder.Build()
     simulator = Simulator(diagram)
     simulator.AdvanceTo(sensor.capture_offset + sensor.output_delay + 1e-3)
-    s = fd.GetOutputPort("features").Eval(fd.GetMyContextFromRoot(simulator.get_context()))
-    if not np.all(np.isfinite(s)):
-        raise ValueError(f"the goal view does not show every feature (measured: {np.round(s, 6).tolist()})")
-    return np.array(s)
+    s, data = fd.measured_all(fd.GetMyContextFromRoot(simulator.get_context()))
+    return (s, data) if with_measurements else s
 
 
 def AddFeatureDetector(builder, servo: ServoConfig, parts, station, camera, object_points, features,
@@ -391,7 +391,8 @@ def AddFeatureDetector(builder, servo: ServoConfig, parts, station, camera, obje
     if len(servo.tasks) != 1:
         raise ValueError("a measured feature task runs alone (not within switching)")
     task = tasks[0]
-    detector = builder.AddNamedSystem("feature_detector", FeatureDetector(task.features, camera, object_points))
+    detector = builder.AddNamedSystem("feature_detector", FeatureDetector(task.features, camera, object_points,
+                                                                          pixel=servo.pixel))
     for name in ("color_image", "image_time"):
         builder.Connect(station.GetOutputPort(name), detector.GetInputPort(name))
     pose = parts.pose_estimator
@@ -409,6 +410,8 @@ def AddFeatureDetector(builder, servo: ServoConfig, parts, station, camera, obje
     if port.size() != detector.size:
         raise ValueError(f"the controller's task_features has {port.size()} entries, the task {detector.size}")
     builder.Connect(detector.GetOutputPort("features"), port)
+    if controller.HasInputPort("measurements"):
+        builder.Connect(detector.GetOutputPort("measurements"), controller.GetInputPort("measurements"))
     return detector
 
 

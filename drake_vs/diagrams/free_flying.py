@@ -21,6 +21,10 @@ no feed-forward, no ``controller=``), the diagram is the one system
 one Python call per event (about three times fewer calls per step); its log is the composed
 diagram's, row for row.  ``MakeFreeFlyingDiagram(..., fused=False)`` builds the composed
 diagram anyway (the systems above stay public for a user to compose).
+
+Measured features.  A feature task measured on images (``!Features {measure: image}``)
+gets the printed plate rendered at the camera's pose and a FeatureDetector between it and
+the law (:mod:`drake_vs.diagrams.plate_view`); the projector still gives the logged points.
 """
 from __future__ import annotations
 
@@ -33,6 +37,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import DiscreteTimeDelay, ZeroOrderHold
 
 from drake_vs.core.camera import CameraIntrinsics
+from drake_vs.diagrams.plate_view import AddPlateFeatureDetector, AddPlateView, MeasureGoalView
 from drake_vs.diagrams.servo import (AddFeatureFilter, AddFeedforward, AddOutlierRejection, AddServo,
                                      ConstantDepth, EstimatedFeedforward, KalmanFeedforward, MeasuredDepth,
                                      ServoConfig)
@@ -40,7 +45,9 @@ from drake_vs.systems import FreeFlyingCamera, PointFeatureProjector, ServoLogge
 from drake_vs.systems.compensation import SmithPredictor, TargetMotionEstimator
 from drake_vs.systems.feature_adapter import ModelFeatures
 from drake_vs.systems.feature_faults import FeatureFaults
+from drake_vs.diagrams.station import PlateConfig
 from drake_vs.systems.free_flying_loop import FreeFlyingServoLoop
+from drake_vs.systems.pose_estimator import TruePose
 from drake_vs.systems.servo_controller import ServoController
 
 
@@ -53,7 +60,8 @@ class FreeFlyingSetup:
     (the log keeps the true features).  ``law_camera``: the law's camera model when it is
     not the true ``camera`` (the measured features are the true pixels read through it), or
     None; ``goal_uv``: the target's points in the true image at the goal (n, 2) px, or None
-    (the law's goal through the true camera)."""
+    (the law's goal through the true camera).  ``plate``: target.plate, rendered and measured
+    for a measured feature task (:mod:`drake_vs.diagrams.plate_view`), or None."""
     camera: CameraIntrinsics
     X_WC0: RigidTransform
     object_points: np.ndarray
@@ -63,6 +71,9 @@ class FreeFlyingSetup:
     faults: dict | None = None
     law_camera: CameraIntrinsics | None = None
     goal_uv: np.ndarray | None = None
+    #: the printed plate (a :class:`~drake_vs.diagrams.station.PlateConfig` in O) a measured
+    #: feature task's regions are rendered and measured on, or None
+    plate: PlateConfig | None = None
 
     @property
     def points_W(self) -> np.ndarray:
@@ -94,6 +105,8 @@ class FreeFlyingDiagram:
     fused: FreeFlyingServoLoop | None = None
     #: on the fused path, builds the composed diagram of the same configuration (for its picture)
     composed: typing.Callable[[], "FreeFlyingDiagram"] | None = None
+    #: the FeatureDetector of a measured feature task (on the rendered plate), or None
+    feature_detector: object = None
 
     def picture_diagram(self) -> Diagram:
         """The diagram to draw for a reader: the composed one, also on the fused path (the
@@ -214,6 +227,7 @@ def MakeFreeFlyingDiagram(world: FreeFlyingSetup, servo: ServoConfig, *,
                      X_WC=camera.GetOutputPort("X_WC"), X_WO=world.X_WO,
                      target_rate=projector.GetOutputPort("target_rate"), controller=controller)
     controller = parts.controller
+    detector = _AddMeasuredFeatures(builder, world, servo, parts, camera, projector)
     twist = controller.GetOutputPort("twist")
     if predictor is not None:
         builder.Connect(twist, predictor.GetInputPort("twist"))
@@ -252,7 +266,51 @@ def MakeFreeFlyingDiagram(world: FreeFlyingSetup, servo: ServoConfig, *,
     diagram.set_name("free_flying_ibvs")
     return FreeFlyingDiagram(diagram, camera, projector, controller, logger, world.camera,
                              servo.desired_xy, T, law_camera=world.law_camera, goal_uv=world.goal_uv,
-                             command_delay=delay)
+                             command_delay=delay, feature_detector=detector)
 
 
-__all__ = ["FreeFlyingSetup", "FreeFlyingDiagram", "MakeFreeFlyingDiagram", "fusable"]
+def measured_task(servo: ServoConfig):
+    """The servo's task that reads measured features (its ``inputs`` hold "s"), or None."""
+    tasks = [t for t in servo.tasks if "s" in getattr(t, "inputs", ())]
+    if tasks and len(servo.tasks) != 1:
+        raise ValueError("a measured feature task runs alone (not within switching)")
+    return tasks[0] if tasks else None
+
+
+def _AddMeasuredFeatures(builder, world: FreeFlyingSetup, servo: ServoConfig, parts, camera, projector):
+    """For a measured feature task: the plate rendered at the camera's pose and the features
+    measured on it feeding the law (:mod:`drake_vs.diagrams.plate_view`); else None."""
+    task = measured_task(servo)
+    if task is None:
+        return None
+    if world.plate is None:
+        raise ValueError("a measured feature task on the free-flying camera needs the printed plate (target.plate)")
+    if world.motion is not None:
+        raise ValueError("the printed plate is still: a measured feature task needs a still target")
+    view = AddPlateView(builder, world.camera, world.plate, world.X_WO, camera.GetOutputPort("X_WC"))
+    pose = parts.pose_estimator
+    if pose is None:                    # the law needs no pose: the prediction from the true one
+        pose = builder.AddNamedSystem("true_pose", TruePose(world.X_WO))
+        builder.Connect(camera.GetOutputPort("X_WC"), pose.GetInputPort("X_WC"))
+    detector = AddPlateFeatureDetector(builder, task, world.camera, world.object_points, view,
+                                       X_CO=pose.GetOutputPort("X_CO"), pose_valid=pose.GetOutputPort("valid"),
+                                       points=projector.GetOutputPort("features"), pixel=servo.pixel)
+    controller = parts.controller
+    builder.Connect(detector.GetOutputPort("features"), controller.GetInputPort("task_features"))
+    if controller.HasInputPort("measurements"):
+        builder.Connect(detector.GetOutputPort("measurements"), controller.GetInputPort("measurements"))
+    return detector
+
+
+def MeasureDesiredFeatures(world: FreeFlyingSetup, servo: ServoConfig, X_WC_goal: RigidTransform):
+    """Teach by showing on the free-flying camera: (s*, measurements) of the measured task on
+    the plate rendered at ``X_WC_goal`` (:func:`~drake_vs.diagrams.plate_view.MeasureGoalView`)."""
+    task = measured_task(servo)
+    if task is None or world.plate is None:
+        raise ValueError("the goal view is measured for a measured feature task with target.plate")
+    return MeasureGoalView(task, world.camera, world.plate, world.X_WO, X_WC_goal, world.object_points,
+                           pixel=servo.pixel)
+
+
+__all__ = ["FreeFlyingSetup", "FreeFlyingDiagram", "MakeFreeFlyingDiagram", "fusable", "measured_task",
+           "MeasureDesiredFeatures"]

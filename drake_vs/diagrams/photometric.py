@@ -14,14 +14,14 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from pydrake.geometry import (Box, FramePoseVector, GeometryFrame, GeometryInstance, MakeRenderEngineVtk,
-                              PerceptionProperties, RenderEngineVtkParams, Rgba, SceneGraph)
+from pydrake.geometry import (Box, FramePoseVector, GeometryFrame, GeometryInstance, PerceptionProperties, Rgba,
+                              SceneGraph)
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.core.features.luminance import grey
-from drake_vs.diagrams.scene import panel_geometry
+from drake_vs.diagrams.scene import RENDERER, AddAnchoredScene, panel_geometry
 from drake_vs.perception.texture import PanelFiles
 from drake_vs.systems.free_flying_camera import FreeFlyingCamera
 from drake_vs.systems.frame_capture import RoiRenderer
@@ -30,16 +30,10 @@ from drake_vs.systems.pose_camera import PoseCamera
 from drake_vs.systems.servo_controller import ServoController
 from drake_vs.systems.servo_logger import ServoLogger
 
-RENDERER = "vtk"
-
 
 def AddTexturedPanel(builder: DiagramBuilder, panel: PanelFiles, X_WO: RigidTransform) -> SceneGraph:
     """A SceneGraph with a VTK render engine and the panel anchored at X_WO."""
-    scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
-    scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
-    source = scene_graph.RegisterSource("panel")
-    scene_graph.RegisterAnchoredGeometry(source, panel_geometry(panel, X_WO))
-    return scene_graph
+    return AddAnchoredScene(builder, panel_geometry(panel, X_WO), "panel")
 
 
 class TexturedScene:

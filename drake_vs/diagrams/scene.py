@@ -14,8 +14,8 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from pydrake.geometry import (GeometryFrame, GeometryInstance, IllustrationProperties, Mesh, PerceptionProperties,
-                              RenderLabel)
+from pydrake.geometry import (GeometryFrame, GeometryInstance, IllustrationProperties, MakeRenderEngineVtk, Mesh,
+                              PerceptionProperties, RenderEngineVtkParams, RenderLabel, Rgba, SceneGraph, Sphere)
 from pydrake.math import RigidTransform
 from pydrake.multibody.tree import SpatialInertia, UnitInertia
 
@@ -150,6 +150,47 @@ def add_plate(plant, X_WO, files: PlateFiles, name: str = "plate"):
     return plant.RegisterVisualGeometry(plant.world_body(), textured_quad(files.obj, X_WO, name))
 
 
+# --- a ball over the plate ----------------------------------------------------------------------
+
+def ball_geometry(X_WS, radius: float, name: str):
+    """A ``GeometryInstance`` of a black ball (a ``Sphere`` of ``radius`` m at X_WS) with the
+    illustration and perception roles: a !Sphere feature measured on the images."""
+    g = GeometryInstance(RigidTransform(X_WS), Sphere(float(radius)), name)
+    props = PerceptionProperties()
+    props.AddProperty("phong", "diffuse", Rgba(0.0, 0.0, 0.0, 1.0))
+    g.set_perception_properties(props)
+    look = IllustrationProperties()
+    look.AddProperty("phong", "diffuse", Rgba(0.0, 0.0, 0.0, 1.0))
+    g.set_illustration_properties(look)
+    return g
+
+
+def plate_balls(X_WO, spheres, name: str = "ball"):
+    """The balls of a plate's ``spheres`` ((centre in O (3,), radius), ...) as geometry
+    instances in the world (the plate's frame O at X_WO)."""
+    X_WO = RigidTransform(X_WO)
+    return [ball_geometry(X_WO @ RigidTransform(np.asarray(c, dtype=float)), r, f"{name}_{k}")
+            for k, (c, r) in enumerate(spheres)]
+
+
+# --- a rendered scene of one anchored quad ------------------------------------------------------
+
+#: the render engine of the free-flying views (RenderEngineVtk, its default light)
+RENDERER = "vtk"
+
+
+def AddAnchoredScene(builder, geometry, source: str):
+    """A SceneGraph (added to ``builder`` as ``scene_graph``) with a VTK render engine
+    (:data:`RENDERER`) and ``geometry`` (a GeometryInstance, or a list of them) anchored
+    under ``source``."""
+    scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
+    scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    source_id = scene_graph.RegisterSource(source)
+    for g in geometry if isinstance(geometry, (list, tuple)) else [geometry]:
+        scene_graph.RegisterAnchoredGeometry(source_id, g)
+    return scene_graph
+
+
 # --- the textured panel ------------------------------------------------------------------------
 
 def panel_geometry(files: PanelFiles, X_PO, name: str = "panel"):
@@ -158,4 +199,5 @@ def panel_geometry(files: PanelFiles, X_PO, name: str = "panel"):
     return textured_quad(files.obj, X_PO, name)
 
 
-__all__ = ["AddedTag", "textured_quad", "tag_geometry_instance", "add_tag", "add_moving_tag", "add_plate", "panel_geometry"]
+__all__ = ["AddedTag", "textured_quad", "tag_geometry_instance", "add_tag", "add_moving_tag", "add_plate", "panel_geometry", "RENDERER", "AddAnchoredScene", "ball_geometry",
+           "plate_balls"]

@@ -178,7 +178,9 @@ class ServoConfig:
     predictor and command delay (samples).  ``feature_filter``: a
     :mod:`drake_vs.core.feature_filter` filter the point features go through before the law
     (:func:`AddFeatureFilter`), or None.  ``outlier_threshold``: RANSAC outlier rejection of
-    the points before that (:func:`AddOutlierRejection`, normalised), or None.
+    the points before that (:func:`AddOutlierRejection`, normalised), or None.  ``pixel``:
+    how a measured task's :class:`~drake_vs.systems.feature_detector.FeatureDetector` counts a
+    pixel in a region's moments (``square`` | ``point``).
     """
     tasks: list[Task]
     desired_xy: np.ndarray                      # (n, 2) normalised
@@ -194,6 +196,7 @@ class ServoConfig:
     delay_steps: int = 0
     feature_filter: object | None = None        # core.feature_filter filter, or None
     outlier_threshold: float | None = None      # RANSAC inlier threshold (normalised), or None
+    pixel: str = "square"                       # how the feature detector counts a pixel in region moments
 
     def __post_init__(self):
         self.desired_xy = np.asarray(self.desired_xy, dtype=float).reshape(-1, 2)

@@ -47,7 +47,7 @@ from pydrake.systems.primitives import Saturation
 from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.core.se3 import Pose
 from drake_vs.diagrams import robot_model
-from drake_vs.diagrams.scene import add_moving_tag, add_plate, add_tag, panel_geometry
+from drake_vs.diagrams.scene import add_moving_tag, add_plate, add_tag, panel_geometry, plate_balls
 from drake_vs.perception.plate import write_plate_model
 from drake_vs.systems.frame_capture import FrameCapture, RoiRenderer
 from drake_vs.systems.robot_state import FramePose, GravityCompensation
@@ -176,11 +176,13 @@ class PlateConfig:
     """A printed plate beside the tag (:mod:`drake_vs.perception.plate`, placed by
     :func:`drake_vs.diagrams.scene.add_plate`): a white rectangle
     ``size`` (w, h) m centred at ``center`` (x, y) in the tag frame O, with dark
-    ``polygons`` (each a list of (x, y[, 0]) in O) and ``discs`` ((center, radius) each)."""
+    ``polygons`` (each a list of (x, y[, 0]) in O) and ``discs`` ((center, radius) each),
+    and black balls standing over it, ``spheres`` ((center (x, y, z) in O, radius) each)."""
     size: tuple = (0.14, 0.14)
     center: tuple = (0.13, 0.0)
     polygons: tuple = ()
     discs: tuple = ()
+    spheres: tuple = ()
 
 
 @dataclasses.dataclass
@@ -426,6 +428,8 @@ def MakeStation(builder, robot: RobotConfig, q0, camera: Optional[CameraIntrinsi
         if target_motion is not None:
             raise ValueError("a plate on a moving target is not supported")
         add_plate(plant, X_WO, write_plate_model(plate.size, plate.center, plate.polygons, plate.discs))
+        for g in plate_balls(X_WO, plate.spheres):
+            plant.RegisterVisualGeometry(plant.world_body(), g)
     if panel is not None:
         if target_motion is not None:
             raise ValueError("a textured panel on a moving target is not supported")

@@ -11,12 +11,20 @@ A feature whose class has no registered measurement is evaluated at the pose est
 
 * :class:`~drake_vs.core.features.three_d.ImagePoints`: its entries of the tag corners'
   detected points (the ``points`` the detector is given);
+* :class:`~drake_vs.core.features.point_moments.PointMomentFeatures`: the discrete moments
+  of its entries of those points;
 * :class:`~drake_vs.core.features.line.ImageLine`: the detected line that matches the
   predicted one (:func:`~drake_vs.perception.line_detection.match_lines`);
-* :class:`~drake_vs.core.features.ellipse.ImageEllipse` (a dark disc) and
+* :class:`~drake_vs.core.features.ellipse.ImageEllipse` (a dark disc),
+  :class:`~drake_vs.core.features.sphere.ImageSphere` (a black ball) and
   :class:`~drake_vs.core.features.image_moments.MomentFeatures` (a dark polygon): the dark
   region nearest the predicted centroid with about the predicted area
-  (:func:`~drake_vs.perception.region_features.measure_region`), its grey-level moments.
+  (:func:`~drake_vs.perception.region_features.measure_region`), its grey-level moments
+  (``gates.pixel``: how a pixel counts in them, ``square`` or ``point``,
+  :data:`~drake_vs.core.features.image_moments.PIXEL_MODELS`).  A polygon's measurement
+  also hands on the region's moments (:class:`Measured`): order 4 when the feature takes
+  its interaction matrix from the measured moments (``interaction_moments: measured``),
+  and for a goal area taken from the desired image.
 
 A plugin measures its own feature by :func:`register_measurement` (and, if it needs another
 analysis of the frame, :func:`register_analysis`).
@@ -35,6 +43,8 @@ from drake_vs.core.features.base import Feature
 from drake_vs.core.features.ellipse import ImageEllipse, ellipse_features_from_moments
 from drake_vs.core.features.image_moments import MomentFeatures
 from drake_vs.core.features.line import ImageLine
+from drake_vs.core.features.point_moments import PointMomentFeatures
+from drake_vs.core.features.sphere import ImageSphere
 from drake_vs.core.features.three_d import ImagePoints
 from drake_vs.perception.line_detection import detect_lines, match_lines
 from drake_vs.perception.region_features import dark_regions, measure_region
@@ -47,6 +57,17 @@ class Gates:
     :func:`~drake_vs.perception.line_detection.match_lines`)."""
     region: float = 0.05
     lines: dict = dataclasses.field(default_factory=dict)
+    #: how a pixel counts in a region's moments (``square`` | ``point``)
+    pixel: str = "square"
+
+
+@dataclasses.dataclass(frozen=True)
+class Measured:
+    """A measurement's value with what else it measured for the feature (``data``, e.g. a
+    region's :class:`~drake_vs.core.features.image_moments.RegionMoments`), which the task
+    may use for the feature's interaction matrix and the detector reports per feature."""
+    value: np.ndarray
+    data: object = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,8 +87,9 @@ class Measurement(typing.Protocol):
         ValueError when the feature cannot be measured with these object points."""
 
     def measure(self, feature: Feature, state, frame: Frame, X_CO: RigidTransform, points: np.ndarray,
-                camera: CameraIntrinsics, gates: Gates) -> np.ndarray | None:
-        """The feature's value (``feature.size``,), or None when it is not found."""
+                camera: CameraIntrinsics, gates: Gates) -> np.ndarray | Measured | None:
+        """The feature's value (``feature.size``,) (or a :class:`Measured` holding it), or
+        None when it is not found."""
 
 
 #: the analyses of a frame (grey image, camera) -> result, by name
@@ -130,6 +152,15 @@ class PointsMeasurement:
         return points.reshape(-1, 2)[state].reshape(-1)
 
 
+class PointMomentsMeasurement(PointsMeasurement):
+    """:class:`PointMomentFeatures`: the discrete moments of its points' entries of the
+    detected points (which must be object points, as for :class:`PointsMeasurement`)."""
+
+    def measure(self, feature, state, frame, X_CO, points, camera, gates):
+        xy = points.reshape(-1, 2)[state]
+        return None if not np.all(np.isfinite(xy)) else feature.value_from_points(xy)
+
+
 class LineMeasurement:
     """:class:`ImageLine`: the detected line matched to the predicted one."""
     analyses = ("lines",)
@@ -143,7 +174,8 @@ class LineMeasurement:
 
 
 class EllipseMeasurement:
-    """:class:`ImageEllipse`: the dark disc's region moments -> (xg, yg, n20, n11, n02)."""
+    """:class:`ImageEllipse` (a dark disc) and :class:`ImageSphere` (a black ball): the dark
+    region's moments -> (xg, yg, n20, n11, n02)."""
     analyses = ("regions",)
 
     def prepare(self, feature, object_points):
@@ -152,7 +184,8 @@ class EllipseMeasurement:
     def measure(self, feature, state, frame, X_CO, points, camera, gates):
         p = feature.measure(X_CO)
         area = 4.0 * math.pi * math.sqrt(max(p[2] * p[4] - p[3] ** 2, 0.0))
-        M = measure_region(None, camera, p[:2], area, regions=frame.analyses["regions"], max_distance=gates.region)
+        M = measure_region(None, camera, p[:2], area, regions=frame.analyses["regions"], max_distance=gates.region,
+                           pixel=gates.pixel)
         return None if M is None else ellipse_features_from_moments(M)
 
 
@@ -165,16 +198,19 @@ class MomentsMeasurement:
 
     def measure(self, feature, state, frame, X_CO, points, camera, gates):
         P = feature.region_moments(X_CO, order=3)
+        order = 4 if feature.interaction_moments == "measured" else 3
         M = measure_region(None, camera, (P.xg, P.yg), P.a, regions=frame.analyses["regions"],
-                           max_distance=gates.region)
-        return None if M is None else feature.value_from_moments(M)
+                           max_distance=gates.region, pixel=gates.pixel, order=order)
+        return None if M is None else Measured(feature.value_from_moments(M), M)
 
 
 register_measurement(ImagePoints, PointsMeasurement())
 register_measurement(ImageLine, LineMeasurement())
+register_measurement(PointMomentFeatures, PointMomentsMeasurement())
 register_measurement(ImageEllipse, EllipseMeasurement())
+register_measurement(ImageSphere, EllipseMeasurement())     # the ball's image: the same region features
 register_measurement(MomentFeatures, MomentsMeasurement())
 
-__all__ = ["Gates", "Frame", "Measurement", "ANALYSES", "register_analysis", "register_measurement",
-           "measurement_for", "analyse", "PointsMeasurement", "LineMeasurement", "EllipseMeasurement",
+__all__ = ["Gates", "Measured", "Frame", "Measurement", "ANALYSES", "register_analysis", "register_measurement",
+           "measurement_for", "analyse", "PointsMeasurement", "PointMomentsMeasurement", "LineMeasurement", "EllipseMeasurement",
            "MomentsMeasurement"]

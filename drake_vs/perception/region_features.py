@@ -17,7 +17,7 @@ Pipeline (numpy + OpenCV):
    the component's interior (eroded) and ``bright`` the median of a ring around it: the
    grey levels of the anti-aliased edge carry the sub-pixel boundary a threshold loses;
 4. moments of the coverage (:func:`drake_vs.core.features.image_moments.weighted_image_moments`,
-   order 3, every pixel a unit square), then the features:
+   order 3 -- 4 when asked --, every pixel a unit square unless ``pixel="point"``), then the features:
    :meth:`MomentFeatures.value_from_moments` or
    :func:`drake_vs.core.features.ellipse.ellipse_features_from_moments`.
 
@@ -79,9 +79,11 @@ def dark_regions(image, threshold: float | None = None) -> DarkRegions:
     return DarkRegions(gray, labels, stats, centroids, float(thr))
 
 
-def region_moments(regions: DarkRegions, label: int, camera, *, halo: int = 3) -> RegionMoments:
-    """The moments (normalised, order 3) of component ``label`` of ``regions`` from the grey
-    levels around it (module docstring, steps 3-4)."""
+def region_moments(regions: DarkRegions, label: int, camera, *, halo: int = 3, pixel: str = "square",
+                   order: int = 3) -> RegionMoments:
+    """The moments (normalised, ``order`` 3 or 4) of component ``label`` of ``regions`` from
+    the grey levels around it (module docstring, steps 3-4; ``pixel``: how a pixel counts,
+    :data:`~drake_vs.core.features.image_moments.PIXEL_MODELS`)."""
     h, w = regions.labels.shape
     x, y, bw, bh, _ = regions.stats[label]
     pad = halo + 4
@@ -105,7 +107,8 @@ def region_moments(regions: DarkRegions, label: int, camera, *, halo: int = 3) -
     weights[~near] = 0.0
     # another dark component within the halo is not this region's
     weights[(lab != label) & (lab != 0)] = 0.0
-    return weighted_image_moments(weights, camera.fx, camera.fy, camera.cx, camera.cy, origin=(u0, v0))
+    return weighted_image_moments(weights, camera.fx, camera.fy, camera.cx, camera.cy, origin=(u0, v0),
+                                  pixel=pixel, order=order)
 
 
 def find_region(regions: DarkRegions, camera, predicted_xy, predicted_area: float | None = None, *,
@@ -131,16 +134,18 @@ def find_region(regions: DarkRegions, camera, predicted_xy, predicted_area: floa
 
 
 def measure_region(image, camera, predicted_xy, predicted_area: float | None = None, *,
-                   regions: DarkRegions | None = None, **gates) -> RegionMoments | None:
+                   regions: DarkRegions | None = None, pixel: str = "square", order: int = 3,
+                   **gates) -> RegionMoments | None:
     """The moments of the dark region of ``image`` nearest its prediction (the steps of the
     module docstring), or None when no component passes the gates or its moments cannot be
-    measured.  ``regions``: a segmentation of the same image to reuse."""
+    measured.  ``regions``: a segmentation of the same image to reuse; ``pixel``, ``order``:
+    as :func:`region_moments`."""
     regions = regions if regions is not None else dark_regions(image)
     k = find_region(regions, camera, predicted_xy, predicted_area, **gates)
     if k is None:
         return None
     try:
-        return region_moments(regions, k, camera)
+        return region_moments(regions, k, camera, pixel=pixel, order=order)
     except ValueError:
         return None
 

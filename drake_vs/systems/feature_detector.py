@@ -13,7 +13,7 @@ from pydrake.systems.sensors import ImageRgba8U
 
 from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.perception.detection import to_gray
-from drake_vs.perception.feature_measurement import Frame, Gates, analyse, measurement_for
+from drake_vs.perception.feature_measurement import Frame, Gates, Measured, analyse, measurement_for
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,6 +39,8 @@ class FeatureDetector(LeafSystem):
         output_ports:
         - features      # m = the task's size, the measured stacked features (NaN: not measured)
         - valid         # 1, 1.0 when every feature was measured
+        - measurements  # abstract tuple, per feature what its measurement measured beyond
+                        #   the value (a region's moments), or None
 
     Each feature (in the task's order) is measured by the measurement registered for its
     class (:mod:`drake_vs.perception.feature_measurement`: the tag's corners for image
@@ -52,7 +54,7 @@ class FeatureDetector(LeafSystem):
     """
 
     def __init__(self, features, camera: CameraIntrinsics, object_points, *, region_gate: float = 0.05,
-                 line_gates: dict | None = None):
+                 line_gates: dict | None = None, pixel: str = "square"):
         super().__init__()
         self._features = list(features)
         self._camera = camera
@@ -68,7 +70,7 @@ class FeatureDetector(LeafSystem):
             except ValueError as ex:
                 raise ValueError(f"feature {k}: {ex}") from None
         self._analyses = sorted({a for m in self._measurements if m is not None for a in m.analyses})
-        self._gates = Gates(region=float(region_gate), lines=dict(line_gates or {}))
+        self._gates = Gates(region=float(region_gate), lines=dict(line_gates or {}), pixel=pixel)
         W, H = camera.width, camera.height
         self._color = self.DeclareAbstractInputPort("color_image", AbstractValue.Make(ImageRgba8U(W, H)))
         self._time = self.DeclareVectorInputPort("image_time", 1)
@@ -88,6 +90,8 @@ class FeatureDetector(LeafSystem):
             {self._frame.ticket(), ticket(self._X_CO), ticket(self._pose_valid), ticket(self._points)})
         self.DeclareVectorOutputPort("features", self._m, self._CalcFeatures, {self._measured.ticket()})
         self.DeclareVectorOutputPort("valid", 1, self._CalcValid, {self._measured.ticket()})
+        self.DeclareAbstractOutputPort("measurements", lambda: AbstractValue.Make((None,) * len(self._features)),
+                                       self._CalcMeasurements, {self._measured.ticket()})
         #: How many images were segmented, over all contexts (diagnostics, tests).
         self.num_frames_run = 0
 
@@ -112,9 +116,15 @@ class FeatureDetector(LeafSystem):
 
     def measure(self, frame: _Frame, X_CO: RigidTransform | None, points: np.ndarray) -> np.ndarray:
         """The stacked measured features (NaN where not measured)."""
+        return self.measure_with_data(frame, X_CO, points)[0]
+
+    def measure_with_data(self, frame: _Frame, X_CO: RigidTransform | None, points: np.ndarray):
+        """(the stacked measured features (NaN where not measured), per feature what its
+        measurement measured beyond the value or None)."""
         out = np.full(self._m, np.nan)
+        data = [None] * len(self._features)
         if frame.image is None or X_CO is None:
-            return out
+            return out, tuple(data)
         start = 0
         for k, f in enumerate(self._features):
             size = self._sizes[k]
@@ -122,10 +132,12 @@ class FeatureDetector(LeafSystem):
                 s = self._measure_one(k, f, frame, X_CO, points)
             except ValueError:
                 s = None
+            if isinstance(s, Measured):
+                s, data[k] = s.value, s.data
             if s is not None:
                 out[start:start + size] = s
             start += size
-        return out
+        return out, tuple(data)
 
     def _measure_one(self, k, f, frame, X_CO, points):
         m = self._measurements[k]
@@ -139,13 +151,24 @@ class FeatureDetector(LeafSystem):
         X_CO = self._X_CO.Eval(context) if pose_ok else None
         points = (self._points.Eval(context) if self._points.HasValue(context)
                   else np.full(self._points.size(), np.nan))
-        value.set_value(self.measure(frame, X_CO, np.asarray(points, dtype=float)))
+        value.set_value(self.measure_with_data(frame, X_CO, np.asarray(points, dtype=float)))
 
     def _CalcFeatures(self, context, output: BasicVector):
-        output.SetFromVector(self._measured.Eval(context))
+        output.SetFromVector(self._measured.Eval(context)[0])
 
     def _CalcValid(self, context, output: BasicVector):
-        output.SetFromVector([1.0 if np.isfinite(self._measured.Eval(context)).all() else 0.0])
+        output.SetFromVector([1.0 if np.isfinite(self._measured.Eval(context)[0]).all() else 0.0])
+
+    def measured_all(self, context):
+        """(features, measurements) in ``context`` (e.g. of a goal view), ValueError unless
+        every feature was measured."""
+        s, data = self._measured.Eval(context)
+        if not np.all(np.isfinite(s)):
+            raise ValueError(f"the goal view does not show every feature (measured: {np.round(s, 6).tolist()})")
+        return np.array(s), data
+
+    def _CalcMeasurements(self, context, value):
+        value.set_value(self._measured.Eval(context)[1])
 
 
 __all__ = ["FeatureDetector"]

@@ -32,6 +32,8 @@ class ServoController(LeafSystem):
         - pose_valid    # 1, 1.0 when X_CO is usable (unconnected: no pose)
         - error_rate    # 2n, feed-forward de/dt from target motion (unconnected: zero)
         - task_features # m, the measured features of a measured FeatureTask (NaN: unseen)
+        - measurements  # abstract (only for a task whose inputs or optional_inputs name it): per
+                        #   feature what the detector measured beyond its value, or None
         - image         # abstract numpy float32 (H, W), grey levels (a photometric task)
         - depth_image   # abstract numpy float32 (H, W), m (photometric: per-pixel depth, and the panel's coverage)
         - position      # (a task naming it) command_size, the measured input position
@@ -115,6 +117,10 @@ class ServoController(LeafSystem):
                                                           AbstractValue.Make(np.zeros((0, 0), np.float32)))
         self._position = (self.DeclareVectorInputPort("position", command_size)
                           if "position" in first.optional_inputs else None)
+        self._reads_measurements = [("measurements" in t.inputs + t.optional_inputs) for t in self._tasks]
+        self._needs_measurements = [("measurements" in t.inputs) for t in self._tasks]
+        self._measurements = (self.DeclareAbstractInputPort("measurements", AbstractValue.Make(()))
+                              if any(self._reads_measurements) else None)
         if stateful:
             self._task_state = self.DeclareDiscreteState(first.initial_state())
             self._no_depth = np.full(n, np.nan)
@@ -189,6 +195,11 @@ class ServoController(LeafSystem):
             else:
                 valid = False
         measured = {} if s is None else {"s": s}
+        if self._reads_measurements[index]:
+            if self._measurements.HasValue(context):
+                measured["measurements"] = self._measurements.Eval(context)
+            elif self._needs_measurements[index]:
+                valid = False
         if self._uses_image[index]:
             ports = [("image", self._image, True)] + (
                 [("depth_image", self._depth_image, self._uses_depth_image[index])]

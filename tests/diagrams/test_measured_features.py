@@ -101,9 +101,14 @@ def test_scenario_keys_are_checked(override, key):
         _load("eye_in_hand_moments.yaml", [override])
 
 
-def test_image_measurement_is_for_the_robot():
-    with pytest.raises(ScenarioError, match="servo.scheme.measure"):
+def test_image_measurement_on_the_free_flying_camera_needs_the_printed_plate():
+    # measured on the free-flying camera's renders of target.plate: the polygon is printed
+    with pytest.raises(ScenarioError, match=r"servo.scheme.features\[0\].polygon: the polygon printed"):
         load_scenario(scenario_path("ibvs_moments.yaml"), overrides=["servo.scheme.measure=image"])
+    polygon = "[[-0.08, -0.06, 0.0], [0.1, -0.07, 0.0], [0.06, 0.05, 0.0], [-0.02, 0.09, 0.0], [-0.09, 0.02, 0.0]]"
+    with pytest.raises(ScenarioError, match="give target.plate"):
+        load_scenario(scenario_path("ibvs_moments.yaml"), overrides=[
+            "servo.scheme.measure=image", f"servo.scheme.features[0].polygon={polygon}"])
     with pytest.raises(ScenarioError, match="servo.scheme.desired"):
         _load("eye_in_hand_moments.yaml", ["servo.scheme.measure=pose"])
 

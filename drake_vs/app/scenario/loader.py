@@ -655,13 +655,21 @@ def _validate_printed_shapes(sc: Scenario, scheme) -> None:
     for key, shape in scheme.printed_shapes():
         _require(sc.target.plate is not None,
                  f"{key}: measured on the image, it is printed on target.plate; give target.plate")
-        _require(sc.platform.sensor.roi_margin is None,
+        _require(not sc.is_robot or sc.platform.sensor.roi_margin is None,
                  "platform.sensor.roi_margin: the plate's regions are measured on the whole frame "
                  "(the window around the tag would leave them out): set it to null")
         pl = sc.target.plate
         inside = all(abs(p[0] - pl.center[0]) < pl.size[0] / 2 and abs(p[1] - pl.center[1]) < pl.size[1] / 2
                      for p in shape.corners())
         _require(inside, f"{key}: the shape is not within target.plate")
+    _require(sc.is_robot or not any(v.measures_on_image() for v in scheme.variants()) or scheme.printed_shapes(),
+             "servo.scheme.measure: 'image' on the free-flying camera measures region features (!Moments, "
+             "!Ellipse, !Sphere) on its renders of target.plate; this task has none (its points would be "
+             "their projections): use measure: pose")
+    _require(sc.is_robot or sc.target.plate is None or scheme.printed_shapes(),
+             "target.plate: the free-flying camera renders the plate only to measure a feature task's "
+             "regions on it (servo.scheme: !Features {measure: image} with !Moments / !Ellipse); "
+             "without one leave it out")
 
 
 def _validate_plate(sc: Scenario) -> None:
@@ -670,9 +678,11 @@ def _validate_plate(sc: Scenario) -> None:
         _require(len(plate.size) == 2 and len(plate.center) == 2,
                  "target.plate: size [w, h] and center [x, y] (m, in O)")
         _positive(min(plate.size), "target.plate.size")
-        _require(sc.is_robot and sc.target.tag is not None and sc.target.motion is None,
-                 "target.plate: printed beside the robot's (fixed) tag: needs platform !Robot, target.tag, "
-                 "no target.motion")
+        _require(sc.target.motion is None, "target.plate: the printed plate is still: no target.motion")
+        _require(sc.target.tag is not None or not sc.is_robot,
+                 "target.plate: printed beside the robot's tag: needs target.tag")
+        if sc.target.tag is None:           # free-flying: beside the target's points, in O
+            return
         h = plate_side(sc.target.tag.size) / 2
         apart = (abs(plate.center[0]) - plate.size[0] / 2 >= h or abs(plate.center[1]) - plate.size[1] / 2 >= h)
         _require(apart, "target.plate: it overlaps the tag's plate (the tag and its quiet zone, "

@@ -60,15 +60,17 @@ class FeatureContext:
 
 @dataclasses.dataclass(frozen=True)
 class PrintedShape:
-    """A dark shape printed on target.plate: a ``polygon`` (k, 2) m in O's z = 0 plane, or a
-    disc (``center`` (2,), ``radius``)."""
+    """A dark shape on target.plate: a ``polygon`` (k, 2) m printed in O's z = 0 plane, a
+    printed disc (``center`` (2,), ``radius``), or, with ``height`` (m, |height| >= radius), a
+    black ball of that ``radius`` standing over the plate, its centre at (center, height) in O."""
     polygon: np.ndarray | None = None
     center: tuple[float, float] | None = None
     radius: float | None = None
+    height: float | None = None
 
     def corners(self) -> list[list[float]]:
         """Points whose inclusion in the plate means the shape is on it (the polygon's
-        vertices, the disc's bounding box)."""
+        vertices, the disc's or the ball's bounding box)."""
         if self.polygon is not None:
             return [list(p) for p in np.asarray(self.polygon)[:, :2]]
         (cx, cy), r = self.center, self.radius
@@ -83,7 +85,7 @@ class FeatureConfig:
     ``[Z]`` of a !Point3d, ``[theta_u_z]`` of a !ThetaU), in the features' own order."""
     weight: float = bounded(1.0, 1e-6, 1e6)
     select: typing.Optional[list[str]] = None
-    #: measured on the robot's images as a dark region printed on target.plate
+    #: measured on the images as a dark region on target.plate (printed, or a ball over it)
     printed: typing.ClassVar[bool] = False
     #: its features are evaluated at the pose estimate whatever ``measure`` says (3D
     #: features): their rows can be selected with ``measure: image`` too

@@ -262,48 +262,85 @@ def raw_from_centred(a: float, xg: float, yg: float, mu: np.ndarray) -> np.ndarr
     return m
 
 
-def binary_image_moments(mask, fx: float, fy: float, cx: float, cy: float) -> RegionMoments:
-    """Moments (order 3) in normalised coordinates of the non-zero pixels of ``mask`` (2D),
-    from ``cv2.moments`` (pixel centres at integer (u, v), OpenCV's convention; each pixel
-    a unit square, see the module docstring)."""
+#: how a pixel counts in the moments of an image region: ``square`` -- a unit square of
+#: uniform density (the integral over the square: mu20 and mu02 gain a/12 px^4 against the
+#: centre sums, the odd orders nothing), ``point`` -- a point mass at its centre (the sums
+#: ``cv2.moments`` gives)
+PIXEL_MODELS = ("square", "point")
+
+
+def _pixel_model(pixel: str) -> str:
+    if pixel not in PIXEL_MODELS:
+        raise ValueError(f"pixel: one of {', '.join(PIXEL_MODELS)}, got {pixel!r}")
+    return pixel
+
+
+def binary_image_moments(mask, fx: float, fy: float, cx: float, cy: float, *, pixel: str = "square",
+                         order: int = 3) -> RegionMoments:
+    """Moments (``order`` 3 or 4) in normalised coordinates of the non-zero pixels of
+    ``mask`` (2D), from ``cv2.moments`` (pixel centres at integer (u, v), OpenCV's
+    convention; ``pixel``: how a pixel counts, :data:`PIXEL_MODELS`; order 4 from numpy,
+    cv2 stops at 3)."""
     mask = np.asarray(mask)
     if mask.ndim != 2:
         raise ValueError(f"a binary image is 2D, got shape {mask.shape}")
-    return _cv_moments((mask != 0).astype(np.uint8), True, fx, fy, cx, cy, (0, 0))
+    return _cv_moments((mask != 0).astype(np.uint8), True, fx, fy, cx, cy, (0, 0), pixel, order)
 
 
 def weighted_image_moments(weights, fx: float, fy: float, cx: float, cy: float,
-                           origin=(0, 0)) -> RegionMoments:
-    """Moments (order 3) in normalised coordinates of a region given as per-pixel
+                           origin=(0, 0), *, pixel: str = "square", order: int = 3) -> RegionMoments:
+    """Moments (``order`` 3 or 4) in normalised coordinates of a region given as per-pixel
     coverage ``weights`` (2D, floats in [0, 1]: 1 inside, 0 outside, the share of the
     pixel covered on the border -- e.g. a grey level between the region's and the
-    background's), as :func:`binary_image_moments` does for a mask (each pixel a unit
-    square of density w).  ``origin`` (u0, v0): the pixel of ``weights[0, 0]`` in the full
-    image (a window)."""
+    background's), as :func:`binary_image_moments` does for a mask (``pixel``: each pixel
+    a square of density w, or a point of mass w).  ``origin`` (u0, v0): the pixel of
+    ``weights[0, 0]`` in the full image (a window)."""
     w = np.asarray(weights, dtype=np.float64)
     if w.ndim != 2:
         raise ValueError(f"a weight image is 2D, got shape {w.shape}")
-    return _cv_moments(w, False, fx, fy, cx, cy, origin)
+    return _cv_moments(w, False, fx, fy, cx, cy, origin, pixel, order)
 
 
-def _cv_moments(image, binary: bool, fx, fy, cx, cy, origin) -> RegionMoments:
+def _pixel_powers(d: np.ndarray, k: int, pixel: str) -> np.ndarray:
+    """Per pixel, the integral of t^k over the pixel centred at offset ``d`` (``square``:
+    ((d + 1/2)^(k+1) - (d - 1/2)^(k+1)) / (k + 1)) or d^k (``point``)."""
+    if pixel == "point":
+        return d ** k
+    return ((d + 0.5) ** (k + 1) - (d - 0.5) ** (k + 1)) / (k + 1)
+
+
+def _cv_moments(image, binary: bool, fx, fy, cx, cy, origin, pixel: str = "square",
+                order: int = 3) -> RegionMoments:
+    pixel = _pixel_model(pixel)
+    if order not in (3, 4):
+        raise ValueError(f"image moments of order 3 or 4, got {order}")
     M = cv2.moments(image, binaryImage=binary)
     a_px = M["m00"]
     if not a_px > 0:
         raise ValueError("the image region is empty")
-    ug, vg = M["m10"] / a_px + origin[0], M["m01"] / a_px + origin[1]
-    mu_px = np.zeros((4, 4))
+    ug_w, vg_w = M["m10"] / a_px, M["m01"] / a_px          # in the window
+    ug, vg = ug_w + origin[0], vg_w + origin[1]
+    mu_px = np.zeros((order + 1, order + 1))
     mu_px[0, 0] = a_px
     for (i, j) in [(2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3)]:
         mu_px[i, j] = M[f"mu{i}{j}"]
-    mu_px[2, 0] += a_px / 12.0
-    mu_px[0, 2] += a_px / 12.0
-    scale = np.array([[1.0 / (fx ** (i + 1) * fy ** (j + 1)) for j in range(4)] for i in range(4)])
+    if pixel == "square":
+        mu_px[2, 0] += a_px / 12.0
+        mu_px[0, 2] += a_px / 12.0
+    if order == 4:
+        w = (np.asarray(image) != 0).astype(np.float64) if binary else np.asarray(image, dtype=np.float64)
+        rows, cols = np.nonzero(w)
+        mass = w[rows, cols]
+        du, dv = cols - ug_w, rows - vg_w
+        for i in range(5):
+            mu_px[i, 4 - i] = float(np.sum(mass * _pixel_powers(du, i, pixel) * _pixel_powers(dv, 4 - i, pixel)))
+    scale = np.array([[1.0 / (fx ** (i + 1) * fy ** (j + 1)) for j in range(order + 1)]
+                      for i in range(order + 1)])
     mu = mu_px * scale
     a = float(mu[0, 0])
     xg, yg = (ug - cx) / fx, (vg - cy) / fy
     m = raw_from_centred(a, xg, yg, mu)
-    return RegionMoments(m=m, mu=mu, order=3)
+    return RegionMoments(m=m, mu=mu, order=order)
 
 
 # --- interaction rows (Chaumette 2004) ---------------------------------------------
@@ -458,10 +495,24 @@ class MomentFeatures(Feature):
             raise ValueError(f"invariants: one of {sorted(INVARIANT_PAIRS)}, got {invariants!r}")
         return ("xn", "yn", "an", "alpha") + INVARIANT_PAIRS[invariants]
 
+    #: where L's moments come from: ``model`` (the polygon at the pose estimate) or
+    #: ``measured`` (the region measured on the image, :meth:`interaction_matrix_from_moments`)
+    INTERACTION_MOMENTS = ("model", "measured")
+    #: where a* comes from: ``pose`` (the polygon at the goal pose) or ``image`` (the region
+    #: measured on the desired image, :meth:`teach`)
+    GOAL_AREAS = ("pose", "image")
+
     def __init__(self, vertices_O, X_CdO: RigidTransform, *, full_turn: bool = True,
-                 invariants: str = "p_pair"):
+                 invariants: str = "p_pair", interaction_moments: str = "model", goal_area: str = "pose"):
         self.row_names = self.names_for(invariants)
         self.invariants = invariants
+        if interaction_moments not in self.INTERACTION_MOMENTS:
+            raise ValueError(f"interaction_moments: one of {', '.join(self.INTERACTION_MOMENTS)}, "
+                             f"got {interaction_moments!r}")
+        if goal_area not in self.GOAL_AREAS:
+            raise ValueError(f"goal_area: one of {', '.join(self.GOAL_AREAS)}, got {goal_area!r}")
+        self.interaction_moments = interaction_moments
+        self.goal_area = goal_area
         self.vertices_O = np.asarray(vertices_O, dtype=float)
         self.normal_O = _check_planar(self.vertices_O)
         self.full_turn = bool(full_turn)
@@ -517,10 +568,46 @@ class MomentFeatures(Feature):
     def measure(self, X_CO):
         return self._value(self.region_moments(X_CO))
 
+    def set_goal_area(self, a_star: float) -> None:
+        """Take the goal area a* (normalised) from elsewhere than the goal pose's polygon --
+        the region measured on the desired image (``goal_area: image``): an = Z* there."""
+        a_star = float(a_star)
+        if not (math.isfinite(a_star) and a_star > 0):
+            raise ValueError(f"the goal area must be positive and finite, got {a_star}")
+        self.a_star = a_star
+
+    @property
+    def needs_measurement(self) -> bool:
+        """Whether L reads the measured moments (a measured task then requires them)."""
+        return self.interaction_moments == "measured"
+
+    def teach(self, M: RegionMoments) -> np.ndarray:
+        """s* from the region ``M`` measured on the desired image; with ``goal_area: image``
+        a* is that region's area first (:meth:`set_goal_area`), so an* = Z*."""
+        if self.goal_area == "image":
+            self.set_goal_area(M.a)
+        return self.value_from_moments(M)
+
+    def interaction_matrix_measured(self, s, X_CO: RigidTransform, data) -> np.ndarray:
+        """L with the measurement's ``data`` (the region's moments): from them with
+        ``interaction_moments: measured``, else from the model (:meth:`interaction_matrix`)."""
+        if self.interaction_moments != "measured":
+            return self.interaction_matrix(s, X_CO)
+        if not isinstance(data, RegionMoments):
+            raise ValueError("interaction_moments: measured needs the region's measured moments")
+        return self.interaction_matrix_from_moments(data, X_CO)
+
     def interaction_matrix(self, s, X_CO):
         """The chain rule through Chaumette's rows at the pose's moments and plane (``s`` is
         not needed beyond what the pose gives: the region's moments of order 4 are not in s)."""
-        M = self.region_moments(X_CO)
+        return self.interaction_matrix_from_moments(self.region_moments(X_CO), X_CO)
+
+    def interaction_matrix_from_moments(self, M: RegionMoments, X_CO: RigidTransform) -> np.ndarray:
+        """The same rows at the moments ``M`` (order 4; e.g. measured on the image,
+        ``interaction_moments: measured``) with the plane 1/Z = Ax + By + C from the pose
+        ``X_CO``."""
+        if M.order < 4:
+            raise ValueError(f"the interaction rows need the moments of order 4, got order {M.order}")
         A, B, C = self._plane(X_CO)
         a, xg, yg, mu = M.a, M.xg, M.yg, M.mu
         La = area_interaction_row(a, xg, yg, A, B, C)
@@ -582,15 +669,23 @@ class Moments(FeatureConfig):
     on the robot a polygon printed on target.plate, since the tag's square is symmetric);
     ``invariants``: p_pair (r1, r2: non-symmetric targets) or s_pair (rows sx, sy: a target
     with a mirror axis, e.g. an isosceles triangle); ``full_turn``: alpha over (-pi, pi]
-    (false: modulo pi, for a target symmetric across its principal axis's perpendicular)."""
+    (false: modulo pi, for a target symmetric across its principal axis's perpendicular).
+    Measured on the image (``measure: image``): ``interaction_moments`` -- L from the
+    polygon's moments at the pose estimate (``model``) or from the region's moments measured
+    on the image (``measured``; the plane still from the pose estimate); ``goal_area`` -- a*
+    from the polygon at the goal pose (``pose``) or from the region measured on the desired
+    image (``image``, with ``desired: image``)."""
     printed = True
     polygon: typing.Optional[list[list[float]]] = bounded(None, -100.0, 100.0)
     full_turn: bool = True
     invariants: str = "p_pair"
+    interaction_moments: str = "model"
+    goal_area: str = "pose"
 
     def build(self, ctx):
         P = ctx.points_O if self.polygon is None else np.asarray(self.polygon, float)
-        return [MomentFeatures(P, ctx.X_CdO, full_turn=self.full_turn, invariants=self.invariants)]
+        return [MomentFeatures(P, ctx.X_CdO, full_turn=self.full_turn, invariants=self.invariants,
+                               interaction_moments=self.interaction_moments, goal_area=self.goal_area)]
 
     def row_names(self, ctx):
         return MomentFeatures.names_for(self.invariants)     # (its build needs the goal pose)
@@ -600,6 +695,18 @@ class Moments(FeatureConfig):
             raise ValueError(f"{key}.invariants: one of {', '.join(sorted(INVARIANT_PAIRS))} "
                              f"(p_pair: r1, r2 for non-symmetric targets; s_pair: sx, sy for "
                              f"symmetric ones), got {self.invariants!r}")
+        if self.interaction_moments not in MomentFeatures.INTERACTION_MOMENTS:
+            raise ValueError(f"{key}.interaction_moments: model (the polygon's moments at the pose "
+                             f"estimate) or measured (the image region's), got {self.interaction_moments!r}")
+        if self.goal_area not in MomentFeatures.GOAL_AREAS:
+            raise ValueError(f"{key}.goal_area: pose (the polygon at the goal pose) or image (the "
+                             f"desired image's region), got {self.goal_area!r}")
+        if self.interaction_moments == "measured" and ctx.measure != "image":
+            raise ValueError(f"{key}.interaction_moments: 'measured' takes L from the moments measured "
+                             "on the image: needs servo.scheme.measure: image")
+        if self.goal_area == "image" and ctx.measure != "image":
+            raise ValueError(f"{key}.goal_area: 'image' takes a* from the desired image: needs "
+                             "servo.scheme.measure: image and desired: image")
         if self.polygon is not None and not (len(self.polygon) >= 3 and all(len(p) == 3 for p in self.polygon)):
             raise ValueError(f"{key}.polygon: at least 3 vertices (x, y, z), m, in O")
 
@@ -612,7 +719,7 @@ class Moments(FeatureConfig):
 
 
 __all__ = ["RegionMoments", "polygon_raw_moments", "polygon_region_moments", "raw_from_centred",
-           "binary_image_moments", "weighted_image_moments", "plane_coefficients", "area_interaction_row",
+           "binary_image_moments", "weighted_image_moments", "PIXEL_MODELS", "plane_coefficients", "area_interaction_row",
            "centroid_interaction_rows", "raw_moment_interaction_row",
            "centred_moment_interaction_row", "centred_moment_interaction_rows",
            "principal_angle", "invariants_px_py", "invariants_sx_sy", "INVARIANT_PAIRS",

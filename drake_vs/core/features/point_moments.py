@@ -99,8 +99,11 @@ poses); the four rows of (xn, yn, an, alpha) carry vx, vy, vz, wz only near
 fronto-parallel poses; wx and wy need the C-invariants (not here), so a 6-DOF task adds
 other rows (the shipped ``diagrams/ibvs_point_moments.yaml`` adds theta u).
 
-On the free-flying camera the feature is evaluated at the pose estimate (``pose: truth``);
-there is no measurement of it on the robot's images (``measure: image`` is refused).
+On the free-flying camera the feature is evaluated at the pose estimate (``pose: truth``).
+Measured on the robot's images (``measure: image``) s comes from the detected image points
+of its target points (the tag's corners; a set of one point per corner, or with repeats --
+the tag's four corners alone are a square, whose isotropic moments leave alpha undefined);
+L still takes the points and depths from the pose estimate.
 """
 from __future__ import annotations
 
@@ -300,8 +303,13 @@ class PointMomentFeatures(Feature):
         return discrete_moments(self._image(X_CO)[0], order)
 
     def measure(self, X_CO):
+        return self.value_from_points(self._image(X_CO)[0])
+
+    def value_from_points(self, xy) -> np.ndarray:
+        """s of the image points ``xy`` (N, 2) normalised, in the order of ``points_O`` (e.g.
+        detected on an image), with this feature's goal a* and Z*."""
         order = DEFAULT_ORDER if self.full_turn else 2
-        return point_moment_features(self.moments(X_CO, order), self.a_star, self.Z_star, self.full_turn)
+        return point_moment_features(discrete_moments(xy, order), self.a_star, self.Z_star, self.full_turn)
 
     def interaction_matrix(self, s, X_CO):
         """The chain rule through the points' rows at their depths at X_CO (``s`` is not
@@ -324,7 +332,8 @@ class PointMoments(FeatureConfig):
     (null: all; a repeated index counts that point twice) or ``points``: the points
     themselves (m, in O); ``full_turn``: alpha over (-pi, pi] (false: modulo pi, for a
     symmetric set).  Rank 4: add rows for wx, wy (e.g. ``!ThetaU``) for 6
-    DOF.  Evaluated at the pose estimate; not measurable on images."""
+    DOF.  Evaluated at the pose estimate, or (``measure: image``, robot) from the detected
+    image points of target.points."""
     indices: typing.Optional[list[int]] = bounded(None, 0, 1e6)
     points: typing.Optional[list[list[float]]] = bounded(None, -100.0, 100.0)
     full_turn: bool = True
@@ -352,11 +361,9 @@ class PointMoments(FeatureConfig):
             raise ValueError(f"{key}.points: at least 2 points (x, y, z), m, in O")
         if self.indices is None and self.points is None and ctx.num_points < 2:
             raise ValueError(f"{key}: point moments need at least 2 target points")
-        if ctx.measure == "image":
-            raise ValueError(f"{key}: point moments have no detector on the images (use measure: pose)")
 
     def printed_shape(self, key):
-        return None                 # points, not a printed region (and refused on images)
+        return None                 # points, not a printed region
 
 
 __all__ = ["DiscreteMoments", "discrete_moments", "moment_gradient", "point_moment_rows",

@@ -52,9 +52,12 @@ about the centre: theta u (``!ThetaU``), or the images of two marks on the spher
 line with its centre (``!Points``: one mark gives rank 5, the turn about the line through
 the centre and the mark left free; two give 6).
 
-On the free-flying camera the feature is evaluated at the true pose (``pose: truth``);
-nothing of it is rendered.  There is no detector for it on the robot's images
-(``measure: image`` is refused).
+Measured on images (``measure: image``): the sphere is a black ball standing over
+target.plate on the camera's side (|z| of its centre at least its radius, so the whole
+ball is in front of the plate), rendered in the robot's and the free-flying camera's scenes; its image is the dark
+region measured as a printed disc's is (the region's moments, the same s), with the ball's
+tessellation as the renderer's.  With ``measure: pose`` it is evaluated at the pose estimate
+and nothing of it is rendered.
 """
 from __future__ import annotations
 
@@ -65,7 +68,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 
 from drake_vs.core.features.base import Feature
-from drake_vs.core.features.config import FEATURES, FeatureConfig, bounded, vector3
+from drake_vs.core.features.config import FEATURES, FeatureConfig, PrintedShape, bounded, vector3
 from drake_vs.core.features.ellipse import ImageEllipse, circle_image_conic, ellipse_from_conic
 
 _IDENTITY = RigidTransform()
@@ -140,7 +143,10 @@ class ImageSphere(Feature):
 class Sphere(FeatureConfig):
     """The image of a sphere of the target: centre ``center`` (m, in O) and ``radius`` (m);
     5 rows (xg, yg, n20, n11, n02) of rank 3 (add ``!ThetaU`` or two marks' ``!Points``
-    for 6 DOF).  Evaluated at the pose estimate; not measurable on images."""
+    for 6 DOF).  Evaluated at the pose estimate (``measure: pose``), or measured on the
+    images (``measure: image``) as a black ball over target.plate, on the camera's side
+    (|z| of its centre at least its radius)."""
+    printed = True
     center: list[float] = bounded(None, -100.0, 100.0, factory=lambda: [0.0, 0.0, 0.0])
     radius: float = bounded(0.1, 0.0, 100.0, low_open=True)
 
@@ -149,8 +155,14 @@ class Sphere(FeatureConfig):
 
     def check(self, key, ctx):
         vector3(self.center, f"{key}.center")
-        if ctx.measure == "image":
-            raise ValueError(f"{key}: a sphere has no detector on the images (use measure: pose)")
+
+    def printed_shape(self, key):
+        c, r = self.center, float(self.radius)
+        if not abs(c[2]) >= r:
+            raise ValueError(f"{key}.center: measured on the image the sphere is a ball standing over "
+                             f"target.plate, on the camera's side: |z| of its centre ({c[2]:g} m) must be at "
+                             f"least its radius ({r:g} m)")
+        return PrintedShape(center=(float(c[0]), float(c[1])), radius=r, height=float(c[2]))
 
 
 __all__ = ["ImageSphere", "sphere_limb", "sphere_plane", "Sphere"]

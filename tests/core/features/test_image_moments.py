@@ -12,7 +12,7 @@ from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.core.feature_task import FeatureTask
 from drake_vs.core.features.base import finite_difference_interaction_matrix, wrap_angle
 from drake_vs.core.features.image_moments import (
-    MomentFeatures, Moments, binary_image_moments, centred_moment_interaction_row, invariants_px_py,
+    PIXEL_MODELS, MomentFeatures, Moments, binary_image_moments, weighted_image_moments, centred_moment_interaction_row, invariants_px_py,
     invariants_sx_sy, plane_coefficients, polygon_raw_moments, polygon_region_moments, principal_angle,
     raw_from_centred, raw_moment_interaction_row)
 from drake_vs.core.features.moments import polygon_moments
@@ -98,6 +98,146 @@ def test_binary_image_moments_match_the_polygon_within_rasterisation():
     for (i, j) in [(2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3)]:
         assert abs(B.n(i, j) - P.n(i, j)) < 1.5e-2 * size ** (i + j)
     np.testing.assert_allclose(B.m[:2, :2], P.m[:2, :2], rtol=2e-2, atol=1e-2 * P.a * size)
+
+
+# --- pixel models and the moments of order 4 ----------------------------------------------
+def test_one_pixel_moments_in_closed_form():
+    # a unit square centred on its pixel: int t^2 = 1/12, int t^4 = 1/80, int t^2 s^2 = 1/144;
+    # a point: all zero
+    w = np.zeros((5, 5))
+    w[2, 3] = 1.0
+    sq = binary_image_moments(w, 1.0, 1.0, 0.0, 0.0, order=4)
+    pt = binary_image_moments(w, 1.0, 1.0, 0.0, 0.0, order=4, pixel="point")
+    assert (sq.xg, sq.yg, sq.a) == (3.0, 2.0, 1.0) and (pt.xg, pt.yg, pt.a) == (3.0, 2.0, 1.0)
+    expected = {(2, 0): 1 / 12, (0, 2): 1 / 12, (1, 1): 0.0, (4, 0): 1 / 80, (0, 4): 1 / 80, (2, 2): 1 / 144,
+                (3, 1): 0.0, (1, 3): 0.0, (3, 0): 0.0, (2, 1): 0.0}
+    for (i, j), v in expected.items():
+        assert sq.mu[i, j] == pytest.approx(v, abs=1e-15), (i, j)
+        assert pt.mu[i, j] == pytest.approx(0.0, abs=1e-15), (i, j)
+
+
+def test_point_model_is_cv2s_sums_and_square_adds_a_twelfth():
+    rng = np.random.default_rng(3)
+    w = np.zeros((40, 50))
+    w[8:30, 10:41] = rng.uniform(0.2, 1.0, (22, 31))
+    M = cv2.moments(w, binaryImage=False)
+    fx, fy, cx, cy = 500.0, 450.0, 24.5, 19.5
+    pt = weighted_image_moments(w, fx, fy, cx, cy, pixel="point")
+    sq = weighted_image_moments(w, fx, fy, cx, cy)
+    a = M["m00"]
+    assert pt.mu[2, 0] * fx ** 3 * fy == pytest.approx(M["mu20"], rel=1e-12)
+    assert pt.mu[0, 2] * fx * fy ** 3 == pytest.approx(M["mu02"], rel=1e-12)
+    assert sq.mu[2, 0] * fx ** 3 * fy == pytest.approx(M["mu20"] + a / 12, rel=1e-12)
+    assert sq.mu[0, 2] * fx * fy ** 3 == pytest.approx(M["mu02"] + a / 12, rel=1e-12)
+    for (i, j) in [(1, 1), (3, 0), (2, 1), (1, 2), (0, 3)]:
+        assert sq.mu[i, j] == pytest.approx(pt.mu[i, j], rel=1e-12, abs=1e-300)
+    with pytest.raises(ValueError, match="pixel: one of square, point"):
+        weighted_image_moments(w, fx, fy, cx, cy, pixel="disc")
+    with pytest.raises(ValueError, match="order 3 or 4"):
+        weighted_image_moments(w, fx, fy, cx, cy, order=5)
+    assert PIXEL_MODELS == ("square", "point")
+
+
+def test_square_pixels_are_the_exact_moments_of_the_union_of_squares():
+    # a random binary region: with every pixel a unit square, its moments up to order 4 are
+    # those of the union of the pixels' squares -- each square a polygon, its moments by
+    # Green's theorem (polygon_raw_moments), summed
+    rng = np.random.default_rng(11)
+    mask = (rng.uniform(size=(9, 12)) < 0.4).astype(np.uint8)
+    fx, fy, cx, cy = 7.0, 5.0, 4.2, 3.9
+    W = binary_image_moments(mask, fx, fy, cx, cy, order=4)
+    m = np.zeros((5, 5))
+    for v, u in zip(*np.nonzero(mask)):
+        sq = np.array([[u - 0.5, v - 0.5], [u + 0.5, v - 0.5], [u + 0.5, v + 0.5], [u - 0.5, v + 0.5]])
+        m += polygon_region_moments((sq - [cx, cy]) / [fx, fy], 4).m
+    np.testing.assert_allclose(W.m, m, rtol=1e-9, atol=1e-12 * np.abs(m).max())
+    pt = binary_image_moments(mask, fx, fy, cx, cy, order=4, pixel="point")
+    assert not np.allclose(pt.m, m, rtol=1e-3)                 # the point model is another one
+
+
+def test_order_four_moments_of_an_area_sampled_polygon_match_the_exact_ones():
+    # a region about 150 px across, each pixel's coverage by the polygon (an 8x
+    # supersampled fill reduced by area): its moments of order 4 are within 0.5 % of the
+    # polygon's exact ones (the fill's rasterisation; at this size the two pixel models
+    # differ by about 1 / (12 sigma^2) ~ 1e-4)
+    cam = CameraIntrinsics(width=400, height=300, fx=500.0, fy=500.0, cx=199.5, cy=149.5)
+    X = se3.pose([0.01, -0.005, 0.5], np.radians([10.0, -6.0, 20.0]))
+    p = X.multiply(POLY.T).T
+    xy = p[:, :2] / p[:, 2:3]
+    k = 8
+    uv = cam.unnormalize(xy)
+    fine = np.zeros((cam.height * k, cam.width * k), np.uint8)
+    cv2.fillPoly(fine, [np.round((k * uv + (k - 1) / 2) * 256).astype(np.int32)], 255, lineType=cv2.LINE_8, shift=8)
+    w = cv2.resize(fine, (cam.width, cam.height), interpolation=cv2.INTER_AREA).astype(float) / 255.0
+    P = polygon_region_moments(xy, 4)
+    for pixel in PIXEL_MODELS:
+        W = weighted_image_moments(w, cam.fx, cam.fy, cam.cx, cam.cy, pixel=pixel, order=4)
+        assert W.a == pytest.approx(P.a, rel=2e-3)
+        for i in range(5):
+            assert W.mu[i, 4 - i] == pytest.approx(P.mu[i, 4 - i], rel=1e-2, abs=5e-3 * P.mu[0, 4]), (pixel, i)
+
+
+def test_interaction_from_moments_is_the_model_rows_at_the_model_moments():
+    f = MomentFeatures(POLY, GOAL)
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        X = _random_pose(rng)
+        L = f.interaction_matrix(f.measure(X), X)
+        np.testing.assert_array_equal(f.interaction_matrix_from_moments(f.region_moments(X), X), L)
+        with pytest.raises(ValueError, match="order 4"):
+            f.interaction_matrix_from_moments(f.region_moments(X, order=3), X)
+    g = MomentFeatures(POLY, GOAL, interaction_moments="measured")
+    X = _random_pose(rng)
+    M = g.region_moments(X)
+    np.testing.assert_array_equal(g.interaction_matrix_measured(g.measure(X), X, M), f.interaction_matrix(None, X))
+    with pytest.raises(ValueError, match="measured moments"):
+        g.interaction_matrix_measured(g.measure(X), X, None)
+    # the model's rows whatever the data, without the option
+    np.testing.assert_array_equal(f.interaction_matrix_measured(None, X, None), f.interaction_matrix(None, X))
+
+
+def test_feature_task_passes_the_measurements_to_l():
+    f = MomentFeatures(POLY, GOAL, interaction_moments="measured")
+    task = FeatureTask([f], GOAL, law=ServoLaw(gain=ConstantGain(0.5)), measured=True)
+    assert task.inputs == ("s", "X_CO", "measurements")            # L reads them: required
+    X = se3.pose([0.01, 0.0, 0.8], np.radians([3.0, -2.0, 10.0]))
+    s = f.measure(X)
+    # the measured moments of another pose give another L: they are the ones used
+    other = f.region_moments(se3.pose([0.0, 0.02, 0.7], np.radians([0.0, 8.0, 0.0])))
+    L_other = task.terms(s=s, X_CO=X, measurements=[other]).L
+    np.testing.assert_allclose(L_other, f.interaction_matrix_from_moments(other, X), rtol=1e-12)
+    assert not np.allclose(L_other, f.interaction_matrix(s, X))
+    with pytest.raises(ValueError, match="measured moments"):
+        task.terms(s=s, X_CO=X, measurements=[None])
+    with pytest.raises(ValueError, match="one entry per feature"):
+        task.terms(s=s, X_CO=X, measurements=[other, other])
+    with pytest.raises(ValueError, match="needs what the detector measured"):
+        task.terms(s=s, X_CO=X)
+    model = FeatureTask([MomentFeatures(POLY, GOAL)], GOAL, law=ServoLaw(gain=ConstantGain(0.5)), measured=True)
+    assert model.inputs == ("s", "X_CO") and model.optional_inputs == ("measurements",)
+    np.testing.assert_array_equal(model.terms(s=s, X_CO=X, measurements=[other]).L, model.terms(s=s, X_CO=X).L)
+
+
+def test_goal_area_from_the_desired_image():
+    f = MomentFeatures(POLY, GOAL, goal_area="image")
+    a_model = f.a_star
+    M = polygon_region_moments(f.image_vertices(GOAL) * 1.01, 4)      # a region 2 % larger
+    s_star = f.teach(M)
+    assert f.a_star == pytest.approx(a_model * 1.01 ** 2, rel=1e-12)
+    assert s_star[2] == pytest.approx(f.Z_star, rel=1e-12)             # an* = Z* there
+    task = FeatureTask([MomentFeatures(POLY, GOAL, goal_area="image")], GOAL, measured=True)
+    task.set_desired(s_star + 1.0, [M])                                # the block comes from teach
+    np.testing.assert_allclose(task.s_star, s_star, rtol=1e-12)
+    g = MomentFeatures(POLY, GOAL)                                     # goal_area: pose keeps a*
+    g.teach(M)
+    assert g.a_star == a_model
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="goal area"):
+            f.set_goal_area(bad)
+    with pytest.raises(ValueError, match="interaction_moments"):
+        MomentFeatures(POLY, GOAL, interaction_moments="image")
+    with pytest.raises(ValueError, match="goal_area"):
+        MomentFeatures(POLY, GOAL, goal_area="model")
 
 
 # --- Chaumette's rows against finite differences --------------------------------------

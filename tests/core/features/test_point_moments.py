@@ -270,7 +270,8 @@ def test_the_block_refuses_bad_keys_naming_them():
                          ("!PointMoments {}", key + ": the points' second-order moments are isotropic")]:
         with pytest.raises(ScenarioError, match=match):
             builders.make_scheme(_load(block))
-    with pytest.raises(ScenarioError, match="no detector"):
+    # free-flying, measured on the image, the points would be their projections: refused
+    with pytest.raises(ScenarioError, match="this task has none"):
         _load("!PointMoments {indices: [0, 1, 2, 3, 0]}", measure="image")
     f = _load("!PointMoments {indices: [0, 1, 2, 3, 0]}").servo.scheme.features[0]
     assert f.printed_shape("k") is None and not f.printed
@@ -295,3 +296,22 @@ def test_the_shipped_scenario_converges_in_the_free_flying_diagram():
     r = runner.run(scenario=sc)
     assert r.summary["converged"] and r.summary["final_position_error"] < 1e-3, r.summary["message"]
     assert r.summary["task_rank_min"] == 6
+
+
+def test_measured_on_the_robot_from_the_detected_corners():
+    # the tag's detected corners (0, 0, 1, 2: a repeated corner counts twice, so the set is
+    # not the square's isotropic one) at the goal view against the pose's values
+    from drake_vs.app.scenario import load_scenario
+    from drake_vs.diagrams.eye_in_hand import MeasureDesiredFeatures
+    from drake_vs.perception.feature_measurement import PointMomentsMeasurement, measurement_for
+    sc = load_scenario(scenario_path("eye_in_hand_mixed.yaml"), overrides=[
+        "servo.scheme.features=[!PointMoments {indices: [0, 0, 1, 2]}, !ThetaU {}]", "target.plate=null"])
+    sc.platform.meshcat = False
+    setup, spec = builders.make_eye_in_hand_setup(sc), builders.make_servo_config(sc)
+    f = spec.tasks[0].features[0]
+    assert isinstance(measurement_for(f), PointMomentsMeasurement)
+    s = MeasureDesiredFeatures(setup, spec, sc.goal.q)
+    X_CO = builders.camera_pose_at(sc, sc.goal.q).inverse() @ builders.make_pose(sc.target.X_WO)
+    F = sc.camera.fx
+    err = np.abs(s[:4] - f.measure(X_CO))
+    assert np.all(err[:3] * F / f.Z_star < 0.05) and err[3] < math.radians(0.05), err

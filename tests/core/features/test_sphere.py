@@ -187,13 +187,18 @@ def test_the_shipped_scenario_converges_in_the_free_flying_diagram():
     assert elapsed < 10.0, elapsed
 
 
-def test_the_block_refuses_image_measurement_and_bad_vectors():
+def test_the_block_refuses_a_ball_it_cannot_render_and_bad_vectors():
     with pytest.raises(ScenarioError, match=r"servo.scheme.features\[0\]"):
         load_scenario(scenario_path("ibvs_sphere.yaml"),
                       overrides=["servo.scheme=!Features {features: [!Sphere {center: [0, 0]}]}"])
     with pytest.raises(ScenarioError, match=r"servo.scheme.features\[0\].radius"):
         load_scenario(scenario_path("ibvs_sphere.yaml"),
                       overrides=["servo.scheme=!Features {features: [!Sphere {radius: 0}]}"])
-    with pytest.raises(ScenarioError, match="no detector"):
+    # measured on the image it is a ball over target.plate: one is needed, the ball wholly
+    # on one side of it (the default centre at O cuts the plate)
+    with pytest.raises(ScenarioError, match=r"servo.scheme.features\[0\].center: .* at least its radius"):
         load_scenario(scenario_path("ibvs_sphere.yaml"),
                       overrides=["servo.scheme=!Features {measure: image, features: [!Sphere {}]}"])
+    with pytest.raises(ScenarioError, match="give target.plate"):
+        load_scenario(scenario_path("ibvs_sphere.yaml"), overrides=[
+            "servo.scheme=!Features {measure: image, features: [!Sphere {center: [0, 0, -0.1]}]}"])
