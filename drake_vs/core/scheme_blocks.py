@@ -343,6 +343,10 @@ class Features(SchemeConfig):
         _require(self.pixel == "square" or image,
                  f"{key}.pixel: how a pixel counts in the measured regions' moments: needs measure: image")
         for i, f in enumerate(self.features):
+            _require(not image or ctx.robot or f.free_flying_image,
+                     f"{key}.features[{i}]: !{type(f).__name__} is not measured on the free-flying camera's "
+                     "renders (nothing of it is drawn on target.plate; its edges are detected on the robot's "
+                     "renders): use measure: pose, or a robot")
             _require(getattr(f, "goal_area", "pose") == "pose" or self.desired == "image",
                      f"{key}.features[{i}].goal_area: 'image' takes a* from the desired image: needs "
                      f"{key}.desired: image")

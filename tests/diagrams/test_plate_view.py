@@ -157,3 +157,11 @@ def test_the_ball_and_the_tag_converge_on_the_robot():
     s = runner.run(scenario=sc, make_plots=False).summary
     assert s["converged"], s["message"]
     assert s["final_position_error"] < 2e-3 and s["final_rotation_error_deg"] < 0.3
+
+
+def test_lines_are_not_measured_on_the_free_flying_renders():
+    with pytest.raises(ScenarioError, match=r"servo.scheme.features\[1\]: !Line is not measured"):
+        load_scenario(scenario_path(NAME), overrides=[
+            "servo.scheme.features=[!Moments {polygon: [[-0.08, -0.06, 0.0], [0.1, -0.07, 0.0], "
+            "[0.06, 0.05, 0.0], [-0.02, 0.09, 0.0], [-0.09, 0.02, 0.0]]}, !Line {}]",
+            "servo.scheme.desired=pose"])

@@ -90,6 +90,9 @@ class FeatureConfig:
     #: its features are evaluated at the pose estimate whatever ``measure`` says (3D
     #: features): their rows can be selected with ``measure: image`` too
     pose_feature: typing.ClassVar[bool] = False
+    #: with measure: image, measured on the free-flying camera's renders of target.plate
+    #: (regions, a ball) or from its projected points; False: nothing of it is rendered
+    free_flying_image: typing.ClassVar[bool] = True
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)

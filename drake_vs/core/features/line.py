@@ -185,6 +185,7 @@ def square_edges(points_O) -> list[ImageLine]:
 class Lines(FeatureConfig):
     """The image lines (rho, theta) of the edges of the polygon whose corners are
     target.points, in order (corner k to k + 1, closed): 2 rows per edge."""
+    free_flying_image = False               # (edges are detected on the robot's renders only)
 
     def build(self, ctx):
         return polygon_edges(ctx.points_O)
@@ -195,6 +196,7 @@ class Lines(FeatureConfig):
 class Line(FeatureConfig):
     """The image line (rho, theta) of the 3D line through ``p1`` and ``p2`` (m, in O;
     its direction fixes the sign of rho): 2 rows."""
+    free_flying_image = False
     p1: list[float] = bounded(None, -100.0, 100.0, factory=lambda: [0.0, 0.0, 0.0])
     p2: list[float] = bounded(None, -100.0, 100.0, factory=lambda: [0.1, 0.0, 0.0])
 
