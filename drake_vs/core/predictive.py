@@ -1,0 +1,336 @@
+"""Visual predictive control: the law as a constrained optimisation over a horizon of N periods.
+
+After Allibert, Courtial & Chaumette, "Predictive control for constrained image-based
+visual servoing", IEEE Transactions on Robotics 26(5), 2010: each frame the camera twists
+u_0 .. u_{N-1} (held for one period T each, camera frame) are chosen by
+
+    min  sum_{j=1..N} w_j ||e_j - e_ref_j||^2 / T^2  +  rho sum_{j=0..N-1} ||u_j||^2
+    s.t. the predicted points inside the image (``margin_px``) at every step j = 1..N,
+         the twist box |v_k| <= max_linear, |w_k| <= max_angular on every u_j,
+
+and only u_0 is applied (receding horizon; the task stays stateless).  w_j = 1, and
+w_N = 1 + ``terminal_weight``; rho is ``input_weight``.  Dividing the error cost by T^2 makes
+the problem at N = 1 the one of :class:`~drake_vs.core.constrained.QpTask` with rho as its
+damping, up to the factor w_1.
+
+Reference trajectory: e_ref_j = (1 - lambda T)^j e_0, e_0 the measured error and lambda the
+wrapped law's gain this step: the law's own exponential decrease, discretised.  With the
+local model below, no active row and rho = 0, the optimum tracks it exactly with
+u_j = -lambda (1 - lambda T)^j L_hat^+ e_0, so u_0 is the one-step law -lambda L_hat^+ e_0
+for every N (tested to solver tolerance).
+
+Prediction models (``model``):
+
+* ``local`` -- e_{j+1} = e_j + T L_hat u_j with the law's L_hat held over the horizon, and
+  the target points x_{j+1} = x_j + T L_p u_j (L_p the points' 2n x 6 interaction matrix at
+  the current points and depths, held): a QP in the 6N twists, solved once.
+* ``global`` -- the camera pose integrated over the horizon, X_{j+1} = X_j exp(T u_j)
+  (:func:`~drake_vs.core.se3.se3_exp`), the target points (the current ones back-projected
+  at their depths, or the object points at the pose X_CO) re-projected at every X_j, and
+  the error computed from the re-projected features: features(x_j) - s* for a point task,
+  error(features_at(X_CjO)) for a feature task (the task's row weights held).  As in the
+  paper's internal-model structure the model's error at j = 0 is matched to the measured
+  one (the difference is held over the horizon).  Solved by sequential quadratic
+  programming in a real-time-iteration scheme: from the local model's solution,
+  ``sqp_iterations`` QPs each on the model linearised about the last iterate.  The
+  Jacobians are analytic: a change du_k of the k-th twist moves the camera at step j > k by
+  the body twist Ad(X_j^-1 X_{k+1}) T J_r(T u_k) du_k (J_r the right Jacobian of SE(3)'s
+  exponential, its series), which the features' interaction matrices at the predicted
+  pose turn into feature changes (tested against finite differences).
+
+Every QP goes through :func:`~drake_vs.core.constrained.solve_constrained` (Drake's
+MathematicalProgram on OSQP or Clarabel): an infeasible visibility row (a point already
+past the margin) gives the softened problem, one slack per horizon step (``qp_status`` 1);
+a solver failure, in any of the solves, gives a zero twist and ``qp_status`` 2, never a
+NaN.  ``qp_time_ms`` adds up the solves of the step, ``qp_slack`` is their largest slack,
+``qp_active`` the rows active at the last one.
+
+Not in the problem: the law's continuity and feed-forward terms and its saturation (as in
+:class:`~drake_vs.core.constrained.QpTask`), and a robot's joint rows.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.math import RigidTransform
+
+from drake_vs.core.camera import CameraIntrinsics
+from drake_vs.core.constrained import (FAILED, QP_DIAGNOSTICS, SOLVERS, QpTask, Rows, image_bounds,
+                                       solve_constrained, twist_bounds, visibility_rows)
+from drake_vs.core.features.point import point_interaction_matrix
+from drake_vs.core.se3 import se3_exp, skew
+from drake_vs.core.task import ServoOutput, Task
+
+#: the prediction models
+MODELS = ("local", "global")
+#: a predicted point closer to the camera plane than this (m) ends the SQP iterations
+_MIN_DEPTH = 1e-3
+
+
+def adjoint(X: RigidTransform) -> np.ndarray:
+    """6 x 6 map of a twist (v, w) in frame B to frame A, X = X_AB: [[R, [p]x R], [0, R]]."""
+    R = X.rotation().matrix()
+    Ad = np.zeros((6, 6))
+    Ad[:3, :3] = R
+    Ad[3:, 3:] = R
+    Ad[:3, 3:] = skew(X.translation()) @ R
+    return Ad
+
+
+def right_jacobian(xi, terms: int = 10) -> np.ndarray:
+    """The right Jacobian of SE(3)'s exponential at the twist ``xi`` (v, w):
+    exp(xi + d) = exp(xi) exp(J_r(xi) d) to first order; its series
+    sum_k (-ad_xi)^k / (k + 1)!, ad_xi = [[w]x, [v]x; 0, [w]x] (for |xi| well below pi)."""
+    xi = np.asarray(xi, dtype=float)
+    ad = np.zeros((6, 6))
+    ad[:3, :3] = ad[3:, 3:] = skew(xi[3:])
+    ad[:3, 3:] = skew(xi[:3])
+    J = np.eye(6)
+    term = np.eye(6)
+    for k in range(1, terms):
+        term = term @ (-ad) / (k + 1)
+        J = J + term
+    return J
+
+
+class PredictiveTask(Task):
+    """A scheme's stateless task (``inner``, which supplies (s, s*, L)) with its law solved
+    as the predictive problem of the module docstring.  ``camera``: the law's intrinsics
+    (the visibility bounds); ``period`` T (s); ``object_points`` (n, 3) in O: the target
+    points kept in view (and, for a feature task's global model, re-projected);
+    ``margin_px`` (None: no visibility rows); the twist bounds (m/s, rad/s; None:
+    unbounded); ``input_weight`` rho; ``terminal_weight``; ``solver`` for the QPs;
+    ``sqp_iterations`` of the global model."""
+
+    extra_diagnostics = QP_DIAGNOSTICS
+
+    def __init__(self, inner: Task, *, camera: CameraIntrinsics, period: float, object_points,
+                 horizon: int = 10, model: str = "local", margin_px: float | None = 10.0,
+                 max_linear: float | None = None, max_angular: float | None = None,
+                 input_weight: float = 1e-3, terminal_weight: float = 1.0, solver: str = "osqp",
+                 sqp_iterations: int = 2, slack_weight: float = 1e6):
+        if inner.initial_state is not None or inner.joint_space:
+            raise ValueError("the predictive law wraps a stateless task on the camera twist (not Broyden's)")
+        if model not in MODELS:
+            raise ValueError(f"model: one of {', '.join(MODELS)}, got {model!r}")
+        if solver not in SOLVERS:
+            raise ValueError(f"solver: one of {', '.join(SOLVERS)} (the QPs of either model), got {solver!r}")
+        if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
+            raise ValueError(f"horizon: a whole number of periods >= 1, got {horizon!r}")
+        if isinstance(sqp_iterations, bool) or int(sqp_iterations) != sqp_iterations or sqp_iterations < 1:
+            raise ValueError(f"sqp_iterations: a whole number >= 1, got {sqp_iterations!r}")
+        for name, value, positive in (("period", period, True), ("slack_weight", slack_weight, True),
+                                      ("input_weight", input_weight, False),
+                                      ("terminal_weight", terminal_weight, False)):
+            if not (math.isfinite(value) and (value > 0 if positive else value >= 0)):
+                raise ValueError(f"{name}: a finite number {'> 0' if positive else '>= 0'}, got {value!r}")
+        self.inner = inner
+        self.law = inner.law
+        self.camera = camera
+        self.period = float(period)
+        self.horizon = int(horizon)
+        self.model = model
+        self.object_points = np.asarray(object_points, dtype=float).reshape(-1, 3)
+        self.margin_px = margin_px
+        self.bounds = None if margin_px is None else image_bounds(camera, margin_px)
+        lb, ub = twist_bounds(max_linear, max_angular)
+        self.twist_box = (np.tile(lb, self.horizon), np.tile(ub, self.horizon))
+        self.input_weight = float(input_weight)
+        self.terminal_weight = float(terminal_weight)
+        self.solver = solver
+        self.sqp_iterations = int(sqp_iterations)
+        self.slack_weight = float(slack_weight)
+        #: w_j, j = 1..N
+        self.stage_weights = np.ones(self.horizon)
+        self.stage_weights[-1] += self.terminal_weight
+        self.kind = None                 # the global model's error: "point" or "feature"
+        extra = ("xy", "Z") if self.bounds is not None else ()
+        if model == "global":
+            if hasattr(inner, "features_at") and hasattr(inner, "error"):
+                self.kind = "feature"
+                extra += ("X_CO",)
+            elif callable(getattr(inner, "features", None)) and hasattr(inner, "s_star") \
+                    and hasattr(inner, "interaction_matrix"):
+                self.kind = "point"
+                extra += ("xy", "Z")
+            else:
+                raise ValueError("the global model predicts a point task (features(xy), s*) or a "
+                                 f"feature task (features_at, error); {type(inner).__name__} is neither: "
+                                 "use model: local")
+        self.inputs = tuple(inner.inputs) + tuple(dict.fromkeys(i for i in extra if i not in inner.inputs))
+        self.optional_inputs = tuple(inner.optional_inputs)
+        self.extra_diagnostics = tuple(inner.extra_diagnostics) + QP_DIAGNOSTICS
+
+    def __getattr__(self, name):                # the inner task's own attributes (features, s_star, ...)
+        if name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+    def terms(self, **kwargs):
+        return self.inner.terms(**kwargs)
+
+    def compute(self, xy=None, Z=None, X_CO=None, *, t: float = 0.0, t0: float = 0.0,
+                e1_initial=None, de_dt=None, joint_state=None, **measured) -> ServoOutput:
+        """The wrapped law's step (error, gain, conditioning) with the twist u_0 of the
+        horizon's optimum."""
+        inner_kwargs = {k: v for k, v in measured.items() if v is not None}
+        terms = self.inner.terms(xy=xy, Z=Z, X_CO=X_CO, **inner_kwargs)
+        if terms.decoupling is not None:
+            raise ValueError("the predictive law needs a task of (s, s*, L); a decoupled law (partitioned) is not")
+        plain = self.law._step(*terms, t, t0, e1_initial, de_dt)
+        L_hat = self.law.interaction_matrix(terms.L, terms.L_star)
+        e0 = np.asarray(plain.error, dtype=float)
+        lam = float(plain.gain)
+        points = QpTask._points(self, xy, Z, X_CO) if (self.bounds is not None or self.kind == "point") else None
+        results = [self._local(L_hat, e0, lam, points, plain.twist)]
+        if self.kind is not None and results[-1].status != FAILED:
+            weights = (terms.details or {}).get("weights")
+            model = _GlobalModel(self, points, X_CO, e0, weights)
+            for _ in range(self.sqp_iterations):
+                res = model.sqp_step(results[-1].u, lam)
+                if res is None:         # a predicted point behind the camera: keep the iterate
+                    break
+                results.append(res)
+                if res.status == FAILED:
+                    break
+        last = results[-1]
+        failed = last.status == FAILED
+        u = np.zeros(6) if failed else last.u[:6]
+        details = dict(plain.details or {})
+        details.update(qp_status=float(max(r.status for r in results)),
+                       qp_time_ms=1e3 * sum(r.time_s for r in results),
+                       qp_slack=math.nan if failed else max(r.slack for r in results),
+                       qp_active=float(last.active))
+        return dataclasses.replace(plain, twist=u, saturation_scale=1.0, details=details)
+
+    # --- the local model ---------------------------------------------------------------------
+
+    def _local(self, L_hat, e0, lam, points, guess_twist):
+        """The QP of the local model (module docstring)."""
+        N, T, w = self.horizon, self.period, self.stage_weights
+        decay = (1.0 - lam * T) ** np.arange(N + 1)            # e_ref_j / e_0, j = 0..N
+        tail = np.cumsum(w[::-1])[::-1]                          # sum_{j > k} w_j, k = 0..N-1
+        # u_k moves e_j for j > k: H_ab = 2 tail[max(a, b)] L^T L, g_a = 2 sum_{j>a} w_j c_j / T L^T e0
+        idx = np.arange(N)
+        Wm = tail[np.maximum.outer(idx, idx)]
+        c = np.cumsum((w * (1.0 - decay[1:]) / T)[::-1])[::-1]
+        M = L_hat.T @ L_hat
+        H = 2.0 * (np.kron(Wm, M) + self.input_weight * np.eye(6 * N))
+        g = 2.0 * np.kron(c, L_hat.T @ e0)
+        rows = []
+        if self.bounds is not None:
+            step = visibility_rows(*points, self.bounds, T)     # x_1 - x_0 = T L_p u_0
+            zero = np.zeros_like(step.A)
+            for j in range(1, N + 1):
+                rows.append(Rows(np.hstack([step.A] * j + [zero] * (N - j)), step.lb, step.ub,
+                                 f"visibility[{j}]"))
+        guess = np.outer(decay[:N], guess_twist).reshape(-1)
+        return solve_constrained(H, g, rows, bounds=self.twist_box, solver=self.solver,
+                                 slack_weight=self.slack_weight, initial_guess=guess)
+
+
+class _GlobalModel:
+    """The global model of one step: the pose integrated over the horizon, the target
+    points and the task's error re-projected, and its linearisation (module docstring)."""
+
+    def __init__(self, task: PredictiveTask, points, X_CO, e0, weights):
+        self.task = task
+        inner = task.inner
+        if points is not None:
+            xy, Z = points
+            self.P0 = np.column_stack([xy * Z[:, None], Z])      # the points in C_0 (n, 3)
+        else:
+            self.P0 = None
+        if task.kind == "feature":
+            if X_CO is None:
+                raise ValueError("the global model of a feature task needs the pose estimate X_CO")
+            self.X_CO = X_CO
+        self.weights = None if weights is None else np.asarray(weights, dtype=float)
+        self.inner = inner
+        self.e0 = e0
+        self.offset = None          # measured e_0 - the model's e_0 (held over the horizon)
+
+    def _error_and_L(self, X):
+        """The model's error and its interaction matrix at the camera pose X = X_C0Cj, and
+        the target points there ((xy, Z) or None)."""
+        inner = self.inner
+        pts = None
+        if self.P0 is not None:
+            p = X.inverse().multiply(self.P0.T).T
+            pts = (p[:, :2] / p[:, 2:3], p[:, 2])
+        if self.task.kind == "point":
+            xy, Z = pts
+            e = inner.features(xy) - inner.s_star
+            L = inner.interaction_matrix(xy, Z)
+        else:
+            X_CjO = X.inverse() @ self.X_CO
+            s = inner.features_at(X_CjO)
+            e = inner.error(s)
+            L = inner._stack_L(s, X_CjO)
+        if self.weights is not None:
+            e = self.weights * e
+            L = L * self.weights[:, None]
+        return e, L, pts
+
+    def linearise(self, U):
+        """The predicted errors e_1..e_N (N m,) at the twists ``U`` (6N,) (with the held
+        model-to-measurement offset), their Jacobian G (N m, 6N), and per step the target
+        points (xy, Z) and their normalised image Jacobian (2n, 6N) (None without points);
+        None when a predicted point is behind the camera."""
+        task = self.task
+        N, T = task.horizon, task.period
+        us = np.asarray(U, dtype=float).reshape(N, 6)
+        X = [RigidTransform()]
+        D = []                                   # Ad(X_{k+1}) T J_r(T u_k), k = 0..N-1
+        for k in range(N):
+            X.append(X[k] @ se3_exp(us[k], T))
+            D.append(adjoint(X[k + 1]) @ (T * right_jacobian(T * us[k])))
+        D = np.hstack(D)
+        if self.offset is None:
+            self.offset = self.e0 - self._error_and_L(X[0])[0]
+        m = self.e0.size
+        E = np.empty(N * m)
+        G = np.zeros((N * m, 6 * N))
+        points = []
+        for j in range(1, N + 1):
+            e, L, pts = self._error_and_L(X[j])
+            if pts is not None and not np.all(pts[1] > _MIN_DEPTH):
+                return None
+            B = adjoint(X[j].inverse()) @ D[:, :6 * j]           # du_k -> camera twist at C_j
+            E[(j - 1) * m:j * m] = e + self.offset
+            G[(j - 1) * m:j * m, :6 * j] = L @ B
+            if pts is not None:
+                P = np.zeros((pts[0].size, 6 * N))
+                P[:, :6 * j] = point_interaction_matrix(*pts) @ B
+                points.append((pts, P))
+        return E, G, points
+
+    def sqp_step(self, U, lam):
+        """The QP of the model linearised about the twists ``U`` (6N,); None when a predicted
+        point is behind the camera."""
+        task = self.task
+        N, T = task.horizon, task.period
+        U = np.asarray(U, dtype=float)
+        lin = self.linearise(U)
+        if lin is None:
+            return None
+        E, G, points = lin
+        e_ref = np.kron((1.0 - lam * T) ** np.arange(1, N + 1), self.e0)
+        r = E - e_ref - G @ U                    # e(U') - e_ref ~ r + G U'
+        wr = np.repeat(task.stage_weights, self.e0.size) / T ** 2
+        H = 2.0 * ((G.T * wr) @ G + task.input_weight * np.eye(6 * N))
+        g = 2.0 * (G.T @ (wr * r))
+        rows = []
+        if task.bounds is not None:
+            lo, hi = task.bounds
+            for j, ((xy, _), P) in enumerate(points, start=1):
+                x = xy.reshape(-1) - P @ U       # x(U') ~ x + P U'
+                n = xy.shape[0]
+                rows.append(Rows(P, np.tile(lo, n) - x, np.tile(hi, n) - x, f"visibility[{j}]"))
+        return solve_constrained(H, g, rows, bounds=task.twist_box, solver=task.solver,
+                                 slack_weight=task.slack_weight, initial_guess=U)
+
+
+__all__ = ["PredictiveTask", "MODELS", "adjoint", "right_jacobian"]

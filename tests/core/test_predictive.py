@@ -1,0 +1,373 @@
+"""Visual predictive control (drake_vs.core.predictive): the one-step law at N = 1, the global
+model's SQP against a nonlinear least-squares solve of the same cost, its Jacobians against
+finite differences, visibility over a closed loop, the softened and failed problems."""
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy.optimize import least_squares
+
+from drake_vs.core import predictive
+from drake_vs.core.broyden import BroydenTask
+from drake_vs.core.camera import CameraIntrinsics
+from drake_vs.core.constrained import FAILED, SOFTENED, SOLVED, QpTask, image_bounds
+from drake_vs.core.feature_task import FeatureTask
+from drake_vs.core.features.point import point_interaction_matrix
+from drake_vs.core.features.three_d import ThetaUFeature, TranslationFeature
+from drake_vs.core.gain import ConstantGain
+from drake_vs.core.ibvs import PointIbvs
+from drake_vs.core.predictive import PredictiveTask, right_jacobian
+from drake_vs.core.se3 import pose, se3_exp
+from drake_vs.core.task import ServoLaw, Task
+
+CAMERA = CameraIntrinsics(width=640, height=480, fx=800, fy=800, cx=319.5, cy=239.5)
+SQUARE = np.array([[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]])
+GOAL = pose([0.0, 0.0, 1.0])
+T = 0.04
+#: a start from which IBVS on L* (interaction: desired) takes a point ~56 px out of the image
+#: (starting 16.9 px inside), while the error still converges
+ESCAPE = pose([0.03, -0.106, 0.765], [0.191, 0.076, 1.549])
+START = pose([0.05, 0.03, 0.8], [0.1, -0.1, 0.6])
+
+
+def _project(X_CO):
+    P = X_CO.multiply(SQUARE.T).T
+    return P[:, :2] / P[:, 2:3], P[:, 2]
+
+
+def _ibvs(interaction="current"):
+    xy, Z = _project(GOAL)
+    return PointIbvs(camera=CAMERA, desired_xy=xy, desired_depth=Z,
+                     law=ServoLaw(interaction=interaction, gain=ConstantGain(0.5)))
+
+
+def _mpc(inner=None, **kw):
+    kw = {"camera": CAMERA, "period": T, "object_points": SQUARE, **kw}
+    return PredictiveTask(_ibvs() if inner is None else inner, **kw)
+
+
+def _border(xy):
+    return float(CAMERA.border_distance(CAMERA.unnormalize(xy)).min())
+
+
+def _true_residuals(inner, X_CO, N, lam=0.5, terminal_weight=1.0, rho=0.0):
+    """The global model's cost as residuals (module docstring), through se3_exp and the
+    task's own features: an independent evaluation."""
+    w = np.ones(N)
+    w[-1] += terminal_weight
+    if isinstance(inner, FeatureTask):
+        def err(X):
+            return inner.error(inner.features_at(X))
+    else:
+        def err(X):
+            return inner.features(_project(X)[0]) - inner.s_star
+    e0 = err(X_CO)
+
+    def residuals(U):
+        X, out = X_CO, []
+        for j in range(N):
+            X = se3_exp(U[6 * j:6 * j + 6], T).inverse() @ X
+            out.append(np.sqrt(w[j]) * (err(X) - (1 - lam * T) ** (j + 1) * e0) / T)
+        out.append(np.sqrt(rho) * U)
+        return np.concatenate(out)
+    return residuals
+
+
+# --- (1) the one-step law ---------------------------------------------------------------------
+
+@pytest.mark.parametrize("horizon", [1, 4, 10])
+def test_unconstrained_local_law_is_the_one_step_law(horizon):
+    # N = 1 is the required case; for any N the reference is tracked exactly by
+    # u_j = -lambda (1 - lambda T)^j L^+ e0, so u_0 is the same
+    inner = _ibvs()
+    xy, Z = _project(START)
+    plain = inner.compute(xy, Z)
+    out = _mpc(horizon=horizon, margin_px=None, input_weight=0.0).compute(xy, Z)
+    np.testing.assert_allclose(out.twist, plain.twist, atol=1e-7)
+    np.testing.assert_allclose(out.error, plain.error)
+    assert out.gain == plain.gain and out.condition_number == plain.condition_number
+    assert out.details["qp_status"] == SOLVED and out.details["qp_active"] == 0
+    assert np.linalg.norm(plain.twist) > 0.1          # a real motion, not a trivial zero
+
+
+def test_horizon_one_is_the_qp_law_with_its_damping_and_rows():
+    # w_1 = 1 with terminal_weight 0: the problem of QpTask (damping rho), visibility rows active
+    inner = _ibvs("desired")
+    xy, Z = _project(ESCAPE)
+    kw = {"camera": CAMERA, "period": T, "object_points": SQUARE, "margin_px": 60.0}
+    qp = QpTask(inner, damping=0.02, **kw).compute(xy, Z)
+    mpc = PredictiveTask(inner, horizon=1, input_weight=0.02, terminal_weight=0.0, **kw).compute(xy, Z)
+    assert qp.details["qp_status"] == mpc.details["qp_status"]
+    np.testing.assert_allclose(mpc.twist, qp.twist, atol=1e-6)
+
+
+def _spy(monkeypatch):
+    """The solutions (6N,) of every QP the predictive law solves, in order."""
+    real, solutions = predictive.solve_constrained, []
+
+    def spy(H, g, rows, **kw):
+        res = real(H, g, rows, **kw)
+        solutions.append(res.u)
+        return res
+    monkeypatch.setattr(predictive, "solve_constrained", spy)
+    return solutions
+
+
+def test_local_problem_is_the_weighted_least_squares_of_the_horizon(monkeypatch):
+    # every twist of the horizon against numpy's least squares of the stacked residuals
+    # sqrt(w_j) (e_0 + T L sum_{k<j} u_k - e_ref_j) / T and sqrt(rho) u
+    N, rho, terminal = 3, 0.05, 4.0
+    solutions = _spy(monkeypatch)
+    inner = _ibvs()
+    xy, Z = _project(START)
+    out = _mpc(inner, horizon=N, margin_px=None, input_weight=rho, terminal_weight=terminal).compute(xy, Z)
+    L, e0, lam = point_interaction_matrix(xy, Z), xy.reshape(-1) - inner.s_star, 0.5
+    w = [1.0] * (N - 1) + [1.0 + terminal]
+    A = [np.sqrt(w[j - 1]) * np.hstack([L] * j + [np.zeros_like(L)] * (N - j)) for j in range(1, N + 1)]
+    b = [np.sqrt(w[j - 1]) * (1 - (1 - lam * T) ** j) * e0 / T for j in range(1, N + 1)]
+    A.append(np.sqrt(rho) * np.eye(6 * N))
+    b.append(np.zeros(6 * N))
+    U = np.linalg.lstsq(np.vstack(A), -np.concatenate(b), rcond=None)[0]
+    np.testing.assert_allclose(solutions[-1], U, atol=1e-7)
+    np.testing.assert_allclose(out.twist, U[:6], atol=1e-7)
+    assert np.abs(U[:6] - inner.compute(xy, Z).twist).max() > 1e-3       # not the one-step law
+
+
+def test_local_visibility_rows_hold_at_every_step_of_the_horizon(monkeypatch):
+    # from ESCAPE under L*, a 12 px margin binds from step 3 on, not at step 1
+    N, margin = 10, 12.0
+    solutions = _spy(monkeypatch)
+    xy, Z = _project(ESCAPE)
+    out = _mpc(_ibvs("desired"), horizon=N, margin_px=margin).compute(xy, Z)
+    U = solutions[-1].reshape(N, 6)
+    L_p = point_interaction_matrix(xy, Z)
+    lo, hi = image_bounds(CAMERA, margin)
+    slack = []
+    for j in range(1, N + 1):
+        x = (xy.reshape(-1) + T * L_p @ U[:j].sum(axis=0)).reshape(-1, 2)     # the local model
+        slack.append(min((x - lo).min(), (hi - x).min()))
+    assert min(slack) > -1e-7
+    assert slack[0] > 1e-3 and min(slack[2:]) < 1e-7
+    assert out.details["qp_status"] == SOLVED and out.details["qp_active"] >= 1
+    np.testing.assert_allclose(out.twist, U[0])
+
+
+# --- (2) the global model --------------------------------------------------------------------
+
+def test_global_model_agrees_with_local_to_first_order():
+    xy_star, _ = _project(GOAL)
+    rel = []
+    for scale in (0.1, 0.01):
+        X = pose([0.2 * scale, -0.1 * scale, 1.0 - 0.5 * scale], [0.3 * scale, 0.2 * scale, 1.0 * scale])
+        xy, Z = _project(X)
+        loc = _mpc(horizon=1, margin_px=None, input_weight=0.0).compute(xy, Z).twist
+        glo = _mpc(horizon=1, model="global", margin_px=None, input_weight=0.0).compute(xy, Z).twist
+        rel.append(np.linalg.norm(glo - loc) / np.linalg.norm(loc))
+    assert rel[0] < 1e-2
+    assert rel[1] < 0.2 * rel[0]           # the difference is second order in the error
+
+
+@pytest.mark.parametrize("horizon", [1, 5])
+def test_global_sqp_reaches_the_nonlinear_optimum(horizon, monkeypatch):
+    inner = _ibvs()
+    xy, Z = _project(START)
+    sol = least_squares(_true_residuals(inner, START, horizon), np.zeros(6 * horizon), method="lm",
+                        xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    out = _mpc(horizon=horizon, model="global", margin_px=None, input_weight=0.0,
+               sqp_iterations=4).compute(xy, Z)
+    np.testing.assert_allclose(out.twist, sol.x[:6], atol=1e-6)
+    # and the local model's optimum is not it (the test can tell them apart)
+    local = _mpc(horizon=horizon, margin_px=None, input_weight=0.0).compute(xy, Z)
+    assert np.abs(local.twist - sol.x[:6]).max() > 1e-4
+
+
+def test_global_sqp_on_a_feature_task_reaches_the_nonlinear_optimum():
+    inner = FeatureTask([ThetaUFeature(GOAL), TranslationFeature(GOAL)], GOAL,
+                        law=ServoLaw(gain=ConstantGain(0.5)))
+    N = 3
+    sol = least_squares(_true_residuals(inner, START, N, rho=1e-3), np.zeros(6 * N), method="lm",
+                        xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    task = _mpc(inner, horizon=N, model="global", margin_px=None, sqp_iterations=4)
+    assert "X_CO" in task.inputs
+    np.testing.assert_allclose(task.compute(X_CO=START).twist, sol.x[:6], atol=1e-6)
+
+
+def test_global_model_is_matched_to_the_measured_error():
+    # a measured feature task whose detector is biased: the model's error at j = 0 is not the
+    # measured one; the offset held over the horizon keeps the law on the measured error
+    inner = FeatureTask([ThetaUFeature(GOAL), TranslationFeature(GOAL)], GOAL, measured=True,
+                        law=ServoLaw(gain=ConstantGain(0.5)))
+    X = pose([0.01, -0.005, 1.01], [0.01, 0.02, 0.03])
+    s = inner.features_at(X) + np.array([0.004, -0.003, 0.002, 0.003, 0.001, -0.002])
+    kw = {"horizon": 1, "margin_px": None, "input_weight": 0.0}
+    loc = _mpc(inner, **kw).compute(X_CO=X, s=s).twist
+    glo = _mpc(inner, model="global", **kw).compute(X_CO=X, s=s).twist
+    assert np.linalg.norm(glo - loc) < 1e-2 * np.linalg.norm(loc)
+
+
+@pytest.mark.parametrize("kind", ["point", "feature"])
+def test_global_jacobians_are_the_finite_differences(kind):
+    N = 4
+    if kind == "point":
+        inner = _ibvs()
+    else:
+        inner = FeatureTask([ThetaUFeature(GOAL), TranslationFeature(GOAL)], GOAL,
+                            law=ServoLaw(gain=ConstantGain(0.5)))
+    task = _mpc(inner, horizon=N, model="global", margin_px=10.0)
+    xy, Z = _project(START)
+    e0 = inner.terms(xy=xy, Z=Z, X_CO=START).s - inner.s_star
+    model = predictive._GlobalModel(task, (xy, Z), START, e0, None)
+    U = np.random.default_rng(3).normal(size=6 * N) * 0.5
+    E, G, points = model.linearise(U)
+    P = np.vstack([p for _, p in points])
+    h = 1e-6
+    G_fd, P_fd = [], []
+    for i in range(6 * N):
+        d = np.zeros(6 * N)
+        d[i] = h
+        (Ep, _, pp), (Em, _, pm) = model.linearise(U + d), model.linearise(U - d)
+        G_fd.append((Ep - Em) / (2 * h))
+        P_fd.append(np.concatenate([(a[0] - b[0]).ravel() for (a, _), (b, _) in zip(pp, pm)]) / (2 * h))
+    np.testing.assert_allclose(G, np.column_stack(G_fd), atol=1e-8)
+    np.testing.assert_allclose(P, np.column_stack(P_fd), atol=1e-8)
+    assert np.abs(G).max() > 1e-2
+
+
+def test_right_jacobian_is_the_exponentials():
+    xi = np.array([0.05, -0.02, 0.03, 0.04, 0.06, -0.05])
+    d = np.array([1.0, -2.0, 0.5, 0.3, -0.7, 1.1]) * 1e-6
+    # exp(xi + d) = exp(xi) exp(J_r d): compare through the poses
+    lhs = se3_exp(xi + d)
+    rhs = se3_exp(xi) @ se3_exp(right_jacobian(xi) @ d)
+    wrong = se3_exp(xi) @ se3_exp(d)
+    assert np.abs(lhs.GetAsMatrix4() - rhs.GetAsMatrix4()).max() < 1e-11
+    assert np.abs(lhs.GetAsMatrix4() - wrong.GetAsMatrix4()).max() > 1e-8
+
+
+# --- (3) visibility over a closed loop --------------------------------------------------------
+
+def _closed_loop(task, X_CO, steps=200):
+    """(the smallest border distance over the run (px), the final error norm, the statuses)."""
+    worst, statuses = np.inf, []
+    for _ in range(steps + 1):
+        xy, Z = _project(X_CO)
+        worst = min(worst, _border(xy))
+        out = task.compute(xy, Z)
+        assert np.all(np.isfinite(out.twist))
+        statuses.append((out.details or {}).get("qp_status", SOLVED))
+        X_CO = se3_exp(out.twist, T).inverse() @ X_CO
+    return worst, float(np.linalg.norm(out.error)), statuses
+
+
+@pytest.mark.parametrize("model,horizon", [("local", 10), ("global", 5)])
+def test_closed_loop_keeps_the_points_in_the_margin_and_converges(model, horizon):
+    inner = _ibvs("desired")
+    xy0, _ = _project(ESCAPE)
+    e0 = np.linalg.norm(xy0.reshape(-1) - inner.s_star)
+    assert _border(xy0) > 15.0
+    plain_worst, plain_e, _ = _closed_loop(inner, ESCAPE)
+    assert plain_worst < 0.0 and plain_e < 0.05 * e0          # the plain law leaves the image
+    task = _mpc(inner, horizon=horizon, model=model, margin_px=10.0)
+    worst, e, statuses = _closed_loop(task, ESCAPE)
+    assert worst >= 10.0 - 0.5, worst
+    assert e < 0.05 * e0, e / e0
+    assert set(statuses) == {SOLVED}
+
+
+# --- (4) the softened and failed problems -----------------------------------------------------
+
+@pytest.mark.parametrize("model", ["local", "global"])
+def test_a_point_past_the_margin_gives_the_softened_problem(model):
+    X = pose([0.02, 0.0, 1.0], [0.0, 0.0, 0.3])
+    xy, Z = _project(X)
+    assert 0.0 < _border(xy) < 158.0
+    # past the margin, still in the image; the twist box keeps step 1 from reaching the band
+    out = _mpc(horizon=5, model=model, margin_px=158.0, max_linear=0.05, max_angular=0.1).compute(xy, Z)
+    assert out.details["qp_status"] == SOFTENED
+    assert out.details["qp_slack"] > 0.0
+    assert np.all(np.isfinite(out.twist)) and np.linalg.norm(out.twist) > 0.0
+
+
+@pytest.mark.parametrize("model", ["local", "global"])
+def test_a_failed_solve_gives_a_zero_twist(model, monkeypatch):
+    real = predictive.solve_constrained
+    calls = []
+
+    def failing(H, g, rows, **kw):
+        calls.append(1)
+        res = real(H, g, rows, **kw)
+        # the local solve succeeds, the global model's first SQP step fails
+        return res if (model == "global" and len(calls) == 1) else dataclasses.replace(
+            res, u=np.zeros_like(res.u), status=FAILED, slack=np.nan)
+    monkeypatch.setattr(predictive, "solve_constrained", failing)
+    xy, Z = _project(START)
+    out = _mpc(horizon=3, model=model).compute(xy, Z)
+    assert out.details["qp_status"] == FAILED
+    np.testing.assert_array_equal(out.twist, np.zeros(6))
+    assert len(calls) == (2 if model == "global" else 1)
+
+
+def test_twist_box_holds_on_every_step():
+    xy, Z = _project(ESCAPE)
+    task = _mpc(horizon=4, max_linear=0.02, max_angular=0.05, input_weight=0.0)
+    out = task.compute(xy, Z)
+    assert np.abs(out.twist[:3]).max() <= 0.02 + 1e-7 and np.abs(out.twist[3:]).max() <= 0.05 + 1e-7
+    assert np.isclose(np.abs(out.twist[3:]).max(), 0.05, atol=1e-6)        # it binds
+
+
+# --- (5) bad arguments ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("kw,match", [
+    ({"horizon": 0}, "horizon"), ({"horizon": 2.5}, "horizon"), ({"horizon": True}, "horizon"),
+    ({"model": "nonlinear"}, "model"), ({"solver": "ipopt"}, "solver"),
+    ({"period": 0.0}, "period"), ({"input_weight": -1.0}, "input_weight"),
+    ({"terminal_weight": float("nan")}, "terminal_weight"), ({"slack_weight": 0.0}, "slack_weight"),
+    ({"model": "global", "sqp_iterations": 0}, "sqp_iterations"),
+    ({"margin_px": 300.0}, "margin"),
+])
+def test_bad_arguments_are_refused(kw, match):
+    with pytest.raises(ValueError, match=match):
+        _mpc(**kw)
+
+
+def test_tasks_it_cannot_wrap_are_refused():
+    broyden = BroydenTask.__new__(BroydenTask)       # a stateful task (its state is the point)
+    with pytest.raises(ValueError, match="stateless"):
+        _mpc(broyden)
+
+    inner = _ibvs()
+
+    class Opaque(Task):                               # (s, s*, L) but no model to predict
+        law = inner.law
+        inputs = ("xy", "Z")
+
+        def terms(self, **kw):
+            return inner.terms(**kw)
+    opaque = Opaque()
+    _mpc(opaque)                                     # the local model is fine
+    with pytest.raises(ValueError, match="global model"):
+        _mpc(opaque, model="global")
+
+
+def test_a_decoupled_task_is_refused():
+    from drake_vs.core.task import Decoupling, TaskTerms
+    inner = _ibvs()
+
+    class Decoupled(PointIbvs):
+        def terms(self, **kw):
+            return TaskTerms(*inner.terms(**kw)[:4], decoupling=Decoupling((7,), (5,), (1.0,)))
+    task = _mpc(Decoupled(camera=CAMERA, desired_xy=inner.desired_xy, desired_depth=inner.desired_depth))
+    xy, Z = _project(START)
+    with pytest.raises(ValueError, match="decoupled"):
+        task.compute(xy, Z)
+
+
+def test_inputs_and_diagnostics_are_the_qp_laws():
+    task = _mpc()
+    assert task.inputs == ("xy", "Z")
+    assert task.extra_diagnostics[-4:] == ("qp_status", "qp_time_ms", "qp_slack", "qp_active")
+    inner = FeatureTask([ThetaUFeature(GOAL), TranslationFeature(GOAL)], GOAL)
+    assert _mpc(inner, margin_px=None).inputs == ("X_CO",)
+    assert _mpc(inner).inputs == ("X_CO", "xy", "Z")
+    point = _ibvs()
+    assert _mpc(point, margin_px=None).s_star is point.s_star       # the inner task's attributes
