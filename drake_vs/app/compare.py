@@ -12,10 +12,12 @@ import numpy as np
 from drake_vs.app import runner, builders as setup
 from drake_vs.app.output import folder as output, plots
 from drake_vs.app.scenario.loader import Scenario, ScenarioError, scheme_kinds, scheme_name, validate
+from drake_vs.core.scheme_blocks import CONSTRAINABLE, ConstrainedLaw
 
 #: Columns of comparison.csv / comparison.md, in order.
 METRICS = ("scheme", "status", "steps_to_threshold", "final_pixel_error_norm", "camera_path_length",
-           "max_retreat", "min_border_distance_px", "left_image")
+           "max_retreat", "min_border_distance_px", "left_image", "min_joint_margin_rad", "wall_ms_per_step",
+           "solve_ms_median")
 
 
 def metrics(sc: Scenario, result: runner.RunResult) -> dict:
@@ -35,7 +37,13 @@ def metrics(sc: Scenario, result: runner.RunResult) -> dict:
             "camera_path_length": s["camera_path_length"],
             "max_retreat": float(max(0.0, np.nanmax(depth.mean(axis=1)) - ref)),
             "min_border_distance_px": float(np.nanmin(border)) if np.isfinite(border).any() else None,
-            "left_image": bool((visible < 0.5).any())}
+            "left_image": bool((visible < 0.5).any()),
+            # the robot's closest approach to a joint position limit (rad)
+            "min_joint_margin_rad": s.get("limits", {}).get("min_position_margin_rad"),
+            # the run's wall time (build and simulation) per servo step, and a constrained
+            # law's median solve time
+            "wall_ms_per_step": 1e3 * s["provenance"]["wall_time_s"] / max(s["steps"], 1),
+            "solve_ms_median": s.get("constrained", {}).get("solve_ms_median")}
 
 
 #: the image-space threshold compare judges every scheme by when the scenario names none (px)
@@ -106,7 +114,15 @@ def _compare(sc: Scenario, schemes: list[str], out_dir: str | None, how: str,
     for i, name in enumerate(schemes):
         variant = copy.deepcopy(sc)
         kind = scheme_kinds()[name]   # the scenario's own settings when it is that scheme
-        if not isinstance(sc.servo.scheme, kind):
+        own = sc.servo.scheme
+        wrapped = getattr(own, "scheme", None) if isinstance(own, ConstrainedLaw) else None
+        if isinstance(wrapped, kind):           # the scheme a constrained scenario wraps
+            variant.servo.scheme = copy.deepcopy(wrapped)
+        elif issubclass(kind, ConstrainedLaw) and not isinstance(own, kind):
+            # a constrained law around the scenario's scheme (when it wraps that kind)
+            inner = copy.deepcopy(wrapped if wrapped is not None else own)
+            variant.servo.scheme = kind(scheme=inner) if isinstance(inner, CONSTRAINABLE) else kind()
+        elif not isinstance(own, kind):
             variant.servo.scheme = kind()
             if sc.is_robot and hasattr(variant.servo.scheme, "pose"):
                 variant.servo.scheme.pose = "pnp"       # a robot estimates the pose

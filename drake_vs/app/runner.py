@@ -174,7 +174,8 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
         message += "; and the arm exceeded its limits: " + _limits_line(extra["limits"], extra["limits_exceeded"])
     summary = results.summarize(header, rows, status=sim.status.value, message=message,
                                 steps_to_threshold=sim.stop.steps_to_threshold,
-                                period=scenario.servo_period, extra=extra)
+                                period=scenario.servo_period, extra=extra,
+                                image_size=(scenario.camera.width, scenario.camera.height))
     if model is not None and summary.get("final_law_pixel_error_norm") is not None:
         # the verdict is the law's (its error, its model); say where the true image ended
         summary["message"] += (f"; the law's model differs from the true camera: the true image ends "

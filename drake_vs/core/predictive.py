@@ -57,8 +57,8 @@ import numpy as np
 from pydrake.math import RigidTransform
 
 from drake_vs.core.camera import CameraIntrinsics
-from drake_vs.core.constrained import (FAILED, QP_DIAGNOSTICS, SOLVERS, QpTask, Rows, image_bounds,
-                                       solve_constrained, twist_bounds, visibility_rows)
+from drake_vs.core.constrained import (FAILED, QP_DIAGNOSTICS, SOLVERS, Rows, image_bounds, plain_step,
+                                       solve_constrained, target_points, twist_bounds, visibility_rows)
 from drake_vs.core.features.point import point_interaction_matrix
 from drake_vs.core.se3 import se3_exp, skew
 from drake_vs.core.task import ServoOutput, Task
@@ -145,20 +145,23 @@ class PredictiveTask(Task):
         #: w_j, j = 1..N
         self.stage_weights = np.ones(self.horizon)
         self.stage_weights[-1] += self.terminal_weight
-        self.kind = None                 # the global model's error: "point" or "feature"
+        self.kind = None                 # the global model: "point", "feature" or "pose"
         extra = ("xy", "Z") if self.bounds is not None else ()
         if model == "global":
             if hasattr(inner, "features_at") and hasattr(inner, "error"):
                 self.kind = "feature"
+                extra += ("X_CO",)
+            elif tuple(inner.inputs) == ("X_CO",):
+                self.kind = "pose"               # PBVS: its terms at the predicted pose
                 extra += ("X_CO",)
             elif callable(getattr(inner, "features", None)) and hasattr(inner, "s_star") \
                     and hasattr(inner, "interaction_matrix"):
                 self.kind = "point"
                 extra += ("xy", "Z")
             else:
-                raise ValueError("the global model predicts a point task (features(xy), s*) or a "
-                                 f"feature task (features_at, error); {type(inner).__name__} is neither: "
-                                 "use model: local")
+                raise ValueError("the global model predicts a point task (features(xy), s*), a feature "
+                                 "task (features_at, error) or a task of the pose alone; "
+                                 f"{type(inner).__name__} is none of them: use model: local")
         self.inputs = tuple(inner.inputs) + tuple(dict.fromkeys(i for i in extra if i not in inner.inputs))
         self.optional_inputs = tuple(inner.optional_inputs)
         self.extra_diagnostics = tuple(inner.extra_diagnostics) + QP_DIAGNOSTICS
@@ -175,15 +178,10 @@ class PredictiveTask(Task):
                 e1_initial=None, de_dt=None, joint_state=None, **measured) -> ServoOutput:
         """The wrapped law's step (error, gain, conditioning) with the twist u_0 of the
         horizon's optimum."""
-        inner_kwargs = {k: v for k, v in measured.items() if v is not None}
-        terms = self.inner.terms(xy=xy, Z=Z, X_CO=X_CO, **inner_kwargs)
-        if terms.decoupling is not None:
-            raise ValueError("the predictive law needs a task of (s, s*, L); a decoupled law (partitioned) is not")
-        plain = self.law._step(*terms, t, t0, e1_initial, de_dt)
-        L_hat = self.law.interaction_matrix(terms.L, terms.L_star)
+        terms, plain, L_hat = plain_step(self, "predictive law", xy, Z, X_CO, measured, t, t0, e1_initial, de_dt)
         e0 = np.asarray(plain.error, dtype=float)
         lam = float(plain.gain)
-        points = QpTask._points(self, xy, Z, X_CO) if (self.bounds is not None or self.kind == "point") else None
+        points = target_points(xy, Z, X_CO, self.object_points) if (self.bounds is not None or self.kind == "point") else None
         results = [self._local(L_hat, e0, lam, points, plain.twist)]
         if self.kind is not None and results[-1].status != FAILED:
             weights = (terms.details or {}).get("weights")
@@ -243,7 +241,7 @@ class _GlobalModel:
             self.P0 = np.column_stack([xy * Z[:, None], Z])      # the points in C_0 (n, 3)
         else:
             self.P0 = None
-        if task.kind == "feature":
+        if task.kind in ("feature", "pose"):
             if X_CO is None:
                 raise ValueError("the global model of a feature task needs the pose estimate X_CO")
             self.X_CO = X_CO
@@ -264,6 +262,12 @@ class _GlobalModel:
             xy, Z = pts
             e = inner.features(xy) - inner.s_star
             L = inner.interaction_matrix(xy, Z)
+        elif self.task.kind == "pose":
+            terms = inner.terms(X_CO=X.inverse() @ self.X_CO)
+            e = terms.s - terms.s_star if terms.error is None else terms.error
+            L = terms.L
+            if L is None:
+                raise ValueError("the global model needs the task's current L at the predicted pose")
         else:
             X_CjO = X.inverse() @ self.X_CO
             s = inner.features_at(X_CjO)

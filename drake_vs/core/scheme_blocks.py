@@ -23,10 +23,12 @@ from pydrake.math import RigidTransform
 from drake_vs.core import schemes
 from drake_vs.core.broyden import BroydenConfig, BroydenTask
 from drake_vs.core.camera import CameraIntrinsics
+from drake_vs.core.constrained import SOLVERS, QpTask
 from drake_vs.core.feature_task import FeatureTask
 from drake_vs.core.features.config import FEATURES, FeatureContext
 from drake_vs.core.features.image_moments import PIXEL_MODELS
 from drake_vs.core.features.three_d import Points
+from drake_vs.core.predictive import MODELS, PredictiveTask
 from drake_vs.core.registry import SCHEMES, ConfigError, bounded
 from drake_vs.core.task import ServoLaw, Task
 
@@ -423,4 +425,129 @@ class Broyden(SchemeConfig):
                            truth_camera=None if ctx.robot else ctx.true_camera, joint_space=ctx.robot)
 
 
-__all__ = ["SchemeContext", "SchemeCheck", "SchemeConfig", "Ibvs", "Pbvs", "Hybrid25d", "Partitioned", "Switching", "Features", "Broyden"]
+
+
+# --- constrained laws (drake_vs.core.constrained, drake_vs.core.predictive) ------------------
+
+#: the schemes a constrained law wraps (tasks of (s, s*, L))
+CONSTRAINABLE = (Ibvs, Pbvs, Hybrid25d, Features)
+
+
+@dataclasses.dataclass
+class ConstrainedLaw(SchemeConfig):
+    """What the constrained laws share: the wrapped ``scheme`` (a task of (s, s*, L):
+    !Ibvs, !Pbvs, !Hybrid25d, !Features), the visibility margin ``margin_px`` (every target
+    point kept that many px inside the image; null: no visibility rows), ``max_depth`` (m:
+    no target point farther from the camera; null: none), the camera twist
+    bounds ``max_linear`` (m/s) and ``max_angular`` (rad/s) per component (null: none), the
+    robot's joint rows (``joint_margin`` rad inside the position limits, the model's
+    velocity limits, ``acceleration_limit`` rad/s^2 or null), ``damping`` rho on ||u||^2,
+    ``solver`` and ``slack_weight`` (the softened problem when the rows are infeasible)."""
+    scheme: typing.Union[Ibvs, Pbvs, Hybrid25d, Features] = dataclasses.field(default_factory=Ibvs)
+    margin_px: typing.Optional[float] = bounded(10.0, 0.0, 1e4)
+    max_depth: typing.Optional[float] = bounded(None, 0.0, 1e3, low_open=True)
+    max_linear: typing.Optional[float] = bounded(None, 0.0, 100.0, low_open=True)
+    max_angular: typing.Optional[float] = bounded(None, 0.0, 100.0, low_open=True)
+    joint_margin: float = bounded(0.05, 0.0, 3.0)
+    acceleration_limit: typing.Optional[float] = bounded(None, 0.0, 1e4, low_open=True)
+    damping: float = bounded(0.0, 0.0, 1e6)
+    solver: str = "osqp"
+    slack_weight: float = bounded(1e6, 1e-6, 1e12, low_open=True)
+
+    def __getattr__(self, name):           # the wrapped scheme's own fields (pose, measure, ...)
+        if name.startswith("__") or name == "scheme":
+            raise AttributeError(name)
+        return getattr(self.scheme, name)
+
+    @property
+    def point_depths(self):
+        return self.scheme.point_depths
+
+    @property
+    def point_ibvs(self):
+        return self.scheme.point_ibvs
+
+    def reads_image(self):
+        return self.scheme.reads_image()
+
+    def measures_on_image(self):
+        return self.scheme.measures_on_image()
+
+    def printed_shapes(self):
+        return self.scheme.printed_shapes()
+
+    def check(self, key, ctx):
+        self.scheme.check(f"{key}.scheme", ctx)
+        _choice(self.solver, f"{key}.solver", tuple(SOLVERS))
+        for option, instead in (("servo.saturation", "max_linear / max_angular"),
+                                ("servo.continuity_mu", "nothing (the QP's solution is the command)"),
+                                ("servo.inverse", "damping")):
+            _require(option not in ctx.options,
+                     f"{option}: the constrained law solves the command itself; use its {instead} instead")
+        _require(not ctx.eye_to_hand, f"{key}: the constrained laws run eye-in-hand or free-flying, not eye-to-hand")
+        _require(not (isinstance(self.scheme, Features) and self.scheme.desired == "image"),
+                 f"{key}.scheme.desired: 'image' (teach by showing) is not built for a constrained law; use pose")
+
+    def _qp_options(self, ctx):
+        camera = ctx.pixel_camera or ctx.true_camera
+        return dict(camera=camera, period=ctx.period, object_points=ctx.object_points,
+                    margin_px=self.margin_px, max_depth=self.max_depth, max_linear=self.max_linear,
+                    max_angular=self.max_angular,
+                    damping=self.damping, solver=self.solver, slack_weight=self.slack_weight)
+
+
+@SCHEMES.register
+@dataclasses.dataclass
+class QpServo(ConstrainedLaw):
+    """The wrapped scheme's law as a quadratic program each frame
+    (:mod:`drake_vs.core.constrained`): min ||L u + lambda e||^2 + rho ||u||^2 under the
+    visibility, twist and (robot) joint rows, solved by Drake's OSQP or Clarabel."""
+    name = "qp"
+
+    def make_task(self, ctx):
+        inner = self.scheme.make_task(ctx)
+        return QpTask(inner, **self._qp_options(ctx), joint_margin=self.joint_margin,
+                      acceleration_limit=self.acceleration_limit,
+                      num_joints=ctx.num_inputs if ctx.robot else None)
+
+
+
+@SCHEMES.register
+@dataclasses.dataclass
+class PredictiveServo(ConstrainedLaw):
+    """Visual predictive control (:mod:`drake_vs.core.predictive`, Allibert, Courtial &
+    Chaumette 2010) of the wrapped scheme: the error driven along (1 - lambda T)^j e over a
+    ``horizon`` of N servo periods by the image-motion ``model`` (``local``: L held over the
+    horizon, one QP; ``global``: the camera pose integrated and the target re-projected,
+    ``sqp_iterations`` linearised QPs), the visibility and twist rows at every step of the
+    horizon, ``input_weight`` rho on ||u_j||^2 and ``terminal_weight`` on the last step;
+    the first command applied.  Free-flying only (its robot joint rows are not built)."""
+    name = "predictive"
+    horizon: int = bounded(10, 1, 200)
+    model: str = "local"
+    input_weight: float = bounded(1e-3, 0.0, 1e6)
+    terminal_weight: float = bounded(1.0, 0.0, 1e6)
+    sqp_iterations: int = bounded(2, 1, 50)
+
+    def check(self, key, ctx):
+        super().check(key, ctx)
+        _choice(self.model, f"{key}.model", MODELS)
+        _require(not ctx.robot, f"{key}: the predictive law runs on the free-flying camera (its joint rows "
+                 "over the horizon are not built); on a robot use !QpServo")
+        _require(self.max_depth is None, f"{key}.max_depth: the depth rows are !QpServo's (not over a horizon)")
+        _require(self.damping == 0.0, f"{key}.damping: !QpServo's; the predictive law weighs u by input_weight")
+        _require(self.acceleration_limit is None and self.joint_margin == 0.05,
+                 f"{key}: joint_margin / acceleration_limit are robot rows: not for the predictive law")
+
+    def make_task(self, ctx):
+        inner = self.scheme.make_task(ctx)
+        options = self._qp_options(ctx)
+        options.pop("max_depth")
+        options.pop("damping")
+        return PredictiveTask(inner, **options, horizon=self.horizon, model=self.model,
+                              input_weight=self.input_weight, terminal_weight=self.terminal_weight,
+                              sqp_iterations=self.sqp_iterations)
+
+
+__all__ = ["SchemeContext", "SchemeCheck", "SchemeConfig", "Ibvs", "Pbvs", "Hybrid25d", "Partitioned", "Switching",
+           "Features", "Broyden", "ConstrainedLaw", "CONSTRAINABLE", "QpServo", "PredictiveServo"]

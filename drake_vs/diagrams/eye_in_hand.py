@@ -28,6 +28,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, ZeroOrderHold
 
 from drake_vs.core.camera import CameraIntrinsics
+from drake_vs.core.constrained import JointModel
 from drake_vs.diagrams.servo import (AddFeatureFilter, AddFeedforward, AddOutlierRejection, AddServo,
                                      KalmanFeedforward, ServoConfig)
 from drake_vs.diagrams.station import MakeStation, RobotConfig, Station, TagConfig
@@ -231,6 +232,11 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoConfig, *, meshcat=N
     if joint_space:
         AddCapturedJointPositions(builder, station, servo_sys.GetInputPort("position"), T,
                                   sensor.capture_offset)
+    # the command reaches the arm output_delay + processing_delay after the capture and ramps
+    # in over the next period (CommandTimeout): it finds the joints about half a period later
+    BindJointModel(builder, servo, station, servo_sys, T, sensor.capture_offset,
+                   world.robot_config.joint_acceleration_limit,
+                   latency=sensor.output_delay + sensor.processing_delay + 0.5 * T)
     if filt is not None:      # the command the arm tracks (held, or decaying without detections)
         builder.Connect(safety.GetOutputPort("twist"), filt.GetInputPort("twist"))
 
@@ -328,6 +334,32 @@ def _AddJointIntegration(builder, world: EyeInHandSetup, station: Station, qdot,
     builder.Connect(station.GetOutputPort("arm_state"), monitor.GetInputPort("state"))
     builder.Connect(station.GetOutputPort("torque"), monitor.GetInputPort("torque"))
     return safety, integrator, monitor
+
+
+def BindJointModel(builder, servo: ServoConfig, station: Station, servo_sys, T: float, capture_offset: float,
+                   world_acceleration: float, latency: float):
+    """For a law with joint rows (the QP law, ``joint_state`` in its task's inputs): its
+    :class:`~drake_vs.core.constrained.JointModel` -- the chain's camera twist -> joint
+    velocities (the hand-eye transform's matrix, then the resolver's DLS map) and the arm's
+    limits -- and the arm state sampled at the capture times on ``joint_state``."""
+    tasks = [t for t in servo.tasks if "joint_state" in getattr(t, "inputs", ())]
+    if not tasks:
+        return
+    resolver = builder.GetSubsystemByName("joint_velocity_resolver")
+    hand_eye = builder.GetSubsystemByName("hand_eye")
+    if not hasattr(hand_eye, "matrix"):
+        raise ValueError("the QP law's joint rows need the eye-in-hand chain (a fixed hand-eye transform)")
+    M = hand_eye.matrix
+    limits = station.limits
+    model = JointModel(resolution=lambda q: resolver.resolution_matrix(q) @ M, lower=limits.position_lower,
+                       upper=limits.position_upper, velocity=limits.velocity_upper, drift=resolver.centering,
+                       braking=DESIRED_ACCELERATION_SHARE * world_acceleration, latency=latency)
+    for task in tasks:
+        task.bind_joints(model)
+    state = station.GetOutputPort("arm_state")
+    hold = builder.AddNamedSystem("captured_joint_state", ZeroOrderHold(T, state.size(), capture_offset))
+    builder.Connect(state, hold.get_input_port())
+    builder.Connect(hold.get_output_port(), servo_sys.GetInputPort("joint_state"))
 
 
 def AddCapturedJointPositions(builder, station: Station, port, T: float, capture_offset: float):

@@ -199,6 +199,25 @@ class JointVelocityResolver(LeafSystem):
             self._plant_context, JacobianWrtVariable.kV, self._E, self._zero3,
             self._plant.world_frame(), expressed_in or self._plant.world_frame())
 
+    def resolution_matrix(self, q) -> np.ndarray:
+        """R (nq, 6): qdot = R V for a flange twist V = (v, w) in E at ``q``, the DLS map this
+        resolver applies (``method="dls"``; without the null-space centering term, zero for
+        a 6-joint arm)."""
+        if self._method != "dls":
+            raise ValueError("the resolution matrix is the DLS resolver's (resolution: diffik has its own limits)")
+        J = self.jacobian(np.asarray(q, dtype=float), self._E)            # rows (w, v), in E
+        R = J.T @ np.linalg.solve(J @ J.T + self._damping_I, np.eye(6))    # for (w, v)
+        return np.hstack([R[:, 3:], R[:, :3]])                              # for (v, w)
+
+    def centering(self, q) -> np.ndarray:
+        """The null-space centering term this resolver adds to R V while a twist is commanded
+        (zero for a 6-joint arm): qdot = R V + centering(q)."""
+        if not self._redundant:
+            return np.zeros(self._n)
+        q = np.asarray(q, dtype=float)
+        J = self.jacobian(q, self._E)
+        return self.null_space_projector(J) @ (self._k_c * (self._q_nominal - q))
+
     @property
     def nominal_q(self) -> np.ndarray:
         return self._q_nominal.copy()

@@ -32,6 +32,8 @@ class ServoController(LeafSystem):
         - pose_valid    # 1, 1.0 when X_CO is usable (unconnected: no pose)
         - error_rate    # 2n, feed-forward de/dt from target motion (unconnected: zero)
         - task_features # m, the measured features of a measured FeatureTask (NaN: unseen)
+        - joint_state   # 2 nq (only for a task whose inputs name it: the QP law on a robot),
+                        #   the arm's (q, qdot) at the image's capture time
         - measurements  # abstract (only for a task whose inputs or optional_inputs name it): per
                         #   feature what the detector measured beyond its value, or None
         - image         # abstract numpy float32 (H, W), grey levels (a photometric task)
@@ -117,6 +119,10 @@ class ServoController(LeafSystem):
                                                           AbstractValue.Make(np.zeros((0, 0), np.float32)))
         self._position = (self.DeclareVectorInputPort("position", command_size)
                           if "position" in first.optional_inputs else None)
+        joints = [t for t in self._tasks if "joint_state" in t.inputs]
+        self._joint_state = (self.DeclareVectorInputPort("joint_state", 2 * joints[0].num_joints)
+                             if joints else None)
+        self._uses_joint_state = [("joint_state" in t.inputs) for t in self._tasks]
         self._reads_measurements = [("measurements" in t.inputs + t.optional_inputs) for t in self._tasks]
         self._needs_measurements = [("measurements" in t.inputs) for t in self._tasks]
         self._measurements = (self.DeclareAbstractInputPort("measurements", AbstractValue.Make(()))
@@ -195,6 +201,11 @@ class ServoController(LeafSystem):
             else:
                 valid = False
         measured = {} if s is None else {"s": s}
+        if self._uses_joint_state[index]:
+            if self._joint_state.HasValue(context):
+                measured["joint_state"] = self._joint_state.Eval(context)
+            else:
+                valid = False
         if self._reads_measurements[index]:
             if self._measurements.HasValue(context):
                 measured["measurements"] = self._measurements.Eval(context)

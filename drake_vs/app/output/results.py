@@ -142,7 +142,8 @@ def read_log_csv(path: str) -> dict[str, np.ndarray]:
 
 
 def summarize(header: list[str], rows: np.ndarray, *, status: str, message: str,
-              steps_to_threshold: int | None, period: float, extra: dict | None = None) -> dict:
+              steps_to_threshold: int | None, period: float, extra: dict | None = None,
+              image_size: tuple[int, int] | None = None) -> dict:
     col = {h: rows[:, i] for i, h in enumerate(header)}
     n = sum(1 for h in header if h.startswith("depth") and h[5:].isdigit())
     if "u_true0" in col and len(rows):
@@ -181,13 +182,25 @@ def summarize(header: list[str], rows: np.ndarray, *, status: str, message: str,
     }
     if n:
         summary.update(final_pixel_error_norm=_last_finite(col["pixel_error_norm"]),
-                       final_pixel_error_rms=_last_finite(col["pixel_error_norm"] / math.sqrt(n)))
+                       final_pixel_error_rms=_last_finite(col["pixel_error_norm"] / math.sqrt(n)),
+                       min_border_distance_px=_min_border_distance(col, n, image_size))
     if "law_pixel_error_norm" in col:   # the law's model is not the true camera: its own view
         summary.update(final_law_pixel_error_norm=_last_finite(col["law_pixel_error_norm"]),
                        final_law_pixel_error_rms=_last_finite(col["law_pixel_error_norm"] / math.sqrt(n)))
     if "image_error_rms" in col:    # photometric: the RMS grey-level error I - I* over the region
         summary.update(initial_image_error_rms=_num(col["image_error_rms"][0]) if len(rows) else None,
                        final_image_error_rms=_last_finite(col["image_error_rms"]))
+    if "qp_status" in col and len(rows):     # a constrained law: how its problems went
+        status_col = col["qp_status"]
+        solve = col["qp_time_ms"][np.isfinite(col["qp_time_ms"])]
+        slack = col["qp_slack"][np.isfinite(col["qp_slack"])]
+        summary["constrained"] = {
+            "steps_solved": int(np.sum(status_col == 0)), "steps_softened": int(np.sum(status_col == 1)),
+            "steps_failed": int(np.sum(status_col == 2)),
+            "steps_active": int(np.sum(np.nan_to_num(col["qp_active"]) > 0)),
+            "max_slack": _num(slack.max()) if slack.size else None,
+            "solve_ms_median": _num(np.median(solve)) if solve.size else None,
+            "solve_ms_max": _num(solve.max()) if solve.size else None}
     rank = col.get("rank", np.zeros(0))
     rank = rank[np.isfinite(rank)]
     if rank.size:          # a features task: the rank of the L it inverted (6: every direction)
@@ -207,6 +220,21 @@ def inference_figures(inference_ms, threads: int) -> dict:
     return {"threads": int(threads), "frames": int(ms.size),
             "median_ms": float(np.median(ms)) if timed else None,
             "p95_ms": float(np.percentile(ms, 95)) if timed else None}
+
+
+def _min_border_distance(col: dict, n: int, image_size) -> float | None:
+    """The smallest distance (px) of a target point's true image to the image border over the
+    run (negative: outside; :meth:`~drake_vs.core.camera.CameraIntrinsics.border_distance`),
+    over the samples that have it; None without the image size or a sample."""
+    if image_size is None:
+        return None
+    which = "_true" if f"u_true0" in col else ""
+    u = np.column_stack([col[f"u{which}{i}"] for i in range(n)])
+    v = np.column_stack([col[f"v{which}{i}"] for i in range(n)])
+    W, H = image_size
+    d = np.minimum.reduce([u + 0.5, W - 0.5 - u, v + 0.5, H - 0.5 - v])
+    d = d[np.isfinite(d)]
+    return _num(d.min()) if d.size else None
 
 
 def _last_finite(values) -> float | None:

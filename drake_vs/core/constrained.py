@@ -1,0 +1,392 @@
+"""Constrained visual servoing: the law as a quadratic program each frame, on Drake's solvers.
+
+The unconstrained law v = -lambda L^+ e is the minimiser of ||L v + lambda e||^2.  With the
+command's limits in the problem instead of a clamp after it, each frame solves
+
+    min_u  ||L_hat u + lambda e||^2 + rho ||u||^2
+    s.t.   the rows the scenario selects (below), each lb <= A u <= ub
+
+over the camera twist u (the law's command: the robot's joints follow it through the twist
+chain, whose linear map qdot = R(q) u the joint rows use).  L_hat and lambda are the wrapped
+law's (servo.interaction, servo.gain at ||e||); rho (``damping``) regularises a
+rank-deficient task (rho = 0 and full column rank: the pseudo-inverse law when no row is
+active -- tested to solver tolerance).
+
+Rows (all linearised one servo period T ahead):
+
+* visibility -- every target point stays ``margin`` px inside the image:
+  x_i + T (L_i u)_x within [x_lo, x_hi] (and y), L_i the point's 2 x 6 interaction matrix
+  at its depth Z_i; the bounds are the image's in normalised coordinates, ``margin`` px in
+  from the border (the pixel-centre convention of
+  :meth:`~drake_vs.core.camera.CameraIntrinsics.border_distance`);
+* depth -- every target point's depth at most ``max_depth`` (m): Z_i + T (dZ_i/dt) u <=
+  max_depth, dZ/dt = -vz - y Z wx + x Z wy (no retreat beyond it);
+* twist -- |v_k| <= max_linear, |w_k| <= max_angular per component;
+* joints (robot) -- q + T R u within [lower + margin, upper - margin]; |R u| <= the
+  velocity limits; |R u - qdot| <= the acceleration limit times T (qdot: the measured joint
+  velocities); and braking rows, R u towards a bound no faster than sqrt(2 a d) with d the
+  distance to it and a the deceleration the chain can give (its desired-acceleration limit):
+  the one-step position rows alone let a fast joint overshoot while the arm brakes.
+
+Infeasible rows (a point already past the margin, a joint already past its margin, a
+deceleration the acceleration limit cannot give in one step): the problem is solved again
+with a slack t_i >= 0 on each soft row that the zero command violates (the rows the current
+state already breaks), lb - t <= A u <= ub + t, and ``slack_weight`` ||t||^2 added; the rows
+u = 0 meets stay hard, so the softened problem is feasible and never buys a smaller
+violation with a new one.  It is solved by Clarabel (an interior-point method: the slack
+weight scales the problem badly for OSQP's first-order iterations) and reported per step
+(``status`` 1 and the largest slack).  The twist bounds stay hard (u = 0 satisfies them).  If even that fails (a solver error), the
+command is zero and ``status`` is 2 -- never a NaN.
+
+:func:`solve_constrained` is the step, shared with the predictive law
+(:mod:`drake_vs.core.predictive`); :class:`QpTask` wraps a scheme's task.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+import typing
+
+import numpy as np
+from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, SolverOptions
+
+from drake_vs.core.camera import CameraIntrinsics
+from drake_vs.core.features.point import point_interaction_matrix
+from drake_vs.core.task import ServoOutput, Task
+
+#: the QP solvers a scenario may name (Drake's)
+SOLVERS = {"osqp": OsqpSolver, "clarabel": ClarabelSolver}
+#: status of a step: the problem as posed, the softened problem, no solution (zero command)
+SOLVED, SOFTENED, FAILED = 0, 1, 2
+
+
+@dataclasses.dataclass(frozen=True)
+class Rows:
+    """Linear rows lb <= A u <= ub (A (k, nu)); ``soft``: may be relaxed by a slack when the
+    problem is infeasible; ``name`` for the report."""
+    A: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+    name: str
+    soft: bool = True
+
+
+def image_bounds(camera: CameraIntrinsics, margin_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """(lo (2,), hi (2,)): the normalised (x, y) whose pixel is ``margin_px`` inside the image
+    (border distance >= margin_px)."""
+    m = float(margin_px)
+    lo = np.array([(m - 0.5 - camera.cx) / camera.fx, (m - 0.5 - camera.cy) / camera.fy])
+    hi = np.array([(camera.width - 0.5 - m - camera.cx) / camera.fx,
+                   (camera.height - 0.5 - m - camera.cy) / camera.fy])
+    if not np.all(lo < hi):
+        raise ValueError(f"a margin of {margin_px} px leaves no image inside it")
+    return lo, hi
+
+
+def visibility_rows(xy, Z, bounds, period: float, transform: np.ndarray | None = None) -> Rows:
+    """Rows keeping the points ``xy`` (n, 2) at depths ``Z`` (n,) inside ``bounds`` one
+    ``period`` ahead: x + T L u in [lo, hi].  ``transform`` (6, nu): u -> camera twist (None:
+    u is the twist)."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    L = point_interaction_matrix(xy, np.asarray(Z, dtype=float).reshape(-1))
+    A = period * (L if transform is None else L @ transform)
+    lo, hi = bounds
+    x = xy.reshape(-1)
+    return Rows(A, np.tile(lo, len(xy)) - x, np.tile(hi, len(xy)) - x, "visibility")
+
+
+def depth_rows(xy, Z, max_depth: float, period: float, transform: np.ndarray | None = None) -> Rows:
+    """Rows keeping every point's depth at most ``max_depth`` (m) one ``period`` ahead:
+    Z + T (dZ/dt) u <= Z_max, with dZ/dt = -vz - y Z wx + x Z wy for a still point (the
+    camera-frame motion P' = -v - w x P)."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    Z = np.asarray(Z, dtype=float).reshape(-1)
+    x, y = xy[:, 0], xy[:, 1]
+    zero = np.zeros_like(Z)
+    LZ = np.column_stack([zero, zero, -np.ones_like(Z), -y * Z, x * Z, zero])
+    A = period * (LZ if transform is None else LZ @ transform)
+    return Rows(A, np.full(Z.size, -np.inf), float(max_depth) - Z, "depth")
+
+
+def twist_bounds(max_linear: float | None, max_angular: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """(lb, ub) per twist component (inf where unbounded)."""
+    lin = math.inf if max_linear is None else float(max_linear)
+    ang = math.inf if max_angular is None else float(max_angular)
+    ub = np.array([lin] * 3 + [ang] * 3)
+    return -ub, ub
+
+
+def joint_rows(R, q, qdot, *, lower, upper, velocity, acceleration: float | None, margin: float,
+               period: float, drift=None, braking=None) -> list[Rows]:
+    """The joint rows of a twist u through the chain's qdot = R u + d (R (nq, 6); ``drift``
+    d, e.g. a redundant arm's null-space centering, None: 0): positions one ``period`` ahead
+    inside the limits less ``margin`` (rad), |qdot| <= ``velocity``, and |qdot - qdot_now| <=
+    ``acceleration`` T (None: no acceleration rows)."""
+    R = np.asarray(R, dtype=float)
+    q, qdot = np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)
+    d = np.zeros(q.size) if drift is None else np.asarray(drift, dtype=float)
+    lo = np.asarray(lower, dtype=float) + margin
+    hi = np.asarray(upper, dtype=float) - margin
+    v = np.asarray(velocity, dtype=float)
+    rows = [Rows(period * R, lo - q - period * d, hi - q - period * d, "joint_position"),
+            Rows(R, -v - d, v - d, "joint_velocity")]
+    if acceleration is not None:
+        a = float(acceleration) * period
+        rows.append(Rows(R, qdot - d - a, qdot - d + a, "joint_acceleration"))
+    if braking is not None:
+        # no faster towards a bound than the chain's deceleration ``braking`` (rad/s^2) can
+        # stop before it: |qdot| <= sqrt(2 a_b distance); 0 past the bound
+        b = np.broadcast_to(np.asarray(braking, dtype=float), q.shape)
+        up = np.sqrt(2.0 * b * np.maximum(hi - q, 0.0))
+        down = np.sqrt(2.0 * b * np.maximum(q - lo, 0.0))
+        rows.append(Rows(R, -down - d, up - d, "joint_braking"))
+    return rows
+
+
+@dataclasses.dataclass(frozen=True)
+class QpResult:
+    """One solve: the command ``u``, ``status`` (:data:`SOLVED`, :data:`SOFTENED`,
+    :data:`FAILED`), the largest slack, the solver's wall time (s), its name, and the
+    number of rows (and twist bounds) active at the solution (within ``1e-6`` of a bound)."""
+    u: np.ndarray
+    status: int
+    slack: float
+    time_s: float
+    solver: str
+    active: int
+
+
+def _options(solver: str) -> SolverOptions:
+    """Quiet, and tight enough that an inactive problem is the closed-form law to ~1e-9."""
+    options = SolverOptions()
+    if solver == "osqp":
+        sid = OsqpSolver.id()
+        for name, value in (("verbose", 0), ("eps_abs", 1e-9), ("eps_rel", 1e-9), ("polishing", 0),
+                            ("max_iter", 20000)):
+            options.SetOption(sid, name, value)
+    else:
+        options.SetOption(ClarabelSolver.id(), "verbose", False)
+    return options
+
+
+def _active(rows, u) -> int:
+    n = 0
+    for r in rows:
+        y = r.A @ u
+        tol = 1e-6 * (1.0 + np.abs(y))
+        n += int(np.sum((y - r.lb <= tol) | (r.ub - y <= tol)))
+    return n
+
+
+def solve_constrained(H, g, rows: typing.Sequence[Rows], *, bounds=None, solver: str = "osqp",
+                      slack_weight: float = 1e6, initial_guess=None) -> QpResult:
+    """min 1/2 u^T H u + g^T u subject to ``rows`` and the hard box ``bounds`` (lb, ub) on u;
+    when that is infeasible, the softened problem (module docstring).  ``initial_guess``:
+    a warm start (e.g. the last command)."""
+    H = np.asarray(H, dtype=float)
+    g = np.asarray(g, dtype=float)
+    nu = g.size
+    start = time.perf_counter()
+    for softened in (False, True):
+        # the softened problem (slacks weighted by slack_weight: badly scaled for a first-order
+        # method) goes to the interior-point solver
+        name = "clarabel" if softened else solver
+        prog = MathematicalProgram()
+        u = prog.NewContinuousVariables(nu, "u")
+        prog.AddQuadraticCost(H, g, u, is_convex=True)
+        if bounds is not None:
+            prog.AddBoundingBoxConstraint(bounds[0], bounds[1], u)
+        slacks = []
+        for r in rows:
+            k = r.A.shape[0]
+            if k == 0:
+                continue
+            # softened: a slack t >= 0 per row that u = 0 violates (lb <= A u + t, A u - t <= ub);
+            # the rows u = 0 meets stay hard, so the problem is feasible (u = 0, t large enough)
+            # and a violation is never traded against a row that can be met
+            broken = (r.lb > 0) | (r.ub < 0) if softened and r.soft else np.zeros(k, bool)
+            if (~broken).any():
+                prog.AddLinearConstraint(r.A[~broken], r.lb[~broken], r.ub[~broken], u)
+            if broken.any():
+                A, lb, ub = r.A[broken], r.lb[broken], r.ub[broken]
+                m = A.shape[0]
+                t = prog.NewContinuousVariables(m, f"t_{r.name}")
+                I = np.eye(m)
+                prog.AddLinearConstraint(np.hstack([A, I]), lb, np.full(m, np.inf), np.concatenate([u, t]))
+                prog.AddLinearConstraint(np.hstack([A, -I]), np.full(m, -np.inf), ub, np.concatenate([u, t]))
+                prog.AddBoundingBoxConstraint(0.0, np.inf, t)
+                prog.AddQuadraticCost(2.0 * slack_weight * I, np.zeros(m), t, is_convex=True)
+                slacks.append(t)
+        guess = None
+        if initial_guess is not None and not softened:
+            guess = np.asarray(initial_guess, dtype=float)
+        result = SOLVERS[name]().Solve(prog, guess, _options(name))
+        if result.is_success():
+            x = np.asarray(result.GetSolution(u), dtype=float)
+            if np.all(np.isfinite(x)):
+                slack = max([float(np.max(result.GetSolution(t))) for t in slacks] + [0.0])
+                box = [] if bounds is None else [Rows(np.eye(nu), bounds[0], bounds[1], "bounds")]
+                return QpResult(x, SOFTENED if softened else SOLVED, slack,
+                                time.perf_counter() - start, name, _active(list(rows) + box, x))
+    return QpResult(np.zeros(nu), FAILED, math.nan, time.perf_counter() - start, solver, 0)
+
+
+# --- the task wrapper --------------------------------------------------------------------------
+
+def plain_step(task, who: str, xy, Z, X_CO, measured: dict, t, t0, e1_initial, de_dt):
+    """What a constrained law starts from: (the inner task's terms, the wrapped law's own
+    step on them -- error, gain, conditioning --, L_hat) of ``task`` (a wrapper holding
+    ``inner`` and ``law``); ValueError naming ``who`` for a decoupled task."""
+    terms = task.inner.terms(xy=xy, Z=Z, X_CO=X_CO, **{k: v for k, v in measured.items() if v is not None})
+    if terms.decoupling is not None:
+        raise ValueError(f"the {who} needs a task of (s, s*, L); a decoupled law (partitioned) is not")
+    plain = task.law._step(*terms, t, t0, e1_initial, de_dt)
+    return terms, plain, task.law.interaction_matrix(terms.L, terms.L_star)
+
+
+def target_points(xy, Z, X_CO, object_points) -> tuple[np.ndarray, np.ndarray]:
+    """The target points (normalised (n, 2), depths (n,)) the visibility rows keep in view:
+    the measured ones with their depths when all are finite, else ``object_points`` (n, 3, in
+    O) projected at the pose X_CO; ValueError without either."""
+    if xy is not None and Z is not None:
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        Z = np.asarray(Z, dtype=float).reshape(-1)
+        if xy.shape[0] == Z.size and np.all(np.isfinite(xy)) and np.all(np.isfinite(Z)) and np.all(Z > 0):
+            return xy, Z
+    if X_CO is None:
+        raise ValueError("the visibility rows need the target points' image and depths (or the pose)")
+    P = X_CO.multiply(np.asarray(object_points, dtype=float).T).T
+    if not np.all(P[:, 2] > 0):
+        raise ValueError("a target point is behind the camera")
+    return P[:, :2] / P[:, 2:3], P[:, 2]
+
+
+@dataclasses.dataclass
+class JointModel:
+    """What the joint rows need of a robot, bound when its diagram is built: ``resolution(q)``
+    -> R (nq, 6), the chain's camera twist -> joint velocities at q; the limits (rad, rad/s);
+    ``drift(q)``: what the chain adds to R u while commanding (a redundant arm's null-space
+    centering), None: nothing."""
+    resolution: typing.Callable[[np.ndarray], np.ndarray]
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: np.ndarray
+    drift: typing.Callable[[np.ndarray], np.ndarray] | None = None
+    #: the deceleration (rad/s^2) the chain can give a joint (its desired-acceleration
+    #: limit): the braking rows keep each joint able to stop at its margin; None: none
+    braking: np.ndarray | float | None = None
+    #: the time (s) from the joint state's capture to the command taking effect: the joints
+    #: move on at their measured velocities meanwhile, and the rows start from there
+    latency: float = 0.0
+
+
+QP_DIAGNOSTICS = ("qp_status", "qp_time_ms", "qp_slack", "qp_active")
+
+
+class QpTask(Task):
+    """A scheme's task (``inner``, which supplies (s, s*, L)) with its law solved as the
+    constrained QP of the module docstring.  ``camera``: the law's intrinsics (the
+    visibility bounds); ``object_points`` (n, 3) in O: the target points the visibility
+    rows keep in view; ``margin_px`` (None: no visibility rows); the twist bounds;
+    ``damping`` rho; ``solver``; for a robot (:meth:`bind_joints`) the joint margin (rad)
+    and acceleration limit (rad/s^2, None: none)."""
+
+    extra_diagnostics = QP_DIAGNOSTICS
+
+    def __init__(self, inner: Task, *, camera: CameraIntrinsics, period: float, object_points,
+                 margin_px: float | None = 10.0, max_linear: float | None = None,
+                 max_angular: float | None = None, damping: float = 0.0, solver: str = "osqp",
+                 slack_weight: float = 1e6, joint_margin: float = 0.05,
+                 acceleration_limit: float | None = None, num_joints: int | None = None,
+                 max_depth: float | None = None):
+        if inner.initial_state is not None or inner.joint_space:
+            raise ValueError("the QP law wraps a stateless task on the camera twist (not Broyden's)")
+        if solver not in SOLVERS:
+            raise ValueError(f"solver: one of {', '.join(SOLVERS)}, got {solver!r}")
+        if not (period > 0 and damping >= 0 and slack_weight > 0):
+            raise ValueError("the QP law needs a positive period and slack weight, damping >= 0")
+        self.inner = inner
+        self.law = inner.law
+        self.camera = camera
+        self.period = float(period)
+        self.object_points = np.asarray(object_points, dtype=float).reshape(-1, 3)
+        self.bounds = None if margin_px is None else image_bounds(camera, margin_px)
+        if max_depth is not None and not max_depth > 0:
+            raise ValueError(f"max_depth must be positive, got {max_depth}")
+        self.max_depth = max_depth
+        self.margin_px = margin_px
+        self.twist_box = twist_bounds(max_linear, max_angular)
+        self.damping = float(damping)
+        self.solver = solver
+        self.slack_weight = float(slack_weight)
+        self.joint_margin = float(joint_margin)
+        self.acceleration_limit = acceleration_limit
+        self.joints: JointModel | None = None
+        extra = ("xy", "Z") if self.bounds is not None or max_depth is not None else ()
+        self.inputs = tuple(inner.inputs) + tuple(i for i in extra if i not in inner.inputs)
+        #: a robot's joints (the joint rows read the ``joint_state`` input, 2 num_joints, once
+        #: :meth:`bind_joints` gave the model); None: a free-flying camera
+        self.num_joints = None if num_joints is None else int(num_joints)
+        if self.num_joints is not None:
+            self.inputs += ("joint_state",)
+        self.optional_inputs = tuple(inner.optional_inputs)
+        self.extra_diagnostics = tuple(inner.extra_diagnostics) + QP_DIAGNOSTICS
+        # (the inner task's point rows, for a caller that reads them)
+        for name in ("s_star", "num_points"):
+            if hasattr(inner, name):
+                setattr(self, name, getattr(inner, name))
+
+    def bind_joints(self, model: JointModel) -> None:
+        """The robot's joint model (its diagram binds it, once the arm's chain is built)."""
+        if self.num_joints is None or model.lower.size != self.num_joints:
+            raise ValueError(f"a joint model of {self.num_joints} joints expected, got {model.lower.size}")
+        self.joints = model
+
+    def __getattr__(self, name):                # the inner task's own attributes (features, ...)
+        if name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+    def terms(self, **kwargs):
+        return self.inner.terms(**{k: v for k, v in kwargs.items() if k != "joint_state"})
+
+    def compute(self, xy=None, Z=None, X_CO=None, *, t: float = 0.0, t0: float = 0.0,
+                e1_initial=None, de_dt=None, joint_state=None, **measured) -> ServoOutput:
+        """The wrapped law's step (error, gain, conditioning) with the twist from the QP."""
+        terms, plain, L_hat = plain_step(self, "QP law", xy, Z, X_CO, measured, t, t0, e1_initial, de_dt)
+        e = plain.error
+        lam = plain.gain
+        H = 2.0 * (L_hat.T @ L_hat + self.damping * np.eye(6))
+        g = 2.0 * lam * (L_hat.T @ e)
+        rows = []
+        if self.bounds is not None or self.max_depth is not None:
+            xy_v, Z_v = target_points(xy, Z, X_CO, self.object_points)
+            if self.bounds is not None:
+                rows.append(visibility_rows(xy_v, Z_v, self.bounds, self.period))
+            if self.max_depth is not None:
+                rows.append(depth_rows(xy_v, Z_v, self.max_depth, self.period))
+        if self.num_joints is not None:
+            if self.joints is None or joint_state is None:
+                raise ValueError("the QP law's joint rows need the joint model and the joint state")
+            x = np.asarray(joint_state, dtype=float)
+            nq = self.joints.lower.size
+            q, qdot = x[:nq], x[nq:2 * nq]
+            q = q + self.joints.latency * qdot             # where the command finds the joints
+            rows += joint_rows(self.joints.resolution(q), q, qdot, lower=self.joints.lower,
+                               upper=self.joints.upper, velocity=self.joints.velocity,
+                               acceleration=self.acceleration_limit, margin=self.joint_margin,
+                               period=self.period,
+                               drift=None if self.joints.drift is None else self.joints.drift(q),
+                               braking=self.joints.braking)
+        res = solve_constrained(H, g, rows, bounds=self.twist_box, solver=self.solver,
+                                slack_weight=self.slack_weight, initial_guess=plain.twist)
+        details = dict(plain.details or {})
+        details.update(qp_status=float(res.status), qp_time_ms=1e3 * res.time_s, qp_slack=res.slack,
+                       qp_active=float(res.active))
+        return dataclasses.replace(plain, twist=res.u, saturation_scale=1.0, details=details)
+
+
+__all__ = ["plain_step", "target_points", "Rows", "image_bounds", "visibility_rows", "depth_rows", "twist_bounds",
+           "joint_rows", "QpResult", "solve_constrained", "JointModel", "QpTask", "QP_DIAGNOSTICS", "SOLVERS", "SOLVED", "SOFTENED",
+           "FAILED"]
