@@ -1,13 +1,15 @@
 # Constrained IBVS on the 7-joint Panda-class arm (drake_vs/core/constrained.py): the start
 # and goal of eye_in_hand_panda.yaml, where plain IBVS (with the arm's clamps after the law)
 # takes joint 4 to 1.147 rad of its lower limit, with the law solved as a QP each frame
-# whose joint rows keep every joint 1.2 rad inside its limits (joint_margin) through the
-# chain's own map qdot = R(q) u (hand-eye transform, DLS resolution, null-space centering),
-# starting from where the command finds the joints (the capture-to-command latency) and
-# braking within the chain's acceleration.  Joint 4 stays 1.197 rad or more from its
-# limit and the arm still reaches the goal image (0.40 px; the redundant joint takes
-# another configuration).  Joint 7 starts 0.963 rad from its limit, inside the margin: the
-# first 3 steps are softened (slack 0.15 rad).  Visibility rows keep the tag 20 px inside.
+# over the joint velocities (command: joints, the default on a robot; the camera twist is
+# J_c(q) qdot, so the redundant joint's null space is the QP's to use) whose joint rows keep
+# every joint 1.2 rad inside its limits, starting from where the command finds the joints
+# (the capture-to-command latency) and braking within the chain's acceleration.  Joints 2
+# and 4 stay 1.197 and 1.199 rad or more from their limits and the arm still reaches the
+# goal image within the 2 px threshold (at step 129; 0.57 px at the end, the camera 5.4 mm
+# / 0.76 deg off the goal pose: the margin keeps the arm out of the goal's configuration).
+# Joint 7 starts 0.963 rad from its limit, inside the margin: 8 steps are softened (slack
+# up to 0.15 rad).  Visibility rows keep the tag 20 px inside the image.
 #   drake-vs compare diagrams/qp_panda_joint_margin.yaml --schemes ibvs,qp --failures-are-data --out runs/qp_panda
 name: qp_panda_joint_margin
 description: IBVS as a QP on the 7-joint arm keeps every joint 1.2 rad from its limits

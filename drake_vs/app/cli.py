@@ -155,7 +155,7 @@ def _cmd_analyze(args) -> int:
         print(f"drake-vs: {ex}", file=sys.stderr)
         return EXIT_BAD_SCENARIO
     report = result.pop("_report")
-    print(latency.budget(scenario).table())
+    print(result.pop("_budget").table())
     print()
     def g(v, spec=".4g"):
         return "n/a" if v is None else format(v, spec)

@@ -19,6 +19,7 @@ from drake_vs.app import builders as setup, runner
 from drake_vs.app.scenario import (ConstantGain, Ibvs, InverseDynamicsGains, Joints, Scenario,
                                    ScenarioError)
 from drake_vs.core import stability
+from drake_vs.core.scheme_blocks import ConstrainedLaw
 from drake_vs.diagrams.sampled_loop import SampledLoopMap
 
 
@@ -66,49 +67,78 @@ class LatencyBudget:
         return "\n".join(lines)
 
 
-def budget(sc: Scenario) -> LatencyBudget:
-    """The latency budget of the diagram ``sc`` builds (free-flying or robot)."""
+def budget(sc: Scenario, solve_s: float | None = None) -> LatencyBudget:
+    """The latency budget of the diagram ``sc`` builds (free-flying or robot).  ``solve_s``:
+    a constrained law's measured solve time per frame (s, :func:`measure_solve`): the
+    command cannot leave before it -- free-flying it adds to the delay (the simulation
+    computes the law instantly); on a robot the processing delay becomes the larger of the
+    two."""
     if sc.is_robot:
-        return _robot_budget(sc)
+        return _robot_budget(sc, solve_s)
     T = sc.platform.period
     d = sc.platform.delay_steps
+    solve = 0.0 if solve_s is None else float(solve_s)
     stages = [
         Stage("feature projection", None, 0.0, 0.0, "ideal point features of the current pose"),
-        Stage("servo law", 1 / T, 0.0, 0.0, "ServoController at t_k"),
+        Stage("servo law", 1 / T, 0.0, solve,
+              "ServoController at t_k" if solve_s is None else
+              f"ServoController at t_k; the constrained law's solve, measured: {1e3 * solve:.2f} ms (p90)"),
     ]
     if d:
         stages.append(Stage("command delay", 1 / T, 0.0, d * T,
                             "ZeroOrderHold" if d == 1 else f"DiscreteTimeDelay({d - 1}) + its sampling"))
     stages.append(Stage("free-flying camera", 1 / T, 0.0, 0.0,
                         "X_WC <- X_WC exp(V T): the command acts over the next period"))
-    fixed = d * T
-    return LatencyBudget(stages, T, fixed, fixed, fixed + T / 2, fixed + T, d, 0.0)
+    fixed = d * T + solve
+    d_all = int(math.floor(fixed / T + 1e-9))
+    tau = fixed - d_all * T
+    return LatencyBudget(stages, T, fixed, fixed, fixed + T / 2, fixed + T, d_all, tau)
 
 
-def _robot_budget(sc: Scenario) -> LatencyBudget:
+def _robot_budget(sc: Scenario, solve_s: float | None = None) -> LatencyBudget:
     r = sc.platform
     s = r.sensor
     T = 1.0 / s.fps
     tick = r.plant_period
-    servo_time = s.capture_offset + s.output_delay + s.processing_delay
+    processing = s.processing_delay if solve_s is None else max(s.processing_delay, float(solve_s))
+    servo_time = s.capture_offset + s.output_delay + processing
     stages = [
         Stage("capture (FrameCapture)", s.fps, s.capture_offset, 0.0, "frame k at offset + k/fps"),
         Stage("sensor output delay", s.fps, s.capture_offset + s.output_delay, s.output_delay,
               "frame delivered output_delay after capture"),
         Stage("tag detection + features", None, s.capture_offset + s.output_delay, 0.0,
               "TagDetector, PixelsToFeatures on the delivered frame"),
-        Stage("servo law (processing)", s.fps, servo_time, s.processing_delay,
-              "command sampled processing_delay after delivery (CommandTimeout)"),
+        Stage("servo law (processing)", s.fps, servo_time, processing,
+              "command sampled processing_delay after delivery (CommandTimeout)" if solve_s is None else
+              f"the larger of processing_delay {1e3 * s.processing_delay:.2f} ms and the constrained "
+              f"law's measured solve {1e3 * solve_s:.2f} ms (p90)"),
         Stage("hand-eye + Jacobian resolution", None, servo_time, 0.0, "evaluated by the joint loop"),
         Stage("joint-velocity integrator", 1 / tick, 0.0, tick,
               "reads the new command at its next tick"),
         Stage("joint controller + plant", 1 / tick, 0.0, tick, "desired state -> torque -> motion, next tick"),
     ]
-    fixed = s.output_delay + s.processing_delay + 2 * tick
+    fixed = s.output_delay + processing + 2 * tick
     # the command is applied from capture + fixed; as a delay of the sampled loop
     d = int(math.floor(fixed / T + 1e-9))
     tau = fixed - d * T
     return LatencyBudget(stages, T, fixed, fixed, fixed + T / 2, fixed + T, d, tau)
+
+
+def measure_solve(sc: Scenario, steps: int = 40) -> dict | None:
+    """A constrained law's solve time per frame, from the first ``steps`` servo steps of the
+    scenario's run (the log's ``qp_time_ms``): {median_ms, p90_ms, steps}; None for a plain law."""
+    if not isinstance(sc.servo.scheme, ConstrainedLaw):
+        return None
+    short = copy.deepcopy(sc)
+    short.stop.max_steps = min(int(short.stop.max_steps), steps)
+    short.stop.stop_at_threshold = False
+    if short.is_robot:
+        short.platform.meshcat = False
+    ms = np.asarray(runner.run(scenario=short, make_plots=False).log["qp_time_ms"], dtype=float)
+    ms = ms[np.isfinite(ms)]
+    if not ms.size:
+        return None
+    return {"median_ms": float(np.median(ms)), "p90_ms": float(np.percentile(ms, 90)), "steps": int(ms.size)}
 
 
 # --- gain sweep ---------------------------------------------------------------------------
@@ -244,7 +274,8 @@ def analyze(sc: Scenario, *, sweep: bool = False, linearize: bool = True, progre
         raise ScenarioError("servo.scheme: drake-vs analyze models a point task's loop (its modal "
                             "eigenvalues come from the point interaction matrix); photometric VS is not "
                             "modelled: run it and read error.png")
-    b = budget(sc)
+    solve = measure_solve(sc)
+    b = budget(sc, None if solve is None else 1e-3 * solve["p90_ms"])
     g = sc.servo.gain
     lam = g(0.0)                       # lambda at zero: the gain near the goal
     mu = modal_eigenvalues(sc)
@@ -254,6 +285,7 @@ def analyze(sc: Scenario, *, sweep: bool = False, linearize: bool = True, progre
             unique.append(complex(m) if abs(complex(m).imag) > 1e-12 else float(np.real(m)))
     report = stability.analyze(lam, b.period, b.d, mu_values=unique, tau=b.tau)
     out = {"scenario": sc.name, "latency": b.to_dict(), "stability": report.to_dict(),
+           **({} if solve is None else {"law_solve": solve}),
            "modal_eigenvalues": [[float(np.real(m)), float(np.imag(m))] for m in mu]}
     if sc.is_robot and isinstance(sc.platform.controller, InverseDynamicsGains):
         kp, kd = joint_gains(sc)
@@ -265,7 +297,8 @@ def analyze(sc: Scenario, *, sweep: bool = False, linearize: bool = True, progre
         m = sampled_loop_map(sc)
         eigs, _ = stability.eigenvalues_of_sampled_map(m.step, np.zeros(m.size))
         g = lam * b.period
-        analytic = np.concatenate([stability.closed_loop_poles(g, b.d, u, b.tau / b.period) for u in unique])
+        sim = budget(sc)            # the simulated loop computes the law instantly: its own delays
+        analytic = np.concatenate([stability.closed_loop_poles(g, sim.d, u, sim.tau / sim.period) for u in unique])
         out["empirical_eigenvalues"] = [[float(z.real), float(z.imag)] for z in eigs]
         out["analytic_poles"] = [[float(z.real), float(z.imag)] for z in analytic]
         out["max_relative_eigenvalue_error"] = float(max(
@@ -280,4 +313,5 @@ def analyze(sc: Scenario, *, sweep: bool = False, linearize: bool = True, progre
         out["sweep"] = {"predicted_lambda_max": lam_max, "simulated_lambda_limit": measured,
                         "ratio": measured / lam_max}
     out["_report"] = report
+    out["_budget"] = b
     return out

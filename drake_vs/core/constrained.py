@@ -6,15 +6,21 @@ command's limits in the problem instead of a clamp after it, each frame solves
     min_u  ||L_hat u + lambda e||^2 + rho ||u||^2
     s.t.   the rows the scenario selects (below), each lb <= A u <= ub
 
-over the camera twist u (the law's command: the robot's joints follow it through the twist
-chain, whose linear map qdot = R(q) u the joint rows use).  L_hat and lambda are the wrapped
+over the command u: the camera twist on the free-flying camera; on a robot the joint
+velocities (``command="joints"``, the default there: the camera twist is J_c(q) u, so L_hat
+becomes L_hat J_c and a redundant arm's null space is the QP's to use; the command is a
+joint-space one, integrated by the arm's joint loop directly) or the camera twist
+(``command="twist"``: the joints follow through the twist chain, whose linear map
+qdot = R(q) u + c(q) the joint rows use).  L_hat and lambda are the wrapped
 law's (servo.interaction, servo.gain at ||e||); rho (``damping``) regularises a
 rank-deficient task (rho = 0 and full column rank: the pseudo-inverse law when no row is
 active -- tested to solver tolerance).
 
 Rows (all linearised one servo period T ahead):
 
-* visibility -- every target point stays ``margin`` px inside the image:
+* visibility -- every target point stays ``margin`` px inside the image (with a feed-forward
+  of the target's motion, its image motion is part of the prediction, and the cost's
+  residual is L u + lambda e + de/dt, as the plain law's):
   x_i + T (L_i u)_x within [x_lo, x_hi] (and y), L_i the point's 2 x 6 interaction matrix
   at its depth Z_i; the bounds are the image's in normalised coordinates, ``margin`` px in
   from the border (the pixel-centre convention of
@@ -84,15 +90,18 @@ def image_bounds(camera: CameraIntrinsics, margin_px: float) -> tuple[np.ndarray
     return lo, hi
 
 
-def visibility_rows(xy, Z, bounds, period: float, transform: np.ndarray | None = None) -> Rows:
+def visibility_rows(xy, Z, bounds, period: float, transform: np.ndarray | None = None, drift=None) -> Rows:
     """Rows keeping the points ``xy`` (n, 2) at depths ``Z`` (n,) inside ``bounds`` one
-    ``period`` ahead: x + T L u in [lo, hi].  ``transform`` (6, nu): u -> camera twist (None:
-    u is the twist)."""
+    ``period`` ahead: x + T (L u + drift) in [lo, hi].  ``transform`` (6, nu): u -> camera
+    twist (None: u is the twist); ``drift`` (2n,): the points' image motion not due to the
+    camera (a moving target's, per s), None: 0."""
     xy = np.asarray(xy, dtype=float).reshape(-1, 2)
     L = point_interaction_matrix(xy, np.asarray(Z, dtype=float).reshape(-1))
     A = period * (L if transform is None else L @ transform)
     lo, hi = bounds
     x = xy.reshape(-1)
+    if drift is not None:
+        x = x + period * np.asarray(drift, dtype=float).reshape(-1)
     return Rows(A, np.tile(lo, len(xy)) - x, np.tile(hi, len(xy)) - x, "visibility")
 
 
@@ -279,6 +288,9 @@ class JointModel:
     #: the time (s) from the joint state's capture to the command taking effect: the joints
     #: move on at their measured velocities meanwhile, and the rows start from there
     latency: float = 0.0
+    #: ``camera_jacobian(q)`` -> J (6, nq): the camera twist (in the camera frame) of joint
+    #: velocities at q, for a law whose variables are the joint velocities; None: not given
+    camera_jacobian: typing.Callable[[np.ndarray], np.ndarray] | None = None
 
 
 QP_DIAGNOSTICS = ("qp_status", "qp_time_ms", "qp_slack", "qp_active")
@@ -290,7 +302,10 @@ class QpTask(Task):
     visibility bounds); ``object_points`` (n, 3) in O: the target points the visibility
     rows keep in view; ``margin_px`` (None: no visibility rows); the twist bounds;
     ``damping`` rho; ``solver``; for a robot (:meth:`bind_joints`) the joint margin (rad)
-    and acceleration limit (rad/s^2, None: none)."""
+    and acceleration limit (rad/s^2, None: none), and ``command``: ``twist`` (the QP's
+    variables are the camera twist, the joints following through the chain's map) or
+    ``joints`` (the joint velocities: L J_c u with J_c the camera Jacobian, the command a
+    joint-space one -- a redundant arm's null space is the QP's to use)."""
 
     extra_diagnostics = QP_DIAGNOSTICS
 
@@ -299,7 +314,7 @@ class QpTask(Task):
                  max_angular: float | None = None, damping: float = 0.0, solver: str = "osqp",
                  slack_weight: float = 1e6, joint_margin: float = 0.05,
                  acceleration_limit: float | None = None, num_joints: int | None = None,
-                 max_depth: float | None = None):
+                 max_depth: float | None = None, command: str = "twist"):
         if inner.initial_state is not None or inner.joint_space:
             raise ValueError("the QP law wraps a stateless task on the camera twist (not Broyden's)")
         if solver not in SOLVERS:
@@ -330,6 +345,16 @@ class QpTask(Task):
         self.num_joints = None if num_joints is None else int(num_joints)
         if self.num_joints is not None:
             self.inputs += ("joint_state",)
+        if command not in ("twist", "joints"):
+            raise ValueError(f"command: twist or joints, got {command!r}")
+        if command == "joints" and self.num_joints is None:
+            raise ValueError("command: joints is a robot's (give num_joints)")
+        #: the QP's variables are the joint velocities (the command is then nq joint
+        #: velocities: a joint-space law) rather than the camera twist
+        self.joint_command = command == "joints"
+        if self.joint_command:
+            self.joint_space = True
+            self.command_size = self.num_joints
         self.optional_inputs = tuple(inner.optional_inputs)
         self.extra_diagnostics = tuple(inner.extra_diagnostics) + QP_DIAGNOSTICS
         # (the inner task's point rows, for a caller that reads them)
@@ -357,15 +382,11 @@ class QpTask(Task):
         terms, plain, L_hat = plain_step(self, "QP law", xy, Z, X_CO, measured, t, t0, e1_initial, de_dt)
         e = plain.error
         lam = plain.gain
-        H = 2.0 * (L_hat.T @ L_hat + self.damping * np.eye(6))
-        g = 2.0 * lam * (L_hat.T @ e)
-        rows = []
-        if self.bounds is not None or self.max_depth is not None:
-            xy_v, Z_v = target_points(xy, Z, X_CO, self.object_points)
-            if self.bounds is not None:
-                rows.append(visibility_rows(xy_v, Z_v, self.bounds, self.period))
-            if self.max_depth is not None:
-                rows.append(depth_rows(xy_v, Z_v, self.max_depth, self.period))
+        # feed-forward (de_dt: the error's rate from the target's own motion): the cost's
+        # residual L u + lambda e + de/dt, as the plain law's v = -L^+ (lambda e + de/dt), and
+        # the points' predicted image motion includes it (a point task's rows)
+        r = lam * e if de_dt is None else lam * e + np.asarray(de_dt, dtype=float)
+        q = qdot = J = None
         if self.num_joints is not None:
             if self.joints is None or joint_state is None:
                 raise ValueError("the QP law's joint rows need the joint model and the joint state")
@@ -373,18 +394,54 @@ class QpTask(Task):
             nq = self.joints.lower.size
             q, qdot = x[:nq], x[nq:2 * nq]
             q = q + self.joints.latency * qdot             # where the command finds the joints
-            rows += joint_rows(self.joints.resolution(q), q, qdot, lower=self.joints.lower,
-                               upper=self.joints.upper, velocity=self.joints.velocity,
-                               acceleration=self.acceleration_limit, margin=self.joint_margin,
-                               period=self.period,
-                               drift=None if self.joints.drift is None else self.joints.drift(q),
+            if self.joint_command:
+                if self.joints.camera_jacobian is None:
+                    raise ValueError("command: joints needs the joint model's camera Jacobian")
+                J = np.asarray(self.joints.camera_jacobian(q), dtype=float)
+        # u: the camera twist, or (J given) the joint velocities with the camera twist J u
+        L_u = L_hat if J is None else L_hat @ J
+        nu = L_u.shape[1]
+        H = 2.0 * (L_u.T @ L_u + self.damping * np.eye(nu))
+        g = 2.0 * (L_u.T @ r)
+        rows = []
+        if self.bounds is not None or self.max_depth is not None:
+            xy_v, Z_v = target_points(xy, Z, X_CO, self.object_points)
+            if self.bounds is not None:
+                rows.append(visibility_rows(xy_v, Z_v, self.bounds, self.period, transform=J,
+                                            drift=self._image_drift(de_dt, xy_v)))
+            if self.max_depth is not None:
+                rows.append(depth_rows(xy_v, Z_v, self.max_depth, self.period, transform=J))
+        box, guess = self.twist_box, plain.twist
+        if J is not None:
+            bounded_rows = np.isfinite(self.twist_box[1])
+            if bounded_rows.any():          # the camera twist's bounds: hard rows on J u
+                rows.append(Rows(J[bounded_rows], self.twist_box[0][bounded_rows], self.twist_box[1][bounded_rows],
+                                 "twist", soft=False))
+            box, guess = None, np.linalg.lstsq(J, plain.twist, rcond=None)[0]
+        if q is not None:
+            R = np.eye(q.size) if J is not None else self.joints.resolution(q)
+            drift = None if J is not None or self.joints.drift is None else self.joints.drift(q)
+            rows += joint_rows(R, q, qdot, lower=self.joints.lower, upper=self.joints.upper,
+                               velocity=self.joints.velocity, acceleration=self.acceleration_limit,
+                               margin=self.joint_margin, period=self.period, drift=drift,
                                braking=self.joints.braking)
-        res = solve_constrained(H, g, rows, bounds=self.twist_box, solver=self.solver,
-                                slack_weight=self.slack_weight, initial_guess=plain.twist)
+        res = solve_constrained(H, g, rows, bounds=box, solver=self.solver,
+                                slack_weight=self.slack_weight, initial_guess=guess)
         details = dict(plain.details or {})
         details.update(qp_status=float(res.status), qp_time_ms=1e3 * res.time_s, qp_slack=res.slack,
                        qp_active=float(res.active))
         return dataclasses.replace(plain, twist=res.u, saturation_scale=1.0, details=details)
+
+    def _image_drift(self, de_dt, xy) -> np.ndarray | None:
+        """The target points' image motion (normalised per s, (2n,)) a point task's
+        feed-forward rate gives, or None."""
+        if de_dt is None:
+            return None
+        rate = np.asarray(de_dt, dtype=float).reshape(-1)
+        if rate.size != 2 * len(xy):
+            return None
+        scale = getattr(self.inner, "_scale", None)
+        return rate if scale is None else rate / scale
 
 
 __all__ = ["plain_step", "target_points", "Rows", "image_bounds", "visibility_rows", "depth_rows", "twist_bounds",

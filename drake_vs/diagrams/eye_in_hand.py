@@ -229,13 +229,12 @@ def MakeEyeInHandDiagram(world: EyeInHandSetup, servo: ServoConfig, *, meshcat=N
                                              servo_sys.GetOutputPort("valid"),
                                              detector.GetOutputPort("capture_time"), T, offset,
                                              joint_space=joint_space)
-    if joint_space:
+    if joint_space and servo_sys.HasInputPort("position"):
         AddCapturedJointPositions(builder, station, servo_sys.GetInputPort("position"), T,
                                   sensor.capture_offset)
     # the command reaches the arm output_delay + processing_delay after the capture and ramps
     # in over the next period (CommandTimeout): it finds the joints about half a period later
-    BindJointModel(builder, servo, station, servo_sys, T, sensor.capture_offset,
-                   world.robot_config.joint_acceleration_limit,
+    BindJointModel(builder, world, servo, station, servo_sys, T, sensor.capture_offset,
                    latency=sensor.output_delay + sensor.processing_delay + 0.5 * T)
     if filt is not None:      # the command the arm tracks (held, or decaying without detections)
         builder.Connect(safety.GetOutputPort("twist"), filt.GetInputPort("twist"))
@@ -336,24 +335,40 @@ def _AddJointIntegration(builder, world: EyeInHandSetup, station: Station, qdot,
     return safety, integrator, monitor
 
 
-def BindJointModel(builder, servo: ServoConfig, station: Station, servo_sys, T: float, capture_offset: float,
-                   world_acceleration: float, latency: float):
+def BindJointModel(builder, world: EyeInHandSetup, servo: ServoConfig, station: Station, servo_sys, T: float,
+                   capture_offset: float, latency: float):
     """For a law with joint rows (the QP law, ``joint_state`` in its task's inputs): its
     :class:`~drake_vs.core.constrained.JointModel` -- the chain's camera twist -> joint
-    velocities (the hand-eye transform's matrix, then the resolver's DLS map) and the arm's
-    limits -- and the arm state sampled at the capture times on ``joint_state``."""
+    velocities (the hand-eye transform's matrix, then the resolver's DLS map and centering),
+    the camera Jacobian of the joint velocities (for a joint-space law, which has no resolver
+    in its chain: the same resolver's Jacobian, built outside the diagram), the arm's limits,
+    the braking deceleration (the desired-acceleration limit) and ``latency`` -- and the arm
+    state sampled at the capture times on ``joint_state``."""
     tasks = [t for t in servo.tasks if "joint_state" in getattr(t, "inputs", ())]
     if not tasks:
         return
-    resolver = builder.GetSubsystemByName("joint_velocity_resolver")
-    hand_eye = builder.GetSubsystemByName("hand_eye")
-    if not hasattr(hand_eye, "matrix"):
-        raise ValueError("the QP law's joint rows need the eye-in-hand chain (a fixed hand-eye transform)")
-    M = hand_eye.matrix
+    r = world.robot
+    if builder.HasSubsystemNamed("joint_velocity_resolver"):    # the chain's own resolver and transform
+        resolver = builder.GetSubsystemByName("joint_velocity_resolver")
+        hand_eye = builder.GetSubsystemByName("hand_eye")
+        if not hasattr(hand_eye, "matrix"):
+            raise ValueError("the QP law's joint rows need the eye-in-hand chain (a fixed hand-eye transform)")
+        M = hand_eye.matrix
+    else:               # a joint-space law: the same resolver's Jacobian, outside the diagram
+        resolver = JointVelocityResolver(station.control_plant, station.flange_frame, damping=r.damping,
+                                         centering_gain=r.centering_gain, nominal_q=station.nominal_q)
+        M = HandEyeTransform(world.X_EC_estimate).matrix
+    M_inv = np.linalg.inv(M)
+
+    def camera_jacobian(q):
+        J = resolver.flange_jacobian(q)                        # flange (w, v) in E
+        return M_inv @ np.vstack([J[3:], J[:3]])
+
     limits = station.limits
     model = JointModel(resolution=lambda q: resolver.resolution_matrix(q) @ M, lower=limits.position_lower,
                        upper=limits.position_upper, velocity=limits.velocity_upper, drift=resolver.centering,
-                       braking=DESIRED_ACCELERATION_SHARE * world_acceleration, latency=latency)
+                       braking=DESIRED_ACCELERATION_SHARE * world.robot_config.joint_acceleration_limit,
+                       latency=latency, camera_jacobian=camera_jacobian)
     for task in tasks:
         task.bind_joints(model)
     state = station.GetOutputPort("arm_state")

@@ -199,6 +199,10 @@ class JointVelocityResolver(LeafSystem):
             self._plant_context, JacobianWrtVariable.kV, self._E, self._zero3,
             self._plant.world_frame(), expressed_in or self._plant.world_frame())
 
+    def flange_jacobian(self, q) -> np.ndarray:
+        """6 x nv Jacobian of the flange E's spatial velocity, rows (w, v), expressed in E."""
+        return self.jacobian(np.asarray(q, dtype=float), self._E)
+
     def resolution_matrix(self, q) -> np.ndarray:
         """R (nq, 6): qdot = R V for a flange twist V = (v, w) in E at ``q``, the DLS map this
         resolver applies (``method="dls"``; without the null-space centering term, zero for

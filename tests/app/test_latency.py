@@ -162,3 +162,19 @@ def test_robot_gain_limit_with_a_softer_joint_loop_matches_the_joint_loop_model(
     measured = latency.sweep_gain(latency.near_goal(sc), 0.5 * predicted, 1.3 * predicted,
                                   rel_tol=0.02, steps=120)
     assert measured == pytest.approx(predicted, rel=0.10)
+
+
+def test_a_constrained_law_s_solve_time_enters_the_budget():
+    # the QP law's measured solve time (the log's qp_time_ms over a short run) delays the
+    # command: free-flying it adds to the fixed delay; a plain law has none
+    sc = load_scenario(scenario_path("qp_rotation_170.yaml"))
+    out = latency.analyze(sc, linearize=False)
+    solve = out["law_solve"]
+    assert solve["steps"] == 40 and 0 < solve["median_ms"] <= solve["p90_ms"]
+    assert out["latency"]["fixed_delay"] == pytest.approx(1e-3 * solve["p90_ms"])
+    assert "measured" in out["_budget"].table()
+    plain = latency.analyze(load_scenario(scenario_path("rotation_about_optical_axis.yaml")), linearize=False)
+    assert "law_solve" not in plain and plain["latency"]["fixed_delay"] == 0.0
+    robot = load_scenario(scenario_path("qp_panda_joint_margin.yaml"))
+    b = latency.budget(robot, 0.02)                  # a 20 ms solve outlasts the 5 ms processing delay
+    assert b.fixed_delay == pytest.approx(robot.platform.sensor.output_delay + 0.02 + 2 * robot.platform.plant_period)

@@ -217,13 +217,60 @@ def test_predictive_keys_are_checked(scheme, key):
         _load(scheme)
 
 
-def test_the_predictive_law_is_not_built_for_a_robot():
-    with pytest.raises(ScenarioError, match="free-flying camera"):
-        load_scenario(scenario_path("qp_panda_joint_margin.yaml"),
-                      overrides=["servo.scheme=!PredictiveServo {scheme: !Ibvs {}}"])
-
-
 def test_campaigns_take_the_diagram_path_for_a_constrained_law():
     from drake_vs.app.campaign.fast import eligible
     sc = load_scenario(scenario_path("qp_pbvs_leaves_view.yaml"))
     assert eligible(sc, [], []) == "the scheme is not !Ibvs"
+
+
+def test_feed_forward_enters_the_cost_and_the_image_prediction():
+    X = se3.pose([0.02, 0.01, 0.7], np.radians([2.0, -1.0, 10.0]))
+    xy, Z = _project(X)
+    task = _ibvs()
+    de_dt = np.tile([0.03, -0.01], 4)                  # the target's own image motion (per s)
+    plain = task.compute(xy, Z, de_dt=de_dt)
+    qp = QpTask(task, camera=CAM, period=T, object_points=SQUARE, margin_px=5.0)
+    out = qp.compute(xy, Z, de_dt=de_dt)
+    assert out.details["qp_active"] == 0
+    np.testing.assert_allclose(out.twist, plain.twist, atol=1e-7, rtol=0)
+    # the rows predict x + T (L u + drift): a drift that carries the points past the margin
+    # binds them, where the same twist without the drift would not
+    lo, hi = image_bounds(CAM, 5.0)
+    far = np.tile([(hi[0] - xy[:, 0].max()) / T * 1.5, 0.0], 4)
+    r0 = visibility_rows(xy, Z, (lo, hi), T)
+    r1 = visibility_rows(xy, Z, (lo, hi), T, drift=far)
+    assert np.all(r0.ub[0::2] > 0) and np.any(r1.ub[0::2] < 0)
+
+
+def test_joint_velocities_as_the_qp_variables():
+    # command: joints -- the QP's variables are qdot, the camera twist J qdot; with J = I the
+    # problem is the twist one, with the joint rows on qdot itself
+    task = QpTask(_ibvs(), camera=CAM, period=T, object_points=SQUARE, margin_px=None, num_joints=6,
+                  command="joints")
+    assert task.joint_space and task.command_size == 6
+    xy, Z = _project(se3.pose([0.01, 0.0, 0.7], np.radians([0.0, 0.0, 5.0])))
+    J = np.diag([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])       # qdot -> twist: the wrists turn half as fast
+    task.bind_joints(JointModel(lambda q: np.linalg.inv(J), -np.full(6, 3.0), np.full(6, 3.0), np.full(6, 10.0),
+                                camera_jacobian=lambda q: J))
+    out = task.compute(xy, Z, joint_state=np.zeros(12))
+    np.testing.assert_allclose(J @ out.twist, _ibvs().compute(xy, Z).twist, atol=1e-7)
+    with pytest.raises(ValueError, match="robot's"):
+        QpTask(_ibvs(), camera=CAM, period=T, object_points=SQUARE, command="joints")
+    no_jacobian = QpTask(_ibvs(), camera=CAM, period=T, object_points=SQUARE, num_joints=6, command="joints")
+    no_jacobian.bind_joints(JointModel(lambda q: np.eye(6), -np.ones(6), np.ones(6), np.ones(6)))
+    with pytest.raises(ValueError, match="camera Jacobian"):
+        no_jacobian.compute(xy, Z, joint_state=np.zeros(12))
+
+
+@pytest.mark.slow
+def test_the_arm_keeps_its_joint_margin():
+    # qp_panda_joint_margin: every joint that starts outside the 1.2 rad margin stays outside
+    # it (less 5 mrad) all run, where plain IBVS takes joint 4 to 1.147 rad
+    from drake_vs.app import runner
+    sc = load_scenario(scenario_path("qp_panda_joint_margin.yaml"))
+    sc.platform.meshcat = False
+    s = runner.run(scenario=sc, make_plots=False).summary
+    assert s["converged"], s["message"]
+    margins = s["limits"]["per_joint"]["position_margin_rad"]
+    assert all(m >= 1.2 - 5e-3 for k, m in enumerate(margins) if k != 6), margins
+    assert s["constrained"]["steps_failed"] == 0
