@@ -322,3 +322,26 @@ def test_a_worker_runs_learned_networks_on_one_thread(monkeypatch):
     campaign.run_batch(c.text, c.scenario_text, ".", "fast.yaml", [0, 1])
     assert seen == [campaign.WORKER_THREADS] * 2 == [1, 1]
     assert learned_threads.effective(8) == 8
+
+
+@pytest.mark.slow
+def test_constrained_laws_run_on_the_diagram_path(tmp_path):
+    # !QpServo and !PredictiveServo in a campaign: the batch fast path refuses them (its
+    # stepper is plain point IBVS), the diagram path runs them and the rows hold their figures
+    text = f"""
+name: constrained
+scenario: {scenario_path("qp_pbvs_leaves_view.yaml")}
+set: ["stop.max_steps=60", "stop.stop_at_threshold=false"]
+master_seed: 3
+parameters:
+  servo.scheme: !Grid {{values: ["!QpServo {{scheme: !Pbvs {{form: cdtc, pose: pnp}}, margin_px: 20}}",
+                                 "!PredictiveServo {{scheme: !Pbvs {{form: cdtc, pose: pnp}}, margin_px: 20, horizon: 3}}"]}}
+metrics: [status, min_border_distance_px, final_pixel_error_norm]
+"""
+    c = parse_campaign(text, str(tmp_path), source="constrained.yaml")
+    assert campaign.plan(c).why == "the scheme is not !Ibvs"
+    path = tmp_path / "constrained.yaml"
+    path.write_text(text)
+    assert campaign.cmd(_args(path, tmp_path / "out", workers=1, no_plots=True)) == 0
+    rows = _rows(tmp_path / "out")
+    assert len(rows) == 2 and (rows["min_border_distance_px"] >= 20.0 - 0.5).all()
