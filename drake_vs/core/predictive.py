@@ -45,8 +45,33 @@ a solver failure, in any of the solves, gives a zero twist and ``qp_status`` 2, 
 NaN.  ``qp_time_ms`` adds up the solves of the step, ``qp_slack`` is their largest slack,
 ``qp_active`` the rows active at the last one.
 
+A robot's joint rows (``num_joints``, bound by :meth:`PredictiveTask.bind_joints` to the
+chain's :class:`~drake_vs.core.constrained.JointModel`, read from ``joint_state`` = (q,
+qdot)): the rows of :func:`~drake_vs.core.constrained.joint_rows` over the horizon.  The
+joints start where the command finds them, q_0 = q + latency qdot (as QpTask); the chain's
+map R = R(q_0) and drift d = d(q_0) are held over the horizon -- for the global model too
+(its camera pose is integrated, the joints' map is not: the horizon is short against the
+arm's configuration change) -- so qdot_j = R u_j + d and, at every step j = 0..N-1,
+
+* positions q_{j+1} = q_0 + T sum_{k<=j} qdot_k within [lower + margin, upper - margin];
+* velocities |qdot_j| <= the velocity limits;
+* accelerations |qdot_j - qdot_{j-1}| <= ``acceleration_limit`` T (qdot_{-1}: the measured
+  joint velocities; None: no rows);
+* braking (the model's deceleration b): towards a bound h no faster than the chain can stop,
+  qdot_j <= sqrt(2 b (h - q_j)).  At j = 0 this is QpTask's row; at j >= 1 the bound is
+  replaced by its chord from q_0 to h, qdot_j <= k (h - q_j) with k = sqrt(2 b / (h - q_0))
+  (k = 0 at or past the bound): linear in the twists, equal to the bound at q_0 and below
+  it (the square root is concave) everywhere between q_0 and the bound, so the plan brakes
+  at least as hard as the chain must on its way there (a one-sided linearisation, looser
+  only behind q_0, away from the bound).
+
+They are linear in the 6N twists, so every QP of the step (the local one and each SQP
+iterate) carries the same rows; a joint already past its margin gives the softened problem.
+With N = 1 the rows are QpTask's, so the problem is QpTask's with rho as its damping, up to
+w_1 (tested).
+
 Not in the problem: the law's continuity and feed-forward terms and its saturation (as in
-:class:`~drake_vs.core.constrained.QpTask`), and a robot's joint rows.
+:class:`~drake_vs.core.constrained.QpTask`).
 """
 from __future__ import annotations
 
@@ -57,8 +82,9 @@ import numpy as np
 from pydrake.math import RigidTransform
 
 from drake_vs.core.camera import CameraIntrinsics
-from drake_vs.core.constrained import (FAILED, QP_DIAGNOSTICS, SOLVERS, Rows, image_bounds, plain_step,
-                                       solve_constrained, target_points, twist_bounds, visibility_rows)
+from drake_vs.core.constrained import (FAILED, QP_DIAGNOSTICS, SOLVERS, JointModel, QpTask, Rows, image_bounds,
+                                       joint_rows, plain_step, solve_constrained, target_points, twist_bounds,
+                                       visibility_rows)
 from drake_vs.core.features.point import point_interaction_matrix
 from drake_vs.core.se3 import se3_exp, skew
 from drake_vs.core.task import ServoOutput, Task
@@ -95,6 +121,61 @@ def right_jacobian(xi, terms: int = 10) -> np.ndarray:
     return J
 
 
+def _blocks(A, horizon: int, coefficients: dict) -> np.ndarray:
+    """The (k, 6N) matrix of ``A`` (k, 6) placed at the horizon's twists: block j is
+    ``coefficients[j]`` A (0 where absent)."""
+    return np.hstack([coefficients.get(j, 0.0) * A for j in range(horizon)])
+
+
+def horizon_joint_rows(R, q0, qdot, *, horizon: int, period: float, lower, upper, velocity,
+                       acceleration: float | None, margin: float, drift=None, braking=None) -> list[Rows]:
+    """The joint rows of the twists u_0..u_{N-1} (6N,) through qdot_j = R u_j + d held over
+    the ``horizon`` (module docstring): from the joints at ``q0`` (rad, where the command
+    finds them) moving at ``qdot`` (rad/s, measured); ``drift`` d (None: 0); ``braking``
+    the chain's deceleration (rad/s^2, None: no braking rows)."""
+    N, T = int(horizon), float(period)
+    R = np.asarray(R, dtype=float)
+    q0 = np.asarray(q0, dtype=float)
+    d = np.zeros(q0.size) if drift is None else np.asarray(drift, dtype=float)
+    limits = dict(lower=lower, upper=upper, velocity=velocity, acceleration=acceleration, margin=margin,
+                  period=T, drift=d)
+    rows = []
+    for j in range(N):
+        # joint_rows from the predicted drift-only position q_0 + j T d: its rows in u_j alone
+        # (the twists before j move q_j by T R sum_{k<j} u_k, placed as further blocks)
+        step = {r.name: r for r in joint_rows(R, q0 + j * T * d, qdot if j == 0 else d, **limits,
+                                              braking=braking if j == 0 else None)}
+        before = dict.fromkeys(range(j), 1.0)
+        here = {j: 1.0}
+        for name, blocks in (("joint_position", {**before, **here}), ("joint_velocity", here),
+                             ("joint_acceleration", here if j == 0 else {j: 1.0, j - 1: -1.0}),
+                             ("joint_braking", here)):
+            if name in step:
+                r = step[name]
+                rows.append(Rows(_blocks(r.A, N, blocks), r.lb, r.ub, f"{name}[{j}]"))
+        if braking is not None and j > 0:
+            rows += _chord_braking(R, q0, d, j, N, T, np.asarray(lower, dtype=float) + margin,
+                                   np.asarray(upper, dtype=float) - margin, braking)
+    return rows
+
+
+def _chord_braking(R, q0, d, j, N, T, lo, hi, braking) -> list[Rows]:
+    """Step j's braking rows on the chord of sqrt(2 b (h - q)) from q_0 to each bound h:
+    qdot_j <= k_up (hi - q_j), qdot_j >= -k_down (q_j - lo), q_j = q_0 + j T d + T R
+    sum_{k<j} u_k."""
+    b = np.broadcast_to(np.asarray(braking, dtype=float), q0.shape)
+    rows = []
+    for sign, room, name in ((1.0, hi - q0, "up"), (-1.0, q0 - lo, "down")):
+        # the chord's slope sqrt(2 b / room); 0 at (or within 1e-9 rad of) the bound: qdot_j
+        # towards it <= 0
+        k = np.where(room > 1e-9, np.sqrt(2.0 * b / np.maximum(room, 1e-9)), 0.0)
+        # sign qdot_j <= k (room - sign (q_j - q_0)), q_j - q_0 = j T d + T R sum_{k<j} u_k
+        A = sign * (_blocks(R, N, {j: 1.0}) + k[:, None] * T * _blocks(R, N, dict.fromkeys(range(j), 1.0)))
+        ub = k * (room - sign * j * T * d) - sign * d
+        rows.append(Rows(A, np.full(q0.size, -np.inf), ub, f"joint_braking_{name}[{j}]"))
+    return rows
+
+
 class PredictiveTask(Task):
     """A scheme's stateless task (``inner``, which supplies (s, s*, L)) with its law solved
     as the predictive problem of the module docstring.  ``camera``: the law's intrinsics
@@ -102,7 +183,9 @@ class PredictiveTask(Task):
     points kept in view (and, for a feature task's global model, re-projected);
     ``margin_px`` (None: no visibility rows); the twist bounds (m/s, rad/s; None:
     unbounded); ``input_weight`` rho; ``terminal_weight``; ``solver`` for the QPs;
-    ``sqp_iterations`` of the global model."""
+    ``sqp_iterations`` of the global model; ``num_joints`` for a robot (its joint rows, once
+    :meth:`bind_joints` gave the model; None: a free-flying camera) with ``joint_margin``
+    (rad) and ``acceleration_limit`` (rad/s^2, None: none)."""
 
     extra_diagnostics = QP_DIAGNOSTICS
 
@@ -110,7 +193,8 @@ class PredictiveTask(Task):
                  horizon: int = 10, model: str = "local", margin_px: float | None = 10.0,
                  max_linear: float | None = None, max_angular: float | None = None,
                  input_weight: float = 1e-3, terminal_weight: float = 1.0, solver: str = "osqp",
-                 sqp_iterations: int = 2, slack_weight: float = 1e6):
+                 sqp_iterations: int = 2, slack_weight: float = 1e6, num_joints: int | None = None,
+                 joint_margin: float = 0.05, acceleration_limit: float | None = None):
         if inner.initial_state is not None or inner.joint_space:
             raise ValueError("the predictive law wraps a stateless task on the camera twist (not Broyden's)")
         if model not in MODELS:
@@ -126,6 +210,10 @@ class PredictiveTask(Task):
                                       ("terminal_weight", terminal_weight, False)):
             if not (math.isfinite(value) and (value > 0 if positive else value >= 0)):
                 raise ValueError(f"{name}: a finite number {'> 0' if positive else '>= 0'}, got {value!r}")
+        if not (math.isfinite(joint_margin) and joint_margin >= 0):
+            raise ValueError(f"joint_margin: a finite number >= 0, got {joint_margin!r}")
+        if acceleration_limit is not None and not (math.isfinite(acceleration_limit) and acceleration_limit > 0):
+            raise ValueError(f"acceleration_limit: a finite number > 0 or None, got {acceleration_limit!r}")
         self.inner = inner
         self.law = inner.law
         self.camera = camera
@@ -162,9 +250,20 @@ class PredictiveTask(Task):
                 raise ValueError("the global model predicts a point task (features(xy), s*), a feature "
                                  "task (features_at, error) or a task of the pose alone; "
                                  f"{type(inner).__name__} is none of them: use model: local")
+        #: a robot's joints (the rows read ``joint_state``, 2 num_joints: q, qdot); None: free-flying
+        self.num_joints = None if num_joints is None else int(num_joints)
+        if self.num_joints is not None:
+            extra += ("joint_state",)
+        self.joint_margin = float(joint_margin)
+        self.acceleration_limit = None if acceleration_limit is None else float(acceleration_limit)
+        self.joints: JointModel | None = None
         self.inputs = tuple(inner.inputs) + tuple(dict.fromkeys(i for i in extra if i not in inner.inputs))
         self.optional_inputs = tuple(inner.optional_inputs)
         self.extra_diagnostics = tuple(inner.extra_diagnostics) + QP_DIAGNOSTICS
+
+    #: the robot's joint model (its diagram binds it once the arm's chain is built); the same
+    #: check as the QP law's: ValueError unless it has num_joints joints
+    bind_joints = QpTask.bind_joints
 
     def __getattr__(self, name):                # the inner task's own attributes (features, s_star, ...)
         if name == "inner":
@@ -172,7 +271,7 @@ class PredictiveTask(Task):
         return getattr(self.inner, name)
 
     def terms(self, **kwargs):
-        return self.inner.terms(**kwargs)
+        return self.inner.terms(**{k: v for k, v in kwargs.items() if k != "joint_state"})
 
     def compute(self, xy=None, Z=None, X_CO=None, *, t: float = 0.0, t0: float = 0.0,
                 e1_initial=None, de_dt=None, joint_state=None, **measured) -> ServoOutput:
@@ -181,13 +280,14 @@ class PredictiveTask(Task):
         terms, plain, L_hat = plain_step(self, "predictive law", xy, Z, X_CO, measured, t, t0, e1_initial, de_dt)
         e0 = np.asarray(plain.error, dtype=float)
         lam = float(plain.gain)
+        joints = self._joint_rows(joint_state)
         points = target_points(xy, Z, X_CO, self.object_points) if (self.bounds is not None or self.kind == "point") else None
-        results = [self._local(L_hat, e0, lam, points, plain.twist)]
+        results = [self._local(L_hat, e0, lam, points, plain.twist, joints)]
         if self.kind is not None and results[-1].status != FAILED:
             weights = (terms.details or {}).get("weights")
             model = _GlobalModel(self, points, X_CO, e0, weights)
             for _ in range(self.sqp_iterations):
-                res = model.sqp_step(results[-1].u, lam)
+                res = model.sqp_step(results[-1].u, lam, joints)
                 if res is None:         # a predicted point behind the camera: keep the iterate
                     break
                 results.append(res)
@@ -203,9 +303,28 @@ class PredictiveTask(Task):
                        qp_active=float(last.active))
         return dataclasses.replace(plain, twist=u, saturation_scale=1.0, details=details)
 
+    def _joint_rows(self, joint_state) -> list[Rows]:
+        """The robot's joint rows over the horizon (module docstring); [] on a free-flying
+        camera; ValueError without the bound model or the joint state."""
+        if self.num_joints is None:
+            return []
+        model = self.joints
+        if model is None or joint_state is None:
+            raise ValueError("the predictive law's joint rows need the joint model (bind_joints) and the joint state")
+        state = np.asarray(joint_state, dtype=float).reshape(-1)
+        nq = model.lower.size
+        if state.size != 2 * nq:
+            raise ValueError(f"joint_state: {2 * nq} values (q, qdot) expected, got {state.size}")
+        qdot = state[nq:]
+        q0 = state[:nq] + model.latency * qdot             # where the command finds the joints
+        return horizon_joint_rows(model.resolution(q0), q0, qdot, horizon=self.horizon, period=self.period,
+                                  lower=model.lower, upper=model.upper, velocity=model.velocity,
+                                  acceleration=self.acceleration_limit, margin=self.joint_margin,
+                                  drift=None if model.drift is None else model.drift(q0), braking=model.braking)
+
     # --- the local model ---------------------------------------------------------------------
 
-    def _local(self, L_hat, e0, lam, points, guess_twist):
+    def _local(self, L_hat, e0, lam, points, guess_twist, joints=()):
         """The QP of the local model (module docstring)."""
         N, T, w = self.horizon, self.period, self.stage_weights
         decay = (1.0 - lam * T) ** np.arange(N + 1)            # e_ref_j / e_0, j = 0..N
@@ -224,6 +343,7 @@ class PredictiveTask(Task):
             for j in range(1, N + 1):
                 rows.append(Rows(np.hstack([step.A] * j + [zero] * (N - j)), step.lb, step.ub,
                                  f"visibility[{j}]"))
+        rows += joints
         guess = np.outer(decay[:N], guess_twist).reshape(-1)
         return solve_constrained(H, g, rows, bounds=self.twist_box, solver=self.solver,
                                  slack_weight=self.slack_weight, initial_guess=guess)
@@ -311,9 +431,9 @@ class _GlobalModel:
                 points.append((pts, P))
         return E, G, points
 
-    def sqp_step(self, U, lam):
-        """The QP of the model linearised about the twists ``U`` (6N,); None when a predicted
-        point is behind the camera."""
+    def sqp_step(self, U, lam, joints=()):
+        """The QP of the model linearised about the twists ``U`` (6N,), with the (linear)
+        ``joints`` rows; None when a predicted point is behind the camera."""
         task = self.task
         N, T = task.horizon, task.period
         U = np.asarray(U, dtype=float)
@@ -333,8 +453,9 @@ class _GlobalModel:
                 x = xy.reshape(-1) - P @ U       # x(U') ~ x + P U'
                 n = xy.shape[0]
                 rows.append(Rows(P, np.tile(lo, n) - x, np.tile(hi, n) - x, f"visibility[{j}]"))
+        rows += joints
         return solve_constrained(H, g, rows, bounds=task.twist_box, solver=task.solver,
                                  slack_weight=task.slack_weight, initial_guess=U)
 
 
-__all__ = ["PredictiveTask", "MODELS", "adjoint", "right_jacobian"]
+__all__ = ["PredictiveTask", "MODELS", "adjoint", "right_jacobian", "horizon_joint_rows"]

@@ -521,7 +521,8 @@ class PredictiveServo(ConstrainedLaw):
     horizon, one QP; ``global``: the camera pose integrated and the target re-projected,
     ``sqp_iterations`` linearised QPs), the visibility and twist rows at every step of the
     horizon, ``input_weight`` rho on ||u_j||^2 and ``terminal_weight`` on the last step;
-    the first command applied.  Free-flying only (its robot joint rows are not built)."""
+    the first command applied.  On a robot, the joint rows (``joint_margin``,
+    ``acceleration_limit``, the chain's velocity limits and braking) at every step too."""
     name = "predictive"
     horizon: int = bounded(10, 1, 200)
     model: str = "local"
@@ -532,12 +533,10 @@ class PredictiveServo(ConstrainedLaw):
     def check(self, key, ctx):
         super().check(key, ctx)
         _choice(self.model, f"{key}.model", MODELS)
-        _require(not ctx.robot, f"{key}: the predictive law runs on the free-flying camera (its joint rows "
-                 "over the horizon are not built); on a robot use !QpServo")
         _require(self.max_depth is None, f"{key}.max_depth: the depth rows are !QpServo's (not over a horizon)")
         _require(self.damping == 0.0, f"{key}.damping: !QpServo's; the predictive law weighs u by input_weight")
-        _require(self.acceleration_limit is None and self.joint_margin == 0.05,
-                 f"{key}: joint_margin / acceleration_limit are robot rows: not for the predictive law")
+        _require(ctx.robot or (self.acceleration_limit is None and self.joint_margin == 0.05),
+                 f"{key}: joint_margin / acceleration_limit are robot rows: not on the free-flying camera")
 
     def make_task(self, ctx):
         inner = self.scheme.make_task(ctx)
@@ -546,7 +545,9 @@ class PredictiveServo(ConstrainedLaw):
         options.pop("damping")
         return PredictiveTask(inner, **options, horizon=self.horizon, model=self.model,
                               input_weight=self.input_weight, terminal_weight=self.terminal_weight,
-                              sqp_iterations=self.sqp_iterations)
+                              sqp_iterations=self.sqp_iterations, joint_margin=self.joint_margin,
+                              acceleration_limit=self.acceleration_limit,
+                              num_joints=ctx.num_inputs if ctx.robot else None)
 
 
 __all__ = ["SchemeContext", "SchemeCheck", "SchemeConfig", "Ibvs", "Pbvs", "Hybrid25d", "Partitioned", "Switching",

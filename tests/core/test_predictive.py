@@ -1,6 +1,7 @@
 """Visual predictive control (drake_vs.core.predictive): the one-step law at N = 1, the global
 model's SQP against a nonlinear least-squares solve of the same cost, its Jacobians against
-finite differences, visibility over a closed loop, the softened and failed problems."""
+finite differences, visibility over a closed loop, the softened and failed problems, a
+robot's joint rows over the horizon."""
 import dataclasses
 
 import numpy as np
@@ -10,15 +11,17 @@ from scipy.optimize import least_squares
 from drake_vs.core import predictive
 from drake_vs.core.broyden import BroydenTask
 from drake_vs.core.camera import CameraIntrinsics
-from drake_vs.core.constrained import FAILED, SOFTENED, SOLVED, QpTask, image_bounds
+from drake_vs.app.scenario import ScenarioError, load_scenario
+from drake_vs.core.constrained import FAILED, SOFTENED, SOLVED, JointModel, QpTask, image_bounds, joint_rows, solve_constrained
 from drake_vs.core.feature_task import FeatureTask
 from drake_vs.core.features.point import point_interaction_matrix
 from drake_vs.core.features.three_d import ThetaUFeature, TranslationFeature
 from drake_vs.core.gain import ConstantGain
 from drake_vs.core.ibvs import PointIbvs
-from drake_vs.core.predictive import PredictiveTask, right_jacobian
+from drake_vs.core.predictive import PredictiveTask, horizon_joint_rows, right_jacobian
 from drake_vs.core.se3 import pose, se3_exp
 from drake_vs.core.task import ServoLaw, Task
+from support import scenario_path
 
 CAMERA = CameraIntrinsics(width=640, height=480, fx=800, fy=800, cx=319.5, cy=239.5)
 SQUARE = np.array([[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]])
@@ -371,3 +374,195 @@ def test_inputs_and_diagnostics_are_the_qp_laws():
     assert _mpc(inner).inputs == ("X_CO", "xy", "Z")
     point = _ibvs()
     assert _mpc(point, margin_px=None).s_star is point.s_star       # the inner task's attributes
+
+
+# --- (6) a robot's joint rows over the horizon ------------------------------------------------
+
+#: a synthetic chain: qdot = R u, R a fixed well-conditioned 6 x 6 (condition 1.9); limits
+#: +-1 rad, 0.5 rad/s
+_Q = np.linalg.qr(np.random.default_rng(0).normal(size=(6, 6)))[0]
+R_CHAIN = _Q @ np.diag([1.0, 1.2, 1.5, 0.8, 1.1, 0.9])
+LIMIT, VELOCITY, MARGIN = 1.0, 0.5, 0.05
+#: from START the predictive law moves joint 5 by +0.44 rad: from 0.7 it crosses 1 - MARGIN
+Q_NEAR = np.array([0.3, -0.5, 0.2, 0.4, -0.2, 0.7])
+
+
+def _chain(**kw):
+    return JointModel(lambda q: R_CHAIN, -np.full(6, LIMIT), np.full(6, LIMIT), np.full(6, VELOCITY), **kw)
+
+
+def _robot_mpc(chain=None, **kw):
+    task = _mpc(margin_px=None, num_joints=6, joint_margin=MARGIN, **kw)
+    task.bind_joints(_chain() if chain is None else chain)
+    return task
+
+
+def _joint_loop(task, q, X_CO=START, steps=100):
+    """The camera moved by the law's twist, the joints integrated with qdot = R u (exactly
+    the joint model): (the joint positions (steps + 1, 6), the final error norm)."""
+    qdot, qs = np.zeros(6), [q]
+    for _ in range(steps):
+        xy, Z = _project(X_CO)
+        kw = {"joint_state": np.concatenate([q, qdot])} if task.num_joints else {}
+        out = task.compute(xy, Z, **kw)
+        assert np.all(np.isfinite(out.twist))
+        qdot = R_CHAIN @ out.twist
+        q = q + T * qdot
+        qs.append(q)
+        X_CO = se3_exp(out.twist, T).inverse() @ X_CO
+    return np.array(qs), float(np.linalg.norm(out.error))
+
+
+@pytest.mark.parametrize("model,horizon,braking,acceleration", [
+    ("local", 10, None, None), ("local", 5, 2.0, 1.0), ("global", 4, 2.0, None)])
+def test_closed_loop_keeps_every_joint_inside_its_margin(model, horizon, braking, acceleration):
+    plain = _mpc(horizon=horizon, model=model, margin_px=None)
+    plain.num_joints = None
+    qs, e_plain = _joint_loop(plain, Q_NEAR)
+    assert qs[:, 5].max() > LIMIT - MARGIN + 0.1               # the free-flying law crosses it
+    task = _robot_mpc(_chain(braking=braking), horizon=horizon, model=model, acceleration_limit=acceleration)
+    qs, e = _joint_loop(task, Q_NEAR)
+    assert np.abs(qs).max() <= LIMIT - MARGIN + 1e-6
+    assert qs[:, 5].max() > LIMIT - MARGIN - 1e-3              # and the row binds
+    assert np.abs(np.diff(qs, axis=0)).max() / T <= VELOCITY + 1e-6
+    if acceleration is not None:
+        qdot = np.vstack([np.zeros(6), np.diff(qs, axis=0) / T])
+        assert np.abs(np.diff(qdot, axis=0)).max() <= acceleration * T + 1e-6
+    assert e < 1.25 * e_plain                      # still servoing (the blocked joint costs little here)
+
+
+def _plan(R, q0, qdot, d, target, N, rows):
+    """The joint plan of the QP pulling the twists to ``target`` (6N,) under ``rows``:
+    (qdot_j (N, 6), q_j (N + 1, 6)) through qdot_j = R u_j + d."""
+    res = solve_constrained(2 * np.eye(6 * N), -2 * target, rows)
+    assert res.status == SOLVED
+    qd = (R @ res.u.reshape(N, 6).T).T + d
+    return qd, q0 + T * np.vstack([np.zeros(6), np.cumsum(qd, axis=0)])
+
+
+def test_horizon_rows_hold_at_every_step_and_brake_within_the_chain():
+    # a cost pulling joint 0 up at 10 rad/s on every step, 0.2 rad below its margin, with a
+    # drift d: positions, velocities, accelerations and the exact braking bound
+    # sqrt(2 b (h - q_j)) at every predicted step (the chord rows are below it)
+    N, b, a = 8, 0.5, 20.0         # (an acceleration limit well above the braking)
+    R = np.random.default_rng(4).normal(size=(6, 6))
+    hi = LIMIT - MARGIN
+    q0 = np.array([hi - 0.2, 0.0, -0.5, 0.2, 0.0, -0.3])
+    qdot = np.array([0.3, 0, 0, 0, 0, 0])
+    d = np.array([0.01, -0.02, 0.0, 0.03, 0.0, 0.01])
+    lim = dict(lower=-np.full(6, LIMIT), upper=np.full(6, LIMIT), velocity=np.full(6, VELOCITY), acceleration=a,
+               margin=MARGIN, drift=d, braking=b)
+    rows = horizon_joint_rows(R, q0, qdot, horizon=N, period=T, **lim)
+    target = np.tile(np.linalg.solve(R, np.array([10.0, 0, 0, 0, 0, 0]) - d), N)
+    qd, q = _plan(R, q0, qdot, d, target, N, rows)
+    tol = 1e-7
+    assert np.abs(q).max() <= hi + tol
+    assert np.abs(qd).max() <= VELOCITY + tol
+    assert np.abs(np.diff(np.vstack([qdot, qd]), axis=0)).max() <= a * T + tol
+    assert np.all(q[:N, 0] >= q0[0] - tol)          # joint 0 only approaches the bound: the chord's range
+
+    def braking_excess(qd, q):
+        return qd[:, 0] - np.sqrt(2 * b * np.maximum(hi - q[:N, 0], 0.0))
+    assert braking_excess(qd, q).max() <= tol
+    assert abs(braking_excess(qd, q)[0]) < 1e-6                # step 0 binds at the exact bound
+    # braking at step 0 only (no chord rows): the plan's later steps run faster than the
+    # chain can stop; without braking rows, step 0 too
+    qd1, q1 = _plan(R, q0, qdot, d, target, N, [r for r in rows if "braking_" not in r.name])
+    assert braking_excess(qd1, q1)[1:].max() > 0.05
+    qd2, q2 = _plan(R, q0, qdot, d, target, N, horizon_joint_rows(R, q0, qdot, horizon=N, period=T,
+                                                                  **{**lim, "braking": None}))
+    assert braking_excess(qd2, q2)[0] > 0.05
+    # step 0's rows are joint_rows' (the one-step QP law's)
+    one = joint_rows(R, q0, qdot, period=T, **lim)
+    for r0, r in zip(one, rows, strict=False):
+        np.testing.assert_allclose(r.A[:, 6:], 0.0)
+        np.testing.assert_allclose(r.A[:, :6], r0.A)
+        np.testing.assert_allclose(r.lb, r0.lb)
+        np.testing.assert_allclose(r.ub, r0.ub)
+    assert [r.name for r in rows[:4]] == [f"{r.name}[0]" for r in one]
+
+
+def test_horizon_one_with_joint_rows_is_the_qp_law():
+    # joint 5 near its margin, moving: position, velocity, acceleration, braking rows, from the
+    # state the latency moves on to; QpTask's problem with damping rho at N = 1
+    model = _chain(braking=2.0, latency=0.02, drift=lambda q: 0.01 * np.sin(q))
+    xy, Z = _project(START)
+    state = np.concatenate([[0.3, -0.5, 0.2, 0.4, -0.2, 0.945], [0.0, 0.1, 0, 0, 0.2, 0.0]])
+    kw = {"camera": CAMERA, "period": T, "object_points": SQUARE, "margin_px": 20.0, "num_joints": 6,
+          "joint_margin": MARGIN, "acceleration_limit": 3.0}
+    qp = QpTask(_ibvs(), damping=0.01, **kw)
+    qp.bind_joints(model)
+    mpc = PredictiveTask(_ibvs(), horizon=1, input_weight=0.01, terminal_weight=0.0, **kw)
+    mpc.bind_joints(model)
+    a, b = qp.compute(xy, Z, joint_state=state), mpc.compute(xy, Z, joint_state=state)
+    assert a.details["qp_status"] == b.details["qp_status"] == SOLVED
+    assert b.details["qp_active"] >= 1
+    np.testing.assert_allclose(b.twist, a.twist, atol=1e-6)
+    free = PredictiveTask(_ibvs(), horizon=1, input_weight=0.01, terminal_weight=0.0,
+                          **{k: v for k, v in kw.items() if k not in ("num_joints", "joint_margin",
+                                                                      "acceleration_limit")}).compute(xy, Z)
+    assert np.abs(free.twist - b.twist).max() > 1e-3           # the joint rows changed it
+
+
+def test_horizon_one_with_inactive_joint_rows_is_the_free_flying_law():
+    xy, Z = _project(START)
+    free = _mpc(horizon=1, margin_px=None).compute(xy, Z)
+    wide = JointModel(lambda q: R_CHAIN, -np.full(6, 10.0), np.full(6, 10.0), np.full(6, 10.0), braking=100.0)
+    task = _robot_mpc(wide, horizon=1)
+    out = task.compute(xy, Z, joint_state=np.zeros(12))
+    assert out.details["qp_status"] == SOLVED and out.details["qp_active"] == 0
+    np.testing.assert_allclose(out.twist, free.twist, atol=1e-7)
+
+
+def test_the_latency_moves_the_start_of_the_joint_rows():
+    xy, Z = _project(START)
+    q, qdot = Q_NEAR + np.array([0, 0, 0, 0, 0, 0.245]), np.full(6, 0.1)      # joint 5's position row binds
+    late = _robot_mpc(_chain(latency=0.05), horizon=4).compute(xy, Z, joint_state=np.concatenate([q, qdot]))
+    moved = _robot_mpc(horizon=4).compute(xy, Z, joint_state=np.concatenate([q + 0.05 * qdot, qdot]))
+    now = _robot_mpc(horizon=4).compute(xy, Z, joint_state=np.concatenate([q, qdot]))
+    np.testing.assert_allclose(late.twist, moved.twist, atol=1e-7)
+    assert np.abs(late.twist - now.twist).max() > 1e-4
+
+
+@pytest.mark.parametrize("model", ["local", "global"])
+def test_a_joint_past_its_margin_gives_the_softened_problem(model):
+    xy, Z = _project(START)
+    q = Q_NEAR.copy()
+    q[5] = LIMIT - MARGIN / 2                      # inside the limit, past the margin
+    out = _robot_mpc(horizon=5, model=model).compute(xy, Z, joint_state=np.concatenate([q, np.zeros(6)]))
+    assert out.details["qp_status"] == SOFTENED and out.details["qp_slack"] > 0.0
+    assert np.all(np.isfinite(out.twist)) and (R_CHAIN @ out.twist)[5] < 0.0      # back towards the margin
+
+
+def test_the_joint_rows_need_the_model_and_the_state():
+    xy, Z = _project(START)
+    task = _mpc(margin_px=None, num_joints=6)
+    assert task.inputs[-1] == "joint_state" and task.num_joints == 6
+    with pytest.raises(ValueError, match="joint model"):          # unbound
+        task.compute(xy, Z, joint_state=np.zeros(12))
+    with pytest.raises(ValueError, match="6 joints expected"):
+        task.bind_joints(JointModel(lambda q: R_CHAIN[:5], np.zeros(5), np.ones(5), np.ones(5)))
+    task.bind_joints(_chain())
+    with pytest.raises(ValueError, match="joint state"):          # bound, no state
+        task.compute(xy, Z)
+    with pytest.raises(ValueError, match="joint_state: 12 values"):
+        task.compute(xy, Z, joint_state=np.zeros(7))
+    free = _mpc()
+    with pytest.raises(ValueError, match="None joints expected"):   # a free-flying camera has none
+        free.bind_joints(_chain())
+    assert "joint_state" not in free.inputs
+    for kw, match in (({"joint_margin": -0.1}, "joint_margin"), ({"acceleration_limit": 0.0}, "acceleration_limit")):
+        with pytest.raises(ValueError, match=match):
+            _mpc(num_joints=6, **kw)
+
+
+def test_the_block_builds_the_robots_joint_rows():
+    from drake_vs.app import builders
+    sc = load_scenario(scenario_path("qp_panda_joint_margin.yaml"), overrides=[
+        "servo.scheme=!PredictiveServo {scheme: !Ibvs {}, joint_margin: 1.2, acceleration_limit: 2.0, horizon: 5}"])
+    task = builders.make_servo_config(sc).tasks[0]
+    assert isinstance(task, PredictiveTask) and task.num_joints == 7 and task.inputs[-1] == "joint_state"
+    assert task.joint_margin == 1.2 and task.acceleration_limit == 2.0
+    with pytest.raises(ScenarioError, match="servo.scheme: joint_margin / acceleration_limit"):
+        load_scenario(scenario_path("predictive_pbvs_leaves_view.yaml"),
+                      overrides=["servo.scheme=!PredictiveServo {joint_margin: 0.1}"])
