@@ -69,7 +69,8 @@ class SchemeCheck:
     ``servo.units`` when pixels, ``servo.feedforward``, ``servo.robust``,
     ``servo.continuity_mu``, ``servo.saturation``, ``servo.outlier_rejection``,
     ``servo.feature_filter``, ``platform.delay_steps``, ``platform.predictor``), and whether
-    the platform is ``eye_to_hand`` (the camera fixed in the world)."""
+    the platform is ``eye_to_hand`` (the camera fixed in the world), and the camera's
+    ``image_size``."""
     n_points: int
     points_O: np.ndarray
     robot: bool
@@ -77,6 +78,8 @@ class SchemeCheck:
     goal_joints: bool
     options: frozenset = frozenset()
     eye_to_hand: bool = False
+    #: (width, height) of the camera's image, px (None: not known)
+    image_size: tuple | None = None
 
 
 def _require(ok: bool, message: str) -> None:
@@ -485,6 +488,10 @@ class ConstrainedLaw(SchemeConfig):
             _require(option not in ctx.options,
                      f"{option}: the constrained law solves the command itself; use its {instead} instead")
         _require(not ctx.eye_to_hand, f"{key}: the constrained laws run eye-in-hand or free-flying, not eye-to-hand")
+        if self.margin_px is not None and ctx.image_size is not None:
+            half = 0.5 * min(ctx.image_size) - 1.0
+            _require(self.margin_px < half, f"{key}.margin_px: {self.margin_px:g} px leaves no image inside it "
+                     f"(the {ctx.image_size[0]} x {ctx.image_size[1]} image: below {half:g} px)")
         _require(not (isinstance(self.scheme, Features) and self.scheme.desired == "image"),
                  f"{key}.scheme.desired: 'image' (teach by showing) is not built for a constrained law; use pose")
 
@@ -503,12 +510,23 @@ class QpServo(ConstrainedLaw):
     (:mod:`drake_vs.core.constrained`): min ||L u + lambda e||^2 + rho ||u||^2 under the
     visibility, twist and (robot) joint rows, solved by Drake's OSQP or Clarabel."""
     name = "qp"
+    #: robot: the QP's variables, ``joints`` (the joint velocities; the command a joint-space
+    #: one, a redundant arm's null space the QP's) or ``twist`` (the camera twist, the joints
+    #: following through the resolution chain); null: joints on a robot, twist free-flying
+    command: typing.Optional[str] = None
+
+    def check(self, key, ctx):
+        super().check(key, ctx)
+        _require(self.command in (None, "joints", "twist"), f"{key}.command: joints or twist, got {self.command!r}")
+        _require(self.command != "joints" or ctx.robot,
+                 f"{key}.command: 'joints' is a robot's (the free-flying camera's command is its twist)")
 
     def make_task(self, ctx):
         inner = self.scheme.make_task(ctx)
+        command = self.command or ("joints" if ctx.robot else "twist")
         return QpTask(inner, **self._qp_options(ctx), joint_margin=self.joint_margin,
                       acceleration_limit=self.acceleration_limit,
-                      num_joints=ctx.num_inputs if ctx.robot else None)
+                      num_joints=ctx.num_inputs if ctx.robot else None, command=command)
 
 
 

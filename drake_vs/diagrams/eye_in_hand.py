@@ -352,7 +352,7 @@ def BindJointModel(builder, world: EyeInHandSetup, servo: ServoConfig, station: 
         resolver = builder.GetSubsystemByName("joint_velocity_resolver")
         hand_eye = builder.GetSubsystemByName("hand_eye")
         if not hasattr(hand_eye, "matrix"):
-            raise ValueError("the QP law's joint rows need the eye-in-hand chain (a fixed hand-eye transform)")
+            raise ValueError("the constrained law's joint rows need the eye-in-hand chain (a fixed hand-eye transform)")
         M = hand_eye.matrix
     else:               # a joint-space law: the same resolver's Jacobian, outside the diagram
         resolver = JointVelocityResolver(station.control_plant, station.flange_frame, damping=r.damping,

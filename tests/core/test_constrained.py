@@ -177,6 +177,10 @@ def _load(scheme, extra=()):
 @pytest.mark.parametrize("scheme, extra, key", [
     ("!QpServo {solver: gurobi}", (), "servo.scheme.solver"),
     ("!QpServo {margin_px: -1}", (), "servo.scheme.margin_px"),
+    ("!QpServo {margin_px: 1000}", (), "servo.scheme.margin_px: 1000 px leaves no image inside it"),
+    ("!QpServo {command: joints}", (), "servo.scheme.command: 'joints' is a robot's"),
+    ("!QpServo {command: wrench}", (), "servo.scheme.command: joints or twist"),
+    ("!PredictiveServo {margin_px: 239}", (), "servo.scheme.margin_px: 239 px leaves no image"),
     ("!QpServo {max_depth: 0}", (), "servo.scheme.max_depth"),
     ("!QpServo {}", ("servo.saturation={max_linear: 0.1}",), "servo.saturation"),
     ("!QpServo {}", ("servo.continuity_mu=2.0",), "servo.continuity_mu"),

@@ -759,7 +759,8 @@ def _validate_servo(sc: Scenario, n_points: int, points_O) -> None:
     # checked when they were made; the other numbers' ranges are ranges.RULES
     ctx = SchemeCheck(n_points=n_points, points_O=points_O, robot=sc.is_robot,
                       goal_pixels=isinstance(sc.goal, Pixels), goal_joints=isinstance(sc.goal, Joints),
-                      options=_servo_options(sc), eye_to_hand=sc.is_robot and sc.platform.eye_to_hand is not None)
+                      options=_servo_options(sc), eye_to_hand=sc.is_robot and sc.platform.eye_to_hand is not None,
+                      image_size=(sc.camera.width, sc.camera.height))
     try:            # what the scheme's block can do here (drake_vs.core.scheme_blocks)
         scheme.check("servo.scheme", ctx)
     except ValueError as ex:
