@@ -1,8 +1,8 @@
-"""Command line: ``drake-vs run SCENARIO --out DIR [--meshcat]``, ``compare``, ``analyze``,
+"""Command line: ``drake-vs run SCENARIO --out DIR [--meshcat] [--record run.mcap]``, ``compare``, ``analyze``,
 ``calibrate camera`` and ``calibrate hand-eye``.
 
 Exit codes: 0 converged, 1 not converged (compare: a scheme did not converge; calibrate: the
-result is not trustworthy), 2 bad scenario, command line or --out folder, 3 diverged / target
+result is not trustworthy), 2 bad scenario, command line, --out folder or --record file, 3 diverged / target
 lost, 4 target not detected, 5 stopped by the wall-clock limit, 6 internal error (a defect of
 ours), 7 the arm exceeded its limits, 130 interrupted.
 """
@@ -64,7 +64,7 @@ def _cmd_run(args) -> int:
     try:
         result = runner.run(scenario=scenario, out_dir=args.out, make_plots=not args.no_plots,
                             meshcat=meshcat, realtime_rate=1.0 if args.meshcat else 0.0,
-                            video=args.video, command=args.argv, controller=factory,
+                            video=args.video, command=args.argv, controller=factory, record=args.record,
                             progress=bar.simulation(scenario.name or "run") if bar.enabled else None)
     finally:
         bar.close()
@@ -104,6 +104,10 @@ def _cmd_run(args) -> int:
               f"per frame ({inf['threads']} thread{'s' if inf['threads'] != 1 else ''})")
     if args.out:
         print(f"results in     {args.out}/ ({', '.join(f.rsplit('/', 1)[-1] for f in result.files)})")
+    if result.recording is not None:
+        r = result.recording
+        print(f"recorded in    {args.record} ({sum(r.messages.values())} messages on {len(r.messages)} topics: "
+              f"{', '.join(r.messages)})")
     if meshcat is not None:       # the run stays on show (and to replay) until Ctrl-C
         meshcat_drawing.serve_until_interrupted(meshcat)
     return result.exit_code
@@ -219,6 +223,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--video", action="store_true",
                    help="write camera.mp4 into --out: the camera's frames (robot) or the image "
                         "plane (free-flying) with the detected and desired features drawn")
+    p.add_argument("--record", metavar="PATH",
+                   help="also write the run as an MCAP file in Foxglove's schemas (camera images, "
+                        "calibration, features, transforms, twist, error, joints, verdict; README "
+                        "'Recording: --record'); needs the interop extra")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="layer a value on a scenario key, e.g. --set initial.theta_u_deg=[0,0,170] "
                         "(VALUE is YAML); repeatable")

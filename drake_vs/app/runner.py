@@ -11,8 +11,8 @@ import time
 import numpy as np
 
 from drake_vs.app import photometric_setup, builders as setup
-from drake_vs.app.output import (folder as output, meshcat_drawing, photometric_plots, plots, provenance, results,
-                                 video)
+from drake_vs.app.output import (folder as output, mcap_recording, meshcat_drawing, photometric_plots, plots,
+                                 provenance, results, video)
 from drake_vs.app.errors import (EXIT_BAD_SCENARIO, EXIT_CONVERGED, EXIT_DIVERGED,  # noqa: F401 (runner.EXIT_*)
                                  EXIT_INTERNAL_ERROR, EXIT_LIMITS_EXCEEDED, EXIT_NOT_CONVERGED,
                                  EXIT_NOT_DETECTED, EXIT_WALL_TIME, ScenarioError)
@@ -34,11 +34,13 @@ LIMIT_TOLERANCE = {"velocity": 0.05, "acceleration": 0.05, "torque": 1e-6}
 @dataclasses.dataclass
 class RunResult:
     """What a run returns: ``summary`` (the summary.json dict), ``log`` (column name ->
-    array, the log.csv columns), ``files`` (the paths written); ``status`` (the verdict, a
-    :class:`~drake_vs.diagrams.stop_rule.Status`) and ``exit_code`` (drake-vs run's)."""
+    array, the log.csv columns), ``files`` (the paths written); ``recording`` (the ``--record``
+    MCAP file, :class:`~drake_vs.app.output.mcap_recording.Recording`, or None); ``status``
+    (the verdict, a :class:`~drake_vs.diagrams.stop_rule.Status`) and ``exit_code`` (drake-vs run's)."""
     summary: dict
     log: dict[str, np.ndarray]
     files: list[str]
+    recording: mcap_recording.Recording | None = None
 
     @property
     def status(self) -> Status:
@@ -72,7 +74,7 @@ def build(scenario: Scenario, *, meshcat=None, record_frames=None, controller=No
 def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: bool = True,
         meshcat=None, record_meshcat: bool | None = None, realtime_rate: float = 0.0,
         video: bool = False, command: list[str] | None = None, progress=None,
-        controller=None) -> RunResult:
+        controller=None, record: str | None = None) -> RunResult:
     """Simulate ``scenario`` (a :class:`Scenario` or a path); write files into ``out_dir`` if given.
 
     Robot scenarios: ``meshcat`` is a live ``Meshcat`` to show the run in; when
@@ -84,7 +86,9 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
     as the simulation advances (:class:`drake_vs.app.progress.Progress`).  ``controller``:
     your own servo law, a factory ``f(request) -> System`` with the ports of
     :mod:`drake_vs.app.custom_controller` (checked before anything runs); the log, plots
-    and summary are written as for the built-in law.
+    and summary are written as for the built-in law.  ``record``: write the run into this
+    MCAP file too (:mod:`drake_vs.app.output.mcap_recording`; checked, with the interop
+    extra, before simulating; written whole or not at all, like ``out_dir``).
     """
     if isinstance(scenario, str):
         scenario = load_scenario(scenario)
@@ -97,13 +101,18 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
         controller = custom_controller.load_factory(scenario.controller, key="controller")
     if controller is not None:
         law = custom_controller.make_controller(controller, scenario)
+    if record is not None:
+        mcap_recording.require_foxglove()              # the interop extra, before simulating
     with contextlib.ExitStack() as stack:
         # the results folder is checked (and a fresh one made beside it) before simulating;
         # it replaces out_dir only when every file is written
         stage = None if out_dir is None else stack.enter_context(output.staged(out_dir))
+        record_stage = None if record is None else stack.enter_context(mcap_recording.staged_file(record, out_dir))
         result = _run(scenario, stage, make_plots, meshcat, record_meshcat, realtime_rate, video,
                       command=command, progress=progress, controller=law, from_python=from_python,
-                      cache_dir=photometric_setup.cache_dir_for(out_dir))
+                      cache_dir=photometric_setup.cache_dir_for(out_dir), record=record_stage)
+    if result.recording is not None:
+        result.recording.path = os.path.abspath(record)
     if out_dir is not None:
         result.files = output.moved(result.files, stage, os.path.abspath(out_dir))
     return result
@@ -112,7 +121,7 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
 def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, record_meshcat,
          realtime_rate: float, video: bool = False, command: list[str] | None = None,
          progress=None, controller=None, cache_dir: str | None = None,
-         from_python: bool = False) -> RunResult:
+         from_python: bool = False, record: str | None = None) -> RunResult:
     started, wall0 = datetime.datetime.now(datetime.timezone.utc), time.perf_counter()
     if record_meshcat is None:
         record_meshcat = scenario.is_robot and scenario.platform.meshcat and out_dir is not None
@@ -121,7 +130,7 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
         meshcat = meshcat_drawing.recording_meshcat()    # quiet: no "listening for connections"
     video = video and out_dir is not None
     system = build(scenario, meshcat=meshcat if scenario.is_robot else None,
-                   record_frames=_frame_recording(scenario, video, meshcat is not None),
+                   record_frames=_frame_recording(scenario, video, meshcat is not None, record is not None),
                    controller=controller, cache_dir=cache_dir)
     recording = getattr(system, "visualizer", None) is not None and (record_meshcat or live)
     if recording:
@@ -201,7 +210,12 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
         picture = system.picture_diagram() if hasattr(system, "picture_diagram") else system.diagram
         files += write_diagram_picture(picture, out_dir)
         files.append(write_report(out_dir, summary, files))     # last: it shows the others
-    return RunResult(summary=summary, log=log, files=files)
+    recorded = None
+    if record is not None:
+        recorded = mcap_recording.write_mcap(record, scenario, log, summary, frames=frames,
+                                             desired_uv=None if photometric_setup.is_photometric(scenario)
+                                             else _goal_uv(system), joint_names=_joint_names(system))
+    return RunResult(summary=summary, log=log, files=files, recording=recorded)
 
 
 def _error_rows(system) -> list[str] | None:
@@ -326,12 +340,24 @@ def _goal_uv(system) -> np.ndarray:
     return system.intrinsics.unnormalize(system.desired_xy) if goal_uv is None else goal_uv
 
 
-def _frame_recording(scenario: Scenario, video: bool, meshcat: bool):
-    """What the robot's frame recorder keeps: every frame for a video, the first and the last
-    for Meshcat's images, else no recorder."""
-    if not scenario.is_robot or not (video or meshcat) or photometric_setup.is_photometric(scenario):
+def _frame_recording(scenario: Scenario, video: bool, meshcat: bool, record: bool = False):
+    """What the robot's frame recorder keeps: every frame at full size for ``--record``, every
+    frame for a video, the first and the last for Meshcat's images, else no recorder."""
+    if not scenario.is_robot or not (video or meshcat or record) or photometric_setup.is_photometric(scenario):
         return None
+    if record:
+        return FrameRecording(scale=1.0, keep="all", max_bytes=mcap_recording.RECORD_MAX_BYTES)
     return FrameRecording(keep="all" if video else "ends")
+
+
+def _joint_names(system) -> list[str] | None:
+    """The arm's one-position joints in q's order (the MCAP's joint states), or None."""
+    plant, arm = getattr(system, "plant", None), getattr(system, "arm", None)
+    if plant is None or arm is None:
+        return None
+    joints = [plant.get_joint(i) for i in plant.GetJointIndices(arm)]
+    joints = sorted((j for j in joints if j.num_positions() == 1), key=lambda j: j.position_start())
+    return [j.name() for j in joints]
 
 
 def _recorded_frames(system, root_context):
