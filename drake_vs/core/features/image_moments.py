@@ -432,6 +432,21 @@ def _axis_skewness(mu: np.ndarray, alpha: float) -> float:
     return float(c ** 3 * mu[3, 0] + 3 * c * c * s * mu[2, 1] + 3 * c * s * s * mu[1, 2] + s ** 3 * mu[0, 3])
 
 
+def alpha_undefined(mu: np.ndarray, mass: float, full_turn: bool) -> str | None:
+    """Why alpha is undefined for centred moments ``mu`` of a region (or point set) of
+    ``mass`` (its area, or its point count): ``"isotropic"`` (mu20 = mu02, mu11 = 0 to 1e-12
+    of I3^2), ``"symmetric"`` (with ``full_turn``: the skewness along the principal axis
+    within 1e-9 of its scale I3^1.5 / sqrt(mass)), or None when it is defined."""
+    I3 = mu[2, 0] + mu[0, 2]
+    if (mu[2, 0] - mu[0, 2]) ** 2 + 4 * mu[1, 1] ** 2 <= 1e-12 * I3 ** 2:
+        return "isotropic"
+    if full_turn:
+        alpha0 = 0.5 * math.atan2(2.0 * mu[1, 1], mu[2, 0] - mu[0, 2])
+        if abs(_axis_skewness(mu, alpha0)) <= 1e-9 * I3 ** 1.5 / math.sqrt(mass):
+            return "symmetric"
+    return None
+
+
 def invariants_px_py(mu: np.ndarray) -> tuple[float, float]:
     """(r1, r2) = (Px, Py) = (I1 / I3^2, a I2 / I3^3) (module docstring); mu[0, 0] = a."""
     I1 = (mu[2, 0] - mu[0, 2]) ** 2 + 4 * mu[1, 1] ** 2
@@ -522,15 +537,13 @@ class MomentFeatures(Feature):
         self.a_star = M.a
         self.Z_star = 1.0 / (A * M.xg + B * M.yg + C)
         mu = M.mu
-        if (mu[2, 0] - mu[0, 2]) ** 2 + 4 * mu[1, 1] ** 2 <= 1e-12 * (mu[2, 0] + mu[0, 2]) ** 2:
+        why = alpha_undefined(mu, M.a, self.full_turn)
+        if why == "isotropic":
             raise ValueError("the target's second-order moments are isotropic at the goal: "
                              "alpha and r1 are undefined there")
-        if self.full_turn:
-            alpha0 = 0.5 * math.atan2(2.0 * mu[1, 1], mu[2, 0] - mu[0, 2])
-            skew = abs(_axis_skewness(mu, alpha0))
-            if skew <= 1e-9 * (mu[2, 0] + mu[0, 2]) ** 1.5 / math.sqrt(M.a):
-                raise ValueError("the target is symmetric about its principal axis at the goal: "
-                                 "alpha over a full turn is undefined (use full_turn=False)")
+        if why == "symmetric":
+            raise ValueError("the target is symmetric about its principal axis at the goal: "
+                             "alpha over a full turn is undefined (use full_turn=False)")
         if self.invariants == "s_pair":
             third = math.hypot(mu[0, 3] - 3 * mu[2, 1], mu[3, 0] - 3 * mu[1, 2])
             if third <= 1e-9 * (mu[2, 0] + mu[0, 2]) ** 1.5 / math.sqrt(M.a):
@@ -722,5 +735,5 @@ __all__ = ["RegionMoments", "polygon_raw_moments", "polygon_region_moments", "ra
            "binary_image_moments", "weighted_image_moments", "PIXEL_MODELS", "plane_coefficients", "area_interaction_row",
            "centroid_interaction_rows", "raw_moment_interaction_row",
            "centred_moment_interaction_row", "centred_moment_interaction_rows",
-           "principal_angle", "invariants_px_py", "invariants_sx_sy", "INVARIANT_PAIRS",
+           "principal_angle", "alpha_undefined", "invariants_px_py", "invariants_sx_sy", "INVARIANT_PAIRS",
            "MomentFeatures", "DEFAULT_ORDER", "Moments"]

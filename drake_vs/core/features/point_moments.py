@@ -116,7 +116,7 @@ from pydrake.math import RigidTransform
 
 from drake_vs.core.features.base import Feature
 from drake_vs.core.features.config import FEATURES, FeatureConfig, bounded
-from drake_vs.core.features.image_moments import _axis_skewness, moment_error, principal_angle
+from drake_vs.core.features.image_moments import alpha_undefined, moment_error, principal_angle
 from drake_vs.core.features.moments import _xy
 from drake_vs.core.features.point import point_interaction_matrix
 
@@ -282,16 +282,13 @@ class PointMomentFeatures(Feature):
         if not self.a_star > 0.0:
             raise ValueError("the points coincide in the goal image: their discrete area is 0")
         self.Z_star = float(len(Z) / np.sum(1.0 / Z))
-        mu = M.mu
-        I3 = mu[2, 0] + mu[0, 2]
-        if (mu[2, 0] - mu[0, 2]) ** 2 + 4 * mu[1, 1] ** 2 <= 1e-12 * I3 ** 2:
+        why = alpha_undefined(M.mu, M.count, self.full_turn)
+        if why == "isotropic":
             raise ValueError("the points' second-order moments are isotropic at the goal (a square's "
                              "corners, a regular polygon): alpha is undefined there")
-        if self.full_turn:
-            alpha0 = 0.5 * math.atan2(2.0 * mu[1, 1], mu[2, 0] - mu[0, 2])
-            if abs(_axis_skewness(mu, alpha0)) <= 1e-9 * I3 ** 1.5 / math.sqrt(M.count):
-                raise ValueError("the points are symmetric across the perpendicular to their principal "
-                                 "axis at the goal: alpha over a full turn is undefined (use full_turn: false)")
+        if why == "symmetric":
+            raise ValueError("the points are symmetric across the perpendicular to their principal "
+                             "axis at the goal: alpha over a full turn is undefined (use full_turn: false)")
 
     def _image(self, X_CO: RigidTransform) -> tuple[np.ndarray, np.ndarray]:
         p = X_CO.multiply(self.points_O.T).T
