@@ -26,8 +26,9 @@ topic                  schema                         messages
 /tf                    foxglove.FrameTransforms       one per log row: world->camera (the
                                                       log's X_WC), world->target (X_WO; a
                                                       moving target's log position); robot:
-                                                      world->base, world->flange (X_WC X_FC^-1)
-                                                      and flange->camera; eye-to-hand:
+                                                      world->base, and world->flange (X_WC
+                                                      X_FC^-1), flange->camera in place of
+                                                      world->camera; eye-to-hand:
                                                       world->camera (fixed), world->flange,
                                                       flange->target (the tag)
 /servo/twist           drake_vs.CameraTwist (JSON)    one per log row: vx..wz, camera frame,
