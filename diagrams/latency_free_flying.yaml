@@ -1,5 +1,5 @@
 # Near the goal, the free-flying IBVS loop with a command delay of delay_steps samples
-# behaves like e[k+1] = e[k] - lambda T e[k-d] (formulas.md): stable iff
+# behaves like e[k+1] = e[k] - lambda T e[k-d] (drake_vs/core/stability.py): stable iff
 # lambda T < 2 sin(pi / (2 (2d + 1))).  drake-vs analyze reads the budget and the
 # bound; --sweep-gain finds where the simulated loop stops converging.
 #   drake-vs analyze diagrams/latency_free_flying.yaml --out runs/latency --sweep-gain

@@ -8,9 +8,9 @@ Pixel convention (decided once, here): **OpenCV's**, the centre of the top-left
 pixel is (0, 0), so a W-pixel-wide image spans u in [-0.5, W - 0.5].  This is
 the convention of ``cv2.aruco`` corner detections and ``cv2.solvePnP``.
 Drake's ``CameraInfo`` measures from the top-left *corner* of the image, so its
-principal point is 0.5 px larger in both axes (see
-``../shared/reference/drake-notes.md``: a square centred on ``CameraInfo``'s
-(cx, cy) renders 0.5 px up-left).  :meth:`CameraIntrinsics.from_camera_info` and
+principal point is 0.5 px larger in both axes (measured: a square centred on
+``CameraInfo``'s (cx, cy) renders 0.5 px up-left; ``tests/perception/test_render_convention.py``
+pins the shift on Drake's renders).  :meth:`CameraIntrinsics.from_camera_info` and
 :meth:`CameraIntrinsics.to_camera_info` apply that half-pixel shift.
 
 Lens distortion: OpenCV's model with coefficients (k1, k2, p1, p2, k3) acting on the

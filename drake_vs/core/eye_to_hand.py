@@ -14,7 +14,8 @@ respect to F is that of C with respect to T, and with X_FC(q) = X_WF(q)^-1 X_WC
     V_F = -Ad(X_FC) v_c
 
 (the flange body twist, the resolver's input); X_FT cancels.  Stacked with the flange
-Jacobian (body, F) this is formulas.md's s' = -L cVb bJe q' (cVb bJe = Ad(X_CF) J_F here),
+Jacobian (body, F) this is the eye-to-hand relation s' = -L cVb bJe q' of Chaumette &
+Hutchinson (2007, Part II; cVb bJe = Ad(X_CF) J_F here),
 so q' = +lambda (L Ad(X_CF) J_F)^+ e: the sign flips compared with eye-in-hand.
 Checked by finite differences of the projection in tests/core/test_eye_to_hand.py.
 """

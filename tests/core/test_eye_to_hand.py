@@ -62,7 +62,7 @@ def central_difference(arm, q, qdot, h=1e-6) -> np.ndarray:
 
 @pytest.mark.parametrize("seed", range(5))
 def test_image_velocity_matches_finite_differences(arm, seed):
-    """s' = -L Ad(X_CF) J_F q' (formulas.md "Eye-to-hand") equals the finite difference."""
+    """s' = -L Ad(X_CF) J_F q' (Chaumette & Hutchinson 2007, eye-to-hand) equals the finite difference."""
     rng = np.random.default_rng(seed)
     q, qdot = random_q(rng), rng.normal(size=6)
     p_C = arm.corners_C(q)

@@ -444,7 +444,7 @@ def test_partitioned_adaptive_gain_scales_every_axis():
 def test_hybrid25d_interaction_choice_changes_the_law_and_each_matches_its_formula():
     """2.5D through the one law: the current L gives Malis' closed form
     w = -lambda theta u, v = -Lv^-1 (lambda e_v + Lvw w); the desired L* (at x*, y*, Z*,
-    theta u = 0, written out from formulas.md) gives v = -lambda L*^-1 e; they differ."""
+    theta u = 0, written out from the rows of Chaumette & Hutchinson 2006) gives v = -lambda L*^-1 e; they differ."""
     lam = 0.6
     X_CO = se3.pose([0.05, -0.04, 0.9], np.radians([8.0, -6.0, 40.0]))
     out = {}

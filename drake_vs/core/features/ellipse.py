@@ -18,12 +18,12 @@ tests against the polygon moments of densely sampled projected circle points.)
 
 Interaction matrix: the image of the disc is a region of the plane 1/Z = A x + B y + C
 (:func:`drake_vs.core.features.image_moments.plane_coefficients`), so Chaumette's (2004)
-rows apply exactly (formulas.md, "Image moments of a planar region"): Lxg, Lyg as
+rows apply exactly (Chaumette 2004, section III): Lxg, Lyg as
 written, and the centred rows L_mu20, L_mu11, L_mu02 evaluated with the ellipse's
 third-order centred moments, which are 0 (a centrally symmetric region).  The features
 are n_ij = mu_ij / a, so L_nij = (L_muij - n_ij L_a) / a; both L_mu / a and L_a / a are
 functions of s and the plane alone (the rows are linear in the moments), so the area
-is not needed.  Checked against finite differences (tests): formulas.md's rows are right.
+is not needed.  Checked against finite differences (tests): the paper's rows are right.
 
 Five features, five constraints: a circle is invariant to rotations about its own axis,
 so the task's rank is 5 (FeatureTask reports it); add a point on the rim (or any feature

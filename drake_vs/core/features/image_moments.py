@@ -30,12 +30,12 @@ for visual servoing", IEEE T-RO 20(4)), the region lying on the plane 1/Z = A x 
 -----------------------------------------------------------------------------------------
 :func:`area_interaction_row`, :func:`centroid_interaction_rows`,
 :func:`raw_moment_interaction_row` and :func:`centred_moment_interaction_row` are the rows
-of ``../shared/reference/formulas.md`` (section "Image moments of a planar region"): the
+of Chaumette (2004), section III ("Image moments of a planar region"): the
 centred row of order k needs the centred moments up to order k + 1 (a moment with a
 negative index is 0).  They are exact for any region of a plane (a polygon, the image of
 a disc): every one is checked against central finite differences of the exact moments
 (``tests/core/features/test_image_moments.py``, ``test_ellipse.py``), and they agree to
-about 1e-8 relative (the differences' own error) -- formulas.md's moment rows are
+about 1e-8 relative (the differences' own error) -- the paper's moment rows are
 right as written.  :func:`plane_coefficients`
 gives (A, B, C) of a plane from its normal and one of its points in the camera frame:
 1/Z = (n . (x, y, 1)) / (n . p).
@@ -371,7 +371,7 @@ def area_interaction_row(a: float, xg: float, yg: float, A: float, B: float, C: 
 
 def centroid_interaction_rows(xg: float, yg: float, n20: float, n11: float, n02: float,
                               A: float, B: float, C: float) -> np.ndarray:
-    """(2, 6): Lxg, Lyg of formulas.md (n_ij = mu_ij / a)."""
+    """(2, 6): Lxg, Lyg of Chaumette (2004) (n_ij = mu_ij / a)."""
     iz = A * xg + B * yg + C
     return np.array([
         [-iz, 0.0, xg * iz + 4 * (A * n20 + B * n11), xg * yg + 4 * n11, -(1 + xg * xg + 4 * n20), yg],
@@ -392,7 +392,7 @@ def raw_moment_interaction_row(i: int, j: int, m: np.ndarray, A: float, B: float
 
 def centred_moment_interaction_row(i: int, j: int, mu: np.ndarray, xg: float, yg: float,
                                    A: float, B: float, C: float) -> np.ndarray:
-    """L_muij (6,) of the centred moment mu_ij (formulas.md); ``mu`` up to order i+j+1 with
+    """L_muij (6,) of the centred moment mu_ij (Chaumette 2004); ``mu`` up to order i+j+1 with
     mu[0, 0] = a.  Linear in mu: with mu / a it gives L_muij / a."""
     g = lambda p, q: _get(mu, p, q)  # noqa: E731
     a = float(mu[0, 0])

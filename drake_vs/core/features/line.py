@@ -38,7 +38,8 @@ theta + pi), the one closest to the prediction
 Interaction matrix
 ------------------
 With the 3D line on a plane A X + B Y + C Z + D = 0 (in C, D != 0) and
-c = cos(theta), s = sin(theta) (../shared/reference/formulas.md, ViSP):
+c = cos(theta), s = sin(theta) (Espiau, Chaumette & Rives 1992; the form ViSP's
+``vpFeatureLine`` uses):
 
     lambda_rho   = (A rho c + B rho s + C) / D,      lambda_theta = (A s - B c) / D
     L_rho   = [lambda_rho c,   lambda_rho s,   -lambda_rho rho,   (1 + rho^2) s, -(1 + rho^2) c,  0]
@@ -48,7 +49,7 @@ c = cos(theta), s = sin(theta) (../shared/reference/formulas.md, ViSP):
 point x = rho (c, s) + t (-s, c); differentiate x c + y s = rho with the point's motion
 field and identify the terms in t^0 and t^1).  Checked against central finite
 differences of :meth:`ImageLine.measure` under the camera twist (rel. error < 1e-9, see
-``tests/core/features/test_line.py``); formulas.md agrees with them in this convention
+``tests/core/features/test_line.py``); the published rows agree with them in this convention
 (camera twist in C, target fixed), including the sign of lambda_rho and the -1 of
 theta against wz.  The matrix is the same for the two representations of a line:
 (rho, theta) -> (-rho, theta + pi) leaves lambda_rho and L_theta unchanged and negates
@@ -82,7 +83,7 @@ _DEGENERATE = 1e-12
 def line_interaction_matrix(rho: float, theta: float, plane) -> np.ndarray:
     """L (2, 6) of the image line (rho, theta) of a 3D line on the plane
     ``plane`` = (A, B, C, D), A X + B Y + C Z + D = 0 in the camera frame, D != 0
-    (module docstring; formulas.md)."""
+    (module docstring; Espiau, Chaumette & Rives 1992)."""
     A, B, C, D = (float(v) for v in np.asarray(plane, dtype=float).reshape(4))
     scale = math.sqrt(A * A + B * B + C * C)
     if not (abs(D) > 1e-9 * max(scale, 1e-300)) or not math.isfinite(D):

@@ -14,7 +14,7 @@ theta_ij = atan2(dy, dx), (dx, dy) = (x_j - x_i, y_j - y_i), l^2 = dx^2 + dy^2:
     L_theta    = (dx (L_yj - L_yi) - dy (L_xj - L_xi)) / l^2
 
 Its wz entry is exactly -1 (a rotation wz of the camera turns the image by -wz in
-these y-down coordinates), as for the line angle of formulas.md.
+these y-down coordinates), as for the line angle theta (Espiau, Chaumette & Rives 1992).
 
 Polygon area (shoelace) and sigma = sqrt(|area|)
 ------------------------------------------------
@@ -32,7 +32,7 @@ Centroids
 ---------
 :func:`points_centroid` is the mean of the points (its matrix: the mean of the point
 rows); :func:`polygon_centroid` the centroid of the polygon *region* (Green's theorem),
-whose chain-rule rows equal Chaumette's Lxg, Lyg of formulas.md for vertices on a
+whose chain-rule rows equal Chaumette's (2004) Lxg, Lyg for vertices on a
 plane (tested, with the polygon's centred moments n20, n11, n02).
 
 Moments of any order, of binary images, and Chaumette's rows for all of them (with the
@@ -230,7 +230,7 @@ def polygon_centroid_gradient(xy) -> np.ndarray:
 
 def polygon_centroid_interaction_matrix(xy, Z) -> np.ndarray:
     """(2, 6) rows of the polygon-region centroid, by the chain rule through the vertices.
-    For vertices on a plane this equals formulas.md's Lxg, Lyg (tested)."""
+    For vertices on a plane this equals Chaumette's (2004) Lxg, Lyg (tested)."""
     return polygon_centroid_gradient(xy) @ point_interaction_matrix(_xy(xy), Z)
 
 

@@ -6,7 +6,8 @@ to mix with other features in one :class:`~drake_vs.core.feature_task.FeatureTas
   the pose gives.
 * :class:`Point3dFeature` -- a target point in the camera frame, s = c p (m); L = [-I, [c p]x].
 * :class:`ThetaUFeature` -- the rotation to the goal, s = theta u of cdRc (s* = 0);
-  L = [0, Lw], Lw = I + (theta/2)[u]x + a [u]x^2 (formulas.md, the sign trap).
+  L = [0, Lw], Lw = I + (theta/2)[u]x + a [u]x^2 (Malis, Chaumette & Boudet 1999; the sign
+  of the [u]x term follows from s = theta u of cdRc, tested against finite differences).
 * :class:`TranslationFeature` -- the camera's position in the goal frame, s = cd t c (s* = 0);
   L = [cdRc, 0].
 

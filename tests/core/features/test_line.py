@@ -36,7 +36,7 @@ def test_interaction_matrix_matches_finite_differences(seed):
         assert L.shape == (2, 6)
         rel = np.abs(L - L_fd).max() / np.abs(L_fd).max()
         assert rel < 1e-5, (seed, rel)
-        assert L[1, 5] == -1.0                      # theta against wz (formulas.md)
+        assert L[1, 5] == -1.0                      # theta against wz (Espiau et al. 1992)
         np.testing.assert_allclose(L_fd[1, 5], -1.0, atol=1e-6)
 
 

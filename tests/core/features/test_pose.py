@@ -266,7 +266,7 @@ def test_shoelace_values():
 
 @pytest.mark.parametrize("seed", range(8))
 def test_area_row_matches_chaumette_moment_formula(seed):
-    """For a polygon on a plane 1/Z = A x + B y + C, the chain-rule row equals formulas.md's La."""
+    """For a polygon on a plane 1/Z = A x + B y + C, the chain-rule row equals Chaumette's (2004) La."""
     rng = np.random.default_rng(800 + seed)
     n = 5
     # a plane in the camera frame, points on it, seen in front
@@ -354,7 +354,7 @@ def test_polygon_moments_of_a_rectangle():
 
 @pytest.mark.parametrize("seed", range(8))
 def test_centroid_rows_match_chaumette_moment_formula(seed):
-    """formulas.md's Lxg, Lyg (Chaumette 2004) for a polygon on a plane 1/Z = A x + B y + C."""
+    """Chaumette's (2004) Lxg, Lyg for a polygon on a plane 1/Z = A x + B y + C."""
     rng = np.random.default_rng(1000 + seed)
     n = 6
     normal = np.array([*rng.uniform(-0.5, 0.5, 2), 1.0])
