@@ -52,7 +52,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import importlib
 import math
 import os
 import secrets
@@ -95,8 +94,10 @@ def require_foxglove():
     RecordError naming the interop extra.  Imported when a run records (an optional dependency,
     like the campaign and learned extras' ones)."""
     try:
-        return tuple(importlib.import_module(name) for name in ("foxglove", "foxglove.channels",
-                                                                "foxglove.messages"))
+        import foxglove
+        import foxglove.channels
+        import foxglove.messages
+        return foxglove, foxglove.channels, foxglove.messages
     except ImportError as ex:
         raise RecordError(f"--record needs the 'interop' extra (foxglove-sdk: {ex}): {INSTALL}") from None
 
