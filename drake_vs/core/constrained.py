@@ -296,7 +296,31 @@ class JointModel:
 QP_DIAGNOSTICS = ("qp_status", "qp_time_ms", "qp_slack", "qp_active")
 
 
-class QpTask(Task):
+class WrappedTask(Task):
+    """What a constrained law around a scheme's task (``inner``) shares: the inner task's own
+    attributes (features, s*, ...), its terms (the law's ``joint_state`` dropped), and a
+    robot's joint model, bound once the arm's chain is built (``num_joints``)."""
+
+    inner: Task
+    num_joints: int | None = None
+    joints: JointModel | None = None
+
+    def bind_joints(self, model: JointModel) -> None:
+        """The robot's joint model (its diagram binds it, once the arm's chain is built)."""
+        if self.num_joints is None or model.lower.size != self.num_joints:
+            raise ValueError(f"a joint model of {self.num_joints} joints expected, got {model.lower.size}")
+        self.joints = model
+
+    def __getattr__(self, name):                # the inner task's own attributes (features, ...)
+        if name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+    def terms(self, **kwargs):
+        return self.inner.terms(**{k: v for k, v in kwargs.items() if k != "joint_state"})
+
+
+class QpTask(WrappedTask):
     """A scheme's task (``inner``, which supplies (s, s*, L)) with its law solved as the
     constrained QP of the module docstring.  ``camera``: the law's intrinsics (the
     visibility bounds); ``object_points`` (n, 3) in O: the target points the visibility
@@ -361,20 +385,6 @@ class QpTask(Task):
         for name in ("s_star", "num_points"):
             if hasattr(inner, name):
                 setattr(self, name, getattr(inner, name))
-
-    def bind_joints(self, model: JointModel) -> None:
-        """The robot's joint model (its diagram binds it, once the arm's chain is built)."""
-        if self.num_joints is None or model.lower.size != self.num_joints:
-            raise ValueError(f"a joint model of {self.num_joints} joints expected, got {model.lower.size}")
-        self.joints = model
-
-    def __getattr__(self, name):                # the inner task's own attributes (features, ...)
-        if name == "inner":
-            raise AttributeError(name)
-        return getattr(self.inner, name)
-
-    def terms(self, **kwargs):
-        return self.inner.terms(**{k: v for k, v in kwargs.items() if k != "joint_state"})
 
     def compute(self, xy=None, Z=None, X_CO=None, *, t: float = 0.0, t0: float = 0.0,
                 e1_initial=None, de_dt=None, joint_state=None, **measured) -> ServoOutput:
@@ -445,5 +455,5 @@ class QpTask(Task):
 
 
 __all__ = ["plain_step", "target_points", "Rows", "image_bounds", "visibility_rows", "depth_rows", "twist_bounds",
-           "joint_rows", "QpResult", "solve_constrained", "JointModel", "QpTask", "QP_DIAGNOSTICS", "SOLVERS", "SOLVED", "SOFTENED",
+           "joint_rows", "QpResult", "solve_constrained", "JointModel", "WrappedTask", "QpTask", "QP_DIAGNOSTICS", "SOLVERS", "SOLVED", "SOFTENED",
            "FAILED"]
