@@ -16,7 +16,7 @@ import signal
 import sys
 import threading
 
-from drake_vs.app import calibrate_camera, calibrate_hand_eye, train
+from drake_vs.app import calibrate_camera, calibrate_hand_eye, replay, train
 from drake_vs.app.campaign import command as campaign
 from drake_vs.app.custom_controller import absolute_spec, load_factory
 from drake_vs.app.errors import EXIT_BAD_SCENARIO, EXIT_INTERNAL_ERROR, EXIT_NOT_CONVERGED
@@ -280,6 +280,7 @@ def main(argv: list[str] | None = None) -> int:
     h.set_defaults(func=calibrate_hand_eye.command)
     campaign.add_parser(sub)
     train.add_parser(sub)
+    replay.add_parser(sub)
     for command in (p, c, a):
         command.add_argument("--quiet", action="store_true",
                              help="no progress line (it is only drawn on a terminal anyway)")
