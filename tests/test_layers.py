@@ -246,7 +246,7 @@ def test_the_app_rules_can_fail():
 #: the optional heavy dependencies, pyproject.toml's extras ``campaign`` (dask[distributed],
 #: pandas, pyarrow) and ``learned`` (torch): imported only inside the functions that use them, so
 #: that without the extra everything else runs (test_the_lazy_dependencies_are_the_extras)
-LAZY_DEPENDENCIES = ("dask", "distributed", "pandas", "pyarrow", "torch", "foxglove", "mcap", "mcap_ros2")
+LAZY_DEPENDENCIES = ("dask", "distributed", "pandas", "pyarrow", "torch", "foxglove", "mcap", "mcap_ros2", "rosbags")
 #: an extra's distribution whose import name differs
 DISTRIBUTION_MODULES = {"foxglove-sdk": "foxglove", "mcap-ros2-support": "mcap_ros2"}
 #: the other imports inside a function: (module, where, imported module or a package of it),

@@ -65,6 +65,7 @@ def _cmd_run(args) -> int:
         result = runner.run(scenario=scenario, out_dir=args.out, make_plots=not args.no_plots,
                             meshcat=meshcat, realtime_rate=1.0 if args.meshcat else 0.0,
                             video=args.video, command=args.argv, controller=factory, record=args.record,
+                            rosbag=args.rosbag, rosbag_storage=args.rosbag_storage,
                             progress=bar.simulation(scenario.name or "run") if bar.enabled else None)
     finally:
         bar.close()
@@ -108,6 +109,10 @@ def _cmd_run(args) -> int:
         r = result.recording
         print(f"recorded in    {args.record} ({sum(r.messages.values())} messages on {len(r.messages)} topics: "
               f"{', '.join(r.messages)})")
+    if result.rosbag is not None:
+        r = result.rosbag
+        print(f"ROS 2 bag in   {args.rosbag}/ ({args.rosbag_storage}; {sum(r.messages.values())} messages on "
+              f"{len(r.messages)} topics: {', '.join(r.messages)})")
     if meshcat is not None:       # the run stays on show (and to replay) until Ctrl-C
         meshcat_drawing.serve_until_interrupted(meshcat)
     return result.exit_code
@@ -227,6 +232,12 @@ def main(argv: list[str] | None = None) -> int:
                    help="also write the run as an MCAP file in Foxglove's schemas (camera images, "
                         "calibration, features, transforms, twist, error, joints, verdict; README "
                         "'Recording: --record'); needs the interop extra")
+    p.add_argument("--rosbag", metavar="DIR",
+                   help="also write the run as a ROS 2 bag folder in standard messages (sensor_msgs "
+                        "Image and CameraInfo, tf2_msgs TFMessage, TwistStamped, JointState, the verdict "
+                        "on /rosout; README 'ROS 2 bags: --rosbag'); needs the interop extra")
+    p.add_argument("--rosbag-storage", choices=("mcap", "sqlite3"), default="mcap",
+                   help="with --rosbag: the bag's storage (default mcap)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="layer a value on a scenario key, e.g. --set initial.theta_u_deg=[0,0,170] "
                         "(VALUE is YAML); repeatable")

@@ -12,7 +12,7 @@ import numpy as np
 
 from drake_vs.app import photometric_setup, builders as setup
 from drake_vs.app.output import (folder as output, mcap_recording, meshcat_drawing, photometric_plots, plots,
-                                 provenance, results, video)
+                                 provenance, results, rosbag_recording, video)
 from drake_vs.app.errors import (EXIT_BAD_SCENARIO, EXIT_CONVERGED, EXIT_DIVERGED,  # noqa: F401 (runner.EXIT_*)
                                  EXIT_INTERNAL_ERROR, EXIT_LIMITS_EXCEEDED, EXIT_NOT_CONVERGED,
                                  EXIT_NOT_DETECTED, EXIT_WALL_TIME, ScenarioError)
@@ -35,12 +35,14 @@ LIMIT_TOLERANCE = {"velocity": 0.05, "acceleration": 0.05, "torque": 1e-6}
 class RunResult:
     """What a run returns: ``summary`` (the summary.json dict), ``log`` (column name ->
     array, the log.csv columns), ``files`` (the paths written); ``recording`` (the ``--record``
-    MCAP file, :class:`~drake_vs.app.output.mcap_recording.Recording`, or None); ``status``
+    MCAP file, :class:`~drake_vs.app.output.mcap_recording.Recording`, or None; ``rosbag``: the
+    ``--rosbag`` bag's, or None); ``status``
     (the verdict, a :class:`~drake_vs.diagrams.stop_rule.Status`) and ``exit_code`` (drake-vs run's)."""
     summary: dict
     log: dict[str, np.ndarray]
     files: list[str]
     recording: mcap_recording.Recording | None = None
+    rosbag: mcap_recording.Recording | None = None
 
     @property
     def status(self) -> Status:
@@ -74,7 +76,8 @@ def build(scenario: Scenario, *, meshcat=None, record_frames=None, controller=No
 def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: bool = True,
         meshcat=None, record_meshcat: bool | None = None, realtime_rate: float = 0.0,
         video: bool = False, command: list[str] | None = None, progress=None,
-        controller=None, record: str | None = None) -> RunResult:
+        controller=None, record: str | None = None, rosbag: str | None = None,
+        rosbag_storage: str = "mcap") -> RunResult:
     """Simulate ``scenario`` (a :class:`Scenario` or a path); write files into ``out_dir`` if given.
 
     Robot scenarios: ``meshcat`` is a live ``Meshcat`` to show the run in; when
@@ -88,7 +91,9 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
     :mod:`drake_vs.app.custom_controller` (checked before anything runs); the log, plots
     and summary are written as for the built-in law.  ``record``: write the run into this
     MCAP file too (:mod:`drake_vs.app.output.mcap_recording`; checked, with the interop
-    extra, before simulating; written whole or not at all, like ``out_dir``).
+    extra, before simulating; written whole or not at all, like ``out_dir``).  ``rosbag``: write
+    it as a ROS 2 bag folder too (:mod:`drake_vs.app.output.rosbag_recording`; ``rosbag_storage``
+    ``mcap`` or ``sqlite3``), checked and written as ``record`` is.
     """
     if isinstance(scenario, str):
         scenario = load_scenario(scenario)
@@ -103,16 +108,24 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
         law = custom_controller.make_controller(controller, scenario)
     if record is not None:
         mcap_recording.require_foxglove()              # the interop extra, before simulating
+    if rosbag is not None:
+        rosbag_recording.require_rosbags()
+        if rosbag_storage not in rosbag_recording.STORAGES:
+            raise ScenarioError(f"--rosbag-storage {rosbag_storage}: not one of {', '.join(rosbag_recording.STORAGES)}")
     with contextlib.ExitStack() as stack:
         # the results folder is checked (and a fresh one made beside it) before simulating;
         # it replaces out_dir only when every file is written
         stage = None if out_dir is None else stack.enter_context(output.staged(out_dir))
         record_stage = None if record is None else stack.enter_context(mcap_recording.staged_file(record, out_dir))
+        bag_stage = None if rosbag is None else stack.enter_context(rosbag_recording.staged_bag(rosbag, out_dir))
         result = _run(scenario, stage, make_plots, meshcat, record_meshcat, realtime_rate, video,
                       command=command, progress=progress, controller=law, from_python=from_python,
-                      cache_dir=photometric_setup.cache_dir_for(out_dir), record=record_stage)
+                      cache_dir=photometric_setup.cache_dir_for(out_dir), record=record_stage,
+                      rosbag=bag_stage and (bag_stage, rosbag_storage))
     if result.recording is not None:
         result.recording.path = os.path.abspath(record)
+    if result.rosbag is not None:
+        result.rosbag.path = os.path.abspath(rosbag)
     if out_dir is not None:
         result.files = output.moved(result.files, stage, os.path.abspath(out_dir))
     return result
@@ -121,7 +134,7 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
 def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, record_meshcat,
          realtime_rate: float, video: bool = False, command: list[str] | None = None,
          progress=None, controller=None, cache_dir: str | None = None,
-         from_python: bool = False, record: str | None = None) -> RunResult:
+         from_python: bool = False, record: str | None = None, rosbag=None) -> RunResult:
     started, wall0 = datetime.datetime.now(datetime.timezone.utc), time.perf_counter()
     if record_meshcat is None:
         record_meshcat = scenario.is_robot and scenario.platform.meshcat and out_dir is not None
@@ -130,7 +143,8 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
         meshcat = meshcat_drawing.recording_meshcat()    # quiet: no "listening for connections"
     video = video and out_dir is not None
     system = build(scenario, meshcat=meshcat if scenario.is_robot else None,
-                   record_frames=_frame_recording(scenario, video, meshcat is not None, record is not None),
+                   record_frames=_frame_recording(scenario, video, meshcat is not None,
+                                                  record is not None or rosbag is not None),
                    controller=controller, cache_dir=cache_dir)
     recording = getattr(system, "visualizer", None) is not None and (record_meshcat or live)
     if recording:
@@ -215,7 +229,11 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
         recorded = mcap_recording.write_mcap(record, scenario, log, summary, frames=frames,
                                              desired_uv=None if photometric_setup.is_photometric(scenario)
                                              else _goal_uv(system), joint_names=_joint_names(system))
-    return RunResult(summary=summary, log=log, files=files, recording=recorded)
+    bag = None
+    if rosbag is not None:          # (the folder to write the bag at, the storage)
+        bag = rosbag_recording.write_rosbag(rosbag[0], scenario, log, summary, frames=frames,
+                                            joint_names=_joint_names(system), storage=rosbag[1])
+    return RunResult(summary=summary, log=log, files=files, recording=recorded, rosbag=bag)
 
 
 def _error_rows(system) -> list[str] | None:

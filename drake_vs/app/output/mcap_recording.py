@@ -52,16 +52,12 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import math
 import os
-import secrets
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from drake_vs.app import builders as setup
-from drake_vs.app.output import folder, provenance
-from drake_vs.app.output.folder import OutputError
+from drake_vs.app.output import recorded_streams as streams
+from drake_vs.app.output.recorded_streams import RecordError
 
 #: bytes of camera frames a recorded run keeps in memory (the frame recorder's budget): 1 GiB
 #: holds 1165 frames of 640 x 480 RGB, 38.8 s at 30 Hz, before it thins them
@@ -76,10 +72,6 @@ TOPICS = ("/camera/image", "/camera/calibration", "/camera/annotations", "/tf", 
           "/servo/error", "/robot/joint_states", "/run/verdict")
 
 _GREEN, _MAGENTA, _YELLOW = (0.1, 0.9, 0.2, 1.0), (1.0, 0.1, 0.9, 1.0), (1.0, 0.85, 0.1, 0.8)
-
-
-class RecordError(OutputError):
-    """``--record`` cannot be written (the path, the interop extra, the disk); the message says why."""
 
 
 @dataclasses.dataclass
@@ -106,17 +98,7 @@ def check_record_path(path: str, out_dir: str | None = None) -> str:
     """The absolute path of a usable ``--record`` file, or RecordError naming ``--record``: not a
     link, a folder or another file than an MCAP recording; not inside ``--out``.  (Whether its
     folder can be written: :func:`staged_file` creates the staged file.)"""
-    if not isinstance(path, str) or not path.strip():
-        raise RecordError("--record: give a file name (got an empty string)")
-    full = os.path.abspath(path)
-    if os.path.islink(full):
-        raise RecordError(f"--record {path}: is a symbolic link (to '{os.readlink(full)}'); give the "
-                          "file's own path")
-    if out_dir is not None:
-        out = folder.resolve_link(out_dir)
-        if os.path.commonpath([out, full]) == out:
-            raise RecordError(f"--record {path}: is inside --out {out_dir}, which the run replaces whole; "
-                              "give a path outside it")
+    full = streams.check_output_path(path, out_dir, "--record")
     if os.path.lexists(full):
         if os.path.isdir(full):
             raise RecordError(f"--record {path}: is a folder; give a file name (e.g. run.mcap)")
@@ -139,38 +121,8 @@ def staged_file(path: str, out_dir: str | None = None):
     missing folders above it: enter before simulating); on success it replaces ``path``, on
     any exception it is removed and ``path`` is left as it was.  An OSError becomes a
     RecordError naming ``--record``, the file and the cause."""
-    full = check_record_path(path, out_dir)
-    parent, name = os.path.split(full)
-    try:
-        os.makedirs(parent, exist_ok=True)
-        _remove_abandoned(parent, name)
-        stage = os.path.join(parent, f".{name}.partial-{os.getpid()}-{secrets.token_hex(4)}")
-        os.close(os.open(stage, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))    # the umask's mode
-    except OSError as ex:
-        why = ("a part of the path is a file, not a folder" if isinstance(ex, (FileExistsError, NotADirectoryError))
-               else ex.strerror)
-        raise RecordError(f"--record {path}: cannot create a file there ({why})") from None
-    try:
+    with streams.staged_output(check_record_path(path, out_dir), path, "--record") as stage:
         yield stage
-        os.replace(stage, full)
-    except BaseException as ex:
-        with contextlib.suppress(OSError):
-            os.unlink(stage)
-        if isinstance(ex, OSError):
-            where = f" {ex.filename}" if ex.filename else ""
-            raise RecordError(f"--record {path}: could not write the recording ({ex.strerror or ex}{where}); "
-                              "an earlier file there is untouched") from None
-        raise
-
-
-def _remove_abandoned(parent: str, name: str) -> None:
-    """Remove the staged files of ``name`` that a killed run left (``.NAME.partial-PID-*``)."""
-    head = f".{name}.partial-"
-    for entry in os.listdir(parent):
-        pid = entry[len(head):].split("-", 1)[0] if entry.startswith(head) else ""
-        if pid.isdigit() and not folder._running(int(pid)):
-            with contextlib.suppress(OSError):
-                os.unlink(os.path.join(parent, entry))
 
 
 class _Sink:
@@ -245,21 +197,18 @@ def _write(modules, sink, scenario, log, summary, frames, desired_uv, joint_name
 
     try:
         t = np.asarray(log.get("t", np.zeros(0)), dtype=float)
-        t_ns = np.rint(t * 1e9).astype(np.int64)
+        t_ns = streams.log_times_ns(log)
         t0 = int(t_ns[0]) if len(t_ns) else 0
         cam = scenario.camera
-        writer.write_metadata("drake_vs", _metadata(scenario, summary, frames))
+        writer.write_metadata("drake_vs", streams.run_metadata(scenario, summary, frames))
         emit("/camera/calibration", lambda tp: ch.CameraCalibrationChannel(tp, context=ctx),
              _calibration(m, cam, t0), t0)
-        if frames is not None:
-            for image, ti, tc in zip(frames.images, frames.times, frames.image_times):
-                emit("/camera/image", lambda tp: ch.RawImageChannel(tp, context=ctx),
-                     _image(m, image, _ns(tc)), _ns(ti))
+        for image, ti, tc in streams.image_frames(frames):
+            emit("/camera/image", lambda tp: ch.RawImageChannel(tp, context=ctx), _image(m, image, tc), ti)
         n = sum(1 for k in log if k[:1] == "u" and k[1:].isdigit())
         capture = log.get("capture_time", t)
-        tf = _transforms(scenario, log)
-        twist_keys = [k for k in ("vx", "vy", "vz", "wx", "wy", "wz", "cmd_vx", "cmd_vy", "cmd_vz",
-                                  "cmd_wx", "cmd_wy", "cmd_wz") if k in log]
+        tf = streams.transforms(scenario, log)
+        twist_keys = streams.twist_keys(log)
         error_keys = [k for k in ("error_norm", "pixel_error_norm", "true_pixel_error_norm",
                                   "law_pixel_error_norm", "image_error_rms") if k in log]
         error_keys += sorted((k for k in log if k[:1] == "e" and k[1:].isdigit()), key=lambda k: int(k[1:]))
@@ -270,28 +219,28 @@ def _write(modules, sink, scenario, log, summary, frames, desired_uv, joint_name
         error = json_channel("drake_vs.ServoError", error_keys,
                              {"units": "error_norm, e*: task units; *pixel*: px; image_error_rms: grey levels",
                               **{f"e{i}": name for i, name in enumerate(rows)}})
-        nq = sum(1 for k in log if k[:1] == "q" and k[1:].isdigit())
-        names = list(joint_names) if joint_names is not None and len(joint_names) == nq else \
-            [f"q{i}" for i in range(nq)]
+        joints = streams.joint_states(log, joint_names)
         for k in range(len(t)):
             tk = int(t_ns[k])
             if n and desired_uv is not None:
                 emit("/camera/annotations", lambda tp: ch.ImageAnnotationsChannel(tp, context=ctx),
-                     _annotations(m, log, k, n, desired_uv, _ns(capture[k])), tk)
+                     _annotations(m, log, k, n, desired_uv, streams.ns(capture[k])), tk)
             emit("/tf", lambda tp: ch.FrameTransformsChannel(tp, context=ctx),
                  m.FrameTransforms(transforms=[m.FrameTransform(
                      timestamp=_stamp(m, tk), parent_frame_id=parent, child_frame_id=child,
                      translation=m.Vector3(x=p[0], y=p[1], z=p[2]),
                      rotation=m.Quaternion(x=q[0], y=q[1], z=q[2], w=q[3]))
-                     for parent, child, p, q in ((a, b, P[k], Q[k]) for a, b, P, Q in tf)]), tk)
+                     for parent, child, p, q in ((x.parent, x.child, x.positions[k], x.quaternions[k])
+                                                 for x in tf)]), tk)
             emit("/servo/twist", twist, _values(log, twist_keys, k), tk)
             emit("/servo/error", error, _values(log, error_keys, k), tk)
-            if nq:
+            if joints is not None:
+                names, q, qdot = joints
                 emit("/robot/joint_states", lambda tp: ch.JointStatesChannel(tp, context=ctx),
                      m.JointStates(timestamp=_stamp(m, tk), joints=[
-                         m.JointState(name=names[i], position=_finite(log[f"q{i}"][k]),
-                                      velocity=_finite(log[f"qdot{i}"][k]) if f"qdot{i}" in log else None)
-                         for i in range(nq)]), tk)
+                         m.JointState(name=name, position=streams.finite(q[k, i]),
+                                      velocity=None if qdot is None else streams.finite(qdot[k, i]))
+                         for i, name in enumerate(names)]), tk)
         t_end = int(t_ns[-1]) if len(t_ns) else 0
         emit("/run/verdict", lambda tp: ch.LogChannel(tp, context=ctx),
              m.Log(timestamp=_stamp(m, t_end), level=_level(m, summary), message=str(summary.get("message", "")),
@@ -301,45 +250,19 @@ def _write(modules, sink, scenario, log, summary, frames, desired_uv, joint_name
     return counts
 
 
-def _ns(seconds) -> int:
-    return int(np.rint(float(seconds) * 1e9))
-
-
 def _stamp(m, ns: int):
     return m.Timestamp(sec=int(ns // 1_000_000_000), nsec=int(ns % 1_000_000_000))
 
 
-def _finite(v):
-    """A float, None for NaN or inf (JSON has no NaN; Foxglove skips null)."""
-    v = float(v)
-    return v if math.isfinite(v) else None
-
-
 def _values(log: dict, keys: list[str], k: int) -> dict:
-    return {key: _finite(log[key][k]) for key in keys}
-
-
-def _metadata(scenario, summary: dict, frames) -> dict[str, str]:
-    meta = {"scenario": str(scenario.name or ""), "drake_vs_version": provenance.version(),
-            "servo_period_s": repr(float(scenario.servo_period)), "status": str(summary.get("status")),
-            "clock": "simulation time, ns (log time = the servo step's t)"}
-    if frames is not None:
-        meta.update(frames_kept=str(len(frames)), frames_seen=str(frames.frames_seen),
-                    frame_stride=str(frames.stride))
-    return meta
+    return {key: streams.finite(log[key][k]) for key in keys}
 
 
 def _calibration(m, cam, t_ns: int):
-    fx, fy, cx, cy = float(cam.fx), float(cam.fy), float(cam.cx), float(cam.cy)
-    return m.CameraCalibration(
-        timestamp=_stamp(m, t_ns), frame_id="camera", width=int(cam.width), height=int(cam.height),
-        distortion_model="plumb_bob", D=[float(d) for d in cam.distortion],
-        K=[fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0], R=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        P=[fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0])
+    return m.CameraCalibration(timestamp=_stamp(m, t_ns), frame_id="camera", **streams.calibration(cam))
 
 
 def _image(m, image: np.ndarray, stamp_ns: int):
-    image = np.ascontiguousarray(image, dtype=np.uint8)
     h, w = image.shape[:2]
     return m.RawImage(timestamp=_stamp(m, stamp_ns), frame_id="camera", width=w, height=h,
                       encoding="rgb8", step=3 * w, data=image.tobytes())
@@ -366,66 +289,9 @@ def _annotations(m, log: dict, k: int, n: int, desired_uv, stamp_ns: int):
         points(kinds.Points, uv[seen], _GREEN, 8.0)])
 
 
-def _quaternions(rotvec: np.ndarray) -> np.ndarray:
-    """(N, 3) angle-axis vectors -> (N, 4) quaternions (x, y, z, w)."""
-    return Rotation.from_rotvec(np.asarray(rotvec, dtype=float).reshape(-1, 3)).as_quat()
-
-
-def _static(X, count: int):
-    """A fixed RigidTransform as (count, 3) positions, (count, 4) quaternions."""
-    q = X.rotation().ToQuaternion()
-    return (np.tile(X.translation(), (count, 1)), np.tile([q.x(), q.y(), q.z(), q.w()], (count, 1)))
-
-
-def _compose(pa, qa, pb, qb):
-    """X_a X_b per row, each as (positions, quaternions xyzw)."""
-    Ra, Rb = Rotation.from_quat(qa), Rotation.from_quat(qb)
-    return pa + Ra.apply(pb), (Ra * Rb).as_quat()
-
-
-def _inverse(p, q):
-    R = Rotation.from_quat(q).inv()
-    return -R.apply(p), R.as_quat()
-
-
-def _transforms(scenario, log: dict) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
-    """(parent, child, positions (N, 3), quaternions (N, 4)) per transform of /tf, one row per
-    log row (module table)."""
-    N = len(log.get("t", ()))
-    if N == 0 or "X_WC_x" not in log:
-        return []
-    p_log = np.column_stack([log[f"X_WC_{c}"] for c in "xyz"])
-    q_log = _quaternions(np.column_stack([log[f"X_WC_r{c}"] for c in "xyz"]))
-    X_WO = setup.make_pose(scenario.target.X_WO)
-    p_WO, q_WO = _static(X_WO, N)
-    if all(f"X_WO_{c}" in log for c in "xyz"):         # a moving target: its logged origin
-        p_WO = np.column_stack([log[f"X_WO_{c}"] for c in "xyz"])
-    if not scenario.is_robot:
-        return [("world", "camera", p_log, q_log), ("world", "target", p_WO, q_WO)]
-    robot = setup.robot_config(scenario)
-    out = [("world", "base", *_static(setup.make_pose(scenario.platform.base_pose), N))]
-    if setup.is_eye_to_hand(scenario):     # the log's pose is X_TC: the fixed camera in the tag frame
-        p_WC, q_WC = _static(setup.eye_to_hand_camera_pose(scenario), N)
-        p_FT, q_FT = _static(robot.eye_to_hand.tag_mount.transform(), N)
-        p_WT, q_WT = _compose(p_WC, q_WC, *_inverse(p_log, q_log))
-        p_WF, q_WF = _compose(p_WT, q_WT, *_inverse(p_FT, q_FT))
-        return out + [("world", "camera", p_WC, q_WC), ("world", "flange", p_WF, q_WF),
-                      ("flange", "target", p_FT, q_FT)]
-    p_FC, q_FC = _static(robot.camera_mount.transform(), N)
-    p_WF, q_WF = _compose(p_log, q_log, *_inverse(p_FC, q_FC))
-    return out + [("world", "flange", p_WF, q_WF), ("flange", "camera", p_FC, q_FC),
-                  ("world", "target", p_WO, q_WO)]
-
-
 def _level(m, summary: dict):
-    if summary.get("limits_exceeded"):
-        return m.LogLevel.Error
-    status = summary.get("status")
-    if status == "converged":
-        return m.LogLevel.Info
-    if status in ("not_converged", "wall_time_exceeded"):
-        return m.LogLevel.Warning
-    return m.LogLevel.Error
+    return {"info": m.LogLevel.Info, "warning": m.LogLevel.Warning,
+            "error": m.LogLevel.Error}[streams.verdict_level(summary)]
 
 
 __all__ = ["RECORD_MAX_BYTES", "RecordError", "Recording", "TOPICS", "check_record_path", "require_foxglove",
