@@ -1,5 +1,6 @@
 """Visual predictive control (drake_vs.core.predictive): wall time per compute() for the 4-point
-task, local and global models, horizons 1, 5 and 10 (target: N = 10 within 15 ms a frame).
+task, local and global models, horizons 1, 5 and 10 (target: N = 10 within 15 ms a frame), and
+the global model's nonlinear program (solver ipopt, and snopt where Drake has it) at N = 5, 10.
 
 Each run servos a free-flying camera (integrated with se3_exp, T = 0.04 s) from a start where
 IBVS on L* takes a point out of the image, with the 10 px visibility margin on, so the rows are
@@ -20,7 +21,7 @@ import numpy as np
 from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.core.gain import ConstantGain
 from drake_vs.core.ibvs import PointIbvs
-from drake_vs.core.predictive import PredictiveTask
+from drake_vs.core.predictive import NLP_SOLVED, NLP_SOLVERS, PredictiveTask
 from drake_vs.core.se3 import pose, se3_exp
 from drake_vs.core.task import ServoLaw
 
@@ -37,8 +38,9 @@ def _project(X_CO):
 
 
 def run(task, steps):
-    """(compute() times (s), qp solve times (ms), worst border distance (px), final |e|)."""
-    X, times, qp, worst = START, [], [], np.inf
+    """(compute() times (s), qp solve times (ms), worst border distance (px), final |e|, the
+    fraction of steps whose command is the nonlinear program's optimum (nan: no program))."""
+    X, times, qp, worst, nlp = START, [], [], np.inf, []
     for _ in range(steps):
         xy, Z = _project(X)
         worst = min(worst, float(CAMERA.border_distance(CAMERA.unnormalize(xy)).min()))
@@ -46,8 +48,10 @@ def run(task, steps):
         out = task.compute(xy, Z)
         times.append(time.perf_counter() - t0)
         qp.append(out.details["qp_time_ms"])
+        nlp.append(out.details.get("nlp_status", np.nan))
         X = se3_exp(out.twist, T).inverse() @ X
-    return np.array(times), np.array(qp), worst, float(np.linalg.norm(out.error))
+    used = np.mean(np.asarray(nlp) == NLP_SOLVED) if np.isfinite(nlp).all() else np.nan
+    return np.array(times), np.array(qp), worst, float(np.linalg.norm(out.error)), used
 
 
 def main(argv=None):
@@ -59,21 +63,24 @@ def main(argv=None):
                       law=ServoLaw(interaction="desired", gain=ConstantGain(0.5)))
     load_before = os.getloadavg()
     rows = []
-    for model in ("local", "global"):
-        for N in (1, 5, 10):
-            task = PredictiveTask(inner, camera=CAMERA, period=T, object_points=SQUARE, horizon=N,
-                                  model=model, margin_px=10.0)
-            run(task, 30)                                   # warm-up
-            times, qp, worst, e = run(task, args.steps)
-            ms = 1e3 * times
-            rows.append(f"| {model} | {N} | {np.median(ms):.2f} | {np.percentile(ms, 90):.2f} | "
-                        f"{np.median(qp):.2f} | {worst:.1f} | {e:.1e} |")
+    configs = [(model, "osqp", N) for model in ("local", "global") for N in (1, 5, 10)]
+    configs += [("global", solver, N) for solver in sorted(NLP_SOLVERS) for N in (5, 10)]
+    for model, solver, N in configs:
+        task = PredictiveTask(inner, camera=CAMERA, period=T, object_points=SQUARE, horizon=N,
+                              model=model, margin_px=10.0, solver=solver)
+        run(task, 30)                                   # warm-up
+        times, qp, worst, e, used = run(task, args.steps)
+        ms = 1e3 * times
+        used = "-" if np.isnan(used) else f"{100 * used:.0f} %"
+        rows.append(f"| {model} | {solver} | {N} | {np.median(ms):.2f} | {np.percentile(ms, 90):.2f} | "
+                    f"{np.median(qp):.2f} | {worst:.1f} | {e:.1e} | {used} |")
     load_after = os.getloadavg()
     print(f"PredictiveTask.compute(), 4-point IBVS (L*), 10 px margin, {args.steps} calls each "
           f"({platform.processor() or platform.machine()}, {os.cpu_count()} CPUs; load average "
           f"{load_before[0]:.2f} before, {load_after[0]:.2f} after)\n")
-    print("| model | N | median (ms) | p90 (ms) | QP solves, median (ms) | min border (px) | final ‖e‖ |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
+    print("| model | solver | N | median (ms) | p90 (ms) | solves, median (ms) | min border (px) | final ‖e‖ | "
+          "NLP optimum used |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     print("\n".join(rows))
 
 

@@ -38,6 +38,29 @@ Prediction models (``model``):
   exponential, its series), which the features' interaction matrices at the predicted
   pose turn into feature changes (tested against finite differences).
 
+The global model as a nonlinear program (``solver`` ``ipopt``, or ``snopt`` where this
+Drake build has it): after the SQP iterations above, one MathematicalProgram in the 6N
+twists, with the exact cost (the stage-weighted errors of the re-projected features against
+the reference, with the held offset, plus rho ||u||^2), the visibility of the predicted
+points at every step j = 1..N as nonlinear constraints, the twist box and the (linear)
+joint rows, solved by IpoptSolver (SnoptSolver).  Its callbacks evaluate :meth:`_GlobalModel.linearise`
+(E and G = dE/dU, the points and their Jacobians) and return AutoDiffXd values whose
+derivatives are the analytic Jacobian times the input's derivatives (floats for floats); a
+predicted point behind the camera gives NaN, from which the solvers back off.  The program
+is warm-started from the last SQP iterate and preconditioned there: its variables are z,
+U = U_s + S z with S S^T the inverse of the SQP's Gauss-Newton Hessian 2 (G^T W G + rho I)
+at U_s (Drake gives IPOPT no Hessian; its quasi-Newton approximation from the identity, on a
+cost whose Hessian has condition ~1e6 at N = 10, otherwise takes hundreds of iterations).
+From the local model's solution instead, on a start where that is far from the optimum
+(L*, a 1.5 rad rotation), IPOPT needed 1 600 - 2 400 evaluations and mostly failed; from
+the SQP's second iterate, 5 - 22.  The SQP's QPs then run on OSQP.  Outcome
+(``nlp_status``): 0 -- the program's optimum is the plan (``qp_status`` 0); 1 -- not tried,
+an SQP (or the local) QP was softened: the SQP's result is the command with ``qp_status`` 1;
+2 -- the solver reported no solution, or one that is not finite or breaks a constraint by
+more than 1e-6: the SQP's result is the command with its status as without the program
+(a zero twist and ``qp_status`` 2 only when the SQP failed too).  ``qp_time_ms`` includes
+the program's solve; ``qp_active`` counts its active visibility, twist and joint bounds.
+
 Every QP goes through :func:`~drake_vs.core.constrained.solve_constrained` (Drake's
 MathematicalProgram on OSQP or Clarabel): an infeasible visibility row (a point already
 past the margin) gives the softened problem, one slack per horizon step (``qp_status`` 1);
@@ -77,20 +100,30 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import numpy as np
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.math import RigidTransform
+from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
 
 from drake_vs.core.camera import CameraIntrinsics
-from drake_vs.core.constrained import (FAILED, QP_DIAGNOSTICS, SOLVERS, JointModel, QpTask, Rows, image_bounds,
-                                       joint_rows, plain_step, solve_constrained, target_points, twist_bounds,
-                                       visibility_rows)
+from drake_vs.core.constrained import (FAILED, QP_DIAGNOSTICS, SOFTENED, SOLVED, SOLVERS, JointModel, QpResult,
+                                       QpTask, Rows, _active, image_bounds, joint_rows, plain_step, solve_constrained,
+                                       target_points, twist_bounds, visibility_rows)
 from drake_vs.core.features.point import point_interaction_matrix
 from drake_vs.core.se3 import se3_exp, skew
 from drake_vs.core.task import ServoOutput, Task
 
 #: the prediction models
 MODELS = ("local", "global")
+#: the nonlinear solvers of the global model (Drake's, those this build has), and the
+#: diagnostic they add
+NLP_SOLVERS = {name: cls for name, cls in (("ipopt", IpoptSolver), ("snopt", SnoptSolver)) if cls().available()}
+NLP_DIAGNOSTICS = ("nlp_status",)
+#: nlp_status: the NLP's optimum is the command; not tried (the local QP was softened); failed
+#: (the SQP's result is the command)
+NLP_SOLVED, NLP_SKIPPED, NLP_FAILED = 0, 1, 2
 #: a predicted point closer to the camera plane than this (m) ends the SQP iterations
 _MIN_DEPTH = 1e-3
 
@@ -182,8 +215,9 @@ class PredictiveTask(Task):
     (the visibility bounds); ``period`` T (s); ``object_points`` (n, 3) in O: the target
     points kept in view (and, for a feature task's global model, re-projected);
     ``margin_px`` (None: no visibility rows); the twist bounds (m/s, rad/s; None:
-    unbounded); ``input_weight`` rho; ``terminal_weight``; ``solver`` for the QPs;
-    ``sqp_iterations`` of the global model; ``num_joints`` for a robot (its joint rows, once
+    unbounded); ``input_weight`` rho; ``terminal_weight``; ``solver`` for the QPs
+    (:data:`~drake_vs.core.constrained.SOLVERS`) or, global model, for its nonlinear program
+    (:data:`NLP_SOLVERS`); ``sqp_iterations`` of the global model; ``num_joints`` for a robot (its joint rows, once
     :meth:`bind_joints` gave the model; None: a free-flying camera) with ``joint_margin``
     (rad) and ``acceleration_limit`` (rad/s^2, None: none)."""
 
@@ -199,8 +233,9 @@ class PredictiveTask(Task):
             raise ValueError("the predictive law wraps a stateless task on the camera twist (not Broyden's)")
         if model not in MODELS:
             raise ValueError(f"model: one of {', '.join(MODELS)}, got {model!r}")
-        if solver not in SOLVERS:
-            raise ValueError(f"solver: one of {', '.join(SOLVERS)} (the QPs of either model), got {solver!r}")
+        if solver not in SOLVERS and not (solver in NLP_SOLVERS and model == "global"):
+            raise ValueError(f"solver: one of {', '.join(SOLVERS)} (the QPs of either model) or, for the global "
+                             f"model, {', '.join(NLP_SOLVERS)} (its nonlinear program), got {solver!r}")
         if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
             raise ValueError(f"horizon: a whole number of periods >= 1, got {horizon!r}")
         if isinstance(sqp_iterations, bool) or int(sqp_iterations) != sqp_iterations or sqp_iterations < 1:
@@ -228,6 +263,8 @@ class PredictiveTask(Task):
         self.input_weight = float(input_weight)
         self.terminal_weight = float(terminal_weight)
         self.solver = solver
+        #: the QPs' solver (the local model's and the SQP's; with a nonlinear solver, OSQP)
+        self.qp_solver = solver if solver in SOLVERS else "osqp"
         self.sqp_iterations = int(sqp_iterations)
         self.slack_weight = float(slack_weight)
         #: w_j, j = 1..N
@@ -260,6 +297,8 @@ class PredictiveTask(Task):
         self.inputs = tuple(inner.inputs) + tuple(dict.fromkeys(i for i in extra if i not in inner.inputs))
         self.optional_inputs = tuple(inner.optional_inputs)
         self.extra_diagnostics = tuple(inner.extra_diagnostics) + QP_DIAGNOSTICS
+        if solver in NLP_SOLVERS:
+            self.extra_diagnostics += NLP_DIAGNOSTICS
 
     #: the robot's joint model (its diagram binds it once the arm's chain is built); the same
     #: check as the QP law's: ValueError unless it has num_joints joints
@@ -283,6 +322,8 @@ class PredictiveTask(Task):
         joints = self._joint_rows(joint_state)
         points = target_points(xy, Z, X_CO, self.object_points) if (self.bounds is not None or self.kind == "point") else None
         results = [self._local(L_hat, e0, lam, points, plain.twist, joints)]
+        spent = results[0].time_s               # every solve's time, a failed NLP's too
+        nlp_status = NLP_FAILED
         if self.kind is not None and results[-1].status != FAILED:
             weights = (terms.details or {}).get("weights")
             model = _GlobalModel(self, points, X_CO, e0, weights)
@@ -291,17 +332,34 @@ class PredictiveTask(Task):
                 if res is None:         # a predicted point behind the camera: keep the iterate
                     break
                 results.append(res)
+                spent += res.time_s
                 if res.status == FAILED:
                     break
+            if self.solver in NLP_SOLVERS:
+                nlp_status, results, spent = self._nlp(model, results, lam, joints, spent)
         last = results[-1]
         failed = last.status == FAILED
         u = np.zeros(6) if failed else last.u[:6]
         details = dict(plain.details or {})
-        details.update(qp_status=float(max(r.status for r in results)),
-                       qp_time_ms=1e3 * sum(r.time_s for r in results),
+        details.update(qp_status=float(max(r.status for r in results)), qp_time_ms=1e3 * spent,
                        qp_slack=math.nan if failed else max(r.slack for r in results),
                        qp_active=float(last.active))
+        if self.solver in NLP_SOLVERS:
+            details["nlp_status"] = float(nlp_status)
         return dataclasses.replace(plain, twist=u, saturation_scale=1.0, details=details)
+
+    @staticmethod
+    def _nlp(model, results, lam, joints, spent):
+        """The nonlinear program after the SQP (module docstring): (nlp_status, the solves
+        whose last is the command, their time)."""
+        if any(r.status == SOFTENED for r in results):
+            return NLP_SKIPPED, results, spent
+        solved = [r for r in results if r.status == SOLVED]
+        res = model.nlp_solve(solved[-1].u, lam, joints)
+        spent += res.time_s
+        if res.status != SOLVED:
+            return NLP_FAILED, results, spent
+        return NLP_SOLVED, solved + [res], spent
 
     def _joint_rows(self, joint_state) -> list[Rows]:
         """The robot's joint rows over the horizon (module docstring); [] on a free-flying
@@ -345,7 +403,7 @@ class PredictiveTask(Task):
                                  f"visibility[{j}]"))
         rows += joints
         guess = np.outer(decay[:N], guess_twist).reshape(-1)
-        return solve_constrained(H, g, rows, bounds=self.twist_box, solver=self.solver,
+        return solve_constrained(H, g, rows, bounds=self.twist_box, solver=self.qp_solver,
                                  slack_weight=self.slack_weight, initial_guess=guess)
 
 
@@ -369,6 +427,7 @@ class _GlobalModel:
         self.inner = inner
         self.e0 = e0
         self.offset = None          # measured e_0 - the model's e_0 (held over the horizon)
+        self._cached = None         # (U's bytes, linearise(U)): the NLP's last evaluation
 
     def _error_and_L(self, X):
         """The model's error and its interaction matrix at the camera pose X = X_C0Cj, and
@@ -454,8 +513,112 @@ class _GlobalModel:
                 n = xy.shape[0]
                 rows.append(Rows(P, np.tile(lo, n) - x, np.tile(hi, n) - x, f"visibility[{j}]"))
         rows += joints
-        return solve_constrained(H, g, rows, bounds=task.twist_box, solver=task.solver,
+        return solve_constrained(H, g, rows, bounds=task.twist_box, solver=task.qp_solver,
                                  slack_weight=task.slack_weight, initial_guess=U)
 
+    def _at(self, U):
+        """:meth:`linearise` at ``U``, cached for the last point (an NLP's cost and
+        constraints are evaluated at the same iterate)."""
+        key = U.tobytes()
+        if self._cached is None or self._cached[0] != key:
+            self._cached = (key, self.linearise(U))
+        return self._cached[1]
 
-__all__ = ["PredictiveTask", "MODELS", "adjoint", "right_jacobian", "horizon_joint_rows"]
+    def nlp_solve(self, U0, lam, joints=()) -> QpResult:
+        """The global model's nonlinear program (module docstring) from the twists ``U0``
+        (6N,) with the task's nonlinear solver: status SOLVED, or FAILED (zero twists) when
+        the solver reports no solution, or one that is not finite or that breaks a constraint
+        by more than 1e-6.  Its variables are z, U = U0 + S z with S S^T the inverse of the
+        Gauss-Newton Hessian at U0 (the identity where that is singular)."""
+        task = self.task
+        N, T, m = task.horizon, task.period, self.e0.size
+        n = 6 * N
+        e_ref = np.kron((1.0 - lam * T) ** np.arange(1, N + 1), self.e0)
+        wr = np.repeat(task.stage_weights, m) / T ** 2
+        rho = task.input_weight
+        U0 = np.asarray(U0, dtype=float)
+        start = time.perf_counter()
+        self._cached = None
+        lin0 = self._at(U0)
+        if lin0 is None:
+            return QpResult(np.zeros(n), FAILED, math.nan, time.perf_counter() - start, task.solver, 0)
+        try:                                    # S^T H S = I
+            S = np.linalg.inv(np.linalg.cholesky(2.0 * ((lin0[1].T * wr) @ lin0[1] + rho * np.eye(n)))).T
+        except np.linalg.LinAlgError:           # singular (rho = 0, a rank-deficient task): unscaled
+            S = np.eye(n)
+
+        if task.bounds is not None:             # the visibility of the 2n coordinates at every step
+            lo, hi = task.bounds
+            k = 2 * N * self.P0.shape[0]
+            lb, ub = np.tile(lo, k // 2), np.tile(hi, k // 2)
+
+        def cost(U):
+            lin = self._at(U)
+            if lin is None:                     # a point behind the camera: the solver backs off
+                return np.array([np.nan]), np.full((1, n), np.nan)
+            r = lin[0] - e_ref
+            return np.array([r @ (wr * r) + rho * U @ U]), (2.0 * (lin[1].T @ (wr * r) + rho * U))[None]
+
+        def visibility(U):
+            lin = self._at(U)
+            if lin is None:
+                return np.full(k, np.nan), np.full((k, n), np.nan)
+            return np.concatenate([xy.reshape(-1) for (xy, _), _ in lin[2]]), np.vstack([P for _, P in lin[2]])
+
+        def evaluator(function):
+            def f(z):                           # z -> U = U0 + S z, d/dz = d/dU S
+                if z.dtype != object:
+                    return function(U0 + S @ np.asarray(z, dtype=float))[0]
+                value, J = function(U0 + S @ ExtractValue(z).reshape(-1))
+                return InitializeAutoDiff(value, J @ S @ ExtractGradient(z)).reshape(-1)
+            return f
+
+        # the linear rows (twist box, joints) on U = U0 + S z: lb - A U0 <= A S z <= ub - A U0
+        rows = [r for r in joints if r.A.shape[0]]
+        box = Rows(np.eye(n), *task.twist_box, "bounds")
+        prog = MathematicalProgram()
+        z = prog.NewContinuousVariables(n, "z")
+        cost_z = evaluator(cost)
+        prog.AddCost(lambda x: cost_z(x)[0], z)
+        if task.bounds is not None:
+            prog.AddConstraint(evaluator(visibility), lb, ub, z)
+        linear = rows + [box]
+        for r in linear:
+            finite = np.isfinite(r.lb) | np.isfinite(r.ub)
+            if finite.any():
+                A = r.A[finite]
+                prog.AddLinearConstraint(A @ S, r.lb[finite] - A @ U0, r.ub[finite] - A @ U0, z)
+        result = NLP_SOLVERS[task.solver]().Solve(prog, np.zeros(n), _nlp_options(task.solver))
+        U = U0 + S @ np.asarray(result.GetSolution(z), dtype=float)
+        ok = result.is_success() and np.all(np.isfinite(U)) and self._at(U) is not None
+        active = 0
+        if ok:
+            worst = min([0.0] + [min((r.A @ U - r.lb).min(), (r.ub - r.A @ U).min()) for r in linear])
+            if task.bounds is not None:
+                x = visibility(U)[0]
+                worst = min(worst, (x - lb).min(), (ub - x).min())
+                active = int(np.sum((x - lb <= 1e-6) | (ub - x <= 1e-6)))
+            ok = worst >= -1e-6
+        elapsed = time.perf_counter() - start
+        if not ok:
+            return QpResult(np.zeros(n), FAILED, math.nan, elapsed, task.solver, 0)
+        return QpResult(U, SOLVED, 0.0, elapsed, task.solver, active + _active(linear, U))
+
+
+def _nlp_options(solver: str) -> SolverOptions:
+    """Quiet; the optimum to ~1e-7 (the preconditioned problem's scale); at most 100
+    iterations (a failure then falls back to the SQP)."""
+    options = SolverOptions()
+    if solver == "ipopt":
+        sid = IpoptSolver.id()
+        for name, value in (("print_level", 0), ("tol", 1e-8), ("constr_viol_tol", 1e-9), ("max_iter", 100)):
+            options.SetOption(sid, name, value)
+    else:
+        sid = SnoptSolver.id()
+        for name, value in (("Major optimality tolerance", 1e-10), ("Major feasibility tolerance", 1e-10),
+                            ("Major iterations limit", 100)):
+            options.SetOption(sid, name, value)
+    return options
+
+
+__all__ = ["PredictiveTask", "MODELS", "NLP_SOLVERS", "NLP_SOLVED", "NLP_SKIPPED", "NLP_FAILED", "adjoint", "right_jacobian", "horizon_joint_rows"]

@@ -28,7 +28,7 @@ from drake_vs.core.feature_task import FeatureTask
 from drake_vs.core.features.config import FEATURES, FeatureContext
 from drake_vs.core.features.image_moments import PIXEL_MODELS
 from drake_vs.core.features.three_d import Points
-from drake_vs.core.predictive import MODELS, PredictiveTask
+from drake_vs.core.predictive import MODELS, NLP_SOLVERS, PredictiveTask
 from drake_vs.core.registry import SCHEMES, ConfigError, bounded
 from drake_vs.core.task import ServoLaw, Task
 
@@ -481,7 +481,7 @@ class ConstrainedLaw(SchemeConfig):
 
     def check(self, key, ctx):
         self.scheme.check(f"{key}.scheme", ctx)
-        _choice(self.solver, f"{key}.solver", tuple(SOLVERS))
+        _choice(self.solver, f"{key}.solver", tuple(SOLVERS) + getattr(type(self), "nonlinear_solvers", ()))
         for option, instead in (("servo.saturation", "max_linear / max_angular"),
                                 ("servo.continuity_mu", "nothing (the QP's solution is the command)"),
                                 ("servo.inverse", "damping")):
@@ -540,8 +540,12 @@ class PredictiveServo(ConstrainedLaw):
     ``sqp_iterations`` linearised QPs), the visibility and twist rows at every step of the
     horizon, ``input_weight`` rho on ||u_j||^2 and ``terminal_weight`` on the last step;
     the first command applied.  On a robot, the joint rows (``joint_margin``,
-    ``acceleration_limit``, the chain's velocity limits and braking) at every step too."""
+    ``acceleration_limit``, the chain's velocity limits and braking) at every step too.
+    ``solver``: the QPs' (osqp, clarabel) or, with ``model: global``, ``ipopt`` / ``snopt``:
+    the global model's nonlinear program after the SQP (the SQP's result when it fails)."""
     name = "predictive"
+    #: the solvers ConstrainedLaw.check accepts beyond the QPs' (the global model's only)
+    nonlinear_solvers: typing.ClassVar[tuple[str, ...]] = tuple(NLP_SOLVERS)
     horizon: int = bounded(10, 1, 200)
     model: str = "local"
     input_weight: float = bounded(1e-3, 0.0, 1e6)
@@ -551,6 +555,9 @@ class PredictiveServo(ConstrainedLaw):
     def check(self, key, ctx):
         super().check(key, ctx)
         _choice(self.model, f"{key}.model", MODELS)
+        _require(self.solver not in NLP_SOLVERS or self.model == "global",
+                 f"{key}.solver: '{self.solver}' solves the global model's nonlinear program; "
+                 f"with model: {self.model} use one of {', '.join(SOLVERS)}")
         _require(self.max_depth is None, f"{key}.max_depth: the depth rows are !QpServo's (not over a horizon)")
         _require(self.damping == 0.0, f"{key}.damping: !QpServo's; the predictive law weighs u by input_weight")
         _require(ctx.robot or (self.acceleration_limit is None and self.joint_margin == 0.05),

@@ -12,7 +12,8 @@ from drake_vs.core import predictive
 from drake_vs.core.broyden import BroydenTask
 from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.app.scenario import ScenarioError, load_scenario
-from drake_vs.core.constrained import FAILED, SOFTENED, SOLVED, JointModel, QpTask, image_bounds, joint_rows, solve_constrained
+from drake_vs.core.constrained import (FAILED, SOFTENED, SOLVED, JointModel, QpResult, QpTask, image_bounds,
+                                       joint_rows, solve_constrained)
 from drake_vs.core.feature_task import FeatureTask
 from drake_vs.core.features.point import point_interaction_matrix
 from drake_vs.core.features.three_d import ThetaUFeature, TranslationFeature
@@ -323,6 +324,7 @@ def test_twist_box_holds_on_every_step():
 @pytest.mark.parametrize("kw,match", [
     ({"horizon": 0}, "horizon"), ({"horizon": 2.5}, "horizon"), ({"horizon": True}, "horizon"),
     ({"model": "nonlinear"}, "model"), ({"solver": "ipopt"}, "solver"),
+    ({"model": "global", "solver": "knitro"}, "solver"),
     ({"period": 0.0}, "period"), ({"input_weight": -1.0}, "input_weight"),
     ({"terminal_weight": float("nan")}, "terminal_weight"), ({"slack_weight": 0.0}, "slack_weight"),
     ({"model": "global", "sqp_iterations": 0}, "sqp_iterations"),
@@ -566,3 +568,217 @@ def test_the_block_builds_the_robots_joint_rows():
     with pytest.raises(ScenarioError, match="servo.scheme: joint_margin / acceleration_limit"):
         load_scenario(scenario_path("predictive_pbvs_leaves_view.yaml"),
                       overrides=["servo.scheme=!PredictiveServo {joint_margin: 0.1}"])
+
+
+# --- (7) the global model as a nonlinear program (IPOPT, SNOPT) --------------------------------
+
+NLP = sorted(predictive.NLP_SOLVERS)
+
+
+def test_the_nonlinear_solvers_are_drakes():
+    assert "ipopt" in NLP                            # (snopt too where the build has it)
+
+
+@pytest.mark.parametrize("solver", NLP)
+@pytest.mark.parametrize("horizon", [1, 5])
+def test_nlp_reaches_the_nonlinear_optimum(horizon, solver):
+    # warm-started from ONE real-time iteration (9e-6 off the optimum at N = 5), the program
+    # reaches scipy's optimum of the same cost and the SQP iterated to convergence
+    inner = _ibvs()
+    xy, Z = _project(START)
+    sol = least_squares(_true_residuals(inner, START, horizon, rho=1e-3), np.zeros(6 * horizon), method="lm",
+                        xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    kw = {"horizon": horizon, "model": "global", "margin_px": None}
+    out = _mpc(solver=solver, sqp_iterations=1, **kw).compute(xy, Z)
+    assert out.details["nlp_status"] == predictive.NLP_SOLVED and out.details["qp_status"] == SOLVED
+    np.testing.assert_allclose(out.twist, sol.x[:6], atol=1e-6)
+    converged = _mpc(sqp_iterations=20, **kw).compute(xy, Z)
+    np.testing.assert_allclose(out.twist, converged.twist, atol=1e-6)
+    if horizon > 1:
+        one = _mpc(sqp_iterations=1, **kw).compute(xy, Z)
+        assert np.abs(one.twist - sol.x[:6]).max() > 3e-6           # the program did the rest
+    assert "nlp_status" in _mpc(solver=solver, **kw).extra_diagnostics
+    assert "nlp_status" not in _mpc(**kw).extra_diagnostics
+
+
+def _plans(monkeypatch):
+    """The plans (6N,) of every QP and nonlinear program the law solves, in order."""
+    solutions = _spy(monkeypatch)
+    real = predictive._GlobalModel.nlp_solve
+
+    def spy(self, *args, **kw):
+        res = real(self, *args, **kw)
+        solutions.append(res.u)
+        return res
+    monkeypatch.setattr(predictive._GlobalModel, "nlp_solve", spy)
+    return solutions
+
+
+def _margin_distance(U, X_CO, N, margin):
+    """Per step j = 1..N the smallest distance (px) inside the margin of the target points
+    re-projected along the plan ``U`` (se3_exp and the projection: independent of the law)."""
+    lo, hi = image_bounds(CAMERA, margin)
+    out = []
+    for j in range(N):
+        X_CO = se3_exp(U[6 * j:6 * j + 6], T).inverse() @ X_CO
+        x = _project(X_CO)[0]
+        out.append(CAMERA.fx * min((x - lo).min(), (hi - x).min()))
+    return np.array(out)
+
+
+def test_nlp_plan_keeps_the_nonlinear_visibility_at_every_step(monkeypatch):
+    # from ESCAPE under L* with a 60 px margin (the point starts 16.7 px from the border): the
+    # SQP's two real-time iterations satisfy their linearised rows, and the true re-projected
+    # points break the margin by ~0.48 px at the later steps; the program's plan keeps them
+    N, margin = 5, 60.0
+    xy, Z = _project(ESCAPE)
+    assert _border(xy) < margin
+    plans = _plans(monkeypatch)
+    out = _mpc(_ibvs("desired"), horizon=N, model="global", margin_px=margin, solver="ipopt").compute(xy, Z)
+    assert out.details["nlp_status"] == predictive.NLP_SOLVED and out.details["qp_status"] == SOLVED
+    sqp, nlp = plans[-2], plans[-1]
+    d_sqp, d_nlp = _margin_distance(sqp, ESCAPE, N, margin), _margin_distance(nlp, ESCAPE, N, margin)
+    assert d_nlp.min() > -1e-3, d_nlp                       # (1e-6 normalised: 8e-4 px)
+    assert d_sqp.min() < -0.3, d_sqp                        # the linearisation's violation
+    assert np.abs(d_nlp).min() < 1e-3 and out.details["qp_active"] >= 1        # it binds
+    np.testing.assert_allclose(out.twist, nlp[:6])
+    # the SQP iterated to convergence reaches the same plan (its linearisation exact there)
+    plans.clear()
+    _mpc(_ibvs("desired"), horizon=N, model="global", margin_px=margin, sqp_iterations=20).compute(xy, Z)
+    np.testing.assert_allclose(nlp, plans[-1], atol=1e-5)
+
+
+@pytest.mark.parametrize("solver", NLP)
+def test_nlp_callbacks_give_floats_and_the_analytic_derivatives(solver, monkeypatch):
+    # the program's cost and visibility constraint, evaluated on floats and on AutoDiffXd,
+    # against their own central differences
+    from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+    captured = []
+    real = predictive.NLP_SOLVERS[solver]
+
+    class Capture:
+        def Solve(self, prog, *args):
+            captured.append(prog)
+            return real().Solve(prog, *args)
+    monkeypatch.setitem(predictive.NLP_SOLVERS, solver, Capture)
+    N = 3
+    xy, Z = _project(START)
+    _mpc(horizon=N, model="global", margin_px=10.0, solver=solver).compute(xy, Z)
+    prog = captured[0]
+    z = np.random.default_rng(5).normal(size=6 * N) * 0.3
+    evaluators = [b.evaluator() for b in prog.GetAllCosts()] + [b.evaluator() for b in prog.generic_constraints()]
+    assert len(evaluators) == 2 and evaluators[1].num_outputs() == 2 * 4 * N
+    h = 1e-6
+    for ev in evaluators:
+        value = ev.Eval(z)
+        assert value.dtype == float
+        ad = ev.Eval(InitializeAutoDiff(z))
+        np.testing.assert_allclose(ExtractValue(ad).reshape(-1), value)
+        fd = np.column_stack([(ev.Eval(z + h * e) - ev.Eval(z - h * e)) / (2 * h) for e in np.eye(6 * N)])
+        J = ExtractGradient(ad)
+        np.testing.assert_allclose(J, fd, rtol=1e-5, atol=1e-7 * np.abs(J).max())
+
+
+def test_a_failed_nlp_falls_back_to_the_sqp(monkeypatch):
+    # IPOPT stopped at its iteration limit (a real solver failure): the SQP's result, status 0
+    xy, Z = _project(ESCAPE)
+    kw = {"horizon": 5, "model": "global", "margin_px": 10.0}
+    sqp = _mpc(_ibvs("desired"), **kw).compute(xy, Z)
+    real = predictive._nlp_options
+
+    def one_iteration(solver):
+        options = real(solver)
+        options.SetOption(predictive.IpoptSolver.id(), "max_iter", 1)
+        return options
+    monkeypatch.setattr(predictive, "_nlp_options", one_iteration)
+    out = _mpc(_ibvs("desired"), solver="ipopt", **kw).compute(xy, Z)
+    assert out.details["nlp_status"] == predictive.NLP_FAILED and out.details["qp_status"] == SOLVED
+    np.testing.assert_allclose(out.twist, sqp.twist, atol=1e-9)
+
+
+@pytest.mark.parametrize("nlp_fails", [False, True])
+def test_a_failed_sqp_step_leaves_the_nlp_or_a_zero_twist(nlp_fails, monkeypatch):
+    # the first SQP QP fails: the program starts from the local solution and its optimum is
+    # the command (status 0); if it fails too, everything failed: zero twist, status 2
+    xy, Z = _project(START)
+    kw = {"horizon": 3, "model": "global", "margin_px": None, "solver": "ipopt"}
+    good = _mpc(**kw).compute(xy, Z)
+    real, calls = predictive.solve_constrained, []
+
+    def failing(H, g, rows, **k):
+        calls.append(1)
+        res = real(H, g, rows, **k)
+        return res if len(calls) == 1 else dataclasses.replace(res, u=np.zeros_like(res.u), status=FAILED,
+                                                                slack=np.nan)
+    monkeypatch.setattr(predictive, "solve_constrained", failing)
+    if nlp_fails:
+        monkeypatch.setattr(predictive._GlobalModel, "nlp_solve",
+                            lambda self, U, *a, **k: QpResult(np.zeros_like(U), FAILED, np.nan, 0.0, "ipopt", 0))
+    out = _mpc(**kw).compute(xy, Z)
+    assert len(calls) == 2
+    if nlp_fails:
+        assert out.details["qp_status"] == FAILED and out.details["nlp_status"] == predictive.NLP_FAILED
+        np.testing.assert_array_equal(out.twist, np.zeros(6))
+    else:
+        assert out.details["qp_status"] == SOLVED and out.details["nlp_status"] == predictive.NLP_SOLVED
+        np.testing.assert_allclose(out.twist, good.twist, atol=1e-6)
+
+
+@pytest.mark.parametrize("solver", NLP)
+def test_a_softened_sqp_skips_the_nlp(solver):
+    # a point past the margin (test (4)'s case): the SQP's softened result, nlp_status 1
+    X = pose([0.02, 0.0, 1.0], [0.0, 0.0, 0.3])
+    xy, Z = _project(X)
+    kw = {"horizon": 5, "model": "global", "margin_px": 158.0, "max_linear": 0.05, "max_angular": 0.1}
+    sqp = _mpc(**kw).compute(xy, Z)
+    out = _mpc(solver=solver, **kw).compute(xy, Z)
+    assert out.details["qp_status"] == SOFTENED and out.details["nlp_status"] == predictive.NLP_SKIPPED
+    np.testing.assert_allclose(out.twist, sqp.twist, atol=1e-9)
+
+
+def test_nlp_plan_keeps_the_twist_box(monkeypatch):
+    plans = _plans(monkeypatch)
+    xy, Z = _project(ESCAPE)
+    out = _mpc(horizon=4, model="global", max_linear=0.02, max_angular=0.05, input_weight=0.0,
+               solver="ipopt").compute(xy, Z)
+    assert out.details["nlp_status"] == predictive.NLP_SOLVED
+    U = plans[-1].reshape(4, 6)
+    assert np.abs(U[:, :3]).max() <= 0.02 + 1e-7 and np.abs(U[:, 3:]).max() <= 0.05 + 1e-7
+    assert np.isclose(np.abs(U[:, 3:]).max(), 0.05, atol=1e-6)         # it binds
+
+
+@pytest.mark.slow
+def test_closed_loop_with_ipopt_keeps_the_margin_and_converges():
+    inner = _ibvs("desired")
+    xy0, _ = _project(ESCAPE)
+    e0 = np.linalg.norm(xy0.reshape(-1) - inner.s_star)
+    task = _mpc(inner, horizon=5, model="global", margin_px=10.0, solver="ipopt")
+    nlp, compute = [], task.compute
+
+    def recorded(*args, **kw):
+        out = compute(*args, **kw)
+        nlp.append(out.details["nlp_status"])
+        return out
+    task.compute = recorded
+    worst, e, statuses = _closed_loop(task, ESCAPE)
+    assert worst >= 10.0 - 0.5, worst
+    assert e < 0.05 * e0, e / e0
+    assert set(statuses) == {SOLVED} and set(nlp) == {predictive.NLP_SOLVED}
+
+
+def test_the_block_accepts_ipopt_with_the_global_model_only():
+    from drake_vs.app import builders
+    block = "!PredictiveServo {scheme: !Pbvs {form: cdtc, pose: pnp}, margin_px: 20, horizon: 4"
+    sc = load_scenario(scenario_path("predictive_pbvs_leaves_view.yaml"),
+                       overrides=[f"servo.scheme={block}, model: global, solver: ipopt}}"])
+    task = builders.make_servo_config(sc).tasks[0]
+    assert isinstance(task, PredictiveTask) and task.solver == "ipopt" and task.qp_solver == "osqp"
+    assert "nlp_status" in task.extra_diagnostics
+    for override in (f"servo.scheme={block}, solver: ipopt}}",                    # model: local
+                     "servo.scheme=!QpServo {scheme: !Pbvs {form: cdtc, pose: pnp}, solver: ipopt}"):
+        with pytest.raises(ScenarioError, match="servo.scheme.solver") as err:
+            load_scenario(scenario_path("predictive_pbvs_leaves_view.yaml"), overrides=[override])
+        assert "ipopt" in str(err.value)
+    with pytest.raises(ScenarioError, match="servo.scheme.solver"):
+        load_scenario(scenario_path("predictive_pbvs_leaves_view.yaml"),
+                      overrides=[f"servo.scheme={block}, model: global, solver: knitro}}"])
