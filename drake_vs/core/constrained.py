@@ -179,7 +179,8 @@ def _options(solver: str) -> SolverOptions:
     return options
 
 
-def _active(rows, u) -> int:
+def active_rows(rows, u) -> int:
+    """How many of ``rows`` (:class:`Rows`) are within 1e-6 (relative) of a bound at ``u``."""
     n = 0
     for r in rows:
         y = r.A @ u
@@ -237,7 +238,7 @@ def solve_constrained(H, g, rows: typing.Sequence[Rows], *, bounds=None, solver:
                 slack = max([float(np.max(result.GetSolution(t))) for t in slacks] + [0.0])
                 box = [] if bounds is None else [Rows(np.eye(nu), bounds[0], bounds[1], "bounds")]
                 return QpResult(x, SOFTENED if softened else SOLVED, slack,
-                                time.perf_counter() - start, name, _active(list(rows) + box, x))
+                                time.perf_counter() - start, name, active_rows(list(rows) + box, x))
     return QpResult(np.zeros(nu), FAILED, math.nan, time.perf_counter() - start, solver, 0)
 
 
@@ -455,5 +456,5 @@ class QpTask(WrappedTask):
 
 
 __all__ = ["plain_step", "target_points", "Rows", "image_bounds", "visibility_rows", "depth_rows", "twist_bounds",
-           "joint_rows", "QpResult", "solve_constrained", "JointModel", "WrappedTask", "QpTask", "QP_DIAGNOSTICS", "SOLVERS", "SOLVED", "SOFTENED",
+           "joint_rows", "QpResult", "active_rows", "solve_constrained", "JointModel", "WrappedTask", "QpTask", "QP_DIAGNOSTICS", "SOLVERS", "SOLVED", "SOFTENED",
            "FAILED"]

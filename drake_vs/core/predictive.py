@@ -109,7 +109,7 @@ from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, Solve
 
 from drake_vs.core.camera import CameraIntrinsics
 from drake_vs.core.constrained import (FAILED, QP_DIAGNOSTICS, SOFTENED, SOLVED, SOLVERS, JointModel, QpResult,
-                                       QpTask, Rows, _active, image_bounds, joint_rows, plain_step, solve_constrained,
+                                       Rows, WrappedTask, active_rows, image_bounds, joint_rows, plain_step, solve_constrained,
                                        target_points, twist_bounds, visibility_rows)
 from drake_vs.core.features.point import point_interaction_matrix
 from drake_vs.core.se3 import se3_exp, skew
@@ -209,7 +209,7 @@ def _chord_braking(R, q0, d, j, N, T, lo, hi, braking) -> list[Rows]:
     return rows
 
 
-class PredictiveTask(Task):
+class PredictiveTask(WrappedTask):
     """A scheme's stateless task (``inner``, which supplies (s, s*, L)) with its law solved
     as the predictive problem of the module docstring.  ``camera``: the law's intrinsics
     (the visibility bounds); ``period`` T (s); ``object_points`` (n, 3) in O: the target
@@ -299,18 +299,6 @@ class PredictiveTask(Task):
         self.extra_diagnostics = tuple(inner.extra_diagnostics) + QP_DIAGNOSTICS
         if solver in NLP_SOLVERS:
             self.extra_diagnostics += NLP_DIAGNOSTICS
-
-    #: the robot's joint model (its diagram binds it once the arm's chain is built); the same
-    #: check as the QP law's: ValueError unless it has num_joints joints
-    bind_joints = QpTask.bind_joints
-
-    def __getattr__(self, name):                # the inner task's own attributes (features, s_star, ...)
-        if name == "inner":
-            raise AttributeError(name)
-        return getattr(self.inner, name)
-
-    def terms(self, **kwargs):
-        return self.inner.terms(**{k: v for k, v in kwargs.items() if k != "joint_state"})
 
     def compute(self, xy=None, Z=None, X_CO=None, *, t: float = 0.0, t0: float = 0.0,
                 e1_initial=None, de_dt=None, joint_state=None, **measured) -> ServoOutput:
@@ -602,7 +590,7 @@ class _GlobalModel:
         elapsed = time.perf_counter() - start
         if not ok:
             return QpResult(np.zeros(n), FAILED, math.nan, elapsed, task.solver, 0)
-        return QpResult(U, SOLVED, 0.0, elapsed, task.solver, active + _active(linear, U))
+        return QpResult(U, SOLVED, 0.0, elapsed, task.solver, active + active_rows(linear, U))
 
 
 def _nlp_options(solver: str) -> SolverOptions:
