@@ -263,3 +263,12 @@ def test_round_trip_rosbag(tmp_path):
     assert result.summary["replay"]["kind"] == "rosbag"
     for k in [f"{c}{i}" for i in range(4) for c in "uv"] + list(TWIST):
         assert np.max(np.abs(result.log[k] - live.log[k])) < 1e-9, k
+
+
+def test_a_law_camera_model_is_refused_not_ignored():
+    # the recording's calibration is the camera the law reads the pixels through
+    from drake_vs.app.replay.diagram import check_scenario
+    from drake_vs.app.scenario import ScenarioError, load_scenario
+    sc = load_scenario(scenario_path("eye_in_hand_ibvs.yaml"), overrides=["servo.camera_model={fx: 610.0}"])
+    with pytest.raises(ScenarioError, match="servo.camera_model"):
+        check_scenario(sc)

@@ -83,6 +83,9 @@ def check_scenario(sc) -> None:
                             "which a replay does not have; use !MeasuredDepth (from PnP) or !ConstantDepth")
     if s.feedforward is not None:
         raise ScenarioError("servo.feedforward: replay has no target motion to feed forward; replay without it")
+    if getattr(s, "camera_model", None) is not None:
+        raise ScenarioError("servo.camera_model: replay's camera is the recording's calibration (the law reads "
+                            "the pixels through it); remove servo.camera_model, or edit the calibration")
 
 
 def build(sc, recording: Recording, delay: float) -> ReplayDiagram:
