@@ -181,73 +181,115 @@ def _write(modules, sink, scenario, log, summary, frames, desired_uv, joint_name
     ctx = foxglove.Context()             # this file's channels only (not the global context)
     writer = foxglove.open_mcap(sink, context=ctx)
     counts: dict[str, int] = {}
-    channels: dict[str, object] = {}
-
-    def emit(topic, make_channel, message, t_ns):
-        if topic not in channels:
-            channels[topic] = make_channel(topic)
-            counts[topic] = 0
-        channels[topic].log(message, log_time=int(t_ns))
-        counts[topic] += 1
-
-    def json_channel(title, properties, metadata):
-        schema = {"title": title, "type": "object",
-                  "properties": {k: {"type": ["number", "null"]} for k in properties}}
-        return lambda topic: foxglove.Channel(topic, schema=schema, context=ctx, metadata=metadata)
-
     try:
-        t = np.asarray(log.get("t", np.zeros(0)), dtype=float)
         t_ns = streams.log_times_ns(log)
         t0 = int(t_ns[0]) if len(t_ns) else 0
-        cam = scenario.camera
+        layout = Layout.of(log, summary.get("error_rows"), desired_uv, joint_names)
+        channels = Channels(modules, ctx, layout)
         writer.write_metadata("drake_vs", streams.run_metadata(scenario, summary, frames))
-        emit("/camera/calibration", lambda tp: ch.CameraCalibrationChannel(tp, context=ctx),
-             _calibration(m, cam, t0), t0)
+        channels.log("/camera/calibration", calibration_message(m, scenario.camera, t0), t0)
         for image, ti, tc in streams.image_frames(frames):
-            emit("/camera/image", lambda tp: ch.RawImageChannel(tp, context=ctx), _image(m, image, tc), ti)
-        n = sum(1 for k in log if k[:1] == "u" and k[1:].isdigit())
-        capture = log.get("capture_time", t)
+            channels.log("/camera/image", image_message(m, image, tc), ti)
         tf = streams.transforms(scenario, log)
-        twist_keys = streams.twist_keys(log)
-        error_keys = [k for k in ("error_norm", "pixel_error_norm", "true_pixel_error_norm",
-                                  "law_pixel_error_norm", "image_error_rms") if k in log]
-        error_keys += sorted((k for k in log if k[:1] == "e" and k[1:].isdigit()), key=lambda k: int(k[1:]))
-        rows = summary.get("error_rows") or []
-        twist = json_channel("drake_vs.CameraTwist", twist_keys,
-                             {"frame": "camera", "units": "m/s (v*), rad/s (w*)",
-                              "cmd": "cmd_*, robot: the twist the safety layer passes on"})
-        error = json_channel("drake_vs.ServoError", error_keys,
-                             {"units": "error_norm, e*: task units; *pixel*: px; image_error_rms: grey levels",
-                              **{f"e{i}": name for i, name in enumerate(rows)}})
-        joints = streams.joint_states(log, joint_names)
-        for k in range(len(t)):
-            tk = int(t_ns[k])
-            if n and desired_uv is not None:
-                emit("/camera/annotations", lambda tp: ch.ImageAnnotationsChannel(tp, context=ctx),
-                     _annotations(m, log, k, n, desired_uv, streams.ns(capture[k])), tk)
-            emit("/tf", lambda tp: ch.FrameTransformsChannel(tp, context=ctx),
-                 m.FrameTransforms(transforms=[m.FrameTransform(
-                     timestamp=_stamp(m, tk), parent_frame_id=parent, child_frame_id=child,
-                     translation=m.Vector3(x=p[0], y=p[1], z=p[2]),
-                     rotation=m.Quaternion(x=q[0], y=q[1], z=q[2], w=q[3]))
-                     for parent, child, p, q in ((x.parent, x.child, x.positions[k], x.quaternions[k])
-                                                 for x in tf)]), tk)
-            emit("/servo/twist", twist, _values(log, twist_keys, k), tk)
-            emit("/servo/error", error, _values(log, error_keys, k), tk)
-            if joints is not None:
-                names, q, qdot = joints
-                emit("/robot/joint_states", lambda tp: ch.JointStatesChannel(tp, context=ctx),
-                     m.JointStates(timestamp=_stamp(m, tk), joints=[
-                         m.JointState(name=name, position=streams.finite(q[k, i]),
-                                      velocity=None if qdot is None else streams.finite(qdot[k, i]))
-                         for i, name in enumerate(names)]), tk)
+        joints = streams.joint_states(log, layout.joint_names)
+        for k in range(len(t_ns)):
+            for topic, message in row_messages(m, layout, log, k, tf, joints):
+                channels.log(topic, message, int(t_ns[k]))
         t_end = int(t_ns[-1]) if len(t_ns) else 0
-        emit("/run/verdict", lambda tp: ch.LogChannel(tp, context=ctx),
-             m.Log(timestamp=_stamp(m, t_end), level=_level(m, summary), message=str(summary.get("message", "")),
-                   name="drake-vs", file=str(scenario.name or "")), t_end)
+        channels.log("/run/verdict", verdict_message(m, scenario, summary, t_end), t_end)
+        counts = channels.counts
     finally:
         writer.close()
     return counts
+
+
+@dataclasses.dataclass
+class Layout:
+    """What every row's messages share: the twist and error columns, the error rows' names,
+    the number of points, the desired pixels (OpenCV's convention) and the joints' names."""
+    twist_keys: list[str]
+    error_keys: list[str]
+    error_rows: list[str]
+    n: int
+    desired_uv: object
+    joint_names: object
+
+    @classmethod
+    def of(cls, log: dict, error_rows=None, desired_uv=None, joint_names=None) -> "Layout":
+        """The layout of ``log``'s columns (a log with no rows will do)."""
+        error_keys = [k for k in ("error_norm", "pixel_error_norm", "true_pixel_error_norm",
+                                  "law_pixel_error_norm", "image_error_rms") if k in log]
+        error_keys += sorted((k for k in log if k[:1] == "e" and k[1:].isdigit()), key=lambda k: int(k[1:]))
+        return cls(streams.twist_keys(log), error_keys, list(error_rows or []),
+                   sum(1 for k in log if k[:1] == "u" and k[1:].isdigit()), desired_uv, joint_names)
+
+
+class Channels:
+    """foxglove-sdk channels in ``ctx``, made at a topic's first message (:meth:`log`) or
+    ahead (:meth:`open`, e.g. for a live server to advertise them); ``counts``: messages per topic."""
+
+    def __init__(self, modules, ctx, layout: Layout):
+        self._modules, self._ctx, self._layout = modules, ctx, layout
+        self._channels: dict[str, object] = {}
+        self.counts: dict[str, int] = {}
+
+    def open(self, topic: str):
+        if topic not in self._channels:
+            self._channels[topic] = self._make(topic)
+            self.counts[topic] = 0
+        return self._channels[topic]
+
+    def log(self, topic: str, message, t_ns: int) -> None:
+        self.open(topic).log(message, log_time=int(t_ns))
+        self.counts[topic] += 1
+
+    def _make(self, topic: str):
+        foxglove, ch, _ = self._modules
+        ctx, layout = self._ctx, self._layout
+        kinds = {"/camera/image": ch.RawImageChannel, "/camera/calibration": ch.CameraCalibrationChannel,
+                 "/camera/annotations": ch.ImageAnnotationsChannel, "/tf": ch.FrameTransformsChannel,
+                 "/robot/joint_states": ch.JointStatesChannel, "/run/verdict": ch.LogChannel}
+        if topic in kinds:
+            return kinds[topic](topic, context=ctx)
+        title, keys, metadata = {
+            "/servo/twist": ("drake_vs.CameraTwist", layout.twist_keys,
+                             {"frame": "camera", "units": "m/s (v*), rad/s (w*)",
+                              "cmd": "cmd_*, robot: the twist the safety layer passes on"}),
+            "/servo/error": ("drake_vs.ServoError", layout.error_keys,
+                             {"units": "error_norm, e*: task units; *pixel*: px; image_error_rms: grey levels",
+                              **{f"e{i}": name for i, name in enumerate(layout.error_rows)}})}[topic]
+        schema = {"title": title, "type": "object",
+                  "properties": {k: {"type": ["number", "null"]} for k in keys}}
+        return foxglove.Channel(topic, schema=schema, context=ctx, metadata=metadata)
+
+
+def row_messages(m, layout: Layout, log: dict, k: int, tf, joints):
+    """(topic, message) of log row ``k``: annotations, transforms (``tf``: the
+    :func:`~drake_vs.app.output.recorded_streams.transforms` of ``log``), twist, error, joint
+    states (``joints``: :func:`~drake_vs.app.output.recorded_streams.joint_states` of ``log``)."""
+    tk = streams.ns(log["t"][k])
+    if layout.n and layout.desired_uv is not None:
+        capture = log.get("capture_time", log["t"])
+        yield "/camera/annotations", _annotations(m, log, k, layout.n, layout.desired_uv, streams.ns(capture[k]))
+    yield "/tf", m.FrameTransforms(transforms=[m.FrameTransform(
+        timestamp=_stamp(m, tk), parent_frame_id=parent, child_frame_id=child,
+        translation=m.Vector3(x=p[0], y=p[1], z=p[2]),
+        rotation=m.Quaternion(x=q[0], y=q[1], z=q[2], w=q[3]))
+        for parent, child, p, q in ((x.parent, x.child, x.positions[k], x.quaternions[k]) for x in tf)])
+    yield "/servo/twist", _values(log, layout.twist_keys, k)
+    yield "/servo/error", _values(log, layout.error_keys, k)
+    if joints is not None:
+        names, q, qdot = joints
+        yield "/robot/joint_states", m.JointStates(timestamp=_stamp(m, tk), joints=[
+            m.JointState(name=name, position=streams.finite(q[k, i]),
+                         velocity=None if qdot is None else streams.finite(qdot[k, i]))
+            for i, name in enumerate(names)])
+
+
+def verdict_message(m, scenario, summary: dict, t_ns: int):
+    """The summary's message as a foxglove.Log at ``t_ns``."""
+    return m.Log(timestamp=_stamp(m, t_ns), level=_level(m, summary), message=str(summary.get("message", "")),
+                 name="drake-vs", file=str(scenario.name or ""))
 
 
 def _stamp(m, ns: int):
@@ -258,11 +300,11 @@ def _values(log: dict, keys: list[str], k: int) -> dict:
     return {key: streams.finite(log[key][k]) for key in keys}
 
 
-def _calibration(m, cam, t_ns: int):
+def calibration_message(m, cam, t_ns: int):
     return m.CameraCalibration(timestamp=_stamp(m, t_ns), frame_id="camera", **streams.calibration(cam))
 
 
-def _image(m, image: np.ndarray, stamp_ns: int):
+def image_message(m, image: np.ndarray, stamp_ns: int):
     h, w = image.shape[:2]
     return m.RawImage(timestamp=_stamp(m, stamp_ns), frame_id="camera", width=w, height=h,
                       encoding="rgb8", step=3 * w, data=image.tobytes())
@@ -294,5 +336,6 @@ def _level(m, summary: dict):
             "error": m.LogLevel.Error}[streams.verdict_level(summary)]
 
 
-__all__ = ["RECORD_MAX_BYTES", "RecordError", "Recording", "TOPICS", "check_record_path", "require_foxglove",
-           "staged_file", "write_mcap"]
+__all__ = ["Channels", "Layout", "RECORD_MAX_BYTES", "RecordError", "Recording", "TOPICS", "calibration_message",
+           "check_record_path", "image_message", "require_foxglove", "row_messages", "staged_file",
+           "verdict_message", "write_mcap"]
