@@ -60,15 +60,21 @@ def _cmd_run(args) -> int:
         meshcat = meshcat_drawing.live_meshcat()
         print(f"meshcat        {meshcat.web_url()} (live, in real time)")
         meshcat_drawing.wait_for_viewer(meshcat, wait)
+    live = _foxglove_server(args)
+    if isinstance(live, int):
+        return live                                   # an exit code: a bad --foxglove-* value
     bar = Progress(quiet=args.quiet)
     try:
         result = runner.run(scenario=scenario, out_dir=args.out, make_plots=not args.no_plots,
-                            meshcat=meshcat, realtime_rate=1.0 if args.meshcat else 0.0,
+                            meshcat=meshcat, realtime_rate=1.0 if args.meshcat or args.foxglove else 0.0,
+                            foxglove=live, foxglove_wait=args.foxglove_wait or 0.0,
                             video=args.video, command=args.argv, controller=factory, record=args.record,
                             rosbag=args.rosbag, rosbag_storage=args.rosbag_storage,
                             progress=bar.simulation(scenario.name or "run") if bar.enabled else None)
     finally:
         bar.close()
+        if live is not None:
+            live.stop()
     s = result.summary
     fmt = lambda v, spec: "n/a" if v is None else format(v, spec)  # noqa: E731
     print(f"scenario       {args.scenario}")
@@ -113,9 +119,37 @@ def _cmd_run(args) -> int:
         r = result.rosbag
         print(f"ROS 2 bag in   {args.rosbag}/ ({args.rosbag_storage}; {sum(r.messages.values())} messages on "
               f"{len(r.messages)} topics: {', '.join(r.messages)})")
+    if result.foxglove is not None:
+        print(f"foxglove       published {sum(result.foxglove.values())} messages on {len(result.foxglove)} topics "
+              f"(server stopped)")
     if meshcat is not None:       # the run stays on show (and to replay) until Ctrl-C
         meshcat_drawing.serve_until_interrupted(meshcat)
     return result.exit_code
+
+
+def _foxglove_server(args):
+    """None (no --foxglove), an exit code (a bad --foxglove-* value, said on stderr) or the
+    started server, its URL printed.  A port in use: RecordError naming --foxglove-port."""
+    from drake_vs.app.output import foxglove_live     # foxglove-sdk (imported when serving): only for --foxglove
+    if not args.foxglove:
+        for flag, value in (("--foxglove-port", args.foxglove_port), ("--foxglove-wait", args.foxglove_wait)):
+            if value is not None:
+                print(f"drake-vs: {flag} is for --foxglove", file=sys.stderr)
+                return EXIT_BAD_SCENARIO
+        return None
+    port = foxglove_live.DEFAULT_PORT if args.foxglove_port is None else args.foxglove_port
+    if not 0 <= port <= 65535:
+        print(f"drake-vs: --foxglove-port must be in [0, 65535] (0: any free port), got {port}", file=sys.stderr)
+        return EXIT_BAD_SCENARIO
+    if args.foxglove_wait is None:
+        args.foxglove_wait = MESHCAT_WAIT
+    if not (math.isfinite(args.foxglove_wait) and 0 <= args.foxglove_wait <= 3600):
+        print(f"drake-vs: --foxglove-wait must be in [0, 3600] s, got {args.foxglove_wait}", file=sys.stderr)
+        return EXIT_BAD_SCENARIO
+    live = foxglove_live.LiveServer(port)
+    print(f"foxglove       {live.url} (live, in real time; in Foxglove: Open connection, Foxglove WebSocket)",
+          flush=True)
+    return live
 
 
 def _cmd_compare(args) -> int:
@@ -238,6 +272,15 @@ def main(argv: list[str] | None = None) -> int:
                         "on /rosout; README 'ROS 2 bags: --rosbag'); needs the interop extra")
     p.add_argument("--rosbag-storage", choices=("mcap", "sqlite3"), default="mcap",
                    help="with --rosbag: the bag's storage (default mcap)")
+    p.add_argument("--foxglove", action="store_true",
+                   help="stream the --record topics live from a Foxglove WebSocket server on localhost "
+                        "while the run simulates, in real time (waits for a client: --foxglove-wait; the "
+                        "server stops when the run ends); needs the interop extra")
+    p.add_argument("--foxglove-port", type=int, default=None, metavar="N",
+                   help="with --foxglove: the server's port (default 8765; 0: any free port)")
+    p.add_argument("--foxglove-wait", type=float, default=None, metavar="SECONDS",
+                   help="with --foxglove: wait up to SECONDS for a client to subscribe before simulating "
+                        "(default 60; 0: do not wait)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="layer a value on a scenario key, e.g. --set initial.theta_u_deg=[0,0,170] "
                         "(VALUE is YAML); repeatable")

@@ -11,8 +11,8 @@ import time
 import numpy as np
 
 from drake_vs.app import photometric_setup, builders as setup
-from drake_vs.app.output import (folder as output, mcap_recording, meshcat_drawing, photometric_plots, plots,
-                                 provenance, results, rosbag_recording, video)
+from drake_vs.app.output import (folder as output, foxglove_live, mcap_recording, meshcat_drawing, photometric_plots,
+                                 plots, provenance, results, rosbag_recording, video)
 from drake_vs.app.errors import (EXIT_BAD_SCENARIO, EXIT_CONVERGED, EXIT_DIVERGED,  # noqa: F401 (runner.EXIT_*)
                                  EXIT_INTERNAL_ERROR, EXIT_LIMITS_EXCEEDED, EXIT_NOT_CONVERGED,
                                  EXIT_NOT_DETECTED, EXIT_WALL_TIME, ScenarioError)
@@ -43,6 +43,7 @@ class RunResult:
     files: list[str]
     recording: mcap_recording.Recording | None = None
     rosbag: mcap_recording.Recording | None = None
+    foxglove: dict[str, int] | None = None      # --foxglove: the messages published per topic
 
     @property
     def status(self) -> Status:
@@ -77,7 +78,7 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
         meshcat=None, record_meshcat: bool | None = None, realtime_rate: float = 0.0,
         video: bool = False, command: list[str] | None = None, progress=None,
         controller=None, record: str | None = None, rosbag: str | None = None,
-        rosbag_storage: str = "mcap") -> RunResult:
+        rosbag_storage: str = "mcap", foxglove=None, foxglove_wait: float = 0.0) -> RunResult:
     """Simulate ``scenario`` (a :class:`Scenario` or a path); write files into ``out_dir`` if given.
 
     Robot scenarios: ``meshcat`` is a live ``Meshcat`` to show the run in; when
@@ -93,7 +94,10 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
     MCAP file too (:mod:`drake_vs.app.output.mcap_recording`; checked, with the interop
     extra, before simulating; written whole or not at all, like ``out_dir``).  ``rosbag``: write
     it as a ROS 2 bag folder too (:mod:`drake_vs.app.output.rosbag_recording`; ``rosbag_storage``
-    ``mcap`` or ``sqlite3``), checked and written as ``record`` is.
+    ``mcap`` or ``sqlite3``), checked and written as ``record`` is.  ``foxglove``: a port (or a
+    started :class:`~drake_vs.app.output.foxglove_live.LiveServer`) to publish the record topics
+    on live as the run simulates (:mod:`drake_vs.app.output.foxglove_live`; a port's server stops
+    when the run ends); ``foxglove_wait``: s to wait for a client to subscribe before simulating.
     """
     if isinstance(scenario, str):
         scenario = load_scenario(scenario)
@@ -118,10 +122,12 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
         stage = None if out_dir is None else stack.enter_context(output.staged(out_dir))
         record_stage = None if record is None else stack.enter_context(mcap_recording.staged_file(record, out_dir))
         bag_stage = None if rosbag is None else stack.enter_context(rosbag_recording.staged_bag(rosbag, out_dir))
+        live = None if foxglove is None else stack.enter_context(foxglove_live.serving(foxglove))
         result = _run(scenario, stage, make_plots, meshcat, record_meshcat, realtime_rate, video,
                       command=command, progress=progress, controller=law, from_python=from_python,
                       cache_dir=photometric_setup.cache_dir_for(out_dir), record=record_stage,
-                      rosbag=bag_stage and (bag_stage, rosbag_storage))
+                      rosbag=bag_stage and (bag_stage, rosbag_storage),
+                      foxglove=live and (live, foxglove_wait))
     if result.recording is not None:
         result.recording.path = os.path.abspath(record)
     if result.rosbag is not None:
@@ -134,7 +140,7 @@ def run(*, scenario: Scenario | str, out_dir: str | None = None, make_plots: boo
 def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, record_meshcat,
          realtime_rate: float, video: bool = False, command: list[str] | None = None,
          progress=None, controller=None, cache_dir: str | None = None,
-         from_python: bool = False, record: str | None = None, rosbag=None) -> RunResult:
+         from_python: bool = False, record: str | None = None, rosbag=None, foxglove=None) -> RunResult:
     started, wall0 = datetime.datetime.now(datetime.timezone.utc), time.perf_counter()
     if record_meshcat is None:
         record_meshcat = scenario.is_robot and scenario.platform.meshcat and out_dir is not None
@@ -144,7 +150,7 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
     video = video and out_dir is not None
     system = build(scenario, meshcat=meshcat if scenario.is_robot else None,
                    record_frames=_frame_recording(scenario, video, meshcat is not None,
-                                                  record is not None or rosbag is not None),
+                                                  record is not None or rosbag is not None, foxglove is not None),
                    controller=controller, cache_dir=cache_dir)
     recording = getattr(system, "visualizer", None) is not None and (record_meshcat or live)
     if recording:
@@ -152,14 +158,17 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
             system.meshcat, meshcat_drawing.arm_base_position(system.plant, system.arm),
             system.X_WO.translation())
         system.visualizer.StartRecording(live)          # live: the viewer sees the run as it runs
+    publisher, waited = None, 0.0
+    if foxglove is not None:           # (the server, s to wait for a client)
+        publisher = _live_publisher(foxglove[0], scenario, system)
+        waited = time.perf_counter()
+        foxglove[0].wait_for_client(foxglove[1])
+        waited = time.perf_counter() - waited
     stop = setup.make_stop_rule(scenario)
-    stop.started = wall0               # the wall-clock limit counts the set-up too
-    sim = simulate(system, stop, realtime_rate=realtime_rate, on_progress=progress)
-    header, rows = results.log_table(sim.records, system.intrinsics, system.desired_xy,
-                                     system.controller.diagnostic_names(),
-                                     feature_camera=getattr(system, "feature_camera", None),
-                                     law_camera=getattr(system, "law_camera", None),
-                                     goal_uv=getattr(system, "goal_uv", None))
+    stop.started = wall0 + waited      # the wall-clock limit counts the set-up too (not the wait)
+    sim = simulate(system if publisher is None else publisher.tap(system), stop, realtime_rate=realtime_rate,
+                   on_progress=progress)
+    header, rows = _log_table(system, sim.records)
     extra = {"scenario": scenario.name}
     model = setup.model_report(scenario)
     if model is not None:
@@ -205,6 +214,8 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
                                f"{summary.get('final_true_pixel_error_norm', summary['final_pixel_error_norm']):.3g} px "
                                f"from the goal")
     frames = _recorded_frames(system, sim.simulator.get_context())
+    if publisher is not None:
+        publisher.finish(summary)
     if recording:
         _finish_meshcat(system, log, frames, view)
     files: list[str] = []
@@ -233,7 +244,28 @@ def _run(scenario: Scenario, out_dir: str | None, make_plots: bool, meshcat, rec
     if rosbag is not None:          # (the folder to write the bag at, the storage)
         bag = rosbag_recording.write_rosbag(rosbag[0], scenario, log, summary, frames=frames,
                                             joint_names=_joint_names(system), storage=rosbag[1])
-    return RunResult(summary=summary, log=log, files=files, recording=recorded, rosbag=bag)
+    return RunResult(summary=summary, log=log, files=files, recording=recorded, rosbag=bag,
+                     foxglove=None if publisher is None else dict(publisher.channels.counts))
+
+
+def _log_table(system, records: dict):
+    """(header, rows) of log.csv from the logger's ``records``."""
+    return results.log_table(records, system.intrinsics, system.desired_xy, system.controller.diagnostic_names(),
+                             feature_camera=getattr(system, "feature_camera", None),
+                             law_camera=getattr(system, "law_camera", None), goal_uv=getattr(system, "goal_uv", None))
+
+
+def _live_publisher(live, scenario: Scenario, system):
+    """The ``--foxglove`` publisher of ``system``'s rows on ``live`` (its channels advertised)."""
+    def to_log(records):
+        header, rows = _log_table(system, records)
+        return {h: rows[:, i] for i, h in enumerate(header)}
+    recorder = getattr(system, "frame_recorder", None)
+    return foxglove_live.Publisher(
+        live, scenario, system.logger.columns, to_log,
+        frames_of=None if recorder is None else (lambda root: _recorded_frames(system, root)),
+        error_rows=_error_rows(system), joint_names=_joint_names(system),
+        desired_uv=None if photometric_setup.is_photometric(scenario) else _goal_uv(system))
 
 
 def _error_rows(system) -> list[str] | None:
@@ -358,13 +390,16 @@ def _goal_uv(system) -> np.ndarray:
     return system.intrinsics.unnormalize(system.desired_xy) if goal_uv is None else goal_uv
 
 
-def _frame_recording(scenario: Scenario, video: bool, meshcat: bool, record: bool = False):
+def _frame_recording(scenario: Scenario, video: bool, meshcat: bool, record: bool = False, live: bool = False):
     """What the robot's frame recorder keeps: every frame at full size for ``--record``, every
-    frame for a video, the first and the last for Meshcat's images, else no recorder."""
-    if not scenario.is_robot or not (video or meshcat or record) or photometric_setup.is_photometric(scenario):
+    frame for a video, the first and the last for Meshcat's images (``live``, ``--foxglove``: at
+    full size, the newest is the live image), else no recorder."""
+    if not scenario.is_robot or not (video or meshcat or record or live) or photometric_setup.is_photometric(scenario):
         return None
     if record:
         return FrameRecording(scale=1.0, keep="all", max_bytes=mcap_recording.RECORD_MAX_BYTES)
+    if live:
+        return FrameRecording(scale=1.0, keep="all" if video else "ends")
     return FrameRecording(keep="all" if video else "ends")
 
 

@@ -81,17 +81,17 @@ class Recording:
     messages: dict[str, int]
 
 
-def require_foxglove():
+def require_foxglove(flag: str = "--record"):
     """foxglove-sdk's ``foxglove``, ``foxglove.channels`` and ``foxglove.messages`` modules, or
-    RecordError naming the interop extra.  Imported when a run records (an optional dependency,
-    like the campaign and learned extras' ones)."""
+    RecordError naming ``flag`` and the interop extra.  Imported when a run records (an optional
+    dependency, like the campaign and learned extras' ones)."""
     try:
         import foxglove
         import foxglove.channels
         import foxglove.messages
         return foxglove, foxglove.channels, foxglove.messages
     except ImportError as ex:
-        raise RecordError(f"--record needs the 'interop' extra (foxglove-sdk: {ex}): {INSTALL}") from None
+        raise RecordError(f"{flag} needs the 'interop' extra (foxglove-sdk: {ex}): {INSTALL}") from None
 
 
 def check_record_path(path: str, out_dir: str | None = None) -> str:
