@@ -60,7 +60,7 @@ def _cmd_run(args) -> int:
         meshcat = meshcat_drawing.live_meshcat()
         print(f"meshcat        {meshcat.web_url()} (live, in real time)")
         meshcat_drawing.wait_for_viewer(meshcat, wait)
-    live = _foxglove_server(args)
+    live = _foxglove_server(args, runner.foxglove_live)
     if isinstance(live, int):
         return live                                   # an exit code: a bad --foxglove-* value
     bar = Progress(quiet=args.quiet)
@@ -127,10 +127,10 @@ def _cmd_run(args) -> int:
     return result.exit_code
 
 
-def _foxglove_server(args):
+def _foxglove_server(args, foxglove_live):
     """None (no --foxglove), an exit code (a bad --foxglove-* value, said on stderr) or the
-    started server, its URL printed.  A port in use: RecordError naming --foxglove-port."""
-    from drake_vs.app.output import foxglove_live     # foxglove-sdk (imported when serving): only for --foxglove
+    started server (``foxglove_live``: :mod:`drake_vs.app.output.foxglove_live`, with the run's
+    modules), its URL printed.  A port in use: RecordError naming --foxglove-port."""
     if not args.foxglove:
         for flag, value in (("--foxglove-port", args.foxglove_port), ("--foxglove-wait", args.foxglove_wait)):
             if value is not None:

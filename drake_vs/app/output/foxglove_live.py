@@ -30,14 +30,17 @@ DEFAULT_PORT = 8765
 _SUBSCRIBE_GRACE = 0.2
 
 
-class _Listener:
-    """foxglove-sdk's ServerListener: notes that a client subscribed."""
+def _listener(foxglove):
+    """A foxglove-sdk ServerListener whose ``subscribed`` event is set once a client subscribes."""
+    import foxglove.websocket
 
-    def __init__(self):
-        self.subscribed = threading.Event()
+    class Listener(foxglove.websocket.ServerListener):
+        def __init__(self):
+            self.subscribed = threading.Event()
 
-    def on_subscribe(self, client, channel) -> None:
-        self.subscribed.set()
+        def on_subscribe(self, client, channel) -> None:
+            self.subscribed.set()
+    return Listener()
 
 
 class LiveServer:
@@ -48,7 +51,7 @@ class LiveServer:
         self.modules = mcap.require_foxglove("--foxglove")
         foxglove = self.modules[0]
         self.context = foxglove.Context()
-        self._listener = _Listener()
+        self._listener = _listener(foxglove)
         try:
             self._server = foxglove.start_server(name="drake-vs", host=host, port=int(port), context=self.context,
                                                  server_listener=self._listener)
@@ -112,7 +115,7 @@ class Publisher:
         self._layout = mcap.Layout.of(empty, error_rows, desired_uv, joint_names)
         self.channels = mcap.Channels(live.modules, live.context, self._layout)
         self._last_image = -1
-        self._t_ns = 0
+        self._t_ns, self._root = 0, None
         topics = ["/camera/calibration", "/tf", "/servo/twist", "/servo/error", "/run/verdict"]
         if frames_of is not None:
             topics.append("/camera/image")
@@ -133,22 +136,30 @@ class Publisher:
         records = {"t": np.array([row[0]]), **{k: row[s][None, :] for k, s in self._columns.items()}}
         log = self._to_log(records)
         m, t_ns = self._m, streams.ns(row[0])
-        self._t_ns = t_ns
+        self._t_ns, self._root = t_ns, root_context
         self.channels.log("/camera/calibration", mcap.calibration_message(m, self._scenario.camera, t_ns), t_ns)
-        frames = None if self._frames_of is None or root_context is None else self._frames_of(root_context)
-        if frames is not None and len(frames):
-            tc = streams.ns(frames.image_times[-1])
-            if tc > self._last_image:
-                self._last_image = tc
-                image = np.ascontiguousarray(frames.images[-1], dtype=np.uint8)
-                self.channels.log("/camera/image", mcap.image_message(m, image, tc), streams.ns(frames.times[-1]))
+        self._publish_frame()
         tf = streams.transforms(self._scenario, log)
         for topic, message in mcap.row_messages(m, self._layout, log, 0, tf,
                                                 streams.joint_states(log, self._layout.joint_names)):
             self.channels.log(topic, message, t_ns)
 
+    def _publish_frame(self) -> None:
+        """The frame recorder's newest frame, if not yet published, at the servo step that used
+        it (the recorder stores a step's frame after the logger's row: it goes out with the next
+        row, the last one with the verdict)."""
+        frames = None if self._frames_of is None or self._root is None else self._frames_of(self._root)
+        if frames is None or not len(frames):
+            return
+        tc = streams.ns(frames.image_times[-1])
+        if tc > self._last_image:
+            self._last_image = tc
+            image = np.ascontiguousarray(frames.images[-1], dtype=np.uint8)
+            self.channels.log("/camera/image", mcap.image_message(self._m, image, tc), streams.ns(frames.times[-1]))
+
     def finish(self, summary: dict) -> None:
-        """Publish the verdict at the last row's time."""
+        """Publish the last frame (if new) and the verdict at the last row's time."""
+        self._publish_frame()
         self.channels.log("/run/verdict", mcap.verdict_message(self._m, self._scenario, summary, self._t_ns),
                           self._t_ns)
 

@@ -29,10 +29,10 @@ def _scenario():
     return load_scenario(SCENARIO, overrides=[f"stop.max_steps={STEPS}"])
 
 
-async def _listen(url: str, topics, done: threading.Event):
-    """{topic: [log time ns, ...]}, {topic: schema name} of what the server sends the client
-    subscribed to ``topics`` (from the first advertise), until it closes the connection."""
-    times, schemas, subs = {}, {}, {}
+async def _listen(url: str, topics):
+    """{topic: [log time ns, ...]}, {topic: schema name}, {topic: [payload bytes, ...]} of what
+    the server sends the client subscribed to ``topics`` (as advertised), until it closes."""
+    times, schemas, subs, sizes = {}, {}, {}, {}
     async with websockets.connect(url, subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"], open_timeout=30,
                                   max_size=None) as ws:
         while True:
@@ -55,42 +55,77 @@ async def _listen(url: str, topics, done: threading.Event):
             assert msg[0] == 0x01                                   # message data
             sub, log_time = struct.unpack_from("<IQ", msg, 1)
             times.setdefault(subs[sub], []).append(log_time)
-    return times, schemas
+            sizes.setdefault(subs[sub], []).append(len(msg) - 13)
+    return times, schemas, sizes
+
+
+def _live_run(scenario, topics):
+    """(the run's result, {topic: [log time ns]}, {topic: schema name}, {topic: [payload bytes]})
+    of ``scenario`` run with a server on a free loopback port and a client subscribed to ``topics``."""
+    server = foxglove_live.LiveServer(0)
+    out = {}
+
+    def simulate():
+        try:
+            out["result"] = runner.run(scenario=scenario, foxglove=server, foxglove_wait=60.0, realtime_rate=1.0)
+        finally:
+            server.stop()
+
+    thread = threading.Thread(target=simulate, daemon=True)
+    thread.start()
+    times, schemas, sizes = asyncio.run(_listen(server.url, set(topics)))
+    thread.join(300)
+    assert "result" in out
+    return out["result"], times, schemas, sizes
+
+
+def _assert_same_log(live, baseline):
+    assert list(live.log) == list(baseline.log)
+    for k in baseline.log:
+        np.testing.assert_array_equal(live.log[k], baseline.log[k], err_msg=k)
+    assert live.summary["status"] == baseline.summary["status"]
+
+
+def _assert_every_row(times, result, topics):
+    """Each of ``topics`` got one message per log row at the row's time (the client subscribed
+    before the run started: the publisher waited for it)."""
+    t_log = np.rint(result.log["t"] * 1e9).astype(np.int64)
+    for topic in topics:
+        t = np.array(times[topic], dtype=np.int64)
+        assert np.all(np.diff(t) > 0), topic
+        np.testing.assert_array_equal(t, t_log, err_msg=topic)
 
 
 def test_live_topics_arrive_in_order_and_the_run_is_unchanged():
     baseline = runner.run(scenario=_scenario())
-    server = foxglove_live.LiveServer(0)
-    out = {}
-    done = threading.Event()
-
-    def simulate():
-        try:
-            out["result"] = runner.run(scenario=_scenario(), foxglove=server, foxglove_wait=60.0,
-                                       realtime_rate=1.0)
-        finally:
-            server.stop()
-            done.set()
-
-    thread = threading.Thread(target=simulate, daemon=True)
-    thread.start()
-    times, schemas = asyncio.run(_listen(server.url, set(TOPICS), done))
-    thread.join(120)
-    assert "result" in out
+    result, times, schemas, _ = _live_run(_scenario(), TOPICS)
     assert schemas == TOPICS
-    for topic in ("/tf", "/servo/twist"):
-        t = np.array(times[topic], dtype=np.int64)
-        # the client subscribed before the run started (the publisher waited for it)
-        assert len(t) == STEPS + 1 or len(t) == STEPS, (topic, len(t))
-        assert np.all(np.diff(t) > 0)
-        np.testing.assert_array_equal(t, np.rint(out["result"].log["t"][-len(t):] * 1e9).astype(np.int64))
-    assert len(times["/run/verdict"]) == 1
-    assert out["result"].foxglove["/tf"] == len(baseline.log["t"])
-    live_log = out["result"].log
-    assert list(live_log) == list(baseline.log)
-    for k in baseline.log:
-        np.testing.assert_array_equal(live_log[k], baseline.log[k], err_msg=k)
-    assert out["result"].summary["status"] == baseline.summary["status"]
+    _assert_every_row(times, result, ("/tf", "/servo/twist", "/camera/calibration"))
+    assert len(times["/run/verdict"]) == 1 and times["/run/verdict"][0] == times["/tf"][-1]
+    assert result.foxglove["/tf"] == len(baseline.log["t"]) == STEPS
+    _assert_same_log(result, baseline)
+
+
+ROBOT = {"/camera/image": "foxglove.RawImage", "/tf": "foxglove.FrameTransforms",
+         "/robot/joint_states": "foxglove.JointStates", "/camera/annotations": "foxglove.ImageAnnotations"}
+
+
+@pytest.mark.slow
+def test_a_robot_run_streams_its_camera_images_and_is_unchanged():
+    scenario = lambda: load_scenario("diagrams/eye_in_hand_ibvs.yaml", overrides=["stop.max_steps=20"])  # noqa: E731
+    baseline = runner.run(scenario=scenario())
+    result, times, schemas, sizes = _live_run(scenario(), ROBOT)
+    assert schemas == ROBOT
+    _assert_every_row(times, result, ("/tf", "/robot/joint_states", "/camera/annotations"))
+    images = np.array(times["/camera/image"], dtype=np.int64)
+    assert len(images) >= 2 and np.all(np.diff(images) > 0)
+    # one per new frame, at the servo step that used it (the camera's capture time changed)
+    capture = baseline.log["capture_time"]
+    steps = np.flatnonzero(np.isfinite(capture) & (np.diff(capture, prepend=np.nan) != 0))
+    np.testing.assert_array_equal(images, np.rint(baseline.log["t"][steps] * 1e9).astype(np.int64))
+    w, h = scenario().camera.width, scenario().camera.height
+    assert all(n > 3 * w * h for n in sizes["/camera/image"])       # the rgb8 pixels are there
+    _assert_same_log(result, baseline)
 
 
 def test_a_port_in_use_is_exit_2_naming_the_flag(capsys):
