@@ -1,7 +1,8 @@
 """``drake-vs run SCENARIO --rosbag DIR``: the run as a ROS 2 bag (rosbag2 format version 8,
 as ROS 2 Jazzy's ``ros2 bag record`` writes it) in standard message types, written with
 ``rosbags`` (the ``interop`` extra: pure Python, no ROS installation).  Storage: MCAP
-(``DIR/DIR.mcap``, the default) or SQLite3 (``DIR/DIR.db3``); ``DIR/metadata.yaml`` lists
+(``DIR/DIR.mcap``, the default; zstd chunks, as rosbag2's MCAP plugin reads) or SQLite3
+(``DIR/DIR.db3``, uncompressed: 0.92 MB a frame); ``DIR/metadata.yaml`` lists
 the topics with their types, ``cdr`` serialization, offered QoS profiles and counts.
 
 Written after the run from its log, summary and the robot camera's frames (the streams of
@@ -129,6 +130,8 @@ def write_rosbag(path: str, scenario, log: dict, summary: dict, *, frames=None, 
     counts: dict[str, int] = {}
     try:
         writer = rosbag2.Writer(path, version=BAG_VERSION, storage_plugin=plugin)
+        if storage == "mcap":        # zstd chunks, read by any MCAP reader (metadata: no bag compression)
+            writer.set_compression(rosbag2.CompressionMode.STORAGE, rosbag2.CompressionFormat.ZSTD)
         for key, value in streams.run_metadata(scenario, summary, frames).items():
             writer.set_custom_data(key, value)
         with writer:

@@ -201,6 +201,34 @@ def test_robot_joint_states_and_command(robot_run):
         assert [v.x, v.y, v.z, w.x, w.y, w.z] == [float(log[f"cmd_{c}"][k]) for c in ("vx", "vy", "vz", "wx", "wy", "wz")]
 
 
+def test_the_bag_file_is_plain_ros2_mcap(robot_run):
+    """Read by the reference MCAP reader, not rosbags: profile ros2, the standard type names as
+    ros2msg schemas, cdr messages, zstd chunks (rosbag2's MCAP plugin reads them; the frames
+    compress well below their raw size); decoded by mcap-ros2-support when it is installed."""
+    mcap_reader = pytest.importorskip("mcap.reader", reason="the interop extra (mcap) is not installed")
+    result, path, (messages, _), frames = robot_run
+    file = os.path.join(path, "run_bag.mcap")
+    with open(file, "rb") as f:
+        reader = mcap_reader.make_reader(f)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+    channels = {c.topic: (summary.schemas[c.schema_id].name, summary.schemas[c.schema_id].encoding,
+                          c.message_encoding, summary.statistics.channel_message_counts[c.id])
+                for c in summary.channels.values()}
+    assert channels == {t: (ROBOT[t], "ros2msg", "cdr", len(v)) for t, v in messages.items()}
+    assert {chunk.compression for chunk in summary.chunk_indexes} == {"zstd"}
+    assert os.path.getsize(file) < 0.2 * sum(image.nbytes for image in frames.images)
+    try:
+        from mcap_ros2.decoder import DecoderFactory
+    except ImportError:
+        return
+    with open(file, "rb") as f:
+        decoded = [m for _, _, _, m in mcap_reader.make_reader(f, decoder_factories=[DecoderFactory()])
+                   .iter_decoded_messages(topics=["/camera/image_raw"])]
+    assert len(decoded) == len(frames)
+    np.testing.assert_array_equal(np.frombuffer(decoded[-1].data, np.uint8).reshape(480, 640, 3), frames.images[-1])
+
+
 # --- metadata.yaml against the rosbag2 metadata format (version 8) ---------------------------------
 QOS_KEYS = {"history": int, "depth": int, "reliability": int, "durability": int, "deadline": dict,
             "lifespan": dict, "liveliness": int, "liveliness_lease_duration": dict,
