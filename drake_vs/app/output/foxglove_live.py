@@ -26,8 +26,10 @@ from drake_vs.app.output.recorded_streams import RecordError
 #: the default ``--foxglove-port`` (Foxglove's own default)
 DEFAULT_PORT = 8765
 
-#: s a client is given, after its first subscription, to subscribe to the other topics
-_SUBSCRIBE_GRACE = 0.2
+#: after a client's first subscription the run waits until no new one came for this long (s)
+#: -- a client subscribes topic by topic as it learns of them -- but at most _SUBSCRIBE_MAX s
+_SUBSCRIBE_GRACE = 0.5
+_SUBSCRIBE_MAX = 5.0
 
 
 def _listener(foxglove):
@@ -37,8 +39,10 @@ def _listener(foxglove):
     class Listener(foxglove.websocket.ServerListener):
         def __init__(self):
             self.subscribed = threading.Event()
+            self.last = 0.0             # time.monotonic() of the latest subscription
 
         def on_subscribe(self, client, channel) -> None:
+            self.last = time.monotonic()
             self.subscribed.set()
     return Listener()
 
@@ -69,12 +73,17 @@ class LiveServer:
         return f"ws://{self.host}:{self.port}"
 
     def wait_for_client(self, seconds: float) -> bool:
-        """Wait up to ``seconds`` for a client to subscribe (then a moment for its other
-        subscriptions); whether one did."""
+        """Wait up to ``seconds`` for a client to subscribe, then until its subscriptions stop
+        coming (no new one for _SUBSCRIBE_GRACE s, at most _SUBSCRIBE_MAX s: a loaded machine
+        delays them; a test saw a robot run end before a /tf subscription arrived); whether one
+        did."""
         if seconds <= 0:
             return self._listener.subscribed.is_set()
         if self._listener.subscribed.wait(seconds):
-            time.sleep(_SUBSCRIBE_GRACE)
+            start = time.monotonic()
+            while (time.monotonic() - self._listener.last < _SUBSCRIBE_GRACE
+                   and time.monotonic() - start < _SUBSCRIBE_MAX):
+                time.sleep(0.05)
             return True
         return False
 
