@@ -74,7 +74,7 @@ def staged(path: str):
     parent, name = os.path.split(full)
     try:
         os.makedirs(parent, exist_ok=True)
-        _remove_abandoned(parent, name)
+        remove_abandoned(parent, name)
         stage = tempfile.mkdtemp(prefix=f".{name}.partial-{os.getpid()}-", dir=parent)
     except OSError as ex:
         raise OutputError(f"--out {path}: cannot create a folder there ({ex.strerror})") from None
@@ -101,9 +101,10 @@ def staged(path: str):
         shutil.rmtree(old, ignore_errors=True)
 
 
-def _remove_abandoned(parent: str, name: str) -> None:
-    """Remove the staging folders of ``name`` that a killed run left in ``parent`` (a SIGKILL
-    leaves ``.NAME.partial-PID-*`` behind): those whose process no longer runs."""
+def remove_abandoned(parent: str, name: str) -> None:
+    """Remove the staged files and folders of ``name`` that a killed run left in ``parent`` (a
+    SIGKILL leaves ``.NAME.partial-PID-*`` / ``.NAME.old-PID-*`` behind): those whose process no
+    longer runs.  (The results folder's and the recordings' staging, :mod:`recorded_streams`.)"""
     for entry in os.listdir(parent):
         for kind in (".partial-", ".old-"):
             head = f".{name}{kind}"
@@ -111,7 +112,16 @@ def _remove_abandoned(parent: str, name: str) -> None:
                 continue
             pid = entry[len(head):].split("-", 1)[0]
             if pid.isdigit() and not _running(int(pid)):
-                shutil.rmtree(os.path.join(parent, entry), ignore_errors=True)
+                remove_path(os.path.join(parent, entry))
+
+
+def remove_path(path: str) -> None:
+    """Remove a file or a folder tree, quietly (a link is unlinked, not followed)."""
+    if os.path.isdir(path) and not os.path.islink(path):
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
 
 
 def _running(pid: int) -> bool:

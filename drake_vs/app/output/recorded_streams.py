@@ -11,7 +11,6 @@ import dataclasses
 import math
 import os
 import secrets
-import shutil
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -204,7 +203,7 @@ def staged_output(full: str, path: str, flag: str, *, is_folder: bool = False):
     parent, name = os.path.split(full)
     try:
         os.makedirs(parent, exist_ok=True)
-        remove_abandoned(parent, name)
+        folder.remove_abandoned(parent, name)
         stage = os.path.join(parent, f".{name}.partial-{os.getpid()}-{secrets.token_hex(4)}")
         if is_folder:
             os.mkdir(stage)
@@ -226,7 +225,7 @@ def staged_output(full: str, path: str, flag: str, *, is_folder: bool = False):
             os.rename(full, old)
         os.rename(os.path.join(stage, name), full)
     except BaseException as ex:
-        _remove(stage)
+        folder.remove_path(stage)
         if old is not None and not os.path.lexists(full):
             os.rename(old, full)                       # the earlier recording back in place
         if isinstance(ex, OSError):
@@ -234,23 +233,8 @@ def staged_output(full: str, path: str, flag: str, *, is_folder: bool = False):
             raise RecordError(f"{flag} {path}: could not write the recording ({ex.strerror or ex}{where}); "
                               "an earlier file there is untouched") from None
         raise
-    _remove(stage)
+    folder.remove_path(stage)
     if old is not None:
-        _remove(old)
+        folder.remove_path(old)
 
 
-def remove_abandoned(parent: str, name: str) -> None:
-    """Remove the staged files and folders of ``name`` that a killed run left (``.NAME.partial-PID-*``)."""
-    head = f".{name}.partial-"
-    for entry in os.listdir(parent):
-        pid = entry[len(head):].split("-", 1)[0] if entry.startswith(head) else ""
-        if pid.isdigit() and not folder._running(int(pid)):
-            _remove(os.path.join(parent, entry))
-
-
-def _remove(path: str) -> None:
-    if os.path.isdir(path) and not os.path.islink(path):
-        shutil.rmtree(path, ignore_errors=True)
-    else:
-        with contextlib.suppress(OSError):
-            os.unlink(path)
