@@ -245,7 +245,9 @@ def _cmd_analyze(args) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The ``drake-vs`` argument parser, every command (the docs' CLI reference is generated
+    from it)."""
     parser = argparse.ArgumentParser(prog="drake-vs", description="Visual servoing as Drake diagrams.")
     parser.add_argument("--version", action="version", version=f"drake-vs {provenance.version()}")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -338,7 +340,11 @@ def main(argv: list[str] | None = None) -> int:
     for command in (p, c, a):
         command.add_argument("--quiet", action="store_true",
                              help="no progress line (it is only drawn on a terminal anyway)")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)     # recorded in summary.json
     return _guarded(args)
 
