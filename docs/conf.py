@@ -1,0 +1,46 @@
+"""Sphinx configuration of the drake-vs documentation (``sphinx-build -W docs docs/_build``).
+
+Sphinx with MyST (the pages are Markdown) and the PyData theme; the scenario reference is
+generated from the schema (``_ext/scenario_reference.py``), the CLI reference from the
+argument parser (sphinx-argparse), the API reference from the docstrings (autodoc)."""
+import os
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "_ext"))
+sys.path.insert(0, os.path.dirname(HERE))
+
+import drake_vs  # noqa: E402
+
+project = "drake-vs"
+author = "the drake-vs developers"
+copyright = "2026, the drake-vs developers"
+release = version = drake_vs.__version__
+
+extensions = [
+    "myst_parser",
+    "sphinx.ext.autodoc",
+    "sphinx.ext.napoleon",
+    "sphinx.ext.mathjax",
+    "sphinx.ext.viewcode",
+    "sphinxarg.ext",
+    "scenario_reference",
+]
+source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
+root_doc = "index"
+exclude_patterns = ["_build", "README.md"]
+myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence", "deflist"]
+myst_heading_anchors = 3
+suppress_warnings = []
+nitpicky = False
+
+autodoc_member_order = "bysource"
+autodoc_default_options = {"members": True, "show-inheritance": False}
+autodoc_typehints = "description"
+napoleon_google_docstring = False
+napoleon_numpy_docstring = True
+
+html_theme = "pydata_sphinx_theme"
+html_title = f"drake-vs {release}"
+html_theme_options = {"navigation_depth": 2, "show_toc_level": 2}
+html_static_path = []
