@@ -1,8 +1,8 @@
 """Sphinx configuration of the drake-vs documentation (``sphinx-build -W docs docs/_build``).
 
 Sphinx with MyST (the pages are Markdown) and the PyData theme; the scenario reference is
-generated from the schema (``_ext/scenario_reference.py``), the CLI reference from the
-argument parser (sphinx-argparse), the API reference from the docstrings (autodoc)."""
+generated from the schema, the CLI reference from the argument parser
+(both by ``_ext/scenario_reference.py``), the API reference from the docstrings (autodoc)."""
 import os
 import sys
 
@@ -23,7 +23,6 @@ extensions = [
     "sphinx.ext.napoleon",
     "sphinx.ext.mathjax",
     "sphinx.ext.viewcode",
-    "sphinxarg.ext",
     "scenario_reference",
 ]
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
@@ -35,7 +34,8 @@ suppress_warnings = []
 nitpicky = False
 
 autodoc_member_order = "bysource"
-autodoc_default_options = {"members": True, "show-inheritance": False}
+# members defined in each module only (a module's __all__ may re-export another's class)
+autodoc_default_options = {"members": True, "show-inheritance": False, "ignore-module-all": True}
 autodoc_typehints = "description"
 napoleon_google_docstring = False
 napoleon_numpy_docstring = True

@@ -4,30 +4,30 @@ Drake system with the servo's ports (the contract below), run like the built-in 
 The contract (the same as :class:`drake_vs.systems.ServoController`'s; n points, k
 diagnostics):
 
-============== ====== ==================================================================
-input port     size   meaning
-============== ====== ==================================================================
-``features``   2n     normalised image coordinates (x1, y1, ...), NaN when unseen
-``depths``     n      depth Z of each point in the camera frame (m), as the scenario's
-                      ``servo.depth`` gives it (measured, constant or estimated)
-``visible``    n      1.0 when the point is seen, else 0.0
-``X_CO``       —      abstract RigidTransform cMo; only when the scheme needs a pose
-``pose_valid`` 1      1.0 when X_CO is usable; only with ``X_CO``
-``error_rate`` 2n     feed-forward de/dt (task units / s); only with ``servo.feedforward``
-============== ====== ==================================================================
+=============== ====== ==================================================================
+input port      size   meaning
+=============== ====== ==================================================================
+``features``    2n     normalised image coordinates (x1, y1, ...), NaN when unseen
+``depths``      n      depth Z of each point in the camera frame (m), as the scenario's
+                       ``servo.depth`` gives it (measured, constant or estimated)
+``visible``     n      1.0 when the point is seen, else 0.0
+``X_CO``        —      abstract RigidTransform cMo; only when the scheme needs a pose
+``pose_valid``  1      1.0 when X_CO is usable; only with ``X_CO``
+``error_rate``  2n     feed-forward de/dt (task units / s); only with ``servo.feedforward``
+=============== ====== ==================================================================
 
 and ``task_features`` (m, the task's size): the measured features of a
 ``!Features {measure: image}`` task (robot), NaN when not measured.
 
-============== ====== ==================================================================
-output port    size   meaning
-============== ====== ==================================================================
-``twist``      6      camera twist (vx, vy, vz, wx, wy, wz) in the camera frame, m/s and
-                      rad/s, held between samples
-``valid``      1      1.0 when the law could act (the robot's safety layer decays the
-                      command without it)
-``diagnostics`` k     the record logged each step, named by ``diagnostic_names()``
-============== ====== ==================================================================
+=============== ====== ==================================================================
+output port     size   meaning
+=============== ====== ==================================================================
+``twist``       6      camera twist (vx, vy, vz, wx, wy, wz) in the camera frame, m/s and
+                       rad/s, held between samples
+``valid``       1      1.0 when the law could act (the robot's safety layer decays the
+                       command without it)
+``diagnostics`` k      the record logged each step, named by ``diagnostic_names()``
+=============== ====== ==================================================================
 
 ``diagnostic_names()`` (a method of the system) lists the k names; it must hold
 ``error_norm`` (what the stop rule reads, task units).  The log takes ``e0 …``,
