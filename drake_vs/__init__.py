@@ -19,7 +19,7 @@ Layers (a module imports only its own layer or lower ones; tests/test_layers.py)
 """
 import importlib
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = ["load_scenario", "parse_scenario", "check_scenario", "scheme_name", "build_diagram", "simulate",
            "run", "compare", "format_comparison", "analyze", "latency_budget", "converges", "plot_stability",
