@@ -20,15 +20,18 @@ from drake_vs.app import calibrate_camera, calibrate_hand_eye, replay, train
 from drake_vs.app.campaign import command as campaign
 from drake_vs.app.custom_controller import absolute_spec, load_factory
 from drake_vs.app.errors import EXIT_BAD_SCENARIO, EXIT_INTERNAL_ERROR, EXIT_NOT_CONVERGED
-from drake_vs.app.output import folder as output, meshcat_drawing, provenance, results
+from drake_vs.app.output import folder as output, formatting, meshcat_drawing, provenance, results
 from drake_vs.app.output.folder import OutputError
 from drake_vs.app.progress import Progress
 from drake_vs.app.scenario import ScenarioError, load_scenario
 from drake_vs.app.scenario.schema import scheme_kinds
 
 
-#: s: how long --meshcat waits for a viewer by default
+#: how long --meshcat waits for a viewer by default (s)
 MESHCAT_WAIT = 60.0
+#: what ``run`` says when it wrote no results folder
+NO_OUT_LINE = ("results        none written (no --out): add --out DIR to write log.csv, summary.json, "
+               "scenario.yaml, the plots and report.html")
 
 
 def _cmd_run(args) -> int:
@@ -75,42 +78,11 @@ def _cmd_run(args) -> int:
         bar.close()
         if live is not None:
             live.stop()
-    s = result.summary
-    fmt = lambda v, spec: "n/a" if v is None else format(v, spec)  # noqa: E731
-    print(f"scenario       {args.scenario}")
-    print(f"status         {s['status']}: {s['message']}")
-    print(f"steps          {s['steps']} (period {s['period']:g} s)")
-    if "final_image_error_rms" in s:           # photometric: no points, grey levels
-        print(f"final error    {fmt(s['final_error_norm'], '.3g')} (task units), "
-              f"{fmt(s['final_image_error_rms'], '.3g')} grey levels RMS "
-              f"(from {fmt(s['initial_image_error_rms'], '.3g')})")
-    else:
-        print(f"final error    {fmt(s['final_error_norm'], '.3g')} (task units), "
-              f"{fmt(s.get('final_pixel_error_norm'), '.3g')} px")
-    if "law_model" in s:                     # the law's model differs from the true camera / mount
-        m = s["law_model"]
-        if "camera" in m:
-            print(f"law's view     {fmt(s.get('final_law_pixel_error_norm'), '.3g')} px in its own camera "
-                  f"model (desired {m['desired']}); the px above are the true camera's")
-        if "hand_eye_rotation_error_deg" in m:
-            print(f"law's hand-eye {m['hand_eye_rotation_error_deg']:.3f} deg, "
-                  f"{m['hand_eye_translation_error_mm']:.3f} mm off the true mount")
-    print(f"to threshold   {s['steps_to_threshold'] if s['steps_to_threshold'] is not None else 'never'}")
-    print(f"max cond(L)    {fmt(s['max_condition_number'], '.3g')}")
-    if s["min_depth"] is not None:
-        print(f"depth range    {fmt(s['min_depth'], '.3f')} .. {fmt(s['max_depth'], '.3f')} m")
-    print(f"camera path    {fmt(s['camera_path_length'], '.3f')} m")
-    if s.get("detection_error_mean_px") is not None:
-        print(f"detection      {s['detection_error_mean_px']:.3f} px mean error vs. the true corners")
-    if "final_position_error" in s:
-        print(f"pose error     {s['final_position_error'] * 1000:.3f} mm, "
-              f"{s['final_rotation_error_deg']:.3f} deg")
-    if s.get("inference") is not None:        # a learned scheme: the network's time per frame
-        inf = s["inference"]
-        print(f"network        {fmt(inf['median_ms'], '.3g')} ms median, {fmt(inf['p95_ms'], '.3g')} ms p95 "
-              f"per frame ({inf['threads']} thread{'s' if inf['threads'] != 1 else ''})")
+    print_summary(args.scenario, result.summary)
     if args.out:
         print(f"results in     {args.out}/ ({', '.join(f.rsplit('/', 1)[-1] for f in result.files)})")
+    else:
+        print(NO_OUT_LINE)
     if result.recording is not None:
         r = result.recording
         print(f"recorded in    {args.record} ({sum(r.messages.values())} messages on {len(r.messages)} topics: "
@@ -125,6 +97,46 @@ def _cmd_run(args) -> int:
     if meshcat is not None:       # the run stays on show (and to replay) until Ctrl-C
         meshcat_drawing.serve_until_interrupted(meshcat)
     return result.exit_code
+
+
+def print_summary(scenario_path: str, s: dict) -> None:
+    """The run's figures on the console, each as :mod:`drake_vs.app.output.formatting` writes
+    it (the report and the plots' labels show the same text)."""
+    m = formatting.measured
+    print(f"scenario       {scenario_path}")
+    print(f"status         {s['status']}: {s['message']}")
+    print(f"steps          {s['steps']} (period {m(s['period'])} s)")
+    if "final_image_error_rms" in s:           # photometric: no points, grey levels
+        print(f"final error    {m(s['final_error_norm'])} (task units), "
+              f"{m(s['final_image_error_rms'])} grey levels RMS over the servo region "
+              f"(from {m(s['initial_image_error_rms'])})")
+    else:
+        print(f"final error    {m(s['final_error_norm'])} (task units), "
+              f"{m(s.get('final_pixel_error_norm'))} px")
+    if "law_model" in s:                     # the law's model differs from the true camera / mount
+        law = s["law_model"]
+        if "camera" in law:
+            print(f"law's view     {m(s.get('final_law_pixel_error_norm'))} px in its own camera "
+                  f"model (desired {law['desired']}); the px above are the true camera's")
+        if "hand_eye_rotation_error_deg" in law:
+            print(f"law's hand-eye {m(law['hand_eye_rotation_error_deg'])} deg, "
+                  f"{m(law['hand_eye_translation_error_mm'])} mm off the true mount")
+    if s["steps_to_threshold"] is None:
+        print("to threshold   never")
+    else:
+        print(f"to threshold   {s['steps_to_threshold']} steps, {m(s['time_to_threshold'])} s")
+    print(f"max cond(L)    {m(s['max_condition_number'])}")
+    if s["min_depth"] is not None:
+        print(f"depth range    {m(s['min_depth'])} .. {m(s['max_depth'])} m")
+    print(f"camera path    {m(s['camera_path_length'])} m")
+    if s.get("detection_error_mean_px") is not None:
+        print(f"detection      {m(s['detection_error_mean_px'])} px mean error vs. the true corners")
+    if "final_position_error" in s:
+        print(f"pose error     {m(s['final_position_error'] * 1000)} mm, {m(s['final_rotation_error_deg'])} deg")
+    if s.get("inference") is not None:        # a learned scheme: the network's time per frame
+        inf = s["inference"]
+        print(f"network        {m(inf['median_ms'])} ms median, {m(inf['p95_ms'])} ms p95 "
+              f"per frame ({inf['threads']} thread{'s' if inf['threads'] != 1 else ''})")
 
 
 def _foxglove_server(args, foxglove_live):
@@ -152,12 +164,32 @@ def _foxglove_server(args, foxglove_live):
     return live
 
 
+def compare_schemes() -> list[str]:
+    """The schemes ``compare --schemes`` accepts (its help lists these): every registered
+    scheme that servos on the target's points (not on a texture: compare judges by points)."""
+    return [name for name, kind in scheme_kinds().items() if not kind.textured]
+
+
+def _check_compare_schemes(names: list[str]) -> None:
+    """ScenarioError naming ``--schemes`` for a name :func:`compare_schemes` does not list."""
+    known = compare_schemes()
+    for name in names:
+        if name in scheme_kinds() and name not in known:
+            raise ScenarioError(f"--schemes: compare judges schemes on the target's points in the image; "
+                                f"{name} VS has none: it servos on the image's texture (comparable: "
+                                f"{', '.join(known)})")
+        if name not in known:
+            raise ScenarioError(f"--schemes: unknown scheme '{name}' (comparable: {', '.join(known)})")
+
+
 def _cmd_compare(args) -> int:
     from drake_vs.app import compare     # runs: not on the path of drake-vs --help
     bar = Progress(quiet=args.quiet)
     try:
+        names = [s.strip() for s in args.schemes.split(",") if s.strip()]
+        _check_compare_schemes(names)
         scenario = load_scenario(args.scenario, overrides=args.set)
-        rows = compare.compare(scenario, [s.strip() for s in args.schemes.split(",") if s.strip()],
+        rows = compare.compare(scenario, names,
                                args.out, pixel_threshold_px=args.pixel_threshold, command=args.argv,
                                progress=bar if bar.enabled else None)
     except ScenarioError as ex:
@@ -293,7 +325,7 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("compare", help="run one scenario under several schemes and compare them")
     c.add_argument("scenario", help="scenario YAML file")
     c.add_argument("--schemes", default="ibvs,pbvs,hybrid25d,partitioned",
-                   help="comma-separated schemes: " + ", ".join(n for n, kind in scheme_kinds().items() if not kind.textured)
+                   help="comma-separated schemes: " + ", ".join(compare_schemes())
                    + " (a scheme the scenario has runs with its own settings)")
     c.add_argument("--out", help="output folder")
     c.add_argument("--pixel-threshold", type=float, default=None, metavar="PX",

@@ -308,7 +308,9 @@ def _write_plots(scenario: Scenario, system, log: dict, summary: dict, X_goal, o
         images = (system.scene.render(poses[0])[0], system.desired_image, system.scene.render(poses[1])[0])
         files = photometric_plots.write_plots(out_dir, log, images, photometric_setup.panel_corners_W(scenario),
                                               None if X_goal is None else X_goal.translation(),
-                                              image_threshold=scenario.stop.image_error_threshold)
+                                              image_threshold=scenario.stop.image_error_threshold,
+                                              region_rms=(summary.get("initial_image_error_rms"),
+                                                          summary.get("final_image_error_rms")))
     else:
         camera = system.intrinsics
         files = plots.write_plots(out_dir, log, camera, _goal_uv(system),

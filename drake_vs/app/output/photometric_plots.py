@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 
-from drake_vs.app.output import plots
+from drake_vs.app.output import formatting, plots
 from drake_vs.app.output.plots import plt
 
 PLOT_FILES = ("error.png", "images.png", "twist.png", "camera_trajectory.png")
@@ -19,10 +19,10 @@ def figure_error(log: dict, image_threshold=None):
     k = np.arange(len(log["t"]))
     fig, (a_img, a_pose) = plt.subplots(2, 1, figsize=(7.5, 6.5), sharex=True, layout="constrained")
     a_img.semilogy(k, np.maximum(log["image_error_rms"], plots.LOG_FLOOR), lw=1.3, gid="image_error_rms",
-                   label="RMS of I - I* (grey levels)")
+                   label="RMS of I - I* over the servo region (grey levels)")
     if image_threshold is not None:
         a_img.axhline(image_threshold, color="tab:red", ls=":", lw=1.5, gid="image_error_threshold",
-                      label=f"threshold {image_threshold:g} grey levels")
+                      label=f"threshold {formatting.setting(image_threshold)} grey levels")
     a_img.set_ylabel("image error (grey levels)")
     a_img.set_title("Photometric error over the region")
     a_img.legend(fontsize=8, loc="upper right")
@@ -39,19 +39,24 @@ def figure_error(log: dict, image_threshold=None):
     return fig
 
 
-def figure_images(start, desired, end):
-    """Start, desired and end images (grey) over their differences to the desired one."""
+def figure_images(start, desired, end, region_rms=(None, None)):
+    """Start, desired and end images (grey) over their differences to the desired one, each
+    difference titled with its RMS over the whole image and, ``region_rms`` (the summary's
+    initial and final ``image_error_rms``), over the servo region (the console's figure): two
+    quantities, both named."""
     fig, axes = plt.subplots(2, 3, figsize=(11, 6), layout="constrained")
     for ax, img, title in zip(axes[0], (start, desired, end), ("start I(0)", "desired I*", "end I(N)")):
         ax.imshow(img, cmap="gray", vmin=0, vmax=255)
         ax.set_title(title)
-    for ax, img, title in zip(axes[1], (start - desired, None, end - desired),
-                              ("I(0) - I*", None, "I(N) - I*")):
+    for ax, img, title, region in zip(axes[1], (start - desired, None, end - desired),
+                                      ("I(0) - I*", None, "I(N) - I*"), (region_rms[0], None, region_rms[1])):
         if img is None:
             ax.set_axis_off()
             continue
         ax.imshow(img, cmap="gray", vmin=-255, vmax=255)
-        ax.set_title(f"{title} (RMS {np.sqrt(np.mean(img.astype(float) ** 2)):.3g})")
+        whole = formatting.measured(np.sqrt(np.mean(img.astype(float) ** 2)))
+        in_region = "" if region is None else f"{formatting.measured(region)} in the servo region, "
+        ax.set_title(f"{title}\nRMS {in_region}{whole} over the whole image (grey levels)", fontsize=10)
     for ax in axes.flat:
         ax.set_xticks([])
         ax.set_yticks([])
@@ -59,11 +64,12 @@ def figure_images(start, desired, end):
 
 
 def write_plots(out_dir: str, log: dict, images, panel_W: np.ndarray, goal_position=None, *,
-                image_threshold=None) -> list[str]:
-    """The PNGs of :data:`PLOT_FILES`; ``images`` = (start, desired, end) grey images."""
+                image_threshold=None, region_rms=(None, None)) -> list[str]:
+    """The PNGs of :data:`PLOT_FILES`; ``images`` = (start, desired, end) grey images,
+    ``region_rms``: :func:`figure_images`'."""
     paths = [os.path.join(out_dir, f) for f in PLOT_FILES]
     plots._save(figure_error(log, image_threshold), paths[0])
-    plots._save(figure_images(*images), paths[1])
+    plots._save(figure_images(*images, region_rms=region_rms), paths[1])
     plots.plot_twist(log, paths[2])
     plots.plot_camera_trajectory(log, panel_W, paths[3], goal_position)
     return paths

@@ -17,6 +17,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 import numpy as np  # noqa: E402
 
+from drake_vs.app.output import formatting  # noqa: E402
 from drake_vs.core import se3  # noqa: E402
 from drake_vs.core.camera import CameraIntrinsics  # noqa: E402
 
@@ -102,7 +103,7 @@ def _draw_image_paths(ax, log: dict, goal_uv: np.ndarray, *, numbers: bool = Tru
         ax.plot(*uv[first], "o", color=c, mfc="white", ms=7, mew=1.5, zorder=Z_START, gid=f"start{i}")
         ax.plot(*uv[last], "o", color=c, ms=5.5, mec="black", mew=1.0, zorder=Z_END, gid=f"end{i}")
         if numbers:
-            ax.annotate(str(i + 1), uv[first], xytext=(6, 6), textcoords="offset points", color=c,
+            ax.annotate(formatting.point_label(i), uv[first], xytext=(6, 6), textcoords="offset points", color=c,
                         fontsize=10, fontweight="bold", zorder=Z_LABEL, gid=f"number{i}",
                         bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.7))
 
@@ -151,9 +152,9 @@ def pixel_threshold_label(threshold_px: float, n_points: int, *, rms: bool = Fal
     where = " on the true image" if true_image else ""
     if rms:
         return (f"pixel threshold {threshold_px:g} px RMS per point{where} "
-                f"(= {threshold_px * root_n:.3g} px norm, {n_points} points)")
+                f"(= {formatting.measured(threshold_px * root_n)} px norm, {n_points} points)")
     return (f"pixel threshold {threshold_px:g} px{where} (norm over {n_points} points "
-            f"= {threshold_px / root_n:.3g} px RMS)")
+            f"= {formatting.measured(threshold_px / root_n)} px RMS)")
 
 
 def figure_error(log: dict, threshold_px=None, time_to_threshold=None, *, error_threshold=None,
@@ -208,11 +209,12 @@ def figure_error(log: dict, threshold_px=None, time_to_threshold=None, *, error_
     if time_to_threshold is not None:
         t0 = t[_finite_index(t)] if _finite_index(t) is not None else 0.0
         t_hit = t0 + float(time_to_threshold)
+        after = f"{formatting.measured(time_to_threshold)} s"      # the summary's time to threshold
         for k, ax in enumerate((a_px, a_task, a_comp)):
             ax.axvline(t_hit, color="tab:green", ls="--", lw=1.2, gid="time_to_threshold",
-                       label=f"threshold reached, t = {t_hit:.3g} s" if k < 2 else None)
+                       label=f"threshold reached after {after}" if k < 2 else None)
         for ax in (a_px, a_task):
-            ax.annotate(f"t = {t_hit:.3g} s", (t_hit, 0.0), xycoords=("data", "axes fraction"),
+            ax.annotate(f"after {after}", (t_hit, 0.0), xycoords=("data", "axes fraction"),
                         xytext=(-4, 5), textcoords="offset points", ha="right", color="tab:green",
                         fontsize=8, gid="time_to_threshold_label")
     for ax in (a_px, a_task):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import datetime
 import functools
+import json
 import os
 import platform
 import subprocess
@@ -15,18 +16,48 @@ import numpy
 import drake_vs
 
 
+#: written into the built package by setup.py's build_py (an installed wheel: no checkout)
+BUILD_INFO = "_build_info.json"
+
+
 def version() -> str:
-    """drake-vs's version, with the git commit when it runs from a checkout."""
+    """drake-vs's version and the git commit it comes from: ``0.2.0 (git abc123456789)``,
+    ``-dirty`` with uncommitted changes, ``(git commit unknown)`` when neither a checkout nor
+    the build says."""
     commit = git_commit()
-    return drake_vs.__version__ if commit is None else f"{drake_vs.__version__} (git {commit})"
+    return f"{drake_vs.__version__} (git {'commit unknown' if commit is None else commit})"
+
+
+def git_commit() -> str | None:
+    """The commit (``abc123456789``, ``-dirty`` with uncommitted changes to tracked files) of
+    :func:`source_identity`, None when unknown."""
+    ident = source_identity()
+    if ident["commit"] is None:
+        return None
+    return ident["commit"] + ("-dirty" if ident["dirty"] else "")
 
 
 @functools.lru_cache(maxsize=1)
-def git_commit() -> str | None:
-    """The checkout's commit (``abc1234``, ``-dirty`` with uncommitted changes to tracked
-    files) when the package is imported from a git work tree, else None."""
+def source_identity() -> dict:
+    """``{"commit", "dirty", "source"}``: from the live checkout the package is imported from
+    (an editable install; source ``"checkout"``), else from the file the build wrote
+    (``"build"``: the checkout a wheel was built from), else commit and dirty None, source
+    ``"unknown"``."""
     here = os.path.dirname(os.path.abspath(drake_vs.__file__))
-    root = os.path.dirname(here)
+    live = _checkout_identity(os.path.dirname(here))
+    if live is not None:
+        return {**live, "source": "checkout"}
+    try:
+        with open(os.path.join(here, BUILD_INFO), encoding="utf-8") as f:
+            built = json.load(f)
+        if isinstance(built.get("commit"), str) and isinstance(built.get("dirty"), bool):
+            return {"commit": built["commit"], "dirty": built["dirty"], "source": "build"}
+    except (OSError, ValueError, AttributeError):
+        pass
+    return {"commit": None, "dirty": None, "source": "unknown"}
+
+
+def _checkout_identity(root: str) -> dict | None:
     if not os.path.exists(os.path.join(root, ".git")):
         return None                      # an installed wheel, or a copy without history
     try:
@@ -36,20 +67,21 @@ def git_commit() -> str | None:
         if head.returncode != 0:
             return None
         dirty = run("status", "--porcelain", "--untracked-files=no").stdout.strip()
-        return head.stdout.strip() + ("-dirty" if dirty else "")
+        return {"commit": head.stdout.strip(), "dirty": bool(dirty)}
     except (OSError, subprocess.SubprocessError):
         return None
 
 
-def versions() -> dict[str, str]:
-    """Versions of drake-vs and of what it runs on."""
-    out = {"drake_vs": drake_vs.__version__, "drake": _distribution_version("drake"),
-           "numpy": numpy.__version__, "opencv": cv2.__version__,
-           "python": platform.python_version(), "platform": platform.platform()}
-    commit = git_commit()
-    if commit is not None:
-        out["git_commit"] = commit
-    return out
+def versions() -> dict:
+    """Versions of drake-vs and of what it runs on; ``git_commit`` (12 hex digits, or
+    ``"unknown"``), ``git_dirty`` (bool, None when unknown) and ``git_source`` (``checkout``,
+    ``build`` or ``unknown``: :func:`source_identity`)."""
+    ident = source_identity()
+    return {"drake_vs": drake_vs.__version__, "drake": _distribution_version("drake"),
+            "numpy": numpy.__version__, "opencv": cv2.__version__,
+            "python": platform.python_version(), "platform": platform.platform(),
+            "git_commit": ident["commit"] or "unknown", "git_dirty": ident["dirty"],
+            "git_source": ident["source"]}
 
 
 def _distribution_version(name: str) -> str:
@@ -87,4 +119,4 @@ def record(scenario, command: list[str] | None, started: datetime.datetime, wall
             "real_time_factor": simulated_time / wall_time if wall_time > 0 else None}
 
 
-__all__ = ["version", "git_commit", "versions", "seeds", "record"]
+__all__ = ["version", "git_commit", "source_identity", "versions", "seeds", "record"]

@@ -16,12 +16,11 @@ loaded into attributes of ``<body>`` (``data-images-ok``, ``data-images-total``,
 from __future__ import annotations
 
 import html
-import math
 import numbers
 import os
 import urllib.parse
 
-from drake_vs.app.output import diagram_picture
+from drake_vs.app.output import diagram_picture, formatting
 
 REPORT_NAME = "report.html"
 
@@ -93,25 +92,14 @@ table.inner { margin: 0; font-size: 0.92em; } table.inner th, table.inner td { p
 
 
 def format_value(value, scale: float = 1.0) -> str:
-    """A summary value as text: numbers to 4 significant digits, ``None`` and non-finite
-    numbers as "—" (never "nan"), booleans as yes/no, lists comma-separated."""
-    if value is None:
-        return "—"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, numbers.Integral) and scale == 1.0:
-        return str(int(value))
+    """A summary value as text: numbers as :func:`drake_vs.app.output.formatting.measured`
+    writes them (the console's and the plots' rule), ``None`` and non-finite numbers as "—"
+    (never "nan"), booleans as yes/no, lists comma-separated."""
+    if value is None or isinstance(value, bool):
+        return formatting.measured(value, missing="—")
     if isinstance(value, numbers.Real):
-        v = float(value) * scale
-        if not math.isfinite(v):
-            return "—"
-        if v == 0.0:
-            return "0"
-        if 1e-3 <= abs(v) < 1e5:
-            text = f"{v:.4g}"
-        else:
-            text = f"{v:.3e}"
-        return text
+        scaled = value if isinstance(value, numbers.Integral) and scale == 1.0 else float(value) * scale
+        return formatting.measured(scaled, missing="—")
     if isinstance(value, (list, tuple)):
         return ", ".join(format_value(v, scale) for v in value) if value else "none"
     if isinstance(value, dict):

@@ -5,7 +5,7 @@ rendered images).  Free-flying runs render no image: the projected points of ``l
 (u0, v0, ...) are drawn on a plain canvas of the camera's size, one frame per servo step.
 
 Drawn on each frame: each point's path so far (thin grey), a line from each detected point
-to its desired pixel (yellow), the detected points (green circles, numbered 0..n-1), the
+to its desired pixel (yellow), the detected points (green circles, numbered 1..n as in the plots), the
 desired points (magenta crosses) and, top left, the time and the pixel error norm.
 
 Written with OpenCV's ``VideoWriter`` as ``camera.mp4`` (fourcc ``mp4v``: MPEG-4 part 2,
@@ -24,6 +24,7 @@ import cv2
 import numpy as np
 from PIL import Image, ImageSequence
 
+from drake_vs.app.output import formatting
 from drake_vs.core.camera import CameraIntrinsics
 
 #: colours (BGR, as OpenCV draws)
@@ -70,7 +71,7 @@ def draw_features(image_bgr: np.ndarray, detected_uv, desired_uv, *, text: str =
     for i, p in enumerate(det):
         if np.all(np.isfinite(p)):
             cv2.circle(image_bgr, _pt(p), marker // 2 + 1, DETECTED_BGR, thick, cv2.LINE_AA)
-            cv2.putText(image_bgr, str(i), _pt(p + marker * 0.6), font, font_scale, DETECTED_BGR,
+            cv2.putText(image_bgr, formatting.point_label(i), _pt(p + marker * 0.6), font, font_scale, DETECTED_BGR,
                         thick, cv2.LINE_AA)
     for p in des:   # last: the desired pixel shows the cross's colour
         if np.all(np.isfinite(p)):
@@ -84,8 +85,10 @@ def draw_features(image_bgr: np.ndarray, detected_uv, desired_uv, *, text: str =
 
 
 def caption(t: float, pixel_error: float) -> str:
-    e = "no detection" if not math.isfinite(pixel_error) else f"|e| = {pixel_error:.1f} px"
-    return f"t = {t:.2f} s  {e}"
+    """A frame's caption: the clock and the pixel error norm (px; the console's and the
+    summary's quantity, written by :mod:`drake_vs.app.output.formatting`)."""
+    e = "no detection" if not math.isfinite(pixel_error) else f"|e| = {formatting.measured(pixel_error)} px"
+    return f"t = {formatting.clock(t)} s  {e}"
 
 
 def pixel_error_norm(detected_uv, desired_uv) -> float:

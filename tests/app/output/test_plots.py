@@ -106,7 +106,7 @@ def test_error_threshold_line_and_time_marker():
     for m in marks:                      # drawn at t[0] + time_to_threshold
         assert np.allclose(m.get_xdata(), 1.7)
     texts = [t for ax in fig.axes for t in ax.texts if t.get_gid() == "time_to_threshold_label"]
-    assert texts and "1.7 s" in texts[0].get_text()
+    assert texts and texts[0].get_text() == "after 1.2 s"         # the summary's time to threshold
     # the task error in its own panel, in task units
     assert lines(fig, "error_norm")[0].axes is a_task
     assert "task" in a_task.get_ylabel()

@@ -50,8 +50,8 @@ def _write(tmp_path, names=("log.csv", "summary.json", "error.png"), summary=Non
 
 def test_summary_numbers_are_formatted(tmp_path):
     page = _write(tmp_path)
-    assert ">0.00111 task units<" in page and ">0.8881 px<" in page
-    assert ">1.248 mm<" in page                     # the position error in mm
+    assert ">0.00111 task units<" in page and ">0.888 px<" in page   # 3 significant digits (formatting)
+    assert ">1.25 mm<" in page                      # the position error in mm
     assert ">300<" in page and ">270<" in page
     assert "0.0011100695578122452" not in page
 
@@ -103,7 +103,7 @@ def test_nested_values_are_tables(tmp_path):
     page = _write(tmp_path, summary=_summary(tracking={"lag": 0.9931, "samples": 51},
                                              provenance={"command": ["drake-vs", "run", "x.yaml"],
                                                          "versions": {"drake": "1.51.1"}}))
-    assert '<table class="inner"><tr><th>lag</th><td class="num">0.9931</td>' in page
+    assert '<table class="inner"><tr><th>lag</th><td class="num">0.993</td>' in page
     assert "<code>drake-vs run x.yaml</code>" in page and "<th>drake</th><td>1.51.1</td>" in page
 
 
