@@ -1,4 +1,4 @@
-"""A user's own servo law, as the README's "Your own controller" shows: IBVS with the
+"""A user's own servo law, as docs/extending.md's "Your own law" shows: IBVS with the
 interaction matrix at the goal (L* from the desired points at the desired depth), written
 from scratch as a LeafSystem with the servo's port contract (drake_vs.app.custom_controller).
 Used by tests/app/test_custom_controller.py."""

@@ -139,7 +139,7 @@ def test_robot_gain_limit_matches_the_prediction():
     assert sc.platform.controller.kp == 1e5 and sc.platform.controller.kd == 632.0
     # the model assumes an arm that follows its command: lift the desired state's
     # acceleration limit (at the default 50 rad/s^2 the limit it adds lowers the simulated
-    # gain limit to about 50 1/s: README, "Latency")
+    # gain limit to about 50 1/s: docs/latency.md)
     sc.platform.joint_acceleration_limit = 1e4
     b = latency.budget(sc)
     predicted = stability.max_stable_gain(b.d, 1.0, b.tau / b.period) / b.period

@@ -352,7 +352,7 @@ def test_header_command_runs_as_printed(path, tmp_path, monkeypatch):
         for argv in commands:
             text = command_text(argv)
             if argv[0] == "campaign":
-                # a campaign's hundreds of runs are a benchmark (README, benchmarks/RESULTS.md):
+                # a campaign's hundreds of runs are a benchmark (docs/campaigns.md, benchmarks/RESULTS.md):
                 # here its file, every parameter's extremes and the command line are checked
                 results.append(dry_run(argv, text))
                 continue

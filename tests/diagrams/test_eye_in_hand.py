@@ -53,7 +53,7 @@ def test_shipped_scenario_converges_and_writes_everything(tmp_path):
     log = read_log_csv(os.path.join(out, "log.csv"))
     for c in ["q0", "q5", "qdot0", "capture_time", "u_true0", "depth_measured0", "cmd_vx"]:
         assert c in log, c
-    # row k at t0 + k / fps, t0 = capture offset + output delay + processing delay (README)
+    # row k at t0 + k / fps, t0 = capture offset + output delay + processing delay (docs/outputs.md)
     np.testing.assert_allclose(log["t"], 0.0 + 0.01 + 0.005 + np.arange(300) / 30.0, atol=1e-12)
     with open(os.path.join(out, "log.csv"), encoding="utf-8") as f:
         header, row0 = f.readline().strip().split(","), f.readline().strip().split(",")

@@ -131,7 +131,7 @@ def test_a_light_change_is_reported_not_hidden():
 
 def test_the_default_headlight_darkens_a_tilted_panel(tmp_path):
     # the renderer's default light is a headlight: Lambertian shading by the angle between the
-    # panel's normal and the view axis; L_I assumes constant brightness (README)
+    # panel's normal and the view axis; L_I assumes constant brightness (docs/direct_vs.md)
     path = str(tmp_path / "grey.png")
     rng = np.random.default_rng(0)
     cv2.imwrite(path, np.clip(200 + rng.normal(0, 3, (64, 64)), 0, 255).astype(np.uint8))

@@ -1,8 +1,8 @@
-"""The domain of the fast path's promise (README, "Campaigns"): its rows equal the diagram's to
+"""The domain of the fast path's promise (docs/campaigns.md): its rows equal the diagram's to
 1e-6 for starts up to 30 m from the target (30 times the goal depth of ibvs_four_points) --
 tested at that edge.  Beyond about 100 m the two round differently: a 300 m start ended
 not_converged on the fast path and behind_camera in the diagram (measured 2026-12-24), which
-the README states; a campaign of such starts sets ``fast_path: false``."""
+docs/campaigns.md states; a campaign of such starts sets ``fast_path: false``."""
 import numpy as np
 import pandas as pd
 import pytest
