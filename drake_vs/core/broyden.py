@@ -1,31 +1,17 @@
 """Uncalibrated visual servoing: a Broyden-updated image Jacobian (Jagersand 1997,
 Hosoda & Asada 1994, Piepmeier, McMurray & Lipkin 2004).
 
-The law knows no camera model: s are the measured features in pixels, q the inputs it
-commands (the free-flying camera's body displacement, (v, w) T in the camera frame, m and
-rad; or a robot's joint positions, rad), and J = ds/dq (m x n) is *estimated* from the
-measured motion:
+The law knows no camera model: s are the measured features in pixels, q the inputs it commands
+(the free-flying camera's body displacement, (v, w) T in the camera frame, m and rad; or a
+robot's joint positions, rad), and J = ds/dq (m x n) is estimated from the measured motion --
+Broyden's rank-one update (:func:`broyden_update`, skipped below ``min_motion``), recursive
+least squares with forgetting (:class:`BroydenEstimator`), and the dynamic term (the target's
+image drift d, px/s, as one more column).  J starts from exploratory moves
+(:class:`Exploration`) or a given model.  The law is :class:`drake_vs.core.task.ServoLaw` on
+(s, s*, J): u = -lambda J^+ e (- J^+ d).  :class:`BroydenTask` is all of it as a stateful task
+(its state a flat vector: J, d, P, the exploration and the previous sample).
 
-* Broyden's rank-one update (:func:`broyden_update`), after a motion dq that changed the
-  features by ds:  J <- J + beta (ds - J dq) dq^T / (dq^T dq); skipped while |dq| is below
-  ``min_motion`` (near convergence dq ~ 0 and the update would divide noise by it);
-* recursive least squares with forgetting ``rho`` in (0, 1] (:class:`BroydenEstimator`,
-  ``forgetting`` set): with P (n x n, the inverse of the exponentially weighted
-  sum dq dq^T),  g = P dq / (rho + dq^T P dq),  J <- J + (ds - J dq) g^T,
-  P <- (P - g dq^T P) / rho -- after n independent moves it is the least-squares fit of all
-  past moves weighted by rho^age;
-* the dynamic term (``dynamic``): a moving target adds ds_t = (ds/dt) dt, so
-  ds = J dq + d dt with d (m,) the target's image drift (px/s); d is estimated as one more
-  column of J whose input is dt (Piepmeier's dynamic Broyden), and the law subtracts its
-  effect (u = -lambda J^+ e - J^+ d).
-
-Initialisation: from exploratory motions (:class:`Exploration`: central differences one
-input at a time, +h, -2h, +h back, J[:, i] = (s(+h) - s(-h)) / 2h, or the least-squares
-J = dS dQ^+ of the measured displacements) or from a given model (e.g. a deliberately
-wrong one).  The law itself is :class:`drake_vs.core.task.ServoLaw` on (s, s*, J):
-u = -lambda J^+ e with its pseudo-inverse, gain, continuity and saturation machinery.
-:class:`BroydenTask` is all of it as a stateful task of the servo system (its state a
-flat vector: J, d, P, the exploration and the previous sample).
+Theory: docs/theory/uncalibrated_depth.md
 """
 from __future__ import annotations
 

@@ -19,6 +19,8 @@ normalised coordinates; pixels are then u = fx*xd + cx.  With a non-zero ``disto
 :meth:`CameraIntrinsics.normalize` undistorts (``cv2.undistortPointsIter``); with
 zero coefficients both are the pinhole maps above.  Drake renders pinhole images only: a
 distorted true camera is made by warping the render (:mod:`drake_vs.systems.lens_distortion`).
+
+Theory: docs/theory/conventions.md (image coordinates)
 """
 from __future__ import annotations
 

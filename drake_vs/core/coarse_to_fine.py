@@ -23,6 +23,8 @@ else NaN), ``estimate_mm`` / ``estimate_deg`` (the estimated distance and angle 
 NaN when not estimated), ``inference_ms`` (the estimator's time; 0 when it did not run).
 The step's ``error`` is the fine task's s - s* in both stages (the run's error norm is one
 measure from start to end).
+
+Theory: docs/theory/photometric.md (coarse to fine)
 """
 from __future__ import annotations
 

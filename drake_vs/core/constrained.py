@@ -1,51 +1,19 @@
 """Constrained visual servoing: the law as a quadratic program each frame, on Drake's solvers.
 
-The unconstrained law v = -lambda L^+ e is the minimiser of ||L v + lambda e||^2.  With the
-command's limits in the problem instead of a clamp after it, each frame solves
-
-    min_u  ||L_hat u + lambda e||^2 + rho ||u||^2
-    s.t.   the rows the scenario selects (below), each lb <= A u <= ub
-
-over the command u: the camera twist on the free-flying camera; on a robot the joint
-velocities (``command="joints"``, the default there: the camera twist is J_c(q) u, so L_hat
-becomes L_hat J_c and a redundant arm's null space is the QP's to use; the command is a
-joint-space one, integrated by the arm's joint loop directly) or the camera twist
-(``command="twist"``: the joints follow through the twist chain, whose linear map
-qdot = R(q) u + c(q) the joint rows use).  L_hat and lambda are the wrapped
-law's (servo.interaction, servo.gain at ||e||); rho (``damping``) regularises a
-rank-deficient task (rho = 0 and full column rank: the pseudo-inverse law when no row is
-active -- tested to solver tolerance).
-
-Rows (all linearised one servo period T ahead):
-
-* visibility -- every target point stays ``margin`` px inside the image (with a feed-forward
-  of the target's motion, its image motion is part of the prediction, and the cost's
-  residual is L u + lambda e + de/dt, as the plain law's):
-  x_i + T (L_i u)_x within [x_lo, x_hi] (and y), L_i the point's 2 x 6 interaction matrix
-  at its depth Z_i; the bounds are the image's in normalised coordinates, ``margin`` px in
-  from the border (the pixel-centre convention of
-  :meth:`~drake_vs.core.camera.CameraIntrinsics.border_distance`);
-* depth -- every target point's depth at most ``max_depth`` (m): Z_i + T (dZ_i/dt) u <=
-  max_depth, dZ/dt = -vz - y Z wx + x Z wy (no retreat beyond it);
-* twist -- |v_k| <= max_linear, |w_k| <= max_angular per component;
-* joints (robot) -- q + T R u within [lower + margin, upper - margin]; |R u| <= the
-  velocity limits; |R u - qdot| <= the acceleration limit times T (qdot: the measured joint
-  velocities); and braking rows, R u towards a bound no faster than sqrt(2 a d) with d the
-  distance to it and a the deceleration the chain can give (its desired-acceleration limit):
-  the one-step position rows alone let a fast joint overshoot while the arm brakes.
-
-Infeasible rows (a point already past the margin, a joint already past its margin, a
-deceleration the acceleration limit cannot give in one step): the problem is solved again
-with a slack t_i >= 0 on each soft row that the zero command violates (the rows the current
-state already breaks), lb - t <= A u <= ub + t, and ``slack_weight`` ||t||^2 added; the rows
-u = 0 meets stay hard, so the softened problem is feasible and never buys a smaller
-violation with a new one.  It is solved by Clarabel (an interior-point method: the slack
-weight scales the problem badly for OSQP's first-order iterations) and reported per step
-(``status`` 1 and the largest slack).  The twist bounds stay hard (u = 0 satisfies them).  If even that fails (a solver error), the
-command is zero and ``status`` is 2 -- never a NaN.
+Each frame :class:`QpTask` solves min ||L_hat u + lambda e||^2 + rho ||u||^2 over the command u
+(the camera twist, m/s and rad/s in the camera frame; or a robot's joint velocities, rad/s,
+``command="joints"``) subject to the rows the scenario selects, linearised one servo period T
+ahead: visibility (every target point ``margin`` px inside the image, OpenCV's pixel-centre
+convention), depth (at most ``max_depth`` m), the twist box, and a robot's joint position,
+velocity, acceleration and braking rows.  L_hat and lambda are the wrapped law's; with rho = 0,
+full column rank and no active row it is the pseudo-inverse law.  Rows the zero command already
+violates are softened with slacks and solved by Clarabel (``status`` 1); a solver failure gives
+a zero command and ``status`` 2, never a NaN.
 
 :func:`solve_constrained` is the step, shared with the predictive law
 (:mod:`drake_vs.core.predictive`); :class:`QpTask` wraps a scheme's task.
+
+Theory: docs/theory/constrained_predictive.md
 """
 from __future__ import annotations
 

@@ -4,17 +4,11 @@ Policies (one applies to every point):
 
 * ``true``: the measured / true depth of each point (depth sensor, simulator);
 * ``constant``: a fixed depth, the desired depth Z* of each point or one user value;
-* ``estimated``: online estimate from the feature motion (Papanikolopoulos):
-  for a point, over a sample interval with constant commanded twist (v, w),
+* ``estimated``: on-line least squares of 1/Z from the feature motion under the commanded twist
+  over the last ``window`` intervals, propagated to the current sample; without enough
+  translation across the rays (below ``min_excitation``) the previous estimate is kept.
 
-      ds/dt - L_w(s) w = (1/Z) L_v1(s) v,   L_v1 = [[-1, 0, x], [0, -1, y]]
-
-  is linear in 1/Z; least squares over the last ``window`` intervals (ds/dt by
-  finite differences, L at the interval midpoint), then propagated to the
-  current sample with dZ/dt = -vz - Z (y wx - x wy).  Without enough
-  translation across the rays (sum |L_v1 v|^2 T^2 below ``min_excitation``) the
-  previous estimate is kept: the estimate is observable only while the camera
-  translates, and not along the ray.
+Theory: docs/theory/uncalibrated_depth.md
 """
 from __future__ import annotations
 

@@ -1,34 +1,17 @@
 """A nonlinear observer of the inverse depth chi = 1/Z of point features (De Luca, Oriolo and
-Robuffo Giordano 2008, "Feature depth observation for image-based visual servoing"), an
-alternative to the window least squares of :func:`drake_vs.core.depth.estimate_depth`.
+Robuffo Giordano 2008), an alternative to the window least squares of
+:func:`drake_vs.core.depth.estimate_depth`.
 
-For a static point at normalised image coordinates s = (x, y) and depth Z, seen by a camera
-with body twist (v, w) (camera frame, m/s and rad/s):
+Points in normalised coordinates s = (x, y), the camera body twist (v, w) in the camera frame
+(m/s, rad/s), depths in m.  The observer copies the point's motion model and corrects it by the
+measured image error with gains alpha (``gain``) and ``gamma``; the depth error decays only
+while the camera translates across the point's ray.  Per point it reports ``ray_motion`` |a|
+(normalised units / s) and ``excitation``, the accumulated number of error time constants;
+:meth:`DepthObserver.converged` claims the depth only when that reaches ``min_time_constants``.
+:meth:`DepthObserver.step` integrates between two samples with the commanded twist held and s
+interpolated linearly (semi-implicit Euler substeps, as many as the gains need).
 
-    ds/dt   = chi a(s, v) + b(s, w),   a = L_v1(s) v = (-vx + x vz, -vy + y vz)
-    dchi/dt = chi^2 vz + chi (y wx - x wy)
-
-with b = L_w(s) w the rotational flow.  The observer copies the model and corrects it by
-the measured image error e = s - s_hat:
-
-    ds_hat/dt   = chi_hat a(s, v) + b(s, w) + alpha e
-    dchi_hat/dt = chi_hat^2 vz + chi_hat (y wx - x wy) + gamma a(s, v)^T e
-
-Near the truth the errors (e, chi - chi_hat) obey the linear system with characteristic
-polynomial p^2 + alpha p + gamma |a|^2 in the direction of a: the depth error decays at about
-r = min(gamma |a|^2 / alpha, alpha / 2) 1/s while |a| > 0 -- that is, only while the camera
-translates, and not along the point's ray (a = 0 when v is parallel to (x, y, 1)): the
-persistency-of-excitation condition.  The observer reports, per point, |a| (``ray_motion``,
-normalised units / s) and the accumulated decay exponent sum r dt (``excitation``, the number
-of error time constants the motion has provided); ``converged`` claims that the depth is
-observed only when that count reaches ``min_time_constants`` (e^-5 ~ 0.7 % of the initial
-error at the default 5).  Without excitation the estimate is propagated by the model (exact
-for a static point) and the claim is not made.
-
-Sampled use (:meth:`DepthObserver.step`): between two samples the twist is the one commanded
-(held), s is interpolated linearly between the measurements, and the observer ODE is
-integrated with ``substeps`` semi-implicit Euler steps (more when the gains and |a| need
-them: h (alpha + sqrt(gamma) |a|) <= 0.1).
+Theory: docs/theory/uncalibrated_depth.md
 """
 from __future__ import annotations
 

@@ -5,19 +5,13 @@ F the flange frame (the resolver's E), at X_WF(q) from the arm's forward kinemat
 tag frame, rigidly on the flange at X_FT.  Twists are (v, w), each expressed in its own
 frame, v the velocity of the frame's origin (m/s, rad/s).
 
-The servo law's twist v_c is the camera's motion *relative to the tag* (the interaction
-matrix L maps it to the image motion, s' = L v_c).  In eye-to-hand the camera stands still
-and the tag moves, so the tag must move, as seen in C with the camera origin as reference
-point, with -v_c.  The flange carries the tag rigidly, so the relative motion of C with
-respect to F is that of C with respect to T, and with X_FC(q) = X_WF(q)^-1 X_WC
+The law's twist v_c is the camera's motion relative to the tag; the camera stands still, so
+the flange moves with V_F = -Ad(X_FC) v_c, X_FC(q) = X_WF(q)^-1 X_WC (X_FT cancels), and the
+joint law is q' = +lambda (L Ad(X_CF) J_F)^+ e: the sign flips compared with eye-in-hand
+(Chaumette & Hutchinson 2007, Part II).  Checked by finite differences of the projection in
+tests/core/test_eye_to_hand.py.
 
-    V_F = -Ad(X_FC) v_c
-
-(the flange body twist, the resolver's input); X_FT cancels.  Stacked with the flange
-Jacobian (body, F) this is the eye-to-hand relation s' = -L cVb bJe q' of Chaumette &
-Hutchinson (2007, Part II; cVb bJe = Ad(X_CF) J_F here),
-so q' = +lambda (L Ad(X_CF) J_F)^+ e: the sign flips compared with eye-in-hand.
-Checked by finite differences of the projection in tests/core/test_eye_to_hand.py.
+Theory: docs/theory/conventions.md (eye-to-hand)
 """
 from __future__ import annotations
 

@@ -1,45 +1,20 @@
 """Filtering image features: a Kalman filter per coordinate with the camera's own motion as a
-known input, and a plain first-order low-pass.
+known input (:class:`FeatureKalmanFilter`), and a plain first-order low-pass
+(:class:`FeatureLowPass`).
 
-Kalman filter (:class:`FeatureKalmanFilter`).  Each feature coordinate s (a normalised image
-coordinate x or y) moves by the camera's own motion, known from the commanded twist, plus the
-target's motion, unknown, modelled as a rate that is constant but for a random walk:
+Each coordinate s (normalised x or y) has the state (s, d), d the image rate the target causes
+(normalised units per second): s_{k+1} = s_k + T (u_k + d_k), d a random walk driven by a white
+target acceleration of spectral density ``q`` ((normalised units)^2 / s^3), measured with white
+noise of variance ``r`` ((normalised units)^2; a sigma_px pixel noise is (sigma_px / fx)^2);
+u_k is the image rate of the commanded twist (:func:`camera_feature_rate`).  One sample:
+:meth:`~FeatureKalmanFilter.update` with the measurement (a NaN coordinate: no update), then
+:meth:`~FeatureKalmanFilter.predict` with the commanded twist's u_k; d is the feed-forward the
+law needs (``ServoLaw.compute(de_dt=d)``).  The low-pass has ``time_constant`` tau (s) and,
+with ``use_camera_motion``, predicts by T u_k between samples.  Both are stateless objects on a
+state record (:class:`KalmanState`, :class:`LowPassState`), with ``to_vector`` /
+``from_vector`` for a Drake discrete state.
 
-    state  (s, d),   d = ds/dt caused by the target (normalised units per second)
-    s_{k+1} = s_k + T (u_k + d_k),   d_{k+1} = d_k + w_k,   z_k = s_k + n_k
-
-with u_k the image rate caused by the camera over [t_k, t_k + T] (:func:`camera_feature_rate`:
-exact for a constant twist and a static point, or the first-order L(s, Z) v), n_k white
-measurement noise of variance ``r`` and (d, s) driven by a continuous white target
-acceleration of spectral density ``q``:
-
-    Q = q [[T^3/3, T^2/2], [T^2/2, T]]
-
-Units: ``r`` in (normalised units)^2 (a sigma_px pixel noise is r = (sigma_px / fx)^2);
-``q`` in (normalised units)^2 / s^3 (the target's image rate wanders by about sqrt(q t)
-normalised units per second over t seconds); ``rate_std0`` (normalised units per second):
-the prior standard deviation of d.  Every coordinate has the same model, so the state is a
-set of independent 2-vectors (m of them), and the step is vectorised over them.
-
-One sample: :meth:`~FeatureKalmanFilter.update` with the measurement z_k (a NaN coordinate:
-no update, the prediction stands; the first finite measurement initialises the coordinate at
-s = z, d = 0), then the law uses the filtered s and :meth:`~FeatureKalmanFilter.predict`
-propagates with the input u_k of the twist the law commanded.  The estimate d is the target
-motion the feed-forward term needs (``ServoLaw.compute(de_dt=d)``), in place of the alpha
-filter of measured rates minus L v in ``systems/compensation.py``.
-
-With measurement noise only the steady state is the alpha-beta filter of the discrete
-algebraic Riccati equation (:meth:`~FeatureKalmanFilter.steady_state`): the position gain
-alpha and rate gain beta / T set both the smoothing and the lag.
-
-Low-pass (:class:`FeatureLowPass`): s_f <- s_f + a (z - s_f), a = 1 - exp(-T / tau), with
-``time_constant`` tau in seconds; it estimates no target motion (its rate is zero) and, with
-``use_camera_motion``, it predicts s_f by T u_k between samples (a low-pass of the part of
-the motion not caused by the camera, the Kalman filter with d = 0 and a fixed gain).
-Without it, it lags the camera's own motion too, which adds a delay to the servo loop.
-
-Both filters are stateless objects acting on a state record (:class:`KalmanState`,
-:class:`LowPassState`), with ``to_vector`` / ``from_vector`` for a Drake discrete state.
+Theory: docs/theory/robust_filtering.md
 """
 from __future__ import annotations
 

@@ -1,35 +1,21 @@
 """A task of mixed features: points, lines, ellipses, moments, 3D points, theta u, ...
 stacked with per-feature weights into the one law (:class:`drake_vs.core.task.ServoLaw`).
 
-Each feature (:class:`drake_vs.core.features.base.Feature`) gives its value and
-interaction matrix from the pose estimate X_CO; the goal is the pose X_CdO (cMo at the
-goal), where s* and L* are evaluated once.  The stacked, weighted task is
+Each feature (:class:`drake_vs.core.features.base.Feature`) gives its value and interaction
+matrix from the pose estimate X_CO; the goal is the pose X_CdO (cMo at the goal), where s* and
+L* are evaluated once.  The law inverts the weighted task e_w = W (s - s*), L_w = W L
+(W = diag of the features' weights, times a ``robust`` M-estimator's weights when given); an
+angle feature contributes its wrapped error.
 
-    e_w = W (s - s*),   L_w = W L,   v = -lambda L_w^+ e_w
+Measured features (``measured=True``): s comes from a detector and is passed to
+:meth:`FeatureTask.terms` as ``s``; X_CO is then needed only for L's 3D information, so a law
+on L* alone needs no pose (``inputs`` ("s",), else ("s", "X_CO"); unmeasured: ("X_CO",)).
+What the detector measured beyond a feature's value (``measurements``) reaches the feature's L
+when the feature reads it.  :attr:`FeatureTask.row_names` names the stacked rows; a feature
+restricted by ``select`` contributes only those rows.  ``details``: ``rank``, the numerical rank
+of the weighted L (singular values above ``rank_rcond`` times the largest).
 
-with W = diag(w_i) per feature row (a weight per feature, repeated over its rows), i.e.
-the weighted least-squares twist: it minimises ||W (L v + lambda e)||.  An angle feature
-contributes its wrapped error.  A ``robust`` weighting (an M-estimator,
-:mod:`drake_vs.core.robust`) multiplies W by weights computed from the current errors.
-
-Measured features (``measured=True``): the stacked features s come from a detector
-(images) and are passed to :meth:`FeatureTask.terms` as ``s``; the pose X_CO is then
-needed only for the 3D information of L at the current features (depths, planes), so a
-law on L* alone (``interaction: desired``) needs no pose: ``inputs`` is ("s",) then,
-("s", "X_CO") otherwise.  Without ``measured`` the features are evaluated at X_CO
-(``inputs`` ("X_CO",)).  What the detector measured with a feature beyond its value
-(``measurements``, e.g. a region's moments) reaches the feature's L when the feature reads
-it (``interaction_matrix_measured``: a moment feature with ``interaction_moments: measured``).
-
-Rows: :attr:`FeatureTask.row_names` names the stacked rows (``points.x0``, ``point3d.Z``,
-``theta_u.theta_u_z``: each feature's :attr:`~drake_vs.core.features.base.Feature.row_names`);
-a feature restricted to some rows (:class:`~drake_vs.core.features.selection.Selected`, a
-scenario's ``select:``) contributes only those to s, s*, L and the error.
-
-``details``: ``rank`` -- the numerical rank of the weighted L the law inverts (singular
-values above ``rank_rcond`` times the largest); a task of fewer than 6 independent
-constraints (one line: rank 2) moves only in the directions it constrains (the
-pseudo-inverse's minimum-norm twist), and says so through its rank.
+Theory: docs/theory/conventions.md (the law, weights and rank)
 """
 from __future__ import annotations
 

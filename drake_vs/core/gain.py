@@ -8,6 +8,8 @@ The servo law evaluates it on x = ||L+ e||_inf, as ViSP does.  Units: 1/s.
 These classes are the scenario's ``servo.gain`` blocks as they are (registered in
 :data:`drake_vs.core.registry.GAINS`: a gain is a frozen dataclass called with x); their
 ranges are declared with the fields.
+
+Theory: docs/theory/conventions.md (the law)
 """
 from __future__ import annotations
 

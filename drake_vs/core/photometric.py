@@ -17,6 +17,8 @@ over the region, whatever the subspace) and, given the depth image, ``panel_cove
 (the share of the region's pixels with a depth return: 0 when the scene left the view);
 with a learned embedding, ``inference_ms`` (the network's wall time: s = f(I) and, with L
 at the current image, L_f = (df/dI) L_I; ms).
+
+Theory: docs/theory/photometric.md
 """
 from __future__ import annotations
 

@@ -1,100 +1,20 @@
-"""Visual predictive control: the law as a constrained optimisation over a horizon of N periods.
+"""Visual predictive control (Allibert, Courtial & Chaumette 2010): the law as a constrained
+optimisation over a horizon of N periods, only the first twist applied.
 
-After Allibert, Courtial & Chaumette, "Predictive control for constrained image-based
-visual servoing", IEEE Transactions on Robotics 26(5), 2010: each frame the camera twists
-u_0 .. u_{N-1} (held for one period T each, camera frame) are chosen by
+:class:`PredictiveTask` chooses the camera twists u_0 .. u_{N-1} (camera frame, m/s and rad/s,
+each held one period T) that drive the error along the reference (1 - lambda T)^j e_0 under the
+visibility rows and the twist box at every step (and, bound to a robot chain by
+:meth:`PredictiveTask.bind_joints`, the joint rows over the horizon), with the ``local`` model
+(L_hat held: one QP) or the ``global`` one (the pose integrated, the target re-projected: SQP,
+then optionally the exact program on IPOPT / SNOPT).  Every QP goes through
+:func:`~drake_vs.core.constrained.solve_constrained`: softened when infeasible
+(``qp_status`` 1), a zero twist and ``qp_status`` 2 when a solve fails, never a NaN.
+``nlp_status``: 0 the program's optimum is the plan, 1 not tried (a QP was softened), 2 it
+failed (the SQP's result is the command).  ``qp_time_ms`` adds up the step's solves,
+``qp_slack`` is their largest slack, ``qp_active`` the rows active at the last one.  Not in the
+problem: the wrapped law's continuity, feed-forward and saturation.
 
-    min  sum_{j=1..N} w_j ||e_j - e_ref_j||^2 / T^2  +  rho sum_{j=0..N-1} ||u_j||^2
-    s.t. the predicted points inside the image (``margin_px``) at every step j = 1..N,
-         the twist box |v_k| <= max_linear, |w_k| <= max_angular on every u_j,
-
-and only u_0 is applied (receding horizon; the task stays stateless).  w_j = 1, and
-w_N = 1 + ``terminal_weight``; rho is ``input_weight``.  Dividing the error cost by T^2 makes
-the problem at N = 1 the one of :class:`~drake_vs.core.constrained.QpTask` with rho as its
-damping, up to the factor w_1.
-
-Reference trajectory: e_ref_j = (1 - lambda T)^j e_0, e_0 the measured error and lambda the
-wrapped law's gain this step: the law's own exponential decrease, discretised.  With the
-local model below, no active row and rho = 0, the optimum tracks it exactly with
-u_j = -lambda (1 - lambda T)^j L_hat^+ e_0, so u_0 is the one-step law -lambda L_hat^+ e_0
-for every N (tested to solver tolerance).
-
-Prediction models (``model``):
-
-* ``local`` -- e_{j+1} = e_j + T L_hat u_j with the law's L_hat held over the horizon, and
-  the target points x_{j+1} = x_j + T L_p u_j (L_p the points' 2n x 6 interaction matrix at
-  the current points and depths, held): a QP in the 6N twists, solved once.
-* ``global`` -- the camera pose integrated over the horizon, X_{j+1} = X_j exp(T u_j)
-  (:func:`~drake_vs.core.se3.se3_exp`), the target points (the current ones back-projected
-  at their depths, or the object points at the pose X_CO) re-projected at every X_j, and
-  the error computed from the re-projected features: features(x_j) - s* for a point task,
-  error(features_at(X_CjO)) for a feature task (the task's row weights held).  As in the
-  paper's internal-model structure the model's error at j = 0 is matched to the measured
-  one (the difference is held over the horizon).  Solved by sequential quadratic
-  programming in a real-time-iteration scheme: from the local model's solution,
-  ``sqp_iterations`` QPs each on the model linearised about the last iterate.  The
-  Jacobians are analytic: a change du_k of the k-th twist moves the camera at step j > k by
-  the body twist Ad(X_j^-1 X_{k+1}) T J_r(T u_k) du_k (J_r the right Jacobian of SE(3)'s
-  exponential, its series), which the features' interaction matrices at the predicted
-  pose turn into feature changes (tested against finite differences).
-
-The global model as a nonlinear program (``solver`` ``ipopt``, or ``snopt`` where this
-Drake build has it): after the SQP iterations above, one MathematicalProgram in the 6N
-twists, with the exact cost (the stage-weighted errors of the re-projected features against
-the reference, with the held offset, plus rho ||u||^2), the visibility of the predicted
-points at every step j = 1..N as nonlinear constraints, the twist box and the (linear)
-joint rows, solved by IpoptSolver (SnoptSolver).  Its callbacks evaluate :meth:`_GlobalModel.linearise`
-(E and G = dE/dU, the points and their Jacobians) and return AutoDiffXd values whose
-derivatives are the analytic Jacobian times the input's derivatives (floats for floats); a
-predicted point behind the camera gives NaN, from which the solvers back off.  The program
-is warm-started from the last SQP iterate and preconditioned there: its variables are z,
-U = U_s + S z with S S^T the inverse of the SQP's Gauss-Newton Hessian 2 (G^T W G + rho I)
-at U_s (Drake gives IPOPT no Hessian; its quasi-Newton approximation from the identity, on a
-cost whose Hessian has condition ~1e6 at N = 10, otherwise takes hundreds of iterations).
-From the local model's solution instead, on a start where that is far from the optimum
-(L*, a 1.5 rad rotation), IPOPT needed 1 600 - 2 400 evaluations and mostly failed; from
-the SQP's second iterate, 5 - 22.  The SQP's QPs then run on OSQP.  Outcome
-(``nlp_status``): 0 -- the program's optimum is the plan (``qp_status`` 0); 1 -- not tried,
-an SQP (or the local) QP was softened: the SQP's result is the command with ``qp_status`` 1;
-2 -- the solver reported no solution, or one that is not finite or breaks a constraint by
-more than 1e-6: the SQP's result is the command with its status as without the program
-(a zero twist and ``qp_status`` 2 only when the SQP failed too).  ``qp_time_ms`` includes
-the program's solve; ``qp_active`` counts its active visibility, twist and joint bounds.
-
-Every QP goes through :func:`~drake_vs.core.constrained.solve_constrained` (Drake's
-MathematicalProgram on OSQP or Clarabel): an infeasible visibility row (a point already
-past the margin) gives the softened problem, one slack per horizon step (``qp_status`` 1);
-a solver failure, in any of the solves, gives a zero twist and ``qp_status`` 2, never a
-NaN.  ``qp_time_ms`` adds up the solves of the step, ``qp_slack`` is their largest slack,
-``qp_active`` the rows active at the last one.
-
-A robot's joint rows (``num_joints``, bound by :meth:`PredictiveTask.bind_joints` to the
-chain's :class:`~drake_vs.core.constrained.JointModel`, read from ``joint_state`` = (q,
-qdot)): the rows of :func:`~drake_vs.core.constrained.joint_rows` over the horizon.  The
-joints start where the command finds them, q_0 = q + latency qdot (as QpTask); the chain's
-map R = R(q_0) and drift d = d(q_0) are held over the horizon -- for the global model too
-(its camera pose is integrated, the joints' map is not: the horizon is short against the
-arm's configuration change) -- so qdot_j = R u_j + d and, at every step j = 0..N-1,
-
-* positions q_{j+1} = q_0 + T sum_{k<=j} qdot_k within [lower + margin, upper - margin];
-* velocities |qdot_j| <= the velocity limits;
-* accelerations |qdot_j - qdot_{j-1}| <= ``acceleration_limit`` T (qdot_{-1}: the measured
-  joint velocities; None: no rows);
-* braking (the model's deceleration b): towards a bound h no faster than the chain can stop,
-  qdot_j <= sqrt(2 b (h - q_j)).  At j = 0 this is QpTask's row; at j >= 1 the bound is
-  replaced by its chord from q_0 to h, qdot_j <= k (h - q_j) with k = sqrt(2 b / (h - q_0))
-  (k = 0 at or past the bound): linear in the twists, equal to the bound at q_0 and below
-  it (the square root is concave) everywhere between q_0 and the bound, so the plan brakes
-  at least as hard as the chain must on its way there (a one-sided linearisation, looser
-  only behind q_0, away from the bound).
-
-They are linear in the 6N twists, so every QP of the step (the local one and each SQP
-iterate) carries the same rows; a joint already past its margin gives the softened problem.
-With N = 1 the rows are QpTask's, so the problem is QpTask's with rho as its damping, up to
-w_1 (tested).
-
-Not in the problem: the law's continuity and feed-forward terms and its saturation (as in
-:class:`~drake_vs.core.constrained.QpTask`).
+Theory: docs/theory/constrained_predictive.md
 """
 from __future__ import annotations
 

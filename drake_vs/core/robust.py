@@ -1,44 +1,16 @@
 """M-estimators for the servo law: weights by iteratively reweighted least squares (IRLS).
 
-As ViSP's ``vpRobust`` and Comport, Marchand, Chaumette, "Statistically robust 2-D visual
-servoing" (IEEE T-RO 22(2), 2006): each residual r_i gets a weight w_i in [0, 1] from its
-scaled value u_i = |r_i - median(r)| / sigma, with the robust scale
+As ViSP's ``vpRobust`` and Comport, Marchand & Chaumette (2006): each residual gets a weight in
+[0, 1] (Huber, Tukey or Cauchy, standard tuning constants) from its distance to the median over
+the robust scale sigma = max(1.4826 MAD, ``min_scale``); ``min_scale`` is in the residual's
+units (normalised by default: multiply by fx for pixels) and keeps an all-equal residual at
+weight 1, never NaN.  ``per="point"``: the two rows of a point share the weight of its norm.
+The weights are computed from the task error e itself (:func:`irls_twist`, further iterations
+on the regression residual) and enter the one law as e_w = W e, L_w = W L:
+v = -lambda (W L)^+ W e.  An :class:`MEstimator` is the ``robust`` callable of
+:class:`drake_vs.core.feature_task.FeatureTask`.
 
-    sigma = max(1.4826 * MAD, min_scale),   MAD = median_i |r_i - median(r)|
-
-(1.4826 = 1 / Phi^-1(3/4) makes sigma the standard deviation of Gaussian residuals).  The
-weight functions w(u) = psi(u)/u, with their standard tuning constants (95 % asymptotic
-efficiency on Gaussian residuals):
-
-=========  ==============================================  ==========
-Huber      1 for |u| <= c, else c / |u|                    c = 1.345
-Tukey      (1 - (u/c)^2)^2 for |u| <= c, else 0 (biweight) c = 4.6851
-Cauchy     1 / (1 + (u/c)^2)                               c = 2.3849
-=========  ==============================================  ==========
-
-``min_scale`` (default 0.0017, ViSP's ``vpRobust`` minimum MAD, in the residual's units:
-about 1.4 px in normalised image coordinates at fx = 800) keeps sigma positive: an all-zero
-(or all-equal) residual has MAD = 0, and gives u = 0, weight 1, never 0/0 = NaN.  It also
-sets what counts as an outlier near convergence, when the inliers' residuals all go to zero:
-a residual beyond c * min_scale from the median (Tukey: 0.008 normalised, 6.4 px at fx = 800)
-is rejected.  Give ``min_scale`` in the task's units (pixels: multiply by fx).
-
-``per="row"``: one weight per residual entry.  ``per="point"``: the residual is (x1, y1, x2,
-y2, ...) of image points; each point's two rows share the weight of its residual norm
-||(r_x, r_y)|| (a point is an inlier or an outlier as a whole).
-
-Which residual.  In robust visual servoing the residual the weights are computed from is the
-task error e = s - s* itself (ViSP's robust IBVS, Comport et al. 2006): at the goal every
-inlier's error is zero and an outlier's is not, so W e -> 0 exactly at the true goal.  Far
-from the goal the errors are large and uneven for every feature; the median centring (a
-common motion of all features is not an outlier) and the scale adapt, and the weights
-settle as the inliers converge.  :func:`irls_twist` starts from e and, for ``iterations``
-> 1, re-weights on the residual of the regression e ~ L x (x = (W L)^+ W e, r = e - L x):
-the part of the error that no camera motion explains, as in robust model-based tracking.
-
-The weighting enters the one law (:class:`drake_vs.core.task.ServoLaw`) as e_w = W e,
-L_w = W L: v = -lambda (W L)^+ W e, the twist minimising ||W (L v + lambda e)||.  An
-:class:`MEstimator` is the ``robust`` callable of :class:`drake_vs.core.feature_task.FeatureTask`.
+Theory: docs/theory/robust_filtering.md
 """
 from __future__ import annotations
 

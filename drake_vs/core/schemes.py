@@ -2,39 +2,24 @@
 :class:`drake_vs.core.ibvs.PointIbvs`).
 
 Every scheme is a :class:`drake_vs.core.task.Task`: it turns its inputs into
-(s, s*, L, L*) (:meth:`terms`) and its ``law`` (:class:`drake_vs.core.task.ServoLaw`:
-interaction choice, inverse, gain, continuity, feed-forward, saturation, condition
-number) computes the twist, so a controller can hold any of them (and switch)::
+(s, s*, L, L*) (:meth:`terms`) and its ``law`` (:class:`drake_vs.core.task.ServoLaw`)
+computes the twist, so a controller can hold any of them (and switch)::
 
     out = scheme.compute(xy=..., Z=..., X_CO=..., t=...)   # each input optional
     scheme.inputs                                            # which of xy / Z / X_CO it needs
 
-``xy`` (n, 2) are the current normalised image points (in the order of the desired
-ones), ``Z`` (n,) the depths the point rows use, ``X_CO`` the estimated pose of the
-object in the camera (cMo, a Drake ``RigidTransform``).  A missing input raises a
-ValueError that names it.  The result is a :class:`drake_vs.core.task.ServoOutput`
-(twist, error, e1, gain, condition number, saturation scale, ``details``).  The twist
-is the camera twist (vx, vy, vz, wx, wy, wz) in the current camera frame; frames and
-formulas are in :mod:`drake_vs.core.features.pose` and :mod:`drake_vs.core.features.moments`.
+``xy`` (n, 2) are the current normalised image points (in the order of the desired ones),
+``Z`` (n,) the depths (m) the point rows use, ``X_CO`` the estimated pose of the object in the
+camera (cMo, a Drake ``RigidTransform``).  A missing input raises a ValueError that names it.
+The result is a :class:`drake_vs.core.task.ServoOutput`; the twist is the camera twist
+(vx, vy, vz, wx, wy, wz) in the current camera frame, m/s and rad/s.
 
-Schemes
--------
-* :class:`Pbvs` -- 3D features from a pose estimate.  ``form="cdtc"``:
-  s = (cd t c, theta u of cdRc), s* = 0, L = [[cdRc, 0], [0, Lw]]; with the current L
-  the law is v = -lambda cdRc^T cd t c, w = -lambda theta u (Lw theta u = theta u), the
-  camera centre on a straight line.  ``form="cto"``: s = (c t o, theta u),
-  s* = (cd t o, 0), L = [[-I, [c t o]x], [0, Lw]]: the object origin moves straight
-  in the image.  L* (at s = s*) has Lw = I.
-* :class:`Hybrid25D` -- Malis, Chaumette & Boudet 1999: s = (x, y, log(Z/Z*), theta u)
-  of a reference point, rotation and depth ratio from the homography of the planar
-  target (or from a pose estimate); with the current L the law is w = -lambda theta u,
-  v = -Lv^-1 (lambda e_v + Lvw w).  L* is the matrix at (x*, y*, Z*, 0).
-* :class:`PartitionedIbvs` -- Corke & Hutchinson 2001: s = (points, ln sigma,
-  theta_ij); vz from ln sigma and wz from the segment angle with their own gains
-  (a :class:`drake_vs.core.task.Decoupling`), the other four by the law on the point
-  rows with the (vz, wz) flow removed.
+* :class:`Pbvs` -- (cd t c, theta u) (``form="cdtc"``) or (c t o, theta u) (``"cto"``);
+* :class:`Hybrid25D` -- Malis, Chaumette & Boudet 1999, from the homography or a pose;
+* :class:`PartitionedIbvs` -- Corke & Hutchinson 2001: vz and wz from ln sigma and a segment
+  angle with their own gains (a :class:`drake_vs.core.task.Decoupling`).
 
-The gain lambda (constant or adaptive) is the law's, evaluated on ||e1||_inf.
+Theory: docs/theory/pose_schemes.md
 """
 from __future__ import annotations
 

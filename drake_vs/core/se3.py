@@ -10,6 +10,8 @@ Notation (used across the package):
 * ``theta_u`` is the angle-axis vector theta * u of a rotation, theta in [0, pi].
 * A *pose vector* is the 7-vector (qw, qx, qy, qz, x, y, z), Drake's ordering for a
   floating body's positions.
+
+Theory: docs/theory/conventions.md
 """
 from __future__ import annotations
 

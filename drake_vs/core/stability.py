@@ -1,80 +1,20 @@
 r"""Analytic stability model of a sampled visual-servo loop with delay (numpy, SciPy, python-control).
 
-Model
------
-Near convergence the servo law v = -λ L̂⁺ e, applied through a zero-order hold of period T
-(s) to ė = L v, decouples along the eigenvectors of L L̂⁺ (whose non-zero eigenvalues are those
-of L̂⁺L).  Each mode, with eigenvalue μ (μ = 1 for the exact interaction matrix, possibly
-complex for an approximated one), obeys the scalar difference equation
+Per mode of L L_hat^+ (eigenvalue mu, possibly complex), the sampled law with d whole samples
+and a fraction f = tau / T of delay: e[k+1] = e[k] - g mu ((1 - f) e[k-d] + f e[k-d-1]),
+g = lambda T.  Its characteristic polynomial, poles, spectral radius, the stable gain bound
+(numerical, :func:`max_stable_gain`, and closed form for f = 0,
+:func:`max_stable_gain_closed_form`), the fastest gain, settling, margins, and the loop with a
+joint controller's dynamics (:func:`joint_loop_matrix`).  The generic numerics are SciPy's
+(``brentq``, ``minimize_scalar``, ``cont2discrete``); python-control (imported inside
+:func:`open_loop`, :func:`joint_loop_open_loop`, :func:`control_closed_loop_poles` and
+:func:`control_margins` only: it imports matplotlib.pyplot) gives an independent check.  Plots
+live in :mod:`drake_vs.app.stability_plots`.
 
-    e[k+1] = e[k] − g μ e[k−d],              g = λ T  (dimensionless),
+Units: T and tau in seconds, lambda in 1/s, g = lambda T and f = tau / T dimensionless,
+settling "steps" in samples, settling time in seconds.
 
-d being the whole number of samples between taking the measurement and applying the command
-it produces.  Its characteristic polynomial is z^(d+1) − z^d + gμ.
-
-Fractional delay
-----------------
-On top of the d whole samples the command may act a fraction of a period later: the command
-v_k computed from the measurement e[k] taken at t = kT is held from t = kT + dT + τ to
-t = (k+1)T + dT + τ, with 0 ≤ τ < T.  Look at one sampling period [kT, (k+1)T):
-
-* command v_j is active on [jT + dT + τ, (j+1)T + dT + τ); at t = kT this is j = k−d−1 (since
-  (k−d−1)T + dT + τ = kT − (T − τ) ≤ kT), and it stays active until kT + τ;
-* from kT + τ to (k+1)T the command v_{k−d} is active.
-
-The plant is an integrator whose input is piecewise constant, so integrating over the period
-is exact (no intersample approximation):
-
-    e[k+1] = e[k] + L ∫ v dt = e[k] − λ L L̂⁺ ( (T − τ) e[k−d] + τ e[k−d−1] ),
-
-i.e. per mode, with f = τ / T ∈ [0, 1) (``tau_fraction``):
-
-    e[k+1] = e[k] − gμ ( (1 − f) e[k−d] + f e[k−d−1] ),
-
-with characteristic polynomial z^(d+2) − z^(d+1) + gμ(1 − f) z + gμ f.  Checks:
-
-* f = 0: z · (z^(d+1) − z^d + gμ) — the integer case plus one pole at z = 0 (which changes
-  neither the response nor the spectral radius; :func:`characteristic_polynomial` then returns
-  the degree-(d+1) integer polynomial itself);
-* f → 1: z^(d+2) − z^(d+1) + gμ — exactly the integer case with d + 1 samples of delay
-  (the coefficients are continuous in f, so the poles and the bounds are too).
-
-Note that the fractional delay is *not* simply a "worse" delay: the applied command over a
-period is a blend of two consecutive commands, which low-passes the Nyquist-frequency
-oscillation.  For d = 0 the Jury test gives the exact bound g_max = min(1/f, 2/(1 − 2f))
-(2 at f = 0, rising to 4 at f = 1/4, back to 2 at f = 1/2 and to 1 as f → 1), so the bound is
-not monotone in τ for d = 0; for d ≥ 1 it decreases monotonically from the d bound to the
-d + 1 bound (checked numerically in the tests).
-
-Complex μ
----------
-For μ = |μ| e^{iφ} the mode is treated as a complex scalar (complex-coefficient polynomial);
-μ and its conjugate give conjugate poles, hence the same spectral radius and bounds.  Since g
-and μ only appear as the product gμ, every gain bound scales as 1/|μ|.  The stability boundary
-follows from the boundary locus: a pole is on the unit circle z = e^{iω} iff
-gμ = z^d (1 − z) = 2 sin(ω/2) e^{i((d+½)ω − π/2)}, i.e. g = 2|sin(ω/2)|/|μ| with
-(d+½)|ω| = π/2 ∓ φ.  The smallest such gain is the first crossing, so for |φ| < π/2
-
-    g_max = (2/|μ|) sin( (π/2 − |φ|) / (2d + 1) ),
-
-which reduces to 2 sin(π/(2(2d+1))) for μ = 1 (:func:`max_stable_gain_closed_form`).  For
-Re μ ≤ 0 no positive gain is stable (the pole leaving z = 1 moves as 1 − gμ) and the bound is 0.
-The numerical bound (:func:`max_stable_gain`) does not use this formula.
-
-Libraries
----------
-The model (the difference equations, their polynomials, the closed-form bounds, the joint-loop
-model) is ours; the generic numerics are SciPy's and python-control's: root finding on
-radius(g) − 1 by :func:`scipy.optimize.brentq`, the golden-section search of the fastest gain
-by :func:`scipy.optimize.minimize_scalar`, the zero-order-hold discretisation of the joint loop
-by :func:`scipy.signal.cont2discrete`.  The same loop as a python-control transfer function
-(:func:`open_loop`, :func:`joint_loop_open_loop`) gives an independent check of the poles
-(:func:`control_closed_loop_poles`) and the gain / phase margins (:func:`control_margins`).
-python-control is imported inside those functions only (it imports matplotlib.pyplot).
-Plots live in :mod:`drake_vs.app.stability_plots`.
-
-Units: T and τ in seconds, λ in 1/s, g = λT and f = τ/T dimensionless, settling "steps" in
-samples, settling time in seconds.
+Theory: docs/theory/latency_stability.md
 """
 from __future__ import annotations
 
@@ -576,7 +516,7 @@ class ModeStability:
 
 @dataclasses.dataclass
 class StabilityReport:
-    """Stability of the sampled loop (gain lambda_ in 1/s, period T in s, delay d samples + tau s)."""
+    """Stability of the sampled loop (gain ``lambda_`` in 1/s, period T in s, delay d samples + tau s)."""
 
     lambda_: float
     T: float
@@ -609,7 +549,7 @@ class StabilityReport:
 
 def analyze(lambda_: float, T: float, d: int, mu_values: Sequence[Number] = (1.0,), tau: float = 0.0,
             tol: float = 0.02) -> StabilityReport:
-    """Stability report for gain lambda_ (1/s), period T (s), d whole samples + tau (s) of delay.
+    """Stability report for gain ``lambda_`` (1/s), period T (s), d whole samples + tau (s) of delay.
 
     tau ≥ T is folded into d (d += floor(tau/T), tau -= floor(tau/T)·T), which is exact.
     For each μ: g_max and λ_max = g_max/T, the fastest gain, the spectral radius, predicted

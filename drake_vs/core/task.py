@@ -1,34 +1,14 @@
 """The servo task: e = s - s*, v = -lambda(||L^+ e||_inf) L^+ e (+ continuity, feed-forward).
 
-Feature-agnostic (ViSP's vpServo): the caller supplies the stacked feature
-vectors and interaction matrices; this module stacks, inverts and applies the
-gain.  The twist is the camera twist (vx, vy, vz, wx, wy, wz) in the camera
-frame, m/s and rad/s.
+Feature-agnostic (ViSP's vpServo): the caller supplies the stacked feature vectors and
+interaction matrices; :meth:`ServoLaw.compute` chooses L_hat (current, desired or mean),
+inverts it (truncated SVD, damped least squares or Levenberg-Marquardt; on the 6x6 H = L^T L
+above 512 rows), applies the gain, then the optional continuity, feed-forward and saturation
+(one common factor: the twist keeps its direction).  Every scheme goes through it
+(:mod:`drake_vs.core.schemes`); partitioned IBVS adds a :class:`Decoupling`.  The twist is the
+camera twist (vx, vy, vz, wx, wy, wz) in the camera frame, m/s and rad/s.
 
-Order of operations in :meth:`ServoLaw.compute`:
-
-1. e = s - s*;  L_hat = L (current), L* (desired) or (L + L*)/2 (mean);
-2. e1 = L_hat^+ e (truncated SVD or damped least squares), cond(L_hat);
-3. v = -lambda(||e1||_inf) e1;
-4. continuity (optional): v += lambda e1(t0) exp(-mu (t - t0)), so v(t0) = 0;
-5. feed-forward (optional): v -= L_hat^+ de/dt, with de/dt the part of the error
-   rate not caused by the camera (target motion; for a moving goal, -ds*/dt);
-6. saturation (optional): v /= max(1, max|v_lin|/v_max, max|w|/w_max), one
-   common factor, so the direction of the twist is kept.
-
-Every scheme goes through :meth:`ServoLaw.compute`: points, PBVS (theta-u and
-translation), 2.5D and partitioned IBVS supply (s, s*, L, L*) and the law does the
-rest (:mod:`drake_vs.core.schemes`).  Partitioned IBVS adds a :class:`Decoupling`:
-step 2 then sets the decoupled columns from their own features,
-e1[c] = r * e[row] (r a fixed ratio, the decoupled gain over lambda(0)), and inverts
-only the remaining rows and columns with that flow removed, using the current L
-for the flow (the flow at the points where they are):
-e1[rest] = L_hat[rows, rest]^+ (e[rows] - L[rows, c] e1[c]).  The condition number
-is then that of L_hat[rows, rest].
-
-Photometric VS (:mod:`drake_vs.core.photometric`) supplies one row per pixel: above 512 rows,
-and always with the Levenberg-Marquardt inverse, step 2 works on the 6x6 H = L_hat^T L_hat
-(the same pseudo-inverse from H's eigen-decomposition; LM: (H + mu diag H)^-1 L_hat^T e).
+Theory: docs/theory/conventions.md (the law, step by step)
 """
 from __future__ import annotations
 

@@ -1,47 +1,19 @@
 """Fiducial-marker detection on images (numpy + OpenCV only; no Drake import).
 
-Pixel convention: OpenCV's, the centre of the top-left pixel is (0, 0) -- the
-convention of :class:`drake_vs.core.camera.CameraIntrinsics` (see drake_vs/camera.py).
-Corners come in ``cv2.aruco``'s order: top-left, top-right, bottom-right,
-bottom-left of the upright marker, the order of :func:`drake_vs.perception.tag.tag_corners_O`.
+Pixel convention: OpenCV's, the centre of the top-left pixel is (0, 0) -- the convention of
+:class:`drake_vs.core.camera.CameraIntrinsics`.  Corners come in ``cv2.aruco``'s order:
+top-left, top-right, bottom-right, bottom-left of the upright marker, the order of
+:func:`drake_vs.perception.tag.tag_corners_O`.
 
-Corner refinement
------------------
-``refine=True`` ("edges"): ``cv2.aruco.ArucoDetector`` with
-``CORNER_REFINE_SUBPIX`` finds and decodes the marker, then
-:func:`refine_corners_by_edges` fits a straight line to each of the four outer
-edges from grey-level profiles across it (area / moment edge estimate, bilinear
-sampling) and intersects adjacent lines.  Unlike the thresholded contours that
-``cv2.aruco``'s own methods start from, the profiles use the grey levels along an
-edge, so an axis-aligned edge (a fronto-parallel tag, the usual end pose of a
-servo) is located to a few hundredths of a pixel rather than quantised to the
-pixel grid.
+Corner refinement: ``refine=True`` ("edges"): ``cv2.aruco.ArucoDetector`` with
+``CORNER_REFINE_SUBPIX`` decodes the marker, then :func:`refine_corners_by_edges` fits a line
+to each outer edge from grey-level profiles across it and intersects adjacent lines (mean
+0.011 px, max 0.10 px on renders; about 1.5 ms on top of ``cv2.aruco``).  ``"apriltag"``
+(``CORNER_REFINE_APRILTAG``) is corrected by :func:`apriltag_pixel_offset` (its pixel centres
+are at (0.5, 0.5)); ``extra_subpix=True`` adds a ``cv2.cornerSubPix`` pass (biased inward, off
+by default).
 
-Measured on 40 RenderEngineVtk renders (640x480, 50 deg vertical fov, 10 cm tag
-at 0.3-0.6 m, every fifth head-on, the others tilted 20-40 deg, any in-plane
-rotation; default texture of 8 px per cell), error to the analytic projection:
-
-==============================================  =========  ========  ==============
-method                                          mean (px)  max (px)  head-on mean
-==============================================  =========  ========  ==============
-edges (``refine=True``)                         0.011      0.10      0.023
-CORNER_REFINE_APRILTAG, corrected by -0.5 px    0.12       0.49      0.20
-CORNER_REFINE_SUBPIX                            0.29       0.72      0.37
-CORNER_REFINE_CONTOUR                           0.76       1.40      0.75
-CORNER_REFINE_NONE (``refine=False``)           0.74       1.61      0.80
-==============================================  =========  ========  ==============
-
-With Gaussian noise (sigma 8 grey levels) "edges" gives 0.05 / 0.15 px.  It
-costs about 1.5 ms on top of ``cv2.aruco`` (about 3 ms per 640x480 image in all).
-
-Notes on the built-in methods: ``CORNER_REFINE_APRILTAG`` reports corners with
-pixel centres at (0.5, 0.5) (the AprilTag library's convention) -- "apriltag"
-here subtracts :func:`apriltag_pixel_offset`, measured once on a synthetic marker
-with exactly known corners (0.5 with OpenCV 5.1).  ``CORNER_REFINE_SUBPIX`` is
-biased inward (``cornerSubPix`` on a convex L-corner is pulled inside the rounded
-corner) and ``CORNER_REFINE_NONE`` reports the centres of the outermost black
-pixels, 0.5 px inside.  An extra ``cv2.cornerSubPix`` pass (``extra_subpix=True``)
-shares the inward bias and is off by default.
+Theory: docs/theory/image_measurement.md (the methods compared)
 """
 from __future__ import annotations
 

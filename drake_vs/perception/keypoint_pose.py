@@ -1,5 +1,5 @@
 """The pose of the desired camera in the current one from keypoints matched between the
-current grey image and the desired one, whose depth is known (no training).
+current grey image and the desired one, whose depth is known (no training)::
 
     desired image I*, depth Z*  -> keypoints u*_i, descriptors, 3D points P_i = Z*(u*_i) K^-1 [u*_i, 1]
     current image I             -> keypoints u_j, descriptors

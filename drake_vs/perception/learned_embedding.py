@@ -7,27 +7,17 @@ The encoder maps a grey region I (H x W grey levels, the photometric feature's r
       -> conv 5x5/2 (8) -> tanh
       -> conv 5x5/2 (16) -> tanh -> conv 3x3/2 (16) -> tanh -> linear (k) = f(I)
 
-(``arch="tanh"``, the embedding's; "standardise per image", ``per_image=True``: each
-channel of each image less its mean, over its standard deviation, so f(a I + b) = f(I)
-for any a > 0 and b: a light scaled or offset leaves f unchanged, but for saturated
-pixels), or for the pose regressor (``arch="relu"``, wider:
-its Jacobian is never taken) conv 5x5/2 (32) -> relu -> three conv 3x3/2 (64) -> relu
--> linear (k) -> tanh -> linear (6),
+(``arch="tanh"``; ``per_image=True`` standardises each channel of each image, so
+f(a I + b) = f(I) for a > 0 but for saturated pixels), or for the pose regressor
+(``arch="relu"``, wider; its Jacobian is never taken) conv 5x5/2 (32) -> relu -> three conv
+3x3/2 (64) -> relu -> linear (k) -> tanh -> linear (6).  For training only, a linear head
+f -> relative pose (t, theta u) of the desired camera (:mod:`drake_vs.perception.learned_training`).
+:meth:`LearnedEmbedding.value` and :meth:`LearnedEmbedding.jacobian` (k backward passes) are what
+:class:`~drake_vs.core.photometric.PhotometricTask` uses as a nonlinear ``basis``: s = f(I),
+L = (df/dI)(I) L_I(I).  Weights are initialised from ``seed`` with a private
+``torch.Generator``; deterministic CPU kernels give the same weights for the same seed and data.
 
-and, for training only, a linear head f -> relative pose (t, theta u) of the desired camera
-(Bateux et al. 2018's supervision of the embedding; :mod:`drake_vs.perception.learned_training`).
-Smooth activations (tanh) keep df/dI continuous, so the embedding's interaction matrix
-
-    L_f = (df/dI) L_I        (k x 6; L_I the luminance interaction matrix, N x 6)
-
-varies smoothly with the image.  :meth:`LearnedEmbedding.value` and
-:meth:`LearnedEmbedding.jacobian` (k backward passes through the encoder, automatic
-differentiation) are what :class:`~drake_vs.core.photometric.PhotometricTask` uses as a
-nonlinear ``basis``: s = f(I), L = (df/dI)(I) L_I(I).
-
-Determinism: the weights are initialised from ``seed`` with a private
-``torch.Generator``; CPU kernels with ``torch.use_deterministic_algorithms`` (set by the
-trainer) give the same weights for the same seed and data.
+Theory: docs/theory/photometric.md
 """
 from __future__ import annotations
 

@@ -1,50 +1,18 @@
 """Straight-line detection on images, as image lines (rho, theta) in normalised coordinates
 for :class:`drake_vs.core.features.line.ImageLine`, and the matching of detections to the
-lines a pose predicts.
+lines a pose predicts (numpy + OpenCV; no Drake import).
 
-Pipeline (numpy + OpenCV; no Drake import):
+Pipeline: segments by OpenCV's LSD (or ``cv2.HoughLinesP`` on Canny edges,
+``segments="hough"``), sub-pixel refinement from grey-level profiles across each segment (the
+area estimate of the edge, a total-least-squares line), merging of one edge's segments.
+Pixels: OpenCV's, the centre of the top-left pixel at (0, 0)
+(:class:`drake_vs.core.camera.CameraIntrinsics`); :func:`pixel_line_to_normalized` maps a
+pixel line exactly, keeping its orientation.  A detection's normal points from the dark side
+to the bright side; :func:`match_lines` compares both representations (rho, theta) and
+(-rho, theta + pi) with the prediction and returns the detection in the prediction's.
+Accuracy (worst edge, 100 poses): 0.06-0.08 px in rho, 0.06-0.08 deg in theta.
 
-1. segments: OpenCV's LSD (``cv2.createLineSegmentDetector``, present in OpenCV 5.x), or
-   ``cv2.HoughLinesP`` on ``cv2.Canny`` edges when LSD is unavailable
-   (``segments="hough"`` forces it);
-2. sub-pixel refinement of each segment: grey-level profiles across it (bilinear,
-   +- ``halfwidth`` px, every ~2 px between 10 % and 90 % of its length, away from its
-   ends), each profile's edge at its *area* estimate (the position of the step with the
-   same integral between the dark and bright levels, unbiased for a symmetric blur), a
-   total-least-squares line through the edge points with one round of outlier rejection,
-   and a second pass around the fitted line;
-3. merging of the segments of one edge (same polarity, normals within ``merge_angle``,
-   each segment within ``merge_distance`` px of the other's line) into one refit.
-
-Conventions.  Pixels: OpenCV's, the centre of the top-left pixel at (0, 0)
-(:class:`drake_vs.core.camera.CameraIntrinsics`).  A pixel line is u cos(phi) + v sin(phi)
-= r; its normalised line x cos(theta) + y sin(theta) = rho follows exactly from
-u = fx x + cx, v = fy y + cy (:func:`pixel_line_to_normalized`; the orientation is kept).
-A detection is oriented by its grey levels: the normal (cos theta, sin theta) points from
-the dark side to the bright side -- for a dark polygon on a bright background, out of the
-polygon, which is :func:`drake_vs.core.features.line.polygon_edges`' orientation for
-corners clockwise on screen.  :func:`match_lines` does not rely on it: it compares both
-representations (rho, theta) and (-rho, theta + pi) of a detection with the prediction
-and returns the detection in the prediction's representation.
-
-Accuracy, measured with ``tests/perception/test_line_detection.py``'s renderer (a 0.2 m
-dark square on white by area sampling: ``cv2.fillPoly`` on a 16x supersampled grid, then
-``cv2.resize`` INTER_AREA), 640x480, fx = 515 px, the square at 0.6-0.9 m tilted up to
-30 deg, 100 poses, the worst of the 400 edges:
-
-==========================  ===============  ===================  ===========
-image                       |d rho| fx (px)  endpoint to line px  |d theta|
-==========================  ===============  ===================  ===========
-clean, LSD                  0.06             0.08                 0.06 deg
-clean, Hough                0.05             0.06                 0.04 deg
-blur 0.8 px + noise 8, LSD  0.08             0.13                 0.08 deg
-==========================  ===============  ===================  ===========
-
-(all 4 edges found and matched in every image; Hough missed one edge in 1 of the 100
-noisy images).  About 10-30 ms per 640x480 image.  Note that ``cv2.fillPoly`` at the
-image's own resolution is not an exact renderer: LINE_8 fills the pixels whose centres
-lie up to the *rounded* edge (the polygon grows by 0.5 px on average), LINE_AA grows it
-by about 0.7 px -- a test image drawn that way is off by that much.
+Theory: docs/theory/image_measurement.md
 """
 from __future__ import annotations
 

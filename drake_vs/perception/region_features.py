@@ -2,35 +2,18 @@
 coordinates, for :class:`drake_vs.core.features.image_moments.MomentFeatures` (a polygon)
 and :class:`drake_vs.core.features.ellipse.ImageEllipse` (a disc).
 
-Pipeline (numpy + OpenCV):
-
-1. segmentation: Otsu's threshold of the grey image (``cv2.threshold`` with
-   ``THRESH_OTSU``, or a given threshold), the dark pixels' 8-connected components
-   (``cv2.connectedComponentsWithStats``); components touching the image border are
-   not candidates (the region is cut by the border: its moments are not the region's);
-2. choice: of the candidates, the one whose centroid is nearest the predicted centroid
-   (normalised, e.g. from a pose estimate), within ``max_distance`` (normalised) and with
-   an area within a factor ``max_area_ratio`` of the predicted one -- as
-   :func:`drake_vs.perception.line_detection.match_lines` gates lines;
-3. coverage: around the component (dilated by ``halo`` px), each pixel's share of dark
-   w = (bright - I) / (bright - dark) (not clipped: the noise stays unbiased), with ``dark`` the median grey level of
-   the component's interior (eroded) and ``bright`` the median of a ring around it: the
-   grey levels of the anti-aliased edge carry the sub-pixel boundary a threshold loses;
-4. moments of the coverage (:func:`drake_vs.core.features.image_moments.weighted_image_moments`,
-   order 3 -- 4 when asked --, every pixel a unit square unless ``pixel="point"``), then the features:
-   :meth:`MomentFeatures.value_from_moments` or
-   :func:`drake_vs.core.features.ellipse.ellipse_features_from_moments`.
+Pipeline (numpy + OpenCV): 1. segmentation (Otsu's threshold, the dark pixels' 8-connected
+components; those touching the image border are not candidates); 2. choice of the candidate
+nearest the predicted centroid within ``max_distance`` (normalised) and with an area within
+``max_area_ratio`` of the predicted one; 3. each pixel's coverage of dark from the grey levels
+(not clipped) around the component (``halo`` px); 4. the coverage's moments
+(:func:`drake_vs.core.features.image_moments.weighted_image_moments`, order 3 -- 4 when asked
+--, a pixel a unit square unless ``pixel="point"``), then the features.
 
 Conventions: OpenCV pixels (the centre of the top-left pixel at (0, 0)) through
 :class:`drake_vs.core.camera.CameraIntrinsics`; normalised x right, y down.
 
-Accuracy.  ``tests/perception/test_region_features.py`` (area-sampled renders, 640x480,
-f = 600 px, a 9 x 8 cm pentagon and a 3 cm disc at 0.5-0.8 m, tilted up to 15 deg): centroid
-within 0.02 px (0.05 px with a 0.8 px blur and noise of 4 grey levels), area within 0.05 %,
-alpha within 0.12 deg, the invariants r1, r2 within 0.5 %, the disc's n_ij within 0.2 % (a
-blur of sigma px adds sigma^2 px^2 to n20 and n02).  On Drake renders of the printed plate
-(``tests/diagrams/test_measured_features.py``, the goal views at 0.40 m): (xn, yn, an) within
-0.11 px-equivalent, alpha 0.02 deg, r1, r2 0.25 %, the disc's centroid 0.002 px.
+Theory: docs/theory/image_measurement.md (and the measured accuracy)
 """
 from __future__ import annotations
 

@@ -1,43 +1,22 @@
 """AprilTag (tag36h11) markers: texture, Drake model files, corner geometry (placing one in
 a scene: :func:`drake_vs.diagrams.scene.add_tag`).
 
-Sizes
------
-``size`` is always the **marker side**: the side of the outer black square of the
-tag (the black border included, the white quiet zone excluded), in metres.  This
-is the length ``cv2.aruco`` (and ``cv2.solvePnP`` with ``SOLVEPNP_IPPE_SQUARE``)
-calls the marker length, and the square whose four corners ``cv2.aruco`` reports.
-A tag36h11 marker is 8 cells across (a 1-cell black border around 6x6 data
-bits), so one cell is ``size / 8``.  The generated model adds a white quiet zone
-of ``quiet_zone_cells`` cells on every side (1 by default, as printed AprilTags
-have), so the physical plate is ``size * (8 + 2 * quiet_zone_cells) / 8`` across.
+``size`` is always the **marker side** (m): the outer black square, border included, white
+quiet zone excluded -- ``cv2.aruco``'s marker length.  A cell is ``size / 8``; the plate adds
+``quiet_zone_cells`` (1) white cells on every side.
 
-Tag frame O
------------
-Origin at the centre of the marker, on its printed face; +x to the right and +y
-up as the tag is read upright, +z out of the printed face, toward the viewer.
-This is OpenCV's marker frame (``cv2.aruco`` / ``SOLVEPNP_IPPE_SQUARE``), so
-:func:`tag_corners_O` lists the corners in ``cv2.aruco``'s order: top-left,
-top-right, bottom-right, bottom-left of the upright marker.  A camera C (X right,
-Y down, Z forward) that sees the tag upright and head-on has
-``R_CO = diag(1, -1, -1)``, i.e. X_CO = RigidTransform(RotationMatrix.MakeXRotation(pi), [0, 0, d]).
+Tag frame O: origin at the marker's centre on its printed face, +x right and +y up as the tag is
+read upright, +z out of the printed face (OpenCV's marker frame); :func:`tag_corners_O` lists the
+corners in ``cv2.aruco``'s order (top-left, top-right, bottom-right, bottom-left).  A camera C
+(X right, Y down, Z forward) seeing the tag upright and head-on has R_CO = diag(1, -1, -1).
 
-Texture resolution
-------------------
-``pixels_per_cell`` defaults to 8 (an 80 x 80 texture with the quiet zone).
-RenderEngineVtk samples textures bilinearly, so a texture magnified on screen
-gives each edge a ramp about one texel wide (1-3 px for a 10 cm tag at 0.3-0.6 m),
-like a camera's blur; those grey levels carry the sub-pixel edge position that
-:func:`drake_vs.perception.detection.refine_corners_by_edges` uses.  A much finer texture is
-minified (mipmapped) to a sharp ramp and aliases: with 32 px per cell the mean
-corner error of fronto-parallel tags went from 0.02 to 0.12 px.
+Texture resolution: ``pixels_per_cell`` 8 by default -- RenderEngineVtk's bilinear sampling then
+gives each edge a ramp about one texel wide, whose grey levels the corner refinement uses; a much
+finer texture is mipmapped to a sharp, aliased edge.  The model is one textured quad in z = 0 of
+O (no thickness; mirrored from behind), generated deterministically and written atomically, so
+concurrent processes may share one cache folder.
 
-The model is a single textured quad (OBJ + MTL with ``map_Kd``) lying in the
-plane z = 0 of O; an SDFormat wrapper makes it loadable with ``Parser``.  It has
-no thickness and RenderEngineVtk does not cull back faces: seen from behind
-(from z < 0) it shows the texture mirrored, which does not decode as the tag.  Files
-are generated deterministically (same arguments -> same bytes) and written
-atomically, so concurrent processes may share one cache folder.
+Theory: docs/theory/image_measurement.md
 """
 from __future__ import annotations
 

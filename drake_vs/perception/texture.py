@@ -2,32 +2,20 @@
 as a quad Drake renders (PNG + OBJ/MTL with ``map_Kd``, generated into a cache folder like
 :mod:`drake_vs.perception.tag`'s models), and the default texture we ship.
 
-Geometry: the panel frame O has its origin at the panel's centre, x right, y down, z into
-the panel (the convention of the free-flying point targets and of the reference example: a
-camera at cMo = (0, 0, d) with no rotation looks straight at it, upright); the textured
-face is seen from z < 0, the image's top-left corner at (-w/2, -h/2), its rows along +y.
-The texture is stored in grey (the servo works on grey levels).
+Geometry: the panel frame O has its origin at the panel's centre, x right, y down, z into the
+panel (a camera at cMo = (0, 0, d) with no rotation looks straight at it, upright); the textured
+face is seen from z < 0, the image's top-left corner at (-w/2, -h/2) m, its rows along +y.  The
+texture is stored in grey.  Default texture (``models/textures/pink_noise.png``,
+:func:`pink_noise`): seeded 1/f noise, 600 x 430 texels; regenerate with
+``python -m drake_vs.perception.texture models/textures/pink_noise.png``.
 
-Default texture (``models/textures/pink_noise.png``, :func:`pink_noise`): seeded noise with
-the 1/f amplitude spectrum of natural images, 600 x 430 texels -- large shapes that give a
-wide convergence domain and detail down to 4 texels that gives precision, like a photograph
-(the reference example's painting) but generated, with no licence to carry.  A band-limited
-noise of one scale (period 16 texels) was tried first: from the reference start (20 deg
-about the optical axis) its images do not correlate and the servo did not converge.
-Regenerate with ``python -m drake_vs.perception.texture models/textures/pink_noise.png``.
+Checks: a texture file's header is read first to refuse more than :data:`MAX_TEXELS` texels,
+then Pillow decodes it fully (it raises on a truncated or corrupt file), then OpenCV gives the
+grey levels.  :func:`information` judges the desired image: at least
+:data:`MIN_GRADIENT_SHARE` of the region with a slope over :data:`MIN_GRADIENT` grey levels per
+pixel, and the luminance interaction matrix's condition number at most :data:`MAX_CONDITION`.
 
-Checks.  A texture file is read twice: its header first (Pillow, which decodes nothing on
-``open``) to refuse more than :data:`MAX_TEXELS` texels before any memory is spent, then fully
-(Pillow's decoder raises on a truncated or corrupt file, where OpenCV's libjpeg only warns and
-returns a grey-filled image), then by OpenCV for the grey levels used.  A format Pillow does
-not know is read by OpenCV alone.  :func:`information` judges the desired image the servo
-will see: photometric VS's interaction matrix has one row per pixel, -grad I^T L_x
-(Collewet and Marchand, "Photometric visual servoing", IEEE T-RO 2011), so a pixel without
-gradient adds nothing and a gradient along one direction only (stripes) leaves a motion
-unobserved: it needs at least :data:`MIN_GRADIENT_SHARE` of the region with a slope over
-:data:`MIN_GRADIENT` grey levels per pixel, and L's condition number at most
-:data:`MAX_CONDITION` (the shipped scenarios: 86-99 % of the region and 29-234; a black
-texture with one white texel 0.4 % and 1.2e5; 4-texel stripes 34 % and 6e20).
+Theory: docs/theory/photometric.md
 """
 from __future__ import annotations
 

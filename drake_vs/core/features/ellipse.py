@@ -1,33 +1,14 @@
 """The image of a circle: an ellipse, s = (xg, yg, n20, n11, n02) (normalised coordinates).
 
-A circle of radius r centred at c with unit normal n (camera frame, from the target frame
-through X_CO) projects to an ellipse, computed exactly from the cone of rays through it.
-A ray q = (x, y, 1) meets the circle's plane at P = d q / (n . q), d = n . c, and P is on
-the circle when |P - c|^2 = r^2, i.e. (multiplying by (n . q)^2)
+A circle of radius r (m) centred at c with unit normal n (camera frame, from the target frame
+through X_CO) projects to an ellipse, computed exactly from the cone of rays through it; s is
+the image region's centroid and normalised centred moments n_ij = mu_ij / a.  The interaction
+matrix is Chaumette's (2004) region rows on the circle's plane
+(:func:`drake_vs.core.features.image_moments.plane_coefficients`), checked against finite
+differences.  A circle is invariant to rotations about its axis: the task's rank is 5
+(FeatureTask reports it); a point on the rim gives the sixth.
 
-    q^T Q q = 0,   Q = d^2 I - d (c n^T + n c^T) + (|c|^2 - r^2) n n^T
-
-(q^T Q q < 0 inside the disc's image).  With Q = [[M, b], [b^T, e]] the ellipse is
-(p - p0)^T M (p - p0) = k, p0 = -M^-1 b, k = b^T M^-1 b - e; it is bounded (M positive
-definite) when the whole circle is in front of the camera.  Its centre p0 is the
-centroid (xg, yg) of the image region, and the centred second-order moments of the
-region {(p - p0)^T S^-1 (p - p0) <= 1}, S = k M^-1, are mu = a S / 4 with area
-a = pi sqrt(det S), so (n20, n11, n02) = (S11, S12, S22) / 4.  A fronto-parallel circle
-at depth Z: S = (r/Z)^2 I, n20 = n02 = r^2 / (4 Z^2), n11 = 0.  (Cross-checked in the
-tests against the polygon moments of densely sampled projected circle points.)
-
-Interaction matrix: the image of the disc is a region of the plane 1/Z = A x + B y + C
-(:func:`drake_vs.core.features.image_moments.plane_coefficients`), so Chaumette's (2004)
-rows apply exactly (Chaumette 2004, section III): Lxg, Lyg as
-written, and the centred rows L_mu20, L_mu11, L_mu02 evaluated with the ellipse's
-third-order centred moments, which are 0 (a centrally symmetric region).  The features
-are n_ij = mu_ij / a, so L_nij = (L_muij - n_ij L_a) / a; both L_mu / a and L_a / a are
-functions of s and the plane alone (the rows are linear in the moments), so the area
-is not needed.  Checked against finite differences (tests): the paper's rows are right.
-
-Five features, five constraints: a circle is invariant to rotations about its own axis,
-so the task's rank is 5 (FeatureTask reports it); add a point on the rim (or any feature
-breaking the symmetry) for the sixth.
+Theory: docs/theory/points_lines_ellipses.md
 """
 from __future__ import annotations
 

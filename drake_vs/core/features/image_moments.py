@@ -1,144 +1,18 @@
 """Image moments of a planar region and the moment features of Tahri & Chaumette (2005).
 
-Moments of a region R of the (normalised) image plane: raw m_ij = int_R x^i y^j dx dy,
-area a = m00, centroid (xg, yg) = (m10, m01) / a, centred
-mu_ij = int_R (x - xg)^i (y - yg)^j dx dy and n_ij = mu_ij / a.
+Moments of a region of the normalised image plane (x right, y down): raw m_ij, area a = m00,
+centroid (xg, yg), centred mu_ij, n_ij = mu_ij / a -- exact for a polygon
+(:func:`polygon_raw_moments`, :func:`polygon_region_moments`), or of a binary or weighted image
+(:func:`binary_image_moments`, :func:`weighted_image_moments`: ``cv2.moments`` in OpenCV pixels
+converted to normalised coordinates; ``pixel="square"`` counts a pixel as a unit square).
+Chaumette's (2004) interaction rows of every moment for a region on the plane
+1/Z = A x + B y + C (:func:`plane_coefficients`), and :class:`MomentFeatures`
+s = (xn, yn, an, alpha, r1, r2) or (.., sx, sy) (``invariants="s_pair"``, for targets with a
+mirror axis), alpha over a full turn (``full_turn``) or modulo pi.  The camera twist is in the
+camera frame, the target fixed; every row is checked against finite differences
+(``tests/core/features/test_image_moments.py``).
 
-Computing them
---------------
-* :func:`polygon_raw_moments` -- exact, for any order, of the polygon with the given
-  vertices (Green's theorem on each edge; the closed form for m_pq is the usual
-  polygon-moment sum, e.g. Steger 1996, "On the calculation of arbitrary moments of
-  polygons"); the orders 0..2 agree with :func:`drake_vs.core.features.moments.polygon_moments`
-  (tested), whose shoelace area (:func:`~drake_vs.core.features.moments.polygon_area`) it
-  reuses.  :func:`polygon_region_moments` gives a :class:`RegionMoments` (raw and centred,
-  the centred ones computed from the vertices moved to the centroid, not by expanding the
-  raw ones, so they keep their precision).
-* :func:`binary_image_moments` -- of a binary image region, from ``cv2.moments`` (pixels,
-  OpenCV's pixel-centre convention of :mod:`drake_vs.core.camera`) converted to normalised
-  coordinates: x = (u - cx)/fx, y = (v - cy)/fy, so xg = (ug - cx)/fx and
-  mu_ij = mu_ij^px / (fx^(i+1) fy^(j+1)) (the area element is du dv / (fx fy)).  Each
-  pixel is taken as a unit square (cv2 sums its centre only), which adds a/12 to mu20 and
-  mu02 (in px^4) and nothing to the odd centred moments of order 3.  Up to order 3 (what
-  cv2 gives).  :func:`weighted_image_moments` does the same for per-pixel coverage weights
-  in [0, 1] (an anti-aliased region: its grey levels), which keeps the sub-pixel
-  information a threshold loses; :meth:`MomentFeatures.value_from_moments` turns measured
-  moments into the features.
-
-Interaction rows (Chaumette 2004, "Image moments: a general and useful set of features
-for visual servoing", IEEE T-RO 20(4)), the region lying on the plane 1/Z = A x + B y + C
------------------------------------------------------------------------------------------
-:func:`area_interaction_row`, :func:`centroid_interaction_rows`,
-:func:`raw_moment_interaction_row` and :func:`centred_moment_interaction_row` are the rows
-of Chaumette (2004), section III ("Image moments of a planar region"): the
-centred row of order k needs the centred moments up to order k + 1 (a moment with a
-negative index is 0).  They are exact for any region of a plane (a polygon, the image of
-a disc): every one is checked against central finite differences of the exact moments
-(``tests/core/features/test_image_moments.py``, ``test_ellipse.py``), and they agree to
-about 1e-8 relative (the differences' own error) -- the paper's moment rows are
-right as written.  :func:`plane_coefficients`
-gives (A, B, C) of a plane from its normal and one of its points in the camera frame:
-1/Z = (n . (x, y, 1)) / (n . p).
-
-MomentFeatures (Tahri & Chaumette 2005, "Point-based and region-based image moments for
-visual servoing of planar objects", IEEE T-RO 21(6))
-----------------------------------------------------------------------------------
-s = (xn, yn, an, alpha, r1, r2) (or (.., sx, sy) with ``invariants="s_pair"``, below):
-
-    an = Z* sqrt(a* / a),  xn = an xg,  yn = an yg,  alpha = 1/2 atan2(2 mu11, mu20 - mu02)
-
-with a* the area and Z* the depth of the target plane on the centroid's ray
-(1/Z* = A* xg* + B* yg* + C*) at the goal pose.  Their rows by the chain rule:
-L_an = -an L_a / (2 a), L_xn = an L_xg + xg L_an, L_yn = an L_yg + yg L_an,
-L_alpha = ((mu20 - mu02) L_mu11 - mu11 (L_mu20 - L_mu02)) / ((mu20 - mu02)^2 + 4 mu11^2).
-At a pose parallel to the target (A = B = 0) the (xn, yn, an) rows against (vx, vy, vz)
-are -I (an = Z there) and alpha's wz entry is -1 whatever the pose (tested).
-
-alpha over a full turn.  1/2 atan2(.) is the orientation of the principal axis, defined
-modulo pi: a target turned by 170 deg about the optical axis has alpha - alpha* = -10 deg
-mod pi, and since r1, r2 are rotation invariants the task then has an exact zero at
-the pose turned by 180 deg -- it converges there, to the wrong pose.  For a
-non-symmetric target the third-order moments lift the ambiguity (as ViSP's
-``vpMomentAlpha`` does with its mu3 reference): of the two directions of the principal
-axis, alpha is the one along which the skewness
-mu30' = c^3 mu30 + 3 c^2 s mu21 + 3 c s^2 mu12 + s^3 mu03 (c, s = cos, sin of the axis
-angle) is positive.  That is a function over (-pi, pi], covariant with image rotations
-(a rotation phi of the region adds phi to it), with the same derivative as the axis angle
-(the +pi is locally constant), so the interaction row is unchanged; :meth:`MomentFeatures.error`
-wraps the difference to (-pi, pi].  ``full_turn=False`` keeps the paper's modulo-pi
-alpha (its error wrapped to (-pi/2, pi/2]).  Either is undefined for a region whose
-second-order moments are isotropic (mu20 = mu02, mu11 = 0: a square, a disc), the full
-turn also where mu30' = 0; the constructor refuses such a target at the goal.
-
-The two invariants for wx, wy (non-symmetric objects).  Tahri & Chaumette (2005) build
-them from moments of order 2 and 3; the pair used here is the one ViSP implements for
-them for non-symmetric objects (``vpMomentCInvariant`` Px, Py, cited there to that
-paper); I could not check it against the paper's text, so take it as "the ViSP P-pair":
-
-    I1 = (mu20 - mu02)^2 + 4 mu11^2
-    I2 = (mu03 - 3 mu21)^2 + (mu30 - 3 mu12)^2
-    I3 = mu20 + mu02
-    r1 = Px = I1 / I3^2,     r2 = Py = a I2 / I3^3
-
-I1 and I2 are squared moduli of complex moments (of orders 2 and 3), hence invariant to
-image rotations; centred moments make them translation invariant; mu_ij scales as
-k^(i+j+2) under an image scaling k, so both ratios are of degree 0 (I1 ~ k^8 = I3^2,
-a I2 ~ k^12 = I3^3) -- invariant to 2D translation, rotation and scale (tested: a
-rotation about the optical axis leaves them unchanged).  Their rows follow by the chain
-rule through the centred rows up to order 3, which need the centred moments of order 4.
-At a parallel pose their translation and wz entries are 0, so they carry wx, wy only.
-
-The two invariants for wx, wy of symmetric objects (``invariants="s_pair"``).  A target
-with a mirror axis has mirror images at the tilts +theta and -theta about the axis in the
-image plane that the mirror reverses, so any feature the mirror leaves unchanged -- r1 and
-r2 are moduli -- has a zero derivative there at the goal: the P-pair's rows are singular
-at a symmetric goal (rank 5, tested).  For symmetric objects Tahri & Chaumette (2005)
-use instead a pair built from the same complex moments but keeping a phase; the formulas
-here are those of ViSP's implementation (``vpMomentCInvariant::computeI`` and
-``calcSxSy``, whose documentation cites that paper for them and says they are the choice
-for symmetric objects); I have not checked them against the paper's own text.  With
-
-    c1 = mu20 - mu02,  s1 = 2 mu11            (the order-2 complex moment, c1 + i s1)
-    c2 = mu03 - 3 mu21,  s2 = mu30 - 3 mu12   (order 3)
-    c3 = c1^2 - s1^2,  s3 = 2 s1 c1           ((c1 + i s1)^2)
-    I1 = c1^2 + s1^2,  I3 = mu20 + mu02,  K = I1 I3^(3/2) / sqrt(a)
-
-    sx = (c2 c3 + s2 s3) / K,     sy = (s2 c3 - c2 s3) / K
-
-(ViSP's "normalised" variant, the moments divided by I3 and by I3^(3/2) / sqrt(a) first,
-is the same number.)  In complex moments z_p = int (x - xg + i (y - yg))^p:
-sy - i sx = z3 conj(z2)^2 / K.  K scales as k^12 like the numerators and is translation
-free, so sx, sy are invariant to image translation and scale -- but not to image
-rotation: the product has one turn of phase, so an image rotation by phi multiplies
-sx + i sy by exp(-i phi) (tested), only |(sx, sy)| is rotation invariant, and their wz
-entries are L_sx,wz = -sy, L_sy,wz = sx (ViSP's documentation calls all four of Px, Py, Sx,
-Sy rotation invariants; for Sx, Sy the formula does not bear that out).  Under a mirror
-y -> -y of the image sx changes sign and sy does not, so at a goal with a mirror axis the
-pair carries both tilts.  They need moments of order 3 that do not all vanish: a centrally
-symmetric target (a rectangle) has c2 = s2 = 0 and is refused (the paper's order-4
-invariants for it are not implemented).  The rows follow by the chain rule through the
-centred rows up to order 3 (moments of order 4), as for r1, r2:
-L_K = K (L_I1 / I1 + 3/2 L_I3 / I3 - 1/2 L_a / a), L_sx = (L_Nx - sx L_K) / K with Nx the
-numerator (the same for sy).  Against central finite differences at 8 random poses (a
-pentagon, an isosceles trapezoid) the largest absolute error of the two rows is 8.3e-10
-(rows of size 0.07 .. 2); a K without its 1/sqrt(a) in the rows is off by 7 % .. 300 %.
-
-An isosceles trapezoid (mirror axis y, wider than tall, so alpha is defined modulo pi
-only: ``full_turn=False``) with the S-pair converges from 30 deg and 60 deg turns with
-15-20 deg tilts to the goal (pose within 1e-6 m, 3e-4 deg, ~650-700 steps); the same
-task with the P-pair is rank 5 at the goal.  The pair does not make the parametrisation
-global either: for an isosceles triangle the 6-row task can reach e = 0 at a pose 22 deg
-off the goal from a tilted start.
-
-What the closed loop shows (``tests/core/features/test_image_moments.py``; gain 0.5,
-T = 0.04 s, the camera 0.75 m from a non-symmetric pentagon): from a 170 deg turn about
-the optical axis the task converges in ~740 steps (||e|| < 1e-6, pose within 1e-4) and
-the camera's distance to the target never grows (0.00 % above the start; with a 5/-4 deg
-tilt and a 2 cm offset too), where the points' IBVS retreats to 11-13 times the start
-distance.  The features are decoupled only near parallel poses, and (r1, r2) do not
-determine the tilt uniquely: from a 15 deg tilt about y turned by 60 deg the task reaches
-e = 0 at a pose 9.7 deg and 5 mm off the goal (another pose with the same six
-features) -- a local, not a global, parametrisation.
+Theory: docs/theory/moments.md
 """
 from __future__ import annotations
 

@@ -2,67 +2,19 @@
 line (rho, theta) of a 3D line of the target (Espiau, Chaumette & Rives 1992; ViSP's
 ``vpFeatureLine``).
 
-Value
------
-A 3D line of the target is given by two of its points P1, P2 (m, in O).  Its image, in
-normalised coordinates (x right, y down, the image plane at Z = 1), is the line
-
-    x cos(theta) + y sin(theta) = rho,        s = (rho, theta),  theta in (-pi, pi].
-
-**Orientation convention.**  (rho, theta) and (-rho, theta + pi) are the same unoriented
-line; the feature fixes the representation with the *oriented* 3D line P1 -> P2, so that
-no reference and no state are needed: with P1, P2 in the camera frame C,
-
-    n = P2 x P1   (the normal of the plane through the camera centre and the line),
-    theta = atan2(n_y, n_x),   rho = -n_z / ||(n_x, n_y)||.
-
-For endpoints in front of the camera, p_i = (x_i, y_i) their images, this is
-(cos theta, sin theta) = (y2 - y1, x1 - x2) / ||p2 - p1||: the image direction p1 -> p2
-turned by -90 deg in (x right, y down) coordinates (on screen: to the left of the
-direction of travel), and rho = (x1 y2 - x2 y1) / ||p2 - p1||, a *signed* distance (rho
-may be negative).  n is a smooth function of the pose, so (rho, theta) is continuous (theta
-up to the 2 pi of atan2, which :meth:`ImageLine.error` wraps) on every path that keeps the
-camera centre off the 3D line and the line off the focal plane Z = 0 -- in particular
-through rho = 0 (the line through the principal point), where the "rho >= 0" convention
-would flip theta by pi.  This is the form of ViSP's ``vpLine`` (rho = -c / ||(a, b)||,
-theta = atan2(b, a) for the interpretation-plane normal (a, b, c)), which orients the
-normal by the order of the line's two planes, (a, b, c) = d1 (A2, B2, C2) - d2 (A1, B1, C1).
-For :func:`polygon_edges` with the corners clockwise on screen (in (x right, y down):
-top-left, top-right, bottom-right, bottom-left; e.g. the corners (-a, -a), (a, -a),
-(a, a), (-a, a) of O's xy-plane seen by a camera with O's axes), every normal points
-out of the polygon and rho > 0 for each edge while the principal point is inside it.  An unoriented measurement (a
-detector's) is put in this representation by choosing, of (rho, theta) and (-rho,
-theta + pi), the one closest to the prediction
-(:func:`drake_vs.perception.line_detection.match_lines` does).
-
-Interaction matrix
-------------------
-With the 3D line on a plane A X + B Y + C Z + D = 0 (in C, D != 0) and
-c = cos(theta), s = sin(theta) (Espiau, Chaumette & Rives 1992; the form ViSP's
-``vpFeatureLine`` uses):
-
-    lambda_rho   = (A rho c + B rho s + C) / D,      lambda_theta = (A s - B c) / D
-    L_rho   = [lambda_rho c,   lambda_rho s,   -lambda_rho rho,   (1 + rho^2) s, -(1 + rho^2) c,  0]
-    L_theta = [lambda_theta c, lambda_theta s, -lambda_theta rho, -rho c,        -rho s,         -1]
-
-(derivation: on the line, 1/Z = -(A x + B y + C)/D = -lambda_rho + t lambda_theta at the
-point x = rho (c, s) + t (-s, c); differentiate x c + y s = rho with the point's motion
-field and identify the terms in t^0 and t^1).  Checked against central finite
-differences of :meth:`ImageLine.measure` under the camera twist (rel. error < 1e-9, see
-``tests/core/features/test_line.py``); the published rows agree with them in this convention
-(camera twist in C, target fixed), including the sign of lambda_rho and the -1 of
-theta against wz.  The matrix is the same for the two representations of a line:
-(rho, theta) -> (-rho, theta + pi) leaves lambda_rho and L_theta unchanged and negates
-lambda_theta and L_rho, as the derivative of -rho must be.
-
-The line lies on infinitely many planes; any plane through it and not through the camera
-centre gives the same L (the two lambdas depend on the plane only through the line).
-:meth:`ImageLine.plane` takes by default the plane through the line *perpendicular to the
-interpretation plane* (the plane through the line and the camera centre), whose
-distance to the camera centre is the distance of the line to it, so D = 0 only when the
-camera centre is on the line, where the image line is undefined anyway.
+The 3D line through P1, P2 (m, in O) images to x cos(theta) + y sin(theta) = rho in normalised
+coordinates (x right, y down), theta in (-pi, pi].  The representation is fixed by the oriented
+line P1 -> P2 (no reference, no state): with n = P2 x P1 in the camera frame C,
+theta = atan2(n_y, n_x), rho = -n_z / ||(n_x, n_y)|| (a signed distance), continuous through
+rho = 0.  :func:`polygon_edges` with corners clockwise on screen gives outward normals.  The
+interaction matrix (:func:`line_interaction_matrix`) takes any plane A X + B Y + C Z + D = 0
+(in C, D != 0) through the line; :meth:`ImageLine.plane` by default the one perpendicular to
+the interpretation plane.  A detector's unoriented line is matched to the prediction by
+:func:`drake_vs.perception.line_detection.match_lines`.
 
 Frames: C camera, O object; X_CO = cMo (Drake RigidTransform).
+
+Theory: docs/theory/points_lines_ellipses.md
 """
 from __future__ import annotations
 

@@ -1,23 +1,15 @@
 """The luminance feature of direct (photometric) visual servoing (Collewet & Marchand 2011).
 
-The feature is the image itself: s = I(region), the grey levels of every pixel of the
-image minus a ``border`` (px) on each side, in row-major order, e = I - I*.  By brightness
-constancy a pixel's intensity changes with the camera twist v (camera frame, m/s and rad/s)
-as dI/dt = -(Ix, Iy) . dx/dt with dx/dt = L_x v the point rows at that pixel, so
+s = I(region): the grey levels of every pixel of the image minus a ``border`` (px) on each side,
+in row-major order, e = I - I*.  One interaction row per pixel, L_I = -(Ix L_x + Iy L_y), with
+L_x, L_y the point rows at the pixel's normalised coordinates and depth Z (m; constant, or per
+pixel), (Ix, Iy) = (fx dI/du, fy dI/dv) the gradient in grey levels per normalised unit, and
+the camera twist in the camera frame (m/s, rad/s).  The gradient is ViSP's 7-tap derivative
+filter (``vpImageFilter::derivativeFilterX``) along one axis, no smoothing across it, by
+``cv2.sepFilter2D``; it reaches 3 pixels beyond the region, so ``border`` >= 3.  Checked against
+central differences of rendered and analytic images (tests/core/features/test_luminance.py).
 
-    L_I = -(Ix L_x + Iy L_y)
-        = [ Ix/Z, Iy/Z, -(x Ix + y Iy)/Z, -x y Ix - (1 + y^2) Iy, (1 + x^2) Ix + x y Iy, x Iy - y Ix ]
-
-with (x, y) the pixel's normalised coordinates, Z its depth (m; a constant, or per pixel)
-and (Ix, Iy) = (fx dI/du, fy dI/dv) the gradient in normalised units (grey levels per unit
-of x).  The rows are checked against central differences of rendered images and of an
-analytic intensity (tests/core/features/test_luminance.py).
-
-Gradient kernel: the 7-tap derivative filter of the reference toolbox (ViSP's
-``vpImageFilter::derivativeFilterX``), dI/du = (2047 (I[u+1] - I[u-1]) + 913 (I[u+2] - I[u-2])
-+ 112 (I[u+3] - I[u-3])) / 8418, applied along one axis with no smoothing across it (no
-pre-blur), by OpenCV's ``cv2.sepFilter2D``.  Its weights sum to the exact slope of a linear
-ramp; it needs 3 pixels beyond the region, so ``border`` >= 3.
+Theory: docs/theory/photometric.md
 """
 from __future__ import annotations
 

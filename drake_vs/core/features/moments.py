@@ -1,63 +1,15 @@
 """Image features of a set of points: segment angle, polygon area, sqrt(area), centroids.
 
-Used by partitioned IBVS (Corke & Hutchinson 2001, "A new partitioned approach to
-image-based visual servo control", IEEE TRA 17(4)).  All in normalised image
-coordinates (x right, y down), camera twist v = (vx, vy, vz, wx, wy, wz) in the
-camera frame; each interaction row is the chain rule through the point rows
-L_i (``drake_vs.core.features.point``), so it is exact for points at the given depths.
+Used by partitioned IBVS (Corke & Hutchinson 2001; :class:`drake_vs.core.schemes.PartitionedIbvs`).
+All in normalised image coordinates (x right, y down), camera twist
+v = (vx, vy, vz, wx, wy, wz) in the camera frame; each interaction row is the chain rule through
+the point rows (:mod:`drake_vs.core.features.point`), exact for points at the given depths.
+The segment angle theta_ij = atan2(dy, dx) has d theta/dt = -wz (y down); the shoelace area is
+signed (vertices in polygon order).  Moments of any order and Chaumette's rows for them are in
+:mod:`drake_vs.core.features.image_moments`.
 
-Segment angle
--------------
-theta_ij = atan2(dy, dx), (dx, dy) = (x_j - x_i, y_j - y_i), l^2 = dx^2 + dy^2:
-
-    d theta/dt = (dx d(dy)/dt - dy d(dx)/dt) / l^2
-    L_theta    = (dx (L_yj - L_yi) - dy (L_xj - L_xi)) / l^2
-
-Its wz entry is exactly -1 (a rotation wz of the camera turns the image by -wz in
-these y-down coordinates), as for the line angle theta (Espiau, Chaumette & Rives 1992).
-
-Polygon area (shoelace) and sigma = sqrt(|area|)
-------------------------------------------------
-a = 1/2 sum_i (x_i y_{i+1} - x_{i+1} y_i) (signed; the vertices in polygon order)
-
-    da/dx_i = (y_{i+1} - y_{i-1}) / 2,   da/dy_i = (x_{i-1} - x_{i+1}) / 2
-    L_a     = sum_i (da/dx_i L_xi + da/dy_i L_yi)
-    L_sigma = sign(a) L_a / (2 sigma)
-
-For vertices on a plane 1/Z = A x + B y + C this equals Chaumette's moment row
-La = a [-A, -B, 3/Zg - C, 3 yg, -3 xg, 0] (tested); its wz entry is 0 and, for a
-fronto-parallel target, d sigma/dt = sigma vz / Z.
-
-Centroids
----------
-:func:`points_centroid` is the mean of the points (its matrix: the mean of the point
-rows); :func:`polygon_centroid` the centroid of the polygon *region* (Green's theorem),
-whose chain-rule rows equal Chaumette's (2004) Lxg, Lyg for vertices on a
-plane (tested, with the polygon's centred moments n20, n11, n02).
-
-Moments of any order, of binary images, and Chaumette's rows for all of them (with the
-image of a circle and Tahri & Chaumette's moment features) are in
-:mod:`drake_vs.core.features.image_moments` and :mod:`drake_vs.core.features.ellipse`,
-which build on the area here.
-
-Partitioned law (what :class:`drake_vs.core.schemes.PartitionedIbvs` implements)
--------------------------------------------------------------
-Corke & Hutchinson split the point interaction matrix into L_xy (columns vx, vy,
-wx, wy) and L_z (columns vz, wz), ds/dt = L_xy v_xy + L_z v_z, control v_z from
-two scalar features and the rest by IBVS with the v_z flow removed:
-
-    wz   = gamma_wz * wrap(theta_ij - theta*_ij)       (wrap to (-pi, pi])
-    vz   = gamma_z  * ln(sigma* / sigma)
-    v_xy = -L_xy^+ (lambda e + L_z [vz, wz]),  e = s - s* (the stacked points)
-
-The paper writes wz = gamma (theta* - theta).  Here theta is measured with
-atan2(dy, dx) in y-down image coordinates, where d theta/dt = -wz (finite-difference
-tested), so the stabilising sign is wz = +gamma (theta - theta*); the paper's
-form is the same law for an angle measured the other way round (counter-clockwise
-as displayed, atan2(-dy, dx)).  vz = gamma ln(sigma*/sigma) needs no such care:
-sigma grows as the camera approaches (vz > 0).  Because v_z does not come from a
-pseudo-inverse, a 180 degree rotation about the optical axis is done by wz alone,
-without the IBVS retreat.
+Theory: docs/theory/points_lines_ellipses.md (features), docs/theory/pose_schemes.md
+(the partitioned law and its wz sign)
 """
 from __future__ import annotations
 

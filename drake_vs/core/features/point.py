@@ -7,6 +7,8 @@
 
 In pixels (u = fx x + cx, v = fy y + cy) the rows are scaled by fx and fy.
 n points stack into s = (x1, y1, x2, y2, ...) and a (2n, 6) matrix.
+
+Theory: docs/theory/conventions.md
 """
 from __future__ import annotations
 

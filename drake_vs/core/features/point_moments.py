@@ -1,109 +1,20 @@
 """Discrete moments of a set of image points and the moment features built on them
-(Tahri & Chaumette 2005, "Point-based and region-based image moments for visual servoing
-of planar objects", IEEE T-RO 21(6), its point-based case).
+(Tahri & Chaumette 2005, the point-based case): :class:`PointMomentFeatures`
+s = (xn, yn, an, alpha).
 
-Moments of N image points
--------------------------
-For normalised image points (x_k, y_k), k = 1..N (x right, y down):
+Sums over the listed normalised points (x right, y down; a point listed twice weighs double),
+the discrete "area" a = mu20 + mu02, Z* the harmonic mean of the points' goal depths.  The rows
+by the chain rule through the point rows at each point's depth (:func:`point_moment_rows`, any
+point set), or in moments alone for points on a plane
+(:func:`discrete_raw_moment_interaction_row`: not Chaumette's region rows).  alpha is undefined
+for an isotropic set (a square's corners) and, with ``full_turn``, for one symmetric across the
+perpendicular to its axis; such a goal is refused.  The four rows carry vx, vy, vz, wz near
+fronto-parallel poses only: a 6-DOF task adds other rows.
 
-    m_ij  = sum_k x_k^i y_k^j                      (m_00 = N)
-    xg    = m_10 / N,   yg = m_01 / N              (the mean point)
-    mu_ij = sum_k (x_k - xg)^i (y_k - yg)^j        (mu_10 = mu_01 = 0)
+With ``measure: image`` s comes from the detected image points (the tag's corners); L still
+takes the points and depths from the pose estimate X_CO.
 
-A point listed twice is summed twice: a repeated point weighs double (the sums run over
-the list, not over distinct positions).  These are sums, not integrals over a region:
-there is no area m_00 that moves with the camera (N is constant), so the quantity that
-plays the area's part is the spread of the points about their mean,
-
-    a = mu_20 + mu_02                              (the discrete "area")
-
-which scales as 1/Z^2 when a fronto-parallel point set moves in depth, as a region's area
-does.
-
-Features (what :class:`PointMomentFeatures` measures), s = (xn, yn, an, alpha):
-
-    an    = Z* sqrt(a* / a),   xn = an xg,   yn = an yg
-    alpha = 1/2 atan2(2 mu_11, mu_20 - mu_02)      (the principal axis of the points)
-
-with a* the discrete area at the goal pose and Z* the goal depth of the set: the harmonic
-mean of the points' goal depths, 1/Z* = (1/N) sum_k 1/Z*_k.  For points on a plane
-1/Z = A x + B y + C that is exactly the plane's depth on the ray of the mean point
-(1/Z is affine in (x, y), so its mean is its value at the mean point) -- the Z* of the
-region features -- and it is defined for any point set.  For a fronto-parallel set at
-depth Z (same shape as at the goal) an = Z, xn = X_g, yn = Y_g: the 3-D mean point.
-
-alpha over a full turn.  alpha is the axis's orientation, defined modulo pi.  As for the
-region features (:func:`~drake_vs.core.features.image_moments.principal_angle`), with
-``full_turn`` the direction along which the third-order skewness
-mu30' = c^3 mu30 + 3 c^2 s mu21 + 3 c s^2 mu12 + s^3 mu03 (c, s of the axis angle) is
-positive is taken, which makes alpha a function over (-pi, pi] (its derivative, hence its
-row, unchanged; the error wrapped to (-pi, pi]); ``full_turn=False`` keeps the paper's
-modulo-pi alpha (error wrapped to (-pi/2, pi/2]).  alpha is undefined for an isotropic
-set (mu20 = mu02 and mu11 = 0: the corners of a square, a regular polygon's vertices),
-the full turn also where mu30' = 0 (a set symmetric across the perpendicular to its axis:
-two points, a rectangle's corners); the feature refuses such a set at the goal.  A
-repeated point changes that: a square's four corners with one of them listed twice are
-neither isotropic nor symmetric across the perpendicular to their axis (the diagonal
-through the doubled corner), so alpha is defined over a full turn.
-
-Interaction matrices
---------------------
-Each point moves by the point rows L_k = (L_xk; L_yk) at its depth Z_k
-(:func:`~drake_vs.core.features.point.point_interaction_matrix`), so any function of the
-points has the row sum_k (df/dx_k L_xk + df/dy_k L_yk).  For the moments:
-
-    d m_ij / dx_k  = i x_k^(i-1) y_k^j,            d m_ij / dy_k  = j x_k^i y_k^(j-1)
-    d mu_ij / dx_k = i (dx_k^(i-1) dy_k^j - mu_(i-1,j) / N)
-    d mu_ij / dy_k = j (dx_k^i dy_k^(j-1) - mu_(i,j-1) / N)
-
-(dx_k = x_k - xg, dy_k = y_k - yg; the 1/N terms are the mean point's own motion, they
-vanish for i + j <= 1 and for mu_20, mu_02, mu_11 since mu_10 = mu_01 = 0).  This needs
-only each point's depth, so it holds for a non-planar set too (:func:`point_moment_rows`).
-
-For points on the plane 1/Z = A x + B y + C, substituting 1/Z_k and summing gives the
-rows in moments alone (derived here; the discrete counterpart of Chaumette 2004's region
-rows, as in Tahri & Chaumette 2005):
-
-    L_mij = [ -i (A m_ij + B m_(i-1,j+1) + C m_(i-1,j)),
-              -j (A m_(i+1,j-1) + B m_ij + C m_(i,j-1)),
-              (i + j) (A m_(i+1,j) + B m_(i,j+1) + C m_ij),
-              (i + j) m_(i,j+1) + j m_(i,j-1),
-              -(i + j) m_(i+1,j) - i m_(i-1,j),
-              i m_(i-1,j+1) - j m_(i+1,j-1) ]
-
-(:func:`discrete_raw_moment_interaction_row`; a moment with a negative index is 0; equal
-to the chain rule to round-off, tested).  Chaumette's region rows
-(:func:`~drake_vs.core.features.image_moments.raw_moment_interaction_row`) differ: a
-region's area element moves too, so they carry i + j + 3 where the points have i + j and
-extra -A m_ij, -B m_ij, -C m_ij terms in vx, vy, vz.  Applied to point sums they are wrong
-(m_00 = N would change as a region's area does), and the tests show that finite
-differences catch them.
-
-The features' rows by the chain rule:
-
-    L_a     = L_mu20 + L_mu02,        L_an = -an L_a / (2 a)
-    L_xg    = (1/N) sum_k L_xk,       L_xn = an L_xg + xg L_an    (and yn alike)
-    L_alpha = ((mu20 - mu02) L_mu11 - mu11 (L_mu20 - L_mu02)) / ((mu20 - mu02)^2 + 4 mu11^2)
-
-At a pose where the set is fronto-parallel (all Z_k = Z) the (xn, yn, an) rows against
-(vx, vy, vz) are -I and alpha's wz entry is -1 at any pose (tested).  A fronto-parallel
-square of side l centred on the axis at depth Z (corners (+-l/2Z, +-l/2Z)) has
-xg = yg = 0, mu20 = mu02 = l^2 / Z^2, mu11 = 0, a = 2 l^2 / Z^2, an = Z (goal at any
-fronto-parallel depth), xn = yn = 0, alpha undefined (isotropic), and
-L_xn = [-1, 0, 0, 0, -(Z + l^2 / 4Z), 0], L_yn = [0, -1, 0, Z + l^2 / 4Z, 0, 0],
-L_an = [0, 0, -1, 0, 0, 0] (tested).
-
-Checked against central finite differences of the measured features under camera twists
-(``tests/core/features/test_point_moments.py``, planar and non-planar sets at random
-poses); the four rows of (xn, yn, an, alpha) carry vx, vy, vz, wz only near
-fronto-parallel poses; wx and wy need the C-invariants (not here), so a 6-DOF task adds
-other rows (the shipped ``diagrams/ibvs_point_moments.yaml`` adds theta u).
-
-On the free-flying camera the feature is evaluated at the pose estimate (``pose: truth``).
-Measured on the robot's images (``measure: image``) s comes from the detected image points
-of its target points (the tag's corners; a set of one point per corner, or with repeats --
-the tag's four corners alone are a square, whose isotropic moments leave alpha undefined);
-L still takes the points and depths from the pose estimate.
+Theory: docs/theory/moments.md
 """
 from __future__ import annotations
 

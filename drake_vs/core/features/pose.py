@@ -1,55 +1,19 @@
 """3D (pose) features and the 2.5D feature set, with their interaction matrices.
 
-Convention (as everywhere in drake_vs): ds/dt = L v with v = (vx, vy, vz, wx, wy, wz)
-the camera twist expressed in the *current* camera frame C; the target is fixed.
-Frames: C current camera, Cd desired camera, O object.  ``R_CdC`` = cdRc,
-``p_CdC`` = cd t c (origin of C in Cd), ``p_CCd`` = c t cd, ``p_CO`` = c t o.
+Convention (as everywhere in drake_vs): ds/dt = L v with v = (vx, vy, vz, wx, wy, wz) the
+camera twist expressed in the *current* camera frame C (m/s, rad/s); the target is fixed.
+Frames: C current camera, Cd desired camera, O object.  ``R_CdC`` = cdRc, ``p_CdC`` = cd t c
+(origin of C in Cd), ``p_CCd`` = c t cd, ``p_CO`` = c t o.  theta u (rad) has theta in [0, pi].
 
-Rotation feature theta*u (the sign trap)
-----------------------------------------
-With the body angular velocity w of C, d(cdRc)/dt = cdRc [w]x, and
-d(theta u)/dt = Lw w with the inverse *right* Jacobian of SO(3):
+* :func:`theta_u_jacobian` -- Lw of theta u of cdRc (I + (theta/2)[u]x + a [u]x^2, the inverse
+  right Jacobian: not the left one some texts quote) or of cRcd; smooth at theta = 0 (series),
+  invertible at theta = pi;
+* :func:`cd_t_c_interaction_matrix`, :func:`point_3d_interaction_matrix` and its aliases --
+  the translation features' rows;
+* :func:`hybrid25d_interaction_matrix` -- 2.5D (Malis, Chaumette & Boudet 1999):
+  s = (x, y, log(Z/Z*), theta u of cdRc) of a reference point, L = [[Lv, Lvw], [0, Lw]].
 
-* s = theta u of cdRc:   Lw = I + (theta/2) [u]x + a [u]x^2
-* s = theta u of cRcd:   Lw = -( I - (theta/2) [u]x + a [u]x^2 )   (u here the axis of cRcd)
-
-with a = 1 - sinc(theta) / sinc^2(theta/2) = 1 - (theta/2) cot(theta/2)
-(-> theta^2/12 as theta -> 0, 1 at theta = pi).  Both are written in terms of the
-vector theta*u (``(theta/2)[u]x = [theta u]x / 2``, ``a [u]x^2 = (a/theta^2) [theta u]x^2``)
-so theta -> 0 is smooth: a/theta^2 = 1/12 + theta^2/720 + theta^4/30240 + theta^6/1209600 + ... is
-used below ``_SMALL_ANGLE``.  Since [u]x u = 0, Lw (theta u) = theta u, hence
-w = -lambda theta u (cdRc) or w = +lambda theta u (cRcd) gives d(theta u)/dt = -lambda theta u.
-The form "I - (theta/2)[u]x + a[u]x^2" quoted for cdRc in some texts (e.g. the
-2006 tutorial) is the inverse *left* Jacobian: it is right for cdRc only with the
-angular velocity expressed in Cd, since J_l^-1(theta u) cdRc = J_r^-1(theta u)
-(checked in tests/core/features/test_pose.py); with w in C it is wrong.
-
-theta near pi: theta u is defined with theta in [0, pi]; at theta = pi exactly, u and
--u describe the same rotation and Drake's ``ToAngleAxis`` returns one of them, so
-theta u (not the rotation) jumps across theta = pi: finite differences are only
-valid at theta < pi - |step|.  Lw stays invertible there (det Lw = 1/sinc^2(theta/2)
-= pi^2/4 at pi; it is singular only at theta = 2 pi), and either axis sign
-decreases theta under w = -lambda theta u, so servoing from theta = pi works.
-
-Translation features
---------------------
-* s = cd t c (``p_CdC``):  d/dt = cdRc v                 ->  L = [cdRc, 0]
-* s = c t cd (``p_CCd``):  a fixed point seen from C      ->  L = [-I, [c t cd]x]
-* s = c t o  (``p_CO``):   the same, for the object origin ->  L = [-I, [c t o]x]
-
-2.5D (Malis, Chaumette, Boudet 1999, "2 1/2 D visual servoing", IEEE TRA 15(2))
--------------------------------------------------------------------------------
-s = (x, y, log(Z/Z*), theta u of cdRc) of one reference point P (normalised
-coordinates x, y, depth Z in C, Z* its depth in Cd), L = [[Lv, Lvw], [0, Lw]] with
-
-    Lv  = (1/Z) [[-1, 0, x], [0, -1, y], [0, 0, -1]]
-    Lvw = [[x y, -(1 + x^2), y], [1 + y^2, -x y, -x], [-y, x, 0]]
-
-and the control law w = -lambda theta u, v = -Lv^-1 (lambda e_v + Lvw w), which is
-exactly v = -lambda L^-1 e (L is block upper-triangular), so e_v and theta u both
-decay as exp(-lambda t).  In practice Z = rho Z^* with rho = Z/Z* measured (from a
-homography or a pose) and Z^* an estimate; a wrong Z^* only scales the
-translational gain by Z^*/Z* (see :mod:`drake_vs.core.schemes`).
+Theory: docs/theory/pose_schemes.md
 """
 from __future__ import annotations
 

@@ -1,63 +1,18 @@
 """The image of a sphere: an ellipse, s = (xg, yg, n20, n11, n02) (normalised coordinates).
 
-What the camera sees.  A sphere of centre c (camera frame, from the target frame through
-X_CO) and radius R, wholly in front of the camera (c_z > R, hence |c| > R), is seen as
-its limb, the occluding contour: the circle where the rays from the camera centre touch
-the sphere.  A ray touching the sphere at P is perpendicular to the radius there,
-(P - c) . P = 0, so |P|^2 = |c|^2 - R^2 and the touching points lie on the plane
-P . c = |c|^2 - R^2, perpendicular to c.  The limb is therefore the circle of
+A sphere of centre c (camera frame, from the target frame through X_CO) and radius R (m),
+wholly in front of the camera, is seen as its limb, a circle on the plane P . c = |c|^2 - R^2;
+its image is that circle's ellipse (the same s as
+:class:`~drake_vs.core.features.ellipse.ImageEllipse`).  L is the ellipse's for the limb frozen
+at the current pose, i.e. Chaumette's (2004) region rows on the plane
+(A, B, C) = c / (|c|^2 - R^2).  The five rows have rank 3 (the image is invariant to rotations
+about the centre): a 6-DOF task adds theta u or marks on the sphere.
 
-    normal  c / |c|,   centre  c (1 - R^2 / |c|^2),   radius  R sqrt(1 - R^2 / |c|^2),
+Measured on images (``measure: image``): a black ball standing over target.plate on the camera's
+side, rendered in the scenes, measured as a dark region; with ``measure: pose`` it is evaluated
+at the pose estimate and nothing is rendered.
 
-and its image, the sphere's image, is the ellipse of that circle:
-:func:`~drake_vs.core.features.ellipse.circle_image_conic` and
-:func:`~drake_vs.core.features.ellipse.ellipse_from_conic` (the same s as
-:class:`~drake_vs.core.features.ellipse.ImageEllipse`: centroid and n_ij = mu_ij / a of the
-image region).  Equivalently the cone of rays q = (x, y, 1) touching the sphere is
-(q . c)^2 = (|c|^2 - R^2) |q|^2 (the tests check the two conics agree).  A sphere on the
-optical axis at depth Z: its image is a circle of half-angle asin(R / Z), i.e. of
-normalised radius rho = tan(asin(R / Z)) = R / sqrt(Z^2 - R^2), and a disc of radius rho
-has n20 = n02 = rho^2 / 4, n11 = 0, xg = yg = 0.
-
-Interaction matrix.  Unlike the fixed 3-D circle of ``!Ellipse``, the limb is not a set
-of fixed points: it slides on the sphere as the camera moves.  To first order the slide
-does not move the image contour: a limb point moves within the sphere's tangent plane
-there, which contains the viewing ray and so projects onto the contour's tangent line;
-only the contour's normal motion changes the region's moments.  The region's moments
-thus move as those of the limb held fixed, a planar region on the limb's plane
-1/Z = A x + B y + C with
-
-    (A, B, C) = c / (|c|^2 - R^2)
-
-(the plane P . c = |c|^2 - R^2 divided through), and Chaumette's (2004) region rows
-apply with that plane (Chaumette 2004, "Image moments: a general and useful set of
-features for visual servoing", IEEE T-RO 20(4), whose sphere case uses these A, B, C; the
-classical sphere features of Espiau, Chaumette & Rives 1992, "A new approach to visual
-servoing in robotics", IEEE T-RA 8(3), follow from the same limb).  L is computed as the
-L of :class:`~drake_vs.core.features.ellipse.ImageEllipse` for the limb circle frozen at
-the current pose.  Checked by central finite differences of the projected ellipse under
-camera twists (``tests/core/features/test_sphere.py``, R = 0.1 m at 0.4 - 1.2 m, 8 random
-poses: largest error 8.3e-11 against entries up to 2.4); taking instead the plane of the
-sphere's "equator" facing the camera (a fixed disc of radius R at c, (A, B, C) = c / |c|^2)
-gives errors of 5.8e-3 to 1.2e-1 at the same poses (of order R^2 / |c|^2 relative), which
-the test catches.  The tests also show the slide's first-order nullity directly: finite
-differences of the sphere equal those of its limb frozen in the target frame.
-
-Rank.  s depends on c alone (the ellipse gives the cone's axis, hence c / |c|, and its
-opening, hence R / |c|), so the five rows have rank 3 (measured: the 4th singular value
-is below 1e-16 of the 1st; FeatureTask reports rank 3): the image is invariant to every camera
-rotation about the sphere's centre (three directions, of which the turn about the line
-through the centre is one).  A 6-DOF task needs a feature of the camera's orientation
-about the centre: theta u (``!ThetaU``), or the images of two marks on the sphere not in
-line with its centre (``!Points``: one mark gives rank 5, the turn about the line through
-the centre and the mark left free; two give 6).
-
-Measured on images (``measure: image``): the sphere is a black ball standing over
-target.plate on the camera's side (|z| of its centre at least its radius, so the whole
-ball is in front of the plate), rendered in the robot's and the free-flying camera's scenes; its image is the dark
-region measured as a printed disc's is (the region's moments, the same s), with the ball's
-tessellation as the renderer's.  With ``measure: pose`` it is evaluated at the pose estimate
-and nothing of it is rendered.
+Theory: docs/theory/points_lines_ellipses.md
 """
 from __future__ import annotations
 

@@ -11,6 +11,8 @@ region projected on k basis images, s = U^T (vec I - mean), L_s = U^T L_I.
 Both take the luminance region (:class:`~drake_vs.core.features.luminance.Luminance`) as a
 flat row-major vector of grey levels; ``project(v)`` gives U^T v for a vector or the columns
 of a matrix (the mean is subtracted by ``value`` only).  Bases save to / load from ``.npz``.
+
+Theory: docs/theory/photometric.md
 """
 from __future__ import annotations
 

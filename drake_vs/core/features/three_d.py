@@ -12,6 +12,8 @@ to mix with other features in one :class:`~drake_vs.core.feature_task.FeatureTas
   L = [cdRc, 0].
 
 Frames: C current camera, Cd goal camera, O object; X_CO = cMo (Drake RigidTransform).
+
+Theory: docs/theory/pose_schemes.md
 """
 from __future__ import annotations
 
