@@ -16,7 +16,9 @@ CELLS = [
     ("md", """\
 # drake-vs from Python
 
-Five short steps, about a minute on two cores:
+Five short steps: about 30 s of computing (measured: 28 s of CPU time; 48 s for the cells
+on a two-core machine busy with other work, 61 s with `jupyter nbconvert --execute`
+starting the kernel); the last cell prints how long it took here:
 
 1. **free-flying IBVS** from a shipped scenario (`diagrams/ibvs_four_points.yaml`) with
    `drake_vs.run`, its summary and a plot;
@@ -33,11 +35,15 @@ Every call below is the package's scripting API: `import drake_vs` and the names
 blocks in `drake_vs.config`, the loop's stability math in `drake_vs.stability`).  The rest of
 the package is internal and may move between versions.
 
-Run it from a clone of the repository (it reads the scenarios in `diagrams/`), with the
-package and its test extra installed: `.venv/bin/pip install ".[test]"`, then
-`.venv/bin/jupyter lab tutorials/drake_vs_tutorial.ipynb` (or `jupyter notebook`, or
-VS Code, with the `.venv` kernel).  Results go to a temporary folder (printed below), never
-into the repository."""),
+Run it from a clone of the repository (it reads the scenarios in `diagrams/`), in the
+clone's virtual environment, with the package and its `notebook` extra (JupyterLab, nbconvert,
+the kernel) installed:
+
+    pip install -e ".[notebook]"
+    jupyter lab tutorials/drake_vs_tutorial.ipynb
+
+(or, without a browser, `jupyter nbconvert --to notebook --execute tutorials/drake_vs_tutorial.ipynb`).
+Results go to a temporary folder (printed below), never into the repository."""),
     ("code", """\
 import copy
 import json
@@ -133,7 +139,8 @@ rows = ["| law | status | steps to threshold | final px error | max depth (m) | 
         "|---|---|---|---|---|---|"]
 for name, r in runs.items():
     s = r.summary
-    rows.append(f"| {name} | {s['status']} | {s['steps_to_threshold']} | {s['final_pixel_error_norm']:.2e} "
+    reached = "not reached" if s["steps_to_threshold"] is None else s["steps_to_threshold"]
+    rows.append(f"| {name} | {s['status']} | {reached} | {s['final_pixel_error_norm']:.2e} "
                 f"| {s['max_depth']:.3f} | {s['camera_path_length']:.3f} |")
 display(Markdown("\\n".join(rows)))
 
@@ -169,7 +176,7 @@ and simulate that diagram with `drake_vs.simulate(diagram, scenario)`."""),
 colour and depth at 30 Hz, OpenCV detects the tag's corners, the servo law's camera twist goes
 through the hand-eye transform and the Jacobian to a 1 kHz joint loop.  Two edits keep this
 cell short: no Meshcat recording (`platform.meshcat = False`) and the run ends at the pixel
-threshold (`stop.stop_at_threshold = True`, about 4 s simulated, about 10 s of wall time)."""),
+threshold (`stop.stop_at_threshold = True`: 4.1 s simulated, 11 s of wall time measured)."""),
     ("code", """\
 robot = drake_vs.load_scenario(str(DIAGRAMS / "eye_in_hand_ibvs.yaml"))
 robot.platform.meshcat = False
@@ -256,6 +263,7 @@ The last cell sums up what the tutorial checked (`tests/test_tutorial.py` reads 
     ("code", """\
 status = {"ok": all(CHECKS.values()), "checks": CHECKS, "seconds": round(time.perf_counter() - T0, 1),
           "python": sys.executable, "prefix": sys.prefix, "out": str(OUT)}
+print(f"the tutorial's cells took {status['seconds']:g} s; checks {'all hold' if status['ok'] else 'FAILED'}")
 print("TUTORIAL_STATUS " + json.dumps(status))"""),
 ]
 

@@ -659,12 +659,13 @@ def cmd(args) -> int:
               file=sys.stderr)
         return EXIT_BAD_INPUT
     missing = [m for m in ("distributed", "pandas", "pyarrow") if importlib.util.find_spec(m) is None]
-    if missing:
+    dry_run = getattr(args, "dry_run", False)      # checks the file: the extra is for running it
+    if missing and not dry_run:
         print(f"drake-vs: campaign needs the 'campaign' extra ({', '.join(missing)} missing): "
               "pip install 'drake-vs[campaign]'", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
-        if args.scheduler is not None:
+        if args.scheduler is not None and not missing:
             check_scheduler(args.scheduler)
         c = load_campaign(args.campaign, repeats=getattr(args, "repeats", None), only=tuple(getattr(args, "only", None) or ()))
         p = plan(c)
@@ -672,9 +673,11 @@ def cmd(args) -> int:
                  f"{len(c.cells)} of {c.n_cells} cells x {c.repeats}: --only {', '.join(c.only)}")
         line = (f"campaign       {c.name}: {c.n_selected} runs ({cells}), batches of "
                 f"{p.batch}, {p.label}")
-        if getattr(args, "dry_run", False):
+        if dry_run:
             print(line)
             print("dry run        the campaign file and every parameter's extremes were checked; nothing run")
+            if missing:
+                print(f"to run it      pip install 'drake-vs[campaign]' ({', '.join(missing)} missing)")
             return EXIT_OK
         check_out(c, args.out, args.resume)          # nothing written before the cluster answers
         client, cluster = connect(args.workers, args.scheduler)
