@@ -20,7 +20,6 @@ release = version = drake_vs.__version__
 extensions = [
     "myst_parser",
     "sphinx.ext.autodoc",
-    "sphinx.ext.napoleon",
     "sphinx.ext.mathjax",
     "sphinx.ext.viewcode",
     "scenario_reference",
@@ -37,8 +36,6 @@ autodoc_member_order = "bysource"
 # members defined in each module only (a module's __all__ may re-export another's class)
 autodoc_default_options = {"members": True, "show-inheritance": False, "ignore-module-all": True}
 autodoc_typehints = "description"
-napoleon_google_docstring = False
-napoleon_numpy_docstring = True
 
 html_theme = "pydata_sphinx_theme"
 html_title = f"drake-vs {release}"

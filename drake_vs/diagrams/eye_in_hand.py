@@ -1,5 +1,5 @@
 """The eye-in-hand robot diagram: a 1 kHz arm, a 30 Hz RGB-D camera on its flange,
-AprilTag detection, IBVS at the camera rate, and the 1 kHz joint loop.
+AprilTag detection, IBVS at the camera rate, and the 1 kHz joint loop::
 
     FrameCapture (renders through SceneGraph) ─color, depth, image_time─> TagDetector ─corners─> PixelsToFeatures
         (30 Hz: capture at offset + k/fps,                                 │ features, depths, visible

@@ -1,5 +1,5 @@
 """The eye-in-hand photometric diagram: the arm servoing to a textured panel on the grey
-images its 30 Hz camera renders.
+images its 30 Hz camera renders::
 
     FrameCapture (station) ─color, depth─> GreyImage ─image, depth─> ServoController (photometric task,
         (capture at offset + k/fps, output_delay later)               sampled processing_delay after each frame)

@@ -1,5 +1,5 @@
 """The eye-to-hand robot diagram: a camera fixed in the workcell watches an AprilTag on the
-arm's flange; IBVS at the camera rate moves the arm until the tag's image is at its goal.
+arm's flange; IBVS at the camera rate moves the arm until the tag's image is at its goal::
 
     FrameCapture (fixed at X_WC) ─color, depth, image_time─> TagDetector ─corners─> PixelsToFeatures
                                                                         │ features, depths, visible

@@ -1,5 +1,5 @@
 """The robot station: arm, workcell, tag, joint controller and flange camera -- like
-Drake's ``MakeHardwareStation``, for any arm model file.
+Drake's ``MakeHardwareStation``, for any arm model file::
 
     builder = DiagramBuilder()
     station = MakeStation(builder, RobotConfig(), q0, camera, SensorConfig(),

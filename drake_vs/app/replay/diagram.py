@@ -1,4 +1,4 @@
-"""The replay diagram: recorded frames through the scenario's perception and servo law, open loop.
+"""The replay diagram: recorded frames through the scenario's perception and servo law, open loop::
 
     ImageSource ─color_image, image_time─> TagDetector ─corners─> PixelsToFeatures ─features─> servo law
       (the recording's frames,                                      │ visible         (AddServo: the scenario's
