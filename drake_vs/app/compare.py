@@ -1,4 +1,6 @@
-"""``drake-vs compare``: one scenario under several schemes, a table and overlaid plots."""
+"""``drake-vs compare``: one scenario under several schemes, a table and overlaid plots, and
+``report.html``, the schemes side by side, each linking to its own run's report
+(:mod:`drake_vs.app.output.multi_report`)."""
 from __future__ import annotations
 
 import copy
@@ -10,7 +12,7 @@ import os
 import numpy as np
 
 from drake_vs.app import runner, builders as setup
-from drake_vs.app.output import folder as output, plots
+from drake_vs.app.output import folder as output, multi_report, plots
 from drake_vs.app.scenario.loader import Scenario, ScenarioError, scheme_kinds, scheme_name, validate
 from drake_vs.core.scheme_blocks import CONSTRAINABLE, ConstrainedLaw
 
@@ -138,6 +140,8 @@ def _compare(sc: Scenario, schemes: list[str], out_dir: str | None, how: str,
         plots.plot_comparison(out_dir, runs, setup.make_camera(sc), setup.target_points_W(sc),
                               setup.goal_pixels(sc),
                               threshold_px=sc.stop.pixel_error_threshold)
+        multi_report.write_compare_report(out_dir, sc.name, how, rows,
+                                          {name: result.summary for name, result in runs})
     return rows
 
 

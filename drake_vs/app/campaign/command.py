@@ -17,7 +17,10 @@ which moves a part that is unreadable, of another campaign or of other runs into
 ``summary.json`` (success rate, converged of the runs that ran, with a 95 % Clopper-Pearson
 interval per grid cell; refused draws counted apart) and the plots of
 :mod:`drake_vs.app.campaign.plots` (``domain.png``, ``convergence_time.png``,
-``sensitivity.png``; ``--no-plots``: none).  ``.campaign.lock``: held (``flock``) by the
+``sensitivity.png``; ``--no-plots``: none), ``report.html`` (one page: the success table, the
+plots, the worst runs) and ``worst/<label>-<run>/`` (``--worst K``: the K worst runs re-run
+whole, each a run's results folder with its own report, :mod:`drake_vs.app.campaign.report`).
+``.campaign.lock``: held (``flock``) by the
 campaign writing there, so a second one on the same ``--out`` is refused.
 
 Exit codes: 0 every run done (whatever its status), 2 bad campaign file, ``--out``,
@@ -58,6 +61,8 @@ from drake_vs.app.campaign.fast_planar import run_batch_planar
 from drake_vs.app.campaign.schema import (DIAGRAM_BATCH, FAST_BATCH, ROBOT_BATCH, Campaign, cut, load_campaign,
                                           parse_campaign)
 from drake_vs.app.campaign.summary import results_table, summarize
+from drake_vs.app.campaign import report as campaign_report
+from drake_vs.app.campaign.report import WORST_DEFAULT, WORST_DIR, WORST_MAX
 from drake_vs.app.errors import EXIT_BAD_SCENARIO, ScenarioError
 from drake_vs.app.output.folder import MARKER, OutputError, check_out_dir, resolve_link
 from drake_vs.app.progress import Progress
@@ -127,8 +132,11 @@ def _row_metrics(summary: dict, log: dict, camera, metrics: tuple) -> dict:
     return row
 
 
-def run_one(scenario_text: str, source: str, overrides: list[str], metrics: tuple) -> dict:
-    """One run: parse the scenario with ``overrides``, simulate, and return its metrics."""
+def run_one(scenario_text: str, source: str, overrides: list[str], metrics: tuple,
+            out_dir: str | None = None, command: list[str] | None = None) -> dict:
+    """One run: parse the scenario with ``overrides``, simulate, and return its metrics
+    (``out_dir``: also write its results folder there, plots and report.html included, with
+    ``command`` as its command line: a worst run's re-run, :mod:`drake_vs.app.campaign.report`)."""
     from drake_vs.app import runner
     t0 = time.perf_counter()
     try:
@@ -138,7 +146,7 @@ def run_one(scenario_text: str, source: str, overrides: list[str], metrics: tupl
         row.update(status="bad_parameters", message=str(ex))
     else:
         try:
-            result = runner.run(scenario=sc, out_dir=None, make_plots=False)
+            result = runner.run(scenario=sc, out_dir=out_dir, make_plots=out_dir is not None, command=command)
             row = _row_metrics(result.summary, result.log, builders.make_camera(sc), metrics)
         except Exception as ex:  # noqa: BLE001 - a run's failure is a row, not the campaign's end
             row = {m: math.nan for m in metrics}
@@ -546,10 +554,13 @@ def _lost(ex: BaseException, finished: int, total: int) -> CampaignError:
 
 
 def run_campaign(c: Campaign, out_dir: str, *, client, campaign_dir: str, source: str,
-                 resume: bool = False, progress=None, plots: bool = True, plan_: Plan | None = None) -> dict:
+                 resume: bool = False, progress=None, plots: bool = True, plan_: Plan | None = None,
+                 worst: int = 0) -> dict:
     """Run the runs not yet in ``out_dir`` on ``client`` (``resume``: ``out_dir`` may hold
     this campaign's earlier rows); write parts as they arrive, then ``results.parquet``,
-    ``summary.json`` and (``plots``) the figures of :mod:`drake_vs.app.campaign.plots`;
+    ``summary.json`` and (``plots``) the figures of :mod:`drake_vs.app.campaign.plots`,
+    re-run the ``worst`` worst runs into ``worst/`` and write ``report.html``
+    (:mod:`drake_vs.app.campaign.report`);
     return the summary (``plan_``: the campaign's :func:`plan`, if the caller has it).
     Raises :class:`CampaignError` when ``out_dir`` is taken or cannot be written, or the
     cluster is lost (the parts written stay)."""
@@ -589,8 +600,13 @@ def run_campaign(c: Campaign, out_dir: str, *, client, campaign_dir: str, source
             from drake_vs.app.campaign.plots import write_plots
             with _writing(out_dir, os.path.join(out_dir, "*.png")):
                 summary["plots"] = [os.path.basename(f) for f in write_plots(c, df, out_dir, p.base.servo_period)]
+        summary["worst"] = campaign_report.rerun_worst(         # 0: none (and the old ones gone)
+            c, df, out_dir, worst, lambda items, folder, argv: run_one(c.scenario_text, c.scenario_path, items,
+                                                                       c.metrics, out_dir=folder, command=argv))
         text = json.dumps(summary, indent=2, allow_nan=False, default=_json_default)
         _atomic(out_dir, os.path.join(out_dir, "summary.json"), lambda tmp: _write_text(tmp, text))
+        page = campaign_report.render_report(c, summary, df, out_dir, p.label)
+        _atomic(out_dir, os.path.join(out_dir, "report.html"), lambda tmp: _write_text(tmp, page))
         return summary
 
 
@@ -631,6 +647,10 @@ def add_parser(sub) -> None:
                         "method of a protocol; repeatable (the runs keep their indices and draws)")
     p.add_argument("--no-plots", action="store_true",
                    help="skip domain.png, convergence_time.png and sensitivity.png")
+    p.add_argument("--worst", type=int, default=None, metavar="K",
+                   help="after the campaign, re-run its K worst runs (failed first, then by final error) "
+                        "through the full diagram into worst/, each with its report.html, linked from the "
+                        "campaign's report.html (default 3; 0 with --no-plots; 0: none)")
     p.set_defaults(func=cmd)
 
 
@@ -656,6 +676,12 @@ def cmd(args) -> int:
         return EXIT_BAD_INPUT
     if args.workers is not None and args.scheduler is not None:
         print("drake-vs: --workers is for the local cluster; --scheduler uses the cluster's own workers",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    worst = getattr(args, "worst", 0)
+    worst = (0 if args.no_plots else WORST_DEFAULT) if worst is None else worst
+    if not 0 <= worst <= WORST_MAX:
+        print(f"drake-vs: --worst must be in [0, {WORST_MAX}] (runs re-run one after the other), got {worst}",
               file=sys.stderr)
         return EXIT_BAD_INPUT
     missing = [m for m in ("distributed", "pandas", "pyarrow") if importlib.util.find_spec(m) is None]
@@ -702,7 +728,7 @@ def cmd(args) -> int:
         print(f"dashboard      {client.dashboard_link}")
         summary = run_campaign(c, args.out, client=client, campaign_dir=os.path.dirname(
             os.path.abspath(args.campaign)), source=args.campaign, resume=args.resume,
-            progress=progress if bar.enabled else None, plots=not args.no_plots, plan_=p)
+            progress=progress if bar.enabled else None, plots=not args.no_plots, plan_=p, worst=worst)
     except KeyboardInterrupt:
         bar.close()
         print(f"drake-vs: interrupted; {_resume_line(args.out)}", file=sys.stderr)
@@ -722,7 +748,10 @@ def cmd(args) -> int:
     print(f"succeeded      {o['succeeded']} of {o['ran']} run ({rate}, 95 % CI "
           f"{100 * o['ci95'][0]:.1f}..{100 * o['ci95'][1]:.1f} %; {rule}); {o['refused']} refused "
           f"(bad_parameters, not run); statuses {summary['statuses']}")
-    print(f"results in     {args.out}/ (results.parquet, summary.json, table.md, "
+    if summary.get("worst"):
+        print(f"worst runs     {len(summary['worst'])} re-run into {args.out}/{WORST_DIR}/ (runs "
+              + ", ".join(str(e["run"]) for e in summary["worst"]) + ")")
+    print(f"results in     {args.out}/ (report.html, results.parquet, summary.json, table.md, "
           + "".join(f"{f}, " for f in summary.get("plots", [])) + "parts/)")
     return EXIT_OK
 

@@ -60,8 +60,25 @@ def domain_rates(c: Campaign, df):
     return xk, yk, xs, ys, panels
 
 
-def plot_domain(c: Campaign, df, path: str) -> str | None:
-    """The success rate over the first two numeric grids (None: fewer than two)."""
+#: a domain axis with at most this many grid values has a tick at each
+MAX_TICKS = 9
+
+
+def cell_edges(v: np.ndarray) -> np.ndarray:
+    """The edges of the cells of the sorted grid values ``v`` along one domain axis: halfway
+    between neighbours (uneven grids too), and the first and last values themselves, so
+    the axis spans the sampled range (each point of it coloured as its nearest sample); a
+    lone value gets a cell of 10 % of its magnitude (0.1 at 0) each side."""
+    if len(v) == 1:
+        half = 0.1 * abs(v[0]) or 0.1
+        return np.array([v[0] - half, v[0] + half])
+    return np.concatenate([[v[0]], 0.5 * (v[1:] + v[:-1]), [v[-1]]])
+
+
+def figure_domain(c: Campaign, df):
+    """The Figure of ``domain.png``: the success rate over the first two numeric grids, the
+    axes spanning the sampled values (:func:`cell_edges`), a dot at each sampled grid point;
+    None with fewer than two."""
     domain = domain_rates(c, df)
     if domain is None:
         return None
@@ -71,13 +88,14 @@ def plot_domain(c: Campaign, df, path: str) -> str | None:
     fig, ax = plt.subplots(rows_n, cols, figsize=(4.2 * cols, 3.6 * rows_n), squeeze=False,
                            layout="constrained")
     image = None
-    def edges(v):          # cell edges halfway between grid values (uneven grids too)
-        if len(v) == 1:
-            return np.array([v[0] - 0.5, v[0] + 0.5])
-        mid = 0.5 * (v[1:] + v[:-1])
-        return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
     for a, (label, rate) in zip(ax.flat, panels):
-        image = a.pcolormesh(edges(xs), edges(ys), np.ma.masked_invalid(rate), vmin=0, vmax=1, cmap="RdYlGn")
+        image = a.pcolormesh(cell_edges(xs), cell_edges(ys), np.ma.masked_invalid(rate), vmin=0, vmax=1,
+                             cmap="RdYlGn")
+        gy, gx = np.nonzero(np.isfinite(rate))           # the sampled cells' grid points
+        a.scatter(xs[gx], ys[gy], s=6, c="k", clip_on=False, gid="samples")
+        for axis, v in ((a.xaxis, xs), (a.yaxis, ys)):
+            if len(v) <= MAX_TICKS:
+                axis.set_ticks(v, [f"{x:g}" for x in v])
         a.set_title(label, fontsize=10)
         a.set_xlabel(xk)
         a.set_ylabel(yk)
@@ -85,6 +103,14 @@ def plot_domain(c: Campaign, df, path: str) -> str | None:
         a.axis("off")
     fig.colorbar(image, ax=ax, shrink=0.8, label="success rate")
     fig.suptitle(f"{c.name}: convergence domain ({len(df)} runs)")
+    return fig
+
+
+def plot_domain(c: Campaign, df, path: str) -> str | None:
+    """Write :func:`figure_domain` to ``path`` (None: fewer than two numeric grids)."""
+    fig = figure_domain(c, df)
+    if fig is None:
+        return None
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -162,4 +188,4 @@ def write_plots(c: Campaign, df, out_dir: str, period: float) -> list[str]:
     return [f for f in files if f]
 
 
-__all__ = ["write_plots", "domain_rates", "plot_domain", "plot_convergence_time", "plot_sensitivity", "PLOT_FILES"]
+__all__ = ["write_plots", "domain_rates", "cell_edges", "figure_domain", "plot_domain", "plot_convergence_time", "plot_sensitivity", "PLOT_FILES"]

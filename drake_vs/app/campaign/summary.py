@@ -96,26 +96,39 @@ def _fmt(v, scale: float = 1.0, digits: int = 2) -> str:
     return "n/a" if v is None else f"{v * scale:.{digits}f}"
 
 
-def results_table(c: Campaign, summary: dict) -> str:
-    """The summary as a Markdown table: one row per grid cell (else one overall row)."""
+def success_rule(summary: dict) -> str:
+    """The campaign's success rule in words: ``status converged`` or the ``success:`` bounds."""
     crit = summary["criterion"]
-    rule = ("status converged" if not crit else
-            " and ".join(f"{m} <= {b:g}" for m, b in crit.items()))
+    return "status converged" if not crit else " and ".join(f"{m} <= {b:g}" for m, b in crit.items())
+
+
+def table_rows(c: Campaign, summary: dict) -> tuple[list[str], list[list[str]]]:
+    """(header, rows) of the success table, as text: one row per grid cell (else one overall
+    row): the cell's grid values, ``succeeded/ran (rate %)``, the 95 % Clopper-Pearson
+    interval in %, the refused draws and the medians (table.md and the campaign's page)."""
     grid_keys = [k for k, _ in c.grids]
-    head = grid_keys or ["runs"]
-    lines = [f"# {c.name}", "", f"{summary['rows']} rows of {summary['runs']} runs; success: {rule}; "
-             + ("paired starts (every cell the same draws)" if c.paired else "independent draws per run"), "",
-             "| " + " | ".join(head) + " | success | 95 % CI | refused | median final error (mm) | "
-             "median final error (deg) | median steps | ms per step |",
-             "|" + "---|" * (len(head) + 7)]
+    head = (grid_keys or ["runs"]) + ["success", "95 % CI", "refused", "median final error (mm)",
+                                      "median final error (deg)", "median steps", "ms per step"]
     entries = summary["cells"] if grid_keys else ([dict(summary["overall"], runs="all")] if summary["overall"] else [])
+    rows = []
     for e in entries:
         rate = "n/a" if e["success_rate"] is None else f"{e['succeeded']}/{e['ran']} ({100 * e['success_rate']:.1f} %)"
         ci = f"{100 * e['ci95'][0]:.1f}-{100 * e['ci95'][1]:.1f} %"
-        lines.append("| " + " | ".join(str(e[k]) for k in head) + f" | {rate} | {ci} | {e['refused']} | "
-                     f"{_fmt(e['median_final_position_error'], 1e3)} | {_fmt(e['median_final_rotation_error_deg'], 1, 3)} | "
-                     f"{_fmt(e['median_steps'], 1, 0)} | {_fmt(e['ms_per_step'])} |")
+        rows.append([str(e[k]) for k in grid_keys or ["runs"]]
+                    + [rate, ci, str(e["refused"]), _fmt(e["median_final_position_error"], 1e3),
+                       _fmt(e["median_final_rotation_error_deg"], 1, 3), _fmt(e["median_steps"], 1, 0),
+                       _fmt(e["ms_per_step"])])
+    return head, rows
+
+
+def results_table(c: Campaign, summary: dict) -> str:
+    """The summary as a Markdown table: one row per grid cell (else one overall row)."""
+    head, rows = table_rows(c, summary)
+    lines = [f"# {c.name}", "", f"{summary['rows']} rows of {summary['runs']} runs; success: {success_rule(summary)}; "
+             + ("paired starts (every cell the same draws)" if c.paired else "independent draws per run"), "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["success_interval", "summarize", "succeeded", "results_table", "REFUSED"]
+__all__ = ["success_interval", "summarize", "succeeded", "success_rule", "table_rows", "results_table", "REFUSED"]

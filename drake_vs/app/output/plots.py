@@ -34,6 +34,11 @@ PATH_COLOR = "tab:purple"
 FRAME_SAMPLES = 5
 #: the log-scale floor (an exact zero has no logarithm)
 LOG_FLOOR = 1e-12
+#: the line styles of the compared schemes' curves (with the colour cycle's colours)
+COMPARE_STYLES = ("-", "--", "-.", ":")
+#: the pixel threshold in ``compare_error.png``: black (no colour of the cycle), dash-dot-dot
+#: (none of :data:`COMPARE_STYLES`)
+COMPARE_THRESHOLD_STYLE = {"color": "black", "ls": (0, (7, 2, 1.5, 2, 1.5, 2)), "lw": 1.2}
 
 
 def _save(fig, path: str) -> None:
@@ -499,7 +504,7 @@ def figures_comparison(runs, camera: CameraIntrinsics, target_W: np.ndarray, goa
     fig = plt.figure(figsize=(12, 7), layout="constrained")
     v = _Views(fig, "Camera paths (world frame)")
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    styles = ("-", "--", "-.", ":")
+    styles = COMPARE_STYLES
     target_W = np.asarray(target_W, dtype=float).reshape(-1, 3)
     extent = [target_W]
     for j, (name, r) in enumerate(runs):
@@ -537,7 +542,7 @@ def figures_comparison(runs, camera: CameraIntrinsics, target_W: np.ndarray, goa
         level = threshold_px * math.sqrt(max(n, 1)) if threshold_rms else threshold_px
     _hold_empty_log_panel(ax, [_col(r.log, "pixel_error_norm") for _, r in runs] or [np.nan], level)
     if threshold_px is not None:
-        ax.axhline(level, color="tab:red", ls=":", lw=1.5, gid="pixel_threshold",
+        ax.axhline(level, **COMPARE_THRESHOLD_STYLE, gid="pixel_threshold",
                    label=pixel_threshold_label(threshold_px, n, rms=threshold_rms))
     ax.set_xlabel("t (s)")
     ax.set_ylabel("||uv - uv*|| (px)")

@@ -206,10 +206,7 @@ def render_report(summary: dict, names: list[str]) -> str:
     status = summary.get("status", "")
     scenario = summary.get("scenario", "")
     title = f"drake-vs run: {scenario}" if scenario else "drake-vs run"
-    out = ["<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8">',
-           f"<title>{_esc(title)}</title>", f"<style>{_STYLE}</style>",
-           f"<script>{_SCRIPT}</script>", "</head>", "<body>",
-           f"<h1>{_esc(title)}</h1>"]
+    out = [f"<h1>{_esc(title)}</h1>"]
     if status:
         cls = "converged" if status == "converged" else "other"
         out.append(f'<p>Status: <span class="status-{cls}">{_esc(status)}</span>'
@@ -217,16 +214,14 @@ def render_report(summary: dict, names: list[str]) -> str:
     first = [n for n in ("log.csv", "summary.json", "diagram.dot", "meshcat.html") if n in present]
     links = first + [n for n in names if n not in first]       # every file of the folder
     if links:
-        out.append("<p>Files: " + " · ".join(f'<a href="{_href(n)}">{_esc(n)}</a>' for n in links) + "</p>")
+        out.append(file_links(links))
     out += ["<h2>Summary</h2>", "<table>", *_summary_rows(summary), "</table>"]
     if isinstance(summary.get("limits"), dict):
         out += _limits_section(summary["limits"])
     plots = [n for n in names if n.lower().endswith((".png", ".gif"))]
     if plots:
         out.append("<h2>Plots</h2>")
-        for n in plots:
-            out.append(f'<figure><img src="{_href(n)}" alt="{_esc(n)}">'
-                       f"<figcaption>{_esc(n)}</figcaption></figure>")
+        out += [figure(n) for n in plots]
     if "meshcat.html" in present:
         out += ["<h2>Meshcat recording</h2>",
                 '<p>Play it with the animation controls (top right); '
@@ -241,8 +236,27 @@ def render_report(summary: dict, names: list[str]) -> str:
             out.append('<p>The diagram is in <a href="diagram.dot">diagram.dot</a>; Graphviz was not '
                        "installed when the run was written. To render it: <code>apt-get install graphviz</code>, "
                        f"then <code>{_esc(diagram_picture.RENDER_HINT)}</code> in this folder.</p>")
-    out += ["</body>", "</html>", ""]
-    return "\n".join(out)
+    return page(title, out)
+
+
+def file_links(names: list[str], lead: str = "Files") -> str:
+    """A paragraph of links to the files ``names`` (relative paths)."""
+    return f"<p>{_esc(lead)}: " + " · ".join(f'<a href="{_href(n)}">{_esc(n)}</a>' for n in names) + "</p>"
+
+
+def figure(name: str, caption: str | None = None) -> str:
+    """The image ``name`` (a relative path) with its caption (default: its name)."""
+    return (f'<figure><img src="{_href(name)}" alt="{_esc(name)}">'
+            f"<figcaption>{_esc(name if caption is None else caption)}</figcaption></figure>")
+
+
+def page(title: str, body: list[str]) -> str:
+    """A whole page, as text: ``title``, this module's style and image-counting script, the
+    HTML lines ``body`` (the single-run report's, and the compare and campaign pages' of
+    :mod:`drake_vs.app.output.multi_report`)."""
+    return "\n".join(["<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8">',
+                      f"<title>{_esc(title)}</title>", f"<style>{_STYLE}</style>",
+                      f"<script>{_SCRIPT}</script>", "</head>", "<body>", *body, "</body>", "</html>", ""])
 
 
 def write_report(out_dir: str, summary: dict, files: list[str]) -> str:
