@@ -24,6 +24,11 @@ A campaign is a YAML mapping::
                                              # a run succeeds when each metric is at most its
                                              # bound (default: status converged)
 
+Paths: ``scenario`` and the paths the ``set:`` items and the grid / choice values give (a
+texture, a model folder) are relative to the campaign file's folder (then the working
+folder), made absolute when the campaign is read; the base scenario's own, to its folder
+(:func:`drake_vs.app.scenario.loader.resolve_path`).
+
 Key paths are those of ``drake-vs run --set`` (``a.b.c``, ``a.b[i]`` for one element of a
 list the scenario file writes out).  A ``!Grid`` is ``{start, stop, num}`` (``num`` evenly
 spaced numbers, both ends included) or ``{values: [...]}``; a string value is YAML text
@@ -57,6 +62,7 @@ import yaml
 
 from drake_vs.app.errors import ScenarioError
 from drake_vs.app.scenario import Tagged, parse_scenario, read_tree
+from drake_vs.app.scenario.loader import apply_override, resolve_override, resolve_tree_paths, source_folder
 
 #: the per-run numbers a campaign can keep (``metrics:``); ``run``, ``cell``, the varied
 #: parameters and ``seed`` are always kept
@@ -345,9 +351,10 @@ def parse_campaign(text: str, base_dir: str, source: str = "<string>", try_value
         if m not in METRICS:
             raise ScenarioError(f"{where('metrics')}: unknown metric {echo(m)}; one of {', '.join(METRICS)}")
     metrics = ["status"] + list(metrics) + [m for m, _ in success] + ["message"]   # every row says what happened
+    fixed, parameters = _campaign_paths(scen_text, scen_path, base_dir, fixed, parameters)
     c = Campaign(name=name, scenario_path=os.path.abspath(scen_path), scenario_text=scen_text,
                  master_seed=master_seed, repeats=repeats, parameters=parameters,
-                 seed_keys=tuple(seed_keys), metrics=tuple(dict.fromkeys(metrics)), fixed=tuple(fixed),
+                 seed_keys=tuple(seed_keys), metrics=tuple(dict.fromkeys(metrics)), fixed=fixed,
                  batch_size=batch, fast_path=fast, text=text, metrics_explicit=explicit, paired=paired,
                  success=success, repeats_override=override)
     if c.n_runs > MAX_RUNS:
@@ -355,6 +362,35 @@ def parse_campaign(text: str, base_dir: str, source: str = "<string>", try_value
     if try_values:
         _try_on_scenario(c, source)
     return c
+
+
+def _campaign_paths(scen_text: str, scen_path: str, base_dir: str, fixed: list, parameters: dict):
+    """The ``set:`` items and the grid and choice values with the relative paths they give
+    (a texture, a model) resolved from the campaign's folder ``base_dir``, then the working
+    folder (:func:`drake_vs.app.scenario.loader.resolve_path`; the base scenario's own paths
+    resolve from its folder when it is parsed).  Resolved here, the runs' ``--set`` items
+    (and the worst runs' re-run commands) name the same files from any folder.  A grid whose
+    value changes keeps its label (the text as written)."""
+    try:
+        tree = read_tree(scen_text, scen_path)
+        if not isinstance(tree, dict):
+            return tuple(fixed), parameters              # refused where the scenario is parsed
+        tree = resolve_tree_paths(tree, source_folder(scen_path))
+        items = []
+        for item in fixed:
+            items.append(resolve_override(item, tree, base_dir))
+            tree = apply_override(tree, items[-1])
+        out = {}
+        for key, d in parameters.items():
+            if isinstance(d, (Grid, Choice)):
+                values = tuple(resolve_override(f"{key}={v}", tree, base_dir).split("=", 1)[1]
+                               if isinstance(v, str) else v for v in d.values)
+                if values != d.values:
+                    d = Grid(values, d.labels or d.values) if isinstance(d, Grid) else Choice(values)
+            out[key] = d
+    except (ScenarioError, LookupError, TypeError):
+        return tuple(fixed), parameters                  # a bad item: refused, naming it, by the checks
+    return tuple(items), out
 
 
 def _int(v, where: str, lo: int, hi: int) -> int:

@@ -14,11 +14,21 @@ The schema is :mod:`drake_vs.app.scenario.schema` (re-exported here).  Loading:
    the field's default as Drake's ``yaml_load_typed`` merges it), checking the ranges
    the config classes declare as it goes;
 5. :func:`validate` checks ranges, what the scheme can honour, and the geometry.
+
+Paths (:data:`PATH_FIELDS`: ``target.texture.image``, ``platform.model``, a learned model
+folder, ``controller``'s ``FILE.py``): a relative path in the file is looked up in the file's
+folder, then in the working folder (a file written for 0.1 and run from the repository
+root still works; the file's folder wins when both have it); one a ``--set`` gives, in the
+working folder.  Found, it is made absolute (the run folder's scenario.yaml names the same
+file from anywhere); not found, it stays as written: a shipped name (``panda_class.urdf``,
+a texture in drake_vs/models/textures) or an error naming the key.  ``skimage:NAME`` and
+``package://`` names are left as they are (:func:`resolve_path`).
 """
 import copy
 import dataclasses
 import importlib.metadata
 import math
+import os
 import re
 import reprlib
 import types
@@ -104,6 +114,85 @@ def read_tree(text: str, where: str):
         raise ScenarioError(f"{where}: not valid YAML: {ex}") from None
 
 
+# --- relative paths ---------------------------------------------------------------------------
+
+#: the keys that name a file or folder, by (the tag of their mapping, or the key that holds it; ""
+#: at the top level, key): platform.model, servo.scheme.model (!LearnedPose), a !Learned
+#: subspace's model (also a !CoarseToFine's fine stage's), target.texture.image, controller
+PATH_FIELDS = frozenset({("Robot", "model"), ("LearnedPose", "model"), ("Learned", "model"),
+                         ("texture", "image"), ("Texture", "image"), ("", "controller")})
+
+
+def resolve_path(text: str, base_dir: str | None) -> str:
+    """The file or folder a scenario names, read from a file in ``base_dir``: a relative path
+    is looked up in ``base_dir`` (the scenario file's folder), then in the working folder
+    (scenario files written for 0.1, run from the repository root; ``--set`` values typed at
+    a shell); the first place it exists wins, made absolute (a run folder's scenario.yaml
+    then names the same file from anywhere).  Unchanged: an absolute path, a name
+    (``skimage:NAME``, ``package://...``, a shipped model or texture found in drake_vs/models)
+    and a path found in neither place (the check that reads it reports it)."""
+    if not isinstance(text, str) or not text or os.path.isabs(text) or text.startswith("skimage:") \
+            or "://" in text:
+        return text
+    for folder in (base_dir, os.getcwd()):
+        if folder is not None and os.path.exists(os.path.join(folder, text)):
+            return os.path.abspath(os.path.join(folder, text))
+    return text
+
+
+def _resolve_field(key: str, text, base_dir: str | None):
+    if key == "controller" and isinstance(text, str) and ":" in text:     # FILE.py:FUNCTION
+        module, function = text.rsplit(":", 1)
+        return f"{resolve_path(module, base_dir)}:{function}" if module.endswith(".py") else text
+    return resolve_path(text, base_dir)
+
+
+def resolve_tree_paths(tree, base_dir: str | None):
+    """``tree`` (a scenario's, as :func:`read_tree` gives it) with the paths of
+    :data:`PATH_FIELDS` resolved by :func:`resolve_path` from ``base_dir`` (in place)."""
+    def walk(node, owner: str) -> None:
+        if isinstance(node, Tagged):
+            walk(node.value, node.tag)
+        elif isinstance(node, dict):
+            for key, value in node.items():
+                if (owner, key) in PATH_FIELDS and isinstance(value, str):
+                    node[key] = _resolve_field(key, value, base_dir)
+                else:
+                    walk(value, key)
+        elif isinstance(node, list):
+            for value in node:
+                walk(value, None)
+    walk(tree, "")
+    return tree
+
+
+def _node_at(tree, key: str):
+    node = tree
+    for part in key.split("."):
+        node = node.value if isinstance(node, Tagged) else node
+        element = re.fullmatch(_ELEMENT, part)
+        node = node[element.group(1)][int(element.group(2))] if element else node[part]
+    return node
+
+
+def resolve_override(item: str, tree, base_dir: str | None) -> str:
+    """The ``--set`` item ``item`` with the relative paths it gives resolved from ``base_dir``
+    (:func:`resolve_path`; which keys are paths is judged on the scenario ``tree`` it layers
+    onto, not changed); ``item`` itself when it gives none."""
+    key = item.split("=", 1)[0].strip()
+    before = _node_at(apply_override(copy.deepcopy(tree), item), key)
+    after = _node_at(resolve_tree_paths(apply_override(copy.deepcopy(tree), item), base_dir), key)
+    if after == before:
+        return item
+    text = yaml.dump(after, Dumper=_Dumper, default_flow_style=True, width=1 << 30)
+    return f"{key}={text.strip().removesuffix('...').strip()}"
+
+
+def source_folder(source: str) -> str | None:
+    """The folder of the scenario file ``source`` (None: not a file, e.g. ``<string>``)."""
+    return os.path.dirname(os.path.abspath(source)) if os.path.isfile(source) else None
+
+
 # --- loading ----------------------------------------------------------------------------------
 
 def load_scenario(path: str, overrides: list[str] | None = None) -> Scenario:
@@ -123,9 +212,11 @@ def load_scenario(path: str, overrides: list[str] | None = None) -> Scenario:
 
 
 def parse_scenario(text: str, source: str = "<string>", overrides: list[str] | None = None,
-                   check_start: bool = True) -> Scenario:
+                   check_start: bool = True, base_dir: str | None = None) -> Scenario:
     """Parse, layer ``overrides`` onto, check and validate scenario YAML ``text``
-    (``check_start``: also refuse a start where the target is not in view)."""
+    (``check_start``: also refuse a start where the target is not in view).  Relative paths
+    in ``text`` resolve from ``base_dir`` (default: the folder of the file ``source``), those
+    ``overrides`` give from the working folder (:func:`resolve_path`)."""
     try:
         refresh_extensions()            # the plugins' tags (once per process)
     except PluginError as ex:
@@ -135,8 +226,10 @@ def parse_scenario(text: str, source: str = "<string>", overrides: list[str] | N
         tree = {}
     if not isinstance(tree, dict):
         raise ScenarioError(f"{source}: a scenario is a mapping of keys, got {_describe(tree)}")
+    resolve_tree_paths(tree, source_folder(source) if base_dir is None else base_dir)
     for item in overrides or ():
         tree = apply_override(tree, item)
+    resolve_tree_paths(tree, None)               # what the overrides named: from the working folder
     try:
         _check_plugins_installed(tree.get("plugins"))    # before the tags they give are read
         tree = _check(tree, Scenario, "")

@@ -87,7 +87,7 @@ class Occlusion:
 @dataclasses.dataclass
 class Texture:
     """A textured planar panel, the scene of photometric VS: ``image`` an image file OpenCV
-    reads (absolute, relative to the working folder, or a file in drake_vs/models/textures;
+    reads (absolute, relative to the scenario file or the working folder, or in drake_vs/models/textures;
     ``"skimage:NAME"``: a sample image bundled in scikit-image, e.g. coffee, astronaut;
     null: our pink_noise.png, 1/f noise), stretched over ``size`` [w, h] m and rendered in
     grey; its frame O is at the panel's centre, x right, y down, z into the panel (a camera at
@@ -246,7 +246,7 @@ class Dct:
 class Learned:
     """A learned embedding f(I) (:mod:`drake_vs.perception.learned_embedding`) trained by
     ``drake-vs train`` for this scenario's camera and scene: ``model`` the model folder
-    (absolute, or relative to the working folder); s = f(I), L = (df/dI) L_I.  ``threads``:
+    (absolute, or relative to the scenario file, else the working folder); s = f(I), L = (df/dI) L_I.  ``threads``:
     PyTorch's CPU threads for the network (process-wide; default 1, which does not compete
     with other work for the cores: :mod:`drake_vs.perception.learned_threads`; a campaign's
     workers use one each)."""
@@ -504,7 +504,7 @@ class EyeToHand:
 class Robot:
     """An arm with a camera on its flange, joint control at ``plant_period`` (s).
 
-    ``model``: URDF/SDF path (absolute, or in drake_vs/models: ``ur5e_class.urdf``,
+    ``model``: URDF/SDF path (absolute, relative to the scenario file or in drake_vs/models: ``ur5e_class.urdf``,
     ``panda_class.urdf``), ``flange_frame``, ``camera_mount`` (X_FC, the camera optical
     frame in the flange; null: our bracket's), ``base_pose`` (in the world).
     ``controller``: Drake's inverse dynamics (accelerations kp 1e5 1/s^2, kd 632 1/s:

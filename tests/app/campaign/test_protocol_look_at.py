@@ -70,7 +70,8 @@ def test_the_campaign_draws_the_protocols_starts(path):
     assert [a[a.index("--kind") + 1] for a in trains] == ["embedding", "pose"]
     assert all(a[1] == f"diagrams/protocol_look_at_base_{scene}.yaml" for a in trains)
     models = [a[a.index("--out") + 1] for a in trains]
-    assert f"model: {models[0]}" in grid.values[4] and f"model: {models[1]}" in grid.values[5]
+    for value, model in zip(grid.values[4:6], models):     # absolute when trained (found from the working folder)
+        assert f"model: {model}" in value or f"model: {os.path.abspath(model)}" in value, value
     assert _header(path, "campaign") == [["campaign", os.path.relpath(path, ROOT), "--out",
                                           "runs/" + os.path.basename(path)[:-5]]]
 
