@@ -55,8 +55,8 @@ def figure_images(start, desired, end, region_rms=(None, None)):
             continue
         ax.imshow(img, cmap="gray", vmin=-255, vmax=255)
         whole = formatting.measured(np.sqrt(np.mean(img.astype(float) ** 2)))
-        in_region = "" if region is None else f"{formatting.measured(region)} in the servo region, "
-        ax.set_title(f"{title}\nRMS {in_region}{whole} over the whole image (grey levels)", fontsize=10)
+        in_region = "" if region is None else f"RMS {formatting.measured(region)} in the servo region\n"
+        ax.set_title(f"{title} (grey levels)\n{in_region}RMS {whole} over the whole image", fontsize=9)
     for ax in axes.flat:
         ax.set_xticks([])
         ax.set_yticks([])

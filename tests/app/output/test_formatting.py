@@ -83,6 +83,6 @@ def test_photometric_images_name_both_rms_figures():
     start, end = desired + 10.0, desired + 0.5
     fig = photometric_plots.figure_images(start, desired, end, region_rms=(11.234, 0.8321))
     titles = [ax.get_title() for ax in fig.axes if ax.get_title()]
-    assert "I(0) - I*\nRMS 11.2 in the servo region, 10 over the whole image (grey levels)" in titles, titles
-    assert "I(N) - I*\nRMS 0.832 in the servo region, 0.5 over the whole image (grey levels)" in titles, titles
+    assert "I(0) - I* (grey levels)\nRMS 11.2 in the servo region\nRMS 10 over the whole image" in titles, titles
+    assert "I(N) - I* (grey levels)\nRMS 0.832 in the servo region\nRMS 0.5 over the whole image" in titles, titles
     plots.plt.close(fig)
