@@ -12,7 +12,7 @@ import os
 import numpy as np
 
 from drake_vs.app import runner, builders as setup
-from drake_vs.app.output import folder as output, multi_report, plots
+from drake_vs.app.output import folder as output, formatting, multi_report, plots
 from drake_vs.app.scenario.loader import Scenario, ScenarioError, scheme_kinds, scheme_name, validate
 from drake_vs.core.scheme_blocks import CONSTRAINABLE, ConstrainedLaw
 
@@ -157,14 +157,9 @@ def _write_table(out_dir: str, rows: list[dict], how: str) -> None:
 
 
 def format_table(rows: list[dict]) -> str:
+    """The rows as a Markdown table, figures as :mod:`drake_vs.app.output.formatting` writes them."""
     def fmt(v):
-        if v is None:
-            return "—"
-        if isinstance(v, bool):
-            return "yes" if v else "no"
-        if isinstance(v, float):
-            return f"{v:.4g}"
-        return str(v)
+        return formatting.measured(v, missing="—") if v is None or isinstance(v, (bool, int, float)) else str(v)
     lines = ["| " + " | ".join(METRICS) + " |", "|" + "---|" * len(METRICS)]
     lines += ["| " + " | ".join(fmt(r[m]) for m in METRICS) + " |" for r in rows]
     return "\n".join(lines)

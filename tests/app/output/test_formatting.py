@@ -86,3 +86,14 @@ def test_photometric_images_name_both_rms_figures():
     assert "I(0) - I* (grey levels)\nRMS 11.2 in the servo region\nRMS 10 over the whole image" in titles, titles
     assert "I(N) - I* (grey levels)\nRMS 0.832 in the servo region\nRMS 0.5 over the whole image" in titles, titles
     plots.plt.close(fig)
+
+
+def test_the_comparison_table_writes_figures_by_the_rule():
+    from drake_vs.app import compare
+    row = {m: None for m in compare.METRICS} | {"scheme": "ibvs", "status": "converged", "steps_to_threshold": 335,
+                                                "final_pixel_error_norm": 0.49071, "left_image": False,
+                                                "camera_path_length": 0.63423}
+    cells = compare.format_table([row]).splitlines()[2].strip("| ").split(" | ")
+    assert dict(zip(compare.METRICS, cells)) == {m: formatting.measured(v, missing="—") if m not in ("scheme", "status")
+                                                 else v for m, v in row.items()}
+    assert cells[3:5] == ["0.491", "0.634"]
