@@ -201,7 +201,8 @@ def _cmd_compare(args) -> int:
     print(compare.criterion(scenario, *compare.pixel_threshold(scenario, args.pixel_threshold)))
     print(compare.format_table(rows))
     if args.out:
-        print(f"results in {args.out}/ (comparison.md, comparison.csv, compare_*.png, one folder per scheme)")
+        print(f"results in {args.out}/ (report.html, comparison.md, comparison.csv, compare_*.png, "
+              "one folder per scheme)")
     failed = [r["scheme"] for r in rows if r["status"] != "converged"]
     if failed and not args.failures_are_data:
         print(f"drake-vs: not converged: {', '.join(failed)} (exit 1; --failures-are-data exits 0)",

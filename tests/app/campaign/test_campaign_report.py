@@ -110,13 +110,15 @@ def test_the_page_is_the_summarys_success_table_plots_and_no_worst(tmp_path):
     o = summary["overall"]
     assert (o["succeeded"], o["ran"], o["refused"]) == (2, 3, 1)
     lo, hi = o["ci95"]
-    assert f"<b>2 of 3</b> runs that ran (66.7 %; 95 % Clopper-Pearson interval {100 * lo:.1f}–{100 * hi:.1f} %)" in page
+    assert (f"<b>2 of 3</b> runs that ran (66.7 %; 95 % Clopper-Pearson interval "
+            f"{100 * lo:.1f}–{100 * hi:.1f} %)") in page
     # one row per grid cell, the summary's numbers: grid values, k/n, the interval
     rows = _cells(page)
     assert len(rows) == len(summary["cells"]) == 4
     for row, cell in zip(rows, summary["cells"]):
         assert row[:2] == [str(cell["initial.theta_u_deg[2]"]), str(cell["initial.translation[0]"])]
-        rate = "n/a" if cell["success_rate"] is None else f"{cell['succeeded']}/{cell['ran']} ({100 * cell['success_rate']:.1f} %)"
+        rate = (f"{cell['succeeded']}/{cell['ran']} ({100 * cell['success_rate']:.1f} %)"
+                if cell["success_rate"] is not None else "n/a")
         assert row[2] == rate
         assert row[3] == f"{100 * cell['ci95'][0]:.1f}-{100 * cell['ci95'][1]:.1f} %"
         assert row[4] == str(cell["refused"])

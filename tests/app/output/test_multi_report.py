@@ -154,7 +154,7 @@ def test_a_compare_writes_one_page_from_its_summaries(compare_folder):
 
 
 @pytest.mark.slow
-def test_the_compare_page_and_each_schemes_page_in_a_browser(compare_folder, tmp_path):
+def test_the_compare_page_and_a_schemes_page_in_a_browser(compare_folder, tmp_path):
     chromium()
     seen = check_report_in_browser(compare_folder, str(tmp_path / "profile"))
     assert seen["images"] == len(plots.COMPARE_FILES)
