@@ -16,6 +16,7 @@ import ast
 import dataclasses
 import inspect
 import io
+import re
 import textwrap
 import tokenize
 import typing
@@ -318,7 +319,6 @@ def _cell(text: str) -> str:
 
 def _md_text(doc: str) -> str:
     """A docstring as Markdown: reST's double back-quotes become code, roles their target."""
-    import re
     text = doc.replace("``", "`")
     text = re.sub(r":(?:class|mod|func|meth|attr|data):`~?([^`]+)`", r"`\1`", text)
     return text
