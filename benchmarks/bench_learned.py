@@ -8,7 +8,7 @@ scenarios' runs, and the robot: both kinds trained on ``diagrams/photometric_rob
     .venv/bin/python benchmarks/bench_learned.py --threads 1,2 [--write]
 
 ``--write`` replaces the "Learned features (issue 15)" section of benchmarks/RESULTS.md.
-The convergence domain and the robustness runs are campaigns (README, "Learned features").
+The convergence domain and the robustness runs are campaigns (docs/learned.md).
 
 ``--threads 1,2`` (issue 22, a few minutes, no data set rendered): the same work at each
 torch thread count, the counts interleaved round by round so that a change of the machine's

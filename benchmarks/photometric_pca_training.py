@@ -3,8 +3,8 @@
 Runs ``diagrams/subspace_plane.yaml`` (PCA, k = 32, the reference example's start) with the
 training sampling varied -- the displacement box (position noise, roll), the number of views
 and the seed -- and prints one line per training set: converged or not, the final pose
-error, and the iterations to an image error below 1 % of its start.  The README's
-"Direct visual servoing" quotes this table.
+error, and the iterations to an image error below 1 % of its start.  docs/direct_vs.md
+quotes this table.
 
     python benchmarks/photometric_pca_training.py [--out /tmp/pca_training] [--jobs 2]
 

@@ -8,8 +8,8 @@
 #   drake-vs run diagrams/learned_pose_plane.yaml --out runs/learned_pose
 # exit code: 1 -- the regressor trained by that command does not converge: at this 20 deg
 # field of view a sideways translation and a rotation shift the image alike, the network
-# tells them apart poorly and the loop drifts along that direction (README, "Learned
-# features": measured correlations and final errors).
+# tells them apart poorly and the loop drifts along that direction (docs/learned.md:
+# measured correlations and final errors).
 name: learned_pose_plane
 description: learned pose regressor + PBVS on the textured plane, 320x240, a start 3 cm / 5 deg off
 camera: {width: 320, height: 240, fx: 870.0, fy: 870.0, cx: 160.0, cy: 120.0}

@@ -1,8 +1,7 @@
 # The learned pose regressor where it works: the same textured plane seen by the robot's
 # wide camera (photometric_robot.yaml's: 320x240, fx = fy = 300 px, a 56 deg field of view),
 # the goal 0.4 m ahead, free-flying.  With this view a sideways translation and a rotation
-# change the image differently enough for the network to tell them apart (README, "Learned
-# features").  Converged: the RMS image error below 5 grey levels (about 2 mm from the goal
+# change the image differently enough for the network to tell them apart (docs/learned.md).  Converged: the RMS image error below 5 grey levels (about 2 mm from the goal
 # at this view: the regressor ends within a few mm, not at photometric VS's micrometres).
 # Trained within +/- 2 cm and +/- 5 deg of the goal, then run:
 #   drake-vs train diagrams/learned_pose_wide.yaml --kind pose --translation 0.02 --out runs/learned_pose_wide_model

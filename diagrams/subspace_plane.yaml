@@ -4,7 +4,7 @@
 # around the goal (+/- 1 cm, +/- 2 deg of roll, seed 0), trained once and cached in
 # .drake-vs-cache beside the run folder.  From this start PCA's success depends on the
 # training set: seeds 0 and 2 converged, seed 1 (and 120 views with seed 0 or 1) did not
-# (README, "Direct visual servoing").  DCT: the first 32 zig-zag coefficients, no training:
+# (docs/direct_vs.md).  DCT: the first 32 zig-zag coefficients, no training:
 #   drake-vs run diagrams/subspace_plane.yaml --out runs/pca
 #   drake-vs run diagrams/subspace_plane.yaml --set 'servo.scheme.subspace=!Dct {k: 32}' --out runs/dct
 name: subspace_plane

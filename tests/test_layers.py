@@ -1,4 +1,4 @@
-"""The package's layers (README, "Architecture"): a module imports only its own layer or lower
+"""The package's layers (docs/extending.md, "The package's layers"): a module imports only its own layer or lower
 ones, and the module import graph (function-level imports included) has no cycle; perception
 imports no Drake scene building (pydrake.geometry, .multibody, .systems).
 

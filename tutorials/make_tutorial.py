@@ -91,7 +91,7 @@ print(json.dumps({k: result.summary[k] for k in keys}, indent=1))
 print("files:", sorted(os.path.basename(f) for f in result.files))
 CHECKS["free_flying_converged"] = (result.summary["status"] == "converged")"""),
     ("md", """\
-`result.log` holds the columns of `log.csv` as numpy arrays (README: "`log.csv` columns"); the
+`result.log` holds the columns of `log.csv` as numpy arrays (docs/outputs.md: "`log.csv` columns"); the
 plots are PNG files in the results folder."""),
     ("code", """\
 display(Image(filename=str(OUT / "four_points" / "image_trajectories.png"), width=480))
@@ -166,7 +166,7 @@ error falls); the three choices of L̂ take different camera paths to the same g
 of 0.02 changes little here (L̂ is well conditioned along this path), while 0.05 slows the end
 of the run so much that it does not reach the threshold within the scenario's 300 steps.  To go
 further than the scenario keys, write your own servo law, a Drake system with the servo's ports
-(README, "Your own controller"), and pass its factory `f(request) -> System` to
+(docs/extending.md, "Your own law"), and pass its factory `f(request) -> System` to
 `drake_vs.run(scenario, controller=f)`, or to `drake_vs.build_diagram(scenario, controller=f)`
 and simulate that diagram with `drake_vs.simulate(diagram, scenario)`."""),
     ("md", """\

@@ -299,12 +299,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "plane (free-flying) with the detected and desired features drawn")
     p.add_argument("--record", metavar="PATH",
                    help="also write the run as an MCAP file in Foxglove's schemas (camera images, "
-                        "calibration, features, transforms, twist, error, joints, verdict; README "
-                        "'Recording: --record'); needs the interop extra")
+                        "calibration, features, transforms, twist, error, joints, verdict; docs/"
+                        "recording.md); needs the interop extra")
     p.add_argument("--rosbag", metavar="DIR",
                    help="also write the run as a ROS 2 bag folder in standard messages (sensor_msgs "
                         "Image and CameraInfo, tf2_msgs TFMessage, TwistStamped, JointState, the verdict "
-                        "on /rosout; README 'ROS 2 bags: --rosbag'); needs the interop extra")
+                        "on /rosout; docs/recording.md); needs the interop extra")
     p.add_argument("--rosbag-storage", choices=("mcap", "sqlite3"), default="mcap",
                    help="with --rosbag: the bag's storage (default mcap)")
     p.add_argument("--foxglove", action="store_true",
@@ -321,7 +321,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "(VALUE is YAML); repeatable")
     p.add_argument("--controller", metavar="MODULE:FUNCTION",
                    help="your own servo law: FUNCTION(request) returns a Drake system with the "
-                        "servo's ports (README, 'Your own controller'); MODULE may be FILE.py")
+                        "servo's ports (docs/extending.md); MODULE may be FILE.py")
     p.set_defaults(func=_cmd_run)
     c = sub.add_parser("compare", help="run one scenario under several schemes and compare them")
     c.add_argument("scenario", help="scenario YAML file")

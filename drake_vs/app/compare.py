@@ -23,7 +23,7 @@ METRICS = ("scheme", "status", "steps_to_threshold", "final_pixel_error_norm", "
 
 
 def metrics(sc: Scenario, result: runner.RunResult) -> dict:
-    """The comparison row of one run (see the README for each column)."""
+    """The comparison row of one run (docs/schemes.md describes each column)."""
     log = result.log
     camera = setup.make_camera(sc)
     n = sum(1 for k in log if k.startswith("u") and k[1:].isdigit())
@@ -90,8 +90,8 @@ def compare(sc: Scenario, schemes: list[str], out_dir: str | None = None,
     at the end, :mod:`drake_vs.app.output.folder`)."""
     if scheme_name(sc.servo.scheme) == "photometric" or "photometric" in schemes:
         raise ScenarioError("--schemes: compare judges schemes on the target's points in the image; "
-                            "photometric VS has none (compare its variants by running them: README, "
-                            "\"Direct visual servoing\")")
+                            "photometric VS has none (compare its variants by running them: "
+                            "docs/direct_vs.md)")
     threshold, source = pixel_threshold(sc, pixel_threshold_px)
     how = criterion(sc, threshold, source)
     sc = copy.deepcopy(sc)

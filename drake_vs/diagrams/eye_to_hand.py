@@ -20,7 +20,7 @@ the camera origin as reference point, with minus that twist (:mod:`drake_vs.core
 A wrong X_WC_estimate rotates and shifts the commanded motion, but the image error still
 drives itself to zero; the tag then ends at the goal image, which is the goal pose in the
 true camera (the pose offset appears when the goal is given in a frame the estimate maps,
-e.g. joints taught in the world; see README "Eye-to-hand").
+e.g. joints taught in the world; see docs/robots.md).
 
 Ground truth: the logger's ``pose`` is X_TC(q), the fixed camera seen from the tag (the
 relative pose the image depends on, so the free-flying and eye-in-hand plots and goal

@@ -35,7 +35,7 @@ def require_torch():
         import torch
     except ImportError:
         raise ImportError("the learned features need PyTorch: pip install 'drake-vs[learned]' "
-                          "(torch==2.13.0; README, 'Learned features')") from None
+                          "(torch==2.13.0; docs/learned.md)") from None
     return torch
 
 

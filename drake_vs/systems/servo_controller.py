@@ -69,7 +69,7 @@ class ServoController(LeafSystem):
 
     These ports (with ``diagnostic_names()``, which holds ``error_norm``) are the contract
     a replacement law honours: ``drake-vs run --controller`` / ``run(controller=...)``
-    check it (``drake_vs.app.custom_controller``, README "Your own controller").
+    check it (``drake_vs.app.custom_controller``, docs/extending.md).
     """
 
     def __init__(self, tasks: Sequence[Task], period: float, *, desired_xy, error_size: int,

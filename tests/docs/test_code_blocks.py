@@ -3,7 +3,8 @@ no example can go stale.
 
 - ```python blocks run, in order, one namespace per page (``REPO`` is the repository root),
   in a temporary working folder that holds the repository's diagrams/, models/, examples/
-  and tutorials/ (paths relative to the repository root work; nothing is written into it).
+  tutorials/, tests/ and benchmarks/ (paths relative to the repository root work; nothing is
+  written into it).
 - ```console blocks: each ``$ `` line is a command (``\\`` continues it); ```bash / ```sh
   blocks: each line that is not a comment.  ``drake-vs ...`` runs (slow tier) and must exit
   0, or N where the line ends with ``# exit N``; a line ending with ``# not run: REASON``
@@ -40,7 +41,7 @@ import pytest
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 FENCE = re.compile(r"^(?P<indent> {0,3})(?P<fence>`{3,}|~{3,})(?P<info>[^\n`]*)$")
-SHARED = ("diagrams", "models", "examples", "tutorials")
+SHARED = ("diagrams", "models", "examples", "tutorials", "tests", "benchmarks")
 #: commands CI itself runs (or that need a person at a screen); see the module docstring
 CI_COMMANDS = ("git", "cd", "source", "jupyter", "sphinx-build")
 

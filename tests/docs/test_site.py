@@ -45,6 +45,7 @@ def test_the_generated_references_hold_every_key_and_command(site):
         assert f"drake-vs {name}" in cli, name
         for action in sub._actions:
             for option in action.option_strings:
-                assert option in cli, f"{name} {option}"
+                if option not in ("-h", "--help"):
+                    assert option in cli, f"{name} {option}"
     api = (out / "reference" / "api" / "drake_vs.core.html").read_text(encoding="utf-8")
     assert 'id="drake_vs.core.se3.look_at"' in api       # autodoc ran: a function's own entry

@@ -1,4 +1,4 @@
-"""Turning a simulation into ``log.csv`` and ``summary.json`` (columns documented in the README)."""
+"""Turning a simulation into ``log.csv`` and ``summary.json`` (columns documented in docs/outputs.md)."""
 from __future__ import annotations
 
 import csv

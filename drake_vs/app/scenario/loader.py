@@ -405,7 +405,7 @@ def _plugin_hint() -> str:
     """What an unknown tag's message adds: the plugins loaded (a tag may be a plugin's)."""
     loaded = sorted({p["distribution"] for p in loaded_plugins()})
     return (" (plugins installed: " + ", ".join(loaded) + ")" if loaded else
-            " (no drake-vs plugin is installed; a plugin's tag needs its distribution: README, \"Extending\")")
+            " (no drake-vs plugin is installed; a plugin's tag needs its distribution: docs/extending.md)")
 
 
 def _is_number(text: str) -> bool:

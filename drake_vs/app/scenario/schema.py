@@ -225,8 +225,8 @@ class Pca:
     ``seed``.  Small displacements train the basis that servos: with +/- 5 cm and 10 deg the
     components span content changes and the reference start (and a 2 cm one) diverges; with
     +/- 1 cm and 2 deg they span the image's motion directions and the reference start
-    converges for some training sets, not all (200 views: seeds 0 and 2, not 1; README,
-    "Direct visual servoing").  The basis is cached on disk (``.drake-vs-cache`` beside the
+    converges for some training sets, not all (200 views: seeds 0 and 2, not 1;
+    docs/direct_vs.md).  The basis is cached on disk (``.drake-vs-cache`` beside the
     run folder)."""
     k: int = bounded(32, 1, 4096)
     views: int = bounded(200, 1, 5000)
