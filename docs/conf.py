@@ -21,6 +21,7 @@ extensions = [
     "myst_parser",
     "sphinx.ext.autodoc",
     "sphinx.ext.mathjax",
+    "sphinx-mathjax-offline",   # MathJax copied into the site: the pages render math offline
     "sphinx.ext.viewcode",
     "scenario_reference",
 ]

@@ -49,3 +49,21 @@ def test_the_generated_references_hold_every_key_and_command(site):
                     assert option in cli, f"{name} {option}"
     api = (out / "reference" / "api" / "drake_vs.core.html").read_text(encoding="utf-8")
     assert 'id="drake_vs.core.se3.look_at"' in api       # autodoc ran: a function's own entry
+
+
+@pytest.mark.slow
+def test_the_site_is_self_contained_and_its_math_renders_offline(site, tmp_path):
+    """No page loads a script, style sheet or font from the network (MathJax is copied into
+    the site), and in headless Chromium a theory page's equations are typeset."""
+    import re
+    from browser import chromium  # noqa: F401 - skips without Chromium
+    done, out = site
+    assert done.returncode == 0
+    for page in out.rglob("*.html"):
+        text = page.read_text(encoding="utf-8")
+        external = [v for v in re.findall(r'<(?:script|link|img)[^>]*(?:src|href)="([^"]*)"', text)
+                    if re.match(r"(?:https?:)?//", v)]
+        assert not external, f"{page.relative_to(out)} loads {external[:3]}"
+    load_in_browser = __import__("browser")._report_tests.load_in_browser
+    dom, console = load_in_browser(str(out / "theory" / "conventions.html"), str(tmp_path / "profile"))
+    assert dom.count("<mjx-container") >= 10, "MathJax typeset no equation"
