@@ -1,8 +1,12 @@
-"""Sphinx configuration of the drake-vs documentation (``sphinx-build -W docs docs/_build``).
+"""Sphinx configuration of the drake-vs documentation (``sphinx-build -W docs docs/_build/html``).
 
-Sphinx with MyST (the pages are Markdown) and the PyData theme; the scenario reference is
-generated from the schema, the CLI reference from the argument parser
-(both by ``_ext/scenario_reference.py``), the API reference from the docstrings (autodoc)."""
+Sphinx with MyST (the pages are Markdown) and the PyData theme.  Why this tool: the package's
+docstrings are reST (literals, roles such as ``:func:``), which Sphinx's autodoc reads as they
+are, where mkdocstrings expects Markdown or Google-style docstrings; MyST keeps the guides in
+Markdown, readable on a repository host too; the PyData theme is the one NumPy and SciPy use.
+The scenario reference is generated from the schema, the CLI reference from the argument
+parser (both by ``_ext/scenario_reference.py``), the API reference from the docstrings
+(autodoc); MathJax is bundled (sphinx-mathjax-offline), so the site works offline."""
 import os
 import sys
 
