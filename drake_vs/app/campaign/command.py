@@ -629,7 +629,7 @@ def add_parser(sub) -> None:
                                    "campaign on --out, the cluster lost: the parts are kept and --resume "
                                    "continues), 130 interrupted.")
     p.add_argument("campaign", help="campaign YAML file (see diagrams/campaign_*.yaml)")
-    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--out", help="output folder (required, except with --dry-run)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="worker processes of the local cluster (default: the CPU count; at most twice "
                         "the cores and one per GiB of memory)")
@@ -686,6 +686,10 @@ def cmd(args) -> int:
         return EXIT_BAD_INPUT
     missing = [m for m in ("distributed", "pandas", "pyarrow") if importlib.util.find_spec(m) is None]
     dry_run = getattr(args, "dry_run", False)      # checks the file: the extra is for running it
+    if args.out is None and not dry_run:
+        print("drake-vs: campaign: --out DIR is required to run a campaign (a --dry-run needs none)",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
     if missing and not dry_run:
         print(f"drake-vs: campaign needs the 'campaign' extra ({', '.join(missing)} missing): "
               "pip install 'drake-vs[campaign]'", file=sys.stderr)

@@ -582,3 +582,13 @@ def test_sigint_mid_campaign_exits_130_keeps_the_parts_and_resume_gives_the_clea
     assert subprocess.run(_cli(path, "--out", out, "--workers", "1", "--resume"), timeout=300).returncode == 0
     assert subprocess.run(_cli(path, "--out", tmp_path / "clean", "--workers", "1"), timeout=300).returncode == 0
     assert rows(out).equals(rows(tmp_path / "clean"))
+
+
+def test_a_dry_run_needs_no_out_and_a_run_without_out_is_refused(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    path = scenario_path("campaign_convergence_domain.yaml")
+    assert cli.main(["campaign", path, "--dry-run"]) == 0
+    assert "nothing run" in capsys.readouterr().out
+    assert cli.main(["campaign", path]) == 2
+    assert "--out DIR is required" in capsys.readouterr().err
+    assert os.listdir(tmp_path) == []
