@@ -135,7 +135,15 @@ def generate(app) -> None:
     _write(os.path.join(ref, "scenario.md"), markdown())
     _write(os.path.join(ref, "campaign.md"), campaign_page())
     from drake_vs.app.cli import build_parser
-    _write(os.path.join(ref, "cli.md"), cli_page(build_parser()).rstrip() + "\n")
+    columns = os.environ.get("COLUMNS")
+    os.environ["COLUMNS"] = "100"          # argparse wraps usage to the terminal: the page must not
+    try:
+        _write(os.path.join(ref, "cli.md"), cli_page(build_parser()).rstrip() + "\n")
+    finally:
+        if columns is None:
+            os.environ.pop("COLUMNS")
+        else:
+            os.environ["COLUMNS"] = columns
     for package, summary in LAYERS:
         _write(os.path.join(ref, "api", package + ".md"), api_page(package, summary))
 
