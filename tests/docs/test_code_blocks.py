@@ -1,7 +1,8 @@
 """Every code block in the documentation (docs/**/*.md and README.md) is run or checked, so
 no example can go stale.
 
-- ```python blocks run, in order, one namespace per page (``REPO`` is the repository root),
+- ```python blocks run, in order, one namespace per page in a process of its own (``REPO`` is
+  the repository root),
   in a temporary working folder that holds the repository's diagrams/, models/, examples/
   tutorials/, tests/ and benchmarks/ (paths relative to the repository root work; nothing is
   written into it).
@@ -109,18 +110,35 @@ def workdir(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("path", _blocks_of({"python"}))
-def test_python_blocks_run(path, workdir, monkeypatch):
+def test_python_blocks_run(path, workdir):
+    """In a process of the page's own, as a reader runs them: a block that registers a
+    feature (extending.md) must not leak it into the tests that follow."""
+    items = [(f"{_id(path)}:{line}", text) for line, lang, text in blocks(path) if lang == "python"]
+    done = _in_own_process("run_python", items, workdir, dict(os.environ))
+    assert done.returncode == 0, done.stderr[-3000:]
+
+
+def run_python(items: list[tuple[str, str]]) -> None:
+    """Run the (where, text) blocks of one page in order, in one namespace."""
     page = types.ModuleType("drake_vs_docs_page")      # a module, as a dataclass needs one
-    monkeypatch.setitem(sys.modules, page.__name__, page)
+    sys.modules[page.__name__] = page
     namespace = page.__dict__
     namespace["REPO"] = REPO
-    for line, lang, text in blocks(path):
-        if lang != "python":
-            continue
+    for where, text in items:
         try:
-            exec(compile(text, f"{_id(path)}:{line}", "exec"), namespace)
+            exec(compile(text, where, "exec"), namespace)
         except Exception as ex:  # noqa: BLE001 - the page and line are the message
-            raise AssertionError(f"{_id(path)}:{line}: the block raised {type(ex).__name__}: {ex}") from ex
+            raise AssertionError(f"{where}: the block raised {type(ex).__name__}: {ex}") from ex
+
+
+def _in_own_process(function: str, items, workdir, env) -> subprocess.CompletedProcess:
+    """``function(items)`` of this module in a fresh interpreter, in ``workdir``."""
+    with open(workdir / f"{function}.json", "w", encoding="utf-8") as f:
+        json.dump(items, f)
+    code = ("import json, runpy, sys; m = runpy.run_path(sys.argv[1]); "
+            f"m[{function!r}](json.load(open(sys.argv[2])))")
+    return subprocess.run([sys.executable, "-c", code, __file__, str(workdir / f"{function}.json")],
+                          capture_output=True, text=True, env=env, cwd=workdir, timeout=600)
 
 
 @pytest.mark.parametrize("path", _blocks_of({"toml"}))
@@ -312,11 +330,5 @@ def test_yaml_blocks_load(path, workdir):
         check_yaml(items)
         return
     # the page's plugin registers its tags: checked in a process of its own
-    with open(workdir / "blocks.json", "w", encoding="utf-8") as f:
-        json.dump(items, f)
-    code = ("import json, runpy, sys; m = runpy.run_path(sys.argv[1]); "
-            "m['check_yaml'](json.load(open(sys.argv[2])))")
-    done = subprocess.run([sys.executable, "-c", code, __file__, str(workdir / "blocks.json")],
-                          capture_output=True, text=True, env=site_with(path, workdir / "site"),
-                          cwd=workdir, timeout=300)
+    done = _in_own_process("check_yaml", items, workdir, site_with(path, workdir / "site"))
     assert done.returncode == 0, done.stderr[-3000:]

@@ -37,7 +37,8 @@ def test_the_generated_references_hold_every_key_and_command(site):
     assert done.returncode == 0
     scenario = (out / "reference" / "scenario.html").read_text(encoding="utf-8")
     for b in blocks():
-        assert f'id="key-{b.cls.__name__.lower()}"' in scenario, b.cls.__name__
+        if b.cls.__module__.startswith("drake_vs."):     # not a plugin another test registered here
+            assert f'id="key-{b.cls.__name__.lower()}"' in scenario, b.cls.__name__
     cli = (out / "reference" / "cli.html").read_text(encoding="utf-8")
     import argparse
     commands = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
