@@ -8,7 +8,9 @@ no example can go stale.
   written into it).
 - ```console blocks: each ``$ `` line is a command (``\\`` continues it); ```bash / ```sh
   blocks: each line that is not a comment.  ``drake-vs ...`` runs (slow tier) and must exit
-  0, or N where the line ends with ``# exit N``; a line ending with ``# not run: REASON``
+  0, or N where the line ends with ``# exit N`` (a shipped scenario's header command, which
+  the golden test runs, is checked against its golden exit code instead, unless a later
+  command reads what it writes); a line ending with ``# not run: REASON``
   (an interactive command: a viewer, a live server) is parsed by drake-vs's own argument
   parser and its scenario file must exist.  ``pip install`` names only extras that
   pyproject.toml has; ``python -m pytest``, ``python -m venv``, ``git clone``, ``cd``,
@@ -273,12 +275,61 @@ def test_shell_commands_are_known_and_parse(path):
             assert os.path.exists(os.path.join(REPO, scenario)), f"{where}: no file {scenario}"
 
 
+OUTPUT_FLAGS = ("--out", "--record", "--rosbag")
+
+
+def golden_exits() -> dict[tuple, int]:
+    """argv -> exit code of every shipped scenario's header command, which
+    tests/app/test_scenario_headers.py runs (and whose results it pins)."""
+    with open(os.path.join(REPO, "tests", "app", "golden_summaries.json"), encoding="utf-8") as f:
+        scenarios = json.load(f)["scenarios"]
+    out = {}
+    for entry in scenarios.values():
+        for c in entry["commands"]:
+            argv = shlex.split(c["command"])
+            if argv[0] == "drake-vs":
+                out[tuple(argv[1:])] = c["exit_code"]
+    return out
+
+
+def run_plan(steps, golden: dict) -> list[tuple[str, list[str], int, bool]]:
+    """(where, argv, expected exit, run it) of a page's commands.  A command that is a golden
+    header command is run by the golden test already: its stated exit is checked against
+    the golden one and it is not run again -- unless a later command that runs reads what it
+    writes (its --out / --record / --rosbag path), or it trains a model (a later run's
+    scenario reads it)."""
+    plan, read_later = [], []
+    for where, argv, expected in reversed([s for s in steps if s[2] is not None]):
+        outputs = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a in OUTPUT_FLAGS]
+        needed = any(item == o or item.startswith(o.rstrip("/") + "/") for o in outputs for item in read_later)
+        run = tuple(argv) not in golden or needed or (argv[0] == "train" and bool(read_later))
+        if run:
+            read_later += [a for a in argv if not a.startswith("-")]
+        plan.append((where, argv, expected, run))
+    return plan[::-1]
+
+
+def test_the_run_plan_keeps_what_a_later_command_reads():
+    golden = {("run", "a.yaml", "--out", "runs/a"): 0, ("run", "b.yaml", "--record", "runs/b.mcap"): 0,
+              ("train", "m.yaml", "--out", "runs/m"): 0}
+    steps = [("p:1", ["run", "a.yaml", "--out", "runs/a"], 0),
+             ("p:2", ["run", "b.yaml", "--record", "runs/b.mcap"], 0),
+             ("p:3", ["train", "m.yaml", "--out", "runs/m"], 0),
+             ("p:4", ["replay", "runs/b.mcap", "--out", "runs/r"], 0)]
+    assert [run for *_, run in run_plan(steps, golden)] == [False, True, True, True]
+    assert [run for *_, run in run_plan(steps[:1], golden)] == [False]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("path", _blocks_of({"console", "bash", "sh", "shell"}))
 def test_drake_vs_commands_run(path, workdir):
     env = site_with(path, workdir / "site")
-    for where, argv, expected in shell_steps(path):
-        if expected is None:
+    golden = golden_exits()
+    for where, argv, expected, run in run_plan(list(shell_steps(path)), golden):
+        if not run:
+            assert golden[tuple(argv)] == expected, (
+                f"{where}: the page says exit {expected}, its golden run (tests/app/test_scenario_headers.py) "
+                f"exits {golden[tuple(argv)]}")
             continue
         done = subprocess.run(_drake_vs() + argv, cwd=workdir, capture_output=True, text=True,
                               timeout=900, env=env)
