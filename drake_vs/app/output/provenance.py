@@ -7,13 +7,13 @@ import functools
 import json
 import os
 import platform
-import subprocess
 from importlib import metadata
 
 import cv2
 import numpy
 
 import drake_vs
+from drake_vs.app.output.git_identity import git_identity
 
 
 #: written into the built package by setup.py's build_py (an installed wheel: no checkout)
@@ -44,7 +44,7 @@ def source_identity() -> dict:
     (``"build"``: the checkout a wheel was built from), else commit and dirty None, source
     ``"unknown"``."""
     here = os.path.dirname(os.path.abspath(drake_vs.__file__))
-    live = _checkout_identity(os.path.dirname(here))
+    live = git_identity(os.path.dirname(here))
     if live is not None:
         return {**live, "source": "checkout"}
     try:
@@ -55,21 +55,6 @@ def source_identity() -> dict:
     except (OSError, ValueError, AttributeError):
         pass
     return {"commit": None, "dirty": None, "source": "unknown"}
-
-
-def _checkout_identity(root: str) -> dict | None:
-    if not os.path.exists(os.path.join(root, ".git")):
-        return None                      # an installed wheel, or a copy without history
-    try:
-        run = lambda *a: subprocess.run(["git", "-C", root, *a], capture_output=True,  # noqa: E731
-                                        text=True, timeout=10)
-        head = run("rev-parse", "--short=12", "HEAD")
-        if head.returncode != 0:
-            return None
-        dirty = run("status", "--porcelain", "--untracked-files=no").stdout.strip()
-        return {"commit": head.stdout.strip(), "dirty": bool(dirty)}
-    except (OSError, subprocess.SubprocessError):
-        return None
 
 
 def versions() -> dict:
